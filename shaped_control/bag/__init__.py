@@ -1,0 +1,1 @@
+"""MCAP recording, reading, replay and analysis."""

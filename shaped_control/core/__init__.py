@@ -1,0 +1,1 @@
+"""Pure numpy core: shapers, trajectories, plant, controllers, simulation, metrics."""

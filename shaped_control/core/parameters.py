@@ -1,0 +1,567 @@
+"""The parameter table: every tunable of every node, in one place, with no ROS import.
+
+Each row says a parameter's node, name, default, unit, meaning, valid range and whether
+it may change at runtime. The ROS nodes declare their parameters from these rows (with
+descriptors built from them), the offline simulator reads scenario files through them,
+and the CLI documents them, so the three can never disagree.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from shaped_control.core.errors import ConfigError
+
+ParamValue = bool | int | float | str | tuple[float, ...]
+
+#: The node names of the graph; a scenario file has one section per node.
+NODES = ("trajectory", "shaper", "controller", "plant")
+#: Section that applies to every node (the standard ROS 2 wildcard).
+WILDCARD = "/**"
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter: default, unit, meaning and the values it accepts."""
+
+    node: str
+    name: str
+    default: ParamValue
+    description: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    shared: bool = False  # declared by every node (mode, control period)
+
+    @property
+    def kind(self) -> type:
+        """The Python type of the value (float parameters also accept integers)."""
+        return tuple if isinstance(self.default, tuple) else type(self.default)
+
+    def coerce(self, value: Any) -> ParamValue:
+        """Return ``value`` converted to this parameter's type, or raise ConfigError why not."""
+        where = f"{self.node}.{self.name}"
+        kind = self.kind
+        if kind is bool:
+            if isinstance(value, bool):
+                return value
+            raise ConfigError(f"{where}={value!r} is not a boolean: expected true or false")
+        if kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                if isinstance(value, float) and value.is_integer():
+                    return self._check_number(int(value), where)
+                raise ConfigError(f"{where}={value!r} is not an integer")
+            return self._check_number(value, where)
+        if kind is float:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"{where}={value!r} is not a number")
+            return self._check_number(float(value), where)
+        if kind is tuple:
+            if isinstance(value, str) or not hasattr(value, "__iter__"):
+                raise ConfigError(f"{where}={value!r} is not a list of numbers")
+            items = list(value)
+            if len(items) != len(self.default):
+                raise ConfigError(
+                    f"{where}={items!r} has {len(items)} values: expected {len(self.default)}"
+                )
+            numbers = []
+            for item in items:
+                if isinstance(item, bool) or not isinstance(item, int | float):
+                    raise ConfigError(f"{where}={items!r} is not a list of numbers")
+                numbers.append(self._check_number(float(item), where))
+            return tuple(numbers)
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}={value!r} is not a string")
+        if self.choices and value not in self.choices:
+            raise ConfigError(
+                f"{where}={value!r} is not a known choice: expected one of "
+                + ", ".join(self.choices)
+            )
+        return value
+
+    def _check_number(self, number: float, where: str) -> float:
+        if not math.isfinite(number):
+            raise ConfigError(f"{where}={number!r} is not finite: expected a finite number")
+        if self.low is not None and (number <= self.low if self.low_open else number < self.low):
+            op = ">" if self.low_open else ">="
+            raise ConfigError(
+                f"{where}={number!r} is out of range: expected {self.name} {op} {self.low:g}"
+            )
+        if self.high is not None and number > self.high:
+            raise ConfigError(
+                f"{where}={number!r} is out of range: expected {self.name} <= {self.high:g}"
+            )
+        return number
+
+
+def _p(node: str, name: str, default: ParamValue, description: str, **kw: Any) -> ParamSpec:
+    return ParamSpec(node=node, name=name, default=default, description=description, **kw)
+
+
+_SHARED = (
+    _p(
+        "*",
+        "mode",
+        "lockstep",
+        "Time model: lockstep (plant owns sim time, deterministic) or "
+        "realtime (wall-clock timers, latest values).",
+        choices=("lockstep", "realtime"),
+        read_only=True,
+        shared=True,
+    ),
+    _p(
+        "*",
+        "control_period_s",
+        0.001,
+        "Control period: the plant's step and the controller's sample time.",
+        unit="s",
+        low=1e-6,
+        high=1.0,
+        read_only=True,
+        shared=True,
+    ),
+)
+
+_TRAJECTORY = (
+    _p(
+        "trajectory",
+        "amplitude_m",
+        1.0,
+        "Move from start_m to start_m + amplitude_m.",
+        unit="m",
+        low=-100.0,
+        high=100.0,
+    ),
+    _p(
+        "trajectory",
+        "start_m",
+        0.0,
+        "Start (and final) position.",
+        unit="m",
+        low=-100.0,
+        high=100.0,
+    ),
+    _p(
+        "trajectory",
+        "start_delay_s",
+        0.5,
+        "Rest before the move starts.",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    ),
+    _p(
+        "trajectory",
+        "ramp_s",
+        1.0,
+        "Duration of the constant-velocity move out.",
+        unit="s",
+        low=0.0,
+        low_open=True,
+        high=3600.0,
+    ),
+    _p(
+        "trajectory",
+        "wait_s",
+        3.0,
+        "Time at the target (the process happens here).",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    ),
+    _p(
+        "trajectory",
+        "return_s",
+        1.0,
+        "Duration of the constant-velocity move back.",
+        unit="s",
+        low=0.0,
+        low_open=True,
+        high=3600.0,
+    ),
+    _p(
+        "trajectory",
+        "hold_s",
+        3.0,
+        "Rest at the start position after the return.",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    ),
+    _p(
+        "trajectory",
+        "blend_s",
+        0.0,
+        "Constant-acceleration blend at each corner (0: sharp corners, as in the paper).",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    ),
+)
+
+_SHAPER = (
+    _p(
+        "shaper",
+        "type",
+        "zv",
+        "Shaper type (see `shaped-control shaper --help`); none passes the reference through.",
+        choices=("none", "zv", "zvd", "zvdd", "zvdn", "mzv", "ei", "ei2", "ei3"),
+    ),
+    _p(
+        "shaper",
+        "wn_rad_s",
+        10.0,
+        "Natural frequency of the mode to cancel.",
+        unit="rad/s",
+        low=0.0,
+        low_open=True,
+        high=1e5,
+    ),
+    _p("shaper", "zeta", 0.05, "Damping ratio of the mode to cancel.", low=0.0, high=0.999),
+    _p(
+        "shaper",
+        "tolerance",
+        0.05,
+        "Vibration tolerance of the EI shapers (fraction).",
+        low=0.0,
+        low_open=True,
+        high=0.999,
+    ),
+    _p(
+        "shaper",
+        "order",
+        2,
+        "Number of derivative constraints of zvdn (0 = ZV, 1 = ZVD).",
+        low=0,
+        high=20,
+    ),
+)
+
+_CONTROLLER = (
+    _p(
+        "controller",
+        "type",
+        "pid",
+        "Feedback law: pid or smc.",
+        choices=("pid", "smc"),
+        read_only=True,
+    ),
+    _p(
+        "controller",
+        "umax_n",
+        75.0,
+        "Actuator limit: the effort is always within +-umax_n.",
+        unit="N",
+        low=0.0,
+        low_open=True,
+        high=1e6,
+    ),
+    _p("controller", "kp", 238.0, "PID proportional gain.", unit="N/m", low=0.0, high=1e9),
+    _p("controller", "ki", 186.0, "PID integral gain.", unit="N/(m s)", low=0.0, high=1e9),
+    _p("controller", "kd", 28.0, "PID derivative gain.", unit="N s/m", low=0.0, high=1e9),
+    _p(
+        "controller",
+        "derivative_on",
+        "error",
+        "PID derivative of the error or of the measurement only (no kick on reference corners).",
+        choices=("error", "measurement"),
+    ),
+    _p(
+        "controller",
+        "derivative_filter_s",
+        0.0,
+        "Time constant of the first-order filter on the derivative term (0: none).",
+        unit="s",
+        low=0.0,
+        high=10.0,
+    ),
+    _p(
+        "controller",
+        "integral_limit_n",
+        75.0,
+        "Clamp of the integral term's force.",
+        unit="N",
+        low=0.0,
+        high=1e6,
+    ),
+    _p(
+        "controller",
+        "smc_lambda",
+        1000.0,
+        "SMC sliding-surface slope lambda (eq. 9).",
+        unit="1/s",
+        low=0.0,
+        low_open=True,
+        high=1e6,
+    ),
+    _p(
+        "controller",
+        "smc_eta",
+        0.001,
+        "SMC reaching margin eta (eq. 12).",
+        unit="N",
+        low=0.0,
+        high=1e6,
+    ),
+    _p(
+        "controller",
+        "smc_boundary_layer",
+        0.01,
+        "SMC boundary layer Phi (sat(s/Phi)).",
+        unit="m/s",
+        low=0.0,
+        low_open=True,
+        high=1e3,
+    ),
+    _p(
+        "controller",
+        "smc_switching",
+        "sat",
+        "SMC switching function: sat (boundary layer) or sign (pure switching, chatters).",
+        choices=("sat", "sign"),
+    ),
+    _p(
+        "controller",
+        "smc_m1_bounds_kg",
+        (2.0, 8.0),
+        "Known range of m1 (Table II); the midpoint is m1_bar.",
+        unit="kg",
+        low=0.0,
+        low_open=True,
+        high=1e6,
+    ),
+    _p(
+        "controller",
+        "smc_k1_bounds_n_m",
+        (1.0, 10.0),
+        "Known range of k1 (Table II).",
+        unit="N/m",
+        low=0.0,
+        high=1e9,
+    ),
+    _p(
+        "controller",
+        "smc_b1_bounds_n_s_m",
+        (0.5, 1.3),
+        "Known range of b1 (Table II).",
+        unit="N s/m",
+        low=0.0,
+        high=1e9,
+    ),
+    _p(
+        "controller",
+        "timeout_s",
+        0.1,
+        "Realtime mode: zero effort if the state or the reference is older than this.",
+        unit="s",
+        low=0.0,
+        low_open=True,
+        high=60.0,
+    ),
+)
+
+_PLANT = (
+    _p(
+        "plant",
+        "m1_kg",
+        5.0,
+        "Mass 1 (measured).",
+        unit="kg",
+        low=0.0,
+        low_open=True,
+        high=1e6,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "m2_kg",
+        0.1,
+        "Mass 2 (the unobservable mode).",
+        unit="kg",
+        low=0.0,
+        low_open=True,
+        high=1e6,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "k1_n_m",
+        5.5,
+        "Spring from ground to mass 1.",
+        unit="N/m",
+        low=0.0,
+        high=1e9,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "k2_n_m",
+        10.0,
+        "Spring between the masses.",
+        unit="N/m",
+        low=0.0,
+        low_open=True,
+        high=1e9,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "b1_n_s_m",
+        0.9,
+        "Damper from ground to mass 1.",
+        unit="N s/m",
+        low=0.0,
+        high=1e9,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "b2_n_s_m",
+        0.1,
+        "Damper between the masses.",
+        unit="N s/m",
+        low=0.0,
+        high=1e9,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "substeps",
+        1,
+        "Integration sub-steps per control period (exact ZOH each).",
+        low=1,
+        high=1000,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "noise_pos_m",
+        0.0,
+        "Std of Gaussian noise on the measured x1.",
+        unit="m",
+        low=0.0,
+        high=1e3,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "noise_vel_m_s",
+        0.0,
+        "Std of Gaussian noise on the measured v1.",
+        unit="m/s",
+        low=0.0,
+        high=1e3,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "resolution_m",
+        0.0,
+        "Quantisation step of the measured x1 (0: none).",
+        unit="m",
+        low=0.0,
+        high=1e3,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "resolution_m_s",
+        0.0,
+        "Quantisation step of the measured v1 (0: none).",
+        unit="m/s",
+        low=0.0,
+        high=1e3,
+        read_only=True,
+    ),
+    _p("plant", "seed", 0, "Seed of the sensor noise.", low=0, high=2**31 - 1, read_only=True),
+    _p(
+        "plant",
+        "duration_s",
+        0.0,
+        "Lockstep: stop after this much sim time (0: when the "
+        "trajectory is done and the plant has settled).",
+        unit="s",
+        low=0.0,
+        high=1e6,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "step_timeout_s",
+        1.0,
+        "Lockstep: warn when the effort for a step has not "
+        "arrived within this wall time (the plant keeps waiting).",
+        unit="s",
+        low=0.0,
+        low_open=True,
+        high=3600.0,
+    ),
+)
+
+#: Every parameter, shared ones listed once (node "*").
+PARAMETERS: tuple[ParamSpec, ...] = _SHARED + _TRAJECTORY + _SHAPER + _CONTROLLER + _PLANT
+
+
+def node_parameters(node: str) -> tuple[ParamSpec, ...]:
+    """The parameters that ``node`` declares: the shared ones, then its own."""
+    if node not in NODES:
+        raise ConfigError(
+            f"node={node!r} is not a node of the graph: expected one of " + ", ".join(NODES)
+        )
+    shared = tuple(ParamSpec(**{**spec.__dict__, "node": node}) for spec in _SHARED)
+    return shared + tuple(spec for spec in PARAMETERS if spec.node == node)
+
+
+NodeValues = dict[str, ParamValue]
+#: Parameters that rclpy itself declares; a params file may set them for any node.
+ROS_NATIVE = frozenset({"use_sim_time"})
+
+
+def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
+    """Validated values for every node from a params-file mapping (ROS 2 layout).
+
+    ``sections`` is what a ``--params-file`` YAML holds: ``{node: {"ros__parameters": {...}}}``,
+    with ``/**`` applying to every node. Missing values take their defaults, unknown names
+    and bad values raise ConfigError naming the node and parameter.
+    """
+    sections = dict(sections or {})
+    unknown = set(sections) - set(NODES) - {WILDCARD}
+    if unknown:
+        raise ConfigError(
+            f"section {sorted(unknown)[0]!r} is not a node of the graph: expected "
+            + ", ".join((WILDCARD, *NODES))
+        )
+    common = _section_values(sections, WILDCARD)
+    resolved: dict[str, NodeValues] = {}
+    for node in NODES:
+        given = {**common, **_section_values(sections, node)}
+        specs = {spec.name: spec for spec in node_parameters(node)}
+        own = {key: value for key, value in given.items() if key in specs}
+        stray = set(_section_values(sections, node)) - set(specs) - ROS_NATIVE
+        if stray:
+            name = sorted(stray)[0]
+            raise ConfigError(
+                f"{node}.{name} is not a parameter of {node}: expected one of "
+                + ", ".join(sorted(specs))
+            )
+        resolved[node] = {
+            name: spec.coerce(own.get(name, spec.default)) for name, spec in specs.items()
+        }
+    return resolved
+
+
+def _section_values(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
+    section = sections.get(node)
+    if section is None:
+        return {}
+    if not isinstance(section, Mapping) or not isinstance(
+        section.get("ros__parameters", {}), Mapping
+    ):
+        raise ConfigError(f"section {node!r} must hold a 'ros__parameters' mapping")
+    return dict(section.get("ros__parameters") or {})

@@ -1,0 +1,145 @@
+"""The two-mass plant of the paper (Fig. 3, eqs. 4-5) and its sensor.
+
+Mass 1 carries the actuator and is measured; mass 2 hangs on it through a light spring and
+damper, and is the mode no sensor sees. State order: [x1, v1, x2, v2] in m and m/s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from shaped_control.core.errors import ConfigError, require_non_negative, require_positive
+from shaped_control.core.shapers import Mode
+
+STATE_SIZE = 4
+
+
+@dataclass(frozen=True)
+class TwoMassParams:
+    """Masses (kg), springs (N/m) and dampers (N s/m); defaults are the paper's Table I."""
+
+    m1_kg: float = 5.0
+    m2_kg: float = 0.1
+    k1_n_m: float = 5.5
+    k2_n_m: float = 10.0
+    b1_n_s_m: float = 0.9
+    b2_n_s_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        context = "the two-mass plant"
+        for name in ("m1_kg", "m2_kg", "k2_n_m"):
+            require_positive(name, getattr(self, name), context)
+        for name in ("k1_n_m", "b1_n_s_m", "b2_n_s_m"):
+            require_non_negative(name, getattr(self, name), context)
+
+    @property
+    def second_mode(self) -> Mode:
+        """The mode of mass 2 on its spring: wn = sqrt(k2/m2), zeta = b2 / (2 sqrt(k2 m2))."""
+        wn = math.sqrt(self.k2_n_m / self.m2_kg)
+        return Mode(wn, self.b2_n_s_m / (2.0 * math.sqrt(self.k2_n_m * self.m2_kg)))
+
+    def state_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous-time A (4x4) and B (4,) of x' = A x + B u."""
+        m1, m2, k1, k2 = self.m1_kg, self.m2_kg, self.k1_n_m, self.k2_n_m
+        b1, b2 = self.b1_n_s_m, self.b2_n_s_m
+        a = np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [-(k1 + k2) / m1, -(b1 + b2) / m1, k2 / m1, b2 / m1],
+                [0.0, 0.0, 0.0, 1.0],
+                [k2 / m2, b2 / m2, -k2 / m2, -b2 / m2],
+            ]
+        )
+        return a, np.array([0.0, 1.0 / m1, 0.0, 0.0])
+
+
+def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential)."""
+    n = a.shape[0]
+    block = np.zeros((n + 1, n + 1))
+    block[:n, :n] = a
+    block[:n, n] = b
+    expm = scipy.linalg.expm(block * dt_s)
+    return expm[:n, :n], expm[:n, n]
+
+
+class TwoMassPlant:
+    """Exact discrete-time two-mass plant, for one parameter set or a batch of them.
+
+    ``step`` holds the effort constant over ``dt_s`` and integrates exactly, in
+    ``substeps`` equal exact sub-steps. A batch of B parameter sets steps states of shape
+    (B, 4) with efforts of shape (B,) in one call.
+    """
+
+    def __init__(
+        self, params: TwoMassParams | Sequence[TwoMassParams], dt_s: float, substeps: int = 1
+    ) -> None:
+        require_positive("dt_s", dt_s, "the plant")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ConfigError(
+                f"substeps={substeps!r} is out of range for the plant: expected an integer >= 1"
+            )
+        self.params = params
+        self.dt_s = float(dt_s)
+        self.substeps = substeps
+        batch = [params] if isinstance(params, TwoMassParams) else list(params)
+        pairs = [zoh(*p.state_matrices(), self.dt_s / substeps) for p in batch]
+        self._ad = np.stack([ad for ad, _ in pairs])
+        self._bd = np.stack([bd for _, bd in pairs])
+        if isinstance(params, TwoMassParams):
+            self._ad, self._bd = self._ad[0], self._bd[0]
+
+    def initial_state(self, x1_m: float = 0.0) -> np.ndarray:
+        """State at rest with both masses at ``x1_m`` (batched when built with a batch)."""
+        state = np.zeros(self._bd.shape)
+        state[..., 0] = x1_m
+        state[..., 2] = x1_m
+        return state
+
+    def step(self, state: np.ndarray, effort_n: float | np.ndarray) -> np.ndarray:
+        """The state one period later, with ``effort_n`` held on mass 1."""
+        u = np.asarray(effort_n, dtype=float)[..., None]
+        x = np.asarray(state, dtype=float)
+        for _ in range(self.substeps):
+            x = np.einsum("...ij,...j->...i", self._ad, x) + u * self._bd
+        return x
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Measurement of mass 1: Gaussian noise (std) and quantisation step, 0 meaning none."""
+
+    noise_pos_m: float = 0.0
+    noise_vel_m_s: float = 0.0
+    resolution_m: float = 0.0
+    resolution_m_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_pos_m", "noise_vel_m_s", "resolution_m", "resolution_m_s"):
+            require_non_negative(name, getattr(self, name), "the sensor")
+
+
+class Sensor:
+    """Measures x1 and v1 from a state: noise first (seeded, reproducible), then quantisation."""
+
+    def __init__(self, model: SensorModel) -> None:
+        self.model = model
+        self._rng = np.random.default_rng(model.seed)
+        self._std = np.array([model.noise_pos_m, model.noise_vel_m_s])
+        self._step = np.array([model.resolution_m, model.resolution_m_s])
+
+    def measure(self, state: np.ndarray) -> np.ndarray:
+        """(x1, v1) as the sensor reports them: shape (2,) or (B, 2)."""
+        reading = np.array(np.asarray(state, dtype=float)[..., :2])
+        if self._std.any():
+            reading = reading + self._std * self._rng.standard_normal(reading.shape)
+        if self._step.any():
+            safe = np.where(self._step > 0.0, self._step, 1.0)
+            reading = np.where(self._step > 0.0, np.round(reading / safe) * safe, reading)
+        return reading

@@ -1,0 +1,190 @@
+"""A scenario: everything one run needs, built from the parameter table's values.
+
+The same builders serve the offline simulator and the ROS nodes: a node passes its own
+section's values to ``build_*``, the simulator passes every section through
+``Scenario.from_values``. Scenario files (config/*.yaml, ROS 2 params-file layout) load with
+``load_scenario_file``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from shaped_control.core.controllers import (
+    Bounds,
+    ControllerConfig,
+    DerivativeOn,
+    PIDGains,
+    SMCParams,
+    Switching,
+)
+from shaped_control.core.discrete import DiscreteShaper, discretize
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import NodeValues, resolve
+from shaped_control.core.plant import SensorModel, TwoMassParams
+from shaped_control.core.shapers import Shaper, design_shaper
+from shaped_control.core.trajectory import RampWaitReturn
+
+NS_PER_S = 1_000_000_000
+
+
+def period_ns(dt_s: float) -> int:
+    """The control period in whole nanoseconds (sim time steps by integers, never drifts)."""
+    ns = round(dt_s * NS_PER_S)
+    if ns <= 0 or abs(ns - dt_s * NS_PER_S) > 1e-6 * NS_PER_S * dt_s:
+        raise ConfigError(f"control_period_s={dt_s!r} is not a whole number of nanoseconds")
+    return ns
+
+
+def build_trajectory(values: NodeValues) -> RampWaitReturn:
+    """The reference of the trajectory node's section."""
+    return RampWaitReturn(
+        amplitude_m=values["amplitude_m"],
+        ramp_s=values["ramp_s"],
+        wait_s=values["wait_s"],
+        return_s=values["return_s"],
+        start_delay_s=values["start_delay_s"],
+        hold_s=values["hold_s"],
+        start_m=values["start_m"],
+        blend_s=values["blend_s"],
+    )
+
+
+def build_shaper(values: NodeValues) -> Shaper:
+    """The continuous-time shaper of the shaper node's section."""
+    name = str(values["type"])
+    order = int(values["order"]) if name == "zvdn" else None
+    return design_shaper(
+        name, values["wn_rad_s"], values["zeta"], tolerance=values["tolerance"], order=order
+    )
+
+
+def build_discrete_shaper(values: NodeValues) -> DiscreteShaper:
+    """The shaper of the shaper node's section, realised at the control period."""
+    return discretize(build_shaper(values), values["control_period_s"])
+
+
+def build_controller(values: NodeValues) -> ControllerConfig:
+    """The PID gains or SMC parameters of the controller node's section."""
+    if values["type"] == "pid":
+        return PIDGains(
+            kp=values["kp"],
+            ki=values["ki"],
+            kd=values["kd"],
+            derivative_on=DerivativeOn(values["derivative_on"]),
+            derivative_filter_s=values["derivative_filter_s"],
+            integral_limit_n=values["integral_limit_n"],
+            umax_n=values["umax_n"],
+        )
+    return SMCParams(
+        smc_lambda=values["smc_lambda"],
+        eta=values["smc_eta"],
+        boundary_layer=values["smc_boundary_layer"],
+        switching=Switching(values["smc_switching"]),
+        m1_kg=Bounds(*values["smc_m1_bounds_kg"]),
+        k1_n_m=Bounds(*values["smc_k1_bounds_n_m"]),
+        b1_n_s_m=Bounds(*values["smc_b1_bounds_n_s_m"]),
+        umax_n=values["umax_n"],
+    )
+
+
+def build_plant(values: NodeValues) -> TwoMassParams:
+    """The plant parameters of the plant node's section."""
+    return TwoMassParams(
+        m1_kg=values["m1_kg"],
+        m2_kg=values["m2_kg"],
+        k1_n_m=values["k1_n_m"],
+        k2_n_m=values["k2_n_m"],
+        b1_n_s_m=values["b1_n_s_m"],
+        b2_n_s_m=values["b2_n_s_m"],
+    )
+
+
+def build_sensor(values: NodeValues) -> SensorModel:
+    """The sensor model of the plant node's section."""
+    return SensorModel(
+        noise_pos_m=values["noise_pos_m"],
+        noise_vel_m_s=values["noise_vel_m_s"],
+        resolution_m=values["resolution_m"],
+        resolution_m_s=values["resolution_m_s"],
+        seed=int(values["seed"]),
+    )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run: reference, shaper, feedback, plant, sensor and timing."""
+
+    trajectory: RampWaitReturn
+    shaper: Shaper
+    controller: ControllerConfig
+    plant: TwoMassParams
+    sensor: SensorModel
+    dt_s: float = 0.001
+    substeps: int = 1
+    duration_s: float = 0.0  # 0: the trajectory's length plus the shaper's
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, NodeValues]) -> Scenario:
+        """Build from ``parameters.resolve`` output (one values dict per node)."""
+        plant = values["plant"]
+        return cls(
+            trajectory=build_trajectory(values["trajectory"]),
+            shaper=build_shaper(values["shaper"]),
+            controller=build_controller(values["controller"]),
+            plant=build_plant(plant),
+            sensor=build_sensor(plant),
+            dt_s=plant["control_period_s"],
+            substeps=int(plant["substeps"]),
+            duration_s=plant["duration_s"],
+        )
+
+    @classmethod
+    def from_params(cls, sections: Mapping[str, Any] | None = None) -> Scenario:
+        """Build from a params-file mapping (``{node: {"ros__parameters": {...}}}``)."""
+        return cls.from_values(resolve(sections))
+
+    @property
+    def period_ns(self) -> int:
+        """The control period in nanoseconds."""
+        return period_ns(self.dt_s)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods in the run."""
+        length = self.duration_s or self.trajectory.duration_s + self.shaper.duration_s
+        return math.ceil(length / self.dt_s - 1e-9)
+
+    @property
+    def umax_n(self) -> float:
+        """Actuator limit (N)."""
+        return self.controller.umax_n
+
+
+def load_params_file(path: str | Path) -> dict[str, Any]:
+    """Read a ROS 2 params file (YAML) into a mapping, with readable errors."""
+    import yaml
+
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError(f"params file {str(file)!r} cannot be read: {error.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ConfigError(f"params file {str(file)!r} is not valid YAML: {error}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"params file {str(file)!r} must map node names to sections")
+    return data
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """The scenario of a params file such as config/pid_zv.yaml."""
+    return Scenario.from_params(load_params_file(path))

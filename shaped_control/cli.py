@@ -1,0 +1,266 @@
+"""The `shaped-control` command: run the paper's scenarios, simulate, design shapers, analyse.
+
+Each subcommand's handler parses, calls the library, prints. Domain errors are caught once,
+in ``main``, and printed as ``error: ...`` with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from shaped_control.core.errors import ConfigError, ShapedControlError
+
+EXIT_USAGE = 2
+
+
+def _config_dir() -> Path:
+    """The scenario files: the repository's config/ or the installed share/ copy."""
+    here = Path(__file__).resolve().parent.parent / "config"
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("shaped_control")) / "config"
+
+
+def scenario_names() -> list[str]:
+    """Names of the scenario files shipped in config/."""
+    return sorted(p.stem for p in _config_dir().glob("*.yaml"))
+
+
+def _scenario_path(name_or_path: str) -> Path:
+    path = Path(name_or_path)
+    if path.suffix in {".yaml", ".yml"} or path.exists():
+        return path
+    candidate = _config_dir() / f"{name_or_path}.yaml"
+    if not candidate.exists():
+        raise ConfigError(
+            f"scenario {name_or_path!r} is neither a file nor a known scenario: expected one of "
+            + ", ".join(scenario_names())
+        )
+    return candidate
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``node.name=value`` -> (node, name, value); the value is read as YAML (1, 0.5, zv)."""
+    import yaml
+
+    key, sep, raw = text.partition("=")
+    node, dot, name = key.partition(".")
+    if not sep or not dot or not node or not name:
+        raise ConfigError(
+            f"-p {text!r} is not of the form node.name=value (e.g. controller.kp=200)"
+        )
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    return node, name, value
+
+
+def load_sections(params_file: str | None, overrides: Sequence[str]) -> dict[str, Any]:
+    """A params-file mapping with ``-p`` overrides applied on top."""
+    from shaped_control.core.scenario import load_params_file
+
+    sections = load_params_file(_scenario_path(params_file)) if params_file else {}
+    for text in overrides:
+        node, name, value = parse_override(text)
+        section = sections.setdefault(node, {}).setdefault("ros__parameters", {})
+        section[name] = value
+    return sections
+
+
+def _cmd_shaper(args: argparse.Namespace) -> int:
+    from shaped_control.core.discrete import discretize
+    from shaped_control.core.shapers import design_shaper, insensitivity_band
+
+    shaper = design_shaper(
+        args.type.lower(), args.wn, args.zeta, tolerance=args.tolerance, order=args.order
+    )
+    out: dict[str, Any] = {"amplitudes": list(shaper.amplitudes), "times": list(shaper.times_s)}
+    if args.dt is not None:
+        discrete = discretize(shaper, args.dt)
+        out["discrete"] = {
+            "dt_s": args.dt,
+            "amplitudes": discrete.amplitudes.tolist(),
+            "delays": discrete.delays.tolist(),
+        }
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{shaper.name.upper()} shaper for wn = {args.wn:g} rad/s, zeta = {args.zeta:g}")
+    print(f"{'impulse':>8}  {'time [s]':>10}  {'amplitude':>10}")
+    for i, (t, a) in enumerate(zip(shaper.times_s, shaper.amplitudes, strict=True), start=1):
+        print(f"{i:>8}  {t:>10.4f}  {a:>10.4f}")
+    print(f"duration {shaper.duration_s:.4f} s")
+    band = insensitivity_band(shaper, args.zeta, tolerance=args.band_tolerance)
+    print(
+        f"insensitivity at V <= {100 * args.band_tolerance:g}%: "
+        f"{band.low:.3f} .. {band.high:.3f} of wn (width {band.width:.3f})"
+    )
+    if "discrete" in out:
+        d = out["discrete"]
+        pairs = ", ".join(f"{a:.4f}@{n}" for a, n in zip(d["amplitudes"], d["delays"], strict=True))
+        print(f"at dt = {args.dt:g} s: {pairs} (amplitude@sample delay)")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from shaped_control.core.metrics import compute_metrics
+    from shaped_control.core.scenario import Scenario
+    from shaped_control.core.simulation import simulate
+    from shaped_control.report import plot_run, summary_table
+
+    scenario = Scenario.from_params(load_sections(args.params_file, args.param))
+    result = simulate(scenario)
+    metrics = compute_metrics(result.signals(), settle_s=args.settle_s)
+    name = Path(args.params_file).stem if args.params_file else "defaults"
+    if args.plot:
+        plot_run(result.signals(), f"{name} (offline simulation)", Path(args.plot))
+    if args.json:
+        print(json.dumps(metrics.to_dict(), indent=2))
+    else:
+        print(summary_table({name: metrics}))
+        if args.plot:
+            print(f"plot: {args.plot}")
+    return 0
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    from shaped_control.core.parameters import NODES, node_parameters
+
+    nodes = [args.node] if args.node else list(NODES)
+    for node in nodes:
+        print(f"## {node}")
+        for spec in node_parameters(node):
+            unit = f" [{spec.unit}]" if spec.unit else ""
+            flag = " (read-only)" if spec.read_only else ""
+            print(f"  {spec.name}{unit} = {spec.default!r}{flag}: {spec.description}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from shaped_control.runner import run_main_job
+
+    return run_main_job(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="shaped-control",
+        description=(
+            "Shaped-command control: an input shaper cancels a lightly damped mode that no "
+            "sensor sees, while PID or sliding-mode feedback tracks the shaped reference."
+        ),
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = sub.add_parser(
+        "run",
+        help="run the paper's scenarios over the ROS 2 graph: recorded, summarised, plotted",
+        description=(
+            "Run scenarios (default: the paper's four: PID, PID+ZV, SMC, SMC+ZVD) over the ROS 2 "
+            "node graph in lockstep, record each to MCAP, and write metrics, plots and a "
+            "summary into a new run folder."
+        ),
+    )
+    run.add_argument(
+        "scenarios", nargs="*", help="scenario names or params files (default: the paper's four)"
+    )
+    run.add_argument(
+        "--out", default="runs", help="parent folder of the run folder (default: runs)"
+    )
+    run.add_argument(
+        "--offline", action="store_true", help="use the offline simulator instead of the graph"
+    )
+    run.add_argument(
+        "--json", action="store_true", help="print the metrics as JSON, keyed by scenario"
+    )
+    run.add_argument(
+        "--settle-s",
+        type=float,
+        default=None,
+        help="wait after the shaper before the residual window",
+    )
+    run.set_defaults(handler=_cmd_run)
+
+    sim = sub.add_parser(
+        "simulate",
+        help="run one scenario offline (no ROS) and print its metrics",
+        description=(
+            "Offline closed-loop simulation with the node graph's lockstep semantics. Without "
+            "--params-file the defaults are the paper's PID + ZV scenario."
+        ),
+    )
+    sim.add_argument("--params-file", help="scenario name (see `run --help`) or ROS 2 params file")
+    sim.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="override a parameter, e.g. -p shaper.type=zvd (repeatable)",
+    )
+    sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    sim.add_argument(
+        "--plot", metavar="PNG", help="write the tracking-error and effort figure here"
+    )
+    sim.add_argument(
+        "--settle-s",
+        type=float,
+        default=None,
+        help="wait after the shaper before the residual window",
+    )
+    sim.set_defaults(handler=_cmd_simulate)
+
+    shp = sub.add_parser(
+        "shaper",
+        help="design a shaper and print its impulses",
+        description="Design an input shaper for one mode and print its impulse sequence.",
+    )
+    shp.add_argument("type", help="zv, zvd, zvdd, zvdn, mzv, ei, ei2, ei3 or none")
+    shp.add_argument("--wn", type=float, required=True, help="natural frequency [rad/s]")
+    shp.add_argument("--zeta", type=float, required=True, help="damping ratio")
+    shp.add_argument(
+        "--tolerance", type=float, default=0.05, help="EI vibration tolerance (default 0.05)"
+    )
+    shp.add_argument("--order", type=int, default=None, help="derivative constraints of zvdn")
+    shp.add_argument(
+        "--dt", type=float, default=None, help="also show the realisation at this sample period [s]"
+    )
+    shp.add_argument(
+        "--band-tolerance", type=float, default=0.05, help="V level of the insensitivity band"
+    )
+    shp.add_argument(
+        "--json", action="store_true", help='print {"amplitudes": [...], "times": [...]}'
+    )
+    shp.set_defaults(handler=_cmd_shaper)
+
+    prm = sub.add_parser("params", help="list every node parameter with unit, default and meaning")
+    prm.add_argument("node", nargs="?", help="only this node")
+    prm.set_defaults(handler=_cmd_params)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `shaped-control` and `python -m shaped_control`."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "settle_s", 0.0) is None:
+        from shaped_control.core.metrics import DEFAULT_SETTLE_S
+
+        args.settle_s = DEFAULT_SETTLE_S
+    try:
+        return int(args.handler(args))
+    except ShapedControlError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,94 @@
+"""Reports of runs: the side-by-side summary table and the paper-style PNG figures.
+
+Both take named RunSignals/Metrics, whether they come from the simulator, the live graph
+or a bag, so every command shows results the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from shaped_control.core.metrics import Metrics, RunSignals
+
+#: Rows of the summary table: (label, unit, getter).
+_ROWS = (
+    ("m1 rms error", "mm", lambda m: 1e3 * m.m1.rms_error),
+    ("m1 max error", "mm", lambda m: 1e3 * m.m1.max_error),
+    ("m2 rms error", "mm", lambda m: 1e3 * m.m2.rms_error),
+    ("m2 max error", "mm", lambda m: 1e3 * m.m2.max_error),
+    ("m2 residual vibration |x2-x1|", "mm", lambda m: 1e3 * m.residual.residual_vibration),
+    ("m2 residual |x2-target|", "mm", lambda m: 1e3 * m.residual.residual_deviation),
+    ("peak |u|", "N", lambda m: m.effort.peak),
+    ("saturated", "%", lambda m: 100.0 * m.effort.saturated_fraction),
+)
+
+
+def summary_table(results: Mapping[str, Metrics]) -> str:
+    """A plain-text table: one column per run, one row per metric."""
+    names = list(results)
+    label_width = max(len(f"{label} [{unit}]") for label, unit, _ in _ROWS)
+    widths = [max(10, len(name)) for name in names]
+    header = (
+        " " * label_width + "  " + "  ".join(n.rjust(w) for n, w in zip(names, widths, strict=True))
+    )
+    lines = [header, "-" * len(header)]
+    for label, unit, get in _ROWS:
+        cells = [f"{get(results[n]):.3f}".rjust(w) for n, w in zip(names, widths, strict=True)]
+        lines.append(f"{label} [{unit}]".ljust(label_width) + "  " + "  ".join(cells))
+    return "\n".join(lines)
+
+
+def plot_run(signals: RunSignals, title: str, path: Path) -> Path:
+    """Figure like the paper's Figs. 6-9: tracking error of m1 and m2, and the effort."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_err, ax_u) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    t = np.asarray(signals.t_s)
+    ax_err.plot(t, 1e3 * (signals.x1 - signals.raw_pos), label="m1: x1 - xd")
+    ax_err.plot(t, 1e3 * (signals.x2 - signals.raw_pos), label="m2: x2 - xd")
+    ax_err.set_ylabel("tracking error [mm]")
+    ax_err.set_title(title)
+    ax_err.grid(True, alpha=0.3)
+    ax_err.legend(loc="upper right")
+    ax_u.plot(t, signals.effort_n, color="tab:red", linewidth=0.8)
+    ax_u.axhline(signals.umax_n, color="k", linestyle="--", linewidth=0.8)
+    ax_u.axhline(-signals.umax_n, color="k", linestyle="--", linewidth=0.8)
+    ax_u.set_ylabel("actuator effort [N]")
+    ax_u.set_xlabel("time [s]")
+    ax_u.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_comparison(runs: Mapping[str, RunSignals], path: Path) -> Path:
+    """All runs' error of m2 (the hidden mode) and effort on shared axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_m1, ax_m2, ax_u) = plt.subplots(
+        3, 1, figsize=(9, 8), sharex=True, constrained_layout=True
+    )
+    for name, s in runs.items():
+        ax_m1.plot(s.t_s, 1e3 * (s.x1 - s.raw_pos), label=name, linewidth=0.9)
+        ax_m2.plot(s.t_s, 1e3 * (s.x2 - s.raw_pos), label=name, linewidth=0.9)
+        ax_u.plot(s.t_s, s.effort_n, label=name, linewidth=0.7)
+    ax_m1.set_ylabel("m1 error [mm]")
+    ax_m2.set_ylabel("m2 error [mm]")
+    ax_u.set_ylabel("effort [N]")
+    ax_u.set_xlabel("time [s]")
+    for ax in (ax_m1, ax_m2, ax_u):
+        ax.grid(True, alpha=0.3)
+    ax_m1.legend(loc="upper right", fontsize="small")
+    ax_m1.set_title("Tracking error against the unshaped reference, and actuator effort")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

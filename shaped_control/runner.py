@@ -1,0 +1,85 @@
+"""The main job: run scenarios, write a run folder with bags, metrics, plots and a summary.
+
+A run folder ``runs/<UTC time>-<label>/`` holds one sub-folder per scenario (its MCAP bag
+when run over the graph, ``metrics.json`` and a PNG figure), plus ``summary.txt``,
+``summary.json`` and ``comparison.png`` for all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import simulate
+from shaped_control.report import plot_comparison, plot_run, summary_table
+
+#: The paper's four cases: feedback alone, and feedback with its shaper.
+PAPER_SCENARIOS = ("pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd")
+
+
+def new_run_folder(parent: Path, label: str) -> Path:
+    """A fresh, clearly named folder for one run (UTC time, never reused)."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    folder = parent / f"{stamp}-{label}"
+    suffix = 1
+    while folder.exists():
+        suffix += 1
+        folder = parent / f"{stamp}-{label}-{suffix}"
+    folder.mkdir(parents=True)
+    return folder
+
+
+def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
+    from shaped_control.nodes.graph import run_scenario_recorded
+
+    return run_scenario_recorded(scenario_file, folder)
+
+
+def run_main_job(args: argparse.Namespace) -> int:
+    """Handler of `shaped-control run`."""
+    from shaped_control.cli import _scenario_path, load_sections
+
+    names = list(args.scenarios) or list(PAPER_SCENARIOS)
+    label = "paper" if not args.scenarios else "-".join(Path(n).stem for n in names)[:60]
+    folder = new_run_folder(Path(args.out), label + ("-offline" if args.offline else ""))
+    how = "offline simulator" if args.offline else "ROS 2 node graph (lockstep, recorded to MCAP)"
+    print(f"run folder: {folder}\nengine: {how}", file=sys.stderr)
+    metrics: dict[str, Metrics] = {}
+    signals: dict[str, RunSignals] = {}
+    for index, name in enumerate(names, start=1):
+        path = _scenario_path(name)
+        stem = path.stem
+        sub = folder / stem
+        sub.mkdir()
+        scenario = Scenario.from_params(load_sections(str(path), []))
+        started = time.monotonic()
+        print(
+            f"[{index}/{len(names)}] {stem}: {scenario.n_steps} steps ...",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+        run = simulate(scenario).signals() if args.offline else _signals_graph(path, sub)
+        elapsed = time.monotonic() - started
+        print(f" done in {elapsed:.1f} s", file=sys.stderr)
+        result = compute_metrics(run, settle_s=args.settle_s)
+        metrics[stem], signals[stem] = result, run
+        (sub / "metrics.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+        plot_run(run, stem, sub / f"{stem}.png")
+    table = summary_table(metrics)
+    (folder / "summary.txt").write_text(table + "\n")
+    as_json = {name: m.to_dict() for name, m in metrics.items()}
+    (folder / "summary.json").write_text(json.dumps(as_json, indent=2) + "\n")
+    plot_comparison(signals, folder / "comparison.png")
+    if args.json:
+        print(json.dumps(as_json, indent=2))
+    else:
+        print(table)
+        print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
+    return 0

@@ -1,0 +1,72 @@
+import pytest
+
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import NODES, PARAMETERS, node_parameters, resolve
+
+
+def test_every_parameter_has_a_description_and_a_valid_default():
+    for spec in PARAMETERS:
+        assert spec.description.endswith(".") or spec.description.endswith(")")
+        assert spec.coerce(spec.default) == spec.default
+
+
+def test_defaults_are_the_paper_pid_zv_scenario():
+    values = resolve({})
+    assert values["controller"]["type"] == "pid"
+    assert (values["controller"]["kp"], values["controller"]["kd"], values["controller"]["ki"]) == (
+        238,
+        28,
+        186,
+    )
+    assert values["shaper"]["type"] == "zv"
+    assert values["plant"]["m1_kg"] == 5.0
+
+
+def test_integers_for_floats_are_accepted_and_wildcard_applies_to_all():
+    values = resolve(
+        {
+            "/**": {"ros__parameters": {"control_period_s": 0.002}},
+            "controller": {"ros__parameters": {"kp": 5}},
+        }
+    )
+    assert values["controller"]["kp"] == 5.0
+    assert isinstance(values["controller"]["kp"], float)
+    assert all(values[node]["control_period_s"] == 0.002 for node in NODES)
+
+
+@pytest.mark.parametrize(
+    ("sections", "message"),
+    [
+        (
+            {"controller": {"ros__parameters": {"kp": "fast"}}},
+            r"controller.kp='fast' is not a number",
+        ),
+        (
+            {"controller": {"ros__parameters": {"kpp": 1.0}}},
+            r"controller.kpp is not a parameter of controller",
+        ),
+        ({"shaper": {"ros__parameters": {"zeta": 1.5}}}, r"shaper.zeta=1.5 is out of range"),
+        (
+            {"shaper": {"ros__parameters": {"type": "zz"}}},
+            r"shaper.type='zz' is not a known choice",
+        ),
+        (
+            {"plant": {"ros__parameters": {"substeps": 1.5}}},
+            r"plant.substeps=1.5 is not an integer",
+        ),
+        ({"plnt": {}}, r"section 'plnt' is not a node of the graph"),
+        ({"plant": {"ros__parameters": {"m1_kg": float("nan")}}}, r"plant.m1_kg=nan is not finite"),
+        (
+            {"controller": {"ros__parameters": {"smc_m1_bounds_kg": [2.0]}}},
+            r"has 1 values: expected 2",
+        ),
+    ],
+)
+def test_bad_values_name_node_and_parameter(sections, message):
+    with pytest.raises(ConfigError, match=message):
+        resolve(sections)
+
+
+def test_node_parameters_rejects_unknown_node():
+    with pytest.raises(ConfigError, match=r"node='recorder' is not a node of the graph"):
+        node_parameters("recorder")

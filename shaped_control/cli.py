@@ -98,10 +98,10 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
     for i, (t, a) in enumerate(zip(shaper.times_s, shaper.amplitudes, strict=True), start=1):
         print(f"{i:>8}  {t:>10.4f}  {a:>10.4f}")
     print(f"duration {shaper.duration_s:.4f} s")
-    band = insensitivity_band(shaper, args.zeta, tolerance=args.band_tolerance)
+    band = insensitivity_band(shaper, args.band_tolerance)
     print(
         f"insensitivity at V <= {100 * args.band_tolerance:g}%: "
-        f"{band.low:.3f} .. {band.high:.3f} of wn (width {band.width:.3f})"
+        f"{band.low_ratio:.3f} .. {band.high_ratio:.3f} of wn (width {band.width:.3f})"
     )
     if "discrete" in out:
         d = out["discrete"]

@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.metrics import RunSignals, compute_metrics
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import simulate, simulate_batch
+
+
+def scenario(controller="pid", shaper="zv", **plant):
+    return Scenario.from_params(
+        {
+            "controller": {"ros__parameters": {"type": controller}},
+            "shaper": {"ros__parameters": {"type": shaper}},
+            "plant": {"ros__parameters": plant},
+        }
+    )
+
+
+@pytest.mark.parametrize(("controller", "shaper"), [("pid", "zv"), ("smc", "zvd")])
+def test_the_papers_conclusion_holds(controller, shaper):
+    """With the paper's shaper the hidden mode's residual vibration drops by >= 80%."""
+    unshaped = compute_metrics(simulate(scenario(controller, "none")).signals())
+    shaped = compute_metrics(simulate(scenario(controller, shaper)).signals())
+    reduction = 1.0 - shaped.residual.residual_vibration / unshaped.residual.residual_vibration
+    assert reduction >= 0.80, f"{controller}+{shaper}: residual vibration only {reduction:.0%} smaller"
+    assert shaped.residual.residual_deviation < unshaped.residual.residual_deviation
+    for metrics in (unshaped, shaped):
+        assert metrics.effort.peak <= 75.0
+    # the feedback tracks the measured mass well either way: the shaper is what helps m2
+    assert unshaped.m1.max_error < unshaped.m2.max_error
+
+
+def test_smc_is_robust_over_table_ii():
+    """Figs. 10-11: SMC+ZVD with m1 and k1 at the ends of their ranges still tracks."""
+    nominal = compute_metrics(simulate(scenario("smc", "zvd")).signals())
+    for plant in ({"m1_kg": 2.0}, {"m1_kg": 8.0}, {"k1_n_m": 1.0}, {"k1_n_m": 10.0}):
+        varied = compute_metrics(simulate(scenario("smc", "zvd", **plant)).signals())
+        assert varied.m1.rms_error == pytest.approx(nominal.m1.rms_error, rel=0.05), plant
+        assert varied.residual.residual_vibration < 0.01, plant
+
+
+def test_batch_equals_single_runs():
+    runs = [scenario("smc", "zvd", m1_kg=m1) for m1 in (2.0, 5.0, 8.0)]
+    batched = simulate_batch(runs)
+    for run, result in zip(runs, batched, strict=True):
+        single = simulate(run)
+        np.testing.assert_allclose(result.state, single.state, atol=1e-12)
+        np.testing.assert_allclose(result.effort_n, single.effort_n, atol=1e-9)
+
+
+def test_lockstep_order_effort_answers_the_state_it_saw():
+    result = simulate(scenario(), n_steps=50)
+    assert result.t_s[1] == pytest.approx(0.001)
+    np.testing.assert_array_equal(result.measured, result.state[:, :2])
+    assert np.all(np.abs(result.effort_n) <= 75.0)
+
+
+def test_batch_mismatch_is_refused():
+    with pytest.raises(ConfigError, match="mix PID and SMC"):
+        simulate_batch([scenario("pid"), scenario("smc")])
+    with pytest.raises(ConfigError, match="scenarios is empty"):
+        simulate_batch([])
+
+
+def test_metrics_window_is_found_in_the_references():
+    result = simulate(scenario("pid", "zv"))
+    metrics = compute_metrics(result.signals(), settle_s=0.0)
+    start, end = metrics.residual.window_s
+    assert start == pytest.approx(1.5 + 0.3146, abs=2e-3)  # arrival + ZV duration
+    assert end == pytest.approx(4.5)
+
+
+def test_metrics_refuse_a_reference_that_never_moves():
+    t = np.arange(10) * 0.1
+    flat = np.zeros(10)
+    with pytest.raises(ConfigError, match="never leaves its start"):
+        compute_metrics(RunSignals(t, flat, flat, flat, flat, flat, 75.0))

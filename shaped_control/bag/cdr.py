@@ -1,0 +1,112 @@
+"""Decode the few CDR messages the analysis needs, straight from the recorded bytes.
+
+Analysis reads tens of thousands of messages per bag; decoding them here, with numpy views
+on the buffer and no rclpy, keeps ``shaped-control analyze`` fast and usable on a machine
+without ROS. Layout: XCDR1 (the 4-byte encapsulation header, then fields aligned to their
+size relative to the end of that header), little or big endian as the header says.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple
+
+import numpy as np
+
+from shaped_control.core.errors import BagError
+
+_HEADER_SIZE = 4
+_ENDIANNESS = {0x00: ">", 0x01: "<"}  # CDR_BE, CDR_LE (second byte of the header)
+
+
+class StampedJoints(NamedTuple):
+    """What the analysis takes from a JointState or a one-point JointTrajectory."""
+
+    stamp_ns: int
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray  # JointTrajectory only (empty for JointState)
+    effort: np.ndarray
+
+
+class _Cursor:
+    """Reads aligned CDR primitives from a buffer."""
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < _HEADER_SIZE or data[1] not in _ENDIANNESS:
+            raise BagError("message is not CDR: bad encapsulation header")
+        self.data = memoryview(data)
+        self.order = _ENDIANNESS[data[1]]
+        self.offset = _HEADER_SIZE
+
+    def _align(self, size: int) -> None:
+        body = self.offset - _HEADER_SIZE
+        self.offset += (-body) % size
+
+    def uint32(self) -> int:
+        self._align(4)
+        (value,) = struct.unpack_from(self.order + "I", self.data, self.offset)
+        self.offset += 4
+        return value
+
+    def int32(self) -> int:
+        self._align(4)
+        (value,) = struct.unpack_from(self.order + "i", self.data, self.offset)
+        self.offset += 4
+        return value
+
+    def string(self) -> str:
+        length = self.uint32()
+        raw = bytes(self.data[self.offset : self.offset + length])
+        if length == 0 or len(raw) != length:
+            raise BagError("message is truncated or not CDR: bad string")
+        self.offset += length
+        return raw[:-1].decode("utf-8")
+
+    def strings(self) -> tuple[str, ...]:
+        return tuple(self.string() for _ in range(self.uint32()))
+
+    def float64s(self) -> np.ndarray:
+        count = self.uint32()
+        if count:
+            self._align(8)
+        end = self.offset + 8 * count
+        if end > len(self.data):
+            raise BagError("message is truncated or not CDR: array runs past the end")
+        values = np.frombuffer(self.data, dtype=self.order + "f8", count=count, offset=self.offset)
+        self.offset = end
+        return values.astype(float)
+
+    def stamp_ns(self) -> int:
+        seconds = self.int32()
+        return seconds * 1_000_000_000 + self.uint32()
+
+
+def decode_joint_state(data: bytes) -> StampedJoints:
+    """sensor_msgs/msg/JointState: header, name[], position[], velocity[], effort[]."""
+    try:
+        cursor = _Cursor(data)
+        stamp = cursor.stamp_ns()
+        cursor.string()  # frame_id
+        names = cursor.strings()
+        position, velocity, effort = cursor.float64s(), cursor.float64s(), cursor.float64s()
+    except struct.error:
+        raise BagError("JointState message is truncated") from None
+    return StampedJoints(stamp, names, position, velocity, np.empty(0), effort)
+
+
+def decode_joint_trajectory_point(data: bytes) -> StampedJoints:
+    """trajectory_msgs/msg/JointTrajectory with one point: its header stamp and that point."""
+    try:
+        cursor = _Cursor(data)
+        stamp = cursor.stamp_ns()
+        cursor.string()  # frame_id
+        names = cursor.strings()
+        if cursor.uint32() < 1:
+            raise BagError("JointTrajectory message has no point")
+        position, velocity = cursor.float64s(), cursor.float64s()
+        acceleration, effort = cursor.float64s(), cursor.float64s()
+    except struct.error:
+        raise BagError("JointTrajectory message is truncated") from None
+    return StampedJoints(stamp, names, position, velocity, acceleration, effort)

@@ -9,6 +9,7 @@ PACKAGE = "shaped_control"
 # Each ROS executable: `ros2 run shaped_control <name>` finds it in lib/shaped_control/.
 EXECUTABLES = {
     "shaped-control": "shaped_control.cli:main",
+    "recorder": "shaped_control.nodes.recorder:main",
 }
 
 setup(

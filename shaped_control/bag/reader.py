@@ -1,0 +1,324 @@
+"""Read a recorded run: topics, counts, raw CDR messages, decoded messages and metadata.
+
+A bag is a rosbag2 directory (``metadata.yaml`` and numbered ``.mcap`` files) or a
+single ``.mcap`` file. A file whose writer was killed has no summary: it is scanned up
+to its last complete chunk, with a :class:`TruncatedBagWarning`. Every failure to read
+is a :class:`~shaped_control.core.errors.BagError` whose message names the file.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+import warnings
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import yaml
+import zstandard
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from shaped_control.bag import schemas
+from shaped_control.bag.writer import OfferedQos, qos_from_yaml
+from shaped_control.core.errors import BagError
+
+__all__ = ["BagReader", "RawMessage", "TopicInfo", "TruncatedBagWarning", "open_bag"]
+
+_READ_ERRORS = (
+    McapError, struct.error, EOFError, ValueError, KeyError, IndexError, RuntimeError,
+    zstandard.ZstdError,
+)  # fmt: skip
+_FILE_INDEX = re.compile(r"_(\d+)\.mcap$")
+
+
+class TruncatedBagWarning(UserWarning):
+    """A bag file was never finished; it is read up to its last complete chunk."""
+
+
+class TopicInfo(NamedTuple):
+    """One recorded topic."""
+
+    type_name: str  # pkg/msg/Type
+    count: int
+    offered_qos: tuple[OfferedQos, ...]
+    type_hash: str  # RIHS01_...
+    definition: str  # complete ros2msg text
+
+
+class RawMessage(NamedTuple):
+    """One recorded message, still CDR bytes."""
+
+    topic: str
+    type_name: str
+    data: bytes
+    log_time_ns: int  # receive time
+    publish_time_ns: int  # stamp (source) time
+
+
+@dataclass
+class _FileIndex:
+    """What one MCAP file holds, from its summary or from a scan."""
+
+    path: Path
+    truncated: bool
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    counts: dict[int, int] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    start_ns: int = 0
+    end_ns: int = 0
+
+
+@contextmanager
+def _translated(path: Path, action: str) -> Iterator[None]:
+    """Turn a low-level read failure into one BagError sentence."""
+    try:
+        yield
+    except OSError as exc:
+        raise BagError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except _READ_ERRORS as exc:
+        raise BagError(f"{path} is corrupt: {action} failed ({exc})") from None
+
+
+def _check_header(path: Path, header: Header) -> None:
+    if header.profile != "ros2":
+        raise BagError(
+            f"{path} is an MCAP file with profile {header.profile!r}, not a ROS 2 bag: "
+            "expected profile 'ros2'"
+        )
+
+
+def _check_magic(path: Path) -> None:
+    with path.open("rb") as stream:
+        head = stream.read(8)
+    if not head:
+        raise BagError(f"{path} is empty: expected an MCAP file")
+    if head != b"\x89MCAP0\r\n":
+        raise BagError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
+
+
+def _summary_index(path: Path) -> _FileIndex | None:
+    """Index a finished file from its summary; None if it has no valid footer and summary."""
+    with path.open("rb") as stream:
+        reader = SeekingReader(stream, validate_crcs=True)
+        with _translated(path, "reading the header"):
+            _check_header(path, reader.get_header())
+        try:
+            summary = reader.get_summary()
+        except _READ_ERRORS:
+            return None
+        if summary is None or summary.statistics is None:
+            return None
+        with _translated(path, "reading the metadata"):
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    stats = summary.statistics
+    return _FileIndex(
+        path=path,
+        truncated=False,
+        schemas=dict(summary.schemas),
+        channels=dict(summary.channels),
+        counts=dict(stats.channel_message_counts),
+        metadata=metadata,
+        start_ns=stats.message_start_time,
+        end_ns=stats.message_end_time,
+    )
+
+
+def _scan(path: Path) -> Iterator[Header | Schema | Channel | Message | Metadata]:
+    """Yield the records of a file in order, stopping quietly at the first incomplete one."""
+    with path.open("rb") as stream:
+        records = StreamReader(stream, validate_crcs=True).records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return
+            except _READ_ERRORS:
+                return
+            if isinstance(record, Header | Schema | Channel | Message | Metadata):
+                yield record
+
+
+def _scan_index(path: Path) -> _FileIndex:
+    """Index an unfinished file by reading it up to its last complete chunk."""
+    index = _FileIndex(path=path, truncated=True, start_ns=2**63 - 1)
+    for record in _scan(path):
+        if isinstance(record, Header):
+            _check_header(path, record)
+        elif isinstance(record, Schema):
+            index.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            index.channels[record.id] = record
+        elif isinstance(record, Metadata):
+            index.metadata[record.name] = dict(record.metadata)
+        else:
+            index.counts[record.channel_id] = index.counts.get(record.channel_id, 0) + 1
+            index.start_ns = min(index.start_ns, record.log_time)
+            index.end_ns = max(index.end_ns, record.log_time)
+    if not index.counts:
+        index.start_ns = 0
+    return index
+
+
+def _index_file(path: Path) -> _FileIndex:
+    _check_magic(path)
+    index = _summary_index(path)
+    if index is None:
+        index = _scan_index(path)
+        warnings.warn(
+            f"{path} was never finished (recorder killed?): read up to its last complete "
+            f"chunk, {sum(index.counts.values())} messages",
+            TruncatedBagWarning,
+            stacklevel=4,
+        )
+    return index
+
+
+def _bag_files(path: Path) -> list[Path]:
+    """The MCAP files of a bag directory, in order (metadata.yaml first, else by index)."""
+    listed = path / "metadata.yaml"
+    if listed.is_file():
+        try:
+            info = yaml.safe_load(listed.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+            files = [path / Path(name).name for name in info["relative_file_paths"]]
+        except (yaml.YAMLError, TypeError, KeyError) as exc:
+            raise BagError(f"{listed} is not rosbag2 metadata: {exc}") from None
+        if all(f.is_file() for f in files) and files:
+            return files
+    files = sorted(
+        path.glob("*.mcap"),
+        key=lambda f: (int(m[1]) if (m := _FILE_INDEX.search(f.name)) else -1, f.name),
+    )
+    if not files:
+        raise BagError(f"bag directory {path} holds no .mcap file")
+    return files
+
+
+class BagReader:
+    """A recorded run, opened with :func:`open_bag`; nothing stays open between calls."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise BagError(f"bag {self.path} does not exist")
+        self.files = _bag_files(self.path) if self.path.is_dir() else [self.path]
+        with _translated(self.path, "opening"):
+            self._indexes = [_index_file(f) for f in self.files]
+
+    @property
+    def truncated(self) -> bool:
+        """True if some file was never finished and was read up to its last complete chunk."""
+        return any(index.truncated for index in self._indexes)
+
+    @property
+    def message_count(self) -> int:
+        """All messages in the bag."""
+        return sum(sum(index.counts.values()) for index in self._indexes)
+
+    @property
+    def time_range_ns(self) -> tuple[int, int]:
+        """First and last log (receive) time, ns; (0, 0) for an empty bag."""
+        used = [index for index in self._indexes if index.counts]
+        if not used:
+            return (0, 0)
+        return (min(i.start_ns for i in used), max(i.end_ns for i in used))
+
+    def topics(self) -> dict[str, TopicInfo]:
+        """Every recorded topic with its type, message count, offered QoS and hash."""
+        found: dict[str, TopicInfo] = {}
+        for index in self._indexes:
+            for channel_id, channel in index.channels.items():
+                count = index.counts.get(channel_id, 0)
+                if channel.topic in found:
+                    previous = found[channel.topic]
+                    found[channel.topic] = previous._replace(count=previous.count + count)
+                    continue
+                schema = index.schemas.get(channel.schema_id)
+                if schema is None or channel.message_encoding != "cdr":
+                    raise BagError(
+                        f"{index.path}: topic {channel.topic} has no ros2msg schema or is not CDR"
+                    )
+                found[channel.topic] = TopicInfo(
+                    type_name=schema.name,
+                    count=count,
+                    offered_qos=qos_from_yaml(channel.metadata.get("offered_qos_profiles", "")),
+                    type_hash=channel.metadata.get("topic_type_hash", ""),
+                    definition=schema.data.decode("utf-8", errors="replace"),
+                )
+        return found
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """The MCAP metadata records by name (the last file's wins on a repeated name)."""
+        merged: dict[str, dict[str, str]] = {}
+        for index in self._indexes:
+            merged.update(index.metadata)
+        return merged
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+        """Yield the raw messages of ``topics`` (all if None), file by file in log-time order."""
+        wanted = None if topics is None else set(topics)
+        if wanted is not None and (unknown := wanted - self.topics().keys()):
+            raise BagError(f"topics {sorted(unknown)} are not in bag {self.path}")
+        for index in self._indexes:
+            yield from self._file_messages(index, wanted)
+
+    def decoded(self, topic: str) -> Iterator[tuple[int, Any]]:
+        """Yield ``(log_time_ns, message)`` for ``topic``, deserialised to the rclpy class."""
+        from rclpy.serialization import deserialize_message
+
+        info = self.topics().get(topic)
+        if info is None:
+            raise BagError(f"topic {topic} is not in bag {self.path}")
+        message_class = schemas.message_class(info.type_name)
+        for raw in self.messages([topic]):
+            yield raw.log_time_ns, deserialize_message(raw.data, message_class)
+
+    def _file_messages(self, index: _FileIndex, wanted: set[str] | None) -> Iterator[RawMessage]:
+        channels = {
+            cid: (ch.topic, index.schemas[ch.schema_id].name)
+            for cid, ch in index.channels.items()
+            if wanted is None or ch.topic in wanted
+        }
+        if not channels:
+            return
+        if index.truncated:
+            messages: Iterable[Message] = (
+                r for r in _scan(index.path) if isinstance(r, Message)
+            )
+            for message in messages:
+                if message.channel_id in channels:
+                    yield _raw(channels[message.channel_id], message)
+            return
+        with index.path.open("rb") as stream, _translated(index.path, "reading messages"):
+            reader = SeekingReader(stream, validate_crcs=True)
+            topics = sorted({topic for topic, _ in channels.values()})
+            for _, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+                yield _raw(channels[channel.id], message)
+
+
+def _raw(channel: tuple[str, str], message: Message) -> RawMessage:
+    return RawMessage(
+        topic=channel[0],
+        type_name=channel[1],
+        data=message.data,
+        log_time_ns=message.log_time,
+        publish_time_ns=message.publish_time,
+    )
+
+
+def open_bag(path: str | Path) -> BagReader:
+    """Open a bag directory or a single ``.mcap`` file for reading.
+
+    Raises
+    ------
+    BagError
+        If the path does not exist, is not a ROS 2 MCAP bag, or is corrupt.
+
+    """
+    return BagReader(path)

@@ -1,0 +1,415 @@
+"""A rosbag2-compatible MCAP writer: one run is a bag directory of numbered MCAP files.
+
+The layout is the one ``ros2 bag record -s mcap`` makes for Jazzy: ``<bag>/<bag>_0.mcap``
+(``_1``, ``_2``, ... after a split) and ``<bag>/metadata.yaml`` (version 9), profile
+``ros2``, ``ros2msg`` schemas named ``pkg/msg/Type``, ``cdr`` messages, and channel
+metadata ``offered_qos_profiles`` and ``topic_type_hash``. Messages are chunked, indexed
+and summarised; every finished chunk is handed to the OS at once, so a killed process
+leaves a file that is readable up to its last chunk.
+"""
+
+from __future__ import annotations
+
+import enum
+import threading
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import BinaryIO, NamedTuple
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from shaped_control import __version__
+from shaped_control.bag import schemas
+from shaped_control.core.errors import BagError
+
+__all__ = ["BagWriter", "Compression", "OfferedQos", "qos_from_yaml", "qos_to_yaml"]
+
+INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE
+METADATA_VERSION = 9  # rosbag2 metadata.yaml version written by Jazzy
+LIBRARY = f"shaped_control/{__version__}"
+
+
+class Compression(enum.Enum):
+    """Compression of each MCAP chunk."""
+
+    NONE = "none"
+    ZSTD = "zstd"
+    LZ4 = "lz4"
+
+
+_MCAP_COMPRESSION = {
+    Compression.NONE: CompressionType.NONE,
+    Compression.ZSTD: CompressionType.ZSTD,
+    Compression.LZ4: CompressionType.LZ4,
+}
+
+
+@dataclass(frozen=True)
+class OfferedQos:
+    """One publisher's offered QoS as rosbag2 records it; policy names in lower case."""
+
+    history: str = "unknown"
+    depth: int = 0
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    deadline_ns: int = INFINITE_NS
+    lifespan_ns: int = INFINITE_NS
+    liveliness: str = "automatic"
+    liveliness_lease_duration_ns: int = INFINITE_NS
+    avoid_ros_namespace_conventions: bool = False
+
+    def to_dict(self) -> dict[str, object]:
+        """Return the rosbag2 (version 9) mapping, durations as ``{sec, nsec}``."""
+        out: dict[str, object] = {}
+        for key, value in asdict(self).items():
+            if key.endswith("_ns"):
+                sec, nsec = divmod(int(value), 1_000_000_000)
+                out[key[:-3]] = {"sec": sec, "nsec": nsec}
+            else:
+                out[key] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object]) -> OfferedQos:
+        """Build from a rosbag2 version 9 mapping; missing keys take the defaults."""
+        values: dict[str, object] = {}
+        for key, default in asdict(cls()).items():
+            raw = data.get(key.removesuffix("_ns"), default)
+            if isinstance(raw, Mapping):
+                raw = int(raw["sec"]) * 1_000_000_000 + int(raw["nsec"])
+            values[key] = str(raw).lower() if isinstance(default, str) else type(default)(raw)
+        return cls(**values)  # type: ignore[arg-type]
+
+
+def qos_to_yaml(profiles: Sequence[OfferedQos]) -> str:
+    """Return the ``offered_qos_profiles`` YAML text that rosbag2 stores per channel."""
+    if not profiles:
+        return "[]"
+    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False).strip()
+
+
+def qos_from_yaml(text: str) -> tuple[OfferedQos, ...]:
+    """Parse ``offered_qos_profiles`` YAML text; an empty text gives no profiles."""
+    try:
+        items = yaml.safe_load(text) if text.strip() else []
+        return tuple(OfferedQos.from_dict(item) for item in items or [])
+    except (yaml.YAMLError, TypeError, ValueError, AttributeError) as exc:
+        raise BagError(f"offered_qos_profiles is not valid rosbag2 QoS YAML: {exc}") from None
+
+
+@dataclass(frozen=True)
+class _Topic:
+    type_name: str
+    qos_yaml: str
+    type_hash: str
+
+
+class _FileInfo(NamedTuple):
+    """A finished file, as metadata.yaml lists it."""
+
+    path: str
+    start_ns: int
+    duration_ns: int
+    count: int
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "path": self.path,
+            "starting_time": {"nanoseconds_since_epoch": self.start_ns},
+            "duration": {"nanoseconds": self.duration_ns},
+            "message_count": self.count,
+        }
+
+
+class _File:
+    """One open MCAP file of the bag."""
+
+    def __init__(self, path: Path, compression: Compression, chunk_size_bytes: int) -> None:
+        self.path = path
+        self.stream: BinaryIO = path.open("xb")
+        self.mcap = Writer(
+            self.stream, chunk_size=chunk_size_bytes, compression=_MCAP_COMPRESSION[compression]
+        )
+        self.mcap.start(profile="ros2", library=LIBRARY)
+        self.schema_ids: dict[str, int] = {}
+        self.channel_ids: dict[str, int] = {}
+        self.count = 0
+        self.start_ns = 0
+        self.end_ns = 0
+
+    def add_topic(self, topic: str, info: _Topic) -> None:
+        if info.type_name not in self.schema_ids:
+            definition = schemas.message_definition(info.type_name).encode()
+            self.schema_ids[info.type_name] = self.mcap.register_schema(
+                info.type_name, "ros2msg", definition
+            )
+        self.channel_ids[topic] = self.mcap.register_channel(
+            topic,
+            "cdr",
+            self.schema_ids[info.type_name],
+            {"offered_qos_profiles": info.qos_yaml, "topic_type_hash": info.type_hash},
+        )
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        if self.count == 0:
+            self.start_ns = log_time_ns
+        self.start_ns = min(self.start_ns, log_time_ns)
+        self.end_ns = max(self.end_ns, log_time_ns)
+        self.count += 1
+        self.mcap.add_message(
+            self.channel_ids[topic], log_time_ns, data, publish_time_ns, sequence=self.count
+        )
+        self.stream.flush()  # a finished chunk reaches the OS now: it survives SIGKILL
+
+    def finish(self) -> None:
+        self.mcap.finish()
+        self.stream.close()
+
+
+class BagWriter:
+    """Write a run as a rosbag2 bag directory of MCAP files; use as a context manager.
+
+    Parameters
+    ----------
+    bag_dir
+        The bag directory to create; it must not exist or be empty. Files are named
+        ``<bag_dir.name>_<index>.mcap``.
+    compression
+        Chunk compression (``none``, ``zstd`` or ``lz4``).
+    split_size_bytes, split_duration_ns
+        Start a new file when the current one reaches this size (bytes, checked at chunk
+        boundaries) or spans this log-time duration (ns); 0 disables.
+    chunk_size_bytes
+        Uncompressed size at which a chunk is finished.
+
+    """
+
+    def __init__(
+        self,
+        bag_dir: str | Path,
+        *,
+        compression: Compression | str = Compression.NONE,
+        split_size_bytes: int = 0,
+        split_duration_ns: int = 0,
+        chunk_size_bytes: int = 1 << 20,
+    ) -> None:
+        self.bag_dir = Path(bag_dir)
+        try:
+            self._compression = Compression(compression)
+        except ValueError:
+            choices = ", ".join(c.value for c in Compression)
+            raise BagError(
+                f"compression={compression!r} is not a known choice: expected one of {choices}"
+            ) from None
+        if split_size_bytes < 0 or split_duration_ns < 0:
+            raise BagError("split limits must be >= 0 (0 disables splitting)")
+        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(self.bag_dir.iterdir())):
+            raise BagError(f"bag directory {self.bag_dir} already exists and is not empty")
+        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        self._split_size = split_size_bytes
+        self._split_duration = split_duration_ns
+        # Splits happen at chunk boundaries: keep chunks well below the split size.
+        self._chunk_size = (
+            min(chunk_size_bytes, max(split_size_bytes // 4, 4096))
+            if split_size_bytes
+            else chunk_size_bytes
+        )
+        self._topics: dict[str, _Topic] = {}
+        self._metadata: dict[str, dict[str, str]] = {}
+        self._counts: dict[str, int] = {}
+        self._closed_files: list[_FileInfo] = []
+        self._lock = threading.RLock()
+        self._busy = False
+        self._close_requested = False
+        self._file: _File | None = self._open_file()
+
+    @property
+    def paths(self) -> list[Path]:
+        """The MCAP files written so far, in order."""
+        done = [self.bag_dir / f.path for f in self._closed_files]
+        return done + ([self._file.path] if self._file else [])
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return dict(self._counts)
+
+    @property
+    def closed(self) -> bool:
+        """True once the bag is finished."""
+        return self._file is None
+
+    def add_topic(
+        self,
+        topic: str,
+        type_name: str,
+        *,
+        offered_qos: Sequence[OfferedQos] = (),
+        type_hash: str = "",
+    ) -> None:
+        """Register ``topic`` of ``type_name`` (pkg/msg/Type); the hash defaults to the type's."""
+        with self._operation():
+            current = self._require_open()
+            if topic in self._topics:
+                raise BagError(f"topic {topic} is already registered in {self.bag_dir}")
+            normalized = schemas.normalize_type(type_name)
+            info = _Topic(
+                normalized, qos_to_yaml(offered_qos), type_hash or schemas.type_hash(normalized)
+            )
+            schemas.message_definition(normalized)  # fail here, not at the first message
+            self._topics[topic] = info
+            self._counts[topic] = 0
+            current.add_topic(topic, info)
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Store an MCAP metadata record (string map) in this file and every later split."""
+        with self._operation():
+            record = {str(k): str(v) for k, v in data.items()}
+            self._metadata[name] = record
+            self._require_open().mcap.add_metadata(name, record)
+
+    def write(
+        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
+    ) -> None:
+        """Write one CDR message (receive time ``log_time_ns``, stamp ``publish_time_ns``)."""
+        with self._operation():
+            current = self._require_open()
+            if topic not in self._topics:
+                raise BagError(f"topic {topic} is not registered: call add_topic first")
+            if self._should_split(current, log_time_ns):
+                current = self._rotate()
+            stamp_ns = log_time_ns if publish_time_ns is None else publish_time_ns
+            current.write(topic, data, log_time_ns, stamp_ns)
+            self._counts[topic] += 1
+
+    def flush(self) -> None:
+        """Finish the chunk in progress and hand it to the OS (bounds the loss on a kill)."""
+        with self._operation():
+            if self._file is not None:
+                self._file.mcap.flush()
+
+    def close(self) -> None:
+        """Finish every file and write metadata.yaml; idempotent and safe in a signal handler.
+
+        Called from a handler that interrupted a write in the same thread, it defers the
+        close to the end of that write.
+        """
+        with self._lock:
+            if self._busy:
+                self._close_requested = True
+                return
+            self._busy = True
+            try:
+                if self._file is not None:
+                    self._finish_file()
+                    self._write_metadata_yaml()
+            finally:
+                self._busy = False
+
+    def __enter__(self) -> BagWriter:
+        """Return self; the bag is finished on exit, also after an exception."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        """Close the bag."""
+        self.close()
+
+    @contextmanager
+    def _operation(self) -> Iterator[None]:
+        """Hold the lock and mark the writer busy, so a signal handler's close waits for us."""
+        with self._lock:
+            if self._busy:
+                raise BagError(f"bag {self.bag_dir} is busy: a write re-entered the writer")
+            self._busy = True
+            try:
+                yield
+            finally:
+                self._busy = False
+            if self._close_requested:
+                self.close()
+
+    def _require_open(self) -> _File:
+        if self._file is None:
+            raise BagError(f"bag {self.bag_dir} is already closed")
+        return self._file
+
+    def _open_file(self) -> _File:
+        index = len(self._closed_files)
+        path = self.bag_dir / f"{self.bag_dir.name}_{index}.mcap"
+        opened = _File(path, self._compression, self._chunk_size)
+        for topic, info in self._topics.items():
+            opened.add_topic(topic, info)
+        for name, record in self._metadata.items():
+            opened.mcap.add_metadata(name, record)
+        return opened
+
+    def _should_split(self, current: _File, log_time_ns: int) -> bool:
+        if current.count == 0:
+            return False
+        by_time = self._split_duration and log_time_ns - current.start_ns >= self._split_duration
+        by_size = self._split_size and current.stream.tell() >= self._split_size
+        return bool(by_time or by_size)
+
+    def _rotate(self) -> _File:
+        self._finish_file()
+        self._file = self._open_file()
+        return self._file
+
+    def _finish_file(self) -> None:
+        current = self._require_open()
+        self._file = None
+        current.finish()
+        self._closed_files.append(
+            _FileInfo(
+                path=current.path.name,
+                start_ns=current.start_ns,
+                duration_ns=current.end_ns - current.start_ns,
+                count=current.count,
+            )
+        )
+
+    def _write_metadata_yaml(self) -> None:
+        files = self._closed_files
+        counted = [f for f in files if f.count]
+        start = min((f.start_ns for f in counted), default=0)
+        end = max((f.start_ns + f.duration_ns for f in counted), default=0)
+        info = {
+            "version": METADATA_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": end - start},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(self._counts.values()),
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": topic,
+                        "type": info.type_name,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": yaml.safe_load(info.qos_yaml),
+                        "type_description_hash": info.type_hash,
+                    },
+                    "message_count": self._counts[topic],
+                }
+                for topic, info in self._topics.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [f.path for f in files],
+            "files": [f.to_dict() for f in files],
+            "custom_data": {},
+            "ros_distro": "jazzy",
+        }
+        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+        temporary = self.bag_dir / "metadata.yaml.tmp"
+        temporary.write_text(text, encoding="utf-8")
+        temporary.replace(self.bag_dir / "metadata.yaml")
+

@@ -1,0 +1,316 @@
+"""The ``recorder`` node: record topics of the graph to a rosbag2 MCAP bag, bytes as they are.
+
+Subscriptions are raw (the CDR bytes with their encapsulation header, never
+re-serialised) with one-argument callbacks, which work on the EventsExecutor. Topics are
+discovered periodically; each subscription's reliability and durability match its
+publishers'. The bag is finished on ``close()``, on SIGINT and on SIGTERM.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import struct
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+
+from shaped_control import __version__
+from shaped_control.bag import schemas
+from shaped_control.bag.writer import BagWriter, OfferedQos
+from shaped_control.core.errors import (
+    BagError,
+    ConfigError,
+    ShapedControlError,
+    require_choice,
+    require_non_negative,
+    require_positive,
+)
+
+__all__ = ["Recorder", "RecorderSettings", "main"]
+
+#: Topics of the ROS infrastructure that "record everything" leaves out.
+INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """The recorder's parameters, validated."""
+
+    topics: tuple[str, ...]
+    topic_regex: str
+    output_dir: Path
+    run_name: str
+    compression: str
+    split_size_mb: float
+    split_duration_s: float
+    queue_depth: int
+    discovery_period_s: float
+    flush_period_s: float
+
+    @property
+    def bag_dir(self) -> Path:
+        """The bag directory: ``output_dir/run_name``."""
+        return self.output_dir / self.run_name
+
+    def wants(self, topic: str) -> bool:
+        """True if ``topic`` is to be recorded (everything but infrastructure if none given)."""
+        if not self.topics and not self.topic_regex:
+            return topic not in INFRASTRUCTURE_TOPICS
+        return topic in self.topics or bool(
+            self.topic_regex and re.fullmatch(self.topic_regex, topic)
+        )
+
+
+def _descriptor(description: str, *, dynamic: bool = False) -> ParameterDescriptor:
+    # Read-only: the bag is opened at start-up. Dynamic typing lets `5` stand for `5.0`.
+    return ParameterDescriptor(description=description, read_only=True, dynamic_typing=dynamic)
+
+
+_PARAMETERS: dict[str, tuple[Any, str]] = {
+    "topics": (Parameter.Type.STRING_ARRAY, "topics to record (unset: see topic_regex)"),
+    "topic_regex": ("", "record topics fully matching this regex; both empty: all topics"),
+    "output_dir": ("runs", "directory that receives the bag directory"),
+    "run_name": ("", "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)"),
+    "compression": ("none", "chunk compression: none, zstd or lz4"),
+    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never"),
+    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never"),
+    "queue_depth": (1000, "subscription history depth per topic"),
+    "discovery_period_s": (0.2, "period of the topic discovery, s"),
+    "flush_period_s": (1.0, "write the chunk in progress at least this often, s"),
+}
+
+
+def _stamp_reader(type_name: str) -> Callable[[bytes], int] | None:
+    """Return a function reading the leading stamp (ns) of this type's CDR, or None."""
+    if not schemas.has_leading_stamp(type_name):
+        return None
+
+    def stamp_ns(data: bytes) -> int:
+        order = "<" if data[1] & 1 else ">"  # encapsulation 0x0001 is little-endian CDR
+        sec, nanosec = struct.unpack_from(f"{order}iI", data, 4)
+        return sec * 1_000_000_000 + nanosec
+
+    return stamp_ns
+
+
+def _offered(info: TopicEndpointInfo) -> OfferedQos:
+    qos = info.qos_profile
+    return OfferedQos(
+        history=qos.history.name.lower(),
+        depth=qos.depth,
+        reliability=qos.reliability.name.lower(),
+        durability=qos.durability.name.lower(),
+        deadline_ns=qos.deadline.nanoseconds,
+        lifespan_ns=qos.lifespan.nanoseconds,
+        liveliness=qos.liveliness.name.lower(),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions,
+    )
+
+
+def matching_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProfile:
+    """A subscription QoS that matches every publisher: reliable/transient only if all are."""
+    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+    latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class Recorder(Node):
+    """Record the graph's topics to ``output_dir/run_name`` (a rosbag2 MCAP bag directory)."""
+
+    def __init__(self, node_name: str = "recorder", **node_options: Any) -> None:
+        super().__init__(node_name, **node_options)
+        self.settings = self._read_settings()
+        self._writer = BagWriter(
+            self.settings.bag_dir,
+            compression=self.settings.compression,
+            split_size_bytes=int(self.settings.split_size_mb * 1_000_000),
+            split_duration_ns=int(self.settings.split_duration_s * 1e9),
+        )
+        self._writer.add_metadata(
+            "shaped_control",
+            {
+                "version": __version__,
+                "node": self.get_fully_qualified_name(),
+                "run_name": self.settings.run_name,
+                "started": datetime.now(timezone.utc).isoformat(),
+            },
+        )
+        self._recorded: dict[str, Any] = {}
+        self.create_timer(self.settings.discovery_period_s, self.discover)
+        self.create_timer(self.settings.flush_period_s, self._flush)
+        self.discover()
+        self.get_logger().info(f"recording to {self.settings.bag_dir}")
+
+    @property
+    def bag_dir(self) -> Path:
+        """The bag directory being written."""
+        return self.settings.bag_dir
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        """Topics subscribed so far."""
+        return list(self._recorded)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return self._writer.counts
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Store an MCAP metadata record (e.g. run information) in the bag."""
+        self._writer.add_metadata(name, data)
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that has a publisher and is not recorded yet."""
+        if self._writer.closed:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or not self.settings.wants(topic):
+                continue
+            if len(types) != 1:
+                self.get_logger().warning(f"not recording {topic}: it has several types {types}")
+                self._recorded[topic] = None
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if publishers:
+                self._subscribe(topic, types[0], publishers)
+
+    def close(self) -> None:
+        """Finish the bag and log the counts; idempotent and safe in a signal handler."""
+        if self._writer.closed:
+            return
+        self._writer.close()
+        if self._writer.closed:
+            counts = self._writer.counts
+            per_topic = ", ".join(f"{t}={n}" for t, n in sorted(counts.items()))
+            self.get_logger().info(
+                f"recorded {sum(counts.values())} messages on {len(counts)} topics to "
+                f"{self.settings.bag_dir}: {per_topic}"
+            )
+
+    def destroy_node(self) -> None:
+        """Finish the bag, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+    def _subscribe(self, topic: str, type_name: str, publishers: list[TopicEndpointInfo]) -> None:
+        message_type = schemas.message_class(type_name)
+        try:
+            self._writer.add_topic(
+                topic,
+                type_name,
+                offered_qos=[_offered(p) for p in publishers],
+                type_hash=str(publishers[0].topic_type_hash),
+            )
+        except BagError as exc:
+            self.get_logger().error(f"not recording {topic}: {exc}")
+            self._recorded[topic] = None
+            return
+        write = self._writer.write
+        stamp_ns = _stamp_reader(type_name)
+
+        def on_message(data: bytes) -> None:
+            try:
+                write(topic, data, time.time_ns(), stamp_ns(data) if stamp_ns else None)
+            except BagError:
+                if not self._writer.closed:
+                    raise
+
+        qos = matching_qos(publishers, self.settings.queue_depth)
+        self._recorded[topic] = self.create_subscription(
+            message_type, topic, on_message, qos, raw=True
+        )
+        self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _flush(self) -> None:
+        if not self._writer.closed:
+            self._writer.flush()
+
+    def _read_settings(self) -> RecorderSettings:
+        values: dict[str, Any] = {}
+        for name, (default, description) in _PARAMETERS.items():
+            dynamic = isinstance(default, float)
+            values[name] = self.declare_parameter(
+                name, default, _descriptor(description, dynamic=dynamic)
+            ).value
+        topics = tuple(values["topics"] or ())
+        regex = str(values["topic_regex"])
+        try:
+            re.compile(regex)
+        except re.error as exc:
+            raise ConfigError(f"topic_regex={regex!r} is not a regular expression: {exc}") from None
+        run_name = values["run_name"] or datetime.now(timezone.utc).strftime("run_%Y%m%d_%H%M%S")
+        return RecorderSettings(
+            topics=topics,
+            topic_regex=regex,
+            output_dir=Path(values["output_dir"]),
+            run_name=run_name,
+            compression=require_choice(
+                "compression", values["compression"], ("none", "zstd", "lz4"), "recorder"
+            ),
+            split_size_mb=require_non_negative("split_size_mb", values["split_size_mb"]),
+            split_duration_s=require_non_negative("split_duration_s", values["split_duration_s"]),
+            queue_depth=int(require_positive("queue_depth", values["queue_depth"])),
+            discovery_period_s=require_positive(
+                "discovery_period_s", values["discovery_period_s"]
+            ),
+            flush_period_s=require_positive("flush_period_s", values["flush_period_s"]),
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run a recorder until SIGINT or SIGTERM; ROS arguments set the parameters."""
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        recorder = Recorder()
+    except ShapedControlError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    stopping = False
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        nonlocal stopping
+        stopping = True
+        recorder.close()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    executor = EventsExecutor()
+    executor.add_node(recorder)
+    try:
+        while not stopping and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        recorder.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""The recorder node over real DDS, composed in one process with a publisher, checked by rosbags."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import yaml
+from bag_helpers import TOPICS, make_message, ros_context, spin_until
+from mcap.reader import make_reader
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from shaped_control.bag.reader import open_bag
+from shaped_control.nodes.recorder import Recorder
+
+pytestmark = pytest.mark.ros
+
+STEPS = 2000  # 7 topics: 14,000 messages
+
+
+@dataclass
+class Recording:
+    bag_dir: Path
+    published: dict[str, list[object]]
+    rate_msgs_s: float
+    counts: dict[str, int]
+
+
+def recorder_params(tmp: Path, run_name: str, **extra: object) -> list[Parameter]:
+    values = {"output_dir": str(tmp), "run_name": run_name, **extra}
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
+    """Publish the project's topics at full speed and record them in the same process."""
+    with ros_context() as ctx:
+        source = Node("source", context=ctx)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        publishers = {t: source.create_publisher(cls, t, qos) for t, cls in TOPICS.items()}
+        recorder = Recorder(
+            context=ctx,
+            parameter_overrides=recorder_params(tmp_path_factory.mktemp("rec"), "graph"),
+        )
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(source)
+        executor.add_node(recorder)
+        assert spin_until(
+            executor,
+            lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
+            10.0,
+        ), f"recorder subscribed to {recorder.recorded_topics} only"
+        published: dict[str, list[object]] = {t: [] for t in TOPICS}
+        total = STEPS * len(TOPICS)
+        start = time.monotonic()
+        for step in range(STEPS):
+            for topic, publisher in publishers.items():
+                message = make_message(topic, step)
+                publisher.publish(message)
+                published[topic].append(message)
+            for _ in range(len(TOPICS)):
+                executor.spin_once(timeout_sec=0)
+        spin_until(executor, lambda: sum(recorder.counts.values()) >= total, 15.0)
+        rate = total / (time.monotonic() - start)
+        counts = recorder.counts
+        bag_dir = recorder.bag_dir
+        recorder.destroy_node()
+        source.destroy_node()
+        executor.shutdown()
+    print(f"\nrecorded {sum(counts.values())} messages at {rate:.0f} messages/s")
+    return Recording(bag_dir, published, rate, counts)
+
+
+def assert_same(ours: object, theirs: object, where: str) -> None:
+    """Compare an rclpy message with a rosbags-decoded one, field by field."""
+    if hasattr(ours, "get_fields_and_field_types"):
+        for name in ours.get_fields_and_field_types():
+            assert_same(getattr(ours, name), getattr(theirs, name), f"{where}.{name}")
+    elif isinstance(ours, (list, tuple)) or hasattr(ours, "tolist"):
+        ours_list, theirs_list = list(ours), list(theirs)
+        assert len(ours_list) == len(theirs_list), where
+        for index, (a, b) in enumerate(zip(ours_list, theirs_list, strict=True)):
+            assert_same(a, b, f"{where}[{index}]")
+    else:
+        if isinstance(ours, bytes):  # a `byte` field: rclpy gives b"\x00", rosbags 0
+            ours = ours[0]
+        assert ours == theirs, f"{where}: {ours!r} != {theirs!r}"
+
+
+def test_recording_is_lossless(recording: Recording) -> None:
+    assert recording.counts == {t: STEPS for t in TOPICS}
+    assert recording.rate_msgs_s > 1000
+
+
+def test_rosbags_decodes_every_message_from_the_bags_own_schemas(recording: Recording) -> None:
+    received: dict[str, list[object]] = {t: [] for t in TOPICS}
+    with AnyReader([recording.bag_dir], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == {t: STEPS for t in TOPICS}
+        for connection, _, raw in reader.messages():
+            received[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+    for topic, messages in recording.published.items():
+        assert len(received[topic]) == len(messages)
+        for index, (ours, theirs) in enumerate(zip(messages, received[topic], strict=True)):
+            assert_same(ours, theirs, f"{topic}[{index}]")
+
+
+def test_own_reader_decodes_to_rclpy_messages(recording: Recording) -> None:
+    bag = open_bag(recording.bag_dir)
+    assert not bag.truncated
+    topics = bag.topics()
+    assert {t: i.count for t, i in topics.items()} == {t: STEPS for t in TOPICS}
+    assert topics["/plant/truth"].type_name == "sensor_msgs/msg/JointState"
+    decoded = [message for _, message in bag.decoded("/reference/shaped")]
+    assert decoded == recording.published["/reference/shaped"]
+    raw = list(bag.messages(["/plant/effort"]))
+    assert [m.publish_time_ns for m in raw] == [k * 1_000_000 for k in range(STEPS)]
+    assert all(a.log_time_ns <= b.log_time_ns for a, b in itertools.pairwise(raw))
+    assert bag.metadata()["shaped_control"]["run_name"] == "graph"
+
+
+def test_channels_and_schemas_are_rosbag2_mcap(recording: Recording) -> None:
+    (path,) = sorted(recording.bag_dir.glob("*.mcap"))
+    assert path.name == "graph_0.mcap"
+    with path.open("rb") as stream:
+        reader = make_reader(stream)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+    assert summary is not None and summary.chunk_indexes and summary.statistics
+    assert all(index.message_index_offsets for index in summary.chunk_indexes)
+    for channel in summary.channels.values():
+        schema = summary.schemas[channel.schema_id]
+        assert channel.message_encoding == "cdr"
+        assert schema.encoding == "ros2msg"
+        message_class = TOPICS[channel.topic]
+        package = message_class.__module__.partition(".")[0]
+        assert schema.name == f"{package}/msg/{message_class.__name__}"
+        qos = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+        assert qos[0]["reliability"] == "reliable" and qos[0]["durability"] == "volatile"
+        assert qos[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+        assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+    metadata = yaml.safe_load((recording.bag_dir / "metadata.yaml").read_text())
+    info = metadata["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["message_count"] == STEPS * len(TOPICS)

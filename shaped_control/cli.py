@@ -144,6 +144,59 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bag_label(path: Path, taken: set[str]) -> str:
+    label = path.stem if path.suffix == ".mcap" else path.name
+    unique, n = label, 1
+    while unique in taken:
+        n += 1
+        unique = f"{label}-{n}"
+    taken.add(unique)
+    return unique
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from shaped_control.bag.analysis import load_run
+    from shaped_control.core.metrics import compute_metrics
+    from shaped_control.report import plot_comparison, plot_run, summary_table
+
+    taken: set[str] = set()
+    metrics, signals, by_path = {}, {}, {}
+    for bag in args.bags:
+        run = load_run(bag, umax_n=args.umax)
+        label = _bag_label(Path(bag), taken)
+        if run.truncated:
+            print(
+                f"warning: {bag} was never finished (a killed recorder?): analysed up to its "
+                "last complete chunk",
+                file=sys.stderr,
+            )
+        if run.dropped_samples:
+            print(
+                f"warning: {bag}: {run.dropped_samples} samples lack a topic and are skipped",
+                file=sys.stderr,
+            )
+        metrics[label] = compute_metrics(run.signals, settle_s=args.settle_s)
+        signals[label] = run.signals
+        by_path[str(bag)] = metrics[label].to_dict()
+    written = []
+    if not args.no_plots:
+        folder = Path(args.plots) if args.plots else Path(args.bags[0]).resolve().parent
+        folder.mkdir(parents=True, exist_ok=True)
+        for label, run_signals in signals.items():
+            written.append(
+                plot_run(run_signals, f"{label} (from the bag)", folder / f"{label}_analysis.png")
+            )
+        if len(signals) > 1:
+            written.append(plot_comparison(signals, folder / "comparison_analysis.png"))
+    if args.json:
+        print(json.dumps(by_path, indent=2))
+    else:
+        print(summary_table(metrics))
+        for path in written:
+            print(f"plot: {path}")
+    return 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from shaped_control.runner import run_main_job
 
@@ -241,6 +294,34 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", action="store_true", help='print {"amplitudes": [...], "times": [...]}'
     )
     shp.set_defaults(handler=_cmd_shaper)
+
+    ana = sub.add_parser(
+        "analyze",
+        help="compute the metrics of recorded bags, side by side, with plots",
+        description=(
+            "Compute, from each bag alone, the tracking errors of m1 and m2 against the unshaped "
+            "reference, the residual vibration of m2, the peak effort and the saturated fraction; "
+            "print them side by side and write paper-style PNG figures."
+        ),
+    )
+    ana.add_argument("bags", nargs="+", metavar="BAG", help="MCAP file or rosbag2 folder")
+    ana.add_argument(
+        "--json", action="store_true", help="print the metrics as JSON keyed by bag path"
+    )
+    ana.add_argument(
+        "--plots", metavar="DIR", help="folder for the PNGs (default: the first bag's folder)"
+    )
+    ana.add_argument("--no-plots", action="store_true", help="write no figures")
+    ana.add_argument(
+        "--umax", type=float, default=None, help="actuator limit [N] if the bag lacks run info"
+    )
+    ana.add_argument(
+        "--settle-s",
+        type=float,
+        default=None,
+        help="wait after the shaper before the residual window",
+    )
+    ana.set_defaults(handler=_cmd_analyze)
 
     prm = sub.add_parser("params", help="list every node parameter with unit, default and meaning")
     prm.add_argument("node", nargs="?", help="only this node")

@@ -1,0 +1,107 @@
+"""Analysis from a bag alone equals the metrics of the run that was written into it."""
+
+import json
+
+import pytest
+from builtin_interfaces.msg import Time
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from shaped_control.bag.analysis import RUN_INFO, load_run
+from shaped_control.bag.writer import BagWriter
+from shaped_control.cli import main
+from shaped_control.core.errors import BagError
+from shaped_control.core.metrics import compute_metrics
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import simulate
+
+
+def _stamp(t_ns: int) -> Time:
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def _reference(t_ns, sample):
+    msg = JointTrajectory(joint_names=["m1"])
+    msg.header.stamp = _stamp(t_ns)
+    msg.points = [JointTrajectoryPoint(positions=[sample[0]], velocities=[sample[1]], accelerations=[sample[2]])]
+    return serialize_message(msg)
+
+
+def _joints(t_ns, names, position=(), velocity=(), effort=()):
+    msg = JointState(name=list(names), position=list(position), velocity=list(velocity), effort=list(effort))
+    msg.header.stamp = _stamp(t_ns)
+    return serialize_message(msg)
+
+
+def write_run_bag(bag_dir, result, *, umax_n=75.0, with_info=True, skip_effort_after=None):
+    with BagWriter(bag_dir) as writer:
+        for topic, type_name in (
+            ("/reference/raw", "trajectory_msgs/msg/JointTrajectory"),
+            ("/reference/shaped", "trajectory_msgs/msg/JointTrajectory"),
+            ("/plant/truth", "sensor_msgs/msg/JointState"),
+            ("/plant/effort", "sensor_msgs/msg/JointState"),
+        ):
+            writer.add_topic(topic, type_name)
+        if with_info:
+            writer.add_metadata(RUN_INFO, {"params": json.dumps({"controller": {"umax_n": umax_n}})})
+        for k, t in enumerate(result.t_s):
+            t_ns = round(t * 1e9)
+            writer.write("/reference/raw", _reference(t_ns, result.reference[k]), t_ns)
+            writer.write("/reference/shaped", _reference(t_ns, result.shaped[k]), t_ns)
+            x1, v1, x2, v2 = result.state[k]
+            writer.write("/plant/truth", _joints(t_ns, ["m1", "m2"], [x1, x2], [v1, v2]), t_ns)
+            if skip_effort_after is None or k < skip_effort_after:
+                writer.write("/plant/effort", _joints(t_ns, ["m1"], effort=[result.effort_n[k]]), t_ns)
+
+
+@pytest.fixture(scope="module")
+def smc_run():
+    scenario = Scenario.from_params(
+        {"controller": {"ros__parameters": {"type": "smc"}}, "shaper": {"ros__parameters": {"type": "zvd"}},
+         "trajectory": {"ros__parameters": {"hold_s": 0.5}}}
+    )
+    return simulate(scenario)
+
+
+def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
+    write_run_bag(tmp_path / "run", smc_run)
+    recorded = load_run(tmp_path / "run")
+    assert not recorded.truncated
+    assert recorded.dropped_samples == 0
+    assert recorded.signals.umax_n == 75.0
+    assert compute_metrics(recorded.signals) == compute_metrics(smc_run.signals())
+
+
+def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
+    write_run_bag(tmp_path / "a", smc_run)
+    write_run_bag(tmp_path / "b", smc_run, skip_effort_after=len(smc_run.t_s) - 100)
+    code = main(["analyze", str(tmp_path / "a"), str(tmp_path / "b"), "--json", "--plots", str(tmp_path / "png")])
+    out = capsys.readouterr()
+    assert code == 0
+    data = json.loads(out.out)
+    assert set(data) == {str(tmp_path / "a"), str(tmp_path / "b")}
+    live = compute_metrics(smc_run.signals()).to_dict()
+    assert data[str(tmp_path / "a")]["m2"]["residual_vibration"] == pytest.approx(live["m2"]["residual_vibration"])
+    assert "100 samples lack a topic" in out.err
+    for name in ("a_analysis.png", "b_analysis.png", "comparison_analysis.png"):
+        assert (tmp_path / "png" / name).stat().st_size > 10_000
+
+
+def test_bag_without_run_info_needs_umax(tmp_path, capsys, smc_run):
+    write_run_bag(tmp_path / "run", smc_run, with_info=False)
+    with pytest.raises(BagError, match="give it with --umax"):
+        load_run(tmp_path / "run")
+    assert main(["analyze", str(tmp_path / "run"), "--umax", "75", "--no-plots"]) == 0
+    assert "m2 residual vibration" in capsys.readouterr().out
+
+
+def test_foreign_bag_is_a_clear_error(tmp_path, capsys):
+    with BagWriter(tmp_path / "other") as writer:
+        writer.add_topic("/chatter", "std_msgs/msg/String")
+    assert main(["analyze", str(tmp_path / "other")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: bag ") and "is not a recording of the shaped_control graph" in err
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
+    assert main(["analyze", str(tmp_path / "junk.mcap")]) == 2
+    assert "Traceback" not in capsys.readouterr().err

@@ -5,7 +5,7 @@ between two samples is split between them so that its vibration vector at the de
 is kept exactly (then the amplitudes are renormalised to sum 1), so V stays 0 at the mode
 and the gain stays 1. ``round_to_grid`` is the naive rounding, kept for comparison.
 ``shape_signal`` shapes a whole signal offline; ``StreamingShaper`` does the same sample
-by sample (bit-for-bit equal up to rounding) and can switch shaper at runtime without a
+by sample (equal to it up to floating-point rounding) and can switch shaper at runtime without a
 jump. Plain numpy: no ROS import.
 """
 

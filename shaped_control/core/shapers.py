@@ -123,12 +123,6 @@ class Interval:
             high_open=self.high_open,
         )
 
-    def __contains__(self, value: float) -> bool:
-        """Whether ``value`` lies in the interval."""
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
-
 
 #: builder(mode, tolerance, order) -> (amplitudes, times_s); inputs already validated.
 Builder = Callable[[Mode, float, int], tuple[np.ndarray, np.ndarray]]

@@ -1,0 +1,84 @@
+"""The recorder as its own process: SIGINT/SIGTERM finish the bag, SIGKILL leaves a readable one."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from bag_helpers import make_message, ros_context, spin_until
+from rclpy.duration import Duration
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from shaped_control.bag.reader import TruncatedBagWarning, open_bag
+
+pytestmark = pytest.mark.ros
+
+STEPS = 500
+TOPICS = {"/plant/measured": JointState, "/clock": Clock}
+
+
+def start_recorder(output_dir: Path, run_name: str) -> subprocess.Popen[str]:
+    parameters = {
+        "output_dir": str(output_dir),
+        "run_name": run_name,
+        "topics": "[/plant/measured,/clock]",
+        "compression": "lz4",
+        "flush_period_s": "0.2",
+    }
+    command = [sys.executable, "-m", "shaped_control.nodes.recorder", "--ros-args"]
+    for name, value in parameters.items():
+        command += ["-p", f"{name}:={value}"]
+    return subprocess.Popen(
+        command, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+
+
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
+def test_recorder_process_leaves_a_readable_bag(tmp_path: Path, signum: signal.Signals) -> None:
+    process = start_recorder(tmp_path, "proc")
+    try:
+        with ros_context() as ctx:
+            node = Node("source", context=ctx)
+            qos = QoSProfile(depth=1000)
+            publishers = {t: node.create_publisher(c, t, qos) for t, c in TOPICS.items()}
+            executor = EventsExecutor(context=ctx)
+            executor.add_node(node)
+            assert spin_until(
+                executor,
+                lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
+                15.0,
+            ), "the recorder never subscribed"
+            for step in range(STEPS):
+                for topic, publisher in publishers.items():
+                    publisher.publish(make_message(topic, step))
+            for publisher in publishers.values():
+                assert publisher.wait_for_all_acked(Duration(seconds=5))
+            time.sleep(0.6)  # > flush_period_s: the last chunk is on disk
+            process.send_signal(signum)
+            output, _ = process.communicate(timeout=10)
+            executor.shutdown()
+            node.destroy_node()
+    finally:
+        process.kill()
+    bag_dir = tmp_path / "proc"
+    if signum == signal.SIGKILL:
+        with pytest.warns(TruncatedBagWarning):
+            bag = open_bag(bag_dir)
+        assert bag.truncated and not (bag_dir / "metadata.yaml").exists()
+    else:
+        assert process.returncode == 0, output
+        assert f"recorded {2 * STEPS} messages on 2 topics" in output
+        bag = open_bag(bag_dir)
+        assert not bag.truncated and (bag_dir / "metadata.yaml").is_file()
+    assert {t: i.count for t, i in bag.topics().items()} == dict.fromkeys(TOPICS, STEPS)
+    stamps = [m.publish_time_ns for m in bag.messages(["/clock"])]
+    assert stamps == [k * 1_000_000 for k in range(STEPS)]

@@ -237,38 +237,44 @@ class StreamingShaper:
     the shaped sample; the first sample fills the history (the system starts at rest). A
     ring buffer and preallocated work arrays keep a step free of large allocations.
 
-    Runtime change (``retarget``) uses incremental switching, so the output does not jump:
-    at the switch the old shaper keeps acting on the input frozen at its last value, and
-    the new shaper acts on the increments (the input minus that value, zero before the
-    switch); the output is the sum. Both shapers have unit gain, so the output is continuous
+    Runtime change (``retarget``) uses incremental switching, so the output does not jump.
+    A retarget takes effect at the next sample: from there the old shaper acts on the input
+    frozen at that sample's value, and the new shaper acts on the increments (the input
+    minus that value, zero before the switch); the output is the sum. Both shapers have unit gain, so the output is continuous
     and converges to the input; once the old shaper's history holds only the frozen value
     its output is that constant, and it is folded into the new shaper's history (which then
     acts on the input itself). After the longer of the two durations the output equals the
     new shaper's offline output. Several retargets in a row stack the same way.
-    Each channel is frozen at its own last value, velocity and acceleration too, so no
-    channel jumps; during the transition the rate of the position channel may differ from
-    the velocity channel by up to the input velocity (it is a blend of two shapers).
+    By default each channel is frozen at its own value, so no channel jumps. With
+    ``rates=True`` channels 1.. are the time derivatives of channel 0 (velocity,
+    acceleration): they are frozen at zero instead, the derivative of a held position, so
+    the shaped velocity stays the rate of the shaped position through a switch (the
+    position never jumps; the velocity steps by the change in the first impulse's share).
     """
 
-    def __init__(self, shaper: DiscreteShaper, channels: int = 3) -> None:
+    def __init__(self, shaper: DiscreteShaper, channels: int = 3, *, rates: bool = False) -> None:
         """Create a shaper for ``channels`` input channels (no history yet)."""
         if isinstance(channels, bool) or not isinstance(channels, int) or channels < 1:
             raise ConfigError(f"channels={channels!r} is invalid: expected an int >= 1")
         self._channels = channels
+        self._held = np.zeros(channels, dtype=bool)
+        self._held[0] = True
+        self._held[1:] = not rates  # which channels hold their last value at a retarget
         self._out = np.zeros(channels)
         self._stages = [_Stage(shaper, channels)]
         self._base = np.zeros(channels)  # value subtracted from the input of the active stage
-        self._last: np.ndarray | None = None
+        self._started = False
+        self._pending: DiscreteShaper | None = None  # a retarget applied at the next sample
 
     @property
     def shaper(self) -> DiscreteShaper:
         """The shaper the output converges to (the latest one set)."""
-        return self._stages[-1].shaper
+        return self._pending or self._stages[-1].shaper
 
     @property
     def switching(self) -> bool:
         """Whether an older shaper is still settling after a retarget."""
-        return len(self._stages) > 1
+        return self._pending is not None or len(self._stages) > 1
 
     def step(self, sample: np.ndarray) -> np.ndarray:
         """Shape one (channels,) sample and return the shaped (channels,) sample (a copy)."""
@@ -277,16 +283,17 @@ class StreamingShaper:
             raise ConfigError(
                 f"sample of shape {values.shape} is invalid: expected ({self._channels},)"
             )
+        if self._pending is not None:
+            self._switch(values)
         active = self._stages[-1]
-        if self._last is None:
+        if not self._started:
             active.fill(values - self._base)
-            self._last = np.empty(self._channels)
+            self._started = True
         self._out[:] = 0.0
         for stage in self._stages[:-1]:
             stage.push(stage.frozen, self._out)
             stage.frozen_steps += 1
         active.push(values - self._base, self._out)
-        self._last[:] = values
         self._fold()
         return self._out.copy()
 
@@ -305,16 +312,23 @@ class StreamingShaper:
                 f"dt_s={shaper.dt_s!r} of the new shaper differs from the stream's "
                 f"dt_s={self.shaper.dt_s!r}"
             )
-        if self._last is None:
+        if not self._started:
             self._stages = [_Stage(shaper, self._channels)]
             return
+        self._pending = shaper
+
+    def _switch(self, values: np.ndarray) -> None:
+        """Apply a pending retarget at this sample: freeze the old stage, start the new one."""
         old = self._stages[-1]
-        old.frozen = self._last - self._base
-        self._base = self._last.copy()
-        self._stages.append(_Stage(shaper, self._channels))
+        held = np.where(self._held, values, 0.0)
+        old.frozen = held - self._base
+        self._base = held
+        self._stages.append(_Stage(self._pending, self._channels))
+        self._pending = None
 
     def reset(self) -> None:
         """Forget all history (the next sample fills it again), keeping the latest shaper."""
         self._stages = [_Stage(self.shaper, self._channels)]
         self._base = np.zeros(self._channels)
-        self._last = None
+        self._started = False
+        self._pending = None

@@ -211,6 +211,26 @@ def test_repeated_retargets_stack_and_fold():
     np.testing.assert_allclose(online[-1500:], shape_signal(shapers[2], signal)[-1500:], atol=1e-12)
 
 
+@pytest.mark.parametrize(("before", "after"), [("zv", "zvd"), ("zvd", "zv"), ("ei", "mzv")])
+def test_retarget_with_rates_keeps_velocity_the_rate_of_position(before, after):
+    dt_s, switch = 1e-3, 600  # mid-ramp: the velocity is not zero there
+    old = discretize(design_shaper(before, WN, ZETA), dt_s)
+    new = discretize(design_shaper(after, WN, ZETA), dt_s)
+    signal = _ramp_wait(4000, dt_s)
+    stream = StreamingShaper(old, rates=True)
+    online = []
+    for index, sample in enumerate(signal):
+        if index == switch:
+            stream.retarget(new)
+        online.append(stream.step(sample))
+    online = np.array(online)
+    # the sampled ramp has p[k+1] - p[k] = v[k] dt; the shaped one keeps that through the switch
+    np.testing.assert_allclose(np.diff(online[:, 0]) / dt_s, online[:-1, 1], atol=1e-9)
+    assert _max_change(online[:, 0]) <= 2 * dt_s + 1e-12
+    settled = switch + max(old.length, new.length)
+    np.testing.assert_allclose(online[settled:], shape_signal(new, signal)[settled:], atol=1e-12)
+
+
 def test_retarget_refuses_another_grid():
     stream = StreamingShaper(discretize(design_shaper("zv", WN, ZETA), 1e-3))
     with pytest.raises(ConfigError, match=r"dt_s=0\.002 of the new shaper differs"):

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from shaped_control.core.errors import ConfigError, ShapedControlError
+from shaped_control.core.parameters import ParamSpec
 
 EXIT_USAGE = 2
 
@@ -131,13 +132,39 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _range_text(spec: ParamSpec) -> str:
+    if spec.choices:
+        return " / ".join(spec.choices)
+    if spec.low is None and spec.high is None:
+        return ""
+    low = "" if spec.low is None else f"{spec.low:g} {'<' if spec.low_open else '<='} "
+    high = "" if spec.high is None else f" <= {spec.high:g}"
+    return f"{low}x{high}"
+
+
 def _cmd_params(args: argparse.Namespace) -> int:
     from shaped_control.core.parameters import NODES, node_parameters
 
     nodes = [args.node] if args.node else list(NODES)
+    if args.markdown:
+        print("| node | parameter | default | unit | range | runtime | meaning |")
+        print("|---|---|---|---|---|---|---|")
     for node in nodes:
+        specs = node_parameters(node)
+        if args.markdown:
+            for spec in specs:
+                if spec.shared and node != nodes[0]:
+                    continue
+                where = "all" if spec.shared else node
+                change = "read-only" if spec.read_only else "yes"
+                default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+                print(
+                    f"| {where} | `{spec.name}` | `{default}` | {spec.unit} | {_range_text(spec)} "
+                    f"| {change} | {spec.description} |"
+                )
+            continue
         print(f"## {node}")
-        for spec in node_parameters(node):
+        for spec in specs:
             unit = f" [{spec.unit}]" if spec.unit else ""
             flag = " (read-only)" if spec.read_only else ""
             print(f"  {spec.name}{unit} = {spec.default!r}{flag}: {spec.description}")
@@ -325,6 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     prm = sub.add_parser("params", help="list every node parameter with unit, default and meaning")
     prm.add_argument("node", nargs="?", help="only this node")
+    prm.add_argument("--markdown", action="store_true", help="print a Markdown table (README)")
     prm.set_defaults(handler=_cmd_params)
     return parser
 

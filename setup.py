@@ -10,6 +10,12 @@ PACKAGE = "shaped_control"
 EXECUTABLES = {
     "shaped-control": "shaped_control.cli:main",
     "recorder": "shaped_control.nodes.recorder:main",
+    "replay": "shaped_control.bag.replay_cli:main",
+    "trajectory": "shaped_control.nodes.trajectory:main",
+    "shaper": "shaped_control.nodes.shaper:main",
+    "controller": "shaped_control.nodes.controller:main",
+    "plant": "shaped_control.nodes.plant:main",
+    "graph": "shaped_control.nodes.graph:main",
 }
 
 setup(

@@ -1,0 +1,171 @@
+"""Replay a recorded run: publish its CDR bytes again with the original timing.
+
+Each topic gets a publisher with the recorded type and the reliability and durability
+its original publishers offered. Messages go out at their log (receive) times, scaled by
+``rate``; optionally ``/clock`` carries the bag time, as ``ros2 bag play --clock`` does.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from shaped_control.bag import schemas
+from shaped_control.bag.reader import BagReader, RawMessage, TopicInfo
+from shaped_control.core.errors import BagError, require_non_negative, require_positive
+
+__all__ = ["ReplayOptions", "Replayer"]
+
+CLOCK_TOPIC = "/clock"
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """How to replay a bag."""
+
+    rate: float = 1.0  # playback speed factor; 2 plays twice as fast
+    loop: bool = False  # start again at the end, until stopped
+    topics: tuple[str, ...] = ()  # topics to replay; empty: all
+    start_offset_s: float = 0.0  # skip this much bag time at the start, s
+    clock_hz: float = 0.0  # publish /clock (bag time) at this rate, Hz; 0: off
+    wait_for_subscribers_s: float = 0.0  # wait up to this long for every topic to have one, s
+    queue_depth: int = 1000  # publisher history depth
+
+    def __post_init__(self) -> None:
+        """Validate the options."""
+        require_positive("rate", self.rate, "replay")
+        require_non_negative("start_offset_s", self.start_offset_s, "replay")
+        require_non_negative("clock_hz", self.clock_hz, "replay")
+        require_non_negative("wait_for_subscribers_s", self.wait_for_subscribers_s, "replay")
+        require_positive("queue_depth", self.queue_depth, "replay")
+
+
+def replay_qos(info: TopicInfo, depth: int) -> QoSProfile:
+    """Reliable/transient-local if every recorded publisher was (or none was recorded)."""
+    offered = info.offered_qos
+    reliable = all(q.reliability == "reliable" for q in offered)
+    latched = bool(offered) and all(q.durability == "transient_local" for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+@dataclass
+class _Clock:
+    """Publishes the bag time at a fixed wall-clock period."""
+
+    publisher: Any
+    period_s: float
+    next_s: float = field(default=0.0)
+
+    def tick(self, now_s: float, bag_time_ns: int) -> None:
+        if now_s >= self.next_s:
+            sec, nanosec = divmod(bag_time_ns, 1_000_000_000)
+            message = Clock()
+            message.clock.sec, message.clock.nanosec = sec, nanosec
+            self.publisher.publish(message)
+            self.next_s = max(self.next_s + self.period_s, now_s)
+
+
+class Replayer(Node):
+    """A node that republishes a bag's raw messages; call :meth:`play`."""
+
+    def __init__(
+        self,
+        bag: BagReader,
+        options: ReplayOptions | None = None,
+        node_name: str = "replay",
+        **node_options: Any,
+    ) -> None:
+        super().__init__(node_name, **node_options)
+        self.bag = bag
+        self.options = options or ReplayOptions()
+        recorded = bag.topics()
+        if unknown := set(self.options.topics) - recorded.keys():
+            raise BagError(f"topics {sorted(unknown)} are not in bag {bag.path}")
+        chosen = self.options.topics or tuple(recorded)
+        if self.options.clock_hz and CLOCK_TOPIC in chosen:
+            self.get_logger().warning("publishing /clock: the recorded /clock is not replayed")
+            chosen = tuple(t for t in chosen if t != CLOCK_TOPIC)
+        self._outputs = {
+            topic: self.create_publisher(
+                schemas.message_class(recorded[topic].type_name),
+                topic,
+                replay_qos(recorded[topic], self.options.queue_depth),
+            )
+            for topic in chosen
+        }
+        self._ticker = (
+            _Clock(self.create_publisher(Clock, CLOCK_TOPIC, 10), 1.0 / self.options.clock_hz)
+            if self.options.clock_hz
+            else None
+        )
+        self._stop = threading.Event()
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics this replay publishes (not counting a generated /clock)."""
+        return list(self._outputs)
+
+    def stop(self) -> None:
+        """Make :meth:`play` return soon; safe from a signal handler or another thread."""
+        self._stop.set()
+
+    def play(self) -> dict[str, int]:
+        """Publish the bag (again and again with ``loop``) and return the counts per topic."""
+        counts = dict.fromkeys(self._outputs, 0)
+        self._wait_for_subscribers()
+        while not self._stop.is_set():
+            for message in self._timed(self._messages()):
+                self._outputs[message.topic].publish(message.data)
+                counts[message.topic] += 1
+            if not self.options.loop:
+                break
+        for publisher in self._outputs.values():
+            publisher.wait_for_all_acked(Duration(seconds=2))
+        return counts
+
+    def _messages(self) -> Iterator[RawMessage]:
+        start_ns = self.bag.time_range_ns[0] + int(self.options.start_offset_s * 1e9)
+        for message in self.bag.messages(self._outputs):
+            if message.log_time_ns >= start_ns:
+                yield message
+
+    def _timed(self, messages: Iterator[RawMessage]) -> Iterator[RawMessage]:
+        """Yield each message at its scaled log time, ticking /clock while waiting."""
+        origin_ns: int | None = None
+        wall_start = time.monotonic()
+        for message in messages:
+            if origin_ns is None:
+                origin_ns = message.log_time_ns
+            due = wall_start + (message.log_time_ns - origin_ns) / 1e9 / self.options.rate
+            while not self._stop.is_set():
+                now = time.monotonic()
+                if self._ticker is not None:
+                    bag_now = origin_ns + int((now - wall_start) * self.options.rate * 1e9)
+                    self._ticker.tick(now, min(bag_now, message.log_time_ns))
+                if now >= due:
+                    break
+                wake = due if self._ticker is None else min(due, self._ticker.next_s)
+                self._stop.wait(max(wake - now, 0.0))
+            if self._stop.is_set():
+                return
+            yield message
+
+    def _wait_for_subscribers(self) -> None:
+        deadline = time.monotonic() + self.options.wait_for_subscribers_s
+        while time.monotonic() < deadline and not self._stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in self._outputs.values()):
+                return
+            self._stop.wait(0.01)

@@ -1,0 +1,162 @@
+"""Replay over real DDS: timing scales with the rate, every message arrives, /clock ticks."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from bag_helpers import make_message, ros_context, spin_until
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from shaped_control.bag.reader import open_bag
+from shaped_control.bag.replay import Replayer, ReplayOptions
+from shaped_control.bag.writer import BagWriter
+from shaped_control.core.errors import ConfigError
+
+pytestmark = pytest.mark.ros
+
+STEPS = 100
+PERIOD_NS = 10_000_000  # the bag spans 0.99 s
+START_NS = 1_700_000_000 * 10**9
+
+
+@pytest.fixture(scope="module")
+def bag_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("replay") / "run"
+    with BagWriter(path) as writer:
+        writer.add_topic("/plant/measured", "sensor_msgs/msg/JointState")
+        writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        for step in range(STEPS):
+            log_ns = START_NS + step * PERIOD_NS
+            for topic in ("/clock", "/plant/measured"):
+                data = serialize_message(make_message(topic, step))
+                writer.write(topic, data, log_ns, step * 1_000_000)
+    return path
+
+
+class Listener:
+    """Raw subscriptions that note what arrives, and when."""
+
+    def __init__(self, node: Node, topics: dict[str, type]) -> None:
+        self.received: dict[str, list[tuple[float, bytes]]] = {t: [] for t in topics}
+        for topic, message_type in topics.items():
+            node.create_subscription(
+                message_type, topic, self._callback(topic), QoSProfile(depth=1000), raw=True
+            )
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        return lambda data: self.received[topic].append((time.monotonic(), data))
+
+    def span_s(self, topic: str) -> float:
+        times = [t for t, _ in self.received[topic]]
+        return times[-1] - times[0]
+
+
+def replay(
+    bag_dir: Path, options: ReplayOptions, topics: dict[str, type], expect: dict[str, int]
+) -> tuple[Listener, dict[str, int]]:
+    """Replay in a thread until the listener has ``expect`` messages per topic."""
+    with ros_context() as ctx:
+        node = Node("listener", context=ctx)
+        listener = Listener(node, topics)
+        replayer = Replayer(open_bag(bag_dir), options, context=ctx)
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(node)
+        counts: dict[str, int] = {}
+        worker = threading.Thread(target=lambda: counts.update(replayer.play()))
+        worker.start()
+        done = spin_until(
+            executor,
+            lambda: all(len(listener.received[t]) >= n for t, n in expect.items()),
+            15.0,
+        )
+        replayer.stop()
+        worker.join(10)
+        executor.shutdown()
+        assert done, {t: len(r) for t, r in listener.received.items()}
+    return listener, counts
+
+
+def test_rate_two_takes_half_the_time_and_sends_every_message_unchanged(bag_dir: Path) -> None:
+    topics = {"/plant/measured": JointState, "/clock": Clock}
+    spans = {}
+    for rate in (1.0, 2.0):
+        options = ReplayOptions(rate=rate, wait_for_subscribers_s=10.0)
+        listener, counts = replay(bag_dir, options, topics, dict.fromkeys(topics, STEPS))
+        assert counts == dict.fromkeys(topics, STEPS)
+        for topic in topics:
+            sent = [m.data for m in open_bag(bag_dir).messages([topic])]
+            assert [data for _, data in listener.received[topic]] == sent
+        spans[rate] = listener.span_s("/plant/measured")
+    assert 0.9 < spans[1.0] < 1.3
+    assert 0.4 < spans[2.0] / spans[1.0] < 0.6
+
+
+def test_replay_publishes_the_bag_time_on_clock(bag_dir: Path) -> None:
+    options = ReplayOptions(rate=2.0, clock_hz=100.0, wait_for_subscribers_s=10.0)
+    topics = {"/plant/measured": JointState, "/clock": Clock}
+    listener, counts = replay(bag_dir, options, topics, {"/plant/measured": STEPS, "/clock": 20})
+    assert counts == {"/plant/measured": STEPS}
+    clocks = [deserialize_message(d, Clock).clock for _, d in listener.received["/clock"]]
+    times = [c.sec * 10**9 + c.nanosec for c in clocks]
+    assert len(listener.received["/plant/measured"]) == STEPS
+    assert times == sorted(times) and len(times) >= 20
+    assert START_NS <= times[0] <= times[-1] <= START_NS + (STEPS - 1) * PERIOD_NS
+
+
+def test_loop_start_offset_and_topic_choice(bag_dir: Path) -> None:
+    options = ReplayOptions(
+        rate=20.0, loop=True, topics=("/plant/measured",), start_offset_s=0.5,
+        wait_for_subscribers_s=10.0,
+    )  # fmt: skip
+    listener, _ = replay(bag_dir, options, {"/plant/measured": JointState}, {"/plant/measured": 120})
+    first = [d for _, d in listener.received["/plant/measured"][:50]]
+    assert first == [m.data for m in open_bag(bag_dir).messages(["/plant/measured"])][50:]
+
+
+def test_bad_options_are_refused() -> None:
+    with pytest.raises(ConfigError, match="rate=0"):
+        ReplayOptions(rate=0)
+
+
+def test_replay_executable(bag_dir: Path) -> None:
+    with ros_context() as ctx:
+        node = Node("listener", context=ctx)
+        listener = Listener(node, {"/plant/measured": JointState})
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(node)
+        command = [
+            sys.executable, "-m", "shaped_control.bag.replay_cli", str(bag_dir),
+            "--rate", "4", "--topics", "/plant/measured", "--wait-for-subscribers", "10",
+        ]  # fmt: skip
+        process = subprocess.Popen(
+            command, env=dict(os.environ), stdout=subprocess.PIPE, text=True
+        )
+        spin_until(executor, lambda: len(listener.received["/plant/measured"]) >= STEPS, 15.0)
+        output, _ = process.communicate(timeout=10)
+        executor.shutdown()
+    assert process.returncode == 0
+    assert "replayed 100 messages: /plant/measured=100" in output
+    assert len(listener.received["/plant/measured"]) == STEPS
+
+
+def test_replay_executable_reports_a_missing_bag(tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "shaped_control.bag.replay_cli", str(tmp_path / "nope")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert result.stderr.startswith("error: bag ") and "does not exist" in result.stderr

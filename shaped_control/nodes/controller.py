@@ -1,0 +1,241 @@
+"""The controller node: PID or SMC on /reference/shaped and /plant/measured, to /plant/effort.
+
+It never sees mass 2: only the measured state of m1. Lockstep: when the shaped reference
+and the measured state of the same t_k have both arrived, it steps once and publishes
+the effort stamped t_k; a re-sent state (same stamp) is answered with the same effort.
+Realtime: a wall-clock timer at the control period steps on the latest values, and
+commands zero effort while the state or the reference is older than ``timeout_s``.
+Non-finite, mis-named, malformed and stale messages are dropped and counted.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from shaped_control.core.controllers import PIDGains, make_controller
+from shaped_control.core.parameters import NodeValues
+from shaped_control.core.scenario import build_controller
+from shaped_control.nodes import diagnostics, messages
+from shaped_control.nodes.params import NodeParameters, TimeModel
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
+from shaped_control.nodes.runner import run_node
+
+#: Wall-clock period of the diagnostics (s).
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class _Input:
+    """The latest accepted sample of one input topic and its stamp (ns)."""
+
+    def __init__(self) -> None:
+        self.sample: np.ndarray | None = None
+        self.stamp_ns = -1
+
+
+class ControllerNode(Node):
+    """Feedback on the measured mass, tracking the shaped reference."""
+
+    def __init__(self, node_name: str = "controller", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.parameters = NodeParameters(self, "controller", build_controller, self._apply)
+        values = self.parameters.values
+        self.controller = make_controller(build_controller(values), values["control_period_s"])
+        self.drops = diagnostics.DropCounter()
+        self._reference = _Input()
+        self._measured = _Input()
+        self._answered_ns = -1
+        self._effort_n = 0.0
+        self.steps = 0
+        self.saturated_steps = 0
+        self.zero_effort_steps = 0
+        self._timed_out = False
+        self._window = {"steps": 0, "saturated": 0, "error_sq": 0.0, "zero": 0}
+        self._last_error_m = 0.0
+        self._rate = diagnostics.RateMeter()
+        self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
+        self._writer = messages.EffortWriter()
+        self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
+        )
+        self.create_subscription(
+            JointTrajectory, messages.REFERENCE_SHAPED, self._on_reference, CHAIN_QOS
+        )
+        self.create_subscription(JointState, messages.MEASURED, self._on_measured, CHAIN_QOS)
+        if self._lockstep:
+            self.set_parameters([Parameter("use_sim_time", value=True)])
+        else:
+            self.create_timer(values["control_period_s"], self._on_timer)
+        self.create_timer(
+            DIAGNOSTICS_PERIOD_S,
+            self.publish_diagnostics,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
+
+    @property
+    def timeout_ns(self) -> int:
+        """Realtime: inputs older than this are stale (ns)."""
+        return round(self.parameters.values["timeout_s"] * messages.NS_PER_S)
+
+    def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
+        config = build_controller(values)
+        if isinstance(config, PIDGains):
+            self.controller.set_gains(config)
+        else:
+            self.controller.set_params(config)
+        self.get_logger().info(f"controller changed: {', '.join(sorted(changed))}")
+
+    def _on_reference(self, msg: JointTrajectory) -> None:
+        sample = messages.read_reference(msg)
+        if self._accept(messages.REFERENCE_SHAPED, self._reference, sample, msg.header.stamp):
+            self._step_if_complete()
+
+    def _on_measured(self, msg: JointState) -> None:
+        sample = messages.read_measured(msg)
+        stamp = messages.stamp_ns(msg.header.stamp)
+        resent = self._lockstep and stamp == self._answered_ns
+        if resent and not isinstance(sample, messages.Rejected):
+            self._publish_effort(stamp)  # the plant re-sent the state: answer it again
+            return
+        if self._accept(messages.MEASURED, self._measured, sample, msg.header.stamp):
+            self._step_if_complete()
+
+    def _accept(
+        self,
+        topic: str,
+        target: _Input,
+        sample: np.ndarray | messages.Rejected,
+        stamp: Time,
+    ) -> bool:
+        """Store a valid, newer sample in ``target``; count and drop anything else."""
+        time_ns = messages.stamp_ns(stamp)
+        if isinstance(sample, messages.Rejected):
+            self._drop(topic, sample)
+            return False
+        if time_ns == target.stamp_ns and self._lockstep:
+            return False  # a re-sent sample: already used
+        stale = time_ns <= target.stamp_ns or (
+            not self._lockstep and self._age_ns(time_ns) > self.timeout_ns
+        )
+        if stale:
+            self._drop(topic, messages.Rejected.STALE)
+            return False
+        target.sample, target.stamp_ns = sample, time_ns
+        return True
+
+    def _drop(self, topic: str, reason: messages.Rejected) -> None:
+        count = self.drops.drop(topic, reason)
+        self.get_logger().warn(
+            f"dropped a {reason.value} message on {topic} ({count} so far)",
+            throttle_duration_sec=1.0,
+        )
+
+    def _age_ns(self, stamp_ns: int) -> int:
+        return self.get_clock().now().nanoseconds - stamp_ns
+
+    def _step_if_complete(self) -> None:
+        """Lockstep: step once both inputs of the next t_k are in."""
+        stamp = self._measured.stamp_ns
+        if self._lockstep and stamp == self._reference.stamp_ns and stamp > self._answered_ns:
+            self._control()
+            self._answered_ns = stamp
+            self._publish_effort(stamp)
+
+    def _on_timer(self) -> None:
+        """Realtime: step on the latest inputs, or command zero if one is too old."""
+        now_ns = self.get_clock().now().nanoseconds
+        inputs = (self._reference, self._measured)
+        fresh = all(i.sample is not None and now_ns - i.stamp_ns <= self.timeout_ns for i in inputs)
+        if fresh:
+            self._set_timed_out(False)
+            self._control()
+            self._publish_effort(self._measured.stamp_ns)
+        else:
+            self._set_timed_out(True)
+            self._effort_n = 0.0
+            self.zero_effort_steps += 1
+            self._window["zero"] += 1
+            self._publish_effort(now_ns)
+
+    def _set_timed_out(self, timed_out: bool) -> None:
+        if timed_out and not self._timed_out:
+            self.get_logger().warn(
+                f"state or reference older than timeout_s={self.parameters.values['timeout_s']}"
+                " s: commanding zero effort"
+            )
+        elif self._timed_out and not timed_out:
+            self.get_logger().info("state and reference are fresh again: control resumed")
+        self._timed_out = timed_out
+
+    def _control(self) -> None:
+        """One control step on the stored inputs."""
+        reference, measured = self._reference.sample, self._measured.sample
+        self._effort_n = float(self.controller.step(reference, measured))
+        saturated = bool(self.controller.saturated)
+        error = float(reference[0] - measured[0])
+        self.steps += 1
+        self.saturated_steps += saturated
+        self._last_error_m = error
+        window = self._window
+        window["steps"] += 1
+        window["saturated"] += saturated
+        window["error_sq"] += error * error
+        self._rate.tick()
+
+    def _publish_effort(self, stamp_ns: int) -> None:
+        self._effort_pub.publish(self._writer.fill(stamp_ns, self._effort_n))
+
+    def publish_diagnostics(self) -> None:
+        """Publish the controller's status on /diagnostics and start a new window."""
+        window = self._window
+        steps = window["steps"]
+        saturated_fraction = window["saturated"] / steps if steps else 0.0
+        rms_error = (window["error_sq"] / steps) ** 0.5 if steps else 0.0
+        drops = self.drops.by_reason()
+        if self._timed_out or window["zero"]:
+            level, message = diagnostics.ERROR, "inputs timed out: zero effort commanded"
+        elif sum(drops.values()):
+            level, message = diagnostics.WARN, "messages dropped"
+        elif window["saturated"]:
+            level, message = diagnostics.WARN, "effort saturated"
+        else:
+            level, message = diagnostics.OK, "tracking"
+        values = {
+            "mode": self.parameters.values["mode"],
+            "type": self.parameters.values["type"],
+            "steps": self.steps,
+            "effort_n": self._effort_n,
+            "umax_n": self.controller.umax_n,
+            "saturated_fraction": saturated_fraction,
+            "saturated_steps": self.saturated_steps,
+            "tracking_error_m": self._last_error_m,
+            "tracking_error_rms_m": rms_error,
+            "zero_effort_steps": self.zero_effort_steps,
+            **drops,
+            "loop_rate_hz": self._rate.read_hz(),
+        }
+        status = diagnostics.status(self.get_name(), level, message, values)
+        self._diagnostics_pub.publish(
+            diagnostics.diagnostic_array(self.get_clock().now().to_msg(), status)
+        )
+        self._window = {"steps": 0, "saturated": 0, "error_sq": 0.0, "zero": 0}
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """The ``controller`` executable."""
+    return run_node(lambda context: ControllerNode(context=context), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Diagnostics of the controller and the plant: drop counters, loop rate, status messages."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from shaped_control.nodes.messages import Rejected
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+HARDWARE_ID = "shaped_control"
+
+
+class DropCounter:
+    """How many incoming messages were dropped, per topic and reason."""
+
+    def __init__(self) -> None:
+        self.counts: dict[tuple[str, Rejected], int] = {}
+
+    def drop(self, topic: str, reason: Rejected) -> int:
+        """Count one drop; return the running count for this topic and reason."""
+        key = (topic, reason)
+        self.counts[key] = self.counts.get(key, 0) + 1
+        return self.counts[key]
+
+    @property
+    def total(self) -> int:
+        """All drops so far."""
+        return sum(self.counts.values())
+
+    def by_reason(self) -> dict[str, int]:
+        """Drops per reason, summed over topics, every reason present (0 if none)."""
+        totals = {f"dropped_{reason.value}": 0 for reason in Rejected}
+        for (_, reason), count in self.counts.items():
+            totals[f"dropped_{reason.value}"] += count
+        return totals
+
+
+class RateMeter:
+    """Cycles per wall-clock second since the last reading."""
+
+    def __init__(self) -> None:
+        self._count = 0
+        self._since = time.monotonic()
+
+    def tick(self) -> None:
+        """Count one cycle."""
+        self._count += 1
+
+    def read_hz(self) -> float:
+        """The rate (1/s) over the window that ends now; starts a new window."""
+        now = time.monotonic()
+        elapsed = now - self._since
+        rate = self._count / elapsed if elapsed > 0.0 else 0.0
+        self._count, self._since = 0, now
+        return rate
+
+
+def status(
+    node_name: str, level: bytes, message: str, values: Mapping[str, object]
+) -> DiagnosticStatus:
+    """One ``DiagnosticStatus`` named ``<node>: status`` with the given key-values."""
+    return DiagnosticStatus(
+        level=level,
+        name=f"{node_name}: status",
+        message=message,
+        hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=key, value=_text(value)) for key, value in values.items()],
+    )
+
+
+def diagnostic_array(stamp: Time, *statuses: DiagnosticStatus) -> DiagnosticArray:
+    """A ``DiagnosticArray`` stamped ``stamp``."""
+    array = DiagnosticArray(status=list(statuses))
+    array.header.stamp = stamp
+    return array
+
+
+def _text(value: object) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)

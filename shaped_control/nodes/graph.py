@@ -1,0 +1,296 @@
+"""The whole graph composed in one process: trajectory, shaper, controller, plant (+ recorder).
+
+All nodes share one context and one EventsExecutor, driven by a loop of ``spin_once``
+(the fastest executor that works with these wheels; ``spin()`` hangs). One params file
+(``--ros-args --params-file FILE``, sections per node and ``/**``) configures every node,
+the same file a single node takes. The run ends by itself when the plant reaches
+``duration_s``, or, with ``duration_s = 0``, when the shaped trajectory is over and the
+plant has settled; ``keep_running`` ignores both and runs until SIGINT.
+
+From Python: ``run_graph("config/pid_zv.yaml")`` returns the recorded x1, x2 and u.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import WILDCARD
+from shaped_control.nodes import messages
+from shaped_control.nodes.controller import ControllerNode
+from shaped_control.nodes.params import TimeModel, values_as_overrides
+from shaped_control.nodes.plant import PlantNode
+from shaped_control.nodes.runner import SPIN_TIMEOUT_S, make_executor
+from shaped_control.nodes.shaper import ShaperNode
+from shaped_control.nodes.trajectory import TrajectoryNode
+
+#: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
+MAX_SETTLE_S = 30.0
+#: Longest wall time (s) to wait for the nodes to discover each other.
+DISCOVERY_TIMEOUT_S = 10.0
+
+PathLike = str | os.PathLike[str]
+
+
+@dataclass(frozen=True)
+class GraphResult:
+    """What the plant saw, one row per step k: t_k, the state X_k and the effort u_k applied."""
+
+    t_s: np.ndarray  # (n,)
+    state: np.ndarray  # (n, 4): x1, v1, x2, v2 (m, m/s) at t_k, before u_k acts
+    effort_n: np.ndarray  # (n,)
+    wall_s: float  # wall time from the first step to the end
+    finished: bool  # False: stopped by a wall timeout or SIGINT before the end
+    diagnostics: dict[str, int] = field(default_factory=dict)  # drop and timeout counts
+
+    @property
+    def x1(self) -> np.ndarray:
+        """Position of mass 1 (m)."""
+        return self.state[:, 0]
+
+    @property
+    def x2(self) -> np.ndarray:
+        """Position of mass 2 (m)."""
+        return self.state[:, 2]
+
+    @property
+    def cycles_per_s(self) -> float:
+        """Steps per wall-clock second."""
+        return len(self.t_s) / self.wall_s if self.wall_s > 0.0 else 0.0
+
+
+class Graph:
+    """The four nodes (and optionally a recorder) composed on one executor.
+
+    ``params_file``: a ROS 2 params file; ``values``: ``{node: {name: value}}`` on top of it
+    (``/**`` for every node); ``args``: more command-line arguments (``--ros-args ...``);
+    ``recorder``: parameters of a recorder node to add (None: no recorder).
+    Raises ConfigError if a parameter is invalid.
+    """
+
+    def __init__(
+        self,
+        params_file: PathLike | None = None,
+        *,
+        values: Mapping[str, Mapping[str, Any]] | None = None,
+        args: Sequence[str] = (),
+        recorder: Mapping[str, Any] | None = None,
+    ) -> None:
+        argv = ["graph", *args]
+        if params_file is not None:
+            argv += ["--ros-args", "--params-file", os.fspath(params_file)]
+        self.context = Context()
+        rclpy.init(args=argv, context=self.context)
+        self.nodes: list[Node] = []
+        try:
+            self.trajectory = self._add(TrajectoryNode, values, "trajectory")
+            self.shaper = self._add(ShaperNode, values, "shaper")
+            self.controller = self._add(ControllerNode, values, "controller")
+            self.plant = self._add(PlantNode, values, "plant", autostart=False, record_history=True)
+            self.recorder = None if recorder is None else self._add_recorder(recorder)
+        except BaseException:
+            self.close()
+            raise
+        self.executor = make_executor(self.context)
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self._started_wall = 0.0
+        self._ended_wall = 0.0
+
+    def _add(
+        self,
+        kind: type[Node],
+        values: Mapping[str, Mapping[str, Any]] | None,
+        name: str,
+        **kwargs: Any,
+    ) -> Any:
+        given = {**(values or {}).get(WILDCARD, {}), **(values or {}).get(name, {})}
+        node = kind(context=self.context, parameter_overrides=values_as_overrides(given), **kwargs)
+        self.nodes.append(node)
+        return node
+
+    def _add_recorder(self, parameters: Mapping[str, Any]) -> Node:
+        from shaped_control.nodes.recorder import Recorder
+
+        node = Recorder(context=self.context, parameter_overrides=values_as_overrides(parameters))
+        self.nodes.append(node)
+        return node
+
+    @property
+    def lockstep(self) -> bool:
+        """Whether the graph runs in lockstep (else realtime)."""
+        return self.plant.parameters.mode is TimeModel.LOCKSTEP
+
+    def spin_once(self, timeout_sec: float = SPIN_TIMEOUT_S) -> None:
+        """Handle one event (or wait up to ``timeout_sec``)."""
+        self.executor.spin_once(timeout_sec=timeout_sec)
+
+    def ready(self) -> bool:
+        """Whether every link of the chain (and the recorder) is matched both ways."""
+        links = [
+            (self.trajectory._publisher, self.shaper, messages.REFERENCE_RAW),
+            (self.shaper._publisher, self.controller, messages.REFERENCE_SHAPED),
+            (self.controller._effort_pub, self.plant, messages.EFFORT),
+            (self.plant._measured_pub, self.controller, messages.MEASURED),
+        ]
+        if self.lockstep:
+            links.append((self.plant._clock_pub, self.trajectory, messages.CLOCK))
+        for publisher, subscriber, topic in links:
+            wanted = max(1, self.plant.count_subscribers(topic))
+            if publisher.get_subscription_count() < wanted:
+                return False
+            if subscriber.count_publishers(topic) < 1:
+                return False
+        if self.recorder is not None:
+            self.recorder.discover()
+            return (
+                set(messages.TOPICS) - {messages.DIAGNOSTICS} <= set(self.recorder.recorded_topics)
+                or not self.lockstep
+            )
+        return True
+
+    def wait_ready(self, timeout_s: float = DISCOVERY_TIMEOUT_S) -> None:
+        """Spin until ``ready()``; raise ConfigError if discovery takes over ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while not self.ready():
+            if time.monotonic() > deadline:
+                raise ConfigError(f"the graph's nodes did not discover each other in {timeout_s} s")
+            self.spin_once(0.01)
+
+    def start(self) -> None:
+        """Wait for discovery, then (lockstep) publish the first state."""
+        self.wait_ready()
+        self._started_wall = time.monotonic()
+        if self.lockstep:
+            self.plant.start()
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run is over: duration reached, or trajectory done and plant settled."""
+        plant = self.plant
+        if plant.done:
+            return True
+        if plant.n_steps:
+            return False
+        end_s = self.trajectory.duration_s + self.shaper.duration_s
+        sim_s = plant.time_ns / messages.NS_PER_S
+        return sim_s >= end_s and (plant.settled or sim_s >= end_s + MAX_SETTLE_S)
+
+    def run(
+        self, *, keep_running: bool = False, wall_timeout_s: float | None = None
+    ) -> GraphResult:
+        """Start and spin until finished (or SIGINT / ``wall_timeout_s``); return the result."""
+        self.start()
+        deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
+        finished = False
+        try:
+            while self.context.ok():
+                if not keep_running and self.finished:
+                    finished = True
+                    break
+                if deadline is not None and time.monotonic() > deadline:
+                    break
+                self.spin_once()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        self.plant.stop()
+        self._ended_wall = time.monotonic()
+        return self.result(finished)
+
+    def result(self, finished: bool = True) -> GraphResult:
+        """The plant's history so far."""
+        history = np.array(self.plant.history or [], dtype=float).reshape(-1, 6)
+        counts = {
+            **{f"controller_{k}": v for k, v in self.controller.drops.by_reason().items()},
+            **{f"plant_{k}": v for k, v in self.plant.drops.by_reason().items()},
+            "controller_zero_effort_steps": self.controller.zero_effort_steps,
+            "plant_step_timeouts": self.plant.step_timeouts,
+            "plant_clamped_steps": self.plant.clamped_steps,
+        }
+        return GraphResult(
+            t_s=history[:, 0] / messages.NS_PER_S,
+            state=history[:, 1:5],
+            effort_n=history[:, 5],
+            wall_s=self._ended_wall - self._started_wall,
+            finished=finished,
+            diagnostics=counts,
+        )
+
+    def close(self) -> None:
+        """Destroy the nodes (a recorder finishes its bag) and shut the context down."""
+        executor = getattr(self, "executor", None)
+        if executor is not None:
+            executor.shutdown()
+        for node in reversed(self.nodes):
+            node.destroy_node()
+        self.nodes.clear()
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> Graph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def run_graph(
+    params_file: PathLike | None = None,
+    *,
+    values: Mapping[str, Mapping[str, Any]] | None = None,
+    args: Sequence[str] = (),
+    recorder: Mapping[str, Any] | None = None,
+    keep_running: bool = False,
+    wall_timeout_s: float | None = None,
+) -> GraphResult:
+    """Run the composed graph once and return the plant's x1, x2 and u per step.
+
+    ``params_file`` and ``values`` (``{node: {name: value}}``, applied on top) configure
+    the nodes; ``recorder`` adds a recorder node with these parameters. Raises ConfigError
+    if a parameter is invalid.
+    """
+    with Graph(params_file, values=values, args=args, recorder=recorder) as graph:
+        return graph.run(keep_running=keep_running, wall_timeout_s=wall_timeout_s)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``graph`` executable: ``graph [--keep-running] --ros-args --params-file FILE``."""
+    argv = list(sys.argv if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="graph", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--keep-running", action="store_true", help="do not stop at the end of the run"
+    )
+    parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
+    options = parser.parse_args(remove_ros_args(argv)[1:])
+    recorder = None if options.record is None else {"output_dir": options.record}
+    try:
+        graph = Graph(args=argv[1:], recorder=recorder)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    try:
+        result = graph.run(keep_running=options.keep_running)
+    finally:
+        graph.close()
+    print(
+        f"{len(result.t_s)} steps to t={result.t_s[-1] if len(result.t_s) else 0.0:.3f} s "
+        f"in {result.wall_s:.2f} s wall ({result.cycles_per_s:.0f} steps/s); "
+        f"peak |u| = {np.abs(result.effort_n).max(initial=0.0):.2f} N"
+    )
+    return 0 if result.finished else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""Topics of the graph and fast conversion between their messages and numpy samples.
+
+Every message is stamped with the time of the sample it describes, in SI units, with the
+joint names ``m1`` (measured, actuated) and ``m2`` (the unobservable mass). Writers keep
+one preallocated message each and overwrite its fields in place (``publish`` serialises
+at once, so reuse is safe): building messages is a visible part of a lockstep cycle.
+Readers check names, lengths and finiteness and return a :class:`Rejected` reason instead
+of a sample when a message must be dropped.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from array import array
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+NS_PER_S = 1_000_000_000
+M1 = "m1"
+M2 = "m2"
+
+CLOCK = "/clock"
+REFERENCE_RAW = "/reference/raw"
+REFERENCE_SHAPED = "/reference/shaped"
+MEASURED = "/plant/measured"
+TRUTH = "/plant/truth"
+EFFORT = "/plant/effort"
+DIAGNOSTICS = "/diagnostics"
+
+#: Every topic of the graph and its message type (what a recorder subscribes to).
+TOPICS: dict[str, type] = {
+    CLOCK: Clock,
+    REFERENCE_RAW: JointTrajectory,
+    REFERENCE_SHAPED: JointTrajectory,
+    MEASURED: JointState,
+    TRUTH: JointState,
+    EFFORT: JointState,
+    DIAGNOSTICS: DiagnosticArray,
+}
+
+
+class Rejected(enum.Enum):
+    """Why an incoming message was dropped (each reason is counted in diagnostics)."""
+
+    NON_FINITE = "non_finite"
+    MISNAMED = "misnamed"
+    MALFORMED = "malformed"
+    STALE = "stale"
+
+
+def stamp_ns(stamp: Time) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def set_stamp(stamp: Time, time_ns: int) -> None:
+    """Overwrite ``stamp`` in place with ``time_ns`` (integer nanoseconds)."""
+    stamp.sec, stamp.nanosec = divmod(time_ns, NS_PER_S)
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(value) for value in values)
+
+
+class ClockWriter:
+    """``rosgraph_msgs/Clock`` for sim time t_k."""
+
+    def __init__(self) -> None:
+        self.msg = Clock()
+
+    def fill(self, time_ns: int) -> Clock:
+        """The message for ``time_ns``."""
+        set_stamp(self.msg.clock, time_ns)
+        return self.msg
+
+
+class ReferenceWriter:
+    """``trajectory_msgs/JointTrajectory`` with one point: position, velocity, acceleration."""
+
+    def __init__(self) -> None:
+        self.msg = JointTrajectory(joint_names=[M1])
+        self._point = JointTrajectoryPoint(
+            positions=array("d", (0.0,)),
+            velocities=array("d", (0.0,)),
+            accelerations=array("d", (0.0,)),
+        )
+        self.msg.points = [self._point]
+
+    def fill(self, time_ns: int, sample: np.ndarray) -> JointTrajectory:
+        """The message for ``sample`` = (m, m/s, m/s^2) at ``time_ns``."""
+        set_stamp(self.msg.header.stamp, time_ns)
+        point = self._point
+        point.positions[0] = float(sample[0])
+        point.velocities[0] = float(sample[1])
+        point.accelerations[0] = float(sample[2])
+        return self.msg
+
+
+class MeasuredWriter:
+    """``sensor_msgs/JointState`` of m1: the measured position (m) and velocity (m/s)."""
+
+    def __init__(self) -> None:
+        self.msg = JointState(name=[M1], position=array("d", (0.0,)), velocity=array("d", (0.0,)))
+
+    def fill(self, time_ns: int, measured: np.ndarray) -> JointState:
+        """The message for ``measured`` = (x1, v1) at ``time_ns``."""
+        msg = self.msg
+        set_stamp(msg.header.stamp, time_ns)
+        msg.position[0] = float(measured[0])
+        msg.velocity[0] = float(measured[1])
+        return msg
+
+
+class TruthWriter:
+    """``sensor_msgs/JointState`` of m1 and m2, exact, with the effort applied from t_k on."""
+
+    def __init__(self) -> None:
+        self.msg = JointState(
+            name=[M1, M2],
+            position=array("d", (0.0, 0.0)),
+            velocity=array("d", (0.0, 0.0)),
+            effort=array("d", (0.0, 0.0)),
+        )
+
+    def fill(self, time_ns: int, state: np.ndarray, effort_n: float) -> JointState:
+        """The message for ``state`` = (x1, v1, x2, v2) and ``effort_n`` at ``time_ns``."""
+        msg = self.msg
+        set_stamp(msg.header.stamp, time_ns)
+        msg.position[0] = float(state[0])
+        msg.velocity[0] = float(state[1])
+        msg.position[1] = float(state[2])
+        msg.velocity[1] = float(state[3])
+        msg.effort[0] = float(effort_n)
+        return msg
+
+
+class EffortWriter:
+    """``sensor_msgs/JointState`` of m1 carrying the force (N); the stamp is the state's."""
+
+    def __init__(self) -> None:
+        self.msg = JointState(name=[M1], effort=array("d", (0.0,)))
+
+    def fill(self, time_ns: int, effort_n: float) -> JointState:
+        """The message for ``effort_n`` answering the state sampled at ``time_ns``."""
+        set_stamp(self.msg.header.stamp, time_ns)
+        self.msg.effort[0] = float(effort_n)
+        return self.msg
+
+
+def read_reference(msg: JointTrajectory) -> np.ndarray | Rejected:
+    """(position, velocity, acceleration) of a one-point reference for m1, or why not."""
+    if msg.joint_names != [M1]:
+        return Rejected.MISNAMED
+    if len(msg.points) != 1:
+        return Rejected.MALFORMED
+    point = msg.points[0]
+    if len(point.positions) != 1 or len(point.velocities) != 1 or len(point.accelerations) != 1:
+        return Rejected.MALFORMED
+    position, velocity, acceleration = (
+        point.positions[0],
+        point.velocities[0],
+        point.accelerations[0],
+    )
+    if not _finite(position, velocity, acceleration):
+        return Rejected.NON_FINITE
+    return np.array((position, velocity, acceleration))
+
+
+def read_measured(msg: JointState) -> np.ndarray | Rejected:
+    """(x1, v1) of a measured-state message, or why not."""
+    if msg.name != [M1]:
+        return Rejected.MISNAMED
+    if len(msg.position) != 1 or len(msg.velocity) != 1:
+        return Rejected.MALFORMED
+    position, velocity = msg.position[0], msg.velocity[0]
+    if not _finite(position, velocity):
+        return Rejected.NON_FINITE
+    return np.array((position, velocity))
+
+
+def read_effort(msg: JointState) -> float | Rejected:
+    """The force (N) of an effort message, or why not."""
+    if msg.name != [M1]:
+        return Rejected.MISNAMED
+    if len(msg.effort) != 1:
+        return Rejected.MALFORMED
+    effort = msg.effort[0]
+    if not math.isfinite(effort):
+        return Rejected.NON_FINITE
+    return effort

@@ -1,0 +1,161 @@
+"""Declare a node's parameters from the one table, and change them at runtime in three stages.
+
+Each parameter gets a ``ParameterDescriptor`` built from its ``ParamSpec``: the
+description with its unit, the range, the choices and read-only. Integers are accepted
+for float parameters, in params files and at runtime (``ros2 param set /controller kp 2``),
+and stored as floats. Types are checked by ``ParamSpec.coerce`` rather than by rclpy, so
+that every refusal names the parameter.
+
+Runtime changes: pre-set turns integers into floats; on-set merges the new values into the
+current ones and builds the node's core objects from the whole set, refusing with the core
+error message; post-set hands the merged set to the node to apply.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import NodeValues, ParamSpec, ParamValue, node_parameters
+
+
+class TimeModel(enum.Enum):
+    """How the graph keeps time (parameter ``mode``)."""
+
+    LOCKSTEP = "lockstep"  # the plant owns sim time; each step waits for the whole chain
+    REALTIME = "realtime"  # wall-clock timers, latest values
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of ``spec``: description with unit, range, choices, read-only."""
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    result = ParameterDescriptor(
+        description=spec.description + unit, read_only=spec.read_only, dynamic_typing=True
+    )
+    constraints = []
+    if spec.choices:
+        constraints.append("one of: " + ", ".join(spec.choices))
+    if spec.low is not None and spec.high is not None:
+        if spec.kind is int:
+            result.integer_range = [
+                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
+            ]
+        elif spec.kind is float:
+            result.floating_point_range = [
+                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
+            ]
+        low_op = "<" if spec.low_open else "<="
+        each = "each value: " if spec.kind is tuple else ""
+        constraints.append(f"{each}{spec.low:g} {low_op} {spec.name} <= {spec.high:g}")
+    if spec.kind is float or spec.kind is tuple:
+        constraints.append("integers are accepted and stored as floats")
+    result.additional_constraints = "; ".join(constraints)
+    return result
+
+
+def to_ros(value: ParamValue) -> Any:
+    """A value as rclpy's Parameter expects it (tuples become lists)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+class NodeParameters:
+    """The parameters of one node of the graph: declared, validated and kept current.
+
+    ``validate(values)`` builds the node's core objects from a whole set of values and raises
+    ConfigError if they are invalid; ``apply(values, changed)`` installs an accepted change.
+    The constructor validates the start-up values and raises ConfigError if they are bad.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        role: str,
+        validate: Callable[[NodeValues], object],
+        apply: Callable[[NodeValues, frozenset[str]], None],
+    ) -> None:
+        self._validate = validate
+        self._apply = apply
+        self.specs = {spec.name: spec for spec in node_parameters(role)}
+        self.values: NodeValues = {name: _declare(node, spec) for name, spec in self.specs.items()}
+        validate(self.values)
+        node.add_pre_set_parameters_callback(self._pre_set)
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    @property
+    def mode(self) -> TimeModel:
+        """The time model of this node."""
+        return TimeModel(self.values["mode"])
+
+    def merged(self, parameters: list[Parameter]) -> NodeValues:
+        """The current values with ``parameters`` applied, each coerced by its spec."""
+        values = dict(self.values)
+        for parameter in parameters:
+            spec = self.specs.get(parameter.name)
+            if spec is not None:
+                values[parameter.name] = spec.coerce(_from_ros(parameter.value))
+        return values
+
+    def _pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
+        return [self._as_declared_type(parameter) for parameter in parameters]
+
+    def _as_declared_type(self, parameter: Parameter) -> Parameter:
+        spec = self.specs.get(parameter.name)
+        if spec is None:
+            return parameter
+        try:
+            value = spec.coerce(_from_ros(parameter.value))
+        except ConfigError:
+            return parameter  # on-set refuses it with the reason
+        return Parameter(parameter.name, value=to_ros(value))
+
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        try:
+            self._validate(self.merged(parameters))
+        except ConfigError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, parameters: list[Parameter]) -> None:
+        changed = frozenset(p.name for p in parameters if p.name in self.specs)
+        if changed:
+            self.values = self.merged(parameters)
+            self._apply(self.values, changed)
+
+
+def _declare(node: Node, spec: ParamSpec) -> ParamValue:
+    """Declare ``spec`` on ``node`` with its override (from a params file) coerced to its type.
+
+    A provisional, dynamically typed declaration reads the override whatever its type; the
+    final declaration stores the coerced value with the real descriptor.
+    """
+    provisional = node.declare_parameter(
+        spec.name, to_ros(spec.default), ParameterDescriptor(dynamic_typing=True)
+    )
+    value = spec.coerce(_from_ros(provisional.value))
+    node.undeclare_parameter(spec.name)
+    node.declare_parameter(spec.name, to_ros(value), descriptor(spec), ignore_override=True)
+    return value
+
+
+def _from_ros(value: Any) -> Any:
+    """A parameter value as plain Python (arrays become lists)."""
+    if isinstance(value, str | bool | int | float) or value is None:
+        return value
+    return list(value)
+
+
+def values_as_overrides(values: Mapping[str, Any]) -> list[Parameter]:
+    """Parameter overrides for a node from a ``{name: value}`` mapping."""
+    return [Parameter(name, value=to_ros(value)) for name, value in values.items()]

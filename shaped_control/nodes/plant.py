@@ -1,0 +1,269 @@
+"""The plant node: the simulated two-mass plant, its sensor and (in lockstep) sim time.
+
+Lockstep: the plant owns sim time. At t_k = k * control period (integer ns) it publishes
+the measured state of m1 (sensor model applied) and then /clock; it waits for the effort
+stamped t_k, publishes the exact truth of both masses with that effort, and only then
+integrates to t_k+1 (exact zero-order hold). If the effort has not come within
+``step_timeout_s`` (wall time) it warns, re-sends the same state and keeps waiting.
+Realtime: a wall-clock timer at the control period applies the latest effort; an effort
+older than ``step_timeout_s`` counts as none (zero force).
+Efforts are clamped to +-umax; non-finite, mis-named and stale ones are dropped and counted.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from shaped_control.core.parameters import PARAMETERS, NodeValues
+from shaped_control.core.plant import Sensor, TwoMassPlant
+from shaped_control.core.scenario import build_plant, build_sensor, period_ns
+from shaped_control.nodes import diagnostics, messages
+from shaped_control.nodes.params import NodeParameters, TimeModel
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
+from shaped_control.nodes.runner import run_node
+
+#: Wall-clock period of the diagnostics (s).
+DIAGNOSTICS_PERIOD_S = 1.0
+#: Wall-clock period of the lockstep watchdog: start when ready, warn on a late effort (s).
+WATCHDOG_PERIOD_S = 0.05
+#: The actuator's limit (N): the table's umax_n (the plant has no parameter of its own).
+UMAX_N = next(p.default for p in PARAMETERS if p.node == "controller" and p.name == "umax_n")
+#: Settled: every speed (m/s) and the spring extension x2 - x1 (m) below this.
+SETTLED_TOLERANCE = 1e-3
+
+
+def _build(values: NodeValues) -> tuple[TwoMassPlant, Sensor, int]:
+    """Plant model, sensor and period (ns) of the plant's values; raises ConfigError."""
+    dt_s = values["control_period_s"]
+    model = TwoMassPlant(build_plant(values), dt_s, int(values["substeps"]))
+    return model, Sensor(build_sensor(values)), period_ns(dt_s)
+
+
+class PlantNode(Node):
+    """Simulated two-mass plant with its sensor; the clock of the graph in lockstep.
+
+    ``autostart``: in lockstep, start stepping once a controller and a subscriber of the
+    measured state are there (the composed graph starts it itself when all are matched).
+    ``record_history``: keep (t_k, state, effort) of every step in ``history``.
+    """
+
+    def __init__(
+        self,
+        node_name: str = "plant",
+        *,
+        autostart: bool = True,
+        record_history: bool = False,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(node_name, **kwargs)
+        self.parameters = NodeParameters(self, "plant", _build, self._apply)
+        values = self.parameters.values
+        self.model, self.sensor, self.period_ns = _build(values)
+        self.state = self.model.initial_state()
+        self.step_index = 0
+        duration_s = values["duration_s"]
+        self.n_steps = (
+            math.ceil(duration_s / values["control_period_s"] - 1e-9) if duration_s else 0
+        )
+        self.started = False
+        self.done = False
+        self.history: list[tuple[float, ...]] | None = [] if record_history else None
+        self.drops = diagnostics.DropCounter()
+        self.clamped_steps = 0
+        self.step_timeouts = 0
+        self._autostart = autostart
+        self._measured = np.zeros(2)
+        self._waiting_since = 0.0
+        self._effort_n = 0.0
+        self._effort_wall = -math.inf
+        self._rate = diagnostics.RateMeter()
+        self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
+        self._measured_writer = messages.MeasuredWriter()
+        self._truth_writer = messages.TruthWriter()
+        self._clock_writer = messages.ClockWriter()
+        self._measured_pub = self.create_publisher(JointState, messages.MEASURED, CHAIN_QOS)
+        self._truth_pub = self.create_publisher(JointState, messages.TRUTH, CHAIN_QOS)
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
+        )
+        self._effort_sub = self.create_subscription(
+            JointState, messages.EFFORT, self._on_effort, CHAIN_QOS
+        )
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        if self._lockstep:
+            self.set_parameters([Parameter("use_sim_time", value=True)])
+            self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
+            self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
+        else:
+            self.create_timer(values["control_period_s"], self._on_tick)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+
+    @property
+    def time_ns(self) -> int:
+        """Sim time of the current state (ns)."""
+        return self.step_index * self.period_ns
+
+    @property
+    def settled(self) -> bool:
+        """Whether both masses are at rest with the spring between them relaxed."""
+        x1, v1, x2, v2 = self.state
+        return max(abs(v1), abs(v2), abs(x2 - x1)) < SETTLED_TOLERANCE
+
+    def ready(self) -> bool:
+        """Lockstep: a controller publishes efforts and the state and clock have subscribers."""
+        return (
+            self._effort_sub.get_publisher_count() > 0
+            and self._measured_pub.get_subscription_count() > 0
+            and self._clock_pub.get_subscription_count() > 0
+        )
+
+    def start(self) -> None:
+        """Lockstep: publish the first state; each effort then advances one step."""
+        if not self.started:
+            self.started = True
+            self._rate.read_hz()
+            self._publish_state()
+
+    def stop(self) -> None:
+        """Stop stepping (the graph ends the run)."""
+        self.done = True
+
+    def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
+        """Only step_timeout_s may change at runtime; it is read where it is used."""
+
+    def _publish_state(self) -> None:
+        """Lockstep: measure X_k, publish it and t_k, and wait for the effort."""
+        self._measured = self.sensor.measure(self.state)
+        self._send_state()
+
+    def _send_state(self) -> None:
+        time_ns = self.time_ns
+        self._measured_pub.publish(self._measured_writer.fill(time_ns, self._measured))
+        self._clock_pub.publish(self._clock_writer.fill(time_ns))
+        self._waiting_since = time.monotonic()
+
+    def _on_effort(self, msg: JointState) -> None:
+        effort = messages.read_effort(msg)
+        if isinstance(effort, messages.Rejected):
+            self._drop(effort)
+            return
+        if not self._lockstep:
+            self._effort_n, self._effort_wall = effort, time.monotonic()
+            return
+        if not self.started or self.done or messages.stamp_ns(msg.header.stamp) != self.time_ns:
+            self._drop(messages.Rejected.STALE)
+            return
+        self._advance(effort)
+        if self.n_steps and self.step_index >= self.n_steps:
+            self.done = True
+        elif not self.done:
+            self._publish_state()
+
+    def _drop(self, reason: messages.Rejected) -> None:
+        count = self.drops.drop(messages.EFFORT, reason)
+        self.get_logger().warn(
+            f"dropped a {reason.value} message on {messages.EFFORT} ({count} so far)",
+            throttle_duration_sec=1.0,
+        )
+
+    def _advance(self, effort_n: float) -> None:
+        """Apply ``effort_n`` (clamped) from t_k on: publish the truth, integrate to t_k+1."""
+        applied = min(max(effort_n, -UMAX_N), UMAX_N)
+        self.clamped_steps += applied != effort_n
+        time_ns, state = self.time_ns, self.state
+        self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
+        if self.history is not None:
+            self.history.append((time_ns, *state, applied))
+        self.state = self.model.step(state, applied)
+        self.step_index += 1
+        self._rate.tick()
+
+    def _on_watchdog(self) -> None:
+        """Lockstep: start when ready; warn and re-send the state when the effort is late."""
+        if not self.started:
+            if self._autostart and self.ready():
+                self.start()
+            return
+        late_s = time.monotonic() - self._waiting_since
+        if not self.done and late_s > self.parameters.values["step_timeout_s"]:
+            self.step_timeouts += 1
+            self.get_logger().warn(
+                f"no effort for t={self.time_ns / messages.NS_PER_S:.6f} s after {late_s:.2f} s"
+                " (step_timeout_s): waiting, state re-sent"
+            )
+            self._send_state()
+
+    def _on_tick(self) -> None:
+        """Realtime: measure and publish the state now, then integrate one period."""
+        if self.done:
+            return
+        now_ns = self.get_clock().now().nanoseconds
+        fresh = time.monotonic() - self._effort_wall <= self.parameters.values["step_timeout_s"]
+        effort = self._effort_n if fresh else 0.0
+        self.step_timeouts += not fresh and self.step_index > 0
+        measured = self.sensor.measure(self.state)
+        self._measured_pub.publish(self._measured_writer.fill(now_ns, measured))
+        self._truth_pub.publish(self._truth_writer.fill(now_ns, self.state, effort))
+        applied = min(max(effort, -UMAX_N), UMAX_N)
+        self.clamped_steps += applied != effort
+        if self.history is not None:
+            self.history.append((now_ns, *self.state, applied))
+        self.state = self.model.step(self.state, applied)
+        self.step_index += 1
+        self._rate.tick()
+        if self.n_steps and self.step_index >= self.n_steps:
+            self.done = True
+
+    def publish_diagnostics(self) -> None:
+        """Publish the plant's status on /diagnostics and start a new rate window."""
+        drops = self.drops.by_reason()
+        waiting = (
+            self._lockstep
+            and self.started
+            and not self.done
+            and time.monotonic() - self._waiting_since > self.parameters.values["step_timeout_s"]
+        )
+        if waiting:
+            level, message = diagnostics.WARN, "waiting for the effort (step_timeout_s)"
+        elif sum(drops.values()) or self.clamped_steps:
+            level, message = diagnostics.WARN, "efforts dropped or clamped"
+        else:
+            level, message = diagnostics.OK, "running" if not self.done else "done"
+        values = {
+            "mode": self.parameters.values["mode"],
+            "steps": self.step_index,
+            "sim_time_s": self.time_ns / messages.NS_PER_S,
+            "x1_m": float(self.state[0]),
+            "x2_m": float(self.state[2]),
+            "umax_n": UMAX_N,
+            "clamped_steps": self.clamped_steps,
+            "step_timeouts": self.step_timeouts,
+            **drops,
+            "loop_rate_hz": self._rate.read_hz(),
+        }
+        status = diagnostics.status(self.get_name(), level, message, values)
+        self._diagnostics_pub.publish(
+            diagnostics.diagnostic_array(self.get_clock().now().to_msg(), status)
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """The ``plant`` executable."""
+    return run_node(lambda context: PlantNode(context=context), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -24,7 +24,7 @@ from mcap.writer import CompressionType, Writer
 
 from shaped_control import __version__
 from shaped_control.bag import schemas
-from shaped_control.core.errors import BagError
+from shaped_control.core.errors import BagError, require_choice, require_non_negative
 
 __all__ = ["BagWriter", "Compression", "OfferedQos", "qos_from_yaml", "qos_to_yaml"]
 
@@ -198,15 +198,12 @@ class BagWriter:
         chunk_size_bytes: int = 1 << 20,
     ) -> None:
         self.bag_dir = Path(bag_dir)
-        try:
-            self._compression = Compression(compression)
-        except ValueError:
-            choices = ", ".join(c.value for c in Compression)
-            raise BagError(
-                f"compression={compression!r} is not a known choice: expected one of {choices}"
-            ) from None
-        if split_size_bytes < 0 or split_duration_ns < 0:
-            raise BagError("split limits must be >= 0 (0 disables splitting)")
+        name = compression.value if isinstance(compression, Compression) else compression
+        self._compression = Compression(
+            require_choice("compression", name, [c.value for c in Compression], "BagWriter")
+        )
+        require_non_negative("split_size_bytes", split_size_bytes)
+        require_non_negative("split_duration_ns", split_duration_ns)
         if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(self.bag_dir.iterdir())):
             raise BagError(f"bag directory {self.bag_dir} already exists and is not empty")
         self.bag_dir.mkdir(parents=True, exist_ok=True)
@@ -225,6 +222,7 @@ class BagWriter:
         self._lock = threading.RLock()
         self._busy = False
         self._close_requested = False
+        self._closed = False
         self._file: _File | None = self._open_file()
 
     @property
@@ -241,7 +239,7 @@ class BagWriter:
     @property
     def closed(self) -> bool:
         """True once the bag is finished."""
-        return self._file is None
+        return self._closed
 
     def add_topic(
         self,
@@ -304,9 +302,10 @@ class BagWriter:
                 return
             self._busy = True
             try:
-                if self._file is not None:
+                if not self._closed:
                     self._finish_file()
                     self._write_metadata_yaml()
+                    self._closed = True
             finally:
                 self._busy = False
 

@@ -157,7 +157,8 @@ class Recorder(Node):
                 "started": datetime.now(timezone.utc).isoformat(),
             },
         )
-        self._recorded: dict[str, Any] = {}
+        self._recorded: dict[str, Any] = {}  # topic -> subscription, None if refused
+        self._reported = False
         self.create_timer(self.settings.discovery_period_s, self.discover)
         self.create_timer(self.settings.flush_period_s, self._flush)
         self.discover()
@@ -171,7 +172,7 @@ class Recorder(Node):
     @property
     def recorded_topics(self) -> list[str]:
         """Topics subscribed so far."""
-        return list(self._recorded)
+        return [topic for topic, sub in self._recorded.items() if sub is not None]
 
     @property
     def counts(self) -> dict[str, int]:
@@ -199,10 +200,9 @@ class Recorder(Node):
 
     def close(self) -> None:
         """Finish the bag and log the counts; idempotent and safe in a signal handler."""
-        if self._writer.closed:
-            return
-        self._writer.close()
-        if self._writer.closed:
+        self._writer.close()  # deferred to the end of a write that a signal interrupted
+        if self._writer.closed and not self._reported:
+            self._reported = True
             counts = self._writer.counts
             per_topic = ", ".join(f"{t}={n}" for t, n in sorted(counts.items()))
             self.get_logger().info(

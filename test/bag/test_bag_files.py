@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 
 from shaped_control.bag.reader import TruncatedBagWarning, open_bag
 from shaped_control.bag.writer import BagWriter, OfferedQos
-from shaped_control.core.errors import BagError
+from shaped_control.core.errors import BagError, ConfigError
 
 JS = "sensor_msgs/msg/JointState"
 
@@ -125,8 +125,10 @@ def test_close_from_a_signal_handler_leaves_a_finished_bag(tmp_path: Path) -> No
 
 
 def test_writer_refuses_bad_options_and_misuse(tmp_path: Path) -> None:
-    with pytest.raises(BagError, match="compression='gzip' is not a known choice"):
+    with pytest.raises(ConfigError, match="compression='gzip' is not a known choice"):
         BagWriter(tmp_path / "a", compression="gzip")
+    with pytest.raises(ConfigError, match="split_size_bytes=-1 is out of range"):
+        BagWriter(tmp_path / "a", split_size_bytes=-1)
     with BagWriter(tmp_path / "b") as writer:
         with pytest.raises(BagError, match="not registered"):
             writer.write("/nope", b"\x00\x01\x00\x00", 1)
@@ -182,7 +184,7 @@ def test_cli_error_is_one_sentence_not_a_traceback(tmp_path: Path) -> None:
     code = (
         "import sys, warnings; warnings.simplefilter('ignore')\n"
         "from shaped_control.bag.reader import open_bag\n"
-        "from shaped_control.core.errors import BagError\n"
+        "from shaped_control.core.errors import BagError, ConfigError\n"
         "try:\n    open_bag(sys.argv[1]).topics()\nexcept BagError as e:\n    print(e)\n"
         "assert 'rclpy' not in sys.modules\n"
     )

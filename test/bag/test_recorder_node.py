@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from shaped_control.bag.reader import open_bag
+from shaped_control.core.errors import ConfigError
 from shaped_control.nodes.recorder import Recorder
 
 pytestmark = pytest.mark.ros
@@ -150,3 +151,17 @@ def test_channels_and_schemas_are_rosbag2_mcap(recording: Recording) -> None:
     info = metadata["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["message_count"] == STEPS * len(TOPICS)
+
+
+def test_recorder_parameters_are_validated(tmp_path: Path) -> None:
+    with ros_context() as ctx:
+        bad = recorder_params(tmp_path, "bad", compression="gzip")
+        with pytest.raises(ConfigError, match="compression='gzip' is not a known choice"):
+            Recorder(context=ctx, parameter_overrides=bad)
+        chosen = recorder_params(tmp_path, "ok", split_size_mb=5, topic_regex="/plant/.*")
+        recorder = Recorder(context=ctx, parameter_overrides=chosen)
+        assert recorder.settings.split_size_mb == 5.0  # an integer is fine for a float
+        assert recorder.settings.wants("/plant/truth")
+        assert not recorder.settings.wants("/clock")
+        recorder.destroy_node()
+        assert open_bag(tmp_path / "ok").message_count == 0

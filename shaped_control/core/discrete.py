@@ -240,11 +240,12 @@ class StreamingShaper:
     Runtime change (``retarget``) uses incremental switching, so the output does not jump.
     A retarget takes effect at the next sample: from there the old shaper acts on the input
     frozen at that sample's value, and the new shaper acts on the increments (the input
-    minus that value, zero before the switch); the output is the sum. Both shapers have unit gain, so the output is continuous
-    and converges to the input; once the old shaper's history holds only the frozen value
-    its output is that constant, and it is folded into the new shaper's history (which then
-    acts on the input itself). After the longer of the two durations the output equals the
-    new shaper's offline output. Several retargets in a row stack the same way.
+    minus that value, zero before the switch); the output is the sum. Both shapers have
+    unit gain, so the output is continuous and converges to the input. Once the old
+    shaper's history holds only the frozen value, its output is that constant and it is
+    folded into the new shaper's history (which then acts on the input itself). After the
+    longer of the two durations the output equals the new shaper's offline output. Several
+    retargets in a row stack the same way.
     By default each channel is frozen at its own value, so no channel jumps. With
     ``rates=True`` channels 1.. are the time derivatives of channel 0 (velocity,
     acceleration): they are frozen at zero instead, the derivative of a held position, so

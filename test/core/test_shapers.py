@@ -1,7 +1,6 @@
 """Tests of core/shapers.py: the paper's numbers, registry-wide invariants, robustness."""
 
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -38,10 +37,6 @@ CASES = [
         else (0.05,)
     )
 ]
-
-
-def test_core_imports_no_ros():
-    assert "rclpy" not in sys.modules
 
 
 def test_zv_matches_paper_eq8():

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.parameters import ParamSpec
 
@@ -224,6 +225,12 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from shaped_control.bag.replay_cli import run
+
+    return run(args)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from shaped_control.runner import run_main_job
 
@@ -349,6 +356,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="wait after the shaper before the residual window",
     )
     ana.set_defaults(handler=_cmd_analyze)
+
+    rep = sub.add_parser(
+        "replay",
+        help="publish a bag's topics again with their original timing and bytes",
+        description=(
+            "Publish the recorded topics again, raw CDR bytes unchanged, with their recorded "
+            "timing scaled by --rate. Nodes in realtime mode can consume it: e.g. replay only "
+            "/reference/shaped to drive a new controller and plant against the same reference."
+        ),
+    )
+    add_replay_arguments(rep)
+    rep.set_defaults(handler=_cmd_replay)
 
     prm = sub.add_parser("params", help="list every node parameter with unit, default and meaning")
     prm.add_argument("node", nargs="?", help="only this node")

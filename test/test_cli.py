@@ -60,5 +60,5 @@ def test_python_dash_m_and_help():
     done = subprocess.run(
         [sys.executable, "-m", "shaped_control", "--help"], capture_output=True, text=True, check=True
     )
-    for command in ("run", "simulate", "shaper", "params"):
+    for command in ("run", "simulate", "shaper", "analyze", "replay", "params"):
         assert command in done.stdout

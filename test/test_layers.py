@@ -11,7 +11,7 @@ CORE = [
 ]  # fmt: skip
 NO_RCLPY = ["shaped_control.bag.analysis", "shaped_control.bag.cdr", "shaped_control.bag.reader",
             "shaped_control.bag.writer", "shaped_control.report", "shaped_control.cli",
-            "shaped_control.runner"]
+            "shaped_control.runner", "shaped_control.bag.replay_cli"]
 
 
 def _loaded_after_import(modules):

@@ -1,6 +1,7 @@
 """The ``replay`` executable: ``replay BAG [--rate R] [--loop] [--topics T ...] [--clock HZ]``.
 
-``add_arguments`` and ``run`` let ``shaped-control replay`` offer the same command.
+``add_arguments`` and ``run`` let ``shaped-control replay`` offer the same command; rclpy is
+imported only when a replay runs, so building the CLI's parser needs no ROS.
 """
 
 from __future__ import annotations
@@ -10,12 +11,7 @@ import signal
 import sys
 from types import FrameType
 
-import rclpy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
-
 from shaped_control.bag.reader import open_bag
-from shaped_control.bag.replay import Replayer, ReplayOptions
 from shaped_control.core.errors import ShapedControlError
 
 __all__ = ["add_arguments", "main", "run"]
@@ -42,6 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
     """Replay as ``args`` say; print the counts. Returns the exit status."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from shaped_control.bag.replay import Replayer, ReplayOptions
+
     options = ReplayOptions(
         rate=args.rate,
         loop=args.loop,
@@ -71,6 +72,8 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``replay`` executable; ROS arguments follow ``--ros-args``."""
+    from rclpy.utilities import remove_ros_args
+
     full = sys.argv if argv is None else ["replay", *argv]
     parser = argparse.ArgumentParser(prog="replay", description="Replay a recorded run.")
     add_arguments(parser)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.params import TimeModel, values_as_overrides
 from shaped_control.nodes.plant import PlantNode
-from shaped_control.nodes.runner import SPIN_TIMEOUT_S, make_executor
+from shaped_control.nodes.runner import SPIN_TIMEOUT_S, make_executor, stop_on_signals
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.trajectory import TrajectoryNode
 
@@ -190,14 +191,18 @@ class Graph:
         return sim_s >= end_s and (plant.settled or sim_s >= end_s + MAX_SETTLE_S)
 
     def run(
-        self, *, keep_running: bool = False, wall_timeout_s: float | None = None
+        self,
+        *,
+        keep_running: bool = False,
+        wall_timeout_s: float | None = None,
+        stop: threading.Event | None = None,
     ) -> GraphResult:
-        """Start and spin until finished (or SIGINT / ``wall_timeout_s``); return the result."""
+        """Start and spin until finished (or ``stop`` is set, or ``wall_timeout_s``)."""
         self.start()
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         finished = False
         try:
-            while self.context.ok():
+            while self.context.ok() and not (stop is not None and stop.is_set()):
                 if not keep_running and self.finished:
                     finished = True
                     break
@@ -275,13 +280,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
     options = parser.parse_args(remove_ros_args(argv)[1:])
     recorder = None if options.record is None else {"output_dir": options.record}
+    stop = stop_on_signals()
     try:
         graph = Graph(args=argv[1:], recorder=recorder)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     try:
-        result = graph.run(keep_running=options.keep_running)
+        result = graph.run(keep_running=options.keep_running, stop=stop)
     finally:
         graph.close()
     print(

@@ -86,7 +86,8 @@ class PlantNode(Node):
         self.step_timeouts = 0
         self._autostart = autostart
         self._measured = np.zeros(2)
-        self._waiting_since = 0.0
+        self._waiting_since = 0.0  # wall time the current step's state went out first
+        self._sent_wall = 0.0  # ... and last
         self._effort_n = 0.0
         self._effort_wall = -math.inf
         self._rate = diagnostics.RateMeter()
@@ -147,13 +148,14 @@ class PlantNode(Node):
     def _publish_state(self) -> None:
         """Lockstep: measure X_k, publish it and t_k, and wait for the effort."""
         self._measured = self.sensor.measure(self.state)
+        self._waiting_since = time.monotonic()
         self._send_state()
 
     def _send_state(self) -> None:
         time_ns = self.time_ns
         self._measured_pub.publish(self._measured_writer.fill(time_ns, self._measured))
         self._clock_pub.publish(self._clock_writer.fill(time_ns))
-        self._waiting_since = time.monotonic()
+        self._sent_wall = time.monotonic()
 
     def _on_effort(self, msg: JointState) -> None:
         effort = messages.read_effort(msg)
@@ -197,12 +199,12 @@ class PlantNode(Node):
             if self._autostart and self.ready():
                 self.start()
             return
-        late_s = time.monotonic() - self._waiting_since
-        if not self.done and late_s > self.parameters.values["step_timeout_s"]:
+        now = time.monotonic()
+        if not self.done and now - self._sent_wall > self.parameters.values["step_timeout_s"]:
             self.step_timeouts += 1
             self.get_logger().warn(
-                f"no effort for t={self.time_ns / messages.NS_PER_S:.6f} s after {late_s:.2f} s"
-                " (step_timeout_s): waiting, state re-sent"
+                f"no effort for t={self.time_ns / messages.NS_PER_S:.6f} s after "
+                f"{now - self._waiting_since:.2f} s (step_timeout_s): waiting, state re-sent"
             )
             self._send_state()
 

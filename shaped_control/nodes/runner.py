@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -33,6 +35,18 @@ def spin_until(
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
 
 
+def stop_on_signals() -> threading.Event:
+    """An event that SIGINT and SIGTERM set, for the spin loop to check.
+
+    Nothing is raised inside callbacks: a KeyboardInterrupt thrown while the C++
+    EventsExecutor runs a callback comes out as an unrelated RuntimeError.
+    """
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    return stop
+
+
 def run_node(factory: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
     """Start one node from the command line (``--ros-args ...``); return the exit code."""
     context = Context()
@@ -43,10 +57,11 @@ def run_node(factory: Callable[[Context], Node], args: Sequence[str] | None = No
         print(f"error: {error}", file=sys.stderr)
         rclpy.try_shutdown(context=context)
         return 2
+    stop = stop_on_signals()
     executor = make_executor(context)
     executor.add_node(node)
     try:
-        spin_until(executor, context)
+        spin_until(executor, context, stop.is_set)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

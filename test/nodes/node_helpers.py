@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from shaped_control.core.scenario import Scenario, load_params_file
 from shaped_control.core.simulation import SimResult, simulate
@@ -33,3 +38,38 @@ def merged_sections(
 def offline(params_file: Path | None, values: Mapping[str, Mapping[str, Any]]) -> SimResult:
     """The core's offline simulation of the same scenario."""
     return simulate(Scenario.from_params(merged_sections(params_file, values)))
+
+
+class NodeProcess:
+    """One node as a process of its own (``python -m shaped_control.nodes.<name>``)."""
+
+    def __init__(self, name: str, params_file: Path, log_dir: Path, *argv: str) -> None:
+        self.name = name
+        self.log = log_dir / f"{name}.log"
+        self._log_file = self.log.open("ab")
+        command = [sys.executable, "-m", f"shaped_control.nodes.{name}"]
+        self.process = subprocess.Popen(
+            [*command, *argv, "--ros-args", "--params-file", str(params_file)],
+            stdout=self._log_file,
+            stderr=subprocess.STDOUT,
+        )
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGINT, then wait; return the exit code."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            return self.process.wait(timeout=timeout_s)
+        finally:
+            self._log_file.close()
+
+    def output(self) -> str:
+        """What the process wrote so far."""
+        return self.log.read_text(errors="replace")
+
+
+def write_params(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
+    """Write ``{node: {name: value}}`` as a ROS 2 params file."""
+    data = {node: {"ros__parameters": dict(values)} for node, values in sections.items()}
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return path

@@ -1,0 +1,102 @@
+"""Parameters from params files and the command line: one table, integers for floats, errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import rclpy
+from node_helpers import write_params
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import node_parameters, resolve
+from shaped_control.core.scenario import load_params_file
+from shaped_control.nodes.controller import ControllerNode
+from shaped_control.nodes.plant import PlantNode
+from shaped_control.nodes.shaper import ShaperNode
+from shaped_control.nodes.trajectory import TrajectoryNode
+
+pytestmark = pytest.mark.ros
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+NODE_CLASSES = {
+    "trajectory": TrajectoryNode,
+    "shaper": ShaperNode,
+    "controller": ControllerNode,
+    "plant": PlantNode,
+}
+
+
+def make_node(role: str, *ros_args: str):
+    """A node of ``role`` in a context of its own, built from ``--ros-args ...``."""
+    context = Context()
+    rclpy.init(args=["test", "--ros-args", *ros_args], context=context)
+    try:
+        return NODE_CLASSES[role](context=context), context
+    except BaseException:
+        rclpy.try_shutdown(context=context)
+        raise
+
+
+@pytest.mark.parametrize("params_file", sorted(CONFIG.glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("role", sorted(NODE_CLASSES))
+def test_scenario_file_configures_a_single_node_as_the_core_reads_it(params_file, role):
+    expected = resolve(load_params_file(params_file))[role]
+    node, context = make_node(role, "--params-file", str(params_file))
+    try:
+        assert node.parameters.values == expected
+        assert {spec.name for spec in node_parameters(role)} <= set(node._parameters)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_integers_for_float_parameters_are_stored_as_floats(tmp_path):
+    params = write_params(
+        tmp_path / "ints.yaml", {"controller": {"kp": 5, "smc_m1_bounds_kg": [2, 8]}}
+    )
+    node, context = make_node("controller", "--params-file", str(params), "-p", "kd:=3")
+    try:
+        assert node.parameters.values["kp"] == 5.0
+        assert node.get_parameter("kp").type_ is Parameter.Type.DOUBLE
+        assert node.get_parameter("kd").value == 3.0
+        assert node.get_parameter("smc_m1_bounds_kg").type_ is Parameter.Type.DOUBLE_ARRAY
+        assert node.controller.gains.kp == 5.0
+        result = node.set_parameters([Parameter("ki", value=7)])[0]
+        assert result.successful
+        assert node.get_parameter("ki").type_ is Parameter.Type.DOUBLE
+        assert node.controller.gains.ki == 7.0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_bad_value_at_start_up_is_a_config_error():
+    with pytest.raises(ConfigError, match=r"controller.kp='fast' is not a number"):
+        make_node("controller", "-p", "kp:=fast")
+
+
+@pytest.mark.parametrize(
+    ("node", "argument", "message"),
+    [
+        ("shaper", "zeta:=2.0", "error: shaper.zeta=2.0 is out of range"),
+        ("controller", "kp:=fast", "error: controller.kp='fast' is not a number"),
+        ("plant", "m1_kg:=-1", "error: plant.m1_kg=-1.0 is out of range"),
+    ],
+)
+def test_executable_refuses_a_bad_value_with_a_readable_error(node, argument, message, tmp_path):
+    done = subprocess.run(
+        [sys.executable, "-m", f"shaped_control.nodes.{node}", "--ros-args", "-p", argument],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert "Traceback" not in done.stderr

@@ -1,0 +1,172 @@
+"""The nodes as separate processes over real DDS: realtime timeouts, lockstep waiting."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from itertools import pairwise
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from node_helpers import NodeProcess, write_params
+from rclpy.context import Context
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from shaped_control.nodes.messages import stamp_ns
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
+from shaped_control.nodes.runner import make_executor
+
+pytestmark = pytest.mark.ros
+
+NODES = ("plant", "controller", "shaper", "trajectory")
+
+
+class Observer:
+    """A node of the test process watching the efforts, the truth and the diagnostics."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("observer", context=self.context)
+        self.efforts: list[tuple[float, float]] = []  # (receive time, effort)
+        self.truth_stamps: list[int] = []
+        self.statuses: dict[str, tuple[int, str, dict[str, str]]] = {}
+        self.node.create_subscription(JointState, "/plant/effort", self._on_effort, CHAIN_QOS)
+        self.node.create_subscription(JointState, "/plant/truth", self._on_truth, CHAIN_QOS)
+        self.node.create_subscription(
+            DiagnosticArray, "/diagnostics", self._on_diagnostics, DIAGNOSTICS_QOS
+        )
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+
+    def _on_effort(self, msg: JointState) -> None:
+        self.efforts.append((time.monotonic(), msg.effort[0]))
+
+    def _on_truth(self, msg: JointState) -> None:
+        self.truth_stamps.append(stamp_ns(msg.header.stamp))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.statuses[status.name] = (status.level[0], status.message, values)
+
+    def wait_for(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def spin_for(self, duration_s: float) -> None:
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def efforts_since(self, since: float) -> list[float]:
+        return [u for t, u in self.efforts if t >= since]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def observer():
+    watcher = Observer()
+    yield watcher
+    watcher.close()
+
+
+def start_all(params_file, log_dir) -> dict[str, NodeProcess]:
+    return {name: NodeProcess(name, params_file, log_dir) for name in NODES}
+
+
+def stop_all(processes: dict[str, NodeProcess]) -> None:
+    codes = {name: process.stop() for name, process in processes.items()}
+    for name, process in processes.items():
+        assert "Traceback" not in process.output(), process.output()
+        assert codes[name] == 0, (name, process.output())
+
+
+def test_realtime_processes_run_and_command_zero_effort_on_timeout(tmp_path, observer):
+    params = write_params(
+        tmp_path / "realtime.yaml",
+        {
+            "/**": {"mode": "realtime", "control_period_s": 0.01},
+            "trajectory": {"start_delay_s": 0.2, "ramp_s": 1.0, "wait_s": 30.0},
+            "controller": {"timeout_s": 0.2},
+        },
+    )
+    processes = start_all(params, tmp_path)
+    try:
+        # The loop runs: the mass is driven to the target and held there against k1.
+        observer.wait_for(
+            lambda: len(observer.efforts) > 100 and abs(observer.efforts[-1][1]) > 1.0,
+            30.0,
+            "the realtime loop to drive the plant",
+        )
+        observer.wait_for(
+            lambda: (
+                float(
+                    observer.statuses.get("controller: status", (0, "", {}))[2].get(
+                        "loop_rate_hz", 0.0
+                    )
+                )
+                > 50.0
+            ),
+            10.0,
+            "the controller to report its loop rate",
+        )
+        assert processes["shaper"].stop() == 0
+        killed = time.monotonic()
+        observer.wait_for(
+            lambda: observer.statuses["controller: status"][0] == 2,  # ERROR
+            10.0,
+            "the controller to report the timeout",
+        )
+        _, message, values = observer.statuses["controller: status"]
+        assert "zero effort" in message
+        assert int(values["zero_effort_steps"]) > 0
+        observer.spin_for(1.0)
+        late = observer.efforts_since(killed + 0.5)
+        assert late and all(u == 0.0 for u in late[-10:])
+        # The reference comes back: control resumes.
+        processes["shaper"] = NodeProcess("shaper", params, tmp_path)
+        back = time.monotonic()
+        observer.wait_for(
+            lambda: any(abs(u) > 1.0 for u in observer.efforts_since(back)),
+            30.0,
+            "control to resume",
+        )
+    finally:
+        stop_all(processes)
+
+
+def test_lockstep_plant_waits_for_a_lost_controller_and_goes_on(tmp_path, observer):
+    params = write_params(
+        tmp_path / "lockstep.yaml",
+        {"/**": {"mode": "lockstep"}, "plant": {"step_timeout_s": 0.3}},
+    )
+    processes = start_all(params, tmp_path)
+    try:
+        observer.wait_for(lambda: len(observer.truth_stamps) > 200, 30.0, "lockstep steps")
+        assert processes["controller"].stop() == 0
+        observer.spin_for(1.0)
+        stalled = len(observer.truth_stamps)
+        observer.wait_for(
+            lambda: observer.statuses.get("plant: status", (0, "", {}))[1].startswith("waiting"),
+            10.0,
+            "the plant to report that it waits",
+        )
+        assert len(observer.truth_stamps) == stalled, "the plant must not step without effort"
+        processes["controller"] = NodeProcess("controller", params, tmp_path)
+        observer.wait_for(
+            lambda: len(observer.truth_stamps) > stalled + 200, 30.0, "lockstep to go on"
+        )
+        stamps = observer.truth_stamps
+        assert all(b - a == 1_000_000 for a, b in pairwise(stamps)), "a step was skipped"
+        assert "waiting, state re-sent" in processes["plant"].output()
+    finally:
+        stop_all(processes)

@@ -1,0 +1,65 @@
+"""Every scenario file runs the composed graph to its end with the paper's qualitative result."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shaped_control.core.discrete import discretize, shape_signal
+from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
+from shaped_control.core.scenario import load_scenario_file
+from shaped_control.nodes.graph import GraphResult, run_graph
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+#: Each shaped scenario and the unshaped run it improves on.
+SHAPED = {
+    "pid_zv": "pid_unshaped",
+    "smc_zvd": "smc_unshaped",
+    "smc_zvd_m1_2kg": "smc_unshaped",
+    "smc_zvd_m1_8kg": "smc_unshaped",
+    "smc_zvd_k1_1": "smc_unshaped",
+    "smc_zvd_k1_10": "smc_unshaped",
+}
+UNSHAPED = sorted(set(SHAPED.values()))
+
+
+@cache
+def run(name: str) -> tuple[GraphResult, Metrics]:
+    """The graph's run of config/<name>.yaml and its metrics (each file runs once)."""
+    path = CONFIG / f"{name}.yaml"
+    result = run_graph(path, wall_timeout_s=55.0)
+    scenario = load_scenario_file(path)
+    raw = scenario.trajectory.sample(result.t_s)
+    shaped = shape_signal(discretize(scenario.shaper, scenario.dt_s), raw)
+    signals = RunSignals(
+        result.t_s, raw[:, 0], shaped[:, 0], result.x1, result.x2, result.effort_n, 75.0
+    )
+    return result, compute_metrics(signals)
+
+
+def test_every_scenario_file_is_tested():
+    assert sorted(p.stem for p in CONFIG.glob("*.yaml")) == sorted([*SHAPED, *UNSHAPED])
+
+
+@pytest.mark.parametrize("name", UNSHAPED)
+def test_unshaped_run_leaves_mass_2_vibrating(name):
+    result, metrics = run(name)
+    assert result.finished
+    assert np.abs(result.effort_n).max() <= 75.0
+    assert metrics.residual.residual_vibration > 0.05
+
+
+@pytest.mark.parametrize("name", sorted(SHAPED))
+def test_shaped_run_cancels_the_residual_vibration(name):
+    result, metrics = run(name)
+    _, unshaped = run(SHAPED[name])
+    assert result.finished
+    assert np.abs(result.effort_n).max() <= 75.0
+    assert metrics.residual.residual_vibration < 0.2 * unshaped.residual.residual_vibration
+    # The plant came to rest at the start position (the run ended by itself).
+    assert abs(result.x1[-1]) < 1e-2 and abs(result.x2[-1]) < 1e-2

@@ -40,6 +40,18 @@ from shaped_control.nodes.trajectory import TrajectoryNode
 
 #: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
 MAX_SETTLE_S = 30.0
+#: Topics of the control loop: each needs a matched subscriber before the first step.
+LOOP_TOPICS = frozenset(
+    {
+        messages.CLOCK,
+        messages.REFERENCE_RAW,
+        messages.REFERENCE_SHAPED,
+        messages.MEASURED,
+        messages.EFFORT,
+    }
+)
+#: Wall time (s) to keep spinning after the end, so the last messages reach a recorder.
+DRAIN_S = 0.2
 #: Longest wall time (s) to wait for the nodes to discover each other.
 DISCOVERY_TIMEOUT_S = 10.0
 
@@ -140,27 +152,28 @@ class Graph:
         self.executor.spin_once(timeout_sec=timeout_sec)
 
     def ready(self) -> bool:
-        """Whether every link of the chain (and the recorder) is matched both ways."""
-        links = [
-            (self.trajectory._publisher, self.shaper, messages.REFERENCE_RAW),
-            (self.shaper._publisher, self.controller, messages.REFERENCE_SHAPED),
-            (self.controller._effort_pub, self.plant, messages.EFFORT),
-            (self.plant._measured_pub, self.controller, messages.MEASURED),
-        ]
-        if self.lockstep:
-            links.append((self.plant._clock_pub, self.trajectory, messages.CLOCK))
-        for publisher, subscriber, topic in links:
-            wanted = max(1, self.plant.count_subscribers(topic))
-            if publisher.get_subscription_count() < wanted:
-                return False
-            if subscriber.count_publishers(topic) < 1:
-                return False
+        """Whether every publisher of the graph has matched every subscriber, both ways.
+
+        Each link of the loop needs at least one subscriber; a recorder must have
+        subscribed to every topic of the graph first.
+        """
         if self.recorder is not None:
             self.recorder.discover()
-            return (
-                set(messages.TOPICS) - {messages.DIAGNOSTICS} <= set(self.recorder.recorded_topics)
-                or not self.lockstep
-            )
+            topics = set(messages.TOPICS) - ({messages.CLOCK} if not self.lockstep else set())
+            if not topics <= set(self.recorder.recorded_topics):
+                return False
+        for node in (self.trajectory, self.shaper, self.controller, self.plant):
+            for publisher in node.publishers:
+                topic = publisher.topic_name
+                if topic in messages.TOPICS:
+                    least = 1 if topic in LOOP_TOPICS else 0
+                    wanted = max(least, node.count_subscribers(topic))
+                    if publisher.get_subscription_count() < wanted:
+                        return False
+            for subscription in node.subscriptions:
+                topic = subscription.topic_name
+                if topic in messages.TOPICS and subscription.get_publisher_count() < 1:
+                    return False
         return True
 
     def wait_ready(self, timeout_s: float = DISCOVERY_TIMEOUT_S) -> None:
@@ -213,7 +226,15 @@ class Graph:
             pass
         self.plant.stop()
         self._ended_wall = time.monotonic()
+        if self.recorder is not None:
+            self._drain()
         return self.result(finished)
+
+    def _drain(self) -> None:
+        """Spin for DRAIN_S so that the messages still in flight are delivered."""
+        deadline = time.monotonic() + DRAIN_S
+        while self.context.ok() and time.monotonic() < deadline:
+            self.spin_once(0.01)
 
     def result(self, finished: bool = True) -> GraphResult:
         """The plant's history so far."""
@@ -295,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"in {result.wall_s:.2f} s wall ({result.cycles_per_s:.0f} steps/s); "
         f"peak |u| = {np.abs(result.effort_n).max(initial=0.0):.2f} N"
     )
-    return 0 if result.finished else 1
+    return 0 if result.finished or options.keep_running else 1
 
 
 if __name__ == "__main__":

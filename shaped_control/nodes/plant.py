@@ -165,7 +165,9 @@ class PlantNode(Node):
         if not self._lockstep:
             self._effort_n, self._effort_wall = effort, time.monotonic()
             return
-        if not self.started or self.done or messages.stamp_ns(msg.header.stamp) != self.time_ns:
+        if self.done:
+            return  # the run is over: an answer still in flight is no fault
+        if not self.started or messages.stamp_ns(msg.header.stamp) != self.time_ns:
             self._drop(messages.Rejected.STALE)
             return
         self._advance(effort)

@@ -1,0 +1,86 @@
+"""The composed graph over real DDS: lockstep equals the offline simulation; realtime runs."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from node_helpers import SHORT_TRAJECTORY, offline
+
+from shaped_control.nodes.graph import Graph, run_graph
+
+pytestmark = pytest.mark.ros
+
+NOISY_SENSOR = {"noise_pos_m": 1e-4, "noise_vel_m_s": 1e-3, "resolution_m": 1e-5, "seed": 7}
+
+
+@pytest.mark.parametrize(
+    ("scenario", "plant"),
+    [("pid_zv", {}), ("smc_zvd", {}), ("pid_zv", NOISY_SENSOR)],
+    ids=["pid_zv", "smc_zvd", "pid_zv_noisy_sensor"],
+)
+def test_lockstep_graph_equals_offline_simulation(config_dir, scenario, plant):
+    params_file = config_dir / f"{scenario}.yaml"
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 3.5, **plant}}
+    expected = offline(params_file, values)
+
+    result = run_graph(params_file, values=values, wall_timeout_s=50.0)
+
+    assert result.finished
+    assert len(result.t_s) == len(expected.t_s) == 3500
+    np.testing.assert_array_equal(result.t_s, expected.t_s)
+    np.testing.assert_allclose(result.x1, expected.x1, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.x2, expected.x2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.effort_n, expected.effort_n, rtol=0, atol=1e-9)
+    assert np.abs(result.effort_n).max() <= 75.0
+    assert not any(result.diagnostics.values()), result.diagnostics
+
+
+def test_graph_with_recorder_records_every_step_and_still_equals_offline(config_dir, tmp_path):
+    params_file = config_dir / "pid_zv.yaml"
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 1.5}}
+    expected = offline(params_file, values)
+
+    with Graph(
+        params_file, values=values, recorder={"output_dir": str(tmp_path), "run_name": "run"}
+    ) as graph:
+        result = graph.run(wall_timeout_s=50.0)
+        counts = dict(graph.recorder.counts)
+
+    np.testing.assert_allclose(result.x2, expected.x2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.effort_n, expected.effort_n, rtol=0, atol=1e-9)
+    for topic in ("/clock", "/reference/raw", "/reference/shaped", "/plant/measured"):
+        assert counts[topic] == 1500, (topic, counts)
+    assert counts["/plant/effort"] == counts["/plant/truth"] == 1500
+    assert (tmp_path / "run" / "metadata.yaml").is_file()
+
+
+def test_realtime_composed_graph_runs_on_wall_clock_timers():
+    values = {
+        "/**": {"mode": "realtime", "control_period_s": 0.005},
+        "trajectory": {**SHORT_TRAJECTORY, "start_delay_s": 0.0},
+        "plant": {"duration_s": 1.0},
+    }
+    result = run_graph(values=values, wall_timeout_s=30.0)
+
+    assert result.finished
+    assert len(result.t_s) == 200
+    assert 0.8 < result.wall_s < 5.0  # wall-clock paced, not as fast as possible
+    assert np.all(np.diff(result.t_s) > 0)
+    assert np.abs(result.effort_n).max() <= 75.0
+    assert result.x1.max() > 0.1  # the controller drove the plant along the ramp
+
+
+def test_keep_running_goes_past_the_end_until_stopped():
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 0.0}}
+    stop = threading.Event()
+    with Graph(values=values) as graph:
+        timer = threading.Timer(5.0, stop.set)
+        timer.start()
+        result = graph.run(keep_running=True, stop=stop, wall_timeout_s=30.0)
+        timer.cancel()
+
+    end_s = graph.trajectory.duration_s + graph.shaper.duration_s
+    assert not result.finished
+    assert result.t_s[-1] > end_s

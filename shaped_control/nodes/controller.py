@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,16 @@ from shaped_control.nodes.runner import run_node
 
 #: Wall-clock period of the diagnostics (s).
 DIAGNOSTICS_PERIOD_S = 1.0
+
+
+@dataclass
+class _Window:
+    """What happened over one diagnostics period."""
+
+    steps: int = 0
+    saturated: int = 0
+    error_sq_m2: float = 0.0  # sum of squared tracking errors
+    zero_effort: int = 0
 
 
 class _Input:
@@ -60,7 +71,7 @@ class ControllerNode(Node):
         self.saturated_steps = 0
         self.zero_effort_steps = 0
         self._timed_out = False
-        self._window = {"steps": 0, "saturated": 0, "error_sq": 0.0, "zero": 0}
+        self._window = _Window()
         self._last_error_m = 0.0
         self._rate = diagnostics.RateMeter()
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
@@ -165,7 +176,7 @@ class ControllerNode(Node):
             self._set_timed_out(True)
             self._effort_n = 0.0
             self.zero_effort_steps += 1
-            self._window["zero"] += 1
+            self._window.zero_effort += 1
             self._publish_effort(now_ns)
 
     def _set_timed_out(self, timed_out: bool) -> None:
@@ -188,9 +199,9 @@ class ControllerNode(Node):
         self.saturated_steps += saturated
         self._last_error_m = error
         window = self._window
-        window["steps"] += 1
-        window["saturated"] += saturated
-        window["error_sq"] += error * error
+        window.steps += 1
+        window.saturated += saturated
+        window.error_sq_m2 += error * error
         self._rate.tick()
 
     def _publish_effort(self, stamp_ns: int) -> None:
@@ -199,15 +210,15 @@ class ControllerNode(Node):
     def publish_diagnostics(self) -> None:
         """Publish the controller's status on /diagnostics and start a new window."""
         window = self._window
-        steps = window["steps"]
-        saturated_fraction = window["saturated"] / steps if steps else 0.0
-        rms_error = (window["error_sq"] / steps) ** 0.5 if steps else 0.0
+        steps = window.steps
+        saturated_fraction = window.saturated / steps if steps else 0.0
+        rms_error = (window.error_sq_m2 / steps) ** 0.5 if steps else 0.0
         drops = self.drops.by_reason()
-        if self._timed_out or window["zero"]:
+        if self._timed_out or window.zero_effort:
             level, message = diagnostics.ERROR, "inputs timed out: zero effort commanded"
         elif sum(drops.values()):
             level, message = diagnostics.WARN, "messages dropped"
-        elif window["saturated"]:
+        elif window.saturated:
             level, message = diagnostics.WARN, "effort saturated"
         else:
             level, message = diagnostics.OK, "tracking"
@@ -229,7 +240,7 @@ class ControllerNode(Node):
         self._diagnostics_pub.publish(
             diagnostics.diagnostic_array(self.get_clock().now().to_msg(), status)
         )
-        self._window = {"steps": 0, "saturated": 0, "error_sq": 0.0, "zero": 0}
+        self._window = _Window()
 
 
 def main(args: Sequence[str] | None = None) -> int:

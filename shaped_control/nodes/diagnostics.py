@@ -28,11 +28,6 @@ class DropCounter:
         self.counts[key] = self.counts.get(key, 0) + 1
         return self.counts[key]
 
-    @property
-    def total(self) -> int:
-        """All drops so far."""
-        return sum(self.counts.values())
-
     def by_reason(self) -> dict[str, int]:
         """Drops per reason, summed over topics, every reason present (0 if none)."""
         totals = {f"dropped_{reason.value}": 0 for reason in Rejected}

@@ -170,10 +170,8 @@ class PlantNode(Node):
         if not self.started or messages.stamp_ns(msg.header.stamp) != self.time_ns:
             self._drop(messages.Rejected.STALE)
             return
-        self._advance(effort)
-        if self.n_steps and self.step_index >= self.n_steps:
-            self.done = True
-        elif not self.done:
+        self._advance(self.time_ns, effort)
+        if not self.done:
             self._publish_state()
 
     def _drop(self, reason: messages.Rejected) -> None:
@@ -183,17 +181,19 @@ class PlantNode(Node):
             throttle_duration_sec=1.0,
         )
 
-    def _advance(self, effort_n: float) -> None:
-        """Apply ``effort_n`` (clamped) from t_k on: publish the truth, integrate to t_k+1."""
+    def _advance(self, time_ns: int, effort_n: float) -> None:
+        """Apply ``effort_n`` (clamped) from ``time_ns`` on: publish the truth, integrate."""
         applied = min(max(effort_n, -UMAX_N), UMAX_N)
         self.clamped_steps += applied != effort_n
-        time_ns, state = self.time_ns, self.state
+        state = self.state
         self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
         if self.history is not None:
             self.history.append((time_ns, *state, applied))
         self.state = self.model.step(state, applied)
         self.step_index += 1
         self._rate.tick()
+        if self.n_steps and self.step_index >= self.n_steps:
+            self.done = True
 
     def _on_watchdog(self) -> None:
         """Lockstep: start when ready; warn and re-send the state when the effort is late."""
@@ -220,16 +220,7 @@ class PlantNode(Node):
         self.step_timeouts += not fresh and self.step_index > 0
         measured = self.sensor.measure(self.state)
         self._measured_pub.publish(self._measured_writer.fill(now_ns, measured))
-        self._truth_pub.publish(self._truth_writer.fill(now_ns, self.state, effort))
-        applied = min(max(effort, -UMAX_N), UMAX_N)
-        self.clamped_steps += applied != effort
-        if self.history is not None:
-            self.history.append((now_ns, *self.state, applied))
-        self.state = self.model.step(self.state, applied)
-        self.step_index += 1
-        self._rate.tick()
-        if self.n_steps and self.step_index >= self.n_steps:
-            self.done = True
+        self._advance(now_ns, effort)
 
     def publish_diagnostics(self) -> None:
         """Publish the plant's status on /diagnostics and start a new rate window."""

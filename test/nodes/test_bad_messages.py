@@ -84,7 +84,10 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator():
         graph.executor.add_node(injector)
         graph.nodes.append(injector)
         result = graph.run(wall_timeout_s=50.0)
+        injector.statuses.clear()
+        controller_drops = graph.controller.drops.by_reason()
         graph.controller.publish_diagnostics()
+        plant_drops = graph.plant.drops.by_reason()
         graph.plant.publish_diagnostics()
         deadline = time.monotonic() + 5.0
         while len(injector.statuses) < 2 and time.monotonic() < deadline:
@@ -102,5 +105,7 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator():
     assert shaper_drops["dropped_non_finite"] > 0
     controller = injector.statuses["controller: status"]
     plant = injector.statuses["plant: status"]
-    assert int(controller["dropped_misnamed"]) == counts["controller_dropped_misnamed"]
-    assert int(plant["dropped_non_finite"]) == counts["plant_dropped_non_finite"]
+    for reason, count in controller_drops.items():
+        assert int(controller[reason]) == count
+    for reason, count in plant_drops.items():
+        assert int(plant[reason]) == count

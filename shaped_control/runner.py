@@ -14,6 +14,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from shaped_control.core.errors import ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
@@ -36,9 +37,18 @@ def new_run_folder(parent: Path, label: str) -> Path:
 
 
 def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
-    from shaped_control.nodes.graph import run_scenario_recorded
+    """Run the scenario over the composed graph, recorded; the signals come from the bag."""
+    from shaped_control.bag.analysis import load_run
+    from shaped_control.nodes.graph import Graph
 
-    return run_scenario_recorded(scenario_file, folder)
+    bag_dir = folder / "bag"
+    recorder = {"output_dir": str(folder), "run_name": bag_dir.name}
+    with Graph(scenario_file, recorder=recorder) as graph:
+        result = graph.run()
+    if not result.finished:
+        raise ShapedControlError(f"the graph stopped before the end of {scenario_file.name}")
+    print(f" {result.cycles_per_s:.0f} steps/s,", end="", file=sys.stderr, flush=True)
+    return load_run(bag_dir).signals
 
 
 def run_main_job(args: argparse.Namespace) -> int:

@@ -108,6 +108,9 @@ class SMCParams:
             raise ConfigError(f"m1_kg bounds={self.m1_kg!r} give m1_bar <= 0 for {context}")
 
 
+ControllerConfig = PIDGains | SMCParams
+
+
 class Controller(Protocol):
     """What the simulator and the controller node need from a feedback law."""
 
@@ -120,6 +123,10 @@ class Controller(Protocol):
 
     def reset(self) -> None:
         """Forget the internal state (integrator, filters)."""
+        ...
+
+    def update(self, config: ControllerConfig) -> None:
+        """Take new parameters of the same kind at runtime, without a jump in effort."""
         ...
 
 
@@ -149,7 +156,7 @@ class PIDController:
         """Actuator limit (N)."""
         return self.gains.umax_n
 
-    def set_gains(self, gains: PIDGains) -> None:
+    def update(self, gains: PIDGains) -> None:
         """Change gains at runtime, keeping the integral force continuous."""
         if gains.ki > 0.0:
             self._integral = self._integral * (self.gains.ki / gains.ki)
@@ -210,7 +217,7 @@ class SMCController:
         """Actuator limit (N)."""
         return self.params.umax_n
 
-    def set_params(self, params: SMCParams) -> None:
+    def update(self, params: SMCParams) -> None:
         """Change parameters at runtime (the law is static: nothing to carry over)."""
         self.params = params
 
@@ -244,9 +251,6 @@ class SMCController:
             switch = np.sign(surface)
         effort, self.saturated = _limit(nominal - (bound + p.eta) * switch, p.umax_n)
         return effort
-
-
-ControllerConfig = PIDGains | SMCParams
 
 
 def make_controller(config: ControllerConfig, dt_s: float, batch: int | None = None) -> Controller:

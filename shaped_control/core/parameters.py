@@ -21,6 +21,9 @@ ParamValue = bool | int | float | str | tuple[float, ...]
 NODES = ("trajectory", "shaper", "controller", "plant")
 #: Section that applies to every node (the standard ROS 2 wildcard).
 WILDCARD = "/**"
+#: Sections of nodes outside the control loop that a scenario file may configure too;
+#: their parameters are declared and checked by those nodes themselves.
+OTHER_SECTIONS = frozenset({"recorder"})
 
 
 @dataclass(frozen=True)
@@ -432,6 +435,27 @@ _PLANT = (
     ),
     _p(
         "plant",
+        "umax_n",
+        75.0,
+        "Actuator limit of the plant: any effort is clamped to +-umax_n before it acts.",
+        unit="N",
+        low=0.0,
+        low_open=True,
+        high=1e6,
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "initial_position_m",
+        0.0,
+        "Position of both masses at rest when the run starts.",
+        unit="m",
+        low=-100.0,
+        high=100.0,
+        read_only=True,
+    ),
+    _p(
+        "plant",
         "substeps",
         1,
         "Integration sub-steps per control period (exact ZOH each).",
@@ -495,8 +519,9 @@ _PLANT = (
         "plant",
         "step_timeout_s",
         1.0,
-        "Lockstep: warn when the effort for a step has not "
-        "arrived within this wall time (the plant keeps waiting).",
+        "Lockstep: warn and re-send the state when the effort for a step has not arrived "
+        "within this wall time (the plant keeps waiting). Realtime: an effort older than "
+        "this counts as zero (actuator watchdog).",
         unit="s",
         low=0.0,
         low_open=True,
@@ -531,11 +556,11 @@ def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
     and bad values raise ConfigError naming the node and parameter.
     """
     sections = dict(sections or {})
-    unknown = set(sections) - set(NODES) - {WILDCARD}
+    unknown = set(sections) - set(NODES) - {WILDCARD} - OTHER_SECTIONS
     if unknown:
         raise ConfigError(
             f"section {sorted(unknown)[0]!r} is not a node of the graph: expected "
-            + ", ".join((WILDCARD, *NODES))
+            + ", ".join((WILDCARD, *NODES, *sorted(OTHER_SECTIONS)))
         )
     common = _section_values(sections, WILDCARD)
     resolved: dict[str, NodeValues] = {}

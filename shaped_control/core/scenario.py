@@ -40,6 +40,11 @@ def period_ns(dt_s: float) -> int:
     return ns
 
 
+def steps_for(duration_s: float, dt_s: float) -> int:
+    """Whole control periods that cover ``duration_s`` (a hair of rounding forgiven)."""
+    return math.ceil(duration_s / dt_s - 1e-9)
+
+
 def build_trajectory(values: NodeValues) -> RampWaitReturn:
     """The reference of the trajectory node's section."""
     return RampWaitReturn(
@@ -126,7 +131,9 @@ class Scenario:
     sensor: SensorModel
     dt_s: float = 0.001
     substeps: int = 1
-    duration_s: float = 0.0  # 0: the trajectory's length plus the shaper's
+    duration_s: float = 0.0  # 0: the shaped trajectory's length, then until settled
+    actuator_limit_n: float = 75.0  # the plant clamps any effort to this
+    initial_position_m: float = 0.0  # both masses at rest here at t = 0
 
     @classmethod
     def from_values(cls, values: Mapping[str, NodeValues]) -> Scenario:
@@ -141,6 +148,8 @@ class Scenario:
             dt_s=plant["control_period_s"],
             substeps=int(plant["substeps"]),
             duration_s=plant["duration_s"],
+            actuator_limit_n=plant["umax_n"],
+            initial_position_m=plant["initial_position_m"],
         )
 
     @classmethod
@@ -155,9 +164,14 @@ class Scenario:
 
     @property
     def n_steps(self) -> int:
-        """Number of control periods in the run."""
+        """Control periods in the run: the fixed duration, or at least the shaped trajectory."""
         length = self.duration_s or self.trajectory.duration_s + self.shaper.duration_s
-        return math.ceil(length / self.dt_s - 1e-9)
+        return steps_for(length, self.dt_s)
+
+    @property
+    def until_settled(self) -> bool:
+        """Whether the run goes on after n_steps until the plant has settled."""
+        return not self.duration_s
 
     @property
     def umax_n(self) -> float:

@@ -11,7 +11,7 @@ the control period and the kind of controller, and may differ in everything else
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +21,12 @@ from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals
 from shaped_control.core.plant import Sensor, TwoMassPlant
-from shaped_control.core.scenario import NS_PER_S, Scenario
+from shaped_control.core.scenario import NS_PER_S, Scenario, steps_for
+
+#: Settled: every speed (m/s) and the spring extension x2 - x1 (m) below this.
+SETTLED_TOLERANCE = 1e-3
+#: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
+MAX_SETTLE_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -65,25 +70,53 @@ def sample_times_ns(n_steps: int, period_ns: int) -> np.ndarray:
     return np.arange(n_steps, dtype=np.int64) * period_ns
 
 
+def is_settled(state: np.ndarray, tolerance: float = SETTLED_TOLERANCE) -> np.ndarray:
+    """Whether the masses are at rest with the spring relaxed: |v1|, |v2|, |x2 - x1| < tol."""
+    x = np.asarray(state, dtype=float)
+    worst = np.maximum(
+        np.maximum(np.abs(x[..., 1]), np.abs(x[..., 3])), np.abs(x[..., 2] - x[..., 0])
+    )
+    return worst < tolerance
+
+
+def run_complete(
+    steps_done: int, min_steps: int, state: np.ndarray, *, until_settled: bool, dt_s: float
+) -> bool:
+    """The end rule shared with the node graph: ``min_steps`` done, then settled (or timed out).
+
+    ``state`` is the plant's state after ``steps_done`` steps (one per batch element).
+    """
+    if steps_done < min_steps:
+        return False
+    if not until_settled:
+        return True
+    timed_out = steps_done >= min_steps + steps_for(MAX_SETTLE_S, dt_s)
+    return timed_out or bool(np.all(is_settled(state)))
+
+
 def simulate(scenario: Scenario, n_steps: int | None = None) -> SimResult:
-    """Run one scenario offline; ``n_steps`` defaults to the scenario's length."""
+    """Run one scenario offline; ``n_steps`` fixes the length (default: the end rule)."""
     return simulate_batch([scenario], n_steps)[0]
 
 
 def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) -> list[SimResult]:
-    """Run several scenarios in one vectorised loop over time; one SimResult each."""
+    """Run several scenarios in one vectorised loop over time; one SimResult each.
+
+    Without ``n_steps`` the batch runs to the end rule of ``run_complete`` for all of them
+    (the longest scenario, then until every plant has settled when none fixes a duration).
+    """
     if not scenarios:
         raise ConfigError("scenarios is empty: expected at least one scenario")
     first = scenarios[0]
-    if any(s.period_ns != first.period_ns for s in scenarios):
-        raise ConfigError("scenarios differ in control_period_s: a batch needs one period")
-    kinds = {type(s.controller) for s in scenarios}
-    if len(kinds) > 1:
-        raise ConfigError("scenarios mix PID and SMC: a batch needs one kind of controller")
-    n = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
+    _require_same(scenarios, "control_period_s", lambda s: s.period_ns)
+    _require_same(scenarios, "substeps", lambda s: s.substeps)
+    _require_same(scenarios, "the kind of controller", lambda s: type(s.controller))
     batch = len(scenarios)
     dt = first.dt_s
-    t_s = sample_times_ns(n, first.period_ns) / NS_PER_S
+    min_steps = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
+    until_settled = n_steps is None and all(s.until_settled for s in scenarios)
+    capacity = min_steps + (steps_for(MAX_SETTLE_S, dt) if until_settled else 0)
+    t_s = sample_times_ns(capacity, first.period_ns) / NS_PER_S
 
     reference = np.stack([s.trajectory.sample(t_s) for s in scenarios])  # (B, n, 3)
     shaped = np.stack(
@@ -93,39 +126,46 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
         ]
     )
     plant = TwoMassPlant([s.plant for s in scenarios], dt, first.substeps)
-    if any(s.substeps != first.substeps for s in scenarios):
-        raise ConfigError("scenarios differ in substeps: a batch needs one sub-step count")
     sensors = [Sensor(s.sensor) for s in scenarios]
     controller = _batched_controller([s.controller for s in scenarios], dt, batch)
+    limit = np.array([s.actuator_limit_n for s in scenarios])
 
-    state = plant.initial_state()
-    for b, s in enumerate(scenarios):
-        state[b] = TwoMassPlant(s.plant, dt).initial_state(s.trajectory.start_m)
-    states = np.empty((batch, n, 4))
-    measured = np.empty((batch, n, 2))
-    effort = np.empty((batch, n))
-    saturated = np.empty((batch, n), dtype=bool)
-    for k in range(n):
+    state = np.zeros((batch, 4))
+    state[:, [0, 2]] = np.array([s.initial_position_m for s in scenarios])[:, None]
+    states = np.empty((batch, capacity, 4))
+    measured = np.empty((batch, capacity, 2))
+    effort = np.empty((batch, capacity))
+    saturated = np.empty((batch, capacity), dtype=bool)
+    k = 0
+    while not run_complete(k, min_steps, state, until_settled=until_settled, dt_s=dt):
         states[:, k] = state
         y = np.stack([sensor.measure(state[b]) for b, sensor in enumerate(sensors)])
         measured[:, k] = y
         u = controller.step(shaped[:, k], y)
         effort[:, k] = u
         saturated[:, k] = controller.saturated
-        state = plant.step(state, u)
+        state = plant.step(state, np.clip(u, -limit, limit))
+        k += 1
     return [
         SimResult(
-            t_s=t_s,
-            reference=reference[b],
-            shaped=shaped[b],
-            state=states[b],
-            measured=measured[b],
-            effort_n=effort[b],
-            saturated=saturated[b],
+            t_s=t_s[:k],
+            reference=reference[b, :k],
+            shaped=shaped[b, :k],
+            state=states[b, :k],
+            measured=measured[b, :k],
+            effort_n=effort[b, :k],
+            saturated=saturated[b, :k],
             umax_n=scenarios[b].umax_n,
         )
         for b in range(batch)
     ]
+
+
+def _require_same(
+    scenarios: Sequence[Scenario], what: str, key: Callable[[Scenario], object]
+) -> None:
+    if any(key(s) != key(scenarios[0]) for s in scenarios):
+        raise ConfigError(f"scenarios differ in {what}: a batch needs one")
 
 
 def _batched_controller(

@@ -74,12 +74,18 @@ class RampWaitReturn:
         _, arrive, back, _ = self.corners_s
         return arrive, back
 
-    def sample(self, t_s: float | np.ndarray) -> np.ndarray:
-        """Position (m), velocity (m/s) and acceleration (m/s^2) at ``t_s``: shape (..., 3)."""
-        t = np.asarray(t_s, dtype=float)
+    @property
+    def _velocity_steps(self) -> tuple[float, float, float, float]:
         speed_out = self.amplitude_m / self.ramp_s
         speed_back = -self.amplitude_m / self.return_s
-        steps = (speed_out, -speed_out, speed_back, -speed_back)
+        return (speed_out, -speed_out, speed_back, -speed_back)
+
+    def sample(self, t_s: float | np.ndarray) -> np.ndarray:
+        """Position (m), velocity (m/s) and acceleration (m/s^2) at ``t_s``: shape (..., 3)."""
+        if isinstance(t_s, float | int):
+            return np.array(self._sample_scalar(float(t_s)))
+        t = np.asarray(t_s, dtype=float)
+        steps = self._velocity_steps
         out = np.zeros((*t.shape, 3))
         out[..., 0] = self.start_m
         for corner, dv in zip(self.corners_s, steps, strict=True):
@@ -89,6 +95,25 @@ class RampWaitReturn:
             out[..., 1] += dv * velocity
             out[..., 2] += dv * acceleration
         return out
+
+    def _sample_scalar(self, t_s: float) -> tuple[float, float, float]:
+        """``sample`` for one time, in plain floats (a node calls it at every step)."""
+        position, velocity, acceleration = self.start_m, 0.0, 0.0
+        half = 0.5 * self.blend_s
+        for corner, dv in zip(self.corners_s, self._velocity_steps, strict=True):
+            tau = t_s - corner
+            if half == 0.0:
+                if tau >= 0.0:
+                    position += dv * tau
+                    velocity += dv
+            elif tau >= half:
+                position += dv * tau
+                velocity += dv
+            elif tau > -half:
+                position += dv * (tau + half) ** 2 / (2 * self.blend_s)
+                velocity += dv * (tau + half) / self.blend_s
+                acceleration += dv / self.blend_s
+        return position, velocity, acceleration
 
 
 def _blended_step(tau: np.ndarray, blend_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

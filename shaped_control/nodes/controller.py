@@ -24,7 +24,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from shaped_control.core.controllers import PIDGains, make_controller
+from shaped_control.core.controllers import make_controller
 from shaped_control.core.parameters import NodeValues
 from shaped_control.core.scenario import build_controller
 from shaped_control.nodes import diagnostics, messages
@@ -100,11 +100,7 @@ class ControllerNode(Node):
         return round(self.parameters.values["timeout_s"] * messages.NS_PER_S)
 
     def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
-        config = build_controller(values)
-        if isinstance(config, PIDGains):
-            self.controller.set_gains(config)
-        else:
-            self.controller.set_params(config)
+        self.controller.update(build_controller(values))
         self.get_logger().info(f"controller changed: {', '.join(sorted(changed))}")
 
     def _on_reference(self, msg: JointTrajectory) -> None:

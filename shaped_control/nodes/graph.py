@@ -13,6 +13,7 @@ From Python: ``run_graph("config/pid_zv.yaml")`` returns the recorded x1, x2 and
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import threading
@@ -28,8 +29,13 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
+from shaped_control import __version__
+from shaped_control.bag.analysis import RUN_INFO
 from shaped_control.core.errors import ConfigError
+from shaped_control.core.metrics import RunSignals
 from shaped_control.core.parameters import WILDCARD
+from shaped_control.core.scenario import steps_for
+from shaped_control.core.simulation import run_complete
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.params import TimeModel, values_as_overrides
@@ -38,8 +44,6 @@ from shaped_control.nodes.runner import SPIN_TIMEOUT_S, make_executor, stop_on_s
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.trajectory import TrajectoryNode
 
-#: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
-MAX_SETTLE_S = 30.0
 #: Topics of the control loop: each needs a matched subscriber before the first step.
 LOOP_TOPICS = frozenset(
     {
@@ -60,14 +64,33 @@ PathLike = str | os.PathLike[str]
 
 @dataclass(frozen=True)
 class GraphResult:
-    """What the plant saw, one row per step k: t_k, the state X_k and the effort u_k applied."""
+    """What the plant saw, one row per step k: t_k, the state X_k and the effort u_k applied.
+
+    ``raw_pos`` and ``shaped_pos`` are the references the shaper handled at the same t_k
+    (lockstep; NaN where it handled none), so the live metrics need no bag.
+    """
 
     t_s: np.ndarray  # (n,)
     state: np.ndarray  # (n, 4): x1, v1, x2, v2 (m, m/s) at t_k, before u_k acts
     effort_n: np.ndarray  # (n,)
+    raw_pos: np.ndarray  # (n,)
+    shaped_pos: np.ndarray  # (n,)
+    umax_n: float  # the controller's limit
     wall_s: float  # wall time from the first step to the end
     finished: bool  # False: stopped by a wall timeout or SIGINT before the end
     diagnostics: dict[str, int] = field(default_factory=dict)  # drop and timeout counts
+
+    def signals(self) -> RunSignals:
+        """The live signals of this run, for ``compute_metrics``."""
+        return RunSignals(
+            t_s=self.t_s,
+            raw_pos=self.raw_pos,
+            shaped_pos=self.shaped_pos,
+            x1=self.x1,
+            x2=self.x2,
+            effort_n=self.effort_n,
+            umax_n=self.umax_n,
+        )
 
     @property
     def x1(self) -> np.ndarray:
@@ -110,10 +133,12 @@ class Graph:
         self.nodes: list[Node] = []
         try:
             self.trajectory = self._add(TrajectoryNode, values, "trajectory")
-            self.shaper = self._add(ShaperNode, values, "shaper")
+            self.shaper = self._add(ShaperNode, values, "shaper", record_history=True)
             self.controller = self._add(ControllerNode, values, "controller")
             self.plant = self._add(PlantNode, values, "plant", autostart=False, record_history=True)
             self.recorder = None if recorder is None else self._add_recorder(recorder)
+            if self.recorder is not None:
+                self.recorder.add_metadata(RUN_INFO, self.run_info())
         except BaseException:
             self.close()
             raise
@@ -141,6 +166,12 @@ class Graph:
         node = Recorder(context=self.context, parameter_overrides=values_as_overrides(parameters))
         self.nodes.append(node)
         return node
+
+    def run_info(self) -> dict[str, str]:
+        """What a bag of this run needs besides its topics: every node's values (JSON)."""
+        nodes = (self.trajectory, self.shaper, self.controller, self.plant)
+        params = {node.get_name(): dict(node.parameters.values) for node in nodes}
+        return {"params": json.dumps(params), "package_version": __version__}
 
     @property
     def lockstep(self) -> bool:
@@ -199,9 +230,15 @@ class Graph:
             return True
         if plant.n_steps:
             return False
-        end_s = self.trajectory.duration_s + self.shaper.duration_s
-        sim_s = plant.time_ns / messages.NS_PER_S
-        return sim_s >= end_s and (plant.settled or sim_s >= end_s + MAX_SETTLE_S)
+        dt_s = plant.period_ns / messages.NS_PER_S
+        shaped_end_s = self.trajectory.duration_s + self.shaper.duration_s
+        return run_complete(
+            plant.step_index,
+            steps_for(shaped_end_s, dt_s),
+            plant.state,
+            until_settled=True,
+            dt_s=dt_s,
+        )
 
     def run(
         self,
@@ -239,6 +276,9 @@ class Graph:
     def result(self, finished: bool = True) -> GraphResult:
         """The plant's history so far."""
         history = np.array(self.plant.history or [], dtype=float).reshape(-1, 6)
+        references = {int(t): (raw, shaped) for t, raw, shaped in self.shaper.history or []}
+        stamps = history[:, 0].astype(np.int64)
+        paired = np.array([references.get(int(t), (np.nan, np.nan)) for t in stamps]).reshape(-1, 2)
         counts = {
             **{f"controller_{k}": v for k, v in self.controller.drops.by_reason().items()},
             **{f"plant_{k}": v for k, v in self.plant.drops.by_reason().items()},
@@ -250,6 +290,9 @@ class Graph:
             t_s=history[:, 0] / messages.NS_PER_S,
             state=history[:, 1:5],
             effort_n=history[:, 5],
+            raw_pos=paired[:, 0],
+            shaped_pos=paired[:, 1],
+            umax_n=self.controller.parameters.values["umax_n"],
             wall_s=self._ended_wall - self._started_wall,
             finished=finished,
             diagnostics=counts,

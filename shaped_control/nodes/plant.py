@@ -7,7 +7,8 @@ integrates to t_k+1 (exact zero-order hold). If the effort has not come within
 ``step_timeout_s`` (wall time) it warns, re-sends the same state and keeps waiting.
 Realtime: a wall-clock timer at the control period applies the latest effort; an effort
 older than ``step_timeout_s`` counts as none (zero force).
-Efforts are clamped to +-umax; non-finite, mis-named and stale ones are dropped and counted.
+Efforts are clamped to +-umax_n (the plant's own actuator limit); non-finite, mis-named
+and stale ones are dropped and counted.
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from shaped_control.core.parameters import PARAMETERS, NodeValues
+from shaped_control.core.parameters import NodeValues
 from shaped_control.core.plant import Sensor, TwoMassPlant
-from shaped_control.core.scenario import build_plant, build_sensor, period_ns
+from shaped_control.core.scenario import build_plant, build_sensor, period_ns, steps_for
+from shaped_control.core.simulation import is_settled
 from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.params import NodeParameters, TimeModel
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
@@ -39,10 +41,6 @@ from shaped_control.nodes.runner import run_node
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall-clock period of the lockstep watchdog: start when ready, warn on a late effort (s).
 WATCHDOG_PERIOD_S = 0.05
-#: The actuator's limit (N): the table's umax_n (the plant has no parameter of its own).
-UMAX_N = next(p.default for p in PARAMETERS if p.node == "controller" and p.name == "umax_n")
-#: Settled: every speed (m/s) and the spring extension x2 - x1 (m) below this.
-SETTLED_TOLERANCE = 1e-3
 
 
 def _build(values: NodeValues) -> tuple[TwoMassPlant, Sensor, int]:
@@ -72,12 +70,11 @@ class PlantNode(Node):
         self.parameters = NodeParameters(self, "plant", _build, self._apply)
         values = self.parameters.values
         self.model, self.sensor, self.period_ns = _build(values)
-        self.state = self.model.initial_state()
+        self.state = self.model.initial_state(values["initial_position_m"])
+        self.umax_n = values["umax_n"]
         self.step_index = 0
         duration_s = values["duration_s"]
-        self.n_steps = (
-            math.ceil(duration_s / values["control_period_s"] - 1e-9) if duration_s else 0
-        )
+        self.n_steps = steps_for(duration_s, values["control_period_s"]) if duration_s else 0
         self.started = False
         self.done = False
         self.history: list[tuple[float, ...]] | None = [] if record_history else None
@@ -120,8 +117,7 @@ class PlantNode(Node):
     @property
     def settled(self) -> bool:
         """Whether both masses are at rest with the spring between them relaxed."""
-        x1, v1, x2, v2 = self.state
-        return max(abs(v1), abs(v2), abs(x2 - x1)) < SETTLED_TOLERANCE
+        return bool(is_settled(self.state))
 
     def ready(self) -> bool:
         """Lockstep: a controller publishes efforts and the state and clock have subscribers."""
@@ -183,7 +179,7 @@ class PlantNode(Node):
 
     def _advance(self, time_ns: int, effort_n: float) -> None:
         """Apply ``effort_n`` (clamped) from ``time_ns`` on: publish the truth, integrate."""
-        applied = min(max(effort_n, -UMAX_N), UMAX_N)
+        applied = min(max(effort_n, -self.umax_n), self.umax_n)
         self.clamped_steps += applied != effort_n
         state = self.state
         self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
@@ -243,7 +239,7 @@ class PlantNode(Node):
             "sim_time_s": self.time_ns / messages.NS_PER_S,
             "x1_m": float(self.state[0]),
             "x2_m": float(self.state[2]),
-            "umax_n": UMAX_N,
+            "umax_n": self.umax_n,
             "clamped_steps": self.clamped_steps,
             "step_timeouts": self.step_timeouts,
             **drops,

@@ -29,13 +29,22 @@ from shaped_control.nodes.runner import run_node
 
 
 class ShaperNode(Node):
-    """Streams the raw reference through the configured shaper."""
+    """Streams the raw reference through the configured shaper.
 
-    def __init__(self, node_name: str = "shaper", **kwargs: Any) -> None:
+    ``record_history``: keep (t_k, raw position, shaped position) of every sample in
+    ``history`` (the composed graph computes its live metrics from it).
+    """
+
+    def __init__(
+        self, node_name: str = "shaper", *, record_history: bool = False, **kwargs: Any
+    ) -> None:
         super().__init__(node_name, **kwargs)
         self.parameters = NodeParameters(self, "shaper", build_discrete_shaper, self._apply)
         self.discrete = build_discrete_shaper(self.parameters.values)
-        self.streaming = StreamingShaper(self.discrete)
+        # rates=True: through a runtime change the shaped velocity stays the rate of the
+        # shaped position (the position never jumps; see StreamingShaper)
+        self.streaming = StreamingShaper(self.discrete, rates=True)
+        self.history: list[tuple[int, float, float]] | None = [] if record_history else None
         self.drops = DropCounter()
         self._last_ns = -1
         self._last_sample = np.zeros(3)
@@ -72,6 +81,8 @@ class ShaperNode(Node):
         else:
             shaped = self.streaming.step(sample)
             self._last_ns, self._last_sample = time_ns, shaped
+            if self.history is not None:
+                self.history.append((time_ns, float(sample[0]), float(shaped[0])))
         self._publisher.publish(self._writer.fill(time_ns, shaped))
 
     def _drop(self, reason: messages.Rejected) -> None:

@@ -43,10 +43,33 @@ def test_smc_is_robust_over_table_ii():
 def test_batch_equals_single_runs():
     runs = [scenario("smc", "zvd", m1_kg=m1) for m1 in (2.0, 5.0, 8.0)]
     batched = simulate_batch(runs)
+    # the batch runs until every plant has settled: each single run is a prefix of it
     for run, result in zip(runs, batched, strict=True):
         single = simulate(run)
-        np.testing.assert_allclose(result.state, single.state, atol=1e-12)
-        np.testing.assert_allclose(result.effort_n, single.effort_n, atol=1e-9)
+        n = len(single.t_s)
+        assert len(result.t_s) >= n
+        np.testing.assert_allclose(result.state[:n], single.state, atol=1e-12)
+        np.testing.assert_allclose(result.effort_n[:n], single.effort_n, atol=1e-9)
+
+
+def test_the_run_ends_when_the_plant_has_settled():
+    s = scenario("pid", "zv")
+    result = simulate(s)
+    assert len(result.t_s) > s.n_steps  # the PID loop is still moving at the end of the hold
+    fixed = Scenario.from_params({"plant": {"ros__parameters": {"duration_s": 2.0}}})
+    assert len(simulate(fixed).t_s) == 2000
+
+
+def test_plant_clamps_at_its_own_limit_and_starts_where_told():
+    weak = Scenario.from_params(
+        {"plant": {"ros__parameters": {"umax_n": 5.0, "initial_position_m": 0.2, "duration_s": 1.0}}}
+    )
+    strong = Scenario.from_params(
+        {"plant": {"ros__parameters": {"initial_position_m": 0.2, "duration_s": 1.0}}}
+    )
+    a, b = simulate(weak), simulate(strong)
+    assert a.state[0, 0] == a.state[0, 2] == 0.2
+    assert not np.allclose(a.state, b.state)  # the controller asks > 5 N: the plant clamps it
 
 
 def test_lockstep_order_effort_answers_the_state_it_saw():
@@ -57,7 +80,7 @@ def test_lockstep_order_effort_answers_the_state_it_saw():
 
 
 def test_batch_mismatch_is_refused():
-    with pytest.raises(ConfigError, match="mix PID and SMC"):
+    with pytest.raises(ConfigError, match="differ in the kind of controller"):
         simulate_batch([scenario("pid"), scenario("smc")])
     with pytest.raises(ConfigError, match="scenarios is empty"):
         simulate_batch([])

@@ -32,8 +32,14 @@ def test_velocity_is_the_derivative_of_position_with_blends():
     assert np.abs(s[:, 2]).max() == pytest.approx(1.0 / 0.2)
 
 
-def test_scalar_time_gives_one_sample():
-    assert RampWaitReturn().sample(1.0).shape == (3,)
+@pytest.mark.parametrize("blend_s", [0.0, 0.3])
+def test_scalar_samples_equal_the_vectorised_ones(blend_s):
+    traj = RampWaitReturn(blend_s=blend_s)
+    t = np.linspace(-0.5, traj.duration_s + 0.5, 3001)
+    vectorised = traj.sample(t)
+    scalar = np.array([traj.sample(float(x)) for x in t])
+    np.testing.assert_allclose(scalar, vectorised, rtol=0, atol=1e-12)
+    assert traj.sample(1).shape == (3,)
 
 
 @pytest.mark.parametrize(

@@ -88,6 +88,7 @@ class PlantNode(Node):
         self._effort_n = 0.0
         self._effort_wall = -math.inf
         self._rate = diagnostics.RateMeter()
+        self._tick_ns: int | None = None  # realtime: time of the last tick
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._measured_writer = messages.MeasuredWriter()
         self._truth_writer = messages.TruthWriter()
@@ -177,16 +178,18 @@ class PlantNode(Node):
             throttle_duration_sec=1.0,
         )
 
-    def _advance(self, time_ns: int, effort_n: float) -> None:
-        """Apply ``effort_n`` (clamped) from ``time_ns`` on: publish the truth, integrate."""
+    def _advance(self, time_ns: int, effort_n: float, periods: int = 1) -> None:
+        """Apply ``effort_n`` (clamped) from ``time_ns`` for ``periods`` control periods."""
         applied = min(max(effort_n, -self.umax_n), self.umax_n)
         self.clamped_steps += applied != effort_n
         state = self.state
         self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
         if self.history is not None:
             self.history.append((time_ns, *state, applied))
-        self.state = self.model.step(state, applied)
-        self.step_index += 1
+        for _ in range(periods):
+            state = self.model.step(state, applied)
+        self.state = state
+        self.step_index += periods
         self._rate.tick()
         if self.n_steps and self.step_index >= self.n_steps:
             self.done = True
@@ -207,16 +210,24 @@ class PlantNode(Node):
             self._send_state()
 
     def _on_tick(self) -> None:
-        """Realtime: measure and publish the state now, then integrate one period."""
+        """Realtime: measure and publish the state now, then integrate to the next tick.
+
+        A late tick (a busy executor, a skipped timer period) does not stop the physics:
+        the plant integrates every period that has passed since the last tick, with the
+        effort it held.
+        """
         if self.done:
             return
         now_ns = self.get_clock().now().nanoseconds
+        elapsed = now_ns - self._tick_ns if self._tick_ns is not None else self.period_ns
+        self._tick_ns = now_ns
+        periods = max(1, round(elapsed / self.period_ns))
         fresh = time.monotonic() - self._effort_wall <= self.parameters.values["step_timeout_s"]
         effort = self._effort_n if fresh else 0.0
         self.step_timeouts += not fresh and self.step_index > 0
         measured = self.sensor.measure(self.state)
         self._measured_pub.publish(self._measured_writer.fill(now_ns, measured))
-        self._advance(now_ns, effort)
+        self._advance(now_ns, effort, periods)
 
     def publish_diagnostics(self) -> None:
         """Publish the plant's status on /diagnostics and start a new rate window."""

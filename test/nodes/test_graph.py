@@ -65,7 +65,9 @@ def test_realtime_composed_graph_runs_on_wall_clock_timers():
     result = run_graph(values=values, wall_timeout_s=30.0)
 
     assert result.finished
-    assert len(result.t_s) == 200
+    # 200 periods of 5 ms pass in the plant; a late tick integrates the periods it missed
+    assert 100 < len(result.t_s) <= 200
+    assert result.t_s[-1] - result.t_s[0] == pytest.approx(1.0, abs=0.05)
     assert 0.8 < result.wall_s < 5.0  # wall-clock paced, not as fast as possible
     assert np.all(np.diff(result.t_s) > 0)
     assert np.abs(result.effort_n).max() <= 75.0

@@ -42,26 +42,37 @@ def summary_table(results: Mapping[str, Metrics]) -> str:
 
 
 def plot_run(signals: RunSignals, title: str, path: Path) -> Path:
-    """Figure like the paper's Figs. 6-9: tracking error of m1 and m2, and the effort."""
+    """Figure like the paper's Figs. 6-9: tracking error of m1 and m2, and the effort.
+
+    A middle panel adds m1 against the shaped reference: the feedback's own tracking,
+    apart from the delay that the shaper adds to the move.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_err, ax_u) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    fig, (ax_err, ax_fb, ax_u) = plt.subplots(
+        3, 1, figsize=(8, 7.5), sharex=True, constrained_layout=True,
+        gridspec_kw={"height_ratios": [2, 1, 1.5]},
+    )  # fmt: skip
     t = np.asarray(signals.t_s)
     ax_err.plot(t, 1e3 * (signals.x1 - signals.raw_pos), label="m1: x1 - xd")
     ax_err.plot(t, 1e3 * (signals.x2 - signals.raw_pos), label="m2: x2 - xd")
-    ax_err.set_ylabel("tracking error [mm]")
+    ax_err.set_ylabel("error vs unshaped\nreference [mm]")
     ax_err.set_title(title)
-    ax_err.grid(True, alpha=0.3)
     ax_err.legend(loc="upper right")
+    feedback_error = 1e3 * (signals.x1 - signals.shaped_pos)
+    ax_fb.plot(t, feedback_error, color="tab:green", label="x1 - shaped xd")
+    ax_fb.set_ylabel("m1 vs shaped\nreference [mm]")
+    ax_fb.legend(loc="upper right")
     ax_u.plot(t, signals.effort_n, color="tab:red", linewidth=0.8)
     ax_u.axhline(signals.umax_n, color="k", linestyle="--", linewidth=0.8)
     ax_u.axhline(-signals.umax_n, color="k", linestyle="--", linewidth=0.8)
     ax_u.set_ylabel("actuator effort [N]")
     ax_u.set_xlabel("time [s]")
-    ax_u.grid(True, alpha=0.3)
+    for ax in (ax_err, ax_fb, ax_u):
+        ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

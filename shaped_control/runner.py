@@ -43,11 +43,12 @@ def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
 
     bag_dir = folder / "bag"
     recorder = {"output_dir": str(folder), "run_name": bag_dir.name}
-    with Graph(scenario_file, recorder=recorder) as graph:
+    quiet = ["--ros-args", "--log-level", "warn"]  # the progress line says what matters
+    with Graph(scenario_file, args=quiet, recorder=recorder) as graph:
         result = graph.run()
     if not result.finished:
         raise ShapedControlError(f"the graph stopped before the end of {scenario_file.name}")
-    print(f" {result.cycles_per_s:.0f} steps/s,", end="", file=sys.stderr, flush=True)
+    print(f" {result.cycles_per_s:.0f} steps/s:", end="", file=sys.stderr, flush=True)
     return load_run(bag_dir).signals
 
 
@@ -77,7 +78,11 @@ def run_main_job(args: argparse.Namespace) -> int:
         )
         run = simulate(scenario).signals() if args.offline else _signals_graph(path, sub)
         elapsed = time.monotonic() - started
-        print(f" done in {elapsed:.1f} s", file=sys.stderr)
+        steps = len(run.t_s)
+        print(
+            f" {steps} steps ({steps * scenario.dt_s:.2f} s of sim time) in {elapsed:.1f} s",
+            file=sys.stderr,
+        )
         result = compute_metrics(run, settle_s=args.settle_s)
         metrics[stem], signals[stem] = result, run
         (sub / "metrics.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")

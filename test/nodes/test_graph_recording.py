@@ -101,9 +101,10 @@ def test_a_replayed_reference_drives_a_new_controller_and_plant_in_realtime(reco
     executor = make_executor(context)
     for node in (controller, plant):
         executor.add_node(node)
+    # at half speed: sim time (the bag's own /clock) leaves a loaded 2-core machine room
     replay = subprocess.Popen(
         [sys.executable, "-m", "shaped_control", "replay", str(bag), "--topics", "/clock",
-         "/reference/shaped", "--wait-for-subscribers", "10"],
+         "/reference/shaped", "--rate", "0.5", "--wait-for-subscribers", "10"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:

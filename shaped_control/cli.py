@@ -15,6 +15,7 @@ from typing import Any
 
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
 from shaped_control.core.errors import ConfigError, ShapedControlError
+from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import ParamSpec
 
 EXIT_USAGE = 2
@@ -237,6 +238,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return run_main_job(args)
 
 
+def _add_settle_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--settle-s",
+        type=float,
+        default=DEFAULT_SETTLE_S,
+        metavar="S",
+        help=f"open the residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
@@ -269,12 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--json", action="store_true", help="print the metrics as JSON, keyed by scenario"
     )
-    run.add_argument(
-        "--settle-s",
-        type=float,
-        default=None,
-        help="wait after the shaper before the residual window",
-    )
+    _add_settle_option(run)
     run.set_defaults(handler=_cmd_run)
 
     sim = sub.add_parser(
@@ -298,12 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--plot", metavar="PNG", help="write the tracking-error and effort figure here"
     )
-    sim.add_argument(
-        "--settle-s",
-        type=float,
-        default=None,
-        help="wait after the shaper before the residual window",
-    )
+    _add_settle_option(sim)
     sim.set_defaults(handler=_cmd_simulate)
 
     shp = sub.add_parser(
@@ -349,12 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument(
         "--umax", type=float, default=None, help="actuator limit [N] if the bag lacks run info"
     )
-    ana.add_argument(
-        "--settle-s",
-        type=float,
-        default=None,
-        help="wait after the shaper before the residual window",
-    )
+    _add_settle_option(ana)
     ana.set_defaults(handler=_cmd_analyze)
 
     rep = sub.add_parser(
@@ -380,10 +376,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `shaped-control` and `python -m shaped_control`."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "settle_s", 0.0) is None:
-        from shaped_control.core.metrics import DEFAULT_SETTLE_S
-
-        args.settle_s = DEFAULT_SETTLE_S
     try:
         return int(args.handler(args))
     except ShapedControlError as error:

@@ -29,18 +29,10 @@ SETTLED_TOLERANCE = 1e-3
 MAX_SETTLE_S = 30.0
 
 
-@dataclass(frozen=True)
-class SimResult:
-    """One run, sample k for each row: time, raw and shaped reference, state, effort."""
+class StateHistory:
+    """Positions of both masses from a ``state`` array of rows [x1, v1, x2, v2]."""
 
-    t_s: np.ndarray  # (n,)
-    reference: np.ndarray  # (n, 3) raw: position, velocity, acceleration
-    shaped: np.ndarray  # (n, 3)
-    state: np.ndarray  # (n, 4): x1, v1, x2, v2 at t_k (before u_k acts)
-    measured: np.ndarray  # (n, 2): x1, v1 as the sensor reported them
-    effort_n: np.ndarray  # (n,)
-    saturated: np.ndarray  # (n,) bool: the command was clipped at umax
-    umax_n: float
+    state: np.ndarray
 
     @property
     def x1(self) -> np.ndarray:
@@ -51,6 +43,20 @@ class SimResult:
     def x2(self) -> np.ndarray:
         """Position of mass 2 (m)."""
         return self.state[:, 2]
+
+
+@dataclass(frozen=True)
+class SimResult(StateHistory):
+    """One run, sample k for each row: time, raw and shaped reference, state, effort."""
+
+    t_s: np.ndarray  # (n,)
+    reference: np.ndarray  # (n, 3) raw: position, velocity, acceleration
+    shaped: np.ndarray  # (n, 3)
+    state: np.ndarray  # (n, 4): x1, v1, x2, v2 at t_k (before u_k acts)
+    measured: np.ndarray  # (n, 2): x1, v1 as the sensor reported them
+    effort_n: np.ndarray  # (n,)
+    saturated: np.ndarray  # (n,) bool: the command was clipped at umax
+    umax_n: float
 
     def signals(self) -> RunSignals:
         """What the metrics need from this run."""

@@ -35,7 +35,7 @@ from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals
 from shaped_control.core.parameters import WILDCARD
 from shaped_control.core.scenario import steps_for
-from shaped_control.core.simulation import run_complete
+from shaped_control.core.simulation import StateHistory, run_complete
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.params import TimeModel, values_as_overrides
@@ -63,7 +63,7 @@ PathLike = str | os.PathLike[str]
 
 
 @dataclass(frozen=True)
-class GraphResult:
+class GraphResult(StateHistory):
     """What the plant saw, one row per step k: t_k, the state X_k and the effort u_k applied.
 
     ``raw_pos`` and ``shaped_pos`` are the references the shaper handled at the same t_k
@@ -91,16 +91,6 @@ class GraphResult:
             effort_n=self.effort_n,
             umax_n=self.umax_n,
         )
-
-    @property
-    def x1(self) -> np.ndarray:
-        """Position of mass 1 (m)."""
-        return self.state[:, 0]
-
-    @property
-    def x2(self) -> np.ndarray:
-        """Position of mass 2 (m)."""
-        return self.state[:, 2]
 
     @property
     def cycles_per_s(self) -> float:

@@ -13,10 +13,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from shaped_control.bag.analysis import RecordedRun
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
-from shaped_control.core.errors import ConfigError, ShapedControlError
+from shaped_control.core.errors import ConfigError, ShapedControlError, require_range
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
-from shaped_control.core.parameters import ParamSpec
+from shaped_control.core.parameters import PARAMETERS, ParamSpec
+
+SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS if spec.shared)
+DEFAULT_TOLERANCE = next(
+    p.default for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance"
+)
+DEFAULT_ORDER = next(p.default for p in PARAMETERS if p.node == "shaper" and p.name == "order")
 
 EXIT_USAGE = 2
 
@@ -50,17 +57,27 @@ def _scenario_path(name_or_path: str) -> Path:
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
-    """``node.name=value`` -> (node, name, value); the value is read as YAML (1, 0.5, zv)."""
+    """``node.name=value`` -> (node, name, value); the value is read as YAML (1, 1e-3, zv).
+
+    A parameter every node shares (``mode``, ``control_period_s``) may be given without a
+    node: it goes to the ``/**`` section.
+    """
     import yaml
 
+    from shaped_control.core.parameters import WILDCARD
+    from shaped_control.core.scenario import parse_yaml
+
     key, sep, raw = text.partition("=")
-    node, dot, name = key.partition(".")
+    node, dot, name = key.rpartition(".")
+    if not dot and name in SHARED_NAMES:
+        node, dot = WILDCARD, "."
     if not sep or not dot or not node or not name:
         raise ConfigError(
-            f"-p {text!r} is not of the form node.name=value (e.g. controller.kp=200)"
+            f"-p {text!r} is not of the form node.name=value (e.g. controller.kp=200, "
+            "or mode=realtime for a parameter every node shares)"
         )
     try:
-        value = yaml.safe_load(raw)
+        value = parse_yaml(raw)
     except yaml.YAMLError:
         value = raw
     return node, name, value
@@ -80,11 +97,23 @@ def load_sections(params_file: str | None, overrides: Sequence[str]) -> dict[str
 
 def _cmd_shaper(args: argparse.Namespace) -> int:
     from shaped_control.core.discrete import discretize
-    from shaped_control.core.shapers import design_shaper, insensitivity_band
+    from shaped_control.core.shapers import SHAPERS, design_shaper, insensitivity_band
 
-    shaper = design_shaper(
-        args.type.lower(), args.wn, args.zeta, tolerance=args.tolerance, order=args.order
-    )
+    name = args.type.lower()
+    spec = SHAPERS.get(name)
+    if spec is not None and args.order is not None and not spec.uses_order:
+        print(f"note: --order applies to zvdn only; {name} ignores it", file=sys.stderr)
+    if spec is not None and args.tolerance is not None and not spec.uses_tolerance:
+        print(
+            f"note: --tolerance applies to the EI shapers only; {name} ignores it", file=sys.stderr
+        )
+    tolerance = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+    order = DEFAULT_ORDER if args.order is None and name == "zvdn" else args.order
+    shaper = design_shaper(name, args.wn, args.zeta, tolerance=tolerance, order=order)
+    level = args.band_tolerance
+    if level is None:
+        level = tolerance if spec is not None and spec.uses_tolerance else DEFAULT_TOLERANCE
+    require_range("--band-tolerance", level, 0.0, 1.0, low_open=True, high_open=True)
     out: dict[str, Any] = {"amplitudes": list(shaper.amplitudes), "times": list(shaper.times_s)}
     if args.dt is not None:
         discrete = discretize(shaper, args.dt)
@@ -101,9 +130,9 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
     for i, (t, a) in enumerate(zip(shaper.times_s, shaper.amplitudes, strict=True), start=1):
         print(f"{i:>8}  {t:>10.4f}  {a:>10.4f}")
     print(f"duration {shaper.duration_s:.4f} s")
-    band = insensitivity_band(shaper, args.band_tolerance)
+    band = insensitivity_band(shaper, level)
     print(
-        f"insensitivity at V <= {100 * args.band_tolerance:g}%: "
+        f"insensitivity at V <= {100 * level:g}%: "
         f"{band.low_ratio:.3f} .. {band.high_ratio:.3f} of wn (width {band.width:.3f})"
     )
     if "discrete" in out:
@@ -174,13 +203,44 @@ def _cmd_params(args: argparse.Namespace) -> int:
 
 
 def _bag_label(path: Path, taken: set[str]) -> str:
-    label = path.stem if path.suffix == ".mcap" else path.name
+    """A short unique name for a bag: its file or folder name (a run folder's, for ``bag``)."""
+    resolved = path.resolve()
+    label = resolved.stem if resolved.suffix == ".mcap" else resolved.name
+    if label == "bag" and resolved.parent.name:
+        label = resolved.parent.name
     unique, n = label, 1
     while unique in taken:
         n += 1
         unique = f"{label}-{n}"
     taken.add(unique)
     return unique
+
+
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
+
+
+def _warn_about(run: RecordedRun) -> None:
+    """Say what a user must know before trusting a bag's metrics."""
+    bag = run.path
+    end = float(run.signals.t_s[-1])
+    if run.truncated:
+        _warn(f"{bag} was never finished (a killed recorder?): analysed up to its last "
+              f"complete chunk, t = {end:.3f} s")  # fmt: skip
+    if run.ends_early:
+        _warn(f"{bag} ends at t = {end:.3f} s, before the shaped trajectory ends at "
+              f"{run.planned_end_s:.3f} s: the metrics cover a partial run")  # fmt: skip
+    if run.dropped_samples:
+        _warn(f"{bag}: {run.dropped_samples} samples lack a topic and are skipped")
+
+
+def _plot_folder(args: argparse.Namespace) -> Path:
+    folder = Path(args.plots) if args.plots else Path(args.bags[0]).resolve().parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"--plots {str(folder)!r} cannot be a folder: {error.strerror}") from None
+    return folder
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
@@ -193,24 +253,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     for bag in args.bags:
         run = load_run(bag, umax_n=args.umax)
         label = _bag_label(Path(bag), taken)
-        if run.truncated:
-            print(
-                f"warning: {bag} was never finished (a killed recorder?): analysed up to its "
-                "last complete chunk",
-                file=sys.stderr,
-            )
-        if run.dropped_samples:
-            print(
-                f"warning: {bag}: {run.dropped_samples} samples lack a topic and are skipped",
-                file=sys.stderr,
-            )
+        _warn_about(run)
         metrics[label] = compute_metrics(run.signals, settle_s=args.settle_s)
         signals[label] = run.signals
         by_path[str(bag)] = metrics[label].to_dict()
     written = []
     if not args.no_plots:
-        folder = Path(args.plots) if args.plots else Path(args.bags[0]).resolve().parent
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = _plot_folder(args)
         for label, run_signals in signals.items():
             written.append(
                 plot_run(run_signals, f"{label} (from the bag)", folder / f"{label}_analysis.png")
@@ -265,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Run scenarios (default: the paper's four: PID, PID+ZV, SMC, SMC+ZVD) over the ROS 2 "
             "node graph in lockstep, record each to MCAP, and write metrics, plots and a "
-            "summary into a new run folder."
+            "summary into a new run folder. Scenarios: " + ", ".join(scenario_names()) + "."
         ),
     )
     run.add_argument(
@@ -291,7 +340,10 @@ def build_parser() -> argparse.ArgumentParser:
             "--params-file the defaults are the paper's PID + ZV scenario."
         ),
     )
-    sim.add_argument("--params-file", help="scenario name (see `run --help`) or ROS 2 params file")
+    sim.add_argument(
+        "--params-file", metavar="SCENARIO",
+        help="scenario name (" + ", ".join(scenario_names()) + ") or ROS 2 params file",
+    )  # fmt: skip
     sim.add_argument(
         "-p",
         "--param",
@@ -316,15 +368,20 @@ def build_parser() -> argparse.ArgumentParser:
     shp.add_argument("--wn", type=float, required=True, help="natural frequency [rad/s]")
     shp.add_argument("--zeta", type=float, required=True, help="damping ratio")
     shp.add_argument(
-        "--tolerance", type=float, default=0.05, help="EI vibration tolerance (default 0.05)"
-    )
-    shp.add_argument("--order", type=int, default=None, help="derivative constraints of zvdn")
+        "--tolerance", type=float, default=None,
+        help=f"vibration tolerance of the EI shapers (default {DEFAULT_TOLERANCE})",
+    )  # fmt: skip
+    shp.add_argument(
+        "--order", type=int, default=None,
+        help=f"derivative constraints of zvdn (default {DEFAULT_ORDER}; 0 is ZV, 1 is ZVD)",
+    )  # fmt: skip
     shp.add_argument(
         "--dt", type=float, default=None, help="also show the realisation at this sample period [s]"
     )
     shp.add_argument(
-        "--band-tolerance", type=float, default=0.05, help="V level of the insensitivity band"
-    )
+        "--band-tolerance", type=float, default=None,
+        help="V level of the insensitivity band (default: the EI tolerance, else 0.05)",
+    )  # fmt: skip
     shp.add_argument(
         "--json", action="store_true", help='print {"amplitudes": [...], "times": [...]}'
     )
@@ -344,12 +401,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", action="store_true", help="print the metrics as JSON keyed by bag path"
     )
     ana.add_argument(
-        "--plots", metavar="DIR", help="folder for the PNGs (default: the first bag's folder)"
+        "--plots",
+        metavar="DIR",
+        help="folder for the PNGs (default: the folder holding the first bag)",
     )
     ana.add_argument("--no-plots", action="store_true", help="write no figures")
     ana.add_argument(
-        "--umax", type=float, default=None, help="actuator limit [N] if the bag lacks run info"
-    )
+        "--umax", type=float, default=None, metavar="N",
+        help="actuator limit [N] (default: the tighter limit in the bag's run information)",
+    )  # fmt: skip
     _add_settle_option(ana)
     ana.set_defaults(handler=_cmd_analyze)
 
@@ -380,6 +440,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.handler(args))
     except ShapedControlError as error:
         print(f"error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # output piped into `head` and the like: stop quietly
+        sys.stderr.close()
+        return 0
+    except OSError as error:
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"error: {where}{error.strerror or error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

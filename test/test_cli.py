@@ -62,3 +62,42 @@ def test_python_dash_m_and_help():
     )
     for command in ("run", "simulate", "shaper", "analyze", "replay", "params"):
         assert command in done.stdout
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "--settle-s", "-1"], "error: settle_s=-1.0 is out of range"),
+        (["simulate", "-p", "plant.mode=realtime"], "error: mode differs between nodes"),
+        (["shaper", "zv", "--wn", "10", "--zeta", "0.05", "--band-tolerance", "2"], "error: --band-tolerance=2.0 is out of range"),
+    ],
+)
+def test_more_bad_input(capsys, argv, message):
+    code, _, err = run_cli(capsys, *argv)
+    assert code == 2
+    assert err.startswith(message)
+
+
+def test_shared_parameters_need_no_node_and_exponents_are_numbers(capsys):
+    code, out, _ = run_cli(capsys, "simulate", "--json", "-p", "control_period_s=2e-3", "-p", "shaper.wn_rad_s=1e1")
+    assert code == 0
+    assert json.loads(out)["m2"]["residual_vibration"] < 0.02
+
+
+def test_plant_limit_counts_in_the_effort_metrics(capsys):
+    code, out, _ = run_cli(capsys, "simulate", "--json", "-p", "plant.umax_n=10")
+    assert code == 0
+    effort = json.loads(out)["effort"]
+    assert effort["peak"] == pytest.approx(10.0)
+    assert effort["saturated_fraction"] > 0.05
+
+
+def test_shaper_options_that_do_not_apply_are_noted_and_ei_band_uses_its_tolerance(capsys):
+    code, out, err = run_cli(capsys, "shaper", "zv", "--wn", "10", "--zeta", "0.05", "--order", "3")
+    assert code == 0
+    assert "note: --order applies to zvdn only" in err
+    code, out, _ = run_cli(capsys, "shaper", "ei", "--wn", "10", "--zeta", "0.05", "--tolerance", "0.1")
+    assert "insensitivity at V <= 10%" in out
+    assert "width 0.000" not in out
+    code, out, _ = run_cli(capsys, "shaper", "zvdn", "--wn", "10", "--zeta", "0.05", "--json")
+    assert len(json.loads(out)["amplitudes"]) == 4  # order 2 by default (ZVDD), as the node parameter

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import ConfigError, require_non_negative
 
 #: Default wait after the shaper has finished before the residual window opens (s). The
 #: paper's PID loop has a 6.6 rad/s pole pair with zeta 0.36 (time constant 0.42 s): its
@@ -77,12 +77,18 @@ def wait_window(
     target = float(raw_pos[farthest])
     scale = max(abs(target - start), 1e-12)
     at_target = np.abs(raw_pos - target) <= 1e-9 * scale
+    span = f"the signals span {t_s[0]:.3f} to {t_s[-1]:.3f} s"
     if not at_target.any() or abs(target - start) <= 1e-12:
-        raise ConfigError("the reference never leaves its start: no wait phase to measure")
+        raise ConfigError(
+            f"the reference never leaves its start ({span}): no wait phase to measure"
+        )
     first, last = _longest_run(at_target)
     arrived = np.abs(shaped_pos[first : last + 1] - target) <= 1e-9 * scale
     if not arrived.any():
-        raise ConfigError("the shaped reference never reaches the target during the wait phase")
+        raise ConfigError(
+            f"the shaped reference never reaches the target during the wait phase ({span}; "
+            "did the run end before the shaper finished?)"
+        )
     finished = first + int(np.argmax(arrived))
     return target, float(t_s[finished]), float(t_s[last])
 
@@ -117,6 +123,7 @@ def compute_metrics(signals: RunSignals, settle_s: float = DEFAULT_SETTLE_S) -> 
     if len({a.shape for a in arrays}) != 1 or t.ndim != 1 or t.size < 2:
         raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
     umax_n = signals.umax_n
+    require_non_negative("settle_s", settle_s, "the residual window")
     target, finished, end = wait_window(t, raw, shaped)
     opens = finished + settle_s
     window = (t >= opens - 1e-12) & (t <= end)

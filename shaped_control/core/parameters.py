@@ -231,10 +231,10 @@ _SHAPER = (
         "shaper",
         "tolerance",
         0.05,
-        "Vibration tolerance of the EI shapers (fraction).",
+        "Vibration tolerance of the EI shapers (fraction; each EI type narrows the range).",
         low=0.0,
         low_open=True,
-        high=0.999,
+        high=0.2,  # the widest tolerance range of the EI rows in the shaper registry
     ),
     _p(
         "shaper",
@@ -578,15 +578,34 @@ def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
         resolved[node] = {
             name: spec.coerce(own.get(name, spec.default)) for name, spec in specs.items()
         }
+    for spec in _SHARED:
+        _require_one_value(resolved, spec.name)
     return resolved
+
+
+def _require_one_value(resolved: Mapping[str, NodeValues], name: str) -> None:
+    """Refuse a shared parameter (mode, control period) that differs between nodes."""
+    values = {node: resolved[node][name] for node in NODES}
+    if len(set(values.values())) > 1:
+        listed = ", ".join(f"{node}={value!r}" for node, value in values.items())
+        raise ConfigError(
+            f"{name} differs between nodes ({listed}): the graph runs on one; "
+            f"set it once, in the '{WILDCARD}' section"
+        )
 
 
 def _section_values(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
     section = sections.get(node)
     if section is None:
         return {}
-    if not isinstance(section, Mapping) or not isinstance(
-        section.get("ros__parameters", {}), Mapping
-    ):
-        raise ConfigError(f"section {node!r} must hold a 'ros__parameters' mapping")
-    return dict(section.get("ros__parameters") or {})
+    if not isinstance(section, Mapping) or set(section) != {"ros__parameters"}:
+        found = ", ".join(map(str, section)) if isinstance(section, Mapping) else repr(section)
+        raise ConfigError(
+            f"section {node!r} must hold exactly one key, 'ros__parameters' (found: {found})"
+        )
+    values = section["ros__parameters"]
+    if values is None:
+        return {}
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"section {node!r}: 'ros__parameters' must map names to values")
+    return dict(values)

@@ -74,18 +74,21 @@ def build_discrete_shaper(values: NodeValues) -> DiscreteShaper:
 
 
 def build_controller(values: NodeValues) -> ControllerConfig:
-    """The PID gains or SMC parameters of the controller node's section."""
-    if values["type"] == "pid":
-        return PIDGains(
-            kp=values["kp"],
-            ki=values["ki"],
-            kd=values["kd"],
-            derivative_on=DerivativeOn(values["derivative_on"]),
-            derivative_filter_s=values["derivative_filter_s"],
-            integral_limit_n=values["integral_limit_n"],
-            umax_n=values["umax_n"],
-        )
-    return SMCParams(
+    """The PID gains or SMC parameters of the controller node's section.
+
+    Both sets are built, so a bad value of the law that is not active is refused too
+    (it would fail the day the file runs with the other type).
+    """
+    pid = PIDGains(
+        kp=values["kp"],
+        ki=values["ki"],
+        kd=values["kd"],
+        derivative_on=DerivativeOn(values["derivative_on"]),
+        derivative_filter_s=values["derivative_filter_s"],
+        integral_limit_n=values["integral_limit_n"],
+        umax_n=values["umax_n"],
+    )
+    smc = SMCParams(
         smc_lambda=values["smc_lambda"],
         eta=values["smc_eta"],
         boundary_layer=values["smc_boundary_layer"],
@@ -95,6 +98,7 @@ def build_controller(values: NodeValues) -> ControllerConfig:
         b1_n_s_m=Bounds(*values["smc_b1_bounds_n_s_m"]),
         umax_n=values["umax_n"],
     )
+    return pid if values["type"] == "pid" else smc
 
 
 def build_plant(values: NodeValues) -> TwoMassParams:
@@ -175,8 +179,44 @@ class Scenario:
 
     @property
     def umax_n(self) -> float:
-        """Actuator limit (N)."""
-        return self.controller.umax_n
+        """The effective actuator limit (N): the tighter of the controller's and the plant's."""
+        return min(self.controller.umax_n, self.actuator_limit_n)
+
+
+def _float_resolving_loader() -> type:
+    """A SafeLoader that reads 1e5 and 1.5e-3 as floats, as ROS's own YAML parser does.
+
+    PyYAML follows YAML 1.1, where a float needs a dot (``1e5`` would be the string
+    "1e5"); rcl's parser (libyaml with YAML 1.2 rules) takes both forms as doubles, so a
+    scenario file must mean the same thing to the simulator and to the nodes.
+    """
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(
+            r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+            |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+            |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+            |[-+]?\.(?:inf|Inf|INF)
+            |\.(?:nan|NaN|NAN))$""",
+            re.VERBOSE,
+        ),
+        list("-+0123456789."),
+    )
+    return Loader
+
+
+def parse_yaml(text: str) -> Any:
+    """Parse YAML text with ROS's number rules (see ``_float_resolving_loader``)."""
+    import yaml
+
+    return yaml.load(text, Loader=_float_resolving_loader())  # a SafeLoader: no objects
 
 
 def load_params_file(path: str | Path) -> dict[str, Any]:
@@ -189,7 +229,7 @@ def load_params_file(path: str | Path) -> dict[str, Any]:
     except OSError as error:
         raise ConfigError(f"params file {str(file)!r} cannot be read: {error.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
     except yaml.YAMLError as error:
         raise ConfigError(f"params file {str(file)!r} is not valid YAML: {error}") from None
     if data is None:

@@ -54,9 +54,9 @@ class SimResult(StateHistory):
     shaped: np.ndarray  # (n, 3)
     state: np.ndarray  # (n, 4): x1, v1, x2, v2 at t_k (before u_k acts)
     measured: np.ndarray  # (n, 2): x1, v1 as the sensor reported them
-    effort_n: np.ndarray  # (n,)
-    saturated: np.ndarray  # (n,) bool: the command was clipped at umax
-    umax_n: float
+    effort_n: np.ndarray  # (n,) the effort applied (the command clamped by the plant)
+    saturated: np.ndarray  # (n,) bool: the command was clipped (controller or plant)
+    umax_n: float  # the effective limit: the tighter of controller's and plant's
 
     def signals(self) -> RunSignals:
         """What the metrics need from this run."""
@@ -147,10 +147,11 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
         states[:, k] = state
         y = np.stack([sensor.measure(state[b]) for b, sensor in enumerate(sensors)])
         measured[:, k] = y
-        u = controller.step(shaped[:, k], y)
+        command = controller.step(shaped[:, k], y)
+        u = np.clip(command, -limit, limit)  # what the actuator applies
         effort[:, k] = u
-        saturated[:, k] = controller.saturated
-        state = plant.step(state, np.clip(u, -limit, limit))
+        saturated[:, k] = controller.saturated | (np.abs(command) > limit)
+        state = plant.step(state, u)
         k += 1
     return [
         SimResult(

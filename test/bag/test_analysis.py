@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from rclpy.serialization import serialize_message
@@ -13,6 +14,7 @@ from shaped_control.bag.writer import BagWriter
 from shaped_control.cli import main
 from shaped_control.core.errors import BagError
 from shaped_control.core.metrics import compute_metrics
+from shaped_control.core.parameters import resolve
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 
@@ -34,7 +36,10 @@ def _joints(t_ns, names, position=(), velocity=(), effort=()):
     return serialize_message(msg)
 
 
-def write_run_bag(bag_dir, result, *, umax_n=75.0, with_info=True, skip_effort_after=None):
+def write_run_bag(
+    bag_dir, result, *, umax_n=75.0, with_info=True, skip_shaped_after=None, params=None,
+    truth_delay_ns=0, steps=None,
+):  # fmt: skip
     with BagWriter(bag_dir) as writer:
         for topic, type_name in (
             ("/reference/raw", "trajectory_msgs/msg/JointTrajectory"),
@@ -44,24 +49,30 @@ def write_run_bag(bag_dir, result, *, umax_n=75.0, with_info=True, skip_effort_a
         ):
             writer.add_topic(topic, type_name)
         if with_info:
-            writer.add_metadata(RUN_INFO, {"params": json.dumps({"controller": {"umax_n": umax_n}})})
-        for k, t in enumerate(result.t_s):
+            info = params or {"controller": {"umax_n": umax_n}}
+            writer.add_metadata(RUN_INFO, {"params": json.dumps(info)})
+        for k, t in enumerate(result.t_s[:steps]):
             t_ns = round(t * 1e9)
             writer.write("/reference/raw", _reference(t_ns, result.reference[k]), t_ns)
-            writer.write("/reference/shaped", _reference(t_ns, result.shaped[k]), t_ns)
+            if skip_shaped_after is None or k < skip_shaped_after:
+                writer.write("/reference/shaped", _reference(t_ns, result.shaped[k]), t_ns)
             x1, v1, x2, v2 = result.state[k]
-            writer.write("/plant/truth", _joints(t_ns, ["m1", "m2"], [x1, x2], [v1, v2]), t_ns)
-            if skip_effort_after is None or k < skip_effort_after:
-                writer.write("/plant/effort", _joints(t_ns, ["m1"], effort=[result.effort_n[k]]), t_ns)
+            truth_ns = t_ns + truth_delay_ns
+            truth = _joints(truth_ns, ["m1", "m2"], [x1, x2], [v1, v2], [result.effort_n[k], 0.0])
+            writer.write("/plant/truth", truth, truth_ns)
+            writer.write("/plant/effort", _joints(t_ns, ["m1"], effort=[result.effort_n[k]]), t_ns)
+
+
+SMC_SECTIONS = {
+    "controller": {"ros__parameters": {"type": "smc"}},
+    "shaper": {"ros__parameters": {"type": "zvd"}},
+    "trajectory": {"ros__parameters": {"hold_s": 0.5}},
+}
 
 
 @pytest.fixture(scope="module")
 def smc_run():
-    scenario = Scenario.from_params(
-        {"controller": {"ros__parameters": {"type": "smc"}}, "shaper": {"ros__parameters": {"type": "zvd"}},
-         "trajectory": {"ros__parameters": {"hold_s": 0.5}}}
-    )
-    return simulate(scenario)
+    return simulate(Scenario.from_params(SMC_SECTIONS))
 
 
 def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
@@ -75,7 +86,7 @@ def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
 
 def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "a", smc_run)
-    write_run_bag(tmp_path / "b", smc_run, skip_effort_after=len(smc_run.t_s) - 100)
+    write_run_bag(tmp_path / "b", smc_run, skip_shaped_after=len(smc_run.t_s) - 100)
     code = main(["analyze", str(tmp_path / "a"), str(tmp_path / "b"), "--json", "--plots", str(tmp_path / "png")])
     out = capsys.readouterr()
     assert code == 0
@@ -105,3 +116,43 @@ def test_foreign_bag_is_a_clear_error(tmp_path, capsys):
     (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
     assert main(["analyze", str(tmp_path / "junk.mcap")]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_a_realtime_bag_joins_each_truth_to_the_latest_reference(tmp_path, smc_run):
+    params = resolve({**SMC_SECTIONS, "/**": {"ros__parameters": {"mode": "realtime"}}})
+    write_run_bag(tmp_path / "rt", smc_run, params=params, truth_delay_ns=300_000)
+    recorded = load_run(tmp_path / "rt")
+    assert not recorded.lockstep
+    assert len(recorded.signals.t_s) == len(smc_run.t_s)
+    # each truth sample, 0.3 ms after its reference, pairs with that reference
+    np.testing.assert_array_equal(recorded.signals.shaped_pos, smc_run.shaped[:, 0])
+    live = compute_metrics(smc_run.signals())
+    assert compute_metrics(recorded.signals).residual.residual_vibration == pytest.approx(
+        live.residual.residual_vibration
+    )
+
+
+def test_a_partial_run_is_analysed_with_a_warning(tmp_path, capsys, smc_run):
+    params = resolve(SMC_SECTIONS)
+    write_run_bag(tmp_path / "cut", smc_run, params=params, steps=4000)
+    recorded = load_run(tmp_path / "cut")
+    assert recorded.ends_early
+    assert recorded.planned_end_s == pytest.approx(6.0 + 0.6291, abs=1e-3)  # + ZVD duration
+    assert main(["analyze", str(tmp_path / "cut"), "--no-plots"]) == 0
+    assert "ends at t = 3.999 s, before the shaped trajectory ends at 6.629 s" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--umax", "-5"], "error: --umax=-5.0 is out of range"),
+        (["--plots", "FILE"], "error: --plots "),
+    ],
+)
+def test_bad_analyze_options(tmp_path, capsys, smc_run, extra, message):
+    write_run_bag(tmp_path / "run", smc_run)
+    (tmp_path / "FILE").write_text("a file, not a folder")
+    extra = [str(tmp_path / "FILE") if arg == "FILE" else arg for arg in extra]
+    assert main(["analyze", str(tmp_path / "run"), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and "Traceback" not in err

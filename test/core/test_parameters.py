@@ -70,3 +70,39 @@ def test_bad_values_name_node_and_parameter(sections, message):
 def test_node_parameters_rejects_unknown_node():
     with pytest.raises(ConfigError, match=r"node='recorder' is not a node of the graph"):
         node_parameters("recorder")
+
+
+@pytest.mark.parametrize(
+    ("sections", "message"),
+    [
+        ({"controller": {"ros_parameters": {"type": "smc"}}}, r"section 'controller' must hold exactly one key, 'ros__parameters' \(found: ros_parameters\)"),
+        ({"controller": {"type": "smc"}}, r"section 'controller' must hold exactly one key"),
+        ({"shaper": {"ros__parameters": {"control_period_s": 0.0005}}}, r"control_period_s differs between nodes \(.*shaper=0.0005.*\): .* set it once, in the '/\*\*' section"),
+        ({"plant": {"ros__parameters": {"mode": "realtime"}}}, r"mode differs between nodes"),
+    ],
+)
+def test_a_file_that_would_run_another_scenario_is_refused(sections, message):
+    with pytest.raises(ConfigError, match=message):
+        resolve(sections)
+
+
+def test_a_recorder_section_may_stand_beside_the_nodes():
+    assert resolve({"recorder": {"ros__parameters": {"output_dir": "x"}}})["plant"]["m1_kg"] == 5.0
+
+
+def test_yaml_numbers_are_read_as_ros_reads_them(tmp_path):
+    from shaped_control.core.scenario import load_params_file
+
+    path = tmp_path / "s.yaml"
+    path.write_text("shaper:\n  ros__parameters:\n    wn_rad_s: 1e1\n    zeta: 5.0e-2\n")
+    values = resolve(load_params_file(path))["shaper"]
+    assert values["wn_rad_s"] == 10.0
+    assert values["zeta"] == 0.05
+
+
+def test_tolerance_range_is_the_widest_of_the_registry():
+    from shaped_control.core.shapers import SHAPERS
+
+    widest = max(s.tolerance_range.high for s in SHAPERS.values() if s.tolerance_range)
+    spec = next(p for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance")
+    assert spec.high == widest

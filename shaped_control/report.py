@@ -41,6 +41,25 @@ def summary_table(results: Mapping[str, Metrics]) -> str:
     return "\n".join(lines)
 
 
+def shaping_effect(results: Mapping[str, Metrics]) -> list[str]:
+    """One sentence per shaped run that has its unshaped twin (``X_unshaped`` and ``X_...``)."""
+    lines = []
+    for name, base in results.items():
+        if not name.endswith("_unshaped"):
+            continue
+        stem = name.removesuffix("_unshaped")
+        before = base.residual.residual_vibration
+        for other, shaped in results.items():
+            if other == name or not other.startswith(stem + "_") or before <= 0.0:
+                continue
+            after = shaped.residual.residual_vibration
+            lines.append(
+                f"{other}: residual vibration of m2 {1e3 * after:.1f} mm against "
+                f"{1e3 * before:.1f} mm in {name}, {100 * (1 - after / before):.0f} % less"
+            )
+    return lines
+
+
 def plot_run(signals: RunSignals, title: str, path: Path) -> Path:
     """Figure like the paper's Figs. 6-9: tracking error of m1 and m2, and the effort.
 

@@ -14,11 +14,12 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from shaped_control import __version__
 from shaped_control.core.errors import ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
-from shaped_control.report import plot_comparison, plot_run, summary_table
+from shaped_control.report import plot_comparison, plot_run, shaping_effect, summary_table
 
 #: The paper's four cases: feedback alone, and feedback with its shaper.
 PAPER_SCENARIOS = ("pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd")
@@ -57,44 +58,48 @@ def run_main_job(args: argparse.Namespace) -> int:
     from shaped_control.cli import _scenario_path, load_sections
 
     names = list(args.scenarios) or list(PAPER_SCENARIOS)
-    label = "paper" if not args.scenarios else "-".join(Path(n).stem for n in names)[:60]
+    paths = [_scenario_path(name) for name in names]  # refuse unknown names before running
+    label = "paper" if not args.scenarios else "-".join(p.stem for p in paths)[:60]
     folder = new_run_folder(Path(args.out), label + ("-offline" if args.offline else ""))
     how = "offline simulator" if args.offline else "ROS 2 node graph (lockstep, recorded to MCAP)"
     print(f"run folder: {folder}\nengine: {how}", file=sys.stderr)
     metrics: dict[str, Metrics] = {}
     signals: dict[str, RunSignals] = {}
-    for index, name in enumerate(names, start=1):
-        path = _scenario_path(name)
+    for index, path in enumerate(paths, start=1):
         stem = path.stem
         sub = folder / stem
         sub.mkdir()
         scenario = Scenario.from_params(load_sections(str(path), []))
         started = time.monotonic()
-        print(
-            f"[{index}/{len(names)}] {stem}: {scenario.n_steps} steps ...",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
+        print(f"[{index}/{len(paths)}] {stem}: running ...", end="", file=sys.stderr, flush=True)
         run = simulate(scenario).signals() if args.offline else _signals_graph(path, sub)
-        elapsed = time.monotonic() - started
         steps = len(run.t_s)
         print(
-            f" {steps} steps ({steps * scenario.dt_s:.2f} s of sim time) in {elapsed:.1f} s",
+            f" {steps} steps ({steps * scenario.dt_s:.2f} s of sim time) "
+            f"in {time.monotonic() - started:.1f} s",
             file=sys.stderr,
         )
         result = compute_metrics(run, settle_s=args.settle_s)
         metrics[stem], signals[stem] = result, run
         (sub / "metrics.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
         plot_run(run, stem, sub / f"{stem}.png")
-    table = summary_table(metrics)
-    (folder / "summary.txt").write_text(table + "\n")
-    as_json = {name: m.to_dict() for name, m in metrics.items()}
+    header = (
+        f"shaped_control {__version__}, {how}, "
+        f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; scenarios: "
+        + ", ".join(str(p) for p in paths)
+        + f"; residual window opens {args.settle_s:g} s after the shaper"
+    )
+    report = "\n".join([header, "", summary_table(metrics), "", *shaping_effect(metrics)])
+    (folder / "summary.txt").write_text(report.rstrip() + "\n")
+    as_json = {
+        "units": "m for errors and vibration, N for effort, fraction for saturated_fraction",
+        "scenarios": {name: m.to_dict() for name, m in metrics.items()},
+    }
     (folder / "summary.json").write_text(json.dumps(as_json, indent=2) + "\n")
     plot_comparison(signals, folder / "comparison.png")
     if args.json:
-        print(json.dumps(as_json, indent=2))
+        print(json.dumps(as_json["scenarios"], indent=2))
     else:
-        print(table)
+        print(report.split("\n", 2)[2].rstrip())
         print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
     return 0

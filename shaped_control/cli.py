@@ -203,11 +203,10 @@ def _cmd_params(args: argparse.Namespace) -> int:
 
 
 def _bag_label(path: Path, taken: set[str]) -> str:
-    """A short unique name for a bag: its file or folder name (a run folder's, for ``bag``)."""
+    """A short unique name for a bag: its file or folder name, less a ``_bag`` suffix."""
     resolved = path.resolve()
     label = resolved.stem if resolved.suffix == ".mcap" else resolved.name
-    if label == "bag" and resolved.parent.name:
-        label = resolved.parent.name
+    label = label.removesuffix("_bag") or label
     unique, n = label, 1
     while unique in taken:
         n += 1

@@ -1,8 +1,8 @@
 """The main job: run scenarios, write a run folder with bags, metrics, plots and a summary.
 
-A run folder ``runs/<UTC time>-<label>/`` holds one sub-folder per scenario (its MCAP bag
-when run over the graph, ``metrics.json`` and a PNG figure), plus ``summary.txt``,
-``summary.json`` and ``comparison.png`` for all of them.
+A run folder ``runs/<UTC time>-<label>/`` holds one sub-folder per scenario (its bag
+``<scenario>_bag/`` when run over the graph, ``metrics.json`` and a PNG figure), plus
+``summary.txt``, ``summary.json`` and ``comparison.png`` for all of them.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
     from shaped_control.bag.analysis import load_run
     from shaped_control.nodes.graph import Graph
 
-    bag_dir = folder / "bag"
+    bag_dir = folder / f"{scenario_file.stem}_bag"
     recorder = {"output_dir": str(folder), "run_name": bag_dir.name}
     quiet = ["--ros-args", "--log-level", "warn"]  # the progress line says what matters
     with Graph(scenario_file, args=quiet, recorder=recorder) as graph:

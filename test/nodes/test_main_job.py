@@ -17,7 +17,8 @@ def test_run_writes_a_run_folder_whose_bag_metrics_equal_the_simulator(tmp_path,
     assert folder.name.endswith("-smc_unshaped-smc_zvd")
     for name in ("smc_unshaped", "smc_zvd"):
         sub = folder / name
-        assert (sub / "bag" / "metadata.yaml").is_file()
+        assert (sub / f"{name}_bag" / "metadata.yaml").is_file()
+        assert (sub / f"{name}_bag" / f"{name}_bag_0.mcap").is_file()
         assert (sub / f"{name}.png").stat().st_size > 20_000
         offline = compute_metrics(simulate(load_scenario_file(config_dir / f"{name}.yaml")).signals())
         recorded = json.loads((sub / "metrics.json").read_text())

@@ -10,7 +10,9 @@ Non-finite, mis-named, malformed and stale messages are dropped and counted.
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,9 +33,12 @@ from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.params import NodeParameters, TimeModel
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.usage import node_usage, topic
 
 #: Wall-clock period of the diagnostics (s).
 DIAGNOSTICS_PERIOD_S = 1.0
+#: Wall-clock period (s) of the log line that says which inputs have not come yet.
+WAITING_LOG_PERIOD_S = 5.0
 
 
 @dataclass
@@ -73,6 +78,7 @@ class ControllerNode(Node):
         self._timed_out = False
         self._window = _Window()
         self._last_error_m = 0.0
+        self._waiting_logged = -math.inf  # wall time of the last "waiting for" log line
         self._rate = diagnostics.RateMeter()
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._writer = messages.EffortWriter()
@@ -203,8 +209,26 @@ class ControllerNode(Node):
     def _publish_effort(self, stamp_ns: int) -> None:
         self._effort_pub.publish(self._writer.fill(stamp_ns, self._effort_n))
 
+    def waiting_for(self) -> list[str]:
+        """The inputs that have not arrived once yet (empty once both have)."""
+        waiting = []
+        if self._reference.sample is None:
+            waiting.append(f"{messages.REFERENCE_SHAPED} (from the shaper)")
+        if self._measured.sample is None:
+            waiting.append(f"{messages.MEASURED} (from the plant)")
+        return waiting
+
+    def _log_waiting(self) -> None:
+        """Say which inputs have not come yet, at most every WAITING_LOG_PERIOD_S."""
+        waiting = self.waiting_for()
+        now = time.monotonic()
+        if waiting and now - self._waiting_logged >= WAITING_LOG_PERIOD_S:
+            self._waiting_logged = now
+            self.get_logger().info("waiting for " + " and ".join(waiting) + ": no effort yet")
+
     def publish_diagnostics(self) -> None:
         """Publish the controller's status on /diagnostics and start a new window."""
+        self._log_waiting()
         window = self._window
         steps = window.steps
         saturated_fraction = window.saturated / steps if steps else 0.0
@@ -239,9 +263,20 @@ class ControllerNode(Node):
         self._window = _Window()
 
 
+USAGE = node_usage(
+    "controller",
+    __doc__,
+    publishes=[
+        topic(messages.EFFORT, "the force on m1 (N), stamped with the state it answers"),
+        topic(messages.DIAGNOSTICS),
+    ],
+    subscribes=[topic(messages.REFERENCE_SHAPED), topic(messages.MEASURED)],
+)
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """The ``controller`` executable."""
-    return run_node(lambda context: ControllerNode(context=context), args)
+    return run_node(lambda context: ControllerNode(context=context), USAGE, args)
 
 
 if __name__ == "__main__":

@@ -12,9 +12,9 @@ From Python: ``run_graph("config/pid_zv.yaml")`` returns the recorded x1, x2 and
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -27,22 +27,40 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from shaped_control import __version__
 from shaped_control.bag.analysis import RUN_INFO
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import RunSignals
-from shaped_control.core.parameters import WILDCARD
+from shaped_control.core.parameters import NODES, WILDCARD, NodeValues, node_parameters, resolve
 from shaped_control.core.scenario import steps_for
 from shaped_control.core.simulation import StateHistory, run_complete
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.params import TimeModel, values_as_overrides
 from shaped_control.nodes.plant import PlantNode
-from shaped_control.nodes.runner import SPIN_TIMEOUT_S, make_executor, stop_on_signals
+from shaped_control.nodes.runner import (
+    SPIN_TIMEOUT_S,
+    init_context,
+    make_executor,
+    stop_on_signals,
+)
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.trajectory import TrajectoryNode
+from shaped_control.nodes.usage import (
+    ROS_PARAMETERS,
+    Usage,
+    check_params_file,
+    describe_parameters,
+    graph_parameter_names,
+    make_parser,
+    param_overrides,
+    params_files,
+    parse_command_line,
+    report,
+    split_ros_args,
+    topic,
+)
 
 #: Topics of the control loop: each needs a matched subscriber before the first step.
 LOOP_TOPICS = frozenset(
@@ -56,6 +74,8 @@ LOOP_TOPICS = frozenset(
 )
 #: Wall time (s) to keep spinning after the end, so the last messages reach a recorder.
 DRAIN_S = 0.2
+#: Realtime: a loop rate below this fraction of the control rate is named in the summary.
+LATE_FRACTION = 0.95
 #: Longest wall time (s) to wait for the nodes to discover each other.
 DISCOVERY_TIMEOUT_S = 10.0
 
@@ -104,7 +124,9 @@ class Graph:
     ``params_file``: a ROS 2 params file; ``values``: ``{node: {name: value}}`` on top of it
     (``/**`` for every node); ``args``: more command-line arguments (``--ros-args ...``);
     ``recorder``: parameters of a recorder node to add (None: no recorder).
-    Raises ConfigError if a parameter is invalid.
+    Raises ConfigError if a params file is missing or not in the params layout, if it or
+    an override names an unknown section or parameter or a parameter is invalid, or if
+    the recorder cannot write its bag.
     """
 
     def __init__(
@@ -118,9 +140,10 @@ class Graph:
         argv = ["graph", *args]
         if params_file is not None:
             argv += ["--ros-args", "--params-file", os.fspath(params_file)]
-        self.context = Context()
-        rclpy.init(args=argv, context=self.context)
+        self.resolved = validate(split_ros_args(argv[1:])[1], values)  # before rcl reads them
         self.nodes: list[Node] = []
+        self.context = Context()
+        init_context(argv, self.context)
         try:
             self.trajectory = self._add(TrajectoryNode, values, "trajectory")
             self.shaper = self._add(ShaperNode, values, "shaper", record_history=True)
@@ -153,7 +176,11 @@ class Graph:
     def _add_recorder(self, parameters: Mapping[str, Any]) -> Node:
         from shaped_control.nodes.recorder import Recorder
 
-        node = Recorder(context=self.context, parameter_overrides=values_as_overrides(parameters))
+        node = Recorder(
+            context=self.context,
+            parameter_overrides=values_as_overrides(parameters),
+            shared=graph_parameter_names(),  # what /** and -p may set for the other nodes
+        )
         self.nodes.append(node)
         return node
 
@@ -197,19 +224,27 @@ class Graph:
                     return False
         return True
 
-    def wait_ready(self, timeout_s: float = DISCOVERY_TIMEOUT_S) -> None:
-        """Spin until ``ready()``; raise ConfigError if discovery takes over ``timeout_s``."""
+    def wait_ready(
+        self, timeout_s: float = DISCOVERY_TIMEOUT_S, stop: threading.Event | None = None
+    ) -> bool:
+        """Spin until ``ready()`` (True) or ``stop`` is set (False).
+
+        Raises ConfigError if discovery takes over ``timeout_s``.
+        """
         deadline = time.monotonic() + timeout_s
         while not self.ready():
+            if stop is not None and stop.is_set():
+                return False
             if time.monotonic() > deadline:
                 raise ConfigError(f"the graph's nodes did not discover each other in {timeout_s} s")
             self.spin_once(0.01)
+        return True
 
-    def start(self) -> None:
-        """Wait for discovery, then (lockstep) publish the first state."""
-        self.wait_ready()
+    def start(self, stop: threading.Event | None = None) -> None:
+        """Wait for discovery, then (lockstep) publish the first state (not if ``stop``)."""
+        ready = self.wait_ready(stop=stop)
         self._started_wall = time.monotonic()
-        if self.lockstep:
+        if ready and self.lockstep:
             self.plant.start()
 
     @property
@@ -238,7 +273,7 @@ class Graph:
         stop: threading.Event | None = None,
     ) -> GraphResult:
         """Start and spin until finished (or ``stop`` is set, or ``wall_timeout_s``)."""
-        self.start()
+        self.start(stop)
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         finished = False
         try:
@@ -324,31 +359,118 @@ def run_graph(
         return graph.run(keep_running=keep_running, wall_timeout_s=wall_timeout_s)
 
 
+def validate(
+    ros_args: Sequence[str], values: Mapping[str, Mapping[str, Any]] | None = None
+) -> dict[str, NodeValues]:
+    """Check the graph's configuration as ``shaped-control simulate`` does; raise ConfigError.
+
+    The params files among ``ros_args`` (merged in order), the ``-p [node:]name:=value``
+    overrides and ``values`` on top must resolve with the parameter table: an unknown
+    section (``controler:``), parameter (``wn_rads:``) or bad value is refused, instead of
+    being ignored by rcl and running the default.
+    """
+    sections: dict[str, Any] = {}
+
+    def put(section: str, given: Mapping[str, Any]) -> None:
+        target = sections.setdefault(section, {ROS_PARAMETERS: {}})[ROS_PARAMETERS]
+        target.update(given)
+
+    for path in params_files(ros_args):
+        loaded = check_params_file(path)
+        try:
+            resolve(loaded)
+        except ConfigError as error:
+            raise ConfigError(f"params file {path!r}: {error}") from None
+        for key, section in loaded.items():
+            if isinstance(section, Mapping) and ROS_PARAMETERS in section:
+                put(str(key), section[ROS_PARAMETERS] or {})
+            else:
+                sections[str(key)] = section  # resolve says what is wrong with it
+    for section, name, value in param_overrides(ros_args):
+        put(section, {name: value})
+    for section, given in (values or {}).items():
+        put(section, given)
+    return resolve(sections)
+
+
+def summary(graph: Graph, result: GraphResult) -> str:
+    """The graph's final line: steps, run time, rate, controller and shaper, peak effort.
+
+    The run time is counted from the first sample (in realtime the stamps are wall-clock
+    time); in realtime a loop slower than the control rate is named.
+    """
+    steps = len(result.t_s)
+    run_s = float(result.t_s[-1] - result.t_s[0]) if steps else 0.0
+    controller = graph.controller.parameters.values["type"]
+    shaper = graph.shaper.parameters.values["type"]
+    line = (
+        f"{steps} steps to t={run_s:.3f} s in {result.wall_s:.2f} s wall "
+        f"({result.cycles_per_s:.0f} steps/s); controller {controller}, shaper {shaper}; "
+        f"peak |u| = {np.abs(result.effort_n).max(initial=0.0):.2f} N"
+    )
+    if not graph.lockstep and steps and result.wall_s > 0.0:
+        rate_hz = 1.0 / graph.plant.parameters.values["control_period_s"]
+        if result.cycles_per_s < LATE_FRACTION * rate_hz:
+            line += (
+                f"; {result.cycles_per_s:.0f} steps/s for a {rate_hz:.0f} Hz loop: "
+                "the plant caught up on late ticks"
+            )
+    return line
+
+
+def _usage() -> Usage:
+    shared = [spec for spec in node_parameters(NODES[0]) if spec.shared]
+    parts = [
+        f"parameters (--ros-args --params-file FILE with a section per node and '{WILDCARD}', "
+        f"or -p node:name:=value; -p name:=value sets every node):",
+        f"  every node ({WILDCARD}):",
+        describe_parameters(shared, prefix="  "),
+    ]
+    for node in NODES:
+        own = [spec for spec in node_parameters(node) if not spec.shared]
+        parts += [f"  {node}:", describe_parameters(own, prefix="  ")]
+    parts.append(
+        "  recorder (with --record): see `recorder --help`; a 'recorder:' section sets them."
+    )
+    topics = tuple(topic(name) for name in messages.TOPICS)
+    return Usage("graph", __doc__ or "", publishes=topics, parameters="\n".join(parts))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """The ``graph`` executable: ``graph [--keep-running] --ros-args --params-file FILE``."""
+    """The ``graph`` executable: ``graph [--keep-running] --ros-args --params-file FILE``.
+
+    Exit status: 0 at the end of the run, 2 for a configuration error, 130 on SIGINT and
+    143 on SIGTERM (the bag, if any, is finished cleanly), 1 if it stopped otherwise.
+    """
     argv = list(sys.argv if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="graph", description=__doc__.splitlines()[0])
+    usage = _usage()
+    parser = make_parser(usage)
     parser.add_argument(
         "--keep-running", action="store_true", help="do not stop at the end of the run"
     )
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
-    options = parser.parse_args(remove_ros_args(argv)[1:])
+    try:
+        options, _ = parse_command_line(argv, usage, parser)
+    except SystemExit as done:  # --help (0) or an unknown argument (2)
+        return int(done.code or 0)
     recorder = None if options.record is None else {"output_dir": options.record}
     stop = stop_on_signals()
     try:
         graph = Graph(args=argv[1:], recorder=recorder)
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+    except ShapedControlError as error:
+        return report(error)
     try:
         result = graph.run(keep_running=options.keep_running, stop=stop)
+    except ShapedControlError as error:
+        return report(error)
     finally:
         graph.close()
-    print(
-        f"{len(result.t_s)} steps to t={result.t_s[-1] if len(result.t_s) else 0.0:.3f} s "
-        f"in {result.wall_s:.2f} s wall ({result.cycles_per_s:.0f} steps/s); "
-        f"peak |u| = {np.abs(result.effort_n).max(initial=0.0):.2f} N"
-    )
+    print(summary(graph, result), flush=True)
+    if stop.signum is not None:
+        run_s = float(result.t_s[-1] - result.t_s[0]) if len(result.t_s) else 0.0
+        name = signal.Signals(stop.signum).name
+        print(f"interrupted at t={run_s:.3f} s ({name})", file=sys.stderr)
+        return 128 + stop.signum
     return 0 if result.finished or options.keep_running else 1
 
 

@@ -14,7 +14,7 @@ error message; post-set hands the merged set to the node to apply.
 from __future__ import annotations
 
 import enum
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -159,3 +159,25 @@ def _from_ros(value: Any) -> Any:
 def values_as_overrides(values: Mapping[str, Any]) -> list[Parameter]:
     """Parameter overrides for a node from a ``{name: value}`` mapping."""
     return [Parameter(name, value=to_ros(value)) for name, value in values.items()]
+
+
+def refuse_undeclared(node: Node, known: Iterable[str], shared: Iterable[str] = ()) -> None:
+    """Raise ConfigError if ``node`` was given an override for a parameter it does not declare.
+
+    rclpy keeps every override meant for the node (its params-file section, ``/**`` and
+    ``-p``) in ``Node._parameter_overrides`` and silently ignores those never declared, so
+    a typo would run the default. ``known`` is what the refusal lists as expected;
+    ``shared`` are names that a wildcard section may set for other nodes (``/**``).
+    ROS-native parameters (use_sim_time, ...) are declared by rclpy and so accepted.
+    """
+    overrides = getattr(node, "_parameter_overrides", {})
+    allowed = set(shared)
+    stray = sorted(
+        name for name in overrides if not node.has_parameter(name) and name not in allowed
+    )
+    if stray:
+        name = node.get_name()
+        raise ConfigError(
+            f"{name}.{stray[0]} is not a parameter of {name}: expected one of "
+            + ", ".join(sorted(known))
+        )

@@ -36,11 +36,14 @@ from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.params import NodeParameters, TimeModel
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.usage import node_usage, topic
 
 #: Wall-clock period of the diagnostics (s).
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall-clock period of the lockstep watchdog: start when ready, warn on a late effort (s).
 WATCHDOG_PERIOD_S = 0.05
+#: Wall-clock period (s) of the log line that says what a plant started alone waits for.
+WAITING_LOG_PERIOD_S = 5.0
 
 
 def _build(values: NodeValues) -> tuple[TwoMassPlant, Sensor, int]:
@@ -89,6 +92,7 @@ class PlantNode(Node):
         self._effort_wall = -math.inf
         self._rate = diagnostics.RateMeter()
         self._tick_ns: int | None = None  # realtime: time of the last tick
+        self._waiting_logged = -math.inf  # wall time of the last "waiting for" log line
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._measured_writer = messages.MeasuredWriter()
         self._truth_writer = messages.TruthWriter()
@@ -122,11 +126,25 @@ class PlantNode(Node):
 
     def ready(self) -> bool:
         """Lockstep: a controller publishes efforts and the state and clock have subscribers."""
-        return (
-            self._effort_sub.get_publisher_count() > 0
-            and self._measured_pub.get_subscription_count() > 0
-            and self._clock_pub.get_subscription_count() > 0
-        )
+        return not self.missing()
+
+    def missing(self) -> list[str]:
+        """Lockstep: what the plant still waits for before its first step (empty: ready)."""
+        missing = []
+        if self._effort_sub.get_publisher_count() == 0:
+            missing.append(f"a publisher of {messages.EFFORT} (the controller)")
+        if self._measured_pub.get_subscription_count() == 0:
+            missing.append(f"a subscriber of {messages.MEASURED} (the controller)")
+        if self._clock_pub.get_subscription_count() == 0:
+            missing.append(f"a subscriber of {messages.CLOCK} (the trajectory node)")
+        return missing
+
+    def _log_waiting(self, what: str) -> None:
+        """Say what the plant waits for, at most every WAITING_LOG_PERIOD_S."""
+        now = time.monotonic()
+        if now - self._waiting_logged >= WAITING_LOG_PERIOD_S:
+            self._waiting_logged = now
+            self.get_logger().info(what)
 
     def start(self) -> None:
         """Lockstep: publish the first state; each effort then advances one step."""
@@ -197,8 +215,14 @@ class PlantNode(Node):
     def _on_watchdog(self) -> None:
         """Lockstep: start when ready; warn and re-send the state when the effort is late."""
         if not self.started:
-            if self._autostart and self.ready():
-                self.start()
+            if self._autostart:
+                missing = self.missing()
+                if not missing:
+                    self.start()
+                else:
+                    self._log_waiting(
+                        "lockstep: waiting for " + ", ".join(missing) + " before the first step"
+                    )
             return
         now = time.monotonic()
         if not self.done and now - self._sent_wall > self.parameters.values["step_timeout_s"]:
@@ -231,6 +255,14 @@ class PlantNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Publish the plant's status on /diagnostics and start a new rate window."""
+        if not self._lockstep and not self.done:
+            age_s = time.monotonic() - self._effort_wall
+            if age_s > self.parameters.values["step_timeout_s"]:
+                since = "yet" if math.isinf(age_s) else f"for {age_s:.1f} s"
+                self._log_waiting(
+                    f"realtime: no effort on {messages.EFFORT} {since} (is a controller "
+                    "running?): the plant applies zero force"
+                )
         drops = self.drops.by_reason()
         waiting = (
             self._lockstep
@@ -262,9 +294,22 @@ class PlantNode(Node):
         )
 
 
+USAGE = node_usage(
+    "plant",
+    __doc__,
+    publishes=[
+        topic(messages.MEASURED, "m1 as the sensor reports it"),
+        topic(messages.TRUTH, "m1 and m2, exact (analysis only)"),
+        topic(messages.CLOCK, "lockstep: sim time"),
+        topic(messages.DIAGNOSTICS),
+    ],
+    subscribes=[topic(messages.EFFORT)],
+)
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """The ``plant`` executable."""
-    return run_node(lambda context: PlantNode(context=context), args)
+    return run_node(lambda context: PlantNode(context=context), USAGE, args)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import signal
 import struct
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -40,6 +40,17 @@ from shaped_control.core.errors import (
     require_choice,
     require_non_negative,
     require_positive,
+)
+from shaped_control.nodes.params import refuse_undeclared
+from shaped_control.nodes.runner import init_context
+from shaped_control.nodes.usage import (
+    Topic,
+    Usage,
+    check_ros_arguments,
+    graph_parameter_names,
+    parse_command_line,
+    report,
+    wildcard_names,
 )
 
 __all__ = ["Recorder", "RecorderSettings", "main"]
@@ -82,18 +93,58 @@ def _descriptor(description: str, *, dynamic: bool = False) -> ParameterDescript
     return ParameterDescriptor(description=description, read_only=True, dynamic_typing=dynamic)
 
 
-_PARAMETERS: dict[str, tuple[Any, str]] = {
-    "topics": (Parameter.Type.STRING_ARRAY, "topics to record (unset: see topic_regex)"),
-    "topic_regex": ("", "record topics fully matching this regex; both empty: all topics"),
-    "output_dir": ("runs", "directory that receives the bag directory"),
-    "run_name": ("", "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)"),
-    "compression": ("none", "chunk compression: none, zstd or lz4"),
-    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never"),
-    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never"),
-    "queue_depth": (1000, "subscription history depth per topic"),
-    "discovery_period_s": (0.2, "period of the topic discovery, s"),
-    "flush_period_s": (1.0, "write the chunk in progress at least this often, s"),
+#: name: (default, description, valid values)
+_PARAMETERS: dict[str, tuple[Any, str, str]] = {
+    "topics": (
+        Parameter.Type.STRING_ARRAY,
+        "topics to record (unset: see topic_regex)",
+        "topic names",
+    ),
+    "topic_regex": (
+        "",
+        "record topics fully matching this regex; both empty: all topics but /rosout and "
+        "/parameter_events",
+        "a Python regular expression",
+    ),
+    "output_dir": ("runs", "directory that receives the bag directory", "a directory"),
+    "run_name": ("", "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)", "a name"),
+    "compression": ("none", "chunk compression", "one of none / zstd / lz4"),
+    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never", "x >= 0"),
+    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never", "x >= 0"),
+    "queue_depth": (1000, "subscription history depth per topic", "integer x > 0"),
+    "discovery_period_s": (0.2, "period of the topic discovery, s", "x > 0"),
+    "flush_period_s": (1.0, "write the chunk in progress at least this often, s", "x > 0"),
 }
+
+
+def _parameters_text() -> str:
+    lines = ["parameters (--ros-args -p name:=value, or a 'recorder:' section), all read-only:"]
+    for name, (default, description, valid) in _PARAMETERS.items():
+        shown = "unset" if isinstance(default, Parameter.Type) else repr(default)
+        lines.append(f"  {name} = {shown}  ({valid})")
+        lines.append(f"      {description}")
+    return "\n".join(lines)
+
+
+USAGE = Usage(
+    prog="recorder",
+    doc=__doc__ or "",
+    subscribes=(
+        Topic(
+            "(discovered)", "any type", "every topic with a publisher, as topics/topic_regex say"
+        ),
+    ),
+    parameters=_parameters_text(),
+    parameter_names=tuple(sorted(_PARAMETERS)),
+)
+
+
+def _unusable(bag_dir: Path, error: OSError) -> Path:
+    """The path that stopped the bag directory: a file in its way, else the error's path."""
+    for path in (*reversed(bag_dir.parents), bag_dir):
+        if path.exists() and not path.is_dir():
+            return path
+    return Path(error.filename) if error.filename else bag_dir
 
 
 def _stamp_reader(type_name: str) -> Callable[[bytes], int] | None:
@@ -139,15 +190,34 @@ def matching_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProfile:
 class Recorder(Node):
     """Record the graph's topics to ``output_dir/run_name`` (a rosbag2 MCAP bag directory)."""
 
-    def __init__(self, node_name: str = "recorder", **node_options: Any) -> None:
+    def __init__(
+        self,
+        node_name: str = "recorder",
+        *,
+        shared: Collection[str] | None = None,
+        **node_options: Any,
+    ) -> None:
+        """Declare the parameters and open the bag; raise ConfigError if either fails.
+
+        ``shared``: refuse overrides of parameters the recorder does not declare, except
+        these (names that a ``/**`` section sets for the other nodes); None: no such check.
+        """
         super().__init__(node_name, **node_options)
         self.settings = self._read_settings()
-        self._writer = BagWriter(
-            self.settings.bag_dir,
-            compression=self.settings.compression,
-            split_size_bytes=int(self.settings.split_size_mb * 1_000_000),
-            split_duration_ns=int(self.settings.split_duration_s * 1e9),
-        )
+        if shared is not None:
+            refuse_undeclared(self, USAGE.parameter_names, shared)
+        try:
+            self._writer = BagWriter(
+                self.settings.bag_dir,
+                compression=self.settings.compression,
+                split_size_bytes=int(self.settings.split_size_mb * 1_000_000),
+                split_duration_ns=int(self.settings.split_duration_s * 1e9),
+            )
+        except OSError as error:
+            raise ConfigError(
+                f"cannot record to {_unusable(self.settings.bag_dir, error)}: "
+                f"{error.strerror or error}"
+            ) from None
         self._writer.add_metadata(
             "shaped_control",
             {
@@ -250,7 +320,7 @@ class Recorder(Node):
 
     def _read_settings(self) -> RecorderSettings:
         values: dict[str, Any] = {}
-        for name, (default, description) in _PARAMETERS.items():
+        for name, (default, description, _) in _PARAMETERS.items():
             dynamic = isinstance(default, float)
             values[name] = self.declare_parameter(
                 name, default, _descriptor(description, dynamic=dynamic)
@@ -273,31 +343,40 @@ class Recorder(Node):
             split_size_mb=require_non_negative("split_size_mb", values["split_size_mb"]),
             split_duration_s=require_non_negative("split_duration_s", values["split_duration_s"]),
             queue_depth=int(require_positive("queue_depth", values["queue_depth"])),
-            discovery_period_s=require_positive(
-                "discovery_period_s", values["discovery_period_s"]
-            ),
+            discovery_period_s=require_positive("discovery_period_s", values["discovery_period_s"]),
             flush_period_s=require_positive("flush_period_s", values["flush_period_s"]),
         )
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run a recorder until SIGINT or SIGTERM; ROS arguments set the parameters."""
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    args = list(sys.argv if argv is None else argv)
     try:
-        recorder = Recorder()
-    except ShapedControlError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
+        _, ros = parse_command_line(args, USAGE)
+    except SystemExit as done:  # --help (0) or an unknown argument (2)
+        return int(done.code or 0)
     stopping = False
+    recorder: Recorder | None = None
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         nonlocal stopping
         stopping = True
-        recorder.close()
+        if recorder is not None:
+            recorder.close()
 
+    # before the bag exists: a signal during start-up still finishes it cleanly
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    try:
+        files = check_ros_arguments(ros)
+        init_context(args, signal_handler_options=SignalHandlerOptions.NO)
+    except ConfigError as exc:
+        return report(exc)
+    try:
+        recorder = Recorder(shared=wildcard_names(files) & graph_parameter_names())
+    except ShapedControlError as exc:
+        rclpy.try_shutdown()
+        return report(exc)
     executor = EventsExecutor()
     executor.add_node(recorder)
     try:

@@ -26,6 +26,7 @@ from shaped_control.nodes.diagnostics import DropCounter
 from shaped_control.nodes.params import NodeParameters, TimeModel
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.usage import node_usage, topic
 
 
 class ShaperNode(Node):
@@ -93,9 +94,19 @@ class ShaperNode(Node):
         )
 
 
+USAGE = node_usage(
+    "shaper",
+    __doc__,
+    publishes=[
+        topic(messages.REFERENCE_SHAPED, "the shaped reference, stamped like the raw sample")
+    ],
+    subscribes=[topic(messages.REFERENCE_RAW)],
+)
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """The ``shaper`` executable."""
-    return run_node(lambda context: ShaperNode(context=context), args)
+    return run_node(lambda context: ShaperNode(context=context), USAGE, args)
 
 
 if __name__ == "__main__":

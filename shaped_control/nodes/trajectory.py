@@ -23,6 +23,7 @@ from shaped_control.nodes import messages
 from shaped_control.nodes.params import NodeParameters, TimeModel
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.usage import node_usage, topic
 
 
 class TrajectoryNode(Node):
@@ -64,9 +65,17 @@ class TrajectoryNode(Node):
         self._publish(now_ns, now_ns - self._start_ns)
 
 
+USAGE = node_usage(
+    "trajectory",
+    __doc__,
+    publishes=[topic(messages.REFERENCE_RAW, "the reference at t_k")],
+    subscribes=[topic(messages.CLOCK, "lockstep: one sample per tick")],
+)
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """The ``trajectory`` executable."""
-    return run_node(lambda context: TrajectoryNode(context=context), args)
+    return run_node(lambda context: TrajectoryNode(context=context), USAGE, args)
 
 
 if __name__ == "__main__":

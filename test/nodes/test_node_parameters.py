@@ -100,3 +100,33 @@ def test_executable_refuses_a_bad_value_with_a_readable_error(node, argument, me
     assert done.returncode == 2
     assert message in done.stderr
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("value", "accepted"), [(3, True), (3.0, True), (2.5, False), ("3", False), (True, False)]
+)
+def test_an_integer_parameter_takes_integral_values_only_as_the_table_coerces(value, accepted):
+    node, context = make_node("shaper", "-p", "type:=zvdn")
+    try:
+        result = node.set_parameters([Parameter("order", value=value)])[0]
+        assert result.successful is accepted, result.reason
+        stored = node.get_parameter("order")
+        assert stored.type_ is Parameter.Type.INTEGER
+        assert node.parameters.values["order"] == (3 if accepted else 2)
+        if not accepted:
+            assert result.reason == f"shaper.order={value!r} is not an integer"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_an_integral_float_for_an_integer_at_start_up_is_stored_as_an_integer():
+    node, context = make_node("shaper", "-p", "order:=4.0")
+    try:
+        assert node.get_parameter("order").type_ is Parameter.Type.INTEGER
+        assert node.parameters.values["order"] == 4
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    with pytest.raises(ConfigError, match=r"shaper.order=4.5 is not an integer"):
+        make_node("shaper", "-p", "order:=4.5")

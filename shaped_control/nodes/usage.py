@@ -1,0 +1,285 @@
+"""The command line of the node executables: --help, argument checks and one-line errors.
+
+Every executable (trajectory, shaper, controller, plant, recorder, graph) answers
+``-h``/``--help`` before ``--ros-args`` with what it does, its topics and its parameters,
+without starting ROS. Arguments that are not ROS arguments and not the executable's own
+are refused. Params files are read here before rcl sees them, so that a missing file, a
+file that is not YAML or a section without ``ros__parameters`` gets a one-line
+``error: ...`` (exit 2) instead of an rcl traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, NoReturn
+
+import yaml
+
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import NODES, WILDCARD, ParamSpec, node_parameters
+from shaped_control.core.scenario import load_params_file
+
+#: Exit status of a usage or configuration error.
+EXIT_USAGE = 2
+#: The key of a node's parameters in a params file section.
+ROS_PARAMETERS = "ros__parameters"
+ROS_ARGS = "--ros-args"
+PARAMS_FILE_FLAGS = ("--params-file",)
+PARAM_FLAGS = ("-p", "--param")
+
+
+def one_line(text: object) -> str:
+    """``text`` with every run of whitespace (newlines too) folded to one space."""
+    return " ".join(str(text).split())
+
+
+def report(error: object) -> int:
+    """Print ``error: ...`` on one line to stderr; return the usage exit status."""
+    print(f"error: {one_line(error)}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def rcl_message(error: BaseException) -> str:
+    """The readable part of an rcl error (without the C source locations)."""
+    text = one_line(error)
+    return text.split(", at /", 1)[0]
+
+
+# -- ROS arguments -------------------------------------------------------------------------
+
+
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Split arguments (without the program name) into the program's own and the ROS ones.
+
+    ROS arguments run from ``--ros-args`` to a lone ``--`` or the end, as rcl reads them.
+    """
+    own: list[str] = []
+    ros: list[str] = []
+    inside = False
+    for token in argv:
+        if token == ROS_ARGS:
+            inside = True
+        elif inside and token == "--":
+            inside = False
+        elif inside:
+            ros.append(token)
+        else:
+            own.append(token)
+    return own, ros
+
+
+def _values_after(ros: Sequence[str], flags: Sequence[str]) -> list[str]:
+    return [ros[i + 1] for i, token in enumerate(ros[:-1]) if token in flags]
+
+
+def params_files(ros: Sequence[str]) -> list[str]:
+    """The files of every ``--params-file FILE`` among the ROS arguments, in order."""
+    return _values_after(ros, PARAMS_FILE_FLAGS)
+
+
+def param_overrides(ros: Sequence[str]) -> list[tuple[str, str, Any]]:
+    """``(section, name, value)`` of every ``-p [node:]name:=value``; section ``/**`` if none."""
+    result = []
+    for text in _values_after(ros, PARAM_FLAGS):
+        key, sep, raw = text.partition(":=")
+        if not sep:
+            raise ConfigError(f"-p {text!r} is not of the form name:=value (e.g. -p kp:=200)")
+        node, colon, name = key.rpartition(":")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            value = raw
+        result.append((node if colon else WILDCARD, name, value))
+    return result
+
+
+def check_params_file(path: str) -> dict[str, Any]:
+    """Read a params file and check its layout as rcl wants it; raise ConfigError if bad.
+
+    Every section is ``node: ros__parameters: {...}`` (or nested namespaces that lead to
+    ``ros__parameters``).
+    """
+    sections = load_params_file(path)
+    for key, section in sections.items():
+        _check_section(path, str(key), section)
+    return sections
+
+
+def _check_section(path: str, where: str, section: Any) -> None:
+    expected = f"expected {where}: {ROS_PARAMETERS}: {{name: value, ...}}"
+    if not isinstance(section, Mapping) or not section:
+        raise ConfigError(
+            f"params file {path!r}: section {where!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
+        )
+    if ROS_PARAMETERS in section:
+        values = section[ROS_PARAMETERS]
+        if values is not None and not isinstance(values, Mapping):
+            raise ConfigError(
+                f"params file {path!r}: '{ROS_PARAMETERS}' of section {where!r} is not a mapping "
+                f"of names to values: {expected}"
+            )
+        return
+    for key, value in section.items():
+        if not isinstance(value, Mapping):
+            raise ConfigError(
+                f"params file {path!r}: section {where!r} has {key!r} outside "
+                f"'{ROS_PARAMETERS}': {expected}"
+            )
+        _check_section(path, f"{where}/{key}", value)
+
+
+def check_ros_arguments(ros: Sequence[str]) -> list[dict[str, Any]]:
+    """The params files of ``ros`` (read and checked) and checked ``-p`` syntax.
+
+    Raises ConfigError for a file that is missing, not YAML or not in the params layout.
+    """
+    files = [check_params_file(path) for path in params_files(ros)]
+    param_overrides(ros)
+    return files
+
+
+def wildcard_names(files: Iterable[Mapping[str, Any]]) -> set[str]:
+    """Parameter names set by wildcard sections (``/**``, ``/*/name``, ...) of params files."""
+    names: set[str] = set()
+    for sections in files:
+        for key, section in sections.items():
+            if "*" in str(key) and isinstance(section, Mapping):
+                values = section.get(ROS_PARAMETERS) or {}
+                if isinstance(values, Mapping):
+                    names.update(str(name) for name in values)
+    return names
+
+
+def graph_parameter_names() -> set[str]:
+    """Every parameter name that a node of the loop declares."""
+    return {spec.name for node in NODES for spec in node_parameters(node)}
+
+
+# -- help ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of a node: name, message type and what the node does with it."""
+
+    name: str
+    type_name: str
+    note: str = ""
+
+
+def topic(name: str, note: str = "") -> Topic:
+    """The topic ``name`` of the graph, its type from ``messages.TOPICS``."""
+    from shaped_control.nodes.messages import TOPICS
+
+    kind = TOPICS[name]
+    return Topic(name, f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}", note)
+
+
+@dataclass(frozen=True)
+class Usage:
+    """What ``--help`` says about an executable."""
+
+    prog: str
+    doc: str
+    publishes: tuple[Topic, ...] = ()
+    subscribes: tuple[Topic, ...] = ()
+    parameters: str = ""  # the parameters section, formatted
+    parameter_names: tuple[str, ...] = ()  # what the executable's node declares
+
+
+def range_text(spec: ParamSpec) -> str:
+    """The valid values of ``spec``: ``0 < x <= 100``, ``one of a / b``, or ''."""
+    if spec.choices:
+        return "one of " + " / ".join(spec.choices)
+    if spec.low is None or spec.high is None:
+        return ""
+    low_op = "<" if spec.low_open else "<="
+    each = "each " if spec.kind is tuple else ""
+    return f"{each}{spec.low:g} {low_op} x <= {spec.high:g}"
+
+
+def _default_text(value: Any) -> str:
+    if isinstance(value, tuple):
+        return "[" + ", ".join(f"{v!r}" for v in value) + "]"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def describe_parameters(specs: Iterable[ParamSpec], prefix: str = "") -> str:
+    """One entry per parameter: name, default, unit, range, runtime change, meaning."""
+    lines = []
+    for spec in specs:
+        unit = f" {spec.unit}" if spec.unit else ""
+        valid = range_text(spec)
+        change = "read-only" if spec.read_only else "settable at runtime"
+        facts = ", ".join(part for part in (valid, change) if part)
+        lines.append(f"  {prefix}{spec.name} = {_default_text(spec.default)}{unit}  ({facts})")
+        lines.append(f"      {spec.description}")
+    return "\n".join(lines)
+
+
+def node_usage(
+    role: str, doc: str, publishes: Sequence[Topic], subscribes: Sequence[Topic]
+) -> Usage:
+    """The usage of one loop node, its parameters from the parameter table."""
+    header = (
+        f"parameters (--ros-args -p name:=value, or --params-file FILE with a '{role}:' "
+        f"and a '{WILDCARD}:' section):"
+    )
+    text = header + "\n" + describe_parameters(node_parameters(role))
+    names = tuple(sorted(spec.name for spec in node_parameters(role)))
+    return Usage(role, doc, tuple(publishes), tuple(subscribes), text, names)
+
+
+def _topics_text(title: str, topics: Sequence[Topic]) -> str:
+    if not topics:
+        return ""
+    width = max(len(t.name) for t in topics)
+    lines = [f"{title}:"]
+    for topic in topics:
+        note = f"  {topic.note}" if topic.note else ""
+        lines.append(f"  {topic.name:<{width}}  {topic.type_name}{note}")
+    return "\n".join(lines)
+
+
+def epilog(usage: Usage) -> str:
+    """Topics and parameters, for the end of ``--help``."""
+    parts = [
+        _topics_text("publishes", usage.publishes),
+        _topics_text("subscribes", usage.subscribes),
+        usage.parameters,
+    ]
+    return "\n\n".join(part for part in parts if part)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, ``error: ...``, exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        report(f"{message} (see {self.prog} --help)")
+        sys.exit(EXIT_USAGE)
+
+
+def make_parser(usage: Usage) -> argparse.ArgumentParser:
+    """An argument parser with the executable's help; add its own options to it."""
+    return _Parser(
+        prog=usage.prog,
+        usage=f"{usage.prog} [-h] [options] [--ros-args ROS_ARGS ...]",
+        description=usage.doc.strip(),
+        epilog=epilog(usage),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def parse_command_line(
+    argv: Sequence[str], usage: Usage, parser: argparse.ArgumentParser | None = None
+) -> tuple[argparse.Namespace, list[str]]:
+    """Parse ``argv`` (program name first): the program's options and the ROS arguments.
+
+    ``--help`` prints the help and exits 0; an unknown argument exits 2 with one line.
+    """
+    own, ros = split_ros_args(list(argv)[1:])
+    options = (parser or make_parser(usage)).parse_args(own)
+    return options, ros

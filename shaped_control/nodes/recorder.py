@@ -55,6 +55,8 @@ from shaped_control.nodes.usage import (
 
 __all__ = ["Recorder", "RecorderSettings", "main"]
 
+#: MCAP metadata record of the recorder itself (the graph's run information is another).
+RECORDER_INFO = "shaped_control.recorder"
 #: Topics of the ROS infrastructure that "record everything" leaves out.
 INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
 
@@ -219,7 +221,7 @@ class Recorder(Node):
                 f"{error.strerror or error}"
             ) from None
         self._writer.add_metadata(
-            "shaped_control",
+            RECORDER_INFO,
             {
                 "version": __version__,
                 "node": self.get_fully_qualified_name(),

@@ -124,7 +124,7 @@ def test_own_reader_decodes_to_rclpy_messages(recording: Recording) -> None:
     raw = list(bag.messages(["/plant/effort"]))
     assert [m.publish_time_ns for m in raw] == [k * 1_000_000 for k in range(STEPS)]
     assert all(a.log_time_ns <= b.log_time_ns for a, b in itertools.pairwise(raw))
-    assert bag.metadata()["shaped_control"]["run_name"] == "graph"
+    assert bag.metadata()["shaped_control.recorder"]["run_name"] == "graph"
 
 
 def test_channels_and_schemas_are_rosbag2_mcap(recording: Recording) -> None:

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from shaped_control.core.controllers import (
     Bounds,
     ControllerConfig,
-    DerivativeOn,
     PIDGains,
     SMCParams,
     Switching,
@@ -30,6 +29,7 @@ from shaped_control.core.shapers import Shaper, design_shaper
 from shaped_control.core.trajectory import RampWaitReturn
 
 NS_PER_S = 1_000_000_000
+T = TypeVar("T")
 
 
 def period_ns(dt_s: float) -> int:
@@ -45,18 +45,14 @@ def steps_for(duration_s: float, dt_s: float) -> int:
     return math.ceil(duration_s / dt_s - 1e-9)
 
 
+def _from_values(kind: type[T], values: NodeValues) -> T:
+    """Build the dataclass ``kind`` from the parameters that carry its field names."""
+    return kind(**{field.name: values[field.name] for field in fields(kind)})
+
+
 def build_trajectory(values: NodeValues) -> RampWaitReturn:
     """The reference of the trajectory node's section."""
-    return RampWaitReturn(
-        amplitude_m=values["amplitude_m"],
-        ramp_s=values["ramp_s"],
-        wait_s=values["wait_s"],
-        return_s=values["return_s"],
-        start_delay_s=values["start_delay_s"],
-        hold_s=values["hold_s"],
-        start_m=values["start_m"],
-        blend_s=values["blend_s"],
-    )
+    return _from_values(RampWaitReturn, values)
 
 
 def build_shaper(values: NodeValues) -> Shaper:
@@ -79,15 +75,7 @@ def build_controller(values: NodeValues) -> ControllerConfig:
     Both sets are built, so a bad value of the law that is not active is refused too
     (it would fail the day the file runs with the other type).
     """
-    pid = PIDGains(
-        kp=values["kp"],
-        ki=values["ki"],
-        kd=values["kd"],
-        derivative_on=DerivativeOn(values["derivative_on"]),
-        derivative_filter_s=values["derivative_filter_s"],
-        integral_limit_n=values["integral_limit_n"],
-        umax_n=values["umax_n"],
-    )
+    pid = _from_values(PIDGains, values)
     smc = SMCParams(
         smc_lambda=values["smc_lambda"],
         eta=values["smc_eta"],
@@ -103,25 +91,12 @@ def build_controller(values: NodeValues) -> ControllerConfig:
 
 def build_plant(values: NodeValues) -> TwoMassParams:
     """The plant parameters of the plant node's section."""
-    return TwoMassParams(
-        m1_kg=values["m1_kg"],
-        m2_kg=values["m2_kg"],
-        k1_n_m=values["k1_n_m"],
-        k2_n_m=values["k2_n_m"],
-        b1_n_s_m=values["b1_n_s_m"],
-        b2_n_s_m=values["b2_n_s_m"],
-    )
+    return _from_values(TwoMassParams, values)
 
 
 def build_sensor(values: NodeValues) -> SensorModel:
     """The sensor model of the plant node's section."""
-    return SensorModel(
-        noise_pos_m=values["noise_pos_m"],
-        noise_vel_m_s=values["noise_vel_m_s"],
-        resolution_m=values["resolution_m"],
-        resolution_m_s=values["resolution_m_s"],
-        seed=int(values["seed"]),
-    )
+    return _from_values(SensorModel, values)
 
 
 @dataclass(frozen=True)

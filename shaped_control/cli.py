@@ -17,7 +17,7 @@ from shaped_control.bag.analysis import RecordedRun
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
 from shaped_control.core.errors import ConfigError, ShapedControlError, require_range
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
-from shaped_control.core.parameters import PARAMETERS, ParamSpec
+from shaped_control.core.parameters import PARAMETERS
 
 SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS if spec.shared)
 DEFAULT_TOLERANCE = next(
@@ -163,16 +163,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _range_text(spec: ParamSpec) -> str:
-    if spec.choices:
-        return " / ".join(spec.choices)
-    if spec.low is None and spec.high is None:
-        return ""
-    low = "" if spec.low is None else f"{spec.low:g} {'<' if spec.low_open else '<='} "
-    high = "" if spec.high is None else f" <= {spec.high:g}"
-    return f"{low}x{high}"
-
-
 def _cmd_params(args: argparse.Namespace) -> int:
     from shaped_control.core.parameters import NODES, node_parameters
 
@@ -190,15 +180,15 @@ def _cmd_params(args: argparse.Namespace) -> int:
                 change = "read-only" if spec.read_only else "yes"
                 default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
                 print(
-                    f"| {where} | `{spec.name}` | `{default}` | {spec.unit} | {_range_text(spec)} "
+                    f"| {where} | `{spec.name}` | `{default}` | {spec.unit} | {spec.range_text} "
                     f"| {change} | {spec.description} |"
                 )
             continue
         print(f"## {node}")
         for spec in specs:
             unit = f" [{spec.unit}]" if spec.unit else ""
-            flag = " (read-only)" if spec.read_only else ""
-            print(f"  {spec.name}{unit} = {spec.default!r}{flag}: {spec.description}")
+            facts = ", ".join(f for f in (spec.range_text, "read-only" * spec.read_only) if f)
+            print(f"  {spec.name}{unit} = {spec.default!r} ({facts}): {spec.description}")
     return 0
 
 
@@ -424,7 +414,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
 
-    prm = sub.add_parser("params", help="list every node parameter with unit, default and meaning")
+    prm = sub.add_parser(
+        "params",
+        help="list every node parameter with unit, default and meaning",
+        description="List the parameters of the graph's nodes: unit, default, range, meaning.",
+    )
     prm.add_argument("node", nargs="?", help="only this node")
     prm.add_argument("--markdown", action="store_true", help="print a Markdown table (README)")
     prm.set_defaults(handler=_cmd_params)

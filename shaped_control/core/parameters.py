@@ -47,6 +47,17 @@ class ParamSpec:
         """The Python type of the value (float parameters also accept integers)."""
         return tuple if isinstance(self.default, tuple) else type(self.default)
 
+    @property
+    def range_text(self) -> str:
+        """The valid values: ``0 < x <= 100``, ``each 0 <= x <= 1e9``, ``one of a / b`` or ''."""
+        if self.choices:
+            return "one of " + " / ".join(self.choices)
+        if self.low is None or self.high is None:
+            return ""
+        low_op = "<" if self.low_open else "<="
+        each = "each " if self.kind is tuple else ""
+        return f"{each}{self.low:g} {low_op} x <= {self.high:g}"
+
     def coerce(self, value: Any) -> ParamValue:
         """Return ``value`` converted to this parameter's type, or raise ConfigError why not."""
         where = f"{self.node}.{self.name}"

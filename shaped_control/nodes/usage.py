@@ -190,17 +190,6 @@ class Usage:
     parameter_names: tuple[str, ...] = ()  # what the executable's node declares
 
 
-def range_text(spec: ParamSpec) -> str:
-    """The valid values of ``spec``: ``0 < x <= 100``, ``one of a / b``, or ''."""
-    if spec.choices:
-        return "one of " + " / ".join(spec.choices)
-    if spec.low is None or spec.high is None:
-        return ""
-    low_op = "<" if spec.low_open else "<="
-    each = "each " if spec.kind is tuple else ""
-    return f"{each}{spec.low:g} {low_op} x <= {spec.high:g}"
-
-
 def _default_text(value: Any) -> str:
     if isinstance(value, tuple):
         return "[" + ", ".join(f"{v!r}" for v in value) + "]"
@@ -212,7 +201,7 @@ def describe_parameters(specs: Iterable[ParamSpec], prefix: str = "") -> str:
     lines = []
     for spec in specs:
         unit = f" {spec.unit}" if spec.unit else ""
-        valid = range_text(spec)
+        valid = spec.range_text
         change = "read-only" if spec.read_only else "settable at runtime"
         facts = ", ".join(part for part in (valid, change) if part)
         lines.append(f"  {prefix}{spec.name} = {_default_text(spec.default)}{unit}  ({facts})")

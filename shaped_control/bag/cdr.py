@@ -19,6 +19,14 @@ _HEADER_SIZE = 4
 _ENDIANNESS = {0x00: ">", 0x01: "<"}  # CDR_BE, CDR_LE (second byte of the header)
 
 
+def leading_stamp_ns(data: bytes) -> int:
+    """The stamp (ns) a message starts with (a Header or a Time), read straight from its CDR."""
+    if len(data) < _HEADER_SIZE + 8 or data[1] not in _ENDIANNESS:
+        raise BagError("message is not CDR or too short for a stamp")
+    seconds, nanoseconds = struct.unpack_from(_ENDIANNESS[data[1]] + "iI", data, _HEADER_SIZE)
+    return seconds * 1_000_000_000 + nanoseconds
+
+
 class StampedJoints(NamedTuple):
     """What the analysis takes from a JointState or a one-point JointTrajectory."""
 

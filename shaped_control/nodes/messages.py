@@ -21,7 +21,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-NS_PER_S = 1_000_000_000
+from shaped_control.core.scenario import NS_PER_S
+
 M1 = "m1"
 M2 = "m2"
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import re
 import signal
-import struct
 import sys
 import time
 from collections.abc import Callable, Collection
@@ -32,6 +31,7 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from shaped_control import __version__
 from shaped_control.bag import schemas
+from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.bag.writer import BagWriter, OfferedQos
 from shaped_control.core.errors import (
     BagError,
@@ -151,15 +151,7 @@ def _unusable(bag_dir: Path, error: OSError) -> Path:
 
 def _stamp_reader(type_name: str) -> Callable[[bytes], int] | None:
     """Return a function reading the leading stamp (ns) of this type's CDR, or None."""
-    if not schemas.has_leading_stamp(type_name):
-        return None
-
-    def stamp_ns(data: bytes) -> int:
-        order = "<" if data[1] & 1 else ">"  # encapsulation 0x0001 is little-endian CDR
-        sec, nanosec = struct.unpack_from(f"{order}iI", data, 4)
-        return sec * 1_000_000_000 + nanosec
-
-    return stamp_ns
+    return leading_stamp_ns if schemas.has_leading_stamp(type_name) else None
 
 
 def _offered(info: TopicEndpointInfo) -> OfferedQos:

@@ -61,7 +61,7 @@ class ShaperNode(Node):
     @property
     def duration_s(self) -> float:
         """Length of the shaper's impulse sequence (s): how much it lengthens the move."""
-        return float(self.discrete.delays[-1]) * self.discrete.dt_s
+        return self.discrete.duration_s
 
     def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
         self.discrete = build_discrete_shaper(values)

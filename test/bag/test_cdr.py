@@ -41,3 +41,13 @@ def test_garbage_is_a_bag_error():
     good = serialize_message(JointState(name=["m1"], position=[1.0]))
     with pytest.raises(BagError, match="truncated"):
         decode_joint_state(good[:40])  # inside the position array
+
+
+def test_leading_stamp_is_read_from_the_bytes():
+    from shaped_control.bag.cdr import leading_stamp_ns
+
+    msg = JointState(name=["m1"])
+    msg.header.stamp = Time(sec=3, nanosec=25)
+    assert leading_stamp_ns(serialize_message(msg)) == 3_000_000_025
+    with pytest.raises(BagError, match="too short for a stamp"):
+        leading_stamp_ns(b"\x00\x01\x00\x00\x01")

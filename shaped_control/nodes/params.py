@@ -1,14 +1,19 @@
 """Declare a node's parameters from the one table, and change them at runtime in three stages.
 
-Each parameter gets a ``ParameterDescriptor`` built from its ``ParamSpec``: the
-description with its unit, the range, the choices and read-only. Integers are accepted
+Each parameter gets a statically typed ``ParameterDescriptor`` built from its ``ParamSpec``:
+the description with its unit, the range, the choices and read-only. Integers are accepted
 for float parameters, in params files and at runtime (``ros2 param set /controller kp 2``),
-and stored as floats. Types are checked by ``ParamSpec.coerce`` rather than by rclpy, so
-that every refusal names the parameter.
+and stored as floats.
 
-Runtime changes: pre-set turns integers into floats; on-set merges the new values into the
-current ones and builds the node's core objects from the whole set, refusing with the core
-error message; post-set hands the merged set to the node to apply.
+Runtime changes: rclpy runs the pre-set callback, then its own read-only, type and range
+checks on what pre-set returned, then on-set, then stores the values and runs post-set.
+Pre-set therefore coerces each value with ``ParamSpec.coerce`` (integers become floats),
+and a value the table refuses is noted and replaced by the current one, so that rclpy's
+checks pass and on-set refuses it with the table's reason: every refusal names the
+parameter, the value and why, and a refused set leaves the stored type and value as they
+were. On-set merges the new values into the current ones and builds the node's core objects
+from the whole set, refusing with the core error message; post-set hands the merged set to
+the node to apply.
 """
 
 from __future__ import annotations
@@ -38,11 +43,13 @@ class TimeModel(enum.Enum):
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """The ROS descriptor of ``spec``: description with unit, range, choices, read-only."""
+    """The ROS descriptor of ``spec``: description with unit, range, choices, read-only.
+
+    Static typing (the type comes from the declared value): with dynamic typing rclpy
+    records the type of every attempted value in the descriptor, even one that is refused.
+    """
     unit = f" [{spec.unit}]" if spec.unit else ""
-    result = ParameterDescriptor(
-        description=spec.description + unit, read_only=spec.read_only, dynamic_typing=True
-    )
+    result = ParameterDescriptor(description=spec.description + unit, read_only=spec.read_only)
     constraints = []
     if spec.choices:
         constraints.append("one of: " + ", ".join(spec.choices))
@@ -86,6 +93,7 @@ class NodeParameters:
     ) -> None:
         self._validate = validate
         self._apply = apply
+        self._refused: dict[str, str] = {}  # pre-set's refusals, by name, for on-set to return
         self.specs = {spec.name: spec for spec in node_parameters(role)}
         self.values: NodeValues = {name: _declare(node, spec) for name, spec in self.specs.items()}
         validate(self.values)
@@ -108,19 +116,30 @@ class NodeParameters:
         return values
 
     def _pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
+        self._refused = {}
         return [self._as_declared_type(parameter) for parameter in parameters]
 
     def _as_declared_type(self, parameter: Parameter) -> Parameter:
+        """``parameter`` coerced by its spec; if refused, noted and replaced by the current value.
+
+        rclpy checks type and range between pre-set and on-set with its own wording, and skips
+        on-set when they fail; the current value passes them, so on-set can give our reason.
+        """
         spec = self.specs.get(parameter.name)
         if spec is None:
             return parameter
         try:
             value = spec.coerce(_from_ros(parameter.value))
-        except ConfigError:
-            return parameter  # on-set refuses it with the reason
+        except ConfigError as error:
+            self._refused[parameter.name] = str(error)
+            value = self.values[parameter.name]
         return Parameter(parameter.name, value=to_ros(value))
 
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        refused, self._refused = self._refused, {}
+        reasons = [refused[p.name] for p in parameters if p.name in refused]
+        if reasons:
+            return SetParametersResult(successful=False, reason=reasons[0])
         try:
             self._validate(self.merged(parameters))
         except ConfigError as error:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import pytest
 import rclpy
 from node_helpers import write_params
+from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
@@ -22,7 +24,10 @@ from shaped_control.nodes.trajectory import TrajectoryNode
 
 pytestmark = pytest.mark.ros
 
-CONFIG = Path(__file__).resolve().parents[2] / "config"
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config"
+#: The executables run this checkout's code, not whichever one the venv has installed.
+PYTHONPATH = [path for path in os.environ.get("PYTHONPATH", "").split(os.pathsep) if path]
 NODE_CLASSES = {
     "trajectory": TrajectoryNode,
     "shaper": ShaperNode,
@@ -96,6 +101,7 @@ def test_executable_refuses_a_bad_value_with_a_readable_error(node, argument, me
         timeout=30,
         check=False,
         cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *PYTHONPATH])},
     )
     assert done.returncode == 2
     assert message in done.stderr
@@ -112,6 +118,7 @@ def test_an_integer_parameter_takes_integral_values_only_as_the_table_coerces(va
         assert result.successful is accepted, result.reason
         stored = node.get_parameter("order")
         assert stored.type_ is Parameter.Type.INTEGER
+        assert node.describe_parameter("order").type == ParameterType.PARAMETER_INTEGER
         assert node.parameters.values["order"] == (3 if accepted else 2)
         if not accepted:
             assert result.reason == f"shaper.order={value!r} is not an integer"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -87,6 +88,12 @@ def test_valid_change_takes_effect_and_integer_is_accepted_for_a_float(graph):
     stored = tuner.get("controller", "kd")
     assert stored.type == ParameterType.PARAMETER_DOUBLE
     assert stored.double_value == 30.0
+    assert tuner.describe("controller", "kd").type == ParameterType.PARAMETER_DOUBLE
+    assert tuner.set_atomically("controller", kp=5, smc_m1_bounds_kg=[3, 7]) == (True, "")
+    assert tuner.get("controller", "kp").double_value == 5.0
+    bounds = tuner.get("controller", "smc_m1_bounds_kg")
+    assert bounds.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert list(bounds.double_array_value) == [3.0, 7.0]
 
 
 def test_bad_change_is_refused_with_a_reason_naming_the_parameter(graph):
@@ -101,6 +108,42 @@ def test_bad_change_is_refused_with_a_reason_naming_the_parameter(graph):
     assert not ok
     assert "controller.kp='fast' is not a number" in reason
     assert graph.controller.controller.gains.kp == 238.0
+
+    refused = (False, "controller.kd='soft' is not a number")
+    assert tuner.set_atomically("controller", kp=300.0, kd="soft") == refused
+    assert tuner.get("controller", "kp").double_value == 238.0
+
+
+@pytest.mark.parametrize(
+    ("node", "name", "value", "reason"),
+    [
+        ("controller", "kp", "fast", "controller.kp='fast' is not a number"),
+        ("controller", "kp", True, "controller.kp=True is not a number"),
+        ("controller", "kp", math.inf, "controller.kp=inf is not finite: expected a finite number"),
+        (
+            "controller",
+            "smc_m1_bounds_kg",
+            "heavy",
+            "controller.smc_m1_bounds_kg='heavy' is not a list of numbers",
+        ),
+        ("shaper", "type", 3, "shaper.type=3 is not a string"),
+        ("shaper", "order", "3", "shaper.order='3' is not an integer"),
+        ("shaper", "order", 25, "shaper.order=25 is out of range: expected order <= 20"),
+        ("shaper", "zeta", 1.5, "shaper.zeta=1.5 is out of range: expected zeta <= 0.999"),
+        ("shaper", "wn_rad_s", 0.0, "shaper.wn_rad_s=0.0 is out of range: expected wn_rad_s > 0"),
+    ],
+)
+def test_refused_set_says_why_in_the_tables_words_and_changes_nothing(
+    graph, node, name, value, reason
+):
+    tuner = Tuner(graph)
+    stored = tuner.get(node, name)
+    declared_type = tuner.describe(node, name).type
+    assert declared_type == stored.type
+    assert tuner.set(node, **{name: value}) == [(False, reason)]
+    assert tuner.set_atomically(node, **{name: value}) == (False, reason)
+    assert tuner.describe(node, name).type == declared_type
+    assert tuner.get(node, name) == stored
 
 
 def test_the_whole_set_is_validated_by_the_core(graph):
@@ -128,7 +171,12 @@ def test_descriptor_has_unit_range_and_read_only(graph):
     tuner = Tuner(graph)
     kp = tuner.describe("controller", "kp")
     assert "[N/m]" in kp.description
+    assert kp.type == ParameterType.PARAMETER_DOUBLE
+    assert not kp.dynamic_typing
     assert kp.floating_point_range[0].from_value == 0.0
+    assert kp.additional_constraints == (
+        "0 <= kp <= 1e+09; integers are accepted and stored as floats"
+    )
     assert not kp.read_only
     m1 = tuner.describe("plant", "m1_kg")
     assert m1.read_only

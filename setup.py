@@ -10,7 +10,7 @@ PACKAGE = "shaped_control"
 EXECUTABLES = {
     "shaped-control": "shaped_control.cli:main",
     "recorder": "shaped_control.nodes.recorder:main",
-    "replay": "shaped_control.bag.replay_cli:main",
+    "replay": "shaped_control.nodes.replay:main",
     "trajectory": "shaped_control.nodes.trajectory:main",
     "shaper": "shaped_control.nodes.shaper:main",
     "controller": "shaped_control.nodes.controller:main",

@@ -13,13 +13,24 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from shaped_control.bag.analysis import RecordedRun
+from shaped_control.bag.analysis import MissingLimitError, RecordedRun
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
-from shaped_control.core.errors import ConfigError, ShapedControlError, require_range
+from shaped_control.config import (
+    RunConfig,
+    cli_override,
+    resolve_run,
+    scenario_names,
+    scenario_path,
+)
+from shaped_control.core.errors import (
+    ConfigError,
+    ShapedControlError,
+    require_positive,
+    require_range,
+)
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
 
-SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS if spec.shared)
 DEFAULT_TOLERANCE = next(
     p.default for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance"
 )
@@ -28,71 +39,10 @@ DEFAULT_ORDER = next(p.default for p in PARAMETERS if p.node == "shaper" and p.n
 EXIT_USAGE = 2
 
 
-def _config_dir() -> Path:
-    """The scenario files: the repository's config/ or the installed share/ copy."""
-    here = Path(__file__).resolve().parent.parent / "config"
-    if here.is_dir():
-        return here
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory("shaped_control")) / "config"
-
-
-def scenario_names() -> list[str]:
-    """Names of the scenario files shipped in config/."""
-    return sorted(p.stem for p in _config_dir().glob("*.yaml"))
-
-
-def _scenario_path(name_or_path: str) -> Path:
-    path = Path(name_or_path)
-    if path.suffix in {".yaml", ".yml"} or path.exists():
-        return path
-    candidate = _config_dir() / f"{name_or_path}.yaml"
-    if not candidate.exists():
-        raise ConfigError(
-            f"scenario {name_or_path!r} is neither a file nor a known scenario: expected one of "
-            + ", ".join(scenario_names())
-        )
-    return candidate
-
-
-def parse_override(text: str) -> tuple[str, str, Any]:
-    """``node.name=value`` -> (node, name, value); the value is read as YAML (1, 1e-3, zv).
-
-    A parameter every node shares (``mode``, ``control_period_s``) may be given without a
-    node: it goes to the ``/**`` section.
-    """
-    import yaml
-
-    from shaped_control.core.parameters import WILDCARD
-    from shaped_control.core.scenario import parse_yaml
-
-    key, sep, raw = text.partition("=")
-    node, dot, name = key.rpartition(".")
-    if not dot and name in SHARED_NAMES:
-        node, dot = WILDCARD, "."
-    if not sep or not dot or not node or not name:
-        raise ConfigError(
-            f"-p {text!r} is not of the form node.name=value (e.g. controller.kp=200, "
-            "or mode=realtime for a parameter every node shares)"
-        )
-    try:
-        value = parse_yaml(raw)
-    except yaml.YAMLError:
-        value = raw
-    return node, name, value
-
-
-def load_sections(params_file: str | None, overrides: Sequence[str]) -> dict[str, Any]:
-    """A params-file mapping with ``-p`` overrides applied on top."""
-    from shaped_control.core.scenario import load_params_file
-
-    sections = load_params_file(_scenario_path(params_file)) if params_file else {}
-    for text in overrides:
-        node, name, value = parse_override(text)
-        section = sections.setdefault(node, {}).setdefault("ros__parameters", {})
-        section[name] = value
-    return sections
+def simulate_config(params_file: str | None, overrides: Sequence[str]) -> RunConfig:
+    """The run of ``--params-file`` (a scenario name or file) with ``-p node.name=value``."""
+    files = [scenario_path(params_file)] if params_file else []
+    return resolve_run(files, [cli_override(text) for text in overrides])
 
 
 def _cmd_shaper(args: argparse.Namespace) -> int:
@@ -144,12 +94,10 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from shaped_control.core.metrics import compute_metrics
-    from shaped_control.core.scenario import Scenario
     from shaped_control.core.simulation import simulate
     from shaped_control.report import plot_run, summary_table
 
-    scenario = Scenario.from_params(load_sections(args.params_file, args.param))
-    result = simulate(scenario)
+    result = simulate(simulate_config(args.params_file, args.param).scenario)
     metrics = compute_metrics(result.signals(), settle_s=args.settle_s)
     name = Path(args.params_file).stem if args.params_file else "defaults"
     if args.plot:
@@ -221,6 +169,8 @@ def _warn_about(run: RecordedRun) -> None:
               f"{run.planned_end_s:.3f} s: the metrics cover a partial run")  # fmt: skip
     if run.dropped_samples:
         _warn(f"{bag}: {run.dropped_samples} samples lack a topic and are skipped")
+    for note in run.notes:
+        _warn(f"{bag}: {note}")
 
 
 def _plot_folder(args: argparse.Namespace) -> Path:
@@ -237,10 +187,15 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from shaped_control.core.metrics import compute_metrics
     from shaped_control.report import plot_comparison, plot_run, summary_table
 
+    if args.umax is not None:
+        require_positive("--umax", args.umax)
     taken: set[str] = set()
     metrics, signals, by_path = {}, {}, {}
     for bag in args.bags:
-        run = load_run(bag, umax_n=args.umax)
+        try:
+            run = load_run(bag, umax_n=args.umax)
+        except MissingLimitError as error:
+            raise ConfigError(f"{error}: give it with --umax N") from None
         label = _bag_label(Path(bag), taken)
         _warn_about(run)
         metrics[label] = compute_metrics(run.signals, settle_s=args.settle_s)
@@ -265,13 +220,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from shaped_control.bag.replay_cli import run
+    from shaped_control.nodes.replay import run
 
     return run(args)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from shaped_control.runner import run_main_job
+    from shaped_control.main_job import run_main_job
 
     return run_main_job(args)
 

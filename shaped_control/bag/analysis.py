@@ -1,13 +1,15 @@
 """Turn a recorded run back into the signals the metrics need, from the bag alone.
 
 The truth topic carries, at each plant step, both masses and the effort the actuator
-applied from then on. In lockstep every message is stamped with the sim time t_k of its
-sample, so the raw and shaped references are joined to the truth on their stamps. In
-realtime each node stamps with its own clock, so each truth sample takes the latest
-reference stamped at or before it (the latest-value semantics of that mode). The
-actuator limit comes from the run information that the graph stores in the bag (MCAP
-metadata ``shaped_control``: the tighter of the controller's and the plant's), or from
-the caller.
+applied from then on. The run's Scenario is rebuilt from the run information stored in
+the bag (MCAP metadata ``wire.RUN_INFO``: every loop node's parameters, written by the
+graph or collected by a standalone recorder); it says the time model, the effective
+actuator limit and when the shaped trajectory ends. In lockstep every message is stamped
+with the sim time t_k of its sample, so the raw and shaped references are joined to the
+truth on their stamps. In realtime each node stamps with its own clock, so each truth
+sample takes the latest reference stamped at or before it (the latest-value semantics of
+that mode). A bag without run information is analysed with the time model its stamps
+show, and says so (``RecordedRun.notes``); its actuator limit must then be given.
 """
 
 from __future__ import annotations
@@ -15,24 +17,29 @@ from __future__ import annotations
 import json
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from shaped_control import wire
 from shaped_control.bag.cdr import StampedJoints, decode_joint_state, decode_joint_trajectory_point
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
-from shaped_control.core.errors import BagError, require_positive
+from shaped_control.core.errors import BagError, ShapedControlError, require_positive
 from shaped_control.core.metrics import RunSignals
+from shaped_control.core.parameters import NODES, TimeModel
+from shaped_control.core.scenario import Scenario
 
-#: MCAP metadata record where the graph stores its run information.
-RUN_INFO = "shaped_control"
 #: The topics the analysis needs and how to decode them.
 _TOPICS: dict[str, Callable[[bytes], StampedJoints]] = {
-    "/reference/raw": decode_joint_trajectory_point,
-    "/reference/shaped": decode_joint_trajectory_point,
-    "/plant/truth": decode_joint_state,  # both masses, and the effort the actuator applied
+    wire.REFERENCE_RAW: decode_joint_trajectory_point,
+    wire.REFERENCE_SHAPED: decode_joint_trajectory_point,
+    wire.TRUTH: decode_joint_state,  # both masses, and the effort the actuator applied
 }
+
+
+class MissingLimitError(BagError):
+    """The bag does not say the actuator limit, and none was given."""
 
 
 @dataclass(frozen=True)
@@ -44,8 +51,19 @@ class RecordedRun:
     truncated: bool
     run_info: dict[str, object]
     dropped_samples: int  # lockstep: stamps present on some needed topics but not on all
-    lockstep: bool
-    planned_end_s: float | None  # when the recorded run's shaped trajectory ends, if known
+    time_model: TimeModel
+    scenario: Scenario | None  # rebuilt from the run information (None: the bag has none)
+    notes: tuple[str, ...] = field(default=())  # what was inferred, for the user to read
+
+    @property
+    def lockstep(self) -> bool:
+        """Whether the run was recorded in lockstep (stamps are sim time)."""
+        return self.time_model is TimeModel.LOCKSTEP
+
+    @property
+    def planned_end_s(self) -> float | None:
+        """When the recorded run's shaped trajectory ends (s), if the bag says."""
+        return None if self.scenario is None else self.scenario.planned_end_s
 
     @property
     def ends_early(self) -> bool:
@@ -55,8 +73,8 @@ class RecordedRun:
 
 
 def run_info(reader: BagReader) -> dict[str, object]:
-    """The graph's run information stored in the bag ({} if there is none)."""
-    record = reader.metadata().get(RUN_INFO, {})
+    """The run information stored in the bag ({} if there is none); JSON values decoded."""
+    record = reader.metadata().get(wire.RUN_INFO, {})
     info: dict[str, object] = {}
     for key, text in record.items():
         try:
@@ -66,31 +84,28 @@ def run_info(reader: BagReader) -> dict[str, object]:
     return info
 
 
-def _node_values(info: dict[str, object], node: str) -> dict[str, object]:
-    params = info.get("params")
-    values = params.get(node) if isinstance(params, dict) else None
-    return values if isinstance(values, dict) else {}
+def scenario_from(info: dict[str, object], path: str | Path) -> tuple[Scenario | None, str]:
+    """The Scenario of the run information, or None and why there is none.
 
-
-def _umax_from(info: dict[str, object]) -> float | None:
-    """The tighter of the controller's and the plant's limits in the run information."""
-    limits = [
-        float(values["umax_n"])
-        for values in (_node_values(info, "controller"), _node_values(info, "plant"))
-        if "umax_n" in values
-    ]
-    return min(limits) if limits else None
-
-
-def _planned_end_s(info: dict[str, object]) -> float | None:
-    """When the shaped trajectory of the recorded run ends (s), from its run information."""
-    from shaped_control.core.scenario import build_shaper, build_trajectory
-
-    trajectory, shaper = _node_values(info, "trajectory"), _node_values(info, "shaper")
+    None if the bag holds no run information or lacks a node's values (a recorder that
+    never heard from it). Raises BagError if the stored values are not a valid run (wrong
+    types, values out of range): the analysis never fills anything in.
+    """
+    if not info:
+        return None, "no run information"
+    params = info.get(wire.RUN_INFO_PARAMS)
+    if not isinstance(params, dict):
+        raise BagError(
+            f"bag {path}: its {wire.RUN_INFO} run information has no parameter values "
+            f"({wire.RUN_INFO_PARAMS!r} is {params!r})"
+        )
+    missing = [node for node in NODES if not isinstance(params.get(node), dict)]
+    if missing:
+        return None, "the run information lacks the values of " + ", ".join(missing)
     try:
-        return build_trajectory(trajectory).duration_s + build_shaper(shaper).duration_s
-    except (KeyError, TypeError, ValueError):
-        return None
+        return Scenario.from_node_values(params), ""
+    except (ShapedControlError, TypeError, AttributeError) as error:
+        raise BagError(f"bag {path}: its run information is not a valid run: {error}") from None
 
 
 def _series(reader: BagReader, topic: str) -> dict[int, StampedJoints]:
@@ -113,7 +128,7 @@ def _joint(sample: StampedJoints, name: str, field: str, topic: str) -> float:
 
 
 def _positions(series: dict[int, StampedJoints], stamps: list[int], topic: str) -> np.ndarray:
-    return np.array([_joint(series[s], "m1", "position", topic) for s in stamps])
+    return np.array([_joint(series[s], wire.M1, "position", topic) for s in stamps])
 
 
 def _latest(series: dict[int, StampedJoints], at_ns: np.ndarray, topic: str) -> np.ndarray:
@@ -143,48 +158,70 @@ def _open(path: str | Path) -> tuple[BagReader, bool]:
     return reader, truncated
 
 
+def _time_model_from_stamps(
+    raw: dict[int, StampedJoints], shaped: dict[int, StampedJoints], truth: dict[int, StampedJoints]
+) -> tuple[TimeModel, str]:
+    """Lockstep if most truth stamps have both references at the same stamp; and why."""
+    joined = len(set(truth) & set(raw) & set(shaped))
+    model = TimeModel.LOCKSTEP if 2 * joined >= len(truth) else TimeModel.REALTIME
+    return model, (
+        f"the time model ({model.value}) is read from the stamps: {joined} of "
+        f"{len(truth)} truth samples have both references at their stamp"
+    )
+
+
 def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
-    """Read a bag and join its references to its truth samples (see the module docstring)."""
+    """Read a bag and join its references to its truth samples (see the module docstring).
+
+    ``umax_n`` overrides the bag's actuator limit. Raises MissingLimitError if neither
+    the bag nor the caller gives one, BagError if the bag cannot be analysed.
+    """
     reader, truncated = _open(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedBagWarning)
         series = {topic: _series(reader, topic) for topic in _TOPICS}
     raw, shaped, truth = (series[t] for t in _TOPICS)
     info = run_info(reader)
-    lockstep = _node_values(info, "plant").get("mode", "lockstep") == "lockstep"
-    if lockstep:
+    scenario, lacking = scenario_from(info, path)
+    notes: list[str] = []
+    if scenario is not None:
+        time_model = scenario.time_model
+    else:
+        time_model, note = _time_model_from_stamps(raw, shaped, truth)
+        notes.append(f"{lacking}: {note}")
+    if time_model is TimeModel.LOCKSTEP:
         stamps = sorted(set(raw) & set(shaped) & set(truth))
         last = max(truth, default=0)
         dropped = len({s for s in set(raw) | set(shaped) | set(truth) if s <= last}) - len(stamps)
-        raw_pos = _positions(raw, stamps, "/reference/raw")
-        shaped_pos = _positions(shaped, stamps, "/reference/shaped")
+        raw_pos = _positions(raw, stamps, wire.REFERENCE_RAW)
+        shaped_pos = _positions(shaped, stamps, wire.REFERENCE_SHAPED)
     else:
         stamps, dropped = sorted(truth), 0
         at_ns = np.array(stamps, dtype=np.int64)
-        raw_pos = _latest(raw, at_ns, "/reference/raw")
-        shaped_pos = _latest(shaped, at_ns, "/reference/shaped")
+        raw_pos = _latest(raw, at_ns, wire.REFERENCE_RAW)
+        shaped_pos = _latest(shaped, at_ns, wire.REFERENCE_SHAPED)
         known = ~(np.isnan(raw_pos) | np.isnan(shaped_pos))
         stamps = [s for s, ok in zip(stamps, known, strict=True) if ok]
         raw_pos, shaped_pos = raw_pos[known], shaped_pos[known]
     if len(stamps) < 2:
         raise BagError(
             f"bag {path} holds {len(stamps)} sample(s) with the reference, the shaped reference "
-            "and the truth together: nothing to analyse"
+            f"and the truth together ({time_model.value} time model): nothing to analyse"
         )
-    limit = _umax_from(info) if umax_n is None else require_positive("--umax", umax_n)
-    if limit is None:
-        raise BagError(
-            f"bag {path} does not say the actuator limit (no {RUN_INFO} run information): "
-            "give it with --umax"
-        )
+    if umax_n is not None:
+        limit = require_positive("umax_n", umax_n, f"bag {path}")
+    elif scenario is not None:
+        limit = scenario.umax_n
+    else:
+        raise MissingLimitError(f"bag {path} does not say the actuator limit ({lacking})")
     origin = stamps[0]
     signals = RunSignals(
-        t_s=(np.array(stamps, dtype=np.int64) - origin) / 1e9,
+        t_s=(np.array(stamps, dtype=np.int64) - origin) / wire.NS_PER_S,
         raw_pos=raw_pos,
         shaped_pos=shaped_pos,
-        x1=np.array([_joint(truth[s], "m1", "position", "/plant/truth") for s in stamps]),
-        x2=np.array([_joint(truth[s], "m2", "position", "/plant/truth") for s in stamps]),
-        effort_n=np.array([_joint(truth[s], "m1", "effort", "/plant/truth") for s in stamps]),
+        x1=np.array([_joint(truth[s], wire.M1, "position", wire.TRUTH) for s in stamps]),
+        x2=np.array([_joint(truth[s], wire.M2, "position", wire.TRUTH) for s in stamps]),
+        effort_n=np.array([_joint(truth[s], wire.M1, "effort", wire.TRUTH) for s in stamps]),
         umax_n=limit,
     )
     return RecordedRun(
@@ -193,6 +230,7 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         truncated=truncated,
         run_info=info,
         dropped_samples=dropped,
-        lockstep=lockstep,
-        planned_end_s=_planned_end_s(info),
+        time_model=time_model,
+        scenario=scenario,
+        notes=tuple(notes),
     )

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shaped_control.core.errors import BagError
+from shaped_control.wire import NS_PER_S
 
 _HEADER_SIZE = 4
 _ENDIANNESS = {0x00: ">", 0x01: "<"}  # CDR_BE, CDR_LE (second byte of the header)
@@ -24,7 +25,7 @@ def leading_stamp_ns(data: bytes) -> int:
     if len(data) < _HEADER_SIZE + 8 or data[1] not in _ENDIANNESS:
         raise BagError("message is not CDR or too short for a stamp")
     seconds, nanoseconds = struct.unpack_from(_ENDIANNESS[data[1]] + "iI", data, _HEADER_SIZE)
-    return seconds * 1_000_000_000 + nanoseconds
+    return seconds * NS_PER_S + nanoseconds
 
 
 class StampedJoints(NamedTuple):
@@ -88,7 +89,7 @@ class _Cursor:
 
     def stamp_ns(self) -> int:
         seconds = self.int32()
-        return seconds * 1_000_000_000 + self.uint32()
+        return seconds * NS_PER_S + self.uint32()
 
 
 def decode_joint_state(data: bytes) -> StampedJoints:

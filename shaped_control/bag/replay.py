@@ -15,16 +15,15 @@ from typing import Any
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from shaped_control.bag import schemas
-from shaped_control.bag.reader import BagReader, RawMessage, TopicInfo
+from shaped_control.bag.qos import subscription_qos
+from shaped_control.bag.reader import BagReader, RawMessage
 from shaped_control.core.errors import BagError, require_non_negative, require_positive
+from shaped_control.wire import CLOCK, NS_PER_S
 
 __all__ = ["ReplayOptions", "Replayer"]
-
-CLOCK_TOPIC = "/clock"
 
 
 @dataclass(frozen=True)
@@ -48,19 +47,6 @@ class ReplayOptions:
         require_positive("queue_depth", self.queue_depth, "replay")
 
 
-def replay_qos(info: TopicInfo, depth: int) -> QoSProfile:
-    """Reliable/transient-local if every recorded publisher was (or none was recorded)."""
-    offered = info.offered_qos
-    reliable = all(q.reliability == "reliable" for q in offered)
-    latched = bool(offered) and all(q.durability == "transient_local" for q in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
-
-
 @dataclass
 class _Clock:
     """Publishes the bag time at a fixed wall-clock period."""
@@ -71,7 +57,7 @@ class _Clock:
 
     def tick(self, now_s: float, bag_time_ns: int) -> None:
         if now_s >= self.next_s:
-            sec, nanosec = divmod(bag_time_ns, 1_000_000_000)
+            sec, nanosec = divmod(bag_time_ns, NS_PER_S)
             message = Clock()
             message.clock.sec, message.clock.nanosec = sec, nanosec
             self.publisher.publish(message)
@@ -86,8 +72,11 @@ class Replayer(Node):
         bag: BagReader,
         options: ReplayOptions | None = None,
         node_name: str = "replay",
+        *,
+        stop: threading.Event | None = None,
         **node_options: Any,
     ) -> None:
+        """``stop``: an event that ends ``play`` when set (e.g. by a signal handler)."""
         super().__init__(node_name, **node_options)
         self.bag = bag
         self.options = options or ReplayOptions()
@@ -95,23 +84,23 @@ class Replayer(Node):
         if unknown := set(self.options.topics) - recorded.keys():
             raise BagError(f"topics {sorted(unknown)} are not in bag {bag.path}")
         chosen = self.options.topics or tuple(recorded)
-        if self.options.clock_hz and CLOCK_TOPIC in chosen:
+        if self.options.clock_hz and CLOCK in chosen:
             self.get_logger().warning("publishing /clock: the recorded /clock is not replayed")
-            chosen = tuple(t for t in chosen if t != CLOCK_TOPIC)
+            chosen = tuple(t for t in chosen if t != CLOCK)
         self._outputs = {
             topic: self.create_publisher(
                 schemas.message_class(recorded[topic].type_name),
                 topic,
-                replay_qos(recorded[topic], self.options.queue_depth),
+                subscription_qos(recorded[topic].offered_qos, self.options.queue_depth),
             )
             for topic in chosen
         }
         self._ticker = (
-            _Clock(self.create_publisher(Clock, CLOCK_TOPIC, 10), 1.0 / self.options.clock_hz)
+            _Clock(self.create_publisher(Clock, CLOCK, 10), 1.0 / self.options.clock_hz)
             if self.options.clock_hz
             else None
         )
-        self._stop = threading.Event()
+        self._stop = stop if stop is not None else threading.Event()
 
     @property
     def topics(self) -> list[str]:
@@ -137,7 +126,7 @@ class Replayer(Node):
         return counts
 
     def _messages(self) -> Iterator[RawMessage]:
-        start_ns = self.bag.time_range_ns[0] + int(self.options.start_offset_s * 1e9)
+        start_ns = self.bag.time_range_ns[0] + int(self.options.start_offset_s * NS_PER_S)
         for message in self.bag.messages(self._outputs):
             if message.log_time_ns >= start_ns:
                 yield message
@@ -149,11 +138,11 @@ class Replayer(Node):
         for message in messages:
             if origin_ns is None:
                 origin_ns = message.log_time_ns
-            due = wall_start + (message.log_time_ns - origin_ns) / 1e9 / self.options.rate
+            due = wall_start + (message.log_time_ns - origin_ns) / NS_PER_S / self.options.rate
             while not self._stop.is_set():
                 now = time.monotonic()
                 if self._ticker is not None:
-                    bag_now = origin_ns + int((now - wall_start) * self.options.rate * 1e9)
+                    bag_now = origin_ns + int((now - wall_start) * self.options.rate * NS_PER_S)
                     self._ticker.tick(now, min(bag_now, message.log_time_ns))
                 if now >= due:
                     break

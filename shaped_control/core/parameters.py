@@ -8,14 +8,24 @@ and the CLI documents them, so the three can never disagree.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from shaped_control.core.errors import ConfigError
+from shaped_control.core.shapers import SHAPERS, Interval
 
 ParamValue = bool | int | float | str | tuple[float, ...]
+
+
+class TimeModel(enum.Enum):
+    """How the graph keeps time (parameter ``mode``)."""
+
+    LOCKSTEP = "lockstep"  # the plant owns sim time; each step waits for the whole chain
+    REALTIME = "realtime"  # wall-clock timers, latest values
+
 
 #: The node names of the graph; a scenario file has one section per node.
 NODES = ("trajectory", "shaper", "controller", "plant")
@@ -125,7 +135,7 @@ _SHARED = (
         "lockstep",
         "Time model: lockstep (plant owns sim time, deterministic) or "
         "realtime (wall-clock timers, latest values).",
-        choices=("lockstep", "realtime"),
+        choices=tuple(model.value for model in TimeModel),
         read_only=True,
         shared=True,
     ),
@@ -219,13 +229,22 @@ _TRAJECTORY = (
     ),
 )
 
+def _widest(ranges: list[Interval]) -> Interval:
+    """The interval that holds every one of ``ranges`` (the table's bound on a registry input)."""
+    return Interval(min(r.low for r in ranges), max(r.high for r in ranges))
+
+
+#: Tolerance and order bounds of the table: the widest of the registry rows that take them.
+_TOLERANCE = _widest([s.tolerance_range for s in SHAPERS.values() if s.tolerance_range])
+_ORDER = _widest([s.order_range for s in SHAPERS.values() if s.order_range])
+
 _SHAPER = (
     _p(
         "shaper",
         "type",
         "zv",
         "Shaper type (see `shaped-control shaper --help`); none passes the reference through.",
-        choices=("none", "zv", "zvd", "zvdd", "zvdn", "mzv", "ei", "ei2", "ei3"),
+        choices=tuple(SHAPERS),
     ),
     _p(
         "shaper",
@@ -243,17 +262,16 @@ _SHAPER = (
         "tolerance",
         0.05,
         "Vibration tolerance of the EI shapers (fraction; each EI type narrows the range).",
-        low=0.0,
-        low_open=True,
-        high=0.2,  # the widest tolerance range of the EI rows in the shaper registry
+        low=_TOLERANCE.low,
+        high=_TOLERANCE.high,
     ),
     _p(
         "shaper",
         "order",
         2,
         "Number of derivative constraints of zvdn (0 = ZV, 1 = ZVD).",
-        low=0,
-        high=20,
+        low=int(_ORDER.low),
+        high=int(_ORDER.high),
     ),
 )
 

@@ -2,8 +2,10 @@
 
 The same builders serve the offline simulator and the ROS nodes: a node passes its own
 section's values to ``build_*``, the simulator passes every section through
-``Scenario.from_values``. Scenario files (config/*.yaml, ROS 2 params-file layout) load with
-``load_scenario_file``.
+``Scenario.from_values``. The Scenario also answers the questions every consumer of a run
+asks (the simulator, the composed graph, the plant node, the bag analysis): when the run
+ends, which actuator limit applies and how time is kept. Params files are read by
+``shaped_control.config``.
 """
 
 from __future__ import annotations
@@ -11,8 +13,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Any, TypeVar
+
+import numpy as np
 
 from shaped_control.core.controllers import (
     Bounds,
@@ -23,13 +26,17 @@ from shaped_control.core.controllers import (
 )
 from shaped_control.core.discrete import DiscreteShaper, discretize
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.parameters import NodeValues, resolve
+from shaped_control.core.parameters import NODES, NodeValues, TimeModel, resolve
 from shaped_control.core.plant import SensorModel, TwoMassParams
 from shaped_control.core.shapers import Shaper, design_shaper
 from shaped_control.core.trajectory import RampWaitReturn
+from shaped_control.wire import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 T = TypeVar("T")
+#: Settled: every speed (m/s) and the spring extension x2 - x1 (m) below this.
+SETTLED_TOLERANCE = 1e-3
+#: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
+MAX_SETTLE_S = 30.0
 
 
 def period_ns(dt_s: float) -> int:
@@ -43,6 +50,35 @@ def period_ns(dt_s: float) -> int:
 def steps_for(duration_s: float, dt_s: float) -> int:
     """Whole control periods that cover ``duration_s`` (a hair of rounding forgiven)."""
     return math.ceil(duration_s / dt_s - 1e-9)
+
+
+def fixed_steps(duration_s: float, dt_s: float) -> int:
+    """Steps of a run of fixed ``duration_s`` (plant parameter); 0: it ends when settled."""
+    return steps_for(duration_s, dt_s) if duration_s else 0
+
+
+def is_settled(state: np.ndarray, tolerance: float = SETTLED_TOLERANCE) -> np.ndarray:
+    """Whether the masses are at rest with the spring relaxed: |v1|, |v2|, |x2 - x1| < tol."""
+    x = np.asarray(state, dtype=float)
+    worst = np.maximum(
+        np.maximum(np.abs(x[..., 1]), np.abs(x[..., 3])), np.abs(x[..., 2] - x[..., 0])
+    )
+    return worst < tolerance
+
+
+def run_complete(
+    steps_done: int, min_steps: int, state: np.ndarray, *, until_settled: bool, dt_s: float
+) -> bool:
+    """The end rule of every run: ``min_steps`` done, then settled (or timed out).
+
+    ``state`` is the plant's state after ``steps_done`` steps (one per batch element).
+    """
+    if steps_done < min_steps:
+        return False
+    if not until_settled:
+        return True
+    timed_out = steps_done >= min_steps + steps_for(MAX_SETTLE_S, dt_s)
+    return timed_out or bool(np.all(is_settled(state)))
 
 
 def _from_values(kind: type[T], values: NodeValues) -> T:
@@ -113,6 +149,7 @@ class Scenario:
     duration_s: float = 0.0  # 0: the shaped trajectory's length, then until settled
     actuator_limit_n: float = 75.0  # the plant clamps any effort to this
     initial_position_m: float = 0.0  # both masses at rest here at t = 0
+    time_model: TimeModel = TimeModel.LOCKSTEP
 
     @classmethod
     def from_values(cls, values: Mapping[str, NodeValues]) -> Scenario:
@@ -129,6 +166,7 @@ class Scenario:
             duration_s=plant["duration_s"],
             actuator_limit_n=plant["umax_n"],
             initial_position_m=plant["initial_position_m"],
+            time_model=TimeModel(plant["mode"]),
         )
 
     @classmethod
@@ -136,84 +174,48 @@ class Scenario:
         """Build from a params-file mapping (``{node: {"ros__parameters": {...}}}``)."""
         return cls.from_values(resolve(sections))
 
+    @classmethod
+    def from_node_values(cls, values: Mapping[str, Mapping[str, Any]]) -> Scenario:
+        """Build from every node's stored values (``{node: {name: value}}``, e.g. a bag's).
+
+        Each value is checked by the parameter table again, so stored values of the wrong
+        type or range are refused with the node and parameter named.
+        """
+        missing = [node for node in NODES if node not in values]
+        if missing:
+            raise ConfigError(
+                "the values lack the node(s) " + ", ".join(missing)
+                + ": expected the values of " + ", ".join(NODES)
+            )
+        return cls.from_params({node: {"ros__parameters": dict(values[node])} for node in NODES})
+
     @property
     def period_ns(self) -> int:
         """The control period in nanoseconds."""
         return period_ns(self.dt_s)
 
     @property
+    def planned_end_s(self) -> float:
+        """When the shaped trajectory ends (s): the reference's length plus the shaper's."""
+        return self.trajectory.duration_s + self.shaper.duration_s
+
+    @property
     def n_steps(self) -> int:
         """Control periods in the run: the fixed duration, or at least the shaped trajectory."""
-        length = self.duration_s or self.trajectory.duration_s + self.shaper.duration_s
-        return steps_for(length, self.dt_s)
+        return fixed_steps(self.duration_s, self.dt_s) or steps_for(self.planned_end_s, self.dt_s)
 
     @property
     def until_settled(self) -> bool:
         """Whether the run goes on after n_steps until the plant has settled."""
         return not self.duration_s
 
+    def is_complete(self, steps_done: int, state: np.ndarray) -> bool:
+        """Whether the run is over after ``steps_done`` steps with the plant in ``state``."""
+        return run_complete(
+            steps_done, self.n_steps, state, until_settled=self.until_settled, dt_s=self.dt_s
+        )
+
     @property
     def umax_n(self) -> float:
         """The effective actuator limit (N): the tighter of the controller's and the plant's."""
         return min(self.controller.umax_n, self.actuator_limit_n)
-
-
-def _float_resolving_loader() -> type:
-    """A SafeLoader that reads 1e5 and 1.5e-3 as floats, as ROS's own YAML parser does.
-
-    PyYAML follows YAML 1.1, where a float needs a dot (``1e5`` would be the string
-    "1e5"); rcl's parser (libyaml with YAML 1.2 rules) takes both forms as doubles, so a
-    scenario file must mean the same thing to the simulator and to the nodes.
-    """
-    import re
-
-    import yaml
-
-    class Loader(yaml.SafeLoader):
-        pass
-
-    Loader.add_implicit_resolver(
-        "tag:yaml.org,2002:float",
-        re.compile(
-            r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-            |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-            |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-            |[-+]?\.(?:inf|Inf|INF)
-            |\.(?:nan|NaN|NAN))$""",
-            re.VERBOSE,
-        ),
-        list("-+0123456789."),
-    )
-    return Loader
-
-
-def parse_yaml(text: str) -> Any:
-    """Parse YAML text with ROS's number rules (see ``_float_resolving_loader``)."""
-    import yaml
-
-    return yaml.load(text, Loader=_float_resolving_loader())  # a SafeLoader: no objects
-
-
-def load_params_file(path: str | Path) -> dict[str, Any]:
-    """Read a ROS 2 params file (YAML) into a mapping, with readable errors."""
-    import yaml
-
-    file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ConfigError(f"params file {str(file)!r} cannot be read: {error.strerror}") from None
-    try:
-        data = parse_yaml(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"params file {str(file)!r} is not valid YAML: {error}") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"params file {str(file)!r} must map node names to sections")
-    return data
-
-
-def load_scenario_file(path: str | Path) -> Scenario:
-    """The scenario of a params file such as config/pid_zv.yaml."""
-    return Scenario.from_params(load_params_file(path))

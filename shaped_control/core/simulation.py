@@ -21,12 +21,8 @@ from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals
 from shaped_control.core.plant import Sensor, TwoMassPlant
-from shaped_control.core.scenario import NS_PER_S, Scenario, steps_for
-
-#: Settled: every speed (m/s) and the spring extension x2 - x1 (m) below this.
-SETTLED_TOLERANCE = 1e-3
-#: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
-MAX_SETTLE_S = 30.0
+from shaped_control.core.scenario import MAX_SETTLE_S, Scenario, run_complete, steps_for
+from shaped_control.wire import NS_PER_S
 
 
 class StateHistory:
@@ -74,30 +70,6 @@ class SimResult(StateHistory):
 def sample_times_ns(n_steps: int, period_ns: int) -> np.ndarray:
     """Stamps t_k = k * period in integer nanoseconds, as the plant publishes them."""
     return np.arange(n_steps, dtype=np.int64) * period_ns
-
-
-def is_settled(state: np.ndarray, tolerance: float = SETTLED_TOLERANCE) -> np.ndarray:
-    """Whether the masses are at rest with the spring relaxed: |v1|, |v2|, |x2 - x1| < tol."""
-    x = np.asarray(state, dtype=float)
-    worst = np.maximum(
-        np.maximum(np.abs(x[..., 1]), np.abs(x[..., 3])), np.abs(x[..., 2] - x[..., 0])
-    )
-    return worst < tolerance
-
-
-def run_complete(
-    steps_done: int, min_steps: int, state: np.ndarray, *, until_settled: bool, dt_s: float
-) -> bool:
-    """The end rule shared with the node graph: ``min_steps`` done, then settled (or timed out).
-
-    ``state`` is the plant's state after ``steps_done`` steps (one per batch element).
-    """
-    if steps_done < min_steps:
-        return False
-    if not until_settled:
-        return True
-    timed_out = steps_done >= min_steps + steps_for(MAX_SETTLE_S, dt_s)
-    return timed_out or bool(np.all(is_settled(state)))
 
 
 def simulate(scenario: Scenario, n_steps: int | None = None) -> SimResult:

@@ -27,12 +27,12 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.controllers import make_controller
-from shaped_control.core.parameters import NodeValues
+from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_controller
 from shaped_control.nodes import diagnostics, messages
-from shaped_control.nodes.params import NodeParameters, TimeModel
+from shaped_control.nodes.params import NodeParameters
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
-from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
 
 #: Wall-clock period of the diagnostics (s).
@@ -276,7 +276,7 @@ USAGE = node_usage(
 
 def main(args: Sequence[str] | None = None) -> int:
     """The ``controller`` executable."""
-    return run_node(lambda context: ControllerNode(context=context), USAGE, args)
+    return run_node(ControllerNode, USAGE, args)
 
 
 if __name__ == "__main__":

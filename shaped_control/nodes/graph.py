@@ -23,42 +23,30 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from shaped_control import __version__
-from shaped_control.bag.analysis import RUN_INFO
+from shaped_control import __version__, wire
+from shaped_control.config import RosArguments, resolve_ros_arguments, split_ros_args
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import RunSignals
-from shaped_control.core.parameters import NODES, WILDCARD, NodeValues, node_parameters, resolve
-from shaped_control.core.scenario import steps_for
-from shaped_control.core.simulation import StateHistory, run_complete
+from shaped_control.core.parameters import NODES, WILDCARD, NodeValues, TimeModel, node_parameters
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import StateHistory
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
-from shaped_control.nodes.params import TimeModel, values_as_overrides
+from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
-from shaped_control.nodes.runner import (
-    SPIN_TIMEOUT_S,
-    init_context,
-    make_executor,
-    stop_on_signals,
-)
 from shaped_control.nodes.shaper import ShaperNode
+from shaped_control.nodes.spin import SPIN_TIMEOUT_S, RosProcess, SignalStop, stop_on_signals
 from shaped_control.nodes.trajectory import TrajectoryNode
 from shaped_control.nodes.usage import (
-    ROS_PARAMETERS,
     Usage,
-    check_params_file,
     describe_parameters,
     graph_parameter_names,
     make_parser,
-    param_overrides,
-    params_files,
     parse_command_line,
     report,
-    split_ros_args,
     topic,
 )
 
@@ -95,7 +83,7 @@ class GraphResult(StateHistory):
     effort_n: np.ndarray  # (n,)
     raw_pos: np.ndarray  # (n,)
     shaped_pos: np.ndarray  # (n,)
-    umax_n: float  # the controller's limit
+    umax_n: float  # the effective limit: the tighter of the controller's and the plant's
     wall_s: float  # wall time from the first step to the end
     finished: bool  # False: stopped by a wall timeout or SIGINT before the end
     diagnostics: dict[str, int] = field(default_factory=dict)  # drop and timeout counts
@@ -136,68 +124,84 @@ class Graph:
         values: Mapping[str, Mapping[str, Any]] | None = None,
         args: Sequence[str] = (),
         recorder: Mapping[str, Any] | None = None,
+        stop: SignalStop | None = None,
     ) -> None:
         argv = ["graph", *args]
         if params_file is not None:
             argv += ["--ros-args", "--params-file", os.fspath(params_file)]
-        self.resolved = validate(split_ros_args(argv[1:])[1], values)  # before rcl reads them
-        self.nodes: list[Node] = []
-        self.context = Context()
-        init_context(argv, self.context)
+        arguments = RosArguments.parse(split_ros_args(argv[1:])[1])
+        #: The run's parameters, resolved once; each node is given its values from here.
+        self.config = resolve_ros_arguments(arguments, values)
+        self.process = RosProcess(argv, stop)
+        self.context = self.process.context
         try:
-            self.trajectory = self._add(TrajectoryNode, values, "trajectory")
-            self.shaper = self._add(ShaperNode, values, "shaper", record_history=True)
-            self.controller = self._add(ControllerNode, values, "controller")
-            self.plant = self._add(PlantNode, values, "plant", autostart=False, record_history=True)
+            self.trajectory = self._add(TrajectoryNode, "trajectory")
+            self.shaper = self._add(ShaperNode, "shaper", record_history=True)
+            self.controller = self._add(ControllerNode, "controller")
+            self.plant = self._add(PlantNode, "plant", autostart=False, record_history=True)
             self.recorder = None if recorder is None else self._add_recorder(recorder)
             if self.recorder is not None:
-                self.recorder.add_metadata(RUN_INFO, self.run_info())
+                self.recorder.add_metadata(wire.RUN_INFO, self.run_info())
         except BaseException:
             self.close()
             raise
-        self.executor = make_executor(self.context)
-        for node in self.nodes:
-            self.executor.add_node(node)
+        self._scenario: tuple[tuple[NodeValues, ...], Scenario] | None = None
         self._started_wall = 0.0
         self._ended_wall = 0.0
 
-    def _add(
-        self,
-        kind: type[Node],
-        values: Mapping[str, Mapping[str, Any]] | None,
-        name: str,
-        **kwargs: Any,
-    ) -> Any:
-        given = {**(values or {}).get(WILDCARD, {}), **(values or {}).get(name, {})}
-        node = kind(context=self.context, parameter_overrides=values_as_overrides(given), **kwargs)
-        self.nodes.append(node)
-        return node
+    @property
+    def loop_nodes(self) -> tuple[Node, ...]:
+        """The four nodes of the control loop, in the order of ``parameters.NODES``."""
+        return (self.trajectory, self.shaper, self.controller, self.plant)
+
+    def _add(self, kind: type[Node], name: str, **kwargs: Any) -> Any:
+        overrides = values_as_overrides(self.config.values[name])
+        return self.process.add(
+            kind(context=self.context, parameter_overrides=overrides, **kwargs)
+        )
 
     def _add_recorder(self, parameters: Mapping[str, Any]) -> Node:
         from shaped_control.nodes.recorder import Recorder
 
-        node = Recorder(
-            context=self.context,
-            parameter_overrides=values_as_overrides(parameters),
-            shared=graph_parameter_names(),  # what /** and -p may set for the other nodes
+        given = {**self.config.section("recorder"), **parameters}
+        return self.process.add(
+            Recorder(
+                context=self.context,
+                parameter_overrides=values_as_overrides(given),
+                shared=graph_parameter_names(),  # what /** and -p may set for the other nodes
+            )
         )
-        self.nodes.append(node)
-        return node
+
+    @property
+    def scenario(self) -> Scenario:
+        """The run as its nodes are configured now (rebuilt after a runtime change).
+
+        It says when the run ends and which actuator limit applies.
+        """
+        current = tuple(node.parameters.values for node in self.loop_nodes)
+        cached = self._scenario
+        if cached is None or any(a is not b for a, b in zip(current, cached[0], strict=True)):
+            scenario = Scenario.from_values(dict(zip(NODES, current, strict=True)))
+            self._scenario = cached = (current, scenario)
+        return cached[1]
 
     def run_info(self) -> dict[str, str]:
         """What a bag of this run needs besides its topics: every node's values (JSON)."""
-        nodes = (self.trajectory, self.shaper, self.controller, self.plant)
-        params = {node.get_name(): dict(node.parameters.values) for node in nodes}
-        return {"params": json.dumps(params), "package_version": __version__}
+        nodes = zip(NODES, self.loop_nodes, strict=True)
+        params = {role: dict(node.parameters.values) for role, node in nodes}
+        return {wire.RUN_INFO_PARAMS: json.dumps(params), "package_version": __version__}
 
     @property
     def lockstep(self) -> bool:
         """Whether the graph runs in lockstep (else realtime)."""
-        return self.plant.parameters.mode is TimeModel.LOCKSTEP
+        return self.scenario.time_model is TimeModel.LOCKSTEP
 
     def spin_once(self, timeout_sec: float = SPIN_TIMEOUT_S) -> None:
         """Handle one event (or wait up to ``timeout_sec``)."""
-        self.executor.spin_once(timeout_sec=timeout_sec)
+        self.process.executor.spin_once(timeout_sec=timeout_sec)
+
+    def _stopped(self, stop: threading.Event | None) -> bool:
+        return self.process.stop.is_set() or (stop is not None and stop.is_set())
 
     def ready(self) -> bool:
         """Whether every publisher of the graph has matched every subscriber, both ways.
@@ -210,7 +214,7 @@ class Graph:
             topics = set(messages.TOPICS) - ({messages.CLOCK} if not self.lockstep else set())
             if not topics <= set(self.recorder.recorded_topics):
                 return False
-        for node in (self.trajectory, self.shaper, self.controller, self.plant):
+        for node in self.loop_nodes:
             for publisher in node.publishers:
                 topic = publisher.topic_name
                 if topic in messages.TOPICS:
@@ -233,7 +237,7 @@ class Graph:
         """
         deadline = time.monotonic() + timeout_s
         while not self.ready():
-            if stop is not None and stop.is_set():
+            if self._stopped(stop):
                 return False
             if time.monotonic() > deadline:
                 raise ConfigError(f"the graph's nodes did not discover each other in {timeout_s} s")
@@ -249,21 +253,9 @@ class Graph:
 
     @property
     def finished(self) -> bool:
-        """Whether the run is over: duration reached, or trajectory done and plant settled."""
+        """Whether the run is over, by the Scenario's end rule (or the plant has stopped)."""
         plant = self.plant
-        if plant.done:
-            return True
-        if plant.n_steps:
-            return False
-        dt_s = plant.period_ns / messages.NS_PER_S
-        shaped_end_s = self.trajectory.duration_s + self.shaper.duration_s
-        return run_complete(
-            plant.step_index,
-            steps_for(shaped_end_s, dt_s),
-            plant.state,
-            until_settled=True,
-            dt_s=dt_s,
-        )
+        return plant.done or self.scenario.is_complete(plant.step_index, plant.state)
 
     def run(
         self,
@@ -277,7 +269,7 @@ class Graph:
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         finished = False
         try:
-            while self.context.ok() and not (stop is not None and stop.is_set()):
+            while self.context.ok() and not self._stopped(stop):
                 if not keep_running and self.finished:
                     finished = True
                     break
@@ -317,7 +309,7 @@ class Graph:
             effort_n=history[:, 5],
             raw_pos=paired[:, 0],
             shaped_pos=paired[:, 1],
-            umax_n=self.controller.parameters.values["umax_n"],
+            umax_n=self.scenario.umax_n,
             wall_s=self._ended_wall - self._started_wall,
             finished=finished,
             diagnostics=counts,
@@ -325,13 +317,7 @@ class Graph:
 
     def close(self) -> None:
         """Destroy the nodes (a recorder finishes its bag) and shut the context down."""
-        executor = getattr(self, "executor", None)
-        if executor is not None:
-            executor.shutdown()
-        for node in reversed(self.nodes):
-            node.destroy_node()
-        self.nodes.clear()
-        rclpy.try_shutdown(context=self.context)
+        self.process.close()
 
     def __enter__(self) -> Graph:
         return self
@@ -357,40 +343,6 @@ def run_graph(
     """
     with Graph(params_file, values=values, args=args, recorder=recorder) as graph:
         return graph.run(keep_running=keep_running, wall_timeout_s=wall_timeout_s)
-
-
-def validate(
-    ros_args: Sequence[str], values: Mapping[str, Mapping[str, Any]] | None = None
-) -> dict[str, NodeValues]:
-    """Check the graph's configuration as ``shaped-control simulate`` does; raise ConfigError.
-
-    The params files among ``ros_args`` (merged in order), the ``-p [node:]name:=value``
-    overrides and ``values`` on top must resolve with the parameter table: an unknown
-    section (``controler:``), parameter (``wn_rads:``) or bad value is refused, instead of
-    being ignored by rcl and running the default.
-    """
-    sections: dict[str, Any] = {}
-
-    def put(section: str, given: Mapping[str, Any]) -> None:
-        target = sections.setdefault(section, {ROS_PARAMETERS: {}})[ROS_PARAMETERS]
-        target.update(given)
-
-    for path in params_files(ros_args):
-        loaded = check_params_file(path)
-        try:
-            resolve(loaded)
-        except ConfigError as error:
-            raise ConfigError(f"params file {path!r}: {error}") from None
-        for key, section in loaded.items():
-            if isinstance(section, Mapping) and ROS_PARAMETERS in section:
-                put(str(key), section[ROS_PARAMETERS] or {})
-            else:
-                sections[str(key)] = section  # resolve says what is wrong with it
-    for section, name, value in param_overrides(ros_args):
-        put(section, {name: value})
-    for section, given in (values or {}).items():
-        put(section, given)
-    return resolve(sections)
 
 
 def summary(graph: Graph, result: GraphResult) -> str:
@@ -456,11 +408,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     recorder = None if options.record is None else {"output_dir": options.record}
     stop = stop_on_signals()
     try:
-        graph = Graph(args=argv[1:], recorder=recorder)
+        graph = Graph(args=argv[1:], recorder=recorder, stop=stop)
     except ShapedControlError as error:
         return report(error)
     try:
-        result = graph.run(keep_running=options.keep_running, stop=stop)
+        result = graph.run(keep_running=options.keep_running)
     except ShapedControlError as error:
         return report(error)
     finally:

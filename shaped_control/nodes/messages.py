@@ -21,28 +21,31 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from shaped_control.core.scenario import NS_PER_S
+from shaped_control.wire import (
+    CLOCK,
+    DIAGNOSTICS,
+    EFFORT,
+    M1,
+    M2,
+    MEASURED,
+    NS_PER_S,
+    REFERENCE_RAW,
+    REFERENCE_SHAPED,
+    TOPIC_TYPES,
+    TRUTH,
+)
 
-M1 = "m1"
-M2 = "m2"
+__all__ = [  # the wire contract's names too, so that nodes need one import
+    "CLOCK", "DIAGNOSTICS", "EFFORT", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
+    "REFERENCE_SHAPED", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "MeasuredWriter",
+    "ReferenceWriter", "Rejected", "TruthWriter", "read_effort", "read_measured",
+    "read_reference", "set_stamp", "stamp_ns",
+]  # fmt: skip
 
-CLOCK = "/clock"
-REFERENCE_RAW = "/reference/raw"
-REFERENCE_SHAPED = "/reference/shaped"
-MEASURED = "/plant/measured"
-TRUTH = "/plant/truth"
-EFFORT = "/plant/effort"
-DIAGNOSTICS = "/diagnostics"
-
-#: Every topic of the graph and its message type (what a recorder subscribes to).
+_CLASSES = {cls.__name__: cls for cls in (Clock, JointTrajectory, JointState, DiagnosticArray)}
+#: Every topic of the graph and its message class, by the wire contract's type names.
 TOPICS: dict[str, type] = {
-    CLOCK: Clock,
-    REFERENCE_RAW: JointTrajectory,
-    REFERENCE_SHAPED: JointTrajectory,
-    MEASURED: JointState,
-    TRUTH: JointState,
-    EFFORT: JointState,
-    DIAGNOSTICS: DiagnosticArray,
+    topic: _CLASSES[type_name.rsplit("/", 1)[1]] for topic, type_name in TOPIC_TYPES.items()
 }
 
 

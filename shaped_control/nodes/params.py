@@ -18,7 +18,6 @@ the node to apply.
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
@@ -32,14 +31,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.parameters import NodeValues, ParamSpec, ParamValue, node_parameters
-
-
-class TimeModel(enum.Enum):
-    """How the graph keeps time (parameter ``mode``)."""
-
-    LOCKSTEP = "lockstep"  # the plant owns sim time; each step waits for the whole chain
-    REALTIME = "realtime"  # wall-clock timers, latest values
+from shaped_control.core.parameters import (
+    NodeValues,
+    ParamSpec,
+    ParamValue,
+    TimeModel,
+    node_parameters,
+)
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:

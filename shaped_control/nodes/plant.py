@@ -28,14 +28,19 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from shaped_control.core.parameters import NodeValues
+from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.plant import Sensor, TwoMassPlant
-from shaped_control.core.scenario import build_plant, build_sensor, period_ns, steps_for
-from shaped_control.core.simulation import is_settled
+from shaped_control.core.scenario import (
+    build_plant,
+    build_sensor,
+    fixed_steps,
+    is_settled,
+    period_ns,
+)
 from shaped_control.nodes import diagnostics, messages
-from shaped_control.nodes.params import NodeParameters, TimeModel
+from shaped_control.nodes.params import NodeParameters
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
-from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
 
 #: Wall-clock period of the diagnostics (s).
@@ -76,8 +81,7 @@ class PlantNode(Node):
         self.state = self.model.initial_state(values["initial_position_m"])
         self.umax_n = values["umax_n"]
         self.step_index = 0
-        duration_s = values["duration_s"]
-        self.n_steps = steps_for(duration_s, values["control_period_s"]) if duration_s else 0
+        self.n_steps = fixed_steps(values["duration_s"], values["control_period_s"])
         self.started = False
         self.done = False
         self.history: list[tuple[float, ...]] | None = [] if record_history else None
@@ -309,7 +313,7 @@ USAGE = node_usage(
 
 def main(args: Sequence[str] | None = None) -> int:
     """The ``plant`` executable."""
-    return run_node(lambda context: PlantNode(context=context), USAGE, args)
+    return run_node(PlantNode, USAGE, args)
 
 
 if __name__ == "__main__":

@@ -8,50 +8,37 @@ publishers'. The bag is finished on ``close()``, on SIGINT and on SIGTERM.
 
 from __future__ import annotations
 
+import argparse
 import re
-import signal
 import sys
 import time
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from shaped_control import __version__
 from shaped_control.bag import schemas
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.bag.writer import BagWriter, OfferedQos
+from shaped_control.config import RosArguments
 from shaped_control.core.errors import (
     BagError,
     ConfigError,
-    ShapedControlError,
     require_choice,
     require_non_negative,
     require_positive,
 )
 from shaped_control.nodes.params import refuse_undeclared
-from shaped_control.nodes.runner import init_context
-from shaped_control.nodes.usage import (
-    Topic,
-    Usage,
-    check_ros_arguments,
-    graph_parameter_names,
-    parse_command_line,
-    report,
-    wildcard_names,
-)
+from shaped_control.nodes.spin import RosProcess, run_executable
+from shaped_control.nodes.usage import Topic, Usage, graph_parameter_names
 
 __all__ = ["Recorder", "RecorderSettings", "main"]
 
@@ -344,45 +331,14 @@ class Recorder(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Run a recorder until SIGINT or SIGTERM; ROS arguments set the parameters."""
-    args = list(sys.argv if argv is None else argv)
-    try:
-        _, ros = parse_command_line(args, USAGE)
-    except SystemExit as done:  # --help (0) or an unknown argument (2)
-        return int(done.code or 0)
-    stopping = False
-    recorder: Recorder | None = None
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        nonlocal stopping
-        stopping = True
-        if recorder is not None:
-            recorder.close()
+    def record(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
+        shared = arguments.wildcard_names() & graph_parameter_names()
+        process.add(Recorder(context=process.context, shared=shared))
+        process.spin()
+        return 0
 
-    # before the bag exists: a signal during start-up still finishes it cleanly
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    try:
-        files = check_ros_arguments(ros)
-        init_context(args, signal_handler_options=SignalHandlerOptions.NO)
-    except ConfigError as exc:
-        return report(exc)
-    try:
-        recorder = Recorder(shared=wildcard_names(files) & graph_parameter_names())
-    except ShapedControlError as exc:
-        rclpy.try_shutdown()
-        return report(exc)
-    executor = EventsExecutor()
-    executor.add_node(recorder)
-    try:
-        while not stopping and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        recorder.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-    return 0
+    return run_executable(argv, USAGE, record)
 
 
 if __name__ == "__main__":

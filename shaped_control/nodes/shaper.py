@@ -19,13 +19,13 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.discrete import StreamingShaper
-from shaped_control.core.parameters import NodeValues
+from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_discrete_shaper
 from shaped_control.nodes import messages
 from shaped_control.nodes.diagnostics import DropCounter
-from shaped_control.nodes.params import NodeParameters, TimeModel
+from shaped_control.nodes.params import NodeParameters
 from shaped_control.nodes.qos import CHAIN_QOS
-from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
 
 
@@ -106,7 +106,7 @@ USAGE = node_usage(
 
 def main(args: Sequence[str] | None = None) -> int:
     """The ``shaper`` executable."""
-    return run_node(lambda context: ShaperNode(context=context), USAGE, args)
+    return run_node(ShaperNode, USAGE, args)
 
 
 if __name__ == "__main__":

@@ -16,13 +16,13 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
-from shaped_control.core.parameters import NodeValues
+from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_trajectory
 from shaped_control.core.trajectory import RampWaitReturn
 from shaped_control.nodes import messages
-from shaped_control.nodes.params import NodeParameters, TimeModel
+from shaped_control.nodes.params import NodeParameters
 from shaped_control.nodes.qos import CHAIN_QOS
-from shaped_control.nodes.runner import run_node
+from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
 
 
@@ -75,7 +75,7 @@ USAGE = node_usage(
 
 def main(args: Sequence[str] | None = None) -> int:
     """The ``trajectory`` executable."""
-    return run_node(lambda context: TrajectoryNode(context=context), USAGE, args)
+    return run_node(TrajectoryNode, USAGE, args)
 
 
 if __name__ == "__main__":

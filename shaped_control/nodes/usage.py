@@ -1,34 +1,27 @@
 """The command line of the node executables: --help, argument checks and one-line errors.
 
-Every executable (trajectory, shaper, controller, plant, recorder, graph) answers
+Every executable (trajectory, shaper, controller, plant, recorder, graph, replay) answers
 ``-h``/``--help`` before ``--ros-args`` with what it does, its topics and its parameters,
 without starting ROS. Arguments that are not ROS arguments and not the executable's own
-are refused. Params files are read here before rcl sees them, so that a missing file, a
-file that is not YAML or a section without ``ros__parameters`` gets a one-line
-``error: ...`` (exit 2) instead of an rcl traceback.
+are refused. Params files and ``-p`` are read by ``shaped_control.config`` before rcl sees
+them, so that a missing file, a file that is not YAML or a section without
+``ros__parameters`` gets a one-line ``error: ...`` (exit 2) instead of an rcl traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, NoReturn
 
-import yaml
-
-from shaped_control.core.errors import ConfigError
+from shaped_control import wire
+from shaped_control.config import split_ros_args
 from shaped_control.core.parameters import NODES, WILDCARD, ParamSpec, node_parameters
-from shaped_control.core.scenario import load_params_file
 
 #: Exit status of a usage or configuration error.
 EXIT_USAGE = 2
-#: The key of a node's parameters in a params file section.
-ROS_PARAMETERS = "ros__parameters"
-ROS_ARGS = "--ros-args"
-PARAMS_FILE_FLAGS = ("--params-file",)
-PARAM_FLAGS = ("-p", "--param")
 
 
 def one_line(text: object) -> str:
@@ -46,111 +39,6 @@ def rcl_message(error: BaseException) -> str:
     """The readable part of an rcl error (without the C source locations)."""
     text = one_line(error)
     return text.split(", at /", 1)[0]
-
-
-# -- ROS arguments -------------------------------------------------------------------------
-
-
-def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """Split arguments (without the program name) into the program's own and the ROS ones.
-
-    ROS arguments run from ``--ros-args`` to a lone ``--`` or the end, as rcl reads them.
-    """
-    own: list[str] = []
-    ros: list[str] = []
-    inside = False
-    for token in argv:
-        if token == ROS_ARGS:
-            inside = True
-        elif inside and token == "--":
-            inside = False
-        elif inside:
-            ros.append(token)
-        else:
-            own.append(token)
-    return own, ros
-
-
-def _values_after(ros: Sequence[str], flags: Sequence[str]) -> list[str]:
-    return [ros[i + 1] for i, token in enumerate(ros[:-1]) if token in flags]
-
-
-def params_files(ros: Sequence[str]) -> list[str]:
-    """The files of every ``--params-file FILE`` among the ROS arguments, in order."""
-    return _values_after(ros, PARAMS_FILE_FLAGS)
-
-
-def param_overrides(ros: Sequence[str]) -> list[tuple[str, str, Any]]:
-    """``(section, name, value)`` of every ``-p [node:]name:=value``; section ``/**`` if none."""
-    result = []
-    for text in _values_after(ros, PARAM_FLAGS):
-        key, sep, raw = text.partition(":=")
-        if not sep:
-            raise ConfigError(f"-p {text!r} is not of the form name:=value (e.g. -p kp:=200)")
-        node, colon, name = key.rpartition(":")
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            value = raw
-        result.append((node if colon else WILDCARD, name, value))
-    return result
-
-
-def check_params_file(path: str) -> dict[str, Any]:
-    """Read a params file and check its layout as rcl wants it; raise ConfigError if bad.
-
-    Every section is ``node: ros__parameters: {...}`` (or nested namespaces that lead to
-    ``ros__parameters``).
-    """
-    sections = load_params_file(path)
-    for key, section in sections.items():
-        _check_section(path, str(key), section)
-    return sections
-
-
-def _check_section(path: str, where: str, section: Any) -> None:
-    expected = f"expected {where}: {ROS_PARAMETERS}: {{name: value, ...}}"
-    if not isinstance(section, Mapping) or not section:
-        raise ConfigError(
-            f"params file {path!r}: section {where!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
-        )
-    if ROS_PARAMETERS in section:
-        values = section[ROS_PARAMETERS]
-        if values is not None and not isinstance(values, Mapping):
-            raise ConfigError(
-                f"params file {path!r}: '{ROS_PARAMETERS}' of section {where!r} is not a mapping "
-                f"of names to values: {expected}"
-            )
-        return
-    for key, value in section.items():
-        if not isinstance(value, Mapping):
-            raise ConfigError(
-                f"params file {path!r}: section {where!r} has {key!r} outside "
-                f"'{ROS_PARAMETERS}': {expected}"
-            )
-        _check_section(path, f"{where}/{key}", value)
-
-
-def check_ros_arguments(ros: Sequence[str]) -> list[dict[str, Any]]:
-    """The params files of ``ros`` (read and checked) and checked ``-p`` syntax.
-
-    Raises ConfigError for a file that is missing, not YAML or not in the params layout.
-    """
-    files = [check_params_file(path) for path in params_files(ros)]
-    param_overrides(ros)
-    return files
-
-
-def wildcard_names(files: Iterable[Mapping[str, Any]]) -> set[str]:
-    """Parameter names set by wildcard sections (``/**``, ``/*/name``, ...) of params files."""
-    names: set[str] = set()
-    for sections in files:
-        for key, section in sections.items():
-            if "*" in str(key) and isinstance(section, Mapping):
-                values = section.get(ROS_PARAMETERS) or {}
-                if isinstance(values, Mapping):
-                    names.update(str(name) for name in values)
-    return names
 
 
 def graph_parameter_names() -> set[str]:
@@ -171,11 +59,8 @@ class Topic:
 
 
 def topic(name: str, note: str = "") -> Topic:
-    """The topic ``name`` of the graph, its type from ``messages.TOPICS``."""
-    from shaped_control.nodes.messages import TOPICS
-
-    kind = TOPICS[name]
-    return Topic(name, f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}", note)
+    """The topic ``name`` of the graph, its type from the wire contract."""
+    return Topic(name, wire.TOPIC_TYPES[name], note)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from shaped_control.bag.analysis import RUN_INFO, load_run
+from shaped_control.bag.analysis import load_run
 from shaped_control.bag.writer import BagWriter
 from shaped_control.cli import main
 from shaped_control.core.errors import BagError
@@ -17,6 +17,7 @@ from shaped_control.core.metrics import compute_metrics
 from shaped_control.core.parameters import resolve
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
+from shaped_control.wire import RUN_INFO
 
 
 def _stamp(t_ns: int) -> Time:
@@ -49,7 +50,7 @@ def write_run_bag(
         ):
             writer.add_topic(topic, type_name)
         if with_info:
-            info = params or {"controller": {"umax_n": umax_n}}
+            info = params or resolve({**SMC_SECTIONS, "plant": {"ros__parameters": {"umax_n": umax_n}}})
             writer.add_metadata(RUN_INFO, {"params": json.dumps(info)})
         for k, t in enumerate(result.t_s[:steps]):
             t_ns = round(t * 1e9)
@@ -101,10 +102,54 @@ def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
 
 def test_bag_without_run_info_needs_umax(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "run", smc_run, with_info=False)
-    with pytest.raises(BagError, match="give it with --umax"):
+    with pytest.raises(BagError, match=r"does not say the actuator limit \(no run information\)"):
         load_run(tmp_path / "run")
+    assert main(["analyze", str(tmp_path / "run"), "--no-plots"]) == 2
+    assert "give it with --umax N" in capsys.readouterr().err
     assert main(["analyze", str(tmp_path / "run"), "--umax", "75", "--no-plots"]) == 0
-    assert "m2 residual vibration" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "m2 residual vibration" in captured.out
+    # the time model was not stored: the analysis says it read it from the stamps
+    assert "the time model (lockstep) is read from the stamps" in captured.err
+
+
+def test_time_model_is_read_from_stamps_only_with_a_note(tmp_path, smc_run):
+    write_run_bag(tmp_path / "rt", smc_run, with_info=False, truth_delay_ns=300_000)
+    recorded = load_run(tmp_path / "rt", umax_n=75.0)
+    assert not recorded.lockstep and recorded.scenario is None
+    assert recorded.notes == (
+        "no run information: the time model (realtime) is read from the stamps: "
+        f"0 of {len(smc_run.t_s)} truth samples have both references at their stamp",
+    )
+
+
+def test_run_info_lacking_a_node_is_said_and_never_filled_in(tmp_path, smc_run):
+    params = resolve(SMC_SECTIONS)
+    del params["trajectory"]
+    write_run_bag(tmp_path / "part", smc_run, params=params)
+    with pytest.raises(BagError, match="the run information lacks the values of trajectory"):
+        load_run(tmp_path / "part")
+    recorded = load_run(tmp_path / "part", umax_n=75.0)
+    assert recorded.scenario is None and recorded.planned_end_s is None
+    assert recorded.notes[0].startswith("the run information lacks the values of trajectory: ")
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"plant": {"umax_n": "fast"}}, "plant.umax_n='fast' is not a number"),
+        ({"controller": {"umax_n": [1, 2]}}, "controller.umax_n=[1, 2] is not a number"),
+        ({"plant": {"mode": "warp"}}, "plant.mode='warp' is not a known choice"),
+    ],
+)
+def test_invalid_run_info_is_refused_naming_the_value(tmp_path, capsys, smc_run, change, message):
+    params = resolve(SMC_SECTIONS)
+    for node, values in change.items():
+        params[node] = {**params[node], **values}
+    write_run_bag(tmp_path / "bad", smc_run, params=params)
+    assert main(["analyze", str(tmp_path / "bad"), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: bag ") and message in err and "Traceback" not in err
 
 
 def test_foreign_bag_is_a_clear_error(tmp_path, capsys):

@@ -137,7 +137,7 @@ def test_replay_executable(bag_dir: Path) -> None:
         executor = EventsExecutor(context=ctx)
         executor.add_node(node)
         command = [
-            sys.executable, "-m", "shaped_control.bag.replay_cli", str(bag_dir),
+            sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir),
             "--rate", "4", "--topics", "/plant/measured", "--wait-for-subscribers", "10",
         ]  # fmt: skip
         process = subprocess.Popen(
@@ -153,7 +153,7 @@ def test_replay_executable(bag_dir: Path) -> None:
 
 def test_replay_executable_reports_a_missing_bag(tmp_path: Path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "shaped_control.bag.replay_cli", str(tmp_path / "nope")],
+        [sys.executable, "-m", "shaped_control.nodes.replay", str(tmp_path / "nope")],
         capture_output=True,
         text=True,
         check=False,

@@ -91,7 +91,7 @@ def test_a_recorder_section_may_stand_beside_the_nodes():
 
 
 def test_yaml_numbers_are_read_as_ros_reads_them(tmp_path):
-    from shaped_control.core.scenario import load_params_file
+    from shaped_control.config import load_params_file
 
     path = tmp_path / "s.yaml"
     path.write_text("shaper:\n  ros__parameters:\n    wn_rad_s: 1e1\n    zeta: 5.0e-2\n")

@@ -11,7 +11,8 @@ from typing import Any
 
 import yaml
 
-from shaped_control.core.scenario import Scenario, load_params_file
+from shaped_control.config import load_params_file
+from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import SimResult, simulate
 
 #: A short ramp-wait-return (2.6 s plus the shaper), for tests that need no full run.

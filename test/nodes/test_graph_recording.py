@@ -33,7 +33,7 @@ from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.graph import Graph, GraphResult
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
-from shaped_control.nodes.runner import make_executor
+from shaped_control.nodes.spin import make_executor
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 TRAJECTORY = {**SHORT_TRAJECTORY, "amplitude_m": 0.5, "wait_s": 1.5}

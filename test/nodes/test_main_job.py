@@ -5,8 +5,8 @@ import json
 import pytest
 
 from shaped_control.cli import main
+from shaped_control.config import resolve_run
 from shaped_control.core.metrics import compute_metrics
-from shaped_control.core.scenario import load_scenario_file
 from shaped_control.core.simulation import simulate
 
 
@@ -20,7 +20,7 @@ def test_run_writes_a_run_folder_whose_bag_metrics_equal_the_simulator(tmp_path,
         assert (sub / f"{name}_bag" / "metadata.yaml").is_file()
         assert (sub / f"{name}_bag" / f"{name}_bag_0.mcap").is_file()
         assert (sub / f"{name}.png").stat().st_size > 20_000
-        offline = compute_metrics(simulate(load_scenario_file(config_dir / f"{name}.yaml")).signals())
+        offline = compute_metrics(simulate(resolve_run([config_dir / f"{name}.yaml"]).scenario).signals())
         recorded = json.loads((sub / "metrics.json").read_text())
         for group, values in offline.to_dict().items():
             for key, value in values.items():

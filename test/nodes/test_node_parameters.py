@@ -14,9 +14,9 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
+from shaped_control.config import load_params_file
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.parameters import node_parameters, resolve
-from shaped_control.core.scenario import load_params_file
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.shaper import ShaperNode

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 
 from shaped_control.nodes.messages import stamp_ns
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
-from shaped_control.nodes.runner import make_executor
+from shaped_control.nodes.spin import make_executor
 
 pytestmark = pytest.mark.ros
 

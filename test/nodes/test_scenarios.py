@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shaped_control.config import resolve_run
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
-from shaped_control.core.scenario import load_scenario_file
 from shaped_control.nodes.graph import GraphResult, run_graph
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -33,7 +33,7 @@ def run(name: str) -> tuple[GraphResult, Metrics]:
     """The graph's run of config/<name>.yaml and its metrics (each file runs once)."""
     path = CONFIG / f"{name}.yaml"
     result = run_graph(path, wall_timeout_s=55.0)
-    scenario = load_scenario_file(path)
+    scenario = resolve_run([path]).scenario
     raw = scenario.trajectory.sample(result.t_s)
     shaped = shape_signal(discretize(scenario.shaper, scenario.dt_s), raw)
     signals = RunSignals(

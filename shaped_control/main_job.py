@@ -15,9 +15,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from shaped_control import __version__
+from shaped_control.config import resolve_run, scenario_path
 from shaped_control.core.errors import ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
-from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 from shaped_control.report import plot_comparison, plot_run, shaping_effect, summary_table
 
@@ -55,21 +55,19 @@ def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
 
 def run_main_job(args: argparse.Namespace) -> int:
     """Handler of `shaped-control run`."""
-    from shaped_control.cli import _scenario_path, load_sections
-
     names = list(args.scenarios) or list(PAPER_SCENARIOS)
-    paths = [_scenario_path(name) for name in names]  # refuse unknown names before running
+    paths = [scenario_path(name) for name in names]
+    scenarios = [resolve_run([path]).scenario for path in paths]  # refuse bad ones first
     label = "paper" if not args.scenarios else "-".join(p.stem for p in paths)[:60]
     folder = new_run_folder(Path(args.out), label + ("-offline" if args.offline else ""))
     how = "offline simulator" if args.offline else "ROS 2 node graph (lockstep, recorded to MCAP)"
     print(f"run folder: {folder}\nengine: {how}", file=sys.stderr)
     metrics: dict[str, Metrics] = {}
     signals: dict[str, RunSignals] = {}
-    for index, path in enumerate(paths, start=1):
+    for index, (path, scenario) in enumerate(zip(paths, scenarios, strict=True), start=1):
         stem = path.stem
         sub = folder / stem
         sub.mkdir()
-        scenario = Scenario.from_params(load_sections(str(path), []))
         started = time.monotonic()
         print(f"[{index}/{len(paths)}] {stem}: running ...", end="", file=sys.stderr, flush=True)
         run = simulate(scenario).signals() if args.offline else _signals_graph(path, sub)

@@ -1,0 +1,68 @@
+"""The ``replay`` executable: ``replay BAG [--rate R] [--loop] [--topics T ...] [--clock HZ]``.
+
+Publishes a bag's topics again, raw CDR bytes unchanged, with their recorded timing scaled
+by ``--rate`` (see ``bag.replay``). ROS arguments follow ``--ros-args``. SIGINT or SIGTERM
+ends the replay; the counts are printed either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from shaped_control.bag.reader import open_bag
+from shaped_control.bag.replay import Replayer, ReplayOptions
+from shaped_control.bag.replay_cli import add_arguments
+from shaped_control.config import RosArguments
+from shaped_control.nodes.spin import RosProcess, ros_process, run_executable, stop_on_signals
+from shaped_control.nodes.usage import Topic, Usage, make_parser
+
+__all__ = ["main", "play", "run"]
+
+USAGE = Usage(
+    prog="replay",
+    doc=__doc__ or "",
+    publishes=(Topic("(recorded)", "as recorded", "the bag's topics, or those of --topics"),),
+)
+
+
+def play(process: RosProcess, args: argparse.Namespace) -> int:
+    """Replay the bag of ``args`` on ``process``; print the counts per topic."""
+    options = ReplayOptions(
+        rate=args.rate,
+        loop=args.loop,
+        topics=tuple(args.topics),
+        start_offset_s=args.start_offset,
+        clock_hz=args.clock,
+        wait_for_subscribers_s=args.wait_for_subscribers,
+    )
+    bag = open_bag(args.bag)
+    replayer = process.add(
+        Replayer(bag, options, context=process.context, stop=process.stop)
+    )
+    counts = replayer.play()
+    per_topic = ", ".join(f"{t}={n}" for t, n in sorted(counts.items()))
+    print(f"replayed {sum(counts.values())} messages: {per_topic}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """``shaped-control replay``: the same replay, its options already parsed."""
+    with ros_process(["replay"], stop_on_signals()) as process:
+        return play(process, args)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``replay`` executable."""
+    parser = make_parser(USAGE)
+    add_arguments(parser)
+
+    def replay(process: RosProcess, args: argparse.Namespace, _: RosArguments) -> int:
+        return play(process, args)
+
+    return run_executable(None if argv is None else ["replay", *argv], USAGE, replay, parser)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,198 @@
+"""The node spin loop and the one lifecycle of every executable.
+
+``RosProcess`` is the start and stop sequence of a ROS process, as ros2's
+``executors/composed.py`` writes it: a context and an EventsExecutor, nodes added, spun
+until done or stopped, then one cleanup path (executor, nodes in reverse order, context).
+``run_executable`` adds the command line around it: ``--help`` without ROS, the ROS
+arguments read by ``shaped_control.config``, a ``ShapedControlError`` as one line
+``error: ...`` with exit status 2. The node executables, the composed graph, the recorder
+and replay all run this way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager, suppress
+from typing import Any, TypeVar
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.node import Node
+
+from shaped_control.config import RosArguments
+from shaped_control.core.errors import ConfigError, ShapedControlError
+from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
+from shaped_control.nodes.usage import (
+    Usage,
+    graph_parameter_names,
+    parse_command_line,
+    rcl_message,
+    report,
+)
+
+#: Longest wait of one spin_once (s): how quickly a stop request is noticed.
+SPIN_TIMEOUT_S = 0.05
+
+N = TypeVar("N", bound=Node)
+
+
+def make_executor(context: Context | None = None) -> Executor:
+    """The fastest executor that works here (EventsExecutor, driven by spin_once)."""
+    return EventsExecutor(context=context)
+
+
+def spin_until(
+    executor: Executor, context: Context, done: Callable[[], bool] = lambda: False
+) -> None:
+    """Spin ``executor`` until ``done()`` or the context shuts down.
+
+    A loop of ``spin_once``: ``EventsExecutor.spin()`` hangs with these wheels.
+    """
+    while context.ok() and not done():
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+
+class SignalStop(threading.Event):
+    """An event set by a signal; ``signum`` says which (None: not by a signal)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.signum: int | None = None
+
+    def handle(self, signum: int, _frame: object = None) -> None:
+        """The signal handler: remember the first signal and set the event."""
+        if self.signum is None:
+            self.signum = signum
+        self.set()
+
+
+def stop_on_signals() -> SignalStop:
+    """An event that SIGINT and SIGTERM set, for the spin loop to check.
+
+    Nothing is raised inside callbacks: a KeyboardInterrupt thrown while the C++
+    EventsExecutor runs a callback comes out as an unrelated RuntimeError.
+    """
+    stop = SignalStop()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop.handle)
+    return stop
+
+
+def init_context(argv: Sequence[str], context: Context | None = None, **options: Any) -> None:
+    """``rclpy.init``; rcl's errors (bad ROS arguments, a params file) become ConfigError.
+
+    The message says in one line what is wrong, without rcl's source locations.
+    """
+    try:
+        rclpy.init(args=list(argv), context=context, **options)
+    except rclpy_implementation.UnknownROSArgsError as error:
+        unknown = str(error).strip("[]").replace("'", "")
+        raise ConfigError(f"unknown ROS arguments: {unknown}") from None
+    except rclpy_implementation.RCLError as error:
+        raise ConfigError(f"ROS refused the arguments: {rcl_message(error)}") from None
+
+
+class RosProcess:
+    """A context, its executor and its nodes, with one cleanup path (``close``).
+
+    ``stop``: the event of ``stop_on_signals``, made before the process so that a signal
+    while the nodes start still ends it cleanly (rclpy installs no signal handler for a
+    context of its own). Without it (a library user's process) nothing stops it but
+    ``close``.
+    """
+
+    def __init__(self, argv: Sequence[str], stop: SignalStop | None = None) -> None:
+        self.stop = stop if stop is not None else SignalStop()
+        self.context = Context()
+        init_context(argv, self.context)
+        self.executor = make_executor(self.context)
+        self.nodes: list[Node] = []
+
+    def add(self, node: N) -> N:
+        """Spin ``node`` on this process's executor; it is destroyed on ``close``."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin(self, done: Callable[[], bool] = lambda: False) -> None:
+        """Spin until ``done()``, a signal, or the context shuts down."""
+        with suppress(KeyboardInterrupt, ExternalShutdownException):
+            spin_until(self.executor, self.context, lambda: self.stop.is_set() or done())
+
+    def close(self) -> None:
+        """Shut the executor down, destroy the nodes (last first) and the context; idempotent."""
+        self.executor.shutdown()
+        for node in reversed(self.nodes):
+            node.destroy_node()
+        self.nodes.clear()
+        rclpy.try_shutdown(context=self.context)
+
+
+@contextmanager
+def ros_process(argv: Sequence[str], stop: SignalStop | None = None) -> Iterator[RosProcess]:
+    """A RosProcess for the ``with`` block, closed however the block ends."""
+    process = RosProcess(argv, stop)
+    try:
+        yield process
+    finally:
+        process.close()
+
+
+#: main(process, options, ros arguments) -> exit status, for ``run_executable``.
+Main = Callable[[RosProcess, argparse.Namespace, RosArguments], int]
+
+
+def run_executable(
+    argv: Sequence[str] | None,
+    usage: Usage,
+    main: Main,
+    parser: argparse.ArgumentParser | None = None,
+) -> int:
+    """Run an executable's ``main`` in a RosProcess; return its exit status.
+
+    ``--help`` prints ``usage`` and returns 0 without starting ROS; an unknown argument,
+    a bad params file, a bad value or any other ShapedControlError is one line
+    ``error: ...`` and 2.
+    """
+    args = list(sys.argv if argv is None else argv)
+    try:
+        options, ros = parse_command_line(args, usage, parser)
+    except SystemExit as done:  # --help (0) or an unknown argument (2)
+        return int(done.code or 0)
+    stop = stop_on_signals()
+    try:
+        arguments = RosArguments.parse(ros)
+        with ros_process(args, stop) as process:
+            return main(process, options, arguments)
+    except ShapedControlError as error:
+        return report(error)
+
+
+def run_node(factory: Callable[..., Node], usage: Usage, args: Sequence[str] | None = None) -> int:
+    """Start one loop node from the command line (``--ros-args ...``); return the exit code.
+
+    The node is given the values that ``config`` reads for it (so it sees a params file as
+    the simulator does) and refuses an override of a parameter it does not declare.
+    Stopped by a signal, it exits 0.
+    """
+
+    def main(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
+        given = arguments.node_values(usage.prog)
+        node = process.add(
+            factory(context=process.context, parameter_overrides=values_as_overrides(given))
+        )
+        shared = arguments.wildcard_names() & (
+            graph_parameter_names() | set(usage.parameter_names)
+        )
+        refuse_undeclared(node, usage.parameter_names, shared)
+        process.spin()
+        return 0
+
+    return run_executable(args, usage, main)

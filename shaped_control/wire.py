@@ -1,0 +1,40 @@
+"""The wire contract: names and units that cross a topic or sit in a bag.
+
+The nodes publish and subscribe by these names, the recorder and the analysis read bags by
+them, and nothing else in the package spells them out. This module imports nothing, so
+every layer (core, bag, nodes, the CLI) may use it.
+"""
+
+from __future__ import annotations
+
+#: Nanoseconds per second: stamps are integer nanoseconds (sim time steps never drift).
+NS_PER_S = 1_000_000_000
+
+#: Joint names (REP 103 units): m1 is measured and actuated, m2 is the hidden mass.
+M1 = "m1"
+M2 = "m2"
+
+CLOCK = "/clock"
+REFERENCE_RAW = "/reference/raw"
+REFERENCE_SHAPED = "/reference/shaped"
+MEASURED = "/plant/measured"
+TRUTH = "/plant/truth"
+EFFORT = "/plant/effort"
+DIAGNOSTICS = "/diagnostics"
+
+#: Every topic of the graph and its message type (``pkg/msg/Type``).
+TOPIC_TYPES: dict[str, str] = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    REFERENCE_RAW: "trajectory_msgs/msg/JointTrajectory",
+    REFERENCE_SHAPED: "trajectory_msgs/msg/JointTrajectory",
+    MEASURED: "sensor_msgs/msg/JointState",
+    TRUTH: "sensor_msgs/msg/JointState",
+    EFFORT: "sensor_msgs/msg/JointState",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+#: MCAP metadata record that holds a run's information: every loop node's parameter
+#: values (JSON under ``params``), from which the analysis rebuilds the run's Scenario.
+RUN_INFO = "shaped_control"
+#: Key of the run information that holds the parameter values (JSON ``{node: {name: v}}``).
+RUN_INFO_PARAMS = "params"

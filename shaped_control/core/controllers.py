@@ -1,17 +1,20 @@
 """Feedback laws for the measured mass: PID (Section IV) and sliding mode (Section V).
 
 Both share one step interface, so the simulator and the controller node call them alike:
-``step(reference, measured)`` takes the shaped reference (position, velocity, acceleration)
-and the measured (x1, v1), and returns the effort on mass 1 in newtons. The effort is
-always finite and within +-umax_n. Parameters may be scalars or arrays of one batch
-length B: then references have shape (B, 3), measurements (B, 2) and efforts (B,).
+``step(reference, measured, dt_s)`` takes the shaped reference (position, velocity,
+acceleration), the measured (x1, v1) and optionally the time since the last step, and
+returns the effort on mass 1 in newtons. The effort is always finite and within +-umax_n.
+A controller is built from one config, or from a sequence of B configs for a batch: then
+references have shape (B, 3), measurements (B, 2) and efforts (B,).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import numpy as np
 
@@ -109,25 +112,71 @@ class SMCParams:
 
 
 ControllerConfig = PIDGains | SMCParams
+_Config = TypeVar("_Config", PIDGains, SMCParams)
 
 
 class Controller(Protocol):
     """What the simulator and the controller node need from a feedback law."""
 
-    umax_n: float
+    umax_n: float | np.ndarray
     saturated: np.ndarray
 
-    def step(self, reference: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        """Effort (N) for one sample of reference (.., 3) and measurement (.., 2)."""
+    def step(
+        self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
+    ) -> np.ndarray:
+        """Effort (N) for one sample of reference (.., 3) and measurement (.., 2).
+
+        ``dt_s``: the time (s) since the last step; None is the nominal period.
+        """
         ...
 
     def reset(self) -> None:
         """Forget the internal state (integrator, filters)."""
         ...
 
-    def update(self, config: ControllerConfig) -> None:
+    def update(self, config: ControllerConfig | Sequence[ControllerConfig]) -> None:
         """Take new parameters of the same kind at runtime, without a jump in effort."""
         ...
+
+
+def _batch(
+    config: _Config | Sequence[_Config], kind: type[_Config], context: str
+) -> tuple[_Config, int | None]:
+    """The first config and the batch length (None for a single config, not a sequence).
+
+    Every config is a validated ``kind``; a batch may differ only in numeric fields, which
+    the controller stacks into arrays (``_numbers``).
+    """
+    if isinstance(config, kind):
+        return config, None
+    configs = list(config)
+    if not configs:
+        raise ConfigError(f"the configs of {context} are empty: expected at least one")
+    first = configs[0]
+    for other in configs:
+        if not isinstance(other, kind):
+            raise ConfigError(f"config {other!r} for {context} is not a {kind.__name__}")
+        for item in dataclasses.fields(kind):
+            value, expected = getattr(other, item.name), getattr(first, item.name)
+            if not _is_numeric(expected) and value != expected:
+                raise ConfigError(
+                    f"{item.name}={value!r} differs from {expected!r} within the batch of "
+                    f"{context}: a batch needs one value"
+                )
+    return first, len(configs)
+
+
+def _numbers(
+    config: ControllerConfig | Sequence[ControllerConfig], batch: int | None, *names: str
+) -> list[float | np.ndarray]:
+    """The fields ``names``: as they are for one config, as arrays (B,) for a batch."""
+    if batch is None:
+        return [getattr(config, name) for name in names]
+    return [np.array([getattr(c, name) for c in config], dtype=float) for name in names]
+
+
+def _is_numeric(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _limit(command: np.ndarray, umax_n: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -140,27 +189,49 @@ def _limit(command: np.ndarray, umax_n: float | np.ndarray) -> tuple[np.ndarray,
 class PIDController:
     """Discrete PID with derivative options, integral clamp and anti-windup.
 
-    The integral accumulates e dt (backward rectangle). Anti-windup is conditional
-    integration: while the command saturates in the direction the error pushes, the
-    integral holds. The integral term is clamped to +-integral_limit_n as well.
+    The integral accumulates e dt (backward rectangle) over the dt of each step, as
+    control_toolbox's ``compute_command(error, dt)``: a step that comes late integrates
+    the time that really passed. Anti-windup is conditional integration: while the
+    command saturates in the direction the error pushes, the integral holds. The integral
+    term is clamped to +-integral_limit_n as well.
     """
 
-    def __init__(self, gains: PIDGains, dt_s: float, batch: int | None = None) -> None:
+    def __init__(self, gains: PIDGains | Sequence[PIDGains], dt_s: float) -> None:
         self.dt_s = require_positive("dt_s", dt_s, "the PID controller")
-        self.batch = batch
-        self.gains = gains
+        self.batch: int | None = _batch(gains, PIDGains, "the PID controller")[1]
+        self._set(gains)
         self.reset()
 
-    @property
-    def umax_n(self) -> float:
-        """Actuator limit (N)."""
-        return self.gains.umax_n
-
-    def update(self, gains: PIDGains) -> None:
-        """Change gains at runtime, keeping the integral force continuous."""
-        if gains.ki > 0.0:
-            self._integral = self._integral * (self.gains.ki / gains.ki)
+    def _set(self, gains: PIDGains | Sequence[PIDGains]) -> None:
+        """Keep ``gains`` and the numbers ``step`` reads (arrays (B,) for a batch)."""
+        first, batch = _batch(gains, PIDGains, "the PID controller")
+        if batch != self.batch:
+            raise ConfigError(
+                f"batch={batch!r} of the new gains differs from batch={self.batch!r} of "
+                "the PID controller: the batch length is fixed"
+            )
         self.gains = gains
+        self._derivative_on = first.derivative_on
+        self._kp, self._ki, self._kd, self._filter_s, limit, self._umax_n = _numbers(
+            gains, batch, "kp", "ki", "kd", "derivative_filter_s", "integral_limit_n", "umax_n"
+        )
+        ki = np.asarray(self._ki, dtype=float)
+        self._integral_bound = np.divide(
+            limit, ki, out=np.full(ki.shape, np.inf), where=ki > 0.0
+        )  # |integral| <= integral_limit_n / ki; no bound without an integral term
+
+    @property
+    def umax_n(self) -> float | np.ndarray:
+        """Actuator limit (N)."""
+        return self._umax_n
+
+    def update(self, gains: PIDGains | Sequence[PIDGains]) -> None:
+        """Change gains at runtime, keeping the integral force continuous."""
+        old_ki = self._ki
+        self._set(gains)
+        new_ki = np.asarray(self._ki, dtype=float)
+        ratio = np.divide(old_ki, new_ki, out=np.ones(new_ki.shape), where=new_ki > 0.0)
+        self._integral = self._integral * ratio
 
     def reset(self) -> None:
         """Zero the integral and the derivative filter."""
@@ -170,29 +241,34 @@ class PIDController:
         self._started = False
         self.saturated = np.zeros(shape, dtype=bool)
 
-    def step(self, reference: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        """Effort (N) for this sample; see the class docstring for the discrete law."""
-        g = self.gains
+    def step(
+        self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
+    ) -> np.ndarray:
+        """Effort (N) for this sample; see the class docstring for the discrete law.
+
+        ``dt_s`` (> 0): the time since the last step, for the integral and the derivative
+        filter; None is the nominal period (lockstep and the simulator).
+        """
+        dt = self.dt_s if dt_s is None else dt_s
+        kp, ki, kd = self._kp, self._ki, self._kd
         error = reference[..., 0] - measured[..., 0]
-        if g.derivative_on is DerivativeOn.ERROR:
+        if self._derivative_on is DerivativeOn.ERROR:
             rate = reference[..., 1] - measured[..., 1]
         else:
             rate = -measured[..., 1]
         if self._started:
-            alpha = self.dt_s / (g.derivative_filter_s + self.dt_s)
+            alpha = dt / (self._filter_s + dt)
             self._derivative = self._derivative + alpha * (rate - self._derivative)
         else:
             self._derivative = rate
         self._started = True
-        integral = self._integral + error * self.dt_s
-        ki = np.asarray(g.ki, dtype=float)
-        bound = np.divide(g.integral_limit_n, ki, out=np.full(ki.shape, np.inf), where=ki > 0.0)
-        integral = np.clip(integral, -bound, bound)
-        trial = g.kp * error + g.ki * integral + g.kd * self._derivative
-        winding = (np.abs(trial) > g.umax_n) & (np.sign(trial) == np.sign(error))
+        bound = self._integral_bound
+        integral = np.clip(self._integral + error * dt, -bound, bound)
+        trial = kp * error + ki * integral + kd * self._derivative
+        winding = (np.abs(trial) > self._umax_n) & (np.sign(trial) == np.sign(error))
         self._integral = np.where(winding, self._integral, integral)
-        command = g.kp * error + g.ki * self._integral + g.kd * self._derivative
-        effort, self.saturated = _limit(command, g.umax_n)
+        command = kp * error + ki * self._integral + kd * self._derivative
+        effort, self.saturated = _limit(command, self._umax_n)
         return effort
 
 
@@ -206,30 +282,49 @@ class SMCController:
     midpoints.
     """
 
-    def __init__(self, params: SMCParams, dt_s: float, batch: int | None = None) -> None:
+    def __init__(self, params: SMCParams | Sequence[SMCParams], dt_s: float) -> None:
         self.dt_s = require_positive("dt_s", dt_s, "the sliding-mode controller")
-        self.batch = batch
-        self.params = params
+        self.batch: int | None = _batch(params, SMCParams, "the sliding-mode controller")[1]
+        self._set(params)
         self.reset()
 
-    @property
-    def umax_n(self) -> float:
-        """Actuator limit (N)."""
-        return self.params.umax_n
-
-    def update(self, params: SMCParams) -> None:
-        """Change parameters at runtime (the law is static: nothing to carry over)."""
+    def _set(self, params: SMCParams | Sequence[SMCParams]) -> None:
+        """Keep ``params`` and the numbers ``step`` reads (arrays (B,) for a batch)."""
+        first, batch = _batch(params, SMCParams, "the sliding-mode controller")
+        if batch != self.batch:
+            raise ConfigError(
+                f"batch={batch!r} of the new parameters differs from batch={self.batch!r} "
+                "of the sliding-mode controller: the batch length is fixed"
+            )
         self.params = params
+        self._first = first  # the switching and the bounds: one for the whole batch
+        self._lambda, self._eta, self._boundary_layer, self._umax_n = _numbers(
+            params, batch, "smc_lambda", "eta", "boundary_layer", "umax_n"
+        )
+
+    @property
+    def umax_n(self) -> float | np.ndarray:
+        """Actuator limit (N)."""
+        return self._umax_n
+
+    def update(self, params: SMCParams | Sequence[SMCParams]) -> None:
+        """Change parameters at runtime (the law is static: nothing to carry over)."""
+        self._set(params)
 
     def reset(self) -> None:
         """Nothing is integrated; only the saturation flag is cleared."""
         shape = () if self.batch is None else (self.batch,)
         self.saturated = np.zeros(shape, dtype=bool)
 
-    def step(self, reference: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        """Effort (N) for this sample; see the class docstring for the law."""
-        p = self.params
-        lam = p.smc_lambda
+    def step(
+        self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
+    ) -> np.ndarray:
+        """Effort (N) for this sample; see the class docstring for the law.
+
+        ``dt_s`` is taken for the common interface and not used: the law has no memory.
+        """
+        p = self._first
+        lam = self._lambda
         x1, v1 = measured[..., 0], measured[..., 1]
         xd_acc = reference[..., 2]
         err = x1 - reference[..., 0]
@@ -246,20 +341,23 @@ class SMCController:
             + m1.half_width * lam * np.abs(err_rate)
         )
         if p.switching is Switching.SAT:
-            switch = np.clip(surface / p.boundary_layer, -1.0, 1.0)
+            switch = np.clip(surface / self._boundary_layer, -1.0, 1.0)
         else:
             switch = np.sign(surface)
-        effort, self.saturated = _limit(nominal - (bound + p.eta) * switch, p.umax_n)
+        effort, self.saturated = _limit(nominal - (bound + self._eta) * switch, self._umax_n)
         return effort
 
 
-def make_controller(config: ControllerConfig, dt_s: float, batch: int | None = None) -> Controller:
-    """The controller for ``config``: a PIDController or an SMCController."""
-    if isinstance(config, PIDGains):
-        return PIDController(config, dt_s, batch)
-    if isinstance(config, SMCParams):
-        return SMCController(config, dt_s, batch)
-    raise ConfigError(f"controller config {config!r} is neither PIDGains nor SMCParams")
+def make_controller(
+    config: ControllerConfig | Sequence[ControllerConfig], dt_s: float
+) -> Controller:
+    """The controller for ``config`` (or a batch of configs of one kind): PID or SMC."""
+    first = config[0] if isinstance(config, Sequence) and config else config
+    if isinstance(first, PIDGains):
+        return PIDController(config, dt_s)
+    if isinstance(first, SMCParams):
+        return SMCController(config, dt_s)
+    raise ConfigError(f"controller config {first!r} is neither PIDGains nor SMCParams")
 
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""The two-mass plant of the paper (Fig. 3, eqs. 4-5) and its sensor.
+"""The two-mass plant of the paper (Fig. 3, eqs. 4-5), its actuator and its sensor.
 
 Mass 1 carries the actuator and is measured; mass 2 hangs on it through a light spring and
 damper, and is the mode no sensor sees. State order: [x1, v1, x2, v2] in m and m/s.
@@ -15,8 +15,6 @@ import scipy.linalg
 
 from shaped_control.core.errors import ConfigError, require_non_negative, require_positive
 from shaped_control.core.shapers import Mode
-
-STATE_SIZE = 4
 
 
 @dataclass(frozen=True)
@@ -108,6 +106,22 @@ class TwoMassPlant:
         for _ in range(self.substeps):
             x = np.einsum("...ij,...j->...i", self._ad, x) + u * self._bd
         return x
+
+
+def actuate(
+    command_n: float | np.ndarray, umax_n: float | np.ndarray
+) -> tuple[float | np.ndarray, bool | np.ndarray]:
+    """The effort applied for ``command_n`` (clamped to +-umax_n) and whether it clamped.
+
+    The actuator is the plant's: its limit holds whatever the controller asked. A float
+    takes the scalar path (the plant node, once a step: no numpy call); a batch's array is
+    clamped elementwise (the simulator). Clamped means the applied effort is not the command.
+    """
+    if isinstance(command_n, np.ndarray):
+        applied = np.minimum(np.maximum(command_n, -umax_n), umax_n)
+    else:
+        applied = min(max(command_n, -umax_n), umax_n)
+    return applied, applied != command_n
 
 
 @dataclass(frozen=True)

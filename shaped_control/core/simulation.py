@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shaped_control.core.controllers import PIDController, PIDGains, SMCController, SMCParams
+from shaped_control.core.controllers import make_controller
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals
-from shaped_control.core.plant import Sensor, TwoMassPlant
+from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
 from shaped_control.core.scenario import NS_PER_S, Scenario, steps_for
 
 #: Settled: every speed (m/s) and the spring extension x2 - x1 (m) below this.
@@ -133,7 +133,7 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
     )
     plant = TwoMassPlant([s.plant for s in scenarios], dt, first.substeps)
     sensors = [Sensor(s.sensor) for s in scenarios]
-    controller = _batched_controller([s.controller for s in scenarios], dt, batch)
+    controller = make_controller([s.controller for s in scenarios], dt)
     limit = np.array([s.actuator_limit_n for s in scenarios])
 
     state = np.zeros((batch, 4))
@@ -148,9 +148,9 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
         y = np.stack([sensor.measure(state[b]) for b, sensor in enumerate(sensors)])
         measured[:, k] = y
         command = controller.step(shaped[:, k], y)
-        u = np.clip(command, -limit, limit)  # what the actuator applies
+        u, clamped = actuate(command, limit)
         effort[:, k] = u
-        saturated[:, k] = controller.saturated | (np.abs(command) > limit)
+        saturated[:, k] = controller.saturated | clamped
         state = plant.step(state, u)
         k += 1
     return [
@@ -173,26 +173,3 @@ def _require_same(
 ) -> None:
     if any(key(s) != key(scenarios[0]) for s in scenarios):
         raise ConfigError(f"scenarios differ in {what}: a batch needs one")
-
-
-def _batched_controller(
-    configs: Sequence[PIDGains | SMCParams], dt_s: float, batch: int
-) -> PIDController | SMCController:
-    """One controller whose parameters are arrays over the batch."""
-    first = configs[0]
-    fields = [name for name in first.__dataclass_fields__ if _is_numeric(getattr(first, name))]
-    varying = {name: np.array([getattr(c, name) for c in configs]) for name in fields}
-    others = [n for n in first.__dataclass_fields__ if n not in fields]
-    for name in others:
-        if any(getattr(c, name) != getattr(first, name) for c in configs):
-            raise ConfigError(f"scenarios differ in controller {name}: a batch needs one value")
-    merged = first.__class__.__new__(first.__class__)
-    for name in first.__dataclass_fields__:
-        object.__setattr__(merged, name, varying.get(name, getattr(first, name)))
-    if isinstance(first, PIDGains):
-        return PIDController(merged, dt_s, batch)
-    return SMCController(merged, dt_s, batch)
-
-
-def _is_numeric(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)

@@ -3,8 +3,9 @@
 It never sees mass 2: only the measured state of m1. Lockstep: when the shaped reference
 and the measured state of the same t_k have both arrived, it steps once and publishes
 the effort stamped t_k; a re-sent state (same stamp) is answered with the same effort.
-Realtime: a wall-clock timer at the control period steps on the latest values, and
-commands zero effort while the state or the reference is older than ``timeout_s``.
+Realtime: a wall-clock timer at the control period steps on the latest values over the
+time that really passed since the last step, and commands zero effort while the state or
+the reference is older than ``timeout_s``.
 Non-finite, mis-named, malformed and stale messages are dropped and counted.
 """
 
@@ -67,10 +68,11 @@ class ControllerNode(Node):
         self.parameters = NodeParameters(self, "controller", build_controller, self._apply)
         values = self.parameters.values
         self.controller = make_controller(build_controller(values), values["control_period_s"])
-        self.drops = diagnostics.DropCounter()
+        self.drops = diagnostics.DropCounter(self.get_logger())
         self._reference = _Input()
         self._measured = _Input()
         self._answered_ns = -1
+        self._stepped_ns = -1  # realtime: node time of the last control step (-1: none)
         self._effort_n = 0.0
         self.steps = 0
         self.saturated_steps = 0
@@ -134,7 +136,7 @@ class ControllerNode(Node):
         """Store a valid, newer sample in ``target``; count and drop anything else."""
         time_ns = messages.stamp_ns(stamp)
         if isinstance(sample, messages.Rejected):
-            self._drop(topic, sample)
+            self.drops.drop(topic, sample)
             return False
         if time_ns == target.stamp_ns and self._lockstep:
             return False  # a re-sent sample: already used
@@ -142,17 +144,10 @@ class ControllerNode(Node):
             not self._lockstep and self._age_ns(time_ns) > self.timeout_ns
         )
         if stale:
-            self._drop(topic, messages.Rejected.STALE)
+            self.drops.drop(topic, messages.Rejected.STALE)
             return False
         target.sample, target.stamp_ns = sample, time_ns
         return True
-
-    def _drop(self, topic: str, reason: messages.Rejected) -> None:
-        count = self.drops.drop(topic, reason)
-        self.get_logger().warn(
-            f"dropped a {reason.value} message on {topic} ({count} so far)",
-            throttle_duration_sec=1.0,
-        )
 
     def _age_ns(self, stamp_ns: int) -> int:
         return self.get_clock().now().nanoseconds - stamp_ns
@@ -172,14 +167,32 @@ class ControllerNode(Node):
         fresh = all(i.sample is not None and now_ns - i.stamp_ns <= self.timeout_ns for i in inputs)
         if fresh:
             self._set_timed_out(False)
-            self._control()
+            self._control(self._step_dt_s(now_ns))
             self._publish_effort(self._measured.stamp_ns)
         else:
             self._set_timed_out(True)
+            self._stepped_ns = -1  # the outage is not integrated: the next step is a first
             self._effort_n = 0.0
             self.zero_effort_steps += 1
             self._window.zero_effort += 1
             self._publish_effort(now_ns)
+
+    def _step_dt_s(self, now_ns: int) -> float:
+        """Realtime: the dt (s) of the control step at ``now_ns``, on the node's clock.
+
+        The time since the last control step, bounded to (0, max(timeout_s, period)]. The
+        first step (also the first after a time-out) and a clock that went back take the
+        nominal period: no time since a step is known. A longer gap (a stalled executor)
+        counts as the bound: inputs older than timeout_s are stale, so the controller never
+        integrates an error over more time than it trusts one sample for.
+        """
+        last_ns, self._stepped_ns = self._stepped_ns, now_ns
+        elapsed_ns = now_ns - last_ns
+        nominal_s = self.controller.dt_s
+        if last_ns < 0 or elapsed_ns <= 0:
+            return nominal_s
+        longest_s = max(self.parameters.values["timeout_s"], nominal_s)
+        return min(elapsed_ns / messages.NS_PER_S, longest_s)
 
     def _set_timed_out(self, timed_out: bool) -> None:
         if timed_out and not self._timed_out:
@@ -191,10 +204,10 @@ class ControllerNode(Node):
             self.get_logger().info("state and reference are fresh again: control resumed")
         self._timed_out = timed_out
 
-    def _control(self) -> None:
-        """One control step on the stored inputs."""
+    def _control(self, dt_s: float | None = None) -> None:
+        """One control step on the stored inputs, ``dt_s`` after the last (None: nominal)."""
         reference, measured = self._reference.sample, self._measured.sample
-        self._effort_n = float(self.controller.step(reference, measured))
+        self._effort_n = float(self.controller.step(reference, measured, dt_s))
         saturated = bool(self.controller.saturated)
         error = float(reference[0] - measured[0])
         self.steps += 1

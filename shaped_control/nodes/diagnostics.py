@@ -7,6 +7,7 @@ from collections.abc import Mapping
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.impl.rcutils_logger import RcutilsLogger
 
 from shaped_control.nodes.messages import Rejected
 
@@ -16,17 +17,26 @@ ERROR = DiagnosticStatus.ERROR
 HARDWARE_ID = "shaped_control"
 
 
-class DropCounter:
-    """How many incoming messages were dropped, per topic and reason."""
+#: At most one "dropped a message" warning per node this often (s).
+DROP_LOG_PERIOD_S = 1.0
 
-    def __init__(self) -> None:
+
+class DropCounter:
+    """How many incoming messages were dropped, per topic and reason; warns on the node's log."""
+
+    def __init__(self, logger: RcutilsLogger) -> None:
         self.counts: dict[tuple[str, Rejected], int] = {}
+        self._logger = logger
 
     def drop(self, topic: str, reason: Rejected) -> int:
-        """Count one drop; return the running count for this topic and reason."""
+        """Count one drop and warn (throttled); return the count for this topic and reason."""
         key = (topic, reason)
-        self.counts[key] = self.counts.get(key, 0) + 1
-        return self.counts[key]
+        count = self.counts[key] = self.counts.get(key, 0) + 1
+        self._logger.warn(
+            f"dropped a {reason.value} message on {topic} ({count} so far)",
+            throttle_duration_sec=DROP_LOG_PERIOD_S,
+        )
+        return count
 
     def by_reason(self) -> dict[str, int]:
         """Drops per reason, summed over topics, every reason present (0 if none)."""

@@ -29,7 +29,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from shaped_control.core.parameters import NodeValues
-from shaped_control.core.plant import Sensor, TwoMassPlant
+from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
 from shaped_control.core.scenario import build_plant, build_sensor, period_ns, steps_for
 from shaped_control.core.simulation import is_settled
 from shaped_control.nodes import diagnostics, messages
@@ -81,7 +81,7 @@ class PlantNode(Node):
         self.started = False
         self.done = False
         self.history: list[tuple[float, ...]] | None = [] if record_history else None
-        self.drops = diagnostics.DropCounter()
+        self.drops = diagnostics.DropCounter(self.get_logger())
         self.clamped_steps = 0
         self.step_timeouts = 0
         self._autostart = autostart
@@ -123,10 +123,6 @@ class PlantNode(Node):
     def settled(self) -> bool:
         """Whether both masses are at rest with the spring between them relaxed."""
         return bool(is_settled(self.state))
-
-    def ready(self) -> bool:
-        """Lockstep: a controller publishes efforts and the state and clock have subscribers."""
-        return not self.missing()
 
     def missing(self) -> list[str]:
         """Lockstep: what the plant still waits for before its first step (empty: ready)."""
@@ -175,7 +171,7 @@ class PlantNode(Node):
     def _on_effort(self, msg: JointState) -> None:
         effort = messages.read_effort(msg)
         if isinstance(effort, messages.Rejected):
-            self._drop(effort)
+            self.drops.drop(messages.EFFORT, effort)
             return
         if not self._lockstep:
             self._effort_n, self._effort_wall = effort, time.monotonic()
@@ -183,23 +179,16 @@ class PlantNode(Node):
         if self.done:
             return  # the run is over: an answer still in flight is no fault
         if not self.started or messages.stamp_ns(msg.header.stamp) != self.time_ns:
-            self._drop(messages.Rejected.STALE)
+            self.drops.drop(messages.EFFORT, messages.Rejected.STALE)
             return
         self._advance(self.time_ns, effort)
         if not self.done:
             self._publish_state()
 
-    def _drop(self, reason: messages.Rejected) -> None:
-        count = self.drops.drop(messages.EFFORT, reason)
-        self.get_logger().warn(
-            f"dropped a {reason.value} message on {messages.EFFORT} ({count} so far)",
-            throttle_duration_sec=1.0,
-        )
-
     def _advance(self, time_ns: int, effort_n: float, periods: int = 1) -> None:
         """Apply ``effort_n`` (clamped) from ``time_ns`` for ``periods`` control periods."""
-        applied = min(max(effort_n, -self.umax_n), self.umax_n)
-        self.clamped_steps += applied != effort_n
+        applied, clamped = actuate(effort_n, self.umax_n)
+        self.clamped_steps += clamped
         state = self.state
         self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
         if self.history is not None:

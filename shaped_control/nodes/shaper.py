@@ -46,7 +46,7 @@ class ShaperNode(Node):
         # shaped position (the position never jumps; see StreamingShaper)
         self.streaming = StreamingShaper(self.discrete, rates=True)
         self.history: list[tuple[int, float, float]] | None = [] if record_history else None
-        self.drops = DropCounter()
+        self.drops = DropCounter(self.get_logger())
         self._last_ns = -1
         self._last_sample = np.zeros(3)
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
@@ -71,13 +71,13 @@ class ShaperNode(Node):
     def _on_raw(self, msg: JointTrajectory) -> None:
         sample = messages.read_reference(msg)
         if isinstance(sample, messages.Rejected):
-            self._drop(sample)
+            self.drops.drop(messages.REFERENCE_RAW, sample)
             return
         time_ns = messages.stamp_ns(msg.header.stamp)
         if time_ns == self._last_ns and self._lockstep:
             shaped = self._last_sample  # a re-sent step: answer it again, do not step
         elif time_ns <= self._last_ns:
-            self._drop(messages.Rejected.STALE)
+            self.drops.drop(messages.REFERENCE_RAW, messages.Rejected.STALE)
             return
         else:
             shaped = self.streaming.step(sample)
@@ -85,13 +85,6 @@ class ShaperNode(Node):
             if self.history is not None:
                 self.history.append((time_ns, float(sample[0]), float(shaped[0])))
         self._publisher.publish(self._writer.fill(time_ns, shaped))
-
-    def _drop(self, reason: messages.Rejected) -> None:
-        count = self.drops.drop(messages.REFERENCE_RAW, reason)
-        self.get_logger().warn(
-            f"dropped a {reason.value} message on {messages.REFERENCE_RAW} ({count} so far)",
-            throttle_duration_sec=1.0,
-        )
 
 
 USAGE = node_usage(

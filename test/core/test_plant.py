@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.plant import Sensor, SensorModel, TwoMassParams, TwoMassPlant
+from shaped_control.core.plant import Sensor, SensorModel, TwoMassParams, TwoMassPlant, actuate
 
 
 def test_static_gain_is_one_over_k1():
@@ -95,3 +95,15 @@ def test_bad_substeps_and_sensor():
         TwoMassPlant(TwoMassParams(), 0.001, substeps=0)
     with pytest.raises(ConfigError, match=r"noise_pos_m=-1.0 is out of range for the sensor"):
         SensorModel(noise_pos_m=-1.0)
+
+
+def test_the_actuator_clamps_at_its_limit_and_says_so():
+    assert actuate(80.0, 75.0) == (75.0, True)
+    assert actuate(-80.0, 75.0) == (-75.0, True)
+    assert actuate(75.0, 75.0) == (75.0, False)  # at the limit: applied as asked
+    applied, clamped = actuate(-3.5, 75.0)
+    assert (applied, clamped) == (-3.5, False)
+    assert type(applied) is float  # the plant node's path: plain floats, no numpy
+    applied, clamped = actuate(np.array([80.0, -3.5, -90.0]), np.array([75.0, 75.0, 5.0]))
+    np.testing.assert_array_equal(applied, [75.0, -3.5, -5.0])
+    np.testing.assert_array_equal(clamped, [True, False, True])

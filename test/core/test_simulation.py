@@ -7,10 +7,10 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate, simulate_batch
 
 
-def scenario(controller="pid", shaper="zv", **plant):
+def scenario(controller="pid", shaper="zv", gains=None, **plant):
     return Scenario.from_params(
         {
-            "controller": {"ros__parameters": {"type": controller}},
+            "controller": {"ros__parameters": {"type": controller, **(gains or {})}},
             "shaper": {"ros__parameters": {"type": shaper}},
             "plant": {"ros__parameters": plant},
         }
@@ -50,6 +50,28 @@ def test_batch_equals_single_runs():
         assert len(result.t_s) >= n
         np.testing.assert_allclose(result.state[:n], single.state, atol=1e-12)
         np.testing.assert_allclose(result.effort_n[:n], single.effort_n, atol=1e-9)
+
+
+def test_batch_of_differing_controllers_equals_single_runs():
+    runs = [
+        scenario("pid", "zv", {"kp": 150.0, "ki": 100.0}, duration_s=2.0),
+        scenario("pid", "zv", {"kd": 40.0, "umax_n": 30.0}, duration_s=2.0),
+        scenario("pid", "zv", {"integral_limit_n": 5.0}, umax_n=10.0, duration_s=2.0),
+    ]
+    batched = simulate_batch(runs)
+    for run, result in zip(runs, batched, strict=True):
+        single = simulate(run)
+        np.testing.assert_allclose(result.state, single.state, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(result.effort_n, single.effort_n, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(result.saturated, single.saturated)
+    assert np.abs(batched[2].effort_n).max() == 10.0  # the plant's clamp
+    assert batched[2].saturated.any() and not batched[0].saturated.any()
+
+
+def test_batch_of_controllers_with_differing_options_is_refused():
+    runs = [scenario("pid"), scenario("pid", gains={"derivative_on": "measurement"})]
+    with pytest.raises(ConfigError, match=r"derivative_on=.* differs .* the PID controller"):
+        simulate_batch(runs)
 
 
 def test_the_run_ends_when_the_plant_has_settled():

@@ -76,7 +76,7 @@ class Injector(Node):
         self.raw.publish(reference(now, ["m1"], (NAN, 0.0, 0.0)))
 
 
-def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator():
+def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator(capfd):
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.0}}
     expected = offline(None, values)
     with Graph(values=values) as graph:
@@ -93,6 +93,7 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator():
         while len(injector.statuses) < 2 and time.monotonic() < deadline:
             graph.spin_once(0.01)
         shaper_drops = graph.shaper.drops.by_reason()
+    logged = capfd.readouterr().err
 
     assert result.finished
     np.testing.assert_allclose(result.x1, expected.x1, rtol=0, atol=1e-9)
@@ -109,3 +110,7 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator():
         assert int(controller[reason]) == count
     for reason, count in plant_drops.items():
         assert int(plant[reason]) == count
+    # each node warns on its own log (throttled: the first drop is there)
+    assert "[controller]: dropped a " in logged
+    assert "[plant]: dropped a non_finite message on /plant/effort (1 so far)" in logged
+    assert "[shaper]: dropped a non_finite message on /reference/raw (1 so far)" in logged

@@ -1,0 +1,149 @@
+"""The controller node in realtime integrates over the time that passed; drops are logged."""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from shaped_control.nodes.controller import ControllerNode
+from shaped_control.nodes.diagnostics import DropCounter
+from shaped_control.nodes.messages import Rejected, set_stamp
+from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.runner import make_executor
+
+pytestmark = pytest.mark.ros
+
+PERIOD_S = 0.02
+#: A pure integrator far from every limit: the effort is the integral of e dt, e = 1 m.
+INTEGRATOR = {
+    "mode": "realtime",
+    "control_period_s": PERIOD_S,
+    "type": "pid",
+    "kp": 0.0,
+    "ki": 1.0,
+    "kd": 0.0,
+    "integral_limit_n": 1e6,
+    "umax_n": 1e6,
+    "timeout_s": 1.0,
+}
+
+
+def controller_node(**values: object) -> tuple[ControllerNode, Context]:
+    """A ControllerNode with ``values`` as parameters, in a context of its own."""
+    context = Context()
+    overrides = [arg for name, value in values.items() for arg in ("-p", f"{name}:={value}")]
+    rclpy.init(args=["test", "--ros-args", *overrides], context=context)
+    try:
+        return ControllerNode(context=context), context
+    except BaseException:
+        rclpy.try_shutdown(context=context)
+        raise
+
+
+class Driver(Node):
+    """Feeds a constant error of 1 m, fresh every 5 ms; stalls the executor now and then."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("driver", context=context)
+        self.shaped = self.create_publisher(JointTrajectory, "/reference/shaped", CHAIN_QOS)
+        self.measured = self.create_publisher(JointState, "/plant/measured", CHAIN_QOS)
+        self.efforts: list[tuple[float, float]] = []  # (wall time received, effort)
+        self.create_subscription(JointState, "/plant/effort", self._on_effort, CHAIN_QOS)
+        self.create_timer(0.005, self._publish)
+        self.create_timer(0.25, self._stall)
+
+    def _publish(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        reference = JointTrajectory(joint_names=["m1"])
+        reference.points = [
+            JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])
+        ]
+        set_stamp(reference.header.stamp, now_ns)
+        state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
+        set_stamp(state.header.stamp, now_ns)
+        self.shaped.publish(reference)
+        self.measured.publish(state)
+
+    def _stall(self) -> None:
+        time.sleep(5 * PERIOD_S)  # a busy executor: the control timer comes late
+
+    def _on_effort(self, msg: JointState) -> None:
+        self.efforts.append((time.monotonic(), msg.effort[0]))
+
+
+def test_realtime_pid_integrates_the_time_that_really_passed(capfd):
+    node, context = controller_node(**INTEGRATOR)
+    driver = Driver(context)
+    executor = make_executor(context)
+    try:
+        executor.add_node(node)
+        executor.add_node(driver)
+        deadline = time.monotonic() + 30.0
+        while node.steps < 60 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        efforts = [(t, u) for t, u in driver.efforts if u != 0.0]  # zero: inputs not in yet
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        driver.destroy_node()
+        rclpy.try_shutdown(context=context)
+    capfd.readouterr()
+
+    assert len(efforts) >= 40
+    values = [u for _, u in efforts]
+    increments = [b - a for a, b in itertools.pairwise(values)]
+    assert values[0] == pytest.approx(PERIOD_S, rel=1e-9)  # the first step: the nominal dt
+    assert min(increments) > 0.0
+    # the stalls made some steps late: those integrate the whole time since the last step
+    assert max(increments) >= 3 * PERIOD_S, increments
+    # in all, the integral holds e * the time that passed between the steps (here received)
+    span_s = efforts[-1][0] - efforts[0][0]
+    assert values[-1] - values[0] == pytest.approx(span_s, abs=2 * PERIOD_S)
+    assert values[-1] > 1.3 * len(values) * PERIOD_S  # not steps * nominal period
+
+
+def test_realtime_dt_is_bounded(capfd):
+    node, context = controller_node(**{**INTEGRATOR, "timeout_s": 0.1})
+    try:
+        t0 = 5_000_000_000
+        assert node._step_dt_s(t0) == PERIOD_S  # first step: nominal
+        assert node._step_dt_s(t0 + 3_000_000) == pytest.approx(0.003)  # as it passed
+        assert node._step_dt_s(t0 + 3_000_000) == PERIOD_S  # no time passed: nominal
+        assert node._step_dt_s(t0 - 1_000_000) == PERIOD_S  # the clock went back: nominal
+        assert node._step_dt_s(t0 + 9_000_000_000) == 0.1  # a long stall: timeout_s at most
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    capfd.readouterr()
+
+
+class Logger:
+    """Records what a node's logger was asked to warn."""
+
+    def __init__(self) -> None:
+        self.warnings: list[tuple[str, dict[str, object]]] = []
+
+    def warn(self, message: str, **kwargs: object) -> None:
+        self.warnings.append((message, kwargs))
+
+
+def test_drop_counter_counts_and_warns_throttled():
+    logger = Logger()
+    drops = DropCounter(logger)
+    assert drops.drop("/plant/effort", Rejected.NON_FINITE) == 1
+    assert drops.drop("/plant/effort", Rejected.NON_FINITE) == 2
+    assert drops.drop("/plant/measured", Rejected.STALE) == 1
+    assert drops.by_reason()["dropped_non_finite"] == 2
+    assert [message for message, _ in logger.warnings] == [
+        "dropped a non_finite message on /plant/effort (1 so far)",
+        "dropped a non_finite message on /plant/effort (2 so far)",
+        "dropped a stale message on /plant/measured (1 so far)",
+    ]
+    assert all(kwargs == {"throttle_duration_sec": 1.0} for _, kwargs in logger.warnings)

@@ -4,10 +4,16 @@ Subscriptions are raw (the CDR bytes with their encapsulation header, never
 re-serialised) with one-argument callbacks, which work on the EventsExecutor. Topics are
 discovered periodically; each subscription's reliability and durability match its
 publishers'. The bag is finished on ``close()``, on SIGINT and on SIGTERM.
+
+Run as its own process, the recorder also asks the loop nodes for their parameters
+through their standard parameter services (what ``ros2 param dump`` does) and stores them
+as the run information that the composed graph writes, so that the bag says its time
+model and actuator limit; nodes that never answer are named there, never guessed.
 """
 
 from __future__ import annotations
 
+import json
 import re
 import signal
 import sys
@@ -21,16 +27,20 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from shaped_control import __version__
 from shaped_control.bag import schemas
+from shaped_control.bag.analysis import RUN_INFO
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.bag.writer import BagWriter, OfferedQos
 from shaped_control.core.errors import (
@@ -41,6 +51,7 @@ from shaped_control.core.errors import (
     require_non_negative,
     require_positive,
 )
+from shaped_control.core.parameters import NODES, node_parameters
 from shaped_control.nodes.params import refuse_undeclared
 from shaped_control.nodes.runner import init_context
 from shaped_control.nodes.usage import (
@@ -59,6 +70,9 @@ __all__ = ["Recorder", "RecorderSettings", "main"]
 RECORDER_INFO = "shaped_control.recorder"
 #: Topics of the ROS infrastructure that "record everything" leaves out.
 INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
+#: A parameter request unanswered this long is sent again: a response can be lost while
+#: the service's endpoints are still matching, or the node may have been restarted.
+REQUEST_TIMEOUT_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -181,6 +195,61 @@ def matching_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProfile:
     )
 
 
+class _ParameterQuery:
+    """Ask one loop node for its values of the parameter table, as ``ros2 param dump`` does.
+
+    ListParameters, then GetParameters for the listed names that the table declares for
+    the node. Nothing blocks: ``poll`` (on the discovery timer) sends a request when the
+    node's services are up and none is in flight, and the answers arrive in done-callbacks.
+    """
+
+    def __init__(self, recorder: Node, node: str, on_answer: Callable[[], None]) -> None:
+        self.node = node
+        self.values: dict[str, Any] | None = None  # None until the node has answered
+        self._logger = recorder.get_logger()
+        self._declared = {spec.name for spec in node_parameters(node)}
+        self._list = recorder.create_client(ListParameters, f"{node}/list_parameters")
+        self._get = recorder.create_client(GetParameters, f"{node}/get_parameters")
+        self._on_answer = on_answer
+        self._pending: tuple[Client, Future] | None = None
+        self._sent = 0.0
+
+    def poll(self) -> None:
+        """Send the first request if the node is up and nothing is in flight (or overdue)."""
+        if self.values is not None:
+            return
+        if self._pending is not None:
+            if time.monotonic() - self._sent < REQUEST_TIMEOUT_S:
+                return
+            client, future = self._pending
+            client.remove_pending_request(future)  # a late answer to it is dropped
+            self._pending = None
+        if self._list.service_is_ready() and self._get.service_is_ready():
+            self._send(self._list, ListParameters.Request(), self._on_list)
+
+    def _send(self, client: Client, request: Any, on_done: Callable[[Future], None]) -> None:
+        future = client.call_async(request)
+        self._pending = (client, future)
+        self._sent = time.monotonic()
+        future.add_done_callback(on_done)
+
+    def _on_list(self, future: Future) -> None:
+        names = sorted(set(future.result().result.names) & self._declared)
+        self._send(
+            self._get,
+            GetParameters.Request(names=names),
+            lambda done: self._on_get(names, done),
+        )
+
+    def _on_get(self, names: list[str], future: Future) -> None:
+        self._pending = None
+        answered = zip(names, future.result().values, strict=True)
+        values = {name: parameter_value_to_python(value) for name, value in answered}
+        self.values = {name: value for name, value in values.items() if value is not None}
+        self._logger.info(f"collected {len(self.values)} parameters of {self.node}")
+        self._on_answer()
+
+
 class Recorder(Node):
     """Record the graph's topics to ``output_dir/run_name`` (a rosbag2 MCAP bag directory)."""
 
@@ -189,12 +258,15 @@ class Recorder(Node):
         node_name: str = "recorder",
         *,
         shared: Collection[str] | None = None,
+        collect_run_info: bool = False,
         **node_options: Any,
     ) -> None:
         """Declare the parameters and open the bag; raise ConfigError if either fails.
 
         ``shared``: refuse overrides of parameters the recorder does not declare, except
         these (names that a ``/**`` section sets for the other nodes); None: no such check.
+        ``collect_run_info``: ask the loop nodes for their parameters and store them as the
+        run information (off in the composed graph, which writes its own).
         """
         super().__init__(node_name, **node_options)
         self.settings = self._read_settings()
@@ -223,7 +295,14 @@ class Recorder(Node):
         )
         self._recorded: dict[str, Any] = {}  # topic -> subscription, None if refused
         self._reported = False
-        self.create_timer(self.settings.discovery_period_s, self.discover)
+        self._queries = (
+            [_ParameterQuery(self, node, self._store_run_info) for node in NODES]
+            if collect_run_info
+            else []
+        )
+        if self._queries:
+            self._store_run_info()  # a bag closed before any answer still says who is missing
+        self.create_timer(self.settings.discovery_period_s, self._on_discovery_timer)
         self.create_timer(self.settings.flush_period_s, self._flush)
         self.discover()
         self.get_logger().info(f"recording to {self.settings.bag_dir}")
@@ -246,6 +325,21 @@ class Recorder(Node):
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Store an MCAP metadata record (e.g. run information) in the bag."""
         self._writer.add_metadata(name, data)
+
+    @property
+    def missing_nodes(self) -> list[str]:
+        """Loop nodes asked for their parameters that have not answered yet."""
+        return [query.node for query in self._queries if query.values is None]
+
+    def run_info(self) -> dict[str, str]:
+        """The loop nodes' parameters collected so far, in the composed graph's format."""
+        params = {query.node: query.values for query in self._queries if query.values is not None}
+        return {
+            "params": json.dumps(params),
+            "package_version": __version__,
+            "source": "recorder",
+            "missing_nodes": json.dumps(self.missing_nodes),
+        }
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that has a publisher and is not recorded yet."""
@@ -273,6 +367,11 @@ class Recorder(Node):
                 f"recorded {sum(counts.values())} messages on {len(counts)} topics to "
                 f"{self.settings.bag_dir}: {per_topic}"
             )
+            if self.missing_nodes:
+                self.get_logger().warning(
+                    f"the run information lacks {', '.join(self.missing_nodes)}: "
+                    "they never answered the parameter requests"
+                )
 
     def destroy_node(self) -> None:
         """Finish the bag, then destroy the node."""
@@ -307,6 +406,16 @@ class Recorder(Node):
             message_type, topic, on_message, qos, raw=True
         )
         self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _on_discovery_timer(self) -> None:
+        self.discover()
+        for query in self._queries:
+            query.poll()
+
+    def _store_run_info(self) -> None:
+        """Write the run information so far; rewritten as nodes answer (the last record wins)."""
+        if not self._writer.closed:
+            self._writer.add_metadata(RUN_INFO, self.run_info())
 
     def _flush(self) -> None:
         if not self._writer.closed:
@@ -367,7 +476,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         return report(exc)
     try:
-        recorder = Recorder(shared=wildcard_names(files) & graph_parameter_names())
+        recorder = Recorder(
+            shared=wildcard_names(files) & graph_parameter_names(), collect_run_info=True
+        )
     except ShapedControlError as exc:
         rclpy.try_shutdown()
         return report(exc)

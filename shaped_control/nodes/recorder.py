@@ -4,11 +4,17 @@ Subscriptions are raw (the CDR bytes with their encapsulation header, never
 re-serialised) with one-argument callbacks, which work on the EventsExecutor. Topics are
 discovered periodically; each subscription's reliability and durability match its
 publishers'. The bag is finished on ``close()``, on SIGINT and on SIGTERM.
+
+Run as its own process, the recorder also asks the loop nodes for their parameters
+through their standard parameter services (what ``ros2 param dump`` does) and stores them
+as the run information that the composed graph writes, so that the bag says its time
+model and actuator limit; nodes that never answer are named there, never guessed.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 import time
@@ -19,14 +25,17 @@ from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.client import Client
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.task import Future
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
-from shaped_control import __version__
+from shaped_control import __version__, wire
 from shaped_control.bag import schemas
 from shaped_control.bag.cdr import leading_stamp_ns
+from shaped_control.bag.qos import subscription_qos
 from shaped_control.bag.writer import BagWriter, OfferedQos
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import (
@@ -36,6 +45,7 @@ from shaped_control.core.errors import (
     require_non_negative,
     require_positive,
 )
+from shaped_control.core.parameters import NODES, node_parameters
 from shaped_control.nodes.params import refuse_undeclared
 from shaped_control.nodes.spin import RosProcess, run_executable
 from shaped_control.nodes.usage import Topic, Usage, graph_parameter_names
@@ -46,6 +56,9 @@ __all__ = ["Recorder", "RecorderSettings", "main"]
 RECORDER_INFO = "shaped_control.recorder"
 #: Topics of the ROS infrastructure that "record everything" leaves out.
 INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
+#: A parameter request unanswered this long is sent again: a response can be lost while
+#: the service's endpoints are still matching, or the node may have been restarted.
+REQUEST_TIMEOUT_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -156,16 +169,59 @@ def _offered(info: TopicEndpointInfo) -> OfferedQos:
     )
 
 
-def matching_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProfile:
-    """A subscription QoS that matches every publisher: reliable/transient only if all are."""
-    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
-    latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
+class _ParameterQuery:
+    """Ask one loop node for its values of the parameter table, as ``ros2 param dump`` does.
+
+    ListParameters, then GetParameters for the listed names that the table declares for
+    the node. Nothing blocks: ``poll`` (on the discovery timer) sends a request when the
+    node's services are up and none is in flight, and the answers arrive in done-callbacks.
+    """
+
+    def __init__(self, recorder: Node, node: str, on_answer: Callable[[], None]) -> None:
+        self.node = node
+        self.values: dict[str, Any] | None = None  # None until the node has answered
+        self._logger = recorder.get_logger()
+        self._declared = {spec.name for spec in node_parameters(node)}
+        self._list = recorder.create_client(ListParameters, f"{node}/list_parameters")
+        self._get = recorder.create_client(GetParameters, f"{node}/get_parameters")
+        self._on_answer = on_answer
+        self._pending: tuple[Client, Future] | None = None
+        self._sent = 0.0
+
+    def poll(self) -> None:
+        """Send the first request if the node is up and nothing is in flight (or overdue)."""
+        if self.values is not None:
+            return
+        if self._pending is not None:
+            if time.monotonic() - self._sent < REQUEST_TIMEOUT_S:
+                return
+            client, future = self._pending
+            client.remove_pending_request(future)  # a late answer to it is dropped
+            self._pending = None
+        if self._list.service_is_ready() and self._get.service_is_ready():
+            self._send(self._list, ListParameters.Request(), self._on_list)
+
+    def _send(self, client: Client, request: Any, on_done: Callable[[Future], None]) -> None:
+        future = client.call_async(request)
+        self._pending = (client, future)
+        self._sent = time.monotonic()
+        future.add_done_callback(on_done)
+
+    def _on_list(self, future: Future) -> None:
+        names = sorted(set(future.result().result.names) & self._declared)
+        self._send(
+            self._get,
+            GetParameters.Request(names=names),
+            lambda done: self._on_get(names, done),
+        )
+
+    def _on_get(self, names: list[str], future: Future) -> None:
+        self._pending = None
+        answered = zip(names, future.result().values, strict=True)
+        values = {name: parameter_value_to_python(value) for name, value in answered}
+        self.values = {name: value for name, value in values.items() if value is not None}
+        self._logger.info(f"collected {len(self.values)} parameters of {self.node}")
+        self._on_answer()
 
 
 class Recorder(Node):
@@ -176,12 +232,15 @@ class Recorder(Node):
         node_name: str = "recorder",
         *,
         shared: Collection[str] | None = None,
+        collect_run_info: bool = False,
         **node_options: Any,
     ) -> None:
         """Declare the parameters and open the bag; raise ConfigError if either fails.
 
         ``shared``: refuse overrides of parameters the recorder does not declare, except
         these (names that a ``/**`` section sets for the other nodes); None: no such check.
+        ``collect_run_info``: ask the loop nodes for their parameters and store them as the
+        run information (off in the composed graph, which writes its own).
         """
         super().__init__(node_name, **node_options)
         self.settings = self._read_settings()
@@ -192,7 +251,7 @@ class Recorder(Node):
                 self.settings.bag_dir,
                 compression=self.settings.compression,
                 split_size_bytes=int(self.settings.split_size_mb * 1_000_000),
-                split_duration_ns=int(self.settings.split_duration_s * 1e9),
+                split_duration_ns=int(self.settings.split_duration_s * wire.NS_PER_S),
             )
         except OSError as error:
             raise ConfigError(
@@ -210,7 +269,14 @@ class Recorder(Node):
         )
         self._recorded: dict[str, Any] = {}  # topic -> subscription, None if refused
         self._reported = False
-        self.create_timer(self.settings.discovery_period_s, self.discover)
+        self._queries = (
+            [_ParameterQuery(self, node, self._store_run_info) for node in NODES]
+            if collect_run_info
+            else []
+        )
+        if self._queries:
+            self._store_run_info()  # a bag closed before any answer still says who is missing
+        self.create_timer(self.settings.discovery_period_s, self._on_discovery_timer)
         self.create_timer(self.settings.flush_period_s, self._flush)
         self.discover()
         self.get_logger().info(f"recording to {self.settings.bag_dir}")
@@ -233,6 +299,21 @@ class Recorder(Node):
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Store an MCAP metadata record (e.g. run information) in the bag."""
         self._writer.add_metadata(name, data)
+
+    @property
+    def missing_nodes(self) -> list[str]:
+        """Loop nodes asked for their parameters that have not answered yet."""
+        return [query.node for query in self._queries if query.values is None]
+
+    def run_info(self) -> dict[str, str]:
+        """The loop nodes' parameters collected so far, in the composed graph's format."""
+        params = {query.node: query.values for query in self._queries if query.values is not None}
+        return {
+            wire.RUN_INFO_PARAMS: json.dumps(params),
+            "package_version": __version__,
+            "source": "recorder",
+            "missing_nodes": json.dumps(self.missing_nodes),
+        }
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that has a publisher and is not recorded yet."""
@@ -260,6 +341,11 @@ class Recorder(Node):
                 f"recorded {sum(counts.values())} messages on {len(counts)} topics to "
                 f"{self.settings.bag_dir}: {per_topic}"
             )
+            if self.missing_nodes:
+                self.get_logger().warning(
+                    f"the run information lacks {', '.join(self.missing_nodes)}: "
+                    "they never answered the parameter requests"
+                )
 
     def destroy_node(self) -> None:
         """Finish the bag, then destroy the node."""
@@ -268,11 +354,12 @@ class Recorder(Node):
 
     def _subscribe(self, topic: str, type_name: str, publishers: list[TopicEndpointInfo]) -> None:
         message_type = schemas.message_class(type_name)
+        offered = [_offered(p) for p in publishers]
         try:
             self._writer.add_topic(
                 topic,
                 type_name,
-                offered_qos=[_offered(p) for p in publishers],
+                offered_qos=offered,
                 type_hash=str(publishers[0].topic_type_hash),
             )
         except BagError as exc:
@@ -289,11 +376,21 @@ class Recorder(Node):
                 if not self._writer.closed:
                     raise
 
-        qos = matching_qos(publishers, self.settings.queue_depth)
+        qos = subscription_qos(offered, self.settings.queue_depth)
         self._recorded[topic] = self.create_subscription(
             message_type, topic, on_message, qos, raw=True
         )
         self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _on_discovery_timer(self) -> None:
+        self.discover()
+        for query in self._queries:
+            query.poll()
+
+    def _store_run_info(self) -> None:
+        """Write the run information so far; rewritten as nodes answer (the last record wins)."""
+        if not self._writer.closed:
+            self._writer.add_metadata(wire.RUN_INFO, self.run_info())
 
     def _flush(self) -> None:
         if not self._writer.closed:
@@ -334,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def record(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
         shared = arguments.wildcard_names() & graph_parameter_names()
-        process.add(Recorder(context=process.context, shared=shared))
+        process.add(Recorder(context=process.context, shared=shared, collect_run_info=True))
         process.spin()
         return 0
 

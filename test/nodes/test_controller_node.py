@@ -16,7 +16,7 @@ from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.diagnostics import DropCounter
 from shaped_control.nodes.messages import Rejected, set_stamp
 from shaped_control.nodes.qos import CHAIN_QOS
-from shaped_control.nodes.runner import make_executor
+from shaped_control.nodes.spin import make_executor
 
 pytestmark = pytest.mark.ros
 

@@ -166,6 +166,19 @@ def _batch(
     return first, len(configs)
 
 
+def _same_batch(
+    config: _Config | Sequence[_Config], kind: type[_Config], context: str, batch: int | None
+) -> _Config:
+    """The first config of ``config`` (see ``_batch``), refusing another batch length."""
+    first, length = _batch(config, kind, context)
+    if length != batch:
+        raise ConfigError(
+            f"batch={length!r} of the new configs differs from batch={batch!r} of "
+            f"{context}: the batch length is fixed"
+        )
+    return first
+
+
 def _numbers(
     config: ControllerConfig | Sequence[ControllerConfig], batch: int | None, *names: str
 ) -> list[float | np.ndarray]:
@@ -204,16 +217,11 @@ class PIDController:
 
     def _set(self, gains: PIDGains | Sequence[PIDGains]) -> None:
         """Keep ``gains`` and the numbers ``step`` reads (arrays (B,) for a batch)."""
-        first, batch = _batch(gains, PIDGains, "the PID controller")
-        if batch != self.batch:
-            raise ConfigError(
-                f"batch={batch!r} of the new gains differs from batch={self.batch!r} of "
-                "the PID controller: the batch length is fixed"
-            )
+        first = _same_batch(gains, PIDGains, "the PID controller", self.batch)
         self.gains = gains
         self._derivative_on = first.derivative_on
         self._kp, self._ki, self._kd, self._filter_s, limit, self._umax_n = _numbers(
-            gains, batch, "kp", "ki", "kd", "derivative_filter_s", "integral_limit_n", "umax_n"
+            gains, self.batch, "kp", "ki", "kd", "derivative_filter_s", "integral_limit_n", "umax_n"
         )
         ki = np.asarray(self._ki, dtype=float)
         self._integral_bound = np.divide(
@@ -290,16 +298,11 @@ class SMCController:
 
     def _set(self, params: SMCParams | Sequence[SMCParams]) -> None:
         """Keep ``params`` and the numbers ``step`` reads (arrays (B,) for a batch)."""
-        first, batch = _batch(params, SMCParams, "the sliding-mode controller")
-        if batch != self.batch:
-            raise ConfigError(
-                f"batch={batch!r} of the new parameters differs from batch={self.batch!r} "
-                "of the sliding-mode controller: the batch length is fixed"
-            )
+        first = _same_batch(params, SMCParams, "the sliding-mode controller", self.batch)
         self.params = params
         self._first = first  # the switching and the bounds: one for the whole batch
         self._lambda, self._eta, self._boundary_layer, self._umax_n = _numbers(
-            params, batch, "smc_lambda", "eta", "boundary_layer", "umax_n"
+            params, self.batch, "smc_lambda", "eta", "boundary_layer", "umax_n"
         )
 
     @property

@@ -113,7 +113,11 @@ def test_close_from_a_signal_handler_leaves_a_finished_bag(tmp_path: Path) -> No
     written = 0
     try:
         while not writer.closed:
-            writer.write("/plant/measured", data, written + 1)
+            try:
+                writer.write("/plant/measured", data, written + 1)
+            except BagError:  # the alarm closed the bag between the check and the write
+                assert writer.closed
+                break
             written += 1
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)

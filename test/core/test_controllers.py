@@ -162,7 +162,7 @@ def test_a_batch_refuses_differing_options_and_invalid_configs():
     with pytest.raises(ConfigError, match="is not a PIDGains"):
         PIDController([PIDGains(), SMCParams()], 0.01)
     pid = PIDController([PIDGains(), PIDGains()], 0.01)
-    with pytest.raises(ConfigError, match="batch=3 of the new gains differs from batch=2"):
+    with pytest.raises(ConfigError, match="batch=3 of the new configs differs from batch=2"):
         pid.update([PIDGains()] * 3)
 
 

@@ -106,3 +106,17 @@ def test_tolerance_range_is_the_widest_of_the_registry():
     widest = max(s.tolerance_range.high for s in SHAPERS.values() if s.tolerance_range)
     spec = next(p for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance")
     assert spec.high == widest
+
+
+def test_the_shaper_rows_of_the_table_come_from_the_registry():
+    from shaped_control.core.parameters import node_parameters
+    from shaped_control.core.shapers import SHAPERS
+
+    specs = {spec.name: spec for spec in node_parameters("shaper")}
+    assert specs["type"].choices == tuple(SHAPERS)
+    tolerances = [s.tolerance_range for s in SHAPERS.values() if s.tolerance_range]
+    assert specs["tolerance"].low == min(r.low for r in tolerances)
+    assert specs["tolerance"].high == max(r.high for r in tolerances)
+    assert (specs["order"].low, specs["order"].high) == (
+        SHAPERS["zvdn"].order_range.low, SHAPERS["zvdn"].order_range.high
+    )

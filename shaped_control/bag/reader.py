@@ -1,9 +1,12 @@
 """Read a recorded run: topics, counts, raw CDR messages, decoded messages and metadata.
 
 A bag is a rosbag2 directory (``metadata.yaml`` and numbered ``.mcap`` files) or a
-single ``.mcap`` file. A file whose writer was killed has no summary: it is scanned up
-to its last complete chunk, with a :class:`TruncatedBagWarning`. Every failure to read
-is a :class:`~shaped_control.core.errors.BagError` whose message names the file.
+single ``.mcap`` file. The bag's distro and custom data come from metadata.yaml, or,
+for a lone ``.mcap`` or a directory without one, from the ``rosbag2`` record that
+rosbag2 (and our writer) keeps in every file. A file whose writer was killed has no
+summary: it is scanned up to its last complete chunk, with a
+:class:`TruncatedBagWarning`. Every failure to read is a
+:class:`~shaped_control.core.errors.BagError` whose message names the file.
 """
 
 from __future__ import annotations
@@ -25,7 +28,12 @@ from mcap.records import Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from shaped_control.bag import schemas
-from shaped_control.bag.writer import OfferedQos, qos_from_yaml
+from shaped_control.bag.writer import (
+    ROSBAG2_RECORD,
+    SERIALIZED_METADATA,
+    OfferedQos,
+    qos_from_yaml,
+)
 from shaped_control.core.errors import BagError
 
 __all__ = ["BagReader", "RawMessage", "TopicInfo", "TruncatedBagWarning", "open_bag"]
@@ -35,6 +43,7 @@ _READ_ERRORS = (
     zstandard.ZstdError,
 )  # fmt: skip
 _FILE_INDEX = re.compile(r"_(\d+)\.mcap$")
+_LEGACY_DISTRO = "ROS_DISTRO"  # the rosbag2 record's only key before rosbag2 0.25 (Humble)
 
 
 class TruncatedBagWarning(UserWarning):
@@ -180,15 +189,40 @@ def _index_file(path: Path) -> _FileIndex:
     return index
 
 
-def _bag_files(path: Path) -> list[Path]:
-    """The MCAP files of a bag directory, in order (metadata.yaml first, else by index)."""
+def _parse_bag_metadata(text: str, source: str) -> dict[str, Any]:
+    """Parse rosbag2 bag metadata YAML (metadata.yaml's or a ``rosbag2`` record's)."""
+    try:
+        info = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        reason = str(exc).splitlines()[0]
+        raise BagError(f"{source} is not rosbag2 metadata: invalid YAML ({reason})") from None
+    if not isinstance(info, dict):
+        raise BagError(f"{source} is not rosbag2 metadata: expected a mapping, got {info!r}")
+    return info
+
+
+def _metadata_yaml(path: Path) -> dict[str, Any] | None:
+    """The ``rosbag2_bagfile_information`` of a bag directory; None without metadata.yaml."""
     listed = path / "metadata.yaml"
-    if listed.is_file():
+    if not listed.is_file():
+        return None
+    info = _parse_bag_metadata(listed.read_text(encoding="utf-8"), str(listed))
+    inner = info.get("rosbag2_bagfile_information")
+    if not isinstance(inner, dict):
+        raise BagError(f"{listed} is not rosbag2 metadata: no rosbag2_bagfile_information")
+    return inner
+
+
+def _bag_files(path: Path, info: dict[str, Any] | None) -> list[Path]:
+    """The MCAP files of a bag directory, in order (metadata.yaml's, else by index)."""
+    if info is not None:
         try:
-            info = yaml.safe_load(listed.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
             files = [path / Path(name).name for name in info["relative_file_paths"]]
-        except (yaml.YAMLError, TypeError, KeyError) as exc:
-            raise BagError(f"{listed} is not rosbag2 metadata: {exc}") from None
+        except (TypeError, KeyError) as exc:
+            raise BagError(
+                f"{path / 'metadata.yaml'} is not rosbag2 metadata: bad relative_file_paths "
+                f"({exc!r})"
+            ) from None
         if all(f.is_file() for f in files) and files:
             return files
     files = sorted(
@@ -207,7 +241,8 @@ class BagReader:
         self.path = Path(path)
         if not self.path.exists():
             raise BagError(f"bag {self.path} does not exist")
-        self.files = _bag_files(self.path) if self.path.is_dir() else [self.path]
+        self._yaml_info = _metadata_yaml(self.path) if self.path.is_dir() else None
+        self.files = _bag_files(self.path, self._yaml_info) if self.path.is_dir() else [self.path]
         with _translated(self.path, "opening"):
             self._indexes = [_index_file(f) for f in self.files]
 
@@ -253,11 +288,29 @@ class BagReader:
                 )
         return found
 
+    @property
+    def ros_distro(self) -> str:
+        """The distro the bag was recorded with (``jazzy``); empty if it does not say."""
+        return str(self._bag_information().get("ros_distro") or "")
+
+    @property
+    def custom_data(self) -> dict[str, str]:
+        """rosbag2's ``custom_data``: the string pairs given at record time."""
+        data = self._bag_information().get("custom_data") or {}
+        if not isinstance(data, dict):
+            raise BagError(f"bag {self.path}: custom_data is not a mapping: {data!r}")
+        return {str(k): str(v) for k, v in data.items()}
+
     def metadata(self) -> dict[str, dict[str, str]]:
-        """The MCAP metadata records by name (the last file's wins on a repeated name)."""
+        """The MCAP metadata records by name (the last file's wins on a repeated name).
+
+        rosbag2's own ``rosbag2`` record is left out: :attr:`ros_distro` and
+        :attr:`custom_data` give what it holds.
+        """
         merged: dict[str, dict[str, str]] = {}
         for index in self._indexes:
             merged.update(index.metadata)
+        merged.pop(ROSBAG2_RECORD, None)
         return merged
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
@@ -278,6 +331,27 @@ class BagReader:
         message_class = schemas.message_class(info.type_name)
         for raw in self.messages([topic]):
             yield raw.log_time_ns, deserialize_message(raw.data, message_class)
+
+    def _bag_information(self) -> dict[str, Any]:
+        """metadata.yaml's bag metadata, else the last ``rosbag2`` record's; {} if neither.
+
+        As in rosbag2's reader, the record's ``serialized_metadata`` is the bag metadata
+        and a ``ROS_DISTRO`` key (bags from before Jazzy) overrides its distro.
+        """
+        if self._yaml_info is not None:
+            return self._yaml_info
+        for index in reversed(self._indexes):
+            record = index.metadata.get(ROSBAG2_RECORD)
+            if record is None:
+                continue
+            info: dict[str, Any] = {}
+            if SERIALIZED_METADATA in record:
+                source = f"the {ROSBAG2_RECORD} record of {index.path}"
+                info = _parse_bag_metadata(record[SERIALIZED_METADATA], source)
+            if _LEGACY_DISTRO in record:
+                info["ros_distro"] = record[_LEGACY_DISTRO]
+            return info
+        return {}
 
     def _file_messages(self, index: _FileIndex, wanted: set[str] | None) -> Iterator[RawMessage]:
         channels = {

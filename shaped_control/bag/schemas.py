@@ -1,9 +1,12 @@
 """Message definitions and type hashes, read from the installed interface files.
 
-rosbag2 stores, for each topic type, the complete ``ros2msg`` definition: the type's
-own ``.msg`` text followed by every type it depends on, each preceded by a line of 80
-``=`` and a ``MSG: pkg/msg/Type`` line. Tools that do not know the types (rosbags,
-Foxglove, PlotJuggler) decode the bag from that text alone.
+rosbag2 stores, for each topic type, the complete ``ros2msg`` definition, laid out as
+rosbag2_cpp's ``LocalMessageDefinitionSource::get_full_text`` does: the type's own
+``.msg`` file verbatim, then for every type it depends on (depth first, each level's
+dependencies in sorted order, each type once) a newline, a line of 80 ``=``, a
+``MSG: pkg/Type`` line that names the type as the referring file spells it, and that
+type's file verbatim. Tools that do not know the types (rosbags, Foxglove, PlotJuggler)
+decode the bag from that text alone.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ PRIMITIVES = frozenset(
 )  # fmt: skip
 STAMP_TYPES = frozenset({"std_msgs/msg/Header", "builtin_interfaces/msg/Time"})
 _TYPE_NAME = re.compile(r"^([A-Za-z][\w]*)/(?:msg/)?([A-Za-z]\w*)$")
+# rosbag2's MSG_FIELD_TYPE_REGEX: the first word of each line (a field or constant type).
+_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+", re.ASCII)
 
 
 def normalize_type(type_name: str, package: str = "") -> str:
@@ -77,19 +82,25 @@ def _fields(text: str, package: str) -> list[tuple[str, bool]]:
     return fields
 
 
-def _dependencies(type_name: str) -> list[str]:
-    fields = _fields(_msg_text(type_name), type_name.partition("/")[0])
-    return sorted({base for base, _ in fields if base not in PRIMITIVES})
+def _dependencies(text: str, package: str) -> list[str]:
+    """Return the types a ``.msg`` text uses, spelled as rosbag2 names them, sorted.
+
+    A name keeps the file's spelling (``std_msgs/Header``); a bare ``Type`` becomes
+    ``package/Type``. rosbag2 also takes ``wstring`` for a type; here it is a primitive.
+    """
+    found = {match[1] for match in _FIELD_TYPE.finditer(text)} - PRIMITIVES
+    return sorted({name if "/" in name else f"{package}/{name}" for name in found})
 
 
 @cache
 def _msg_text(type_name: str) -> str:
-    return _interface_file(type_name, ".msg").read_text(encoding="utf-8")
+    """Return the type's ``.msg`` file, byte for byte (no newline translation)."""
+    return _interface_file(type_name, ".msg").read_bytes().decode("utf-8")
 
 
 @cache
 def message_definition(type_name: str) -> str:
-    """Return the complete ``ros2msg`` definition of ``type_name`` with all its dependencies.
+    """Return the complete ``ros2msg`` definition of ``type_name``, as rosbag2 writes it.
 
     Raises
     ------
@@ -97,19 +108,18 @@ def message_definition(type_name: str) -> str:
         If the type or one of its dependencies is not installed.
 
     """
-    root = normalize_type(type_name)
-    parts = [_msg_text(root).rstrip("\n")]
-    seen = {root}
+    seen: set[str] = set()
 
-    def append_dependencies(name: str) -> None:
-        for dependency in _dependencies(name):
+    def full_text(name: str) -> str:
+        text = _msg_text(name)
+        for dependency in _dependencies(text, name.partition("/")[0]):
             if dependency not in seen:
                 seen.add(dependency)
-                parts.append(f"{SEPARATOR}\nMSG: {dependency}\n{_msg_text(dependency).rstrip()}")
-                append_dependencies(dependency)
+                nested = full_text(normalize_type(dependency))
+                text += f"\n{SEPARATOR}\nMSG: {dependency}\n{nested}"
+        return text
 
-    append_dependencies(root)
-    return "\n".join(parts) + "\n"
+    return full_text(normalize_type(type_name))
 
 
 @cache

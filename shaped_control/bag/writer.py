@@ -2,10 +2,13 @@
 
 The layout is the one ``ros2 bag record -s mcap`` makes for Jazzy: ``<bag>/<bag>_0.mcap``
 (``_1``, ``_2``, ... after a split) and ``<bag>/metadata.yaml`` (version 9), profile
-``ros2``, ``ros2msg`` schemas named ``pkg/msg/Type``, ``cdr`` messages, and channel
-metadata ``offered_qos_profiles`` and ``topic_type_hash``. Messages are chunked, indexed
-and summarised; every finished chunk is handed to the OS at once, so a killed process
-leaves a file that is readable up to its last chunk.
+``ros2``, ``ros2msg`` schemas named ``pkg/msg/Type``, ``cdr`` messages, channel
+metadata ``offered_qos_profiles`` and ``topic_type_hash``, and in every file a ``rosbag2``
+metadata record whose ``serialized_metadata`` is the bag's metadata as YAML, written when
+the file is opened and again before it is finished (rosbag2's ``update_metadata``): a
+file read without metadata.yaml keeps the distro and custom data. Messages are chunked,
+indexed and summarised; every finished chunk is handed to the OS at once, so a killed
+process leaves a file that is readable up to its last chunk.
 """
 
 from __future__ import annotations
@@ -26,10 +29,21 @@ from shaped_control import __version__
 from shaped_control.bag import schemas
 from shaped_control.core.errors import BagError, require_choice, require_non_negative
 
-__all__ = ["BagWriter", "Compression", "OfferedQos", "qos_from_yaml", "qos_to_yaml"]
+__all__ = [
+    "ROSBAG2_RECORD",
+    "SERIALIZED_METADATA",
+    "BagWriter",
+    "Compression",
+    "OfferedQos",
+    "qos_from_yaml",
+    "qos_to_yaml",
+]
 
 INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE
 METADATA_VERSION = 9  # rosbag2 metadata.yaml version written by Jazzy
+ROS_DISTRO = "jazzy"
+ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record rosbag2's MCAP plugin owns
+SERIALIZED_METADATA = "serialized_metadata"  # its one key: the bag metadata as YAML
 LIBRARY = f"shaped_control/{__version__}"
 
 
@@ -109,7 +123,7 @@ class _Topic:
 
 
 class _FileInfo(NamedTuple):
-    """A finished file, as metadata.yaml lists it."""
+    """One file's entry in the bag metadata (metadata.yaml's ``files``)."""
 
     path: str
     start_ns: int
@@ -165,6 +179,15 @@ class _File:
         )
         self.stream.flush()  # a finished chunk reaches the OS now: it survives SIGKILL
 
+    def info(self) -> _FileInfo:
+        """Return the entry of this file in the bag metadata, as of now."""
+        return _FileInfo(
+            path=self.path.name,
+            start_ns=self.start_ns,
+            duration_ns=self.end_ns - self.start_ns,
+            count=self.count,
+        )
+
     def finish(self) -> None:
         self.mcap.finish()
         self.stream.close()
@@ -185,6 +208,9 @@ class BagWriter:
         boundaries) or spans this log-time duration (ns); 0 disables.
     chunk_size_bytes
         Uncompressed size at which a chunk is finished.
+    custom_data
+        rosbag2's ``custom_data`` (``ros2 bag record --custom-data``): string pairs kept
+        in metadata.yaml and in every file's ``rosbag2`` record.
 
     """
 
@@ -196,6 +222,7 @@ class BagWriter:
         split_size_bytes: int = 0,
         split_duration_ns: int = 0,
         chunk_size_bytes: int = 1 << 20,
+        custom_data: Mapping[str, str] | None = None,
     ) -> None:
         self.bag_dir = Path(bag_dir)
         name = compression.value if isinstance(compression, Compression) else compression
@@ -215,6 +242,7 @@ class BagWriter:
             if split_size_bytes
             else chunk_size_bytes
         )
+        self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._topics: dict[str, _Topic] = {}
         self._metadata: dict[str, dict[str, str]] = {}
         self._counts: dict[str, int] = {}
@@ -266,6 +294,11 @@ class BagWriter:
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Store an MCAP metadata record (string map) in this file and every later split."""
         with self._operation():
+            if name == ROSBAG2_RECORD:
+                raise BagError(
+                    f"metadata name {name!r} is rosbag2's own record in {self.bag_dir}: "
+                    "pass custom_data to BagWriter instead"
+                )
             record = {str(k): str(v) for k, v in data.items()}
             self._metadata[name] = record
             self._require_open().mcap.add_metadata(name, record)
@@ -349,6 +382,7 @@ class BagWriter:
             opened.add_topic(topic, info)
         for name, record in self._metadata.items():
             opened.mcap.add_metadata(name, record)
+        self._add_bag_record(opened, [*self._closed_files, opened.info()])
         return opened
 
     def _should_split(self, current: _File, log_time_ns: int) -> bool:
@@ -366,22 +400,22 @@ class BagWriter:
     def _finish_file(self) -> None:
         current = self._require_open()
         self._file = None
+        files = [*self._closed_files, current.info()]
+        self._add_bag_record(current, files)
         current.finish()
-        self._closed_files.append(
-            _FileInfo(
-                path=current.path.name,
-                start_ns=current.start_ns,
-                duration_ns=current.end_ns - current.start_ns,
-                count=current.count,
-            )
-        )
+        self._closed_files = files
 
-    def _write_metadata_yaml(self) -> None:
-        files = self._closed_files
+    def _add_bag_record(self, file: _File, files: list[_FileInfo]) -> None:
+        """Write rosbag2's ``rosbag2`` record: the bag's metadata as of ``files``."""
+        text = yaml.safe_dump(self._bag_metadata(files), sort_keys=False)
+        file.mcap.add_metadata(ROSBAG2_RECORD, {SERIALIZED_METADATA: text})
+
+    def _bag_metadata(self, files: list[_FileInfo]) -> dict[str, object]:
+        """Return the bag's rosbag2 metadata (metadata.yaml's content) over ``files``."""
         counted = [f for f in files if f.count]
         start = min((f.start_ns for f in counted), default=0)
         end = max((f.start_ns + f.duration_ns for f in counted), default=0)
-        info = {
+        return {
             "version": METADATA_VERSION,
             "storage_identifier": "mcap",
             "duration": {"nanoseconds": end - start},
@@ -404,11 +438,13 @@ class BagWriter:
             "compression_mode": "",
             "relative_file_paths": [f.path for f in files],
             "files": [f.to_dict() for f in files],
-            "custom_data": {},
-            "ros_distro": "jazzy",
+            "custom_data": dict(self._custom_data),
+            "ros_distro": ROS_DISTRO,
         }
+
+    def _write_metadata_yaml(self) -> None:
+        info = self._bag_metadata(self._closed_files)
         text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
         temporary = self.bag_dir / "metadata.yaml.tmp"
         temporary.write_text(text, encoding="utf-8")
         temporary.replace(self.bag_dir / "metadata.yaml")
-

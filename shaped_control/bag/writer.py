@@ -28,6 +28,7 @@ from mcap.writer import CompressionType, Writer
 from shaped_control import __version__
 from shaped_control.bag import schemas
 from shaped_control.core.errors import BagError, require_choice, require_non_negative
+from shaped_control.wire import NS_PER_S
 
 __all__ = [
     "ROSBAG2_RECORD",
@@ -81,7 +82,7 @@ class OfferedQos:
         out: dict[str, object] = {}
         for key, value in asdict(self).items():
             if key.endswith("_ns"):
-                sec, nsec = divmod(int(value), 1_000_000_000)
+                sec, nsec = divmod(int(value), NS_PER_S)
                 out[key[:-3]] = {"sec": sec, "nsec": nsec}
             else:
                 out[key] = value
@@ -94,7 +95,7 @@ class OfferedQos:
         for key, default in asdict(cls()).items():
             raw = data.get(key.removesuffix("_ns"), default)
             if isinstance(raw, Mapping):
-                raw = int(raw["sec"]) * 1_000_000_000 + int(raw["nsec"])
+                raw = int(raw["sec"]) * NS_PER_S + int(raw["nsec"])
             values[key] = str(raw).lower() if isinstance(default, str) else type(default)(raw)
         return cls(**values)  # type: ignore[arg-type]
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from shaped_control import __version__, wire
@@ -148,11 +148,6 @@ class Graph:
         self._scenario: tuple[tuple[NodeValues, ...], Scenario] | None = None
         self._started_wall = 0.0
         self._ended_wall = 0.0
-
-    @property
-    def executor(self) -> Executor:
-        """The executor every node of the graph spins on (add a node to it to join in)."""
-        return self.process.executor
 
     @property
     def loop_nodes(self) -> tuple[Node, ...]:

@@ -46,7 +46,7 @@ from shaped_control.core.errors import (
     require_positive,
 )
 from shaped_control.core.parameters import NODES, node_parameters
-from shaped_control.nodes.params import refuse_undeclared
+from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
 from shaped_control.nodes.spin import RosProcess, run_executable
 from shaped_control.nodes.usage import Topic, Usage, graph_parameter_names
 
@@ -431,7 +431,15 @@ def main(argv: list[str] | None = None) -> int:
 
     def record(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
         shared = arguments.wildcard_names() & graph_parameter_names()
-        process.add(Recorder(context=process.context, shared=shared, collect_run_info=True))
+        given = values_as_overrides(arguments.node_values("recorder"))
+        process.add(
+            Recorder(
+                context=process.context,
+                parameter_overrides=given,
+                shared=shared,
+                collect_run_info=True,
+            )
+        )
         process.spin()
         return 0
 

@@ -81,8 +81,7 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator(capfd):
     expected = offline(None, values)
     with Graph(values=values) as graph:
         injector = Injector(graph)
-        graph.executor.add_node(injector)
-        graph.nodes.append(injector)
+        graph.process.add(injector)
         result = graph.run(wall_timeout_s=50.0)
         injector.statuses.clear()
         controller_drops = graph.controller.drops.by_reason()

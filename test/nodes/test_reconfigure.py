@@ -43,8 +43,7 @@ class Tuner:
     def __init__(self, graph: Graph) -> None:
         self.graph = graph
         self.node = Node("tuner", context=graph.context)
-        graph.executor.add_node(self.node)
-        graph.nodes.append(self.node)
+        graph.process.add(self.node)
 
     def set(self, node: str, **values: object) -> list[tuple[bool, str]]:
         client = self.node.create_client(SetParameters, f"/{node}/set_parameters")

@@ -1,6 +1,6 @@
 # shellcheck shell=bash
 # Sourced by run.sh and test.sh: make the project-local venv (first use, or when
-# requirements.lock changed) and set the ROS 2 environment for this repository.
+# requirements.lock or setup.py changed) and set the ROS 2 environment for this repository.
 set -euo pipefail
 
 SC_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -23,7 +23,8 @@ sc_find_python() {
 
 sc_bootstrap() {
     local stamp="$SC_VENV/.lock.sha256" want
-    want="$(sha256sum "$SC_LOCK" | cut -d' ' -f1)"
+    # the lock and setup.py (its entry points make the executables) decide when to rebuild
+    want="$(cat "$SC_LOCK" "$SC_ROOT/setup.py" | sha256sum | cut -d' ' -f1)"
     if [ -x "$SC_VENV/bin/python" ] && [ "$(cat "$stamp" 2>/dev/null)" = "$want" ]; then
         return 0
     fi

@@ -140,6 +140,15 @@ def section_values(sections: Mapping[str, Any], section: str) -> dict[str, Any]:
     return dict(inner) if isinstance(inner, Mapping) else {}
 
 
+def given_to(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
+    """The values a merged mapping gives the node named ``node``: ``/**``, then its own."""
+    return {
+        **section_values(sections, WILDCARD),
+        **section_values(sections, node),
+        **section_values(sections, f"/{node}"),
+    }
+
+
 # -- scenario files -----------------------------------------------------------------------
 
 
@@ -296,13 +305,8 @@ class RosArguments:
         return names
 
     def node_values(self, node: str) -> dict[str, Any]:
-        """The values given to the node named ``node``: ``/**`` first, then its own section."""
-        sections = self.sections
-        return {
-            **section_values(sections, WILDCARD),
-            **section_values(sections, node),
-            **section_values(sections, f"/{node}"),
-        }
+        """The values given to the node named ``node`` (see ``given_to``)."""
+        return given_to(self.sections, node)
 
 
 # -- the resolved run ---------------------------------------------------------------------
@@ -320,9 +324,9 @@ class RunConfig:
         """The run as the core sees it (ends, limits, time model)."""
         return Scenario.from_values(self.values)
 
-    def section(self, name: str) -> dict[str, Any]:
-        """The values of one section as given (e.g. the recorder's, which the table lacks)."""
-        return section_values(self.sections, name)
+    def node_values(self, node: str) -> dict[str, Any]:
+        """The values given to a node the table lacks (the recorder), see ``given_to``."""
+        return given_to(self.sections, node)
 
 
 def resolve_run(

@@ -16,19 +16,19 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from shaped_control import wire
+from shaped_control import __version__, wire
 from shaped_control.bag.cdr import StampedJoints, decode_joint_state, decode_joint_trajectory_point
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.core.errors import BagError, ShapedControlError, require_positive
 from shaped_control.core.metrics import RunSignals
-from shaped_control.core.parameters import NODES, TimeModel
-from shaped_control.core.scenario import Scenario
+from shaped_control.core.parameters import TimeModel
+from shaped_control.core.scenario import Scenario, missing_nodes
 
 #: The topics the analysis needs and how to decode them.
 _TOPICS: dict[str, Callable[[bytes], StampedJoints]] = {
@@ -72,6 +72,18 @@ class RecordedRun:
         return end is not None and float(self.signals.t_s[-1]) < end - 1e-9
 
 
+def run_info_record(params: Mapping[str, Mapping[str, object]], **extra: str) -> dict[str, str]:
+    """The run-information record of every loop node's values, as ``run_info`` reads it.
+
+    ``extra``: more string entries (who collected it, what is missing).
+    """
+    return {
+        wire.RUN_INFO_PARAMS: json.dumps({node: dict(values) for node, values in params.items()}),
+        "package_version": __version__,
+        **extra,
+    }
+
+
 def run_info(reader: BagReader) -> dict[str, object]:
     """The run information stored in the bag ({} if there is none); JSON values decoded."""
     record = reader.metadata().get(wire.RUN_INFO, {})
@@ -99,7 +111,7 @@ def scenario_from(info: dict[str, object], path: str | Path) -> tuple[Scenario |
             f"bag {path}: its {wire.RUN_INFO} run information has no parameter values "
             f"({wire.RUN_INFO_PARAMS!r} is {params!r})"
         )
-    missing = [node for node in NODES if not isinstance(params.get(node), dict)]
+    missing = missing_nodes(params)
     if missing:
         return None, "the run information lacks the values of " + ", ".join(missing)
     try:

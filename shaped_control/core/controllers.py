@@ -211,13 +211,12 @@ class PIDController:
 
     def __init__(self, gains: PIDGains | Sequence[PIDGains], dt_s: float) -> None:
         self.dt_s = require_positive("dt_s", dt_s, "the PID controller")
-        self.batch: int | None = _batch(gains, PIDGains, "the PID controller")[1]
-        self._set(gains)
+        first, self.batch = _batch(gains, PIDGains, "the PID controller")
+        self._set(gains, first)
         self.reset()
 
-    def _set(self, gains: PIDGains | Sequence[PIDGains]) -> None:
+    def _set(self, gains: PIDGains | Sequence[PIDGains], first: PIDGains) -> None:
         """Keep ``gains`` and the numbers ``step`` reads (arrays (B,) for a batch)."""
-        first = _same_batch(gains, PIDGains, "the PID controller", self.batch)
         self.gains = gains
         self._derivative_on = first.derivative_on
         self._kp, self._ki, self._kd, self._filter_s, limit, self._umax_n = _numbers(
@@ -236,7 +235,7 @@ class PIDController:
     def update(self, gains: PIDGains | Sequence[PIDGains]) -> None:
         """Change gains at runtime, keeping the integral force continuous."""
         old_ki = self._ki
-        self._set(gains)
+        self._set(gains, _same_batch(gains, PIDGains, "the PID controller", self.batch))
         new_ki = np.asarray(self._ki, dtype=float)
         ratio = np.divide(old_ki, new_ki, out=np.ones(new_ki.shape), where=new_ki > 0.0)
         self._integral = self._integral * ratio
@@ -292,13 +291,12 @@ class SMCController:
 
     def __init__(self, params: SMCParams | Sequence[SMCParams], dt_s: float) -> None:
         self.dt_s = require_positive("dt_s", dt_s, "the sliding-mode controller")
-        self.batch: int | None = _batch(params, SMCParams, "the sliding-mode controller")[1]
-        self._set(params)
+        first, self.batch = _batch(params, SMCParams, "the sliding-mode controller")
+        self._set(params, first)
         self.reset()
 
-    def _set(self, params: SMCParams | Sequence[SMCParams]) -> None:
+    def _set(self, params: SMCParams | Sequence[SMCParams], first: SMCParams) -> None:
         """Keep ``params`` and the numbers ``step`` reads (arrays (B,) for a batch)."""
-        first = _same_batch(params, SMCParams, "the sliding-mode controller", self.batch)
         self.params = params
         self._first = first  # the switching and the bounds: one for the whole batch
         self._lambda, self._eta, self._boundary_layer, self._umax_n = _numbers(
@@ -312,7 +310,7 @@ class SMCController:
 
     def update(self, params: SMCParams | Sequence[SMCParams]) -> None:
         """Change parameters at runtime (the law is static: nothing to carry over)."""
-        self._set(params)
+        self._set(params, _same_batch(params, SMCParams, "the sliding-mode controller", self.batch))
 
     def reset(self) -> None:
         """Nothing is integrated; only the saturation flag is cleared."""

@@ -81,6 +81,11 @@ def run_complete(
     return timed_out or bool(np.all(is_settled(state)))
 
 
+def missing_nodes(values: Mapping[str, object]) -> list[str]:
+    """The loop nodes whose values ``values`` (``{node: {name: value}}``) does not hold."""
+    return [node for node in NODES if not isinstance(values.get(node), Mapping)]
+
+
 def _from_values(kind: type[T], values: NodeValues) -> T:
     """Build the dataclass ``kind`` from the parameters that carry its field names."""
     return kind(**{field.name: values[field.name] for field in fields(kind)})
@@ -181,7 +186,7 @@ class Scenario:
         Each value is checked by the parameter table again, so stored values of the wrong
         type or range are refused with the node and parameter named.
         """
-        missing = [node for node in NODES if node not in values]
+        missing = missing_nodes(values)
         if missing:
             raise ConfigError(
                 "the values lack the node(s) " + ", ".join(missing)

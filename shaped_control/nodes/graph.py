@@ -12,7 +12,6 @@ From Python: ``run_graph("config/pid_zv.yaml")`` returns the recorded x1, x2 and
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -26,7 +25,8 @@ import numpy as np
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from shaped_control import __version__, wire
+from shaped_control import wire
+from shaped_control.bag.analysis import run_info_record
 from shaped_control.config import RosArguments, resolve_ros_arguments, split_ros_args
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import RunSignals
@@ -163,7 +163,7 @@ class Graph:
     def _add_recorder(self, parameters: Mapping[str, Any]) -> Node:
         from shaped_control.nodes.recorder import Recorder
 
-        given = {**self.config.section("recorder"), **parameters}
+        given = {**self.config.node_values("recorder"), **parameters}
         return self.process.add(
             Recorder(
                 context=self.context,
@@ -188,8 +188,7 @@ class Graph:
     def run_info(self) -> dict[str, str]:
         """What a bag of this run needs besides its topics: every node's values (JSON)."""
         nodes = zip(NODES, self.loop_nodes, strict=True)
-        params = {role: dict(node.parameters.values) for role, node in nodes}
-        return {wire.RUN_INFO_PARAMS: json.dumps(params), "package_version": __version__}
+        return run_info_record({role: node.parameters.values for role, node in nodes})
 
     @property
     def lockstep(self) -> bool:

@@ -34,6 +34,7 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from shaped_control import __version__, wire
 from shaped_control.bag import schemas
+from shaped_control.bag.analysis import run_info_record
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.bag.qos import subscription_qos
 from shaped_control.bag.writer import BagWriter, OfferedQos
@@ -308,12 +309,9 @@ class Recorder(Node):
     def run_info(self) -> dict[str, str]:
         """The loop nodes' parameters collected so far, in the composed graph's format."""
         params = {query.node: query.values for query in self._queries if query.values is not None}
-        return {
-            wire.RUN_INFO_PARAMS: json.dumps(params),
-            "package_version": __version__,
-            "source": "recorder",
-            "missing_nodes": json.dumps(self.missing_nodes),
-        }
+        return run_info_record(
+            params, source="recorder", missing_nodes=json.dumps(self.missing_nodes)
+        )
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that has a publisher and is not recorded yet."""

@@ -192,6 +192,19 @@ def _is_numeric(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
+#: No position (m), velocity (m/s) or acceleration (m/s^2) of a sane input is this large.
+#: Beyond it an input is a fault: products with gains could overflow and poison the state.
+SIGNAL_LIMIT = 1e6
+
+
+def _sane(*signals: np.ndarray) -> np.ndarray:
+    """Where every signal is finite and within +-SIGNAL_LIMIT (a bool array, or a bool)."""
+    sane = np.ones(np.shape(signals[0]), dtype=bool)
+    for signal in signals:
+        sane &= np.isfinite(signal) & (np.abs(signal) <= SIGNAL_LIMIT)
+    return sane
+
+
 def _limit(command: np.ndarray, umax_n: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Clip to +-umax and replace non-finite commands by zero; also say where it clipped."""
     finite = np.where(np.isfinite(command), command, 0.0)
@@ -201,6 +214,10 @@ def _limit(command: np.ndarray, umax_n: float | np.ndarray) -> tuple[np.ndarray,
 
 class PIDController:
     """Discrete PID with derivative options, integral clamp and anti-windup.
+
+    Guarded: an input that is not finite or beyond +-SIGNAL_LIMIT gives zero effort and
+    leaves the integral and the derivative filter as they were, so no single bad sample
+    can poison the state; the next sane sample is controlled as if it had not come.
 
     The integral accumulates e dt (backward rectangle) over the dt of each step, as
     control_toolbox's ``compute_command(error, dt)``: a step that comes late integrates
@@ -258,24 +275,30 @@ class PIDController:
         """
         dt = self.dt_s if dt_s is None else dt_s
         kp, ki, kd = self._kp, self._ki, self._kd
-        error = reference[..., 0] - measured[..., 0]
+        sane = _sane(reference[..., 0], reference[..., 1], measured[..., 0], measured[..., 1])
+        error = np.where(sane, reference[..., 0] - measured[..., 0], 0.0)
         if self._derivative_on is DerivativeOn.ERROR:
             rate = reference[..., 1] - measured[..., 1]
         else:
             rate = -measured[..., 1]
+        rate = np.where(sane, rate, 0.0)
         if self._started:
             alpha = dt / (self._filter_s + dt)
-            self._derivative = self._derivative + alpha * (rate - self._derivative)
+            derivative = self._derivative + alpha * (rate - self._derivative)
         else:
-            self._derivative = rate
-        self._started = True
+            derivative = rate
         bound = self._integral_bound
         integral = np.clip(self._integral + error * dt, -bound, bound)
-        trial = kp * error + ki * integral + kd * self._derivative
+        trial = kp * error + ki * integral + kd * derivative
         winding = (np.abs(trial) > self._umax_n) & (np.sign(trial) == np.sign(error))
-        self._integral = np.where(winding, self._integral, integral)
+        integral = np.where(winding, self._integral, integral)
+        # an insane input (or a state it would make non-finite) leaves the state as it was
+        keep = sane & np.isfinite(derivative) & np.isfinite(integral)
+        self._derivative = np.where(keep, derivative, self._derivative)
+        self._integral = np.where(keep, integral, self._integral)
+        self._started = self._started or bool(np.any(keep))
         command = kp * error + ki * self._integral + kd * self._derivative
-        effort, self.saturated = _limit(command, self._umax_n)
+        effort, self.saturated = _limit(np.where(keep, command, 0.0), self._umax_n)
         return effort
 
 
@@ -286,7 +309,7 @@ class SMCController:
     K = F + eta (12); u_bar = k1_bar x1 + b1_bar x1' + m1_bar xd'' - m1_bar lambda x~' (14);
     F = |dk1| |x1| + |db1| |x1'| + |dm1| |xd''| + |dm1| lambda |x~'| (15), where the
     deviations are the half-widths of the Table II ranges and the barred values their
-    midpoints.
+    midpoints. An input that is not finite or beyond +-SIGNAL_LIMIT gives zero effort.
     """
 
     def __init__(self, params: SMCParams | Sequence[SMCParams], dt_s: float) -> None:
@@ -345,7 +368,9 @@ class SMCController:
             switch = np.clip(surface / self._boundary_layer, -1.0, 1.0)
         else:
             switch = np.sign(surface)
-        effort, self.saturated = _limit(nominal - (bound + self._eta) * switch, self._umax_n)
+        command = nominal - (bound + self._eta) * switch
+        sane = _sane(x1, v1, reference[..., 0], reference[..., 1], xd_acc)
+        effort, self.saturated = _limit(np.where(sane, command, 0.0), self._umax_n)
         return effort
 
 
@@ -362,6 +387,7 @@ def make_controller(
 
 
 __all__ = [
+    "SIGNAL_LIMIT",
     "Bounds",
     "Controller",
     "ControllerConfig",

@@ -3,10 +3,14 @@
 It never sees mass 2: only the measured state of m1. Lockstep: when the shaped reference
 and the measured state of the same t_k have both arrived, it steps once and publishes
 the effort stamped t_k; a re-sent state (same stamp) is answered with the same effort.
+States are judged by the step gate (core/freshness): only the next step of the grid or a
+repeat is taken; a reference is kept only for the current or the next step.
 Realtime: a wall-clock timer at the control period steps on the latest values over the
 time that really passed since the last step, and commands zero effort while the state or
-the reference is older than ``timeout_s``.
-Non-finite, mis-named, malformed and stale messages are dropped and counted.
+the reference is not fresh: older than ``timeout_s`` or more than one control period
+ahead of the node's clock. A jump of the node's clock resets the inputs and the state.
+Non-finite, out-of-range, mis-named, malformed, stale, early and off-step messages are
+dropped and counted per topic and reason.
 """
 
 from __future__ import annotations
@@ -19,17 +23,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.controllers import make_controller
+from shaped_control.core.freshness import StepGate, Verdict, Window
 from shaped_control.core.parameters import NodeValues, TimeModel
-from shaped_control.core.scenario import build_controller
+from shaped_control.core.scenario import build_controller, period_ns
 from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.params import NodeParameters
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
@@ -40,6 +45,8 @@ from shaped_control.nodes.usage import node_usage, topic
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall-clock period (s) of the log line that says which inputs have not come yet.
 WAITING_LOG_PERIOD_S = 5.0
+#: Lockstep: references kept while their state has not come (the current and next step).
+PENDING_REFERENCES = 4
 
 
 @dataclass
@@ -72,6 +79,8 @@ class ControllerNode(Node):
         self._reference = _Input()
         self._measured = _Input()
         self._answered_ns = -1
+        self._references: dict[int, np.ndarray] = {}  # lockstep: t_k -> reference
+        self._gate = StepGate(period_ns(values["control_period_s"]))
         self._stepped_ns = -1  # realtime: node time of the last control step (-1: none)
         self._effort_n = 0.0
         self.steps = 0
@@ -96,6 +105,13 @@ class ControllerNode(Node):
             self.set_parameters([Parameter("use_sim_time", value=True)])
         else:
             self.create_timer(values["control_period_s"], self._on_timer)
+            self._jump_handle = self.get_clock().create_jump_callback(
+                JumpThreshold(
+                    min_forward=Duration(nanoseconds=self.timeout_ns),
+                    min_backward=Duration(nanoseconds=-1),
+                ),
+                post_callback=self._on_clock_jump,
+            )
         self.create_timer(
             DIAGNOSTICS_PERIOD_S,
             self.publish_diagnostics,
@@ -113,58 +129,110 @@ class ControllerNode(Node):
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         sample = messages.read_reference(msg)
-        if self._accept(messages.REFERENCE_SHAPED, self._reference, sample, msg.header.stamp):
+        if isinstance(sample, messages.Rejected):
+            self.drops.drop(messages.REFERENCE_SHAPED, sample)
+            return
+        stamp = messages.stamp_ns(msg.header.stamp)
+        if self._lockstep:
+            self._pend_reference(stamp, sample)
             self._step_if_complete()
+        else:
+            self._accept_latest(messages.REFERENCE_SHAPED, self._reference, sample, stamp)
 
     def _on_measured(self, msg: JointState) -> None:
         sample = messages.read_measured(msg)
-        stamp = messages.stamp_ns(msg.header.stamp)
-        resent = self._lockstep and stamp == self._answered_ns
-        if resent and not isinstance(sample, messages.Rejected):
-            self._publish_effort(stamp)  # the plant re-sent the state: answer it again
-            return
-        if self._accept(messages.MEASURED, self._measured, sample, msg.header.stamp):
-            self._step_if_complete()
-
-    def _accept(
-        self,
-        topic: str,
-        target: _Input,
-        sample: np.ndarray | messages.Rejected,
-        stamp: Time,
-    ) -> bool:
-        """Store a valid, newer sample in ``target``; count and drop anything else."""
-        time_ns = messages.stamp_ns(stamp)
         if isinstance(sample, messages.Rejected):
-            self.drops.drop(topic, sample)
-            return False
-        if time_ns == target.stamp_ns and self._lockstep:
-            return False  # a re-sent sample: already used
-        stale = time_ns <= target.stamp_ns or (
-            not self._lockstep and self._age_ns(time_ns) > self.timeout_ns
-        )
-        if stale:
-            self.drops.drop(topic, messages.Rejected.STALE)
-            return False
-        target.sample, target.stamp_ns = sample, time_ns
-        return True
+            self.drops.drop(messages.MEASURED, sample)
+            return
+        stamp = messages.stamp_ns(msg.header.stamp)
+        if not self._lockstep:
+            self._accept_latest(messages.MEASURED, self._measured, sample, stamp)
+            return
+        verdict = self._gate.judge(stamp)
+        if verdict is Verdict.REPEAT:
+            if stamp == self._answered_ns:
+                self._publish_effort(stamp)  # the plant re-sent the state: answer it again
+            return
+        if not verdict.accepted:
+            self.drops.drop(messages.MEASURED, messages.Rejected.of(verdict))
+            return
+        if verdict is Verdict.RESYNC:
+            self._resynchronise(stamp)
+        self._measured.sample, self._measured.stamp_ns = sample, stamp
+        self._step_if_complete()
 
-    def _age_ns(self, stamp_ns: int) -> int:
-        return self.get_clock().now().nanoseconds - stamp_ns
+    def _accept_latest(self, topic: str, target: _Input, sample: np.ndarray, stamp: int) -> None:
+        """Realtime: keep ``sample`` if the window admits it over the one kept."""
+        kept = target.stamp_ns if target.sample is not None else None
+        verdict = self._window_rule().admit(stamp, kept, self.get_clock().now().nanoseconds)
+        if verdict is Verdict.FRESH:
+            target.sample, target.stamp_ns = sample, stamp
+        else:
+            self.drops.drop(topic, messages.Rejected.of(verdict))
+
+    def _window_rule(self) -> Window:
+        """Realtime freshness: at most timeout_s old, at most one control period ahead."""
+        return Window(self.timeout_ns, period_ns(self.controller.dt_s))
+
+    def _pend_reference(self, stamp: int, sample: np.ndarray) -> None:
+        """Lockstep: keep a reference of the current or the next step until its state comes."""
+        current = self._gate.current_ns
+        if stamp % self._gate.period_ns:
+            reason = messages.Rejected.OFF_STEP
+        elif stamp == self._answered_ns:
+            return  # the shaper answered a re-sent step: already used
+        elif stamp < self._answered_ns:
+            reason = messages.Rejected.STALE
+        elif current is not None and stamp > current + self._gate.period_ns:
+            reason = messages.Rejected.AHEAD
+        else:
+            self._references[stamp] = sample
+            while len(self._references) > PENDING_REFERENCES:
+                del self._references[min(self._references)]
+            return
+        self.drops.drop(messages.REFERENCE_SHAPED, reason)
+
+    def _resynchronise(self, stamp: int) -> None:
+        """Lockstep: the plant's time moved (a restart, a lost step): start afresh there."""
+        self.get_logger().warn(
+            f"lockstep: the state's time moved to t={stamp / messages.NS_PER_S:.6f} s, away "
+            "from the current step: controller state reset, following the new time"
+        )
+        self.controller.reset()
+        self._answered_ns = -1
+        self._references = {t: r for t, r in self._references.items() if t >= stamp}
 
     def _step_if_complete(self) -> None:
-        """Lockstep: step once both inputs of the next t_k are in."""
+        """Lockstep: step once the state and the reference of the same t_k are in."""
         stamp = self._measured.stamp_ns
-        if self._lockstep and stamp == self._reference.stamp_ns and stamp > self._answered_ns:
-            self._control()
-            self._answered_ns = stamp
-            self._publish_effort(stamp)
+        reference = self._references.get(stamp)
+        if reference is None or self._measured.sample is None or stamp <= self._answered_ns:
+            return
+        self._reference.sample, self._reference.stamp_ns = reference, stamp
+        self._control()
+        self._answered_ns = stamp
+        self._references = {t: r for t, r in self._references.items() if t > stamp}
+        self._publish_effort(stamp)
+
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        """Realtime: a jump of the node's clock (sim time) voids the inputs and the state."""
+        delta_s = jump.delta.nanoseconds / messages.NS_PER_S
+        self.get_logger().warn(
+            f"the clock jumped by {delta_s:+.6f} s: inputs and controller state reset "
+            "(zero effort until fresh inputs come)"
+        )
+        self._reference, self._measured = _Input(), _Input()
+        self._stepped_ns = -1
+        self.controller.reset()
 
     def _on_timer(self) -> None:
         """Realtime: step on the latest inputs, or command zero if one is too old."""
         now_ns = self.get_clock().now().nanoseconds
-        inputs = (self._reference, self._measured)
-        fresh = all(i.sample is not None and now_ns - i.stamp_ns <= self.timeout_ns for i in inputs)
+        window = self._window_rule()
+        fresh = all(
+            i.sample is not None and window.judge(i.stamp_ns, now_ns) is Verdict.FRESH
+            for i in (self._reference, self._measured)
+        )
         if fresh:
             self._set_timed_out(False)
             self._control(self._step_dt_s(now_ns))
@@ -267,6 +335,7 @@ class ControllerNode(Node):
             "tracking_error_rms_m": rms_error,
             "zero_effort_steps": self.zero_effort_steps,
             **drops,
+            **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),
         }
         status = diagnostics.status(self.get_name(), level, message, values)

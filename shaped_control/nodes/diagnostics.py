@@ -45,6 +45,13 @@ class DropCounter:
             totals[f"dropped_{reason.value}"] += count
         return totals
 
+    def by_topic(self) -> dict[str, int]:
+        """Drops per topic and reason, as ``dropped_<reason> <topic>`` (only those seen)."""
+        return {
+            f"dropped_{reason.value} {topic}": count
+            for (topic, reason), count in sorted(self.counts.items(), key=lambda i: str(i[0]))
+        }
+
 
 class RateMeter:
     """Cycles per wall-clock second since the last reading."""

@@ -4,8 +4,8 @@ Every message is stamped with the time of the sample it describes, in SI units, 
 joint names ``m1`` (measured, actuated) and ``m2`` (the unobservable mass). Writers keep
 one preallocated message each and overwrite its fields in place (``publish`` serialises
 at once, so reuse is safe): building messages is a visible part of a lockstep cycle.
-Readers check names, lengths and finiteness and return a :class:`Rejected` reason instead
-of a sample when a message must be dropped.
+Readers check names, lengths, finiteness and range (``SIGNAL_LIMIT``) and return a
+:class:`Rejected` reason instead of a sample when a message must be dropped.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from shaped_control.core.controllers import SIGNAL_LIMIT
+from shaped_control.core.freshness import Verdict
 from shaped_control.wire import (
     CLOCK,
     DIAGNOSTICS,
@@ -53,9 +55,17 @@ class Rejected(enum.Enum):
     """Why an incoming message was dropped (each reason is counted in diagnostics)."""
 
     NON_FINITE = "non_finite"
+    OUT_OF_RANGE = "out_of_range"  # finite but beyond SIGNAL_LIMIT: a fault, not a state
     MISNAMED = "misnamed"
     MALFORMED = "malformed"
-    STALE = "stale"
+    STALE = "stale"  # older than the freshness rule allows (or behind the current step)
+    AHEAD = "ahead"  # stamped further ahead than the freshness rule allows
+    OFF_STEP = "off_step"  # lockstep: stamped off the step grid
+
+    @classmethod
+    def of(cls, verdict: Verdict) -> Rejected:
+        """The drop reason of a refusing freshness verdict (STALE, AHEAD or OFF_STEP)."""
+        return cls(verdict.value)
 
 
 def stamp_ns(stamp: Time) -> int:
@@ -68,8 +78,13 @@ def set_stamp(stamp: Time, time_ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(time_ns, NS_PER_S)
 
 
-def _finite(*values: float) -> bool:
-    return all(math.isfinite(value) for value in values)
+def _fault(*values: float) -> Rejected | None:
+    """NON_FINITE or OUT_OF_RANGE if a value is one, else None."""
+    if not all(math.isfinite(value) for value in values):
+        return Rejected.NON_FINITE
+    if any(abs(value) > SIGNAL_LIMIT for value in values):
+        return Rejected.OUT_OF_RANGE
+    return None
 
 
 class ClockWriter:
@@ -171,9 +186,8 @@ def read_reference(msg: JointTrajectory) -> np.ndarray | Rejected:
         point.velocities[0],
         point.accelerations[0],
     )
-    if not _finite(position, velocity, acceleration):
-        return Rejected.NON_FINITE
-    return np.array((position, velocity, acceleration))
+    fault = _fault(position, velocity, acceleration)
+    return fault or np.array((position, velocity, acceleration))
 
 
 def read_measured(msg: JointState) -> np.ndarray | Rejected:
@@ -183,9 +197,8 @@ def read_measured(msg: JointState) -> np.ndarray | Rejected:
     if len(msg.position) != 1 or len(msg.velocity) != 1:
         return Rejected.MALFORMED
     position, velocity = msg.position[0], msg.velocity[0]
-    if not _finite(position, velocity):
-        return Rejected.NON_FINITE
-    return np.array((position, velocity))
+    fault = _fault(position, velocity)
+    return fault or np.array((position, velocity))
 
 
 def read_effort(msg: JointState) -> float | Rejected:
@@ -195,6 +208,4 @@ def read_effort(msg: JointState) -> float | Rejected:
     if len(msg.effort) != 1:
         return Rejected.MALFORMED
     effort = msg.effort[0]
-    if not math.isfinite(effort):
-        return Rejected.NON_FINITE
-    return effort
+    return _fault(effort) or effort

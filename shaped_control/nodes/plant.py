@@ -6,9 +6,11 @@ stamped t_k, publishes the exact truth of both masses with that effort, and only
 integrates to t_k+1 (exact zero-order hold). If the effort has not come within
 ``step_timeout_s`` (wall time) it warns, re-sends the same state and keeps waiting.
 Realtime: a wall-clock timer at the control period applies the latest effort; an effort
-older than ``step_timeout_s`` counts as none (zero force).
-Efforts are clamped to +-umax_n (the plant's own actuator limit); non-finite, mis-named
-and stale ones are dropped and counted.
+stamped more than ``step_timeout_s`` before the node's clock, or more than one period
+after it, counts as none (zero force). A late tick integrates the periods that passed,
+up to ``step_timeout_s``; a longer gap is a clock jump, and is not integrated.
+Efforts are clamped to +-umax_n (the plant's own actuator limit); non-finite,
+out-of-range, mis-named, stale, early and off-step ones are dropped and counted.
 """
 
 from __future__ import annotations
@@ -22,12 +24,14 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
+from rclpy.clock import ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from shaped_control.core.freshness import Verdict, Window
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
 from shaped_control.core.scenario import (
@@ -93,6 +97,7 @@ class PlantNode(Node):
         self._waiting_since = 0.0  # wall time the current step's state went out first
         self._sent_wall = 0.0  # ... and last
         self._effort_n = 0.0
+        self._effort_ns = -1  # realtime: stamp of the effort held (-1: none)
         self._effort_wall = -math.inf
         self._rate = diagnostics.RateMeter()
         self._tick_ns: int | None = None  # realtime: time of the last tick
@@ -116,6 +121,13 @@ class PlantNode(Node):
             self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
         else:
             self.create_timer(values["control_period_s"], self._on_tick)
+            self._jump_handle = self.get_clock().create_jump_callback(
+                JumpThreshold(
+                    min_forward=Duration(seconds=values["step_timeout_s"]),
+                    min_backward=Duration(nanoseconds=-1),
+                ),
+                post_callback=self._on_clock_jump,
+            )
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
 
     @property
@@ -177,17 +189,43 @@ class PlantNode(Node):
         if isinstance(effort, messages.Rejected):
             self.drops.drop(messages.EFFORT, effort)
             return
+        stamp = messages.stamp_ns(msg.header.stamp)
         if not self._lockstep:
-            self._effort_n, self._effort_wall = effort, time.monotonic()
+            verdict = self._window_rule().judge(stamp, self.get_clock().now().nanoseconds)
+            if verdict is not Verdict.FRESH:
+                self.drops.drop(messages.EFFORT, messages.Rejected.of(verdict))
+            elif stamp >= self._effort_ns:
+                self._effort_n, self._effort_ns = effort, stamp
+                self._effort_wall = time.monotonic()
             return
         if self.done:
             return  # the run is over: an answer still in flight is no fault
-        if not self.started or messages.stamp_ns(msg.header.stamp) != self.time_ns:
-            self.drops.drop(messages.EFFORT, messages.Rejected.STALE)
+        if not self.started or stamp != self.time_ns:
+            self.drops.drop(messages.EFFORT, messages.Rejected.of(self._step_verdict(stamp)))
             return
         self._advance(self.time_ns, effort)
         if not self.done:
             self._publish_state()
+
+    def _step_verdict(self, stamp: int) -> Verdict:
+        """Lockstep: why an effort not stamped with the current step is refused."""
+        if stamp % self.period_ns:
+            return Verdict.OFF_STEP
+        return Verdict.AHEAD if stamp > self.time_ns else Verdict.STALE
+
+    def _window_rule(self) -> Window:
+        """Realtime freshness of an effort: at most step_timeout_s old, one period ahead."""
+        max_age_ns = round(self.parameters.values["step_timeout_s"] * messages.NS_PER_S)
+        return Window(max_age_ns, self.period_ns)
+
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        """Realtime: after a jump of the node's clock no effort is fresh; say so."""
+        self._effort_n, self._effort_ns, self._effort_wall = 0.0, -1, -math.inf
+        self._tick_ns = None  # the physics does not integrate the jump
+        self.get_logger().warn(
+            f"the clock jumped by {jump.delta.nanoseconds / messages.NS_PER_S:+.6f} s: "
+            "effort voided (zero force until a fresh one comes), no time integrated"
+        )
 
     def _advance(self, time_ns: int, effort_n: float, periods: int = 1) -> None:
         """Apply ``effort_n`` (clamped) from ``time_ns`` for ``periods`` control periods."""
@@ -238,8 +276,11 @@ class PlantNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         elapsed = now_ns - self._tick_ns if self._tick_ns is not None else self.period_ns
         self._tick_ns = now_ns
+        window = self._window_rule()
+        if elapsed > window.max_age_ns:  # a clock jump (or a stall beyond the watchdog)
+            elapsed = self.period_ns
         periods = max(1, round(elapsed / self.period_ns))
-        fresh = time.monotonic() - self._effort_wall <= self.parameters.values["step_timeout_s"]
+        fresh = self._effort_ns >= 0 and window.judge(self._effort_ns, now_ns) is Verdict.FRESH
         effort = self._effort_n if fresh else 0.0
         self.step_timeouts += not fresh and self.step_index > 0
         measured = self.sensor.measure(self.state)
@@ -279,6 +320,7 @@ class PlantNode(Node):
             "clamped_steps": self.clamped_steps,
             "step_timeouts": self.step_timeouts,
             **drops,
+            **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),
         }
         status = diagnostics.status(self.get_name(), level, message, values)

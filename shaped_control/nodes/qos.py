@@ -1,7 +1,8 @@
 """QoS profiles of the graph's topics.
 
 The lockstep chain must not lose a sample, so every data topic is reliable with room for
-a burst (depth 100). Volatile durability: a late joiner starts from the next sample.
+a burst (depth 100). Volatile durability: a late joiner starts from the next sample,
+except on /reference/raw, which keeps a history for a restarted shaper.
 """
 
 from __future__ import annotations
@@ -14,6 +15,19 @@ CHAIN_QOS = QoSProfile(
     depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Raw reference samples the trajectory keeps for a late joiner (10 s at 1 kHz): a shaper
+#: restarted mid-run rebuilds its history from them, so its output does not jump.
+RAW_HISTORY_DEPTH = 10_000
+
+#: /reference/raw: as CHAIN_QOS, but transient-local with the last RAW_HISTORY_DEPTH
+#: samples (a volatile subscriber matches it too, and gets no history).
+RAW_HISTORY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=RAW_HISTORY_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 #: /diagnostics, as diagnostic_aggregator and rqt_robot_monitor expect it.

@@ -4,7 +4,14 @@ One shaped sample per raw sample, with the raw sample's stamp. A runtime change 
 shaper (type, wn_rad_s, zeta, tolerance, order) goes through ``StreamingShaper.retarget``,
 which keeps the shaped reference free of jumps. In lockstep a repeated stamp (the plant
 re-sending a step) is answered with the same shaped sample, so the shaper never steps
-twice for one t_k.
+twice for one t_k; the step gate (core/freshness) refuses any other stamp but the next
+step. Realtime: a raw sample is taken while fresh on the node's clock (at most
+``REALTIME_MAX_AGE_S`` old, one control period ahead) and newer than the last.
+
+A restarted shaper resumes without a jump: the trajectory keeps its last
+``RAW_HISTORY_DEPTH`` samples for late joiners (transient-local), and the shaper, which
+subscribes once it has discovered the publishers (with their durability), rebuilds its
+history from them before it answers the current step.
 """
 
 from __future__ import annotations
@@ -14,19 +21,31 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.discrete import StreamingShaper
+from shaped_control.core.freshness import StepGate, Verdict, Window
 from shaped_control.core.parameters import NodeValues, TimeModel
-from shaped_control.core.scenario import build_discrete_shaper
-from shaped_control.nodes import messages
+from shaped_control.core.scenario import build_discrete_shaper, period_ns
+from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.diagnostics import DropCounter
 from shaped_control.nodes.params import NodeParameters
-from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS, RAW_HISTORY_QOS
 from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
+
+#: Realtime: a raw sample older than this on the node's clock is stale (s).
+REALTIME_MAX_AGE_S = 1.0
+#: Wall-clock period of the diagnostics (s).
+DIAGNOSTICS_PERIOD_S = 1.0
+#: Wall-clock period (s) at which the shaper looks for the raw reference's publishers.
+DISCOVERY_PERIOD_S = 0.02
 
 
 class ShaperNode(Node):
@@ -48,15 +67,38 @@ class ShaperNode(Node):
         self.history: list[tuple[int, float, float]] | None = [] if record_history else None
         self.drops = DropCounter(self.get_logger())
         self._last_ns = -1
+        self.steps = 0
         self._last_sample = np.zeros(3)
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         if self._lockstep:
             self.set_parameters([Parameter("use_sim_time", value=True)])
+        self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
+        self._window = Window(
+            round(REALTIME_MAX_AGE_S * messages.NS_PER_S), self._gate.period_ns
+        )
         self._writer = messages.ReferenceWriter()
         self._publisher = self.create_publisher(
             JointTrajectory, messages.REFERENCE_SHAPED, CHAIN_QOS
         )
-        self.create_subscription(JointTrajectory, messages.REFERENCE_RAW, self._on_raw, CHAIN_QOS)
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
+        )
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self._discovery = self.create_timer(DISCOVERY_PERIOD_S, self._subscribe, clock=steady)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+
+    def _subscribe(self) -> None:
+        """Subscribe to the raw reference once a publisher is known, with its durability."""
+        offered = self.get_publishers_info_by_topic(messages.REFERENCE_RAW)
+        if not offered:
+            return
+        latched = all(
+            info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for info in offered
+        )
+        qos = RAW_HISTORY_QOS if latched else CHAIN_QOS
+        self.create_subscription(JointTrajectory, messages.REFERENCE_RAW, self._on_raw, qos)
+        self._discovery.cancel()
+        self.destroy_timer(self._discovery)
 
     @property
     def duration_s(self) -> float:
@@ -74,24 +116,62 @@ class ShaperNode(Node):
             self.drops.drop(messages.REFERENCE_RAW, sample)
             return
         time_ns = messages.stamp_ns(msg.header.stamp)
-        if time_ns == self._last_ns and self._lockstep:
-            shaped = self._last_sample  # a re-sent step: answer it again, do not step
-        elif time_ns <= self._last_ns:
-            self.drops.drop(messages.REFERENCE_RAW, messages.Rejected.STALE)
-            return
+        if self._lockstep:
+            verdict = self._gate.judge(time_ns)
         else:
+            kept = self._last_ns if self._last_ns >= 0 else None
+            verdict = self._window.admit(time_ns, kept, self.get_clock().now().nanoseconds)
+        if not verdict.accepted:
+            self.drops.drop(messages.REFERENCE_RAW, messages.Rejected.of(verdict))
+            return
+        if verdict is Verdict.REPEAT:
+            shaped = self._last_sample  # a re-sent step: answer it again, do not step
+        else:
+            if verdict is Verdict.RESYNC:
+                self._resynchronise(time_ns)
             shaped = self.streaming.step(sample)
             self._last_ns, self._last_sample = time_ns, shaped
             if self.history is not None:
                 self.history.append((time_ns, float(sample[0]), float(shaped[0])))
+        self.steps += 1
         self._publisher.publish(self._writer.fill(time_ns, shaped))
+
+    def _resynchronise(self, time_ns: int) -> None:
+        """Lockstep: the raw reference's time moved; the history restarts at its sample."""
+        self.get_logger().warn(
+            f"lockstep: the raw reference moved to t={time_ns / messages.NS_PER_S:.6f} s, "
+            "away from the current step: the history restarts from its sample"
+        )
+        self.streaming.reset()
+
+    def publish_diagnostics(self) -> None:
+        """Publish the shaper's status on /diagnostics: its design, steps and drops."""
+        drops = self.drops.counts
+        level, message = (diagnostics.WARN, "messages dropped") if drops else (
+            diagnostics.OK, "shaping" if self.steps else "waiting for " + messages.REFERENCE_RAW
+        )
+        values = {
+            "mode": self.parameters.values["mode"],
+            "type": self.parameters.values["type"],
+            "impulses": int(self.discrete.amplitudes.size),
+            "duration_s": self.duration_s,
+            "switching": self.streaming.switching,
+            "steps": self.steps,
+            **self.drops.by_reason(),
+            **self.drops.by_topic(),
+        }
+        status = diagnostics.status(self.get_name(), level, message, values)
+        self._diagnostics_pub.publish(
+            diagnostics.diagnostic_array(self.get_clock().now().to_msg(), status)
+        )
 
 
 USAGE = node_usage(
     "shaper",
     __doc__,
     publishes=[
-        topic(messages.REFERENCE_SHAPED, "the shaped reference, stamped like the raw sample")
+        topic(messages.REFERENCE_SHAPED, "the shaped reference, stamped like the raw sample"),
+        topic(messages.DIAGNOSTICS),
     ],
     subscribes=[topic(messages.REFERENCE_RAW)],
 )

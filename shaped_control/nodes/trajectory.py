@@ -2,7 +2,13 @@
 
 Lockstep: one reference sample per /clock tick, stamped with the tick, from a reliable
 subscription of its own (the time source's /clock subscription is best effort, depth 1).
-Realtime: a wall-clock timer at the control period, time counted from the first tick.
+Ticks are judged by the step gate (core/freshness): the next step and a repeat (the plant
+re-sending a step, answered again) are taken; a tick off the grid, ahead or behind is
+refused, until the clock has really moved (a restarted plant, a looped replay).
+Realtime: a wall-clock timer at the control period, time counted from the first tick; a
+clock that goes back restarts the count.
+The publisher keeps the last samples for late joiners (``RAW_HISTORY_QOS``): a restarted
+shaper rebuilds its history from them.
 """
 
 from __future__ import annotations
@@ -16,12 +22,14 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
+from shaped_control.core.freshness import StepGate, Verdict
 from shaped_control.core.parameters import NodeValues, TimeModel
-from shaped_control.core.scenario import build_trajectory
+from shaped_control.core.scenario import build_trajectory, period_ns
 from shaped_control.core.trajectory import RampWaitReturn
 from shaped_control.nodes import messages
+from shaped_control.nodes.diagnostics import DropCounter
 from shaped_control.nodes.params import NodeParameters
-from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.qos import CHAIN_QOS, RAW_HISTORY_QOS
 from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
 
@@ -34,7 +42,11 @@ class TrajectoryNode(Node):
         self.parameters = NodeParameters(self, "trajectory", build_trajectory, self._apply)
         self.trajectory: RampWaitReturn = build_trajectory(self.parameters.values)
         self._writer = messages.ReferenceWriter()
-        self._publisher = self.create_publisher(JointTrajectory, messages.REFERENCE_RAW, CHAIN_QOS)
+        self._publisher = self.create_publisher(
+            JointTrajectory, messages.REFERENCE_RAW, RAW_HISTORY_QOS
+        )
+        self.drops = DropCounter(self.get_logger())
+        self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
         if self.parameters.mode is TimeModel.LOCKSTEP:
             self.set_parameters([Parameter("use_sim_time", value=True)])
             self.create_subscription(Clock, messages.CLOCK, self._on_clock, CHAIN_QOS)
@@ -56,11 +68,20 @@ class TrajectoryNode(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         time_ns = messages.stamp_ns(msg.clock)
+        verdict = self._gate.judge(time_ns)
+        if not verdict.accepted:
+            self.drops.drop(messages.CLOCK, messages.Rejected.of(verdict))
+            return
+        if verdict is Verdict.RESYNC:
+            self.get_logger().warn(
+                f"lockstep: the clock moved to t={time_ns / messages.NS_PER_S:.6f} s, away "
+                "from the current step: following it"
+            )
         self._publish(time_ns, time_ns)
 
     def _on_timer(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if self._start_ns is None:
+        if self._start_ns is None or now_ns < self._start_ns:
             self._start_ns = now_ns
         self._publish(now_ns, now_ns - self._start_ns)
 

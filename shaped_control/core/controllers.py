@@ -197,12 +197,24 @@ def _is_numeric(value: object) -> bool:
 SIGNAL_LIMIT = 1e6
 
 
-def _sane(*signals: np.ndarray) -> np.ndarray:
-    """Where every signal is finite and within +-SIGNAL_LIMIT (a bool array, or a bool)."""
-    sane = np.ones(np.shape(signals[0]), dtype=bool)
-    for signal in signals:
-        sane &= np.isfinite(signal) & (np.abs(signal) <= SIGNAL_LIMIT)
-    return sane
+def _sanitised(
+    reference: np.ndarray, measured: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the inputs are sane, and the inputs with the insane samples zeroed.
+
+    A sample is sane if every input is finite and within +-SIGNAL_LIMIT; zeroing the
+    others keeps the law free of overflow (and of numpy's warnings about it).
+    """
+    reference, measured = np.asarray(reference, dtype=float), np.asarray(measured, dtype=float)
+    with np.errstate(invalid="ignore"):
+        ok_ref = np.all(np.abs(reference) <= SIGNAL_LIMIT, axis=-1)
+        ok_meas = np.all(np.abs(measured) <= SIGNAL_LIMIT, axis=-1)
+    sane = ok_ref & ok_meas  # NaN compares False: refused too
+    return (
+        sane,
+        np.where(sane[..., None], reference, 0.0),
+        np.where(sane[..., None], measured, 0.0),
+    )
 
 
 def _limit(command: np.ndarray, umax_n: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -275,13 +287,12 @@ class PIDController:
         """
         dt = self.dt_s if dt_s is None else dt_s
         kp, ki, kd = self._kp, self._ki, self._kd
-        sane = _sane(reference[..., 0], reference[..., 1], measured[..., 0], measured[..., 1])
-        error = np.where(sane, reference[..., 0] - measured[..., 0], 0.0)
+        sane, reference, measured = _sanitised(reference, measured)
+        error = reference[..., 0] - measured[..., 0]
         if self._derivative_on is DerivativeOn.ERROR:
             rate = reference[..., 1] - measured[..., 1]
         else:
             rate = -measured[..., 1]
-        rate = np.where(sane, rate, 0.0)
         if self._started:
             alpha = dt / (self._filter_s + dt)
             derivative = self._derivative + alpha * (rate - self._derivative)
@@ -349,6 +360,7 @@ class SMCController:
         """
         p = self._first
         lam = self._lambda
+        sane, reference, measured = _sanitised(reference, measured)
         x1, v1 = measured[..., 0], measured[..., 1]
         xd_acc = reference[..., 2]
         err = x1 - reference[..., 0]
@@ -369,7 +381,6 @@ class SMCController:
         else:
             switch = np.sign(surface)
         command = nominal - (bound + self._eta) * switch
-        sane = _sane(x1, v1, reference[..., 0], reference[..., 1], xd_acc)
         effort, self.saturated = _limit(np.where(sane, command, 0.0), self._umax_n)
         return effort
 

@@ -338,10 +338,7 @@ class ControllerNode(Node):
             **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),
         }
-        status = diagnostics.status(self.get_name(), level, message, values)
-        self._diagnostics_pub.publish(
-            diagnostics.diagnostic_array(self.get_clock().now().to_msg(), status)
-        )
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
         self._window = _Window()
 
 

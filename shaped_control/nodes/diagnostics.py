@@ -1,4 +1,4 @@
-"""Diagnostics of the controller and the plant: drop counters, loop rate, status messages."""
+"""Diagnostics of the loop nodes: drop counters, loop rate, status messages."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ from collections.abc import Mapping
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.impl.rcutils_logger import RcutilsLogger
+from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from shaped_control.nodes.messages import Rejected
 
@@ -91,6 +93,16 @@ def diagnostic_array(stamp: Time, *statuses: DiagnosticStatus) -> DiagnosticArra
     array = DiagnosticArray(status=list(statuses))
     array.header.stamp = stamp
     return array
+
+
+def publish(
+    node: Node, publisher: Publisher, level: bytes, message: str, values: Mapping[str, object]
+) -> None:
+    """Publish ``node``'s status as a one-status array stamped with the node's clock."""
+    array = diagnostic_array(
+        node.get_clock().now().to_msg(), status(node.get_name(), level, message, values)
+    )
+    publisher.publish(array)
 
 
 def _text(value: object) -> str:

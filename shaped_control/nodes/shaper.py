@@ -160,10 +160,7 @@ class ShaperNode(Node):
             **self.drops.by_reason(),
             **self.drops.by_topic(),
         }
-        status = diagnostics.status(self.get_name(), level, message, values)
-        self._diagnostics_pub.publish(
-            diagnostics.diagnostic_array(self.get_clock().now().to_msg(), status)
-        )
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
 
 
 USAGE = node_usage(

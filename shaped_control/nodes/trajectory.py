@@ -17,6 +17,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -26,12 +29,15 @@ from shaped_control.core.freshness import StepGate, Verdict
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_trajectory, period_ns
 from shaped_control.core.trajectory import RampWaitReturn
-from shaped_control.nodes import messages
+from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.diagnostics import DropCounter
 from shaped_control.nodes.params import NodeParameters
-from shaped_control.nodes.qos import CHAIN_QOS, RAW_HISTORY_QOS
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS, RAW_HISTORY_QOS
 from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.usage import node_usage, topic
+
+#: Wall-clock period of the diagnostics (s).
+DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class TrajectoryNode(Node):
@@ -46,7 +52,16 @@ class TrajectoryNode(Node):
             JointTrajectory, messages.REFERENCE_RAW, RAW_HISTORY_QOS
         )
         self.drops = DropCounter(self.get_logger())
+        self.samples = 0
         self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
+        )
+        self.create_timer(
+            DIAGNOSTICS_PERIOD_S,
+            self.publish_diagnostics,
+            clock=RosClock(clock_type=ClockType.STEADY_TIME),
+        )
         if self.parameters.mode is TimeModel.LOCKSTEP:
             self.set_parameters([Parameter("use_sim_time", value=True)])
             self.create_subscription(Clock, messages.CLOCK, self._on_clock, CHAIN_QOS)
@@ -65,6 +80,22 @@ class TrajectoryNode(Node):
     def _publish(self, time_ns: int, elapsed_ns: int) -> None:
         sample = self.trajectory.sample(elapsed_ns / messages.NS_PER_S)
         self._publisher.publish(self._writer.fill(time_ns, sample))
+        self.samples += 1
+
+    def publish_diagnostics(self) -> None:
+        """Publish the trajectory's status on /diagnostics: samples and drops."""
+        if self.drops.counts:
+            level, message = diagnostics.WARN, "ticks dropped"
+        else:
+            level, message = diagnostics.OK, "publishing" if self.samples else "waiting"
+        values = {
+            "mode": self.parameters.values["mode"],
+            "samples": self.samples,
+            "duration_s": self.duration_s,
+            **self.drops.by_reason(),
+            **self.drops.by_topic(),
+        }
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
 
     def _on_clock(self, msg: Clock) -> None:
         time_ns = messages.stamp_ns(msg.clock)
@@ -89,7 +120,7 @@ class TrajectoryNode(Node):
 USAGE = node_usage(
     "trajectory",
     __doc__,
-    publishes=[topic(messages.REFERENCE_RAW, "the reference at t_k")],
+    publishes=[topic(messages.REFERENCE_RAW, "the reference at t_k"), topic(messages.DIAGNOSTICS)],
     subscribes=[topic(messages.CLOCK, "lockstep: one sample per tick")],
 )
 

@@ -10,8 +10,10 @@ simulator, the graph and a single node can never read one file two ways.
 
 from __future__ import annotations
 
+import math
 import os
 import re
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -20,8 +22,14 @@ from typing import Any
 
 import yaml
 
-from shaped_control.core.errors import ConfigError
-from shaped_control.core.parameters import PARAMETERS, WILDCARD, NodeValues, resolve
+from shaped_control.core.errors import ConfigError, clip, shown
+from shaped_control.core.parameters import (
+    PARAMETERS,
+    WILDCARD,
+    NodeValues,
+    check_ros_native,
+    resolve,
+)
 from shaped_control.core.scenario import Scenario
 
 #: The key of a node's parameters in a params-file section.
@@ -36,101 +44,358 @@ PathLike = str | os.PathLike[str]
 
 
 # -- YAML as ROS reads it -----------------------------------------------------------------
+#
+# rcl reads a params file with its own event parser (rcl_yaml_param_parser), not with YAML's
+# schema: scalars are typed by its rules (``y``/``on`` are true, ``010`` is 8, ``1e5`` a
+# double, ``null`` the string "null"), lists must hold one type, aliases are an error, an
+# empty value (``kp:`` or a null ``ros__parameters:``) is an error, a mapping inside
+# ``ros__parameters`` is a parameter namespace (``pid: {kp: 1}`` sets ``pid.kp``), and a
+# repeated key is applied twice. This reader follows those rules on PyYAML's events and
+# refuses what rcl would read otherwise (tags, anchors, repeated keys, more than one
+# document), so the simulator, the graph and each node read a file one way.
+
+#: Largest params file read (bytes): a bigger one, or a device like /dev/zero, is refused.
+MAX_FILE_BYTES = 16 * 2**20
+#: Longest path of a params file shown in a message.
+PATH_CHARS = 200
+#: Deepest nesting of mappings (node and parameter namespaces) in a params file.
+MAX_DEPTH = 32
+#: rcl's spellings of true and false (plain scalars only).
+_TRUE = frozenset(["Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"])
+_FALSE = frozenset(["N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"])
+_INT = re.compile(r"\s*[+-]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")
+_DECIMAL = re.compile(r"\s*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_HEX_FLOAT = re.compile(
+    r"\s*[+-]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?"
+)
+_WORD_FLOAT = re.compile(r"\s*[+-]?(?:inf|infinity|nan(?:\([0-9A-Za-z_]*\))?)", re.IGNORECASE)
+_YAML_INF = frozenset(f"{sign}.{word}" for sign in ("", "+", "-") for word in ("inf", "Inf", "INF"))
+_YAML_NAN = frozenset({".nan", ".NaN", ".NAN"})
+_INT64 = (-(2**63), 2**63 - 1)
+#: A parameter value: what rcl's parser can produce.
+Scalar = bool | int | float | str
 
 
-def _ros_loader() -> type:
-    """A SafeLoader that reads 1e5 and 1.5e-3 as floats, as ROS's own YAML parser does.
+def ros_scalar(text: str, quoted: bool) -> Scalar:
+    """A scalar typed as rcl types it (its ``get_value``): bool, int, float or str.
 
-    PyYAML follows YAML 1.1, where a float needs a dot (``1e5`` would be the string
-    "1e5"); rcl's parser (libyaml with YAML 1.2 rules) takes both forms as doubles, so a
-    scenario file must mean the same thing to the simulator and to the nodes.
+    Quoted scalars are strings; plain ones are tried as bool, then as C's strtol (base 0:
+    ``0x1f``, ``010`` octal) within int64, then as strtod (``1e5``, ``.5``, ``inf``, hex
+    floats; out of range is no double), then they are strings.
     """
+    if quoted:
+        return text
+    if text in _TRUE or text in _FALSE:
+        return text in _TRUE
+    if _INT.fullmatch(text):
+        body = text.strip()
+        digits = body.lstrip("+-")
+        base = (
+            16 if digits[:2] in ("0x", "0X") else 8 if len(digits) > 1 and digits[0] == "0" else 10
+        )
+        number = int(digits[2:] if base == 16 else digits, base) * (-1 if body[0] == "-" else 1)
+        if _INT64[0] <= number <= _INT64[1]:
+            return number
+    if text in _YAML_NAN:
+        return math.nan
+    if text in _YAML_INF:
+        return -math.inf if text.startswith("-") else math.inf
+    number = _strtod(text)
+    return text if number is None else number
 
-    class Loader(yaml.SafeLoader):
-        pass
 
-    Loader.add_implicit_resolver(
-        "tag:yaml.org,2002:float",
-        re.compile(
-            r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-            |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-            |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-            |[-+]?\.(?:inf|Inf|INF)
-            |\.(?:nan|NaN|NAN))$""",
-            re.VERBOSE,
-        ),
-        list("-+0123456789."),
-    )
-    return Loader
-
-
-_LOADER = _ros_loader()
+def _strtod(text: str) -> float | None:
+    """C's strtod of all of ``text``; None if it stops early or is out of range (ERANGE)."""
+    try:
+        if _DECIMAL.fullmatch(text):
+            number = float(text)
+            mantissa = re.split("[eE]", text)[0]
+            underflow = number == 0.0 and re.search("[1-9]", mantissa) is not None
+            return None if math.isinf(number) or underflow else number
+        if _HEX_FLOAT.fullmatch(text):
+            return float.fromhex(text.strip())
+    except OverflowError:
+        return None
+    if _WORD_FLOAT.fullmatch(text):
+        word = re.sub(r"\(.*\)", "", text.strip().lower())
+        return float(word.replace("infinity", "inf"))
+    return None
 
 
-def parse_yaml(text: str) -> Any:
-    """Parse YAML text with ROS's number rules (see ``_ros_loader``)."""
-    return yaml.load(text, Loader=_LOADER)  # a SafeLoader: no objects
+class _RefusedError(Exception):
+    """A construct rcl would read otherwise: message, and the 0-based line of the event."""
+
+    def __init__(self, message: str, line: int) -> None:
+        super().__init__(message)
+        self.line = line
+
+
+def _key_text(key: Any) -> str:
+    return clip(key) if isinstance(key, str) else shown(key)
+
+
+class _Builder:
+    """Builds the value of a YAML text from its events with rcl's rules (see above)."""
+
+    def __init__(self) -> None:
+        self.root: Any = None
+        self.stack: list[tuple[dict[str, Any] | list[Scalar], list[Any]]] = []
+        # for a mapping frame: [pending key or None, {key: line}]; for a list: [line]
+
+    def feed(self, event: yaml.Event) -> None:
+        line = event.start_mark.line if event.start_mark else 0
+        if isinstance(event, yaml.AliasEvent):
+            raise _RefusedError(
+                "uses an alias (*name): ROS's parser does not support aliases", line
+            )
+        if isinstance(event, yaml.NodeEvent) and event.anchor is not None:
+            raise _RefusedError(
+                f"has an anchor (&{clip(event.anchor)}): ROS's parser has no aliases", line
+            )
+        tag = getattr(event, "tag", None)
+        if isinstance(event, yaml.NodeEvent) and tag not in (None, "!"):
+            raise _RefusedError(f"has a tag ({clip(tag)}): ROS's parser ignores tags", line)
+        if isinstance(event, yaml.ScalarEvent):
+            self._scalar(event, line)
+        elif isinstance(event, yaml.MappingStartEvent):
+            self._open({}, line)
+        elif isinstance(event, yaml.SequenceStartEvent):
+            self._open([], line)
+        elif isinstance(event, yaml.MappingEndEvent | yaml.SequenceEndEvent):
+            value, info = self.stack.pop()
+            if isinstance(value, list) and not value:
+                raise _RefusedError(
+                    f"gives{self._path()} an empty list: ROS cannot tell its type", info[0]
+                )
+            self._put(value, line)
+
+    def _path(self) -> str:
+        """`` 'controller/ros__parameters/kp'``: where the event is ('' at the top)."""
+        keys = [info[0] for value, info in self.stack if isinstance(value, dict)]
+        path = "/".join(_key_text(k) for k in keys if k is not None)
+        return f" '{path}'" if path else ""
+
+    def _open(self, value: dict[str, Any] | list[Scalar], line: int) -> None:
+        top = self.stack[-1][0] if self.stack else None
+        if isinstance(top, list):
+            kind = "a list" if isinstance(value, list) else "a mapping"
+            raise _RefusedError(
+                f"has {kind} inside the list{self._path()}: ROS takes lists of numbers, "
+                "booleans or strings",
+                line,
+            )
+        if isinstance(top, dict) and self.stack[-1][1][0] is None:
+            raise _RefusedError("has a mapping or a list as a key: keys are names", line)
+        if len(self.stack) >= MAX_DEPTH:
+            raise _RefusedError(f"nests deeper than {MAX_DEPTH} levels", line)
+        self.stack.append((value, [None, {}] if isinstance(value, dict) else [line]))
+
+    def _scalar(self, event: yaml.ScalarEvent, line: int) -> None:
+        quoted = event.style in ("'", '"')
+        top = self.stack[-1] if self.stack else None
+        if top is not None and isinstance(top[0], dict) and top[1][0] is None:
+            key, seen = event.value, top[1][1]
+            if not key:
+                raise _RefusedError("has an empty key", line)
+            if key in seen:
+                raise _RefusedError(
+                    f"repeats the key {clip(key)!r} (first at line {seen[key] + 1})"
+                    f"{' in' + self._path() if len(self.stack) > 1 else ' at the top level'}: "
+                    "ROS would apply both copies, read here as one; merge them",
+                    line,
+                )
+            seen[key] = line
+            top[1][0] = key
+            return
+        if not event.value and not quoted:
+            raise _RefusedError(
+                f"gives{self._path()} no value: ROS refuses an empty value (write {{}} for "
+                "no parameters, '' for an empty string)",
+                line,
+            )
+        value = ros_scalar(event.value, quoted)
+        if top is not None and isinstance(top[0], list) and top[0]:
+            first = top[0][0]
+            if type(first) is not type(value):
+                raise _RefusedError(
+                    f"mixes {type(first).__name__} and {type(value).__name__} in the list"
+                    f"{self._path()} ({shown(value)}): ROS wants one type per list "
+                    "(write 2.0, not 2, among floats)",
+                    line,
+                )
+        self._put(value, line)
+
+    def _put(self, value: Any, line: int) -> None:
+        if not self.stack:
+            self.root = value
+            return
+        top, info = self.stack[-1]
+        if isinstance(top, list):
+            top.append(value)
+        else:
+            top[info[0]] = value
+            info[0] = None
+
+
+def _yaml_problem(error: yaml.YAMLError) -> str:
+    """One line for a YAML syntax error: what and where (1-based line and column)."""
+    if isinstance(error, yaml.MarkedYAMLError) and error.problem:
+        mark = error.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        context = f" ({error.context})" if error.context else ""
+        return clip(f"{error.problem}{context}{where}", 200)
+    return clip(error, 200)
+
+
+def parse_ros_yaml(text: str) -> Any:
+    """The value of YAML ``text`` read with rcl's rules; raise ConfigError naming the line.
+
+    Raises ConfigError for a syntax error and for what rcl would read otherwise: aliases,
+    anchors, tags, repeated keys, lists of mixed or no type or inside lists, empty values,
+    nesting deeper than MAX_DEPTH, more than one document.
+    """
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    builder = _Builder()
+    documents = 0
+    try:
+        for event in yaml.parse(text, Loader=loader):
+            if isinstance(event, yaml.DocumentStartEvent):
+                documents += 1
+                if documents > 1:
+                    raise _RefusedError("holds more than one YAML document", event.start_mark.line)
+            builder.feed(event)
+    except yaml.YAMLError as error:
+        raise ConfigError(f"is not valid YAML: {_yaml_problem(error)}") from None
+    except _RefusedError as refused:
+        raise ConfigError(f"{refused} (line {refused.line + 1})") from None
+    return builder.root
 
 
 def parse_value(raw: str) -> Any:
-    """One override value as ROS reads it (``1e1`` is 10.0, ``zv`` a string, ``[1, 2]`` a list)."""
+    """One ``-p`` value as rcl reads it (``1e1`` is 10.0, ``zv`` a string, ``[1, 2]`` a list).
+
+    Raises ConfigError for what rcl refuses: an empty value, a mapping, a mixed list.
+    """
     try:
-        return parse_yaml(raw)
-    except yaml.YAMLError:
-        return raw
+        value = parse_ros_yaml(raw)
+    except ConfigError as error:
+        raise ConfigError(f"the value {shown(raw)} {error}") from None
+    if value is None:
+        raise ConfigError(
+            "gives no value: ROS refuses an empty value (write '' for an empty string)"
+        )
+    if isinstance(value, dict):
+        raise ConfigError(f"the value {shown(raw)} is a mapping: expected a value or a list")
+    return value
 
 
 def load_params_file(path: PathLike) -> dict[str, Any]:
-    """Read a ROS 2 params file (YAML) into a mapping, with readable errors."""
+    """Read a ROS 2 params file (UTF-8 YAML) with rcl's rules into a mapping; ConfigError if bad."""
     file = Path(path)
+    where = f"params file {clip(str(file), PATH_CHARS)!r}"
     try:
-        text = file.read_text(encoding="utf-8")
+        with file.open("rb") as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
     except OSError as error:
-        raise ConfigError(f"params file {str(file)!r} cannot be read: {error.strerror}") from None
+        raise ConfigError(f"{where} cannot be read: {error.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(
+            f"{where} is larger than {MAX_FILE_BYTES // 2**20} MiB: not a params file"
+        )
     try:
-        data = parse_yaml(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"params file {str(file)!r} is not valid YAML: {error}") from None
-    if data is None:
+        text = data.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"{where} is not UTF-8 text (byte 0x{data[error.start]:02x} at offset "
+            f"{error.start}): save it as UTF-8 YAML"
+        ) from None
+    try:
+        sections = parse_ros_yaml(text)
+    except ConfigError as error:
+        raise ConfigError(f"{where} {error}") from None
+    if sections is None:
         return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"params file {str(file)!r} must map node names to sections")
-    return data
+    if not isinstance(sections, dict):
+        raise ConfigError(f"{where} must map node names to sections, not hold {shown(sections)}")
+    return sections
 
 
 def check_params_file(path: PathLike) -> dict[str, Any]:
     """Read a params file and check its layout as rcl wants it; raise ConfigError if bad.
 
     Every section is ``node: ros__parameters: {...}`` (or nested namespaces that lead to
-    ``ros__parameters``).
+    ``ros__parameters``); parameter namespaces are flattened to dotted names, as rcl does;
+    a node may have one section (``controller`` and ``/controller`` are one node), and
+    ROS's own parameters (``use_sim_time``) must have their type.
     """
     sections = load_params_file(path)
-    for key, section in sections.items():
-        _check_section(str(path), str(key), section)
+    where = f"params file {clip(str(path), PATH_CHARS)!r}"
+    for key in sections:
+        if key.startswith("/") and key != WILDCARD and key[1:] in sections:
+            raise ConfigError(
+                f"{where}: sections {clip(key[1:])!r} and {clip(key)!r} configure one node: "
+                "merge them"
+            )
+    for key in list(sections):
+        sections[key] = _check_section(where, str(key), sections[key])
     return sections
 
 
-def _check_section(path: str, where: str, section: Any) -> None:
-    expected = f"expected {where}: {ROS_PARAMETERS}: {{name: value, ...}}"
+def _check_section(where: str, name: str, section: Any) -> dict[str, Any]:
+    """``section`` (of node or namespace ``name``) checked, its parameters flattened."""
+    expected = f"expected {clip(name)}: {ROS_PARAMETERS}: {{name: value, ...}}"
     if not isinstance(section, Mapping) or not section:
         raise ConfigError(
-            f"params file {path!r}: section {where!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
+            f"{where}: section {clip(name)!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
         )
     if ROS_PARAMETERS in section:
-        values = section[ROS_PARAMETERS]
-        if values is not None and not isinstance(values, Mapping):
+        if len(section) > 1:
+            other = next(str(key) for key in section if key != ROS_PARAMETERS)
             raise ConfigError(
-                f"params file {path!r}: '{ROS_PARAMETERS}' of section {where!r} is not a mapping "
-                f"of names to values: {expected}"
-            )
-        return
-    for key, value in section.items():
-        if not isinstance(value, Mapping):
-            raise ConfigError(
-                f"params file {path!r}: section {where!r} has {key!r} outside "
+                f"{where}: section {clip(name)!r} has {clip(other)!r} beside "
                 f"'{ROS_PARAMETERS}': {expected}"
             )
-        _check_section(path, f"{where}/{key}", value)
+        values = section[ROS_PARAMETERS]
+        if not isinstance(values, Mapping):
+            raise ConfigError(
+                f"{where}: '{ROS_PARAMETERS}' of section {clip(name)!r} is not a mapping "
+                f"of names to values: {expected}"
+            )
+        flat = _flatten(where, name, values)
+        for parameter, value in flat.items():
+            check_ros_native(f"{where}: {clip(name)}.", parameter, value)
+        return {ROS_PARAMETERS: flat}
+    checked = {}
+    for key, value in section.items():
+        if key.startswith(ROS_PARAMETERS):
+            raise ConfigError(f"{where}: section {clip(name)!r} has {clip(key)!r}: {expected}")
+        if not isinstance(value, Mapping):
+            raise ConfigError(
+                f"{where}: section {clip(name)!r} has {clip(key)!r} outside "
+                f"'{ROS_PARAMETERS}': {expected}"
+            )
+        checked[key] = _check_section(where, f"{name}/{key}", value)
+    return checked
+
+
+def _flatten(where: str, node: str, values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Parameter namespaces as rcl reads them: ``{pid: {kp: 1}}`` is ``{"pid.kp": 1}``."""
+    flat: dict[str, Any] = {}
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        inner = (
+            _flatten(where, node, value, f"{name}.")
+            if isinstance(value, Mapping)
+            else {name: value}
+        )
+        for full, item in inner.items():
+            if full in flat:
+                raise ConfigError(
+                    f"{where}: section {clip(node)!r} sets {clip(full)!r} twice (a dotted name "
+                    "and a namespace): ROS would apply both"
+                )
+            flat[full] = item
+    return flat
 
 
 def section_values(sections: Mapping[str, Any], section: str) -> dict[str, Any]:
@@ -205,19 +470,29 @@ def cli_override(text: str) -> Override:
         node, dot = WILDCARD, "."
     if not sep or not dot or not node or not name:
         raise ConfigError(
-            f"-p {text!r} is not of the form node.name=value (e.g. controller.kp=200, "
+            f"-p {shown(text)} is not of the form node.name=value (e.g. controller.kp=200, "
             "or mode=realtime for a parameter every node shares)"
         )
-    return Override(node, name, parse_value(raw))
+    return _override(text, node, name, raw)
 
 
 def ros_override(text: str) -> Override:
     """``[node:]name:=value`` (rcl's ``-p``); without a node it applies to every node."""
     key, sep, raw = text.partition(":=")
-    if not sep:
-        raise ConfigError(f"-p {text!r} is not of the form name:=value (e.g. -p kp:=200)")
+    if not sep or not key.rpartition(":")[2]:
+        raise ConfigError(f"-p {shown(text)} is not of the form name:=value (e.g. -p kp:=200)")
     node, colon, name = key.rpartition(":")
-    return Override(node if colon else WILDCARD, name, parse_value(raw))
+    return _override(text, node if colon else WILDCARD, name, raw)
+
+
+def _override(text: str, section: str, name: str, raw: str) -> Override:
+    """The override ``text`` sets: its value read as rcl reads it, ROS's own types checked."""
+    try:
+        value = parse_value(raw)
+    except ConfigError as error:
+        raise ConfigError(f"-p {shown(text)}: {error}") from None
+    check_ros_native(f"-p {clip(section)}: ", name, value)
+    return Override(section, name, value)
 
 
 def merge_sections(
@@ -324,6 +599,11 @@ class RunConfig:
         """The run as the core sees it (ends, limits, time model)."""
         return Scenario.from_values(self.values)
 
+    @property
+    def warnings(self) -> list[str]:
+        """What runs but is likely not what was meant (see ``Scenario.warnings``)."""
+        return self.scenario.warnings
+
     def node_values(self, node: str) -> dict[str, Any]:
         """The values given to a node the table lacks (the recorder), see ``given_to``."""
         return given_to(self.sections, node)
@@ -364,4 +644,20 @@ def _resolve(
             raise ConfigError(f"params file {path!r}: {error}") from None
     given = [Override(s, n, v) for s, named in (values or {}).items() for n, v in named.items()]
     merged = merge_sections((sections for _, sections in files), [*overrides, *given])
-    return RunConfig(merged, resolve(merged))
+    run = RunConfig(merged, resolve(merged))
+    run.scenario.check_cost()  # before any node or simulator allocates for it
+    _warn(run.warnings)
+    return run
+
+
+#: Warnings printed by this process already: a run resolved twice (``run`` checks every
+#: scenario first, then its graph resolves it again) says each thing once.
+_WARNED: set[str] = set()
+
+
+def _warn(warnings: Iterable[str]) -> None:
+    """Print each warning once to stderr as ``warning: ...`` (simulate, run, graph come here)."""
+    for text in warnings:
+        if text not in _WARNED:
+            _WARNED.add(text)
+            print(f"warning: {text}", file=sys.stderr, flush=True)

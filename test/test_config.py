@@ -16,7 +16,7 @@ from shaped_control.core.parameters import resolve
 
 @pytest.mark.parametrize(
     ("raw", "value"),
-    [("1e1", 10.0), ("1.5e-3", 0.0015), ("5", 5), ("zv", "zv"), ("[2, 8.0]", [2, 8.0]), ("true", True)],
+    [("1e1", 10.0), ("1.5e-3", 0.0015), ("5", 5), ("zv", "zv"), ("[2.0, 8.0]", [2.0, 8.0]), ("true", True)],
 )
 def test_both_override_forms_read_values_as_ros_does(raw, value):
     # `-p shaper:wn_rad_s:=1e1` (rcl) and `-p shaper.wn_rad_s=1e1` (the CLI) mean one thing

@@ -8,13 +8,14 @@ and the CLI documents them, so the three can never disagree.
 
 from __future__ import annotations
 
+import difflib
 import enum
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import ConfigError, clip, shown
 from shaped_control.core.shapers import SHAPERS, Interval
 
 ParamValue = bool | int | float | str | tuple[float, ...]
@@ -75,36 +76,36 @@ class ParamSpec:
         if kind is bool:
             if isinstance(value, bool):
                 return value
-            raise ConfigError(f"{where}={value!r} is not a boolean: expected true or false")
+            raise ConfigError(f"{where}={shown(value)} is not a boolean: expected true or false")
         if kind is int:
             if isinstance(value, bool) or not isinstance(value, int):
                 if isinstance(value, float) and value.is_integer():
                     return self._check_number(int(value), where)
-                raise ConfigError(f"{where}={value!r} is not an integer")
+                raise ConfigError(f"{where}={shown(value)} is not an integer")
             return self._check_number(value, where)
         if kind is float:
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"{where}={value!r} is not a number")
+                raise ConfigError(f"{where}={shown(value)} is not a number")
             return self._check_number(float(value), where)
         if kind is tuple:
             if isinstance(value, str) or not hasattr(value, "__iter__"):
-                raise ConfigError(f"{where}={value!r} is not a list of numbers")
+                raise ConfigError(f"{where}={shown(value)} is not a list of numbers")
             items = list(value)
             if len(items) != len(self.default):
                 raise ConfigError(
-                    f"{where}={items!r} has {len(items)} values: expected {len(self.default)}"
+                    f"{where}={shown(items)} has {len(items)} values: expected {len(self.default)}"
                 )
             numbers = []
             for item in items:
                 if isinstance(item, bool) or not isinstance(item, int | float):
-                    raise ConfigError(f"{where}={items!r} is not a list of numbers")
+                    raise ConfigError(f"{where}={shown(items)} is not a list of numbers")
                 numbers.append(self._check_number(float(item), where))
             return tuple(numbers)
         if not isinstance(value, str):
-            raise ConfigError(f"{where}={value!r} is not a string")
+            raise ConfigError(f"{where}={shown(value)} is not a string")
         if self.choices and value not in self.choices:
             raise ConfigError(
-                f"{where}={value!r} is not a known choice: expected one of "
+                f"{where}={shown(value)} is not a known choice: expected one of "
                 + ", ".join(self.choices)
             )
         return value
@@ -228,6 +229,7 @@ _TRAJECTORY = (
         high=3600.0,
     ),
 )
+
 
 def _widest(ranges: list[Interval]) -> Interval:
     """The interval that holds every one of ``ranges`` (the table's bound on a registry input)."""
@@ -573,8 +575,29 @@ def node_parameters(node: str) -> tuple[ParamSpec, ...]:
 
 
 NodeValues = dict[str, ParamValue]
-#: Parameters that rclpy itself declares; a params file may set them for any node.
-ROS_NATIVE = frozenset({"use_sim_time"})
+#: Parameters that rclpy itself declares on every node, all booleans; a params file may
+#: set them for any node, and rclpy refuses (with a traceback) a value of another type.
+ROS_NATIVE = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def check_ros_native(where: str, name: str, value: Any) -> None:
+    """Raise ConfigError if ``name`` is a ROS-native parameter and ``value`` not a boolean."""
+    if name in ROS_NATIVE and not isinstance(value, bool):
+        raise ConfigError(
+            f"{where}{name}={shown(value)} is not a boolean: ROS declares {name} as one; "
+            "expected true or false"
+        )
+
+
+def suggest(name: str, names: Iterable[str]) -> str:
+    """``; did you mean kp?`` for the closest of ``names`` to ``name`` ('' if none is close)."""
+    close = difflib.get_close_matches(name, sorted(names), n=2, cutoff=0.6)
+    return "; did you mean " + " or ".join(close) + "?" if close else ""
+
+
+def graph_parameter_names() -> set[str]:
+    """Every parameter name that a node of the loop declares."""
+    return {spec.name for node in NODES for spec in node_parameters(node)}
 
 
 def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
@@ -582,27 +605,32 @@ def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
 
     ``sections`` is what a ``--params-file`` YAML holds: ``{node: {"ros__parameters": {...}}}``,
     with ``/**`` applying to every node. Missing values take their defaults, unknown names
-    and bad values raise ConfigError naming the node and parameter.
+    and bad values raise ConfigError naming the node and parameter. A name in ``/**`` must
+    be a parameter of at least one node (else a typo there would run the default).
     """
     sections = dict(sections or {})
-    unknown = set(sections) - set(NODES) - {WILDCARD} - OTHER_SECTIONS
+    unknown = set(map(str, sections)) - set(NODES) - {WILDCARD} - OTHER_SECTIONS
     if unknown:
         raise ConfigError(
-            f"section {sorted(unknown)[0]!r} is not a node of the graph: expected "
+            f"section {shown(sorted(unknown)[0])} is not a node of the graph: expected "
             + ", ".join((WILDCARD, *NODES, *sorted(OTHER_SECTIONS)))
         )
     common = _section_values(sections, WILDCARD)
+    _check_wildcard(common)
     resolved: dict[str, NodeValues] = {}
     for node in NODES:
         given = {**common, **_section_values(sections, node)}
         specs = {spec.name: spec for spec in node_parameters(node)}
         own = {key: value for key, value in given.items() if key in specs}
+        for name, value in _section_values(sections, node).items():
+            check_ros_native(f"{node}.", name, value)
         stray = set(_section_values(sections, node)) - set(specs) - ROS_NATIVE
         if stray:
             name = sorted(stray)[0]
             raise ConfigError(
-                f"{node}.{name} is not a parameter of {node}: expected one of "
+                f"{node}.{clip(name)} is not a parameter of {node}: expected one of "
                 + ", ".join(sorted(specs))
+                + suggest(name, specs)
             )
         resolved[node] = {
             name: spec.coerce(own.get(name, spec.default)) for name, spec in specs.items()
@@ -610,6 +638,19 @@ def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
     for spec in _SHARED:
         _require_one_value(resolved, spec.name)
     return resolved
+
+
+def _check_wildcard(common: Mapping[str, Any]) -> None:
+    """Refuse a ``/**`` name that no node of the graph declares, or a bad ROS-native value."""
+    known = graph_parameter_names()
+    for name, value in common.items():
+        check_ros_native(f"{WILDCARD}: ", name, value)
+        if name not in known and name not in ROS_NATIVE:
+            raise ConfigError(
+                f"no node of the graph has a parameter {clip(name)}{suggest(name, known)} (a "
+                f"name in '{WILDCARD}' or in -p name:=value is set for every node; a "
+                "recorder parameter goes in a 'recorder:' section or -p recorder:name:=value)"
+            )
 
 
 def _require_one_value(resolved: Mapping[str, NodeValues], name: str) -> None:
@@ -630,7 +671,7 @@ def _section_values(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
     if not isinstance(section, Mapping) or set(section) != {"ros__parameters"}:
         found = ", ".join(map(str, section)) if isinstance(section, Mapping) else repr(section)
         raise ConfigError(
-            f"section {node!r} must hold exactly one key, 'ros__parameters' (found: {found})"
+            f"section {node!r} must hold exactly one key, 'ros__parameters' (found: {clip(found)})"
         )
     values = section["ros__parameters"]
     if values is None:

@@ -38,6 +38,20 @@ SETTLED_TOLERANCE = 1e-3
 #: Longest sim time (s) to wait for the plant to settle after the shaped trajectory ends.
 MAX_SETTLE_S = 30.0
 
+# What a run may cost. A value inside its range can still ask for too much (a ZV shaper for
+# wn_rad_s = 1e-6 lasts 3e6 s: 3e9 samples of history at 1 ms), so the builders check the
+# cost, before anything is allocated, on every path: simulator, graph, node, runtime change.
+#: Samples of history of a discrete shaper (duration / control period + 1). The streaming
+#: shaper keeps about 60 bytes per sample and impulse: 100,000 samples are 6-250 MB.
+MAX_SHAPER_SAMPLES = 100_000
+#: Control periods of the reference (the trajectory's duration / control period).
+MAX_TRAJECTORY_STEPS = 500_000
+#: Control periods of a whole run, the settle tail included: the simulator keeps about
+#: 120 bytes a step, the graph's history about 350, and the graph runs 1,000-2,600 steps/s.
+MAX_RUN_STEPS = 1_000_000
+#: Integration sub-steps of a whole run (steps x substeps; about 4 us each).
+MAX_PLANT_SUBSTEPS = 100_000_000
+
 
 def period_ns(dt_s: float) -> int:
     """The control period in whole nanoseconds (sim time steps by integers, never drifts)."""
@@ -91,18 +105,67 @@ def _from_values(kind: type[T], values: NodeValues) -> T:
     return kind(**{field.name: values[field.name] for field in fields(kind)})
 
 
+def require_shaper_samples(shaper: Shaper, dt_s: float) -> int:
+    """The samples of history ``shaper`` needs at period ``dt_s``; ConfigError if too many."""
+    samples = steps_for(shaper.duration_s, dt_s) + 1
+    if samples > MAX_SHAPER_SAMPLES:
+        mode = f" for wn_rad_s={shaper.modes[0].wn_rad_s:g}" if shaper.modes else ""
+        raise ConfigError(
+            f"the {shaper.name} shaper{mode} lasts {shaper.duration_s:.4g} s, {samples} samples "
+            f"of control_period_s={dt_s:g}: at most {MAX_SHAPER_SAMPLES} (the shaper keeps "
+            "that much history); raise wn_rad_s or control_period_s, or lower the order"
+        )
+    return samples
+
+
+def require_trajectory_steps(trajectory: RampWaitReturn, dt_s: float) -> int:
+    """The control periods ``trajectory`` lasts at ``dt_s``; ConfigError if too many."""
+    steps = steps_for(trajectory.duration_s, dt_s)
+    if steps > MAX_TRAJECTORY_STEPS:
+        raise ConfigError(
+            f"the trajectory lasts {trajectory.duration_s:.6g} s (start_delay_s + ramp_s + "
+            f"wait_s + return_s + hold_s), {steps} steps of control_period_s={dt_s:g}: at most "
+            f"{MAX_TRAJECTORY_STEPS}; shorten it or raise control_period_s"
+        )
+    return steps
+
+
+def require_run_steps(steps: int, substeps: int, what: str, dt_s: float) -> None:
+    """Raise ConfigError if a run of ``steps`` periods (``what`` says why) costs too much."""
+    if steps > MAX_RUN_STEPS:
+        raise ConfigError(
+            f"the run may last {steps} steps ({what}, at control_period_s={dt_s:g}): at most "
+            f"{MAX_RUN_STEPS}; raise control_period_s, shorten the trajectory or set a "
+            "shorter plant.duration_s"
+        )
+    if steps * substeps > MAX_PLANT_SUBSTEPS:
+        raise ConfigError(
+            f"the run may take {steps * substeps} integration sub-steps ({steps} steps of "
+            f"control_period_s={dt_s:g} x plant.substeps={substeps}): at most "
+            f"{MAX_PLANT_SUBSTEPS}; lower plant.substeps or raise control_period_s"
+        )
+
+
 def build_trajectory(values: NodeValues) -> RampWaitReturn:
-    """The reference of the trajectory node's section."""
-    return _from_values(RampWaitReturn, values)
+    """The reference of the trajectory node's section (at most MAX_TRAJECTORY_STEPS long)."""
+    trajectory = _from_values(RampWaitReturn, values)
+    require_trajectory_steps(trajectory, values["control_period_s"])
+    return trajectory
 
 
 def build_shaper(values: NodeValues) -> Shaper:
-    """The continuous-time shaper of the shaper node's section."""
+    """The continuous-time shaper of the shaper node's section (MAX_SHAPER_SAMPLES at most).
+
+    Designing is cheap at any wn; the length is checked here, before a discrete or
+    streaming shaper allocates its history.
+    """
     name = str(values["type"])
     order = int(values["order"]) if name == "zvdn" else None
-    return design_shaper(
+    shaper = design_shaper(
         name, values["wn_rad_s"], values["zeta"], tolerance=values["tolerance"], order=order
     )
+    require_shaper_samples(shaper, values["control_period_s"])
+    return shaper
 
 
 def build_discrete_shaper(values: NodeValues) -> DiscreteShaper:
@@ -131,7 +194,11 @@ def build_controller(values: NodeValues) -> ControllerConfig:
 
 
 def build_plant(values: NodeValues) -> TwoMassParams:
-    """The plant parameters of the plant node's section."""
+    """The plant parameters of the plant node's section; a fixed duration's cost is checked."""
+    dt_s = values["control_period_s"]
+    fixed = fixed_steps(values["duration_s"], dt_s)
+    if fixed:
+        require_run_steps(fixed, int(values["substeps"]), "plant.duration_s", dt_s)
     return _from_values(TwoMassParams, values)
 
 
@@ -189,8 +256,10 @@ class Scenario:
         missing = missing_nodes(values)
         if missing:
             raise ConfigError(
-                "the values lack the node(s) " + ", ".join(missing)
-                + ": expected the values of " + ", ".join(NODES)
+                "the values lack the node(s) "
+                + ", ".join(missing)
+                + ": expected the values of "
+                + ", ".join(NODES)
             )
         return cls.from_params({node: {"ros__parameters": dict(values[node])} for node in NODES})
 
@@ -213,6 +282,41 @@ class Scenario:
     def until_settled(self) -> bool:
         """Whether the run goes on after n_steps until the plant has settled."""
         return not self.duration_s
+
+    @property
+    def max_steps(self) -> int:
+        """The most control periods the run can take: n_steps, then the settle time-out."""
+        return self.n_steps + (steps_for(MAX_SETTLE_S, self.dt_s) if self.until_settled else 0)
+
+    def check_cost(self) -> None:
+        """Raise ConfigError if the run may cost more than the MAX_* bounds allow.
+
+        The builders bound each part (a runtime change is checked by its node); this bounds
+        the whole run before it starts, the settle time-out and the plant's sub-steps included.
+        """
+        require_shaper_samples(self.shaper, self.dt_s)
+        require_trajectory_steps(self.trajectory, self.dt_s)
+        if self.until_settled:
+            what = (
+                f"trajectory {self.trajectory.duration_s:g} s + shaper "
+                f"{self.shaper.duration_s:.4g} s + up to {MAX_SETTLE_S:g} s to settle"
+            )
+        else:
+            what = "plant.duration_s"
+        require_run_steps(self.max_steps, self.substeps, what, self.dt_s)
+
+    @property
+    def warnings(self) -> list[str]:
+        """What runs but is likely not what was meant, one sentence each."""
+        found = []
+        shaper_s, wait_s = self.shaper.duration_s, self.trajectory.wait_s
+        if shaper_s > wait_s:
+            found.append(
+                f"the {self.shaper.name} shaper lasts {shaper_s:.3f} s, longer than the wait at "
+                f"the target (trajectory.wait_s={wait_s:g} s): the shaped move does not reach "
+                "the target before the return starts"
+            )
+        return found
 
     def is_complete(self, steps_done: int, state: np.ndarray) -> bool:
         """Whether the run is over after ``steps_done`` steps with the plant in ``state``."""

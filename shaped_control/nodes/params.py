@@ -30,13 +30,14 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import ConfigError, clip
 from shaped_control.core.parameters import (
     NodeValues,
     ParamSpec,
     ParamValue,
     TimeModel,
     node_parameters,
+    suggest,
 )
 
 
@@ -193,8 +194,9 @@ def refuse_undeclared(node: Node, known: Iterable[str], shared: Iterable[str] = 
         name for name in overrides if not node.has_parameter(name) and name not in allowed
     )
     if stray:
-        name = node.get_name()
+        name, known = node.get_name(), sorted(known)
         raise ConfigError(
-            f"{name}.{stray[0]} is not a parameter of {name}: expected one of "
-            + ", ".join(sorted(known))
+            f"{name}.{clip(stray[0])} is not a parameter of {name}: expected one of "
+            + ", ".join(known)
+            + suggest(stray[0], known)
         )

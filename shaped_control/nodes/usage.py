@@ -18,20 +18,24 @@ from typing import Any, NoReturn
 
 from shaped_control import wire
 from shaped_control.config import split_ros_args
-from shaped_control.core.parameters import NODES, WILDCARD, ParamSpec, node_parameters
+from shaped_control.core.errors import ShapedControlError, one_line
+from shaped_control.core.parameters import (
+    WILDCARD,
+    ParamSpec,
+    graph_parameter_names,  # noqa: F401 (for the executables)
+    node_parameters,
+)
 
 #: Exit status of a usage or configuration error.
 EXIT_USAGE = 2
 
 
-def one_line(text: object) -> str:
-    """``text`` with every run of whitespace (newlines too) folded to one space."""
-    return " ".join(str(text).split())
-
-
 def report(error: object) -> int:
-    """Print ``error: ...`` on one line to stderr; return the usage exit status."""
-    print(f"error: {one_line(error)}", file=sys.stderr)
+    """Print ``error: ...`` on one line to stderr; return the usage exit status.
+
+    Any error is shown as a ShapedControlError is: one line, of bounded length.
+    """
+    print(f"error: {ShapedControlError(error)}", file=sys.stderr)
     return EXIT_USAGE
 
 
@@ -39,11 +43,6 @@ def rcl_message(error: BaseException) -> str:
     """The readable part of an rcl error (without the C source locations)."""
     text = one_line(error)
     return text.split(", at /", 1)[0]
-
-
-def graph_parameter_names() -> set[str]:
-    """Every parameter name that a node of the loop declares."""
-    return {spec.name for node in NODES for spec in node_parameters(node)}
 
 
 # -- help ---------------------------------------------------------------------------------

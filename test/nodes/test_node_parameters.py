@@ -137,3 +137,56 @@ def test_an_integral_float_for_an_integer_at_start_up_is_stored_as_an_integer():
         rclpy.try_shutdown(context=context)
     with pytest.raises(ConfigError, match=r"shaper.order=4.5 is not an integer"):
         make_node("shaper", "-p", "order:=4.5")
+
+
+@pytest.mark.parametrize(
+    ("role", "name", "value", "reason"),
+    [
+        ("shaper", "wn_rad_s", 1e-6, "the zv shaper for wn_rad_s=1e-06 lasts 3.146e+06 s"),
+        ("shaper", "order", 20, "samples of control_period_s=0.001: at most 100000"),
+        ("trajectory", "wait_s", 3600.0, "the trajectory lasts 3605.5 s"),
+    ],
+)
+def test_a_runtime_change_that_would_cost_too_much_is_refused_with_the_reason(
+    role, name, value, reason
+):
+    # before: /shaper wn_rad_s = 1e-6 was accepted, and the history it allocated killed the graph
+    extra = ["-p", "type:=zvdn", "-p", "wn_rad_s:=0.5"] if name == "order" else []
+    node, context = make_node(role, *extra)
+    try:
+        before = dict(node.parameters.values)
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful
+        assert reason in result.reason
+        assert node.parameters.values == before
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.parametrize(
+    ("node", "arguments", "message"),
+    [
+        ("controller", ["-p", "use_sim_time:='yes'"], "use_sim_time='yes' is not a boolean"),
+        ("shaper", ["-p", "wn_rad_s:=1e-6"], "error: the zv shaper for wn_rad_s=1e-06"),
+        ("plant", ["-p", "smc_m1_bounds_kg:=[2, 8.0]"], "mixes int and float in the list"),
+        ("shaper", ["-p", "wn_rad:=9.0"], "shaper.wn_rad is not a parameter of shaper"),
+    ],
+)
+def test_executable_refuses_what_rcl_or_the_run_cannot_take_in_one_line(
+    node, arguments, message, tmp_path
+):
+    done = subprocess.run(
+        [sys.executable, "-m", f"shaped_control.nodes.{node}", "--ros-args", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *PYTHONPATH])},
+    )
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr
+    if node == "shaper" and "wn_rad:" in arguments[1]:
+        assert done.stderr.rstrip().endswith("did you mean wn_rad_s?")

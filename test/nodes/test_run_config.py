@@ -6,8 +6,10 @@ import pytest
 from node_helpers import SHORT_TRAJECTORY
 
 from shaped_control.bag.analysis import load_run
+from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import compute_metrics
 from shaped_control.nodes.graph import Graph
+from shaped_control.nodes.graph import main as graph_main
 
 pytestmark = pytest.mark.ros
 
@@ -41,3 +43,30 @@ def test_live_and_bag_metrics_use_the_same_tighter_plant_limit(tmp_path, capfd):
     assert compute_metrics(recorded.signals).effort.saturated_fraction == pytest.approx(
         live.effort.saturated_fraction
     )
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--ros-args", "-p", "kpp:=5.0"],
+        ["--ros-args", "--params-file", "WILDCARD_FILE"],
+    ],
+    ids=["-p", "/** section"],
+)
+def test_graph_refuses_a_wildcard_name_no_node_has(args, tmp_path):
+    # before: the graph ran the defaults and exited 0, while a single node refused the typo
+    wildcard = tmp_path / "w.yaml"
+    wildcard.write_text("/**:\n  ros__parameters: {kpp: 5.0, use_sim_time: false}\n")
+    args = [str(wildcard) if arg == "WILDCARD_FILE" else arg for arg in args]
+    with pytest.raises(ConfigError, match=r"no node of the graph has a parameter kpp; did you mean kp\?"):
+        Graph(args=args)
+
+
+def test_graph_executable_refuses_a_tiny_wn_and_warns_of_a_long_shaper(tmp_path, capfd):
+    assert graph_main(["graph", "--ros-args", "-p", "shaper:wn_rad_s:=1e-6"]) == 2
+    err = capfd.readouterr().err
+    assert err.startswith("error: the zv shaper for wn_rad_s=1e-06") and err.count("\n") == 1
+    values = {"shaper": {"type": "zvd"}, "trajectory": {**SHORT_TRAJECTORY, "wait_s": 0.6111}}
+    with Graph(values=values) as graph:
+        assert graph.config.warnings
+    assert "warning: the zvd shaper lasts 0.629 s, longer than the wait" in capfd.readouterr().err

@@ -14,7 +14,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
-    "controllers", "discrete", "ei_shapers", "errors", "metrics", "parameters", "plant",
+    "controllers", "discrete", "ei_shapers", "errors", "freshness", "metrics", "parameters",
+    "plant",
     "scenario", "shapers", "simulation", "trajectory",
 ]  # fmt: skip
 NO_RCLPY = ["shaped_control.wire", "shaped_control.config", "shaped_control.bag.analysis",

@@ -206,9 +206,10 @@ class _Stage:
         self.amplitudes = np.ascontiguousarray(shaper.amplitudes)
         self.size = shaper.length
         self.buffer = np.zeros((self.size, channels))
-        # taps[head] = ring indices of sample k - delays[i] when sample k sits at head
-        heads = np.arange(self.size)[:, None]
-        self.taps = (heads - shaper.delays[None, :]) % self.size
+        # ring indices of sample k - delays[i] are (head - delays) % size, worked out per
+        # step: a table of them would cost samples x impulses (34 MB for a long ZVD^20)
+        self.delays = np.ascontiguousarray(shaper.delays, dtype=np.int64)
+        self.taps = np.zeros_like(self.delays)
         self.gathered = np.zeros((shaper.amplitudes.size, channels))
         self.head = -1
         self.frozen: np.ndarray | None = None  # input value held since a retarget
@@ -222,7 +223,9 @@ class _Stage:
         """Push one sample and add this stage's output to ``out``."""
         self.head = (self.head + 1) % self.size
         self.buffer[self.head] = sample
-        np.take(self.buffer, self.taps[self.head], axis=0, out=self.gathered)
+        np.subtract(self.head, self.delays, out=self.taps)
+        np.remainder(self.taps, self.size, out=self.taps)
+        np.take(self.buffer, self.taps, axis=0, out=self.gathered)
         out += self.amplitudes @ self.gathered
 
     def settled(self) -> bool:

@@ -100,7 +100,7 @@ class PlantNode(Node):
         self._effort_ns = -1  # realtime: stamp of the effort held (-1: none)
         self._effort_wall = -math.inf
         self._rate = diagnostics.RateMeter()
-        self._tick_ns: int | None = None  # realtime: time of the last tick
+        self._tick_ns: int | None = None  # realtime: the time the plant has integrated to
         self._waiting_logged = -math.inf  # wall time of the last "waiting for" log line
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._measured_writer = messages.MeasuredWriter()
@@ -268,18 +268,23 @@ class PlantNode(Node):
         """Realtime: measure and publish the state now, then integrate to the next tick.
 
         A late tick (a busy executor, a skipped timer period) does not stop the physics:
-        the plant integrates every period that has passed since the last tick, with the
-        effort it held.
+        the plant integrates every period that has passed since the time it has
+        integrated to, with the effort it held; a tick before half a period has passed
+        integrates nothing. A gap beyond step_timeout_s, or a clock that went back, is a
+        jump: the count starts again at the tick, with one period.
         """
         if self.done:
             return
         now_ns = self.get_clock().now().nanoseconds
-        elapsed = now_ns - self._tick_ns if self._tick_ns is not None else self.period_ns
-        self._tick_ns = now_ns
         window = self._window_rule()
-        if elapsed > window.max_age_ns:  # a clock jump (or a stall beyond the watchdog)
-            elapsed = self.period_ns
-        periods = max(1, round(elapsed / self.period_ns))
+        elapsed = None if self._tick_ns is None else now_ns - self._tick_ns
+        if elapsed is None or not 0 <= elapsed <= window.max_age_ns:
+            self._tick_ns, periods = now_ns, 1
+        else:
+            periods = round(elapsed / self.period_ns)
+            if periods < 1:
+                return  # the timer fired again too soon: no time to integrate
+            self._tick_ns += periods * self.period_ns
         fresh = self._effort_ns >= 0 and window.judge(self._effort_ns, now_ns) is Verdict.FRESH
         effort = self._effort_n if fresh else 0.0
         self.step_timeouts += not fresh and self.step_index > 0

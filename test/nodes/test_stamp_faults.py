@@ -7,6 +7,9 @@ flood of NaN, a shaper killed and restarted mid-run.
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -25,6 +28,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.graph import Graph
 from shaped_control.nodes.messages import set_stamp
+from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.shaper import ShaperNode
@@ -353,3 +357,44 @@ def test_realtime_loop_on_sim_time_survives_a_clock_that_wraps_back(capfd):
     assert steps > 400  # control resumed after every wrap
     assert all(abs(x - 1.0) < 0.15 for x in positions), positions
     assert (out.err + out.out).count("the clock jumped by -8.99") >= 6  # controller, plant
+
+
+def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capfd):
+    """The README's replay recipe, looped: /clock wraps back each loop (x1 ran to 21.7 m)."""
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.0}}
+    with Graph(values=values, recorder={"output_dir": str(tmp_path), "run_name": "bag"}) as graph:
+        assert graph.run(wall_timeout_s=60.0).finished
+    context = Context()
+    rclpy.init(args=["loop", *SIM_TIME_REALTIME], context=context)
+    smc = values_as_overrides({"type": "smc", "smc_lambda": 100.0})  # as in the README
+    controller = ControllerNode(context=context, parameter_overrides=smc)
+    plant = PlantNode(context=context, record_history=True)
+    executor = make_executor(context)
+    for node in (controller, plant):
+        executor.add_node(node)
+    replay = subprocess.Popen(
+        [sys.executable, "-m", "shaped_control", "replay", str(tmp_path / "bag"), "--topics",
+         "/clock", "/reference/shaped", "--loop", "--wait-for-subscribers", "10"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 9.0  # about three loops of the 2 s bag, with waits
+        while replay.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        looping = replay.poll() is None
+    finally:
+        replay.send_signal(signal.SIGINT)
+        output = replay.communicate(timeout=10)[0]
+        executor.shutdown()
+        for node in (controller, plant):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    out = capfd.readouterr()
+
+    assert looping, output
+    history = np.array(plant.history)
+    assert len(history) > 600
+    # x1 of a 1 m move: the reference jumps back at each loop, so m1 overshoots a little
+    assert np.abs(history[:, 1]).max() < 1.5
+    assert np.abs(history[:, 5]).max() <= 75.0
+    assert "the clock jumped by -" in out.err + out.out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 
@@ -24,20 +25,26 @@ DROP_LOG_PERIOD_S = 1.0
 
 
 class DropCounter:
-    """How many incoming messages were dropped, per topic and reason; warns on the node's log."""
+    """How many incoming messages were dropped, per topic and reason; warns on the node's log.
+
+    The warning is throttled here, not by the logger: rclpy's own throttling inspects the
+    caller's frame on every call (about 0.4 ms), which a flood of bad messages would turn
+    into most of a core.
+    """
 
     def __init__(self, logger: RcutilsLogger) -> None:
         self.counts: dict[tuple[str, Rejected], int] = {}
         self._logger = logger
+        self._warned = -math.inf  # monotonic time of the last warning
 
     def drop(self, topic: str, reason: Rejected) -> int:
         """Count one drop and warn (throttled); return the count for this topic and reason."""
         key = (topic, reason)
         count = self.counts[key] = self.counts.get(key, 0) + 1
-        self._logger.warn(
-            f"dropped a {reason.value} message on {topic} ({count} so far)",
-            throttle_duration_sec=DROP_LOG_PERIOD_S,
-        )
+        now = time.monotonic()
+        if now - self._warned >= DROP_LOG_PERIOD_S:
+            self._warned = now
+            self._logger.warn(f"dropped a {reason.value} message on {topic} ({count} so far)")
         return count
 
     def by_reason(self) -> dict[str, int]:

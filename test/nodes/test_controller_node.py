@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from shaped_control.nodes.controller import ControllerNode
-from shaped_control.nodes.diagnostics import DropCounter
+from shaped_control.nodes.diagnostics import DROP_LOG_PERIOD_S, DropCounter
 from shaped_control.nodes.messages import Rejected, set_stamp
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.spin import make_executor
@@ -134,16 +134,27 @@ class Logger:
         self.warnings.append((message, kwargs))
 
 
-def test_drop_counter_counts_and_warns_throttled():
+def test_drop_counter_counts_every_drop_and_warns_at_most_once_a_second():
     logger = Logger()
     drops = DropCounter(logger)
     assert drops.drop("/plant/effort", Rejected.NON_FINITE) == 1
     assert drops.drop("/plant/effort", Rejected.NON_FINITE) == 2
     assert drops.drop("/plant/measured", Rejected.STALE) == 1
     assert drops.by_reason()["dropped_non_finite"] == 2
-    assert [message for message, _ in logger.warnings] == [
-        "dropped a non_finite message on /plant/effort (1 so far)",
-        "dropped a non_finite message on /plant/effort (2 so far)",
-        "dropped a stale message on /plant/measured (1 so far)",
-    ]
-    assert all(kwargs == {"throttle_duration_sec": 1.0} for _, kwargs in logger.warnings)
+    assert drops.by_topic() == {
+        "dropped_non_finite /plant/effort": 2,
+        "dropped_stale /plant/measured": 1,
+    }
+    assert logger.warnings == [("dropped a non_finite message on /plant/effort (1 so far)", {})]
+    drops._warned -= DROP_LOG_PERIOD_S  # a second later
+    drops.drop("/plant/measured", Rejected.STALE)
+    assert logger.warnings[-1][0] == "dropped a stale message on /plant/measured (2 so far)"
+
+
+def test_a_dropped_message_is_cheap():
+    """A flood of bad messages must not starve the loop: rclpy's throttle cost 0.4 ms each."""
+    drops = DropCounter(Logger())
+    start = time.perf_counter()
+    for _ in range(10_000):
+        drops.drop("/plant/measured", Rejected.NON_FINITE)
+    assert (time.perf_counter() - start) / 10_000 < 50e-6

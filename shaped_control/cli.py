@@ -7,11 +7,10 @@ in ``main``, and printed as ``error: ...`` with exit status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from shaped_control.bag.analysis import MissingLimitError, RecordedRun
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
@@ -23,6 +22,7 @@ from shaped_control.config import (
     scenario_path,
 )
 from shaped_control.core.errors import (
+    BagError,
     ConfigError,
     ShapedControlError,
     require_positive,
@@ -30,13 +30,23 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
+from shaped_control.nodes.usage import report
+from shaped_control.report import figure_path, json_text
+from shaped_control.startup import EXIT_INTERRUPTED
 
 DEFAULT_TOLERANCE = next(
     p.default for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance"
 )
 DEFAULT_ORDER = next(p.default for p in PARAMETERS if p.node == "shaper" and p.name == "order")
+#: ``shaper --dt`` takes the sample periods that a node's control period may have.
+PERIOD = next(p for p in PARAMETERS if p.name == "control_period_s")
 
-EXIT_USAGE = 2
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are ConfigErrors: one line, ``error: ...``, status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ConfigError(f"{message} (see {self.prog} --help)")
 
 
 def simulate_config(params_file: str | None, overrides: Sequence[str]) -> RunConfig:
@@ -66,6 +76,8 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
     require_range("--band-tolerance", level, 0.0, 1.0, low_open=True, high_open=True)
     out: dict[str, Any] = {"amplitudes": list(shaper.amplitudes), "times": list(shaper.times_s)}
     if args.dt is not None:
+        assert PERIOD.low is not None and PERIOD.high is not None
+        require_range("--dt", args.dt, PERIOD.low, PERIOD.high, low_open=PERIOD.low_open)
         discrete = discretize(shaper, args.dt)
         out["discrete"] = {
             "dt_s": args.dt,
@@ -73,7 +85,7 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
             "delays": discrete.delays.tolist(),
         }
     if args.json:
-        print(json.dumps(out))
+        print(json_text(out, indent=None))
         return 0
     print(f"{shaper.name.upper()} shaper for wn = {args.wn:g} rad/s, zeta = {args.zeta:g}")
     print(f"{'impulse':>8}  {'time [s]':>10}  {'amplitude':>10}")
@@ -97,17 +109,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from shaped_control.core.simulation import simulate
     from shaped_control.report import plot_run, summary_table
 
-    result = simulate(simulate_config(args.params_file, args.param).scenario)
-    metrics = compute_metrics(result.signals(), settle_s=args.settle_s)
+    config = simulate_config(args.params_file, args.param)
     name = Path(args.params_file).stem if args.params_file else "defaults"
-    if args.plot:
-        plot_run(result.signals(), f"{name} (offline simulation)", Path(args.plot))
+    plot = None if args.plot is None else figure_path("--plot", Path(args.plot), name)
+    result = simulate(config.scenario)
+    metrics = compute_metrics(result.signals(), settle_s=args.settle_s)
+    if plot is not None:
+        plot_run(result.signals(), f"{name} (offline simulation)", plot)
     if args.json:
-        print(json.dumps(metrics.to_dict(), indent=2))
+        print(json_text(metrics.to_dict()))
     else:
         print(summary_table({name: metrics}))
-        if args.plot:
-            print(f"plot: {args.plot}")
+        if plot is not None:
+            print(f"plot: {plot}")
     return 0
 
 
@@ -140,17 +154,49 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bag_label(path: Path, taken: set[str]) -> str:
-    """A short unique name for a bag: its file or folder name, less a ``_bag`` suffix."""
-    resolved = path.resolve()
-    label = resolved.stem if resolved.suffix == ".mcap" else resolved.name
-    label = label.removesuffix("_bag") or label
-    unique, n = label, 1
-    while unique in taken:
-        n += 1
-        unique = f"{label}-{n}"
-    taken.add(unique)
-    return unique
+#: Reserved: the name of the comparison figure of ``analyze``.
+_COMPARISON = "comparison"
+
+
+def _short_name(parts: Sequence[str]) -> str:
+    """The last path parts joined by ``/``, less a ``.mcap`` or ``_bag`` ending."""
+    *parents, last = parts
+    last = last.removesuffix(".mcap")
+    return "/".join([*parents, last.removesuffix("_bag") or last])
+
+
+def bag_labels(bags: Sequence[str]) -> list[str]:
+    """A short, unambiguous name for each bag.
+
+    Its name, with as many parent folders as it takes to tell bags of the same name
+    apart; the same bag given again gets ``#2``.
+    """
+    resolved = [Path(bag).resolve().parts for bag in bags]
+    depth = [1] * len(bags)
+    while True:
+        names = [_short_name(parts[-d:]) for parts, d in zip(resolved, depth, strict=True)]
+        grow = [
+            i for i, name in enumerate(names)
+            if depth[i] < len(resolved[i]) - 1  # parts[0] is the root
+            and (name == _COMPARISON or any(
+                other == name and resolved[j] != resolved[i] for j, other in enumerate(names)
+            ))
+        ]  # fmt: skip
+        if not grow:
+            break
+        for i in grow:
+            depth[i] += 1
+    return _numbered(names)
+
+
+def _numbered(names: Sequence[str]) -> list[str]:
+    """``names``, each repeat suffixed ``#2``, ``#3``, ... (keeps the first as it is)."""
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        out.append(name if seen[name] == 1 else f"{name} #{seen[name]}")
+    return out
 
 
 def _warn(text: str) -> None:
@@ -182,6 +228,11 @@ def _plot_folder(args: argparse.Namespace) -> Path:
     return folder
 
 
+def _file_name(label: str) -> str:
+    """A label as a file name: folders and the repeat mark become underscores."""
+    return label.replace("/", "_").replace(" #", "_")
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from shaped_control.bag.analysis import load_run
     from shaped_control.core.metrics import compute_metrics
@@ -189,31 +240,35 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     if args.umax is not None:
         require_positive("--umax", args.umax)
-    taken: set[str] = set()
+    folder = None if args.no_plots else _plot_folder(args)
+    labels = bag_labels(args.bags)
     metrics, signals, by_path = {}, {}, {}
-    for bag in args.bags:
+    for bag, label, key in zip(args.bags, labels, _numbered(args.bags), strict=True):
         try:
             run = load_run(bag, umax_n=args.umax)
         except MissingLimitError as error:
             raise ConfigError(f"{error}: give it with --umax N") from None
-        label = _bag_label(Path(bag), taken)
         _warn_about(run)
-        metrics[label] = compute_metrics(run.signals, settle_s=args.settle_s)
+        try:
+            metrics[label] = compute_metrics(run.signals, settle_s=args.settle_s)
+        except ShapedControlError as error:
+            raise BagError(f"bag {bag}: {error}") from None
         signals[label] = run.signals
-        by_path[str(bag)] = metrics[label].to_dict()
+        by_path[key] = metrics[label].to_dict()
     written = []
-    if not args.no_plots:
-        folder = _plot_folder(args)
+    if folder is not None:
         for label, run_signals in signals.items():
-            written.append(
-                plot_run(run_signals, f"{label} (from the bag)", folder / f"{label}_analysis.png")
-            )
+            path = folder / f"{_file_name(label)}_analysis.png"
+            written.append(plot_run(run_signals, f"{label} (from the bag)", path))
         if len(signals) > 1:
-            written.append(plot_comparison(signals, folder / "comparison_analysis.png"))
+            written.append(plot_comparison(signals, folder / f"{_COMPARISON}_analysis.png"))
     if args.json:
-        print(json.dumps(by_path, indent=2))
+        print(json_text(by_path))
     else:
         print(summary_table(metrics))
+        if len(labels) > 1:
+            for label, bag in zip(labels, args.bags, strict=True):
+                print(f"{label}: {bag}")
         for path in written:
             print(f"plot: {path}")
     return 0
@@ -243,7 +298,7 @@ def _add_settle_option(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="shaped-control",
         description=(
             "Shaped-command control: an input shaper cancels a lightly damped mode that no "
@@ -298,8 +353,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
     sim.add_argument(
-        "--plot", metavar="PNG", help="write the tracking-error and effort figure here"
-    )
+        "--plot", metavar="FILE",
+        help="write the tracking-error and effort figure to FILE (.png, .pdf, .svg, ...; "
+        "a folder: FILE/<scenario>.png)",
+    )  # fmt: skip
     _add_settle_option(sim)
     sim.set_defaults(handler=_cmd_simulate)
 
@@ -382,20 +439,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `shaped-control` and `python -m shaped_control`."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         return int(args.handler(args))
     except ShapedControlError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        return report(error)
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         sys.stderr.close()
         return 0
     except OSError as error:
         where = f"{error.filename}: " if error.filename else ""
-        print(f"error: {where}{error.strerror or error}", file=sys.stderr)
-        return EXIT_USAGE
+        return report(f"{where}{error.strerror or error}")
+    except ImportError as error:  # rclpy or a message package: the ROS 2 environment
+        from shaped_control.startup import is_ros_import_error, ros_import_message
+
+        if not is_ros_import_error(error):
+            raise
+        return report(ros_import_message(error))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED

@@ -3,23 +3,38 @@
 A run folder ``runs/<UTC time>-<label>/`` holds one sub-folder per scenario (its bag
 ``<scenario>_bag/`` when run over the graph, ``metrics.json`` and a PNG figure), plus
 ``summary.txt``, ``summary.json`` and ``comparison.png`` for all of them.
+
+Every scenario is resolved and checked (by the parameter table, and by rcl for the graph)
+before any runs, and the run folder is made only then. A run that fails or is interrupted
+leaves no partial scenario folder: the folder goes if nothing finished, else it keeps the
+finished scenarios and says in ``INCOMPLETE.txt`` what stopped it.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import shutil
+import signal
 import sys
 import time
+from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import NamedTuple
 
 from shaped_control import __version__
 from shaped_control.config import resolve_run, scenario_path
-from shaped_control.core.errors import ShapedControlError
+from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
+from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
-from shaped_control.report import plot_comparison, plot_run, shaping_effect, summary_table
+from shaped_control.report import (
+    json_text,
+    plot_comparison,
+    plot_run,
+    shaping_effect,
+    summary_table,
+)
 
 #: The paper's four cases: feedback alone, and feedback with its shaper.
 PAPER_SCENARIOS = ("pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd")
@@ -37,20 +52,118 @@ def new_run_folder(parent: Path, label: str) -> Path:
     return folder
 
 
+def unique_names(paths: Sequence[Path]) -> list[str]:
+    """Each scenario's folder name: its file's stem, a repeat numbered (``pid_zv-2``)."""
+    names: list[str] = []
+    for path in paths:
+        name, n = path.stem, 1
+        while name in names:
+            n += 1
+            name = f"{path.stem}-{n}"
+        names.append(name)
+    return names
+
+
+def _check_graph_files(paths: Sequence[Path]) -> None:
+    """Have rcl read every scenario file as the graph will, before any runs."""
+    from shaped_control.nodes.spin import check_ros_arguments, require_ros_environment
+
+    require_ros_environment()
+    for path in paths:
+        try:
+            check_ros_arguments(["graph", "--ros-args", "--params-file", str(path)])
+        except ConfigError as error:
+            raise ConfigError(f"scenario {path}: {error}") from None
+
+
+def _check_out(out: Path) -> None:
+    blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+    if blocked is not None:
+        raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
+
+
 def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
-    """Run the scenario over the composed graph, recorded; the signals come from the bag."""
+    """Run the scenario over the composed graph, recorded; the signals come from the bag.
+
+    SIGINT and SIGTERM stop the graph cleanly (its bag finished) and then raise
+    KeyboardInterrupt; the previous handlers are back afterwards.
+    """
     from shaped_control.bag.analysis import load_run
     from shaped_control.nodes.graph import Graph
+    from shaped_control.nodes.spin import stop_on_signals
 
-    bag_dir = folder / f"{scenario_file.stem}_bag"
+    bag_dir = folder / f"{folder.name}_bag"
     recorder = {"output_dir": str(folder), "run_name": bag_dir.name}
     quiet = ["--ros-args", "--log-level", "warn"]  # the progress line says what matters
-    with Graph(scenario_file, args=quiet, recorder=recorder) as graph:
-        result = graph.run()
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    stop = stop_on_signals()
+    try:
+        with Graph(scenario_file, args=quiet, recorder=recorder, stop=stop) as graph:
+            result = graph.run()
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if stop.signum is not None:
+        raise KeyboardInterrupt
     if not result.finished:
         raise ShapedControlError(f"the graph stopped before the end of {scenario_file.name}")
     print(f" {result.cycles_per_s:.0f} steps/s:", end="", file=sys.stderr, flush=True)
     return load_run(bag_dir).signals
+
+
+class Measured(NamedTuple):
+    """One scenario's run: its metrics, its signals and how long it took (wall, s)."""
+
+    metrics: Metrics
+    signals: RunSignals
+    wall_s: float
+
+
+def _measured_offline(
+    stems: Sequence[str], scenarios: Sequence[Scenario], settle_s: float
+) -> dict[str, Measured]:
+    """Each scenario simulated offline and measured (a fraction of a second each).
+
+    A scenario whose metrics cannot be computed (say, the shaper outlasts the wait) is
+    refused here, before anything runs: the graph's lockstep run equals the simulator.
+    """
+    measured = {}
+    for stem, scenario in zip(stems, scenarios, strict=True):
+        started = time.monotonic()
+        run = simulate(scenario).signals()
+        try:
+            measured[stem] = Measured(
+                compute_metrics(run, settle_s=settle_s), run, time.monotonic() - started
+            )
+        except ShapedControlError as error:
+            raise ConfigError(f"scenario {stem}: {error}") from None
+    return measured
+
+
+def _measured_graph(path: Path, sub: Path, args: argparse.Namespace) -> Measured:
+    """Run the scenario over the graph into ``sub`` and measure it from its bag."""
+    started = time.monotonic()
+    try:
+        run = _signals_graph(path, sub)
+    except BaseException:
+        print(file=sys.stderr)  # end the progress line
+        raise
+    return Measured(compute_metrics(run, settle_s=args.settle_s), run, time.monotonic() - started)
+
+
+def _abandon(folder: Path, failed: str, finished: Sequence[str], error: BaseException) -> None:
+    """Leave no partial scenario folder behind; say what stopped the run and what is kept."""
+    shutil.rmtree(folder / failed, ignore_errors=True)
+    why = "interrupted" if isinstance(error, KeyboardInterrupt) else " ".join(str(error).split())
+    if not finished:
+        shutil.rmtree(folder, ignore_errors=True)
+        print(f"removed {folder}: no scenario finished", file=sys.stderr)
+        return
+    (folder / "INCOMPLETE.txt").write_text(
+        f"This run stopped during {failed}: {why}\nfinished: {', '.join(finished)}\n"
+        "(no summary: the finished scenarios' folders hold their bags, metrics and plots)\n"
+    )
+    print(f"{folder} keeps {', '.join(finished)}; see INCOMPLETE.txt", file=sys.stderr)
 
 
 def run_main_job(args: argparse.Namespace) -> int:
@@ -58,29 +171,37 @@ def run_main_job(args: argparse.Namespace) -> int:
     names = list(args.scenarios) or list(PAPER_SCENARIOS)
     paths = [scenario_path(name) for name in names]
     scenarios = [resolve_run([path]).scenario for path in paths]  # refuse bad ones first
-    label = "paper" if not args.scenarios else "-".join(p.stem for p in paths)[:60]
+    if not args.offline:
+        _check_graph_files(paths)
+    _check_out(Path(args.out))
+    stems = unique_names(paths)
+    offline = _measured_offline(stems, scenarios, args.settle_s)
+    label = "paper" if not args.scenarios else "-".join(stems)[:60]
     folder = new_run_folder(Path(args.out), label + ("-offline" if args.offline else ""))
     how = "offline simulator" if args.offline else "ROS 2 node graph (lockstep, recorded to MCAP)"
     print(f"run folder: {folder}\nengine: {how}", file=sys.stderr)
     metrics: dict[str, Metrics] = {}
     signals: dict[str, RunSignals] = {}
-    for index, (path, scenario) in enumerate(zip(paths, scenarios, strict=True), start=1):
-        stem = path.stem
+    for index, (path, stem) in enumerate(zip(paths, stems, strict=True), start=1):
         sub = folder / stem
-        sub.mkdir()
-        started = time.monotonic()
-        print(f"[{index}/{len(paths)}] {stem}: running ...", end="", file=sys.stderr, flush=True)
-        run = simulate(scenario).signals() if args.offline else _signals_graph(path, sub)
-        steps = len(run.t_s)
-        print(
-            f" {steps} steps ({steps * scenario.dt_s:.2f} s of sim time) "
-            f"in {time.monotonic() - started:.1f} s",
-            file=sys.stderr,
-        )
-        result = compute_metrics(run, settle_s=args.settle_s)
+        try:
+            sub.mkdir()
+            counter = f"[{index}/{len(paths)}]"
+            print(f"{counter} {stem}: running ...", end="", file=sys.stderr, flush=True)
+            done = offline[stem] if args.offline else _measured_graph(path, sub, args)
+            result, run = done.metrics, done.signals
+            steps = len(run.t_s)
+            print(
+                f" {steps} steps ({steps * scenarios[index - 1].dt_s:.2f} s of sim time) "
+                f"in {done.wall_s:.1f} s",
+                file=sys.stderr,
+            )
+            (sub / "metrics.json").write_text(json_text(result.to_dict()) + "\n")
+            plot_run(run, stem, sub / f"{stem}.png")
+        except BaseException as error:
+            _abandon(folder, stem, list(metrics), error)
+            raise
         metrics[stem], signals[stem] = result, run
-        (sub / "metrics.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
-        plot_run(run, stem, sub / f"{stem}.png")
     header = (
         f"shaped_control {__version__}, {how}, "
         f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; scenarios: "
@@ -93,10 +214,10 @@ def run_main_job(args: argparse.Namespace) -> int:
         "units": "m for errors and vibration, N for effort, fraction for saturated_fraction",
         "scenarios": {name: m.to_dict() for name, m in metrics.items()},
     }
-    (folder / "summary.json").write_text(json.dumps(as_json, indent=2) + "\n")
+    (folder / "summary.json").write_text(json_text(as_json) + "\n")
     plot_comparison(signals, folder / "comparison.png")
     if args.json:
-        print(json.dumps(as_json["scenarios"], indent=2))
+        print(json_text(as_json["scenarios"]))
     else:
         print(report.split("\n", 2)[2].rstrip())
         print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")

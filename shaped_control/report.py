@@ -6,11 +6,16 @@ or a bag, so every command shows results the same way.
 
 from __future__ import annotations
 
+import json
+import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import Metrics, RunSignals
 
 #: Rows of the summary table: (label, unit, getter).
@@ -24,6 +29,57 @@ _ROWS = (
     ("peak |u|", "N", lambda m: m.effort.peak),
     ("saturated", "%", lambda m: 100.0 * m.effort.saturated_fraction),
 )
+
+
+def _finite_or_none(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {key: _finite_or_none(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite_or_none(item) for item in value]
+    return value
+
+
+def json_text(data: Any, indent: int | None = 2) -> str:
+    """``data`` as JSON, a NaN or an infinity as null: JSON has no such numbers."""
+    return json.dumps(_finite_or_none(data), indent=indent, allow_nan=False)
+
+
+def figure_formats() -> list[str]:
+    """The file extensions matplotlib can write a figure as."""
+    from matplotlib.figure import Figure
+
+    return sorted(Figure().canvas.get_supported_filetypes())
+
+
+def figure_path(option: str, path: Path, name: str) -> Path:
+    """The exact file a figure asked for with ``option`` goes to; its folder made.
+
+    A folder (or a path ending in ``/``) gets ``<name>.png`` inside; a name without an
+    extension gets ``.png``. An extension matplotlib cannot write is refused, naming those
+    it can.
+    """
+    if path.is_dir() or str(path).endswith(os.sep):
+        path = path / f"{name}.png"
+    elif not path.suffix:
+        path = path.with_suffix(".png")
+    formats = figure_formats()
+    if path.suffix[1:].lower() not in formats:
+        raise ConfigError(
+            f"{option} {str(path)!r}: {path.suffix!r} is not a figure format: expected one of "
+            + ", ".join(f".{f}" for f in formats)
+        )
+    blocked = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    if blocked is not None:
+        raise ConfigError(f"{option} {str(path)!r}: {str(blocked)!r} is a file, not a folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(
+            f"{option} {str(path)!r}: its folder cannot be made: {error.strerror}"
+        ) from None
+    return path
 
 
 def summary_table(results: Mapping[str, Metrics]) -> str:

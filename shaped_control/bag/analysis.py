@@ -124,9 +124,26 @@ def _series(reader: BagReader, topic: str) -> dict[int, StampedJoints]:
     decode = _TOPICS[topic]
     by_stamp: dict[int, StampedJoints] = {}
     for raw in reader.messages([topic]):
-        sample = decode(raw.data)
+        try:
+            sample = decode(raw.data)
+        except BagError as error:
+            raise BagError(
+                f"bag {reader.path}: {topic} at log time {raw.log_time_ns} ns: {error}"
+            ) from None
         by_stamp[sample.stamp_ns] = sample  # a repeated stamp (a looped replay): the last wins
     return by_stamp
+
+
+def _require_finite(path: str | Path, stamps: list[int], **series: np.ndarray) -> None:
+    """Refuse a bag whose signals hold NaN or infinity: the graph never lets one through."""
+    for name, values in series.items():
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise BagError(
+                f"bag {path}: {name} is {values[bad[0]]} at stamp {stamps[bad[0]]} ns "
+                f"(non-finite in {bad.size} of {values.size} samples): the graph never "
+                "publishes one, so the bag is not a faithful recording"
+            )
 
 
 def _joint(sample: StampedJoints, name: str, field: str, topic: str) -> float:
@@ -227,13 +244,25 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
     else:
         raise MissingLimitError(f"bag {path} does not say the actuator limit ({lacking})")
     origin = stamps[0]
+    x1 = np.array([_joint(truth[s], wire.M1, "position", wire.TRUTH) for s in stamps])
+    x2 = np.array([_joint(truth[s], wire.M2, "position", wire.TRUTH) for s in stamps])
+    effort = np.array([_joint(truth[s], wire.M1, "effort", wire.TRUTH) for s in stamps])
+    _require_finite(
+        path, stamps, **{
+            f"{wire.REFERENCE_RAW} position of {wire.M1}": raw_pos,
+            f"{wire.REFERENCE_SHAPED} position of {wire.M1}": shaped_pos,
+            f"{wire.TRUTH} position of {wire.M1}": x1,
+            f"{wire.TRUTH} position of {wire.M2}": x2,
+            f"{wire.TRUTH} effort of {wire.M1}": effort,
+        },
+    )  # fmt: skip
     signals = RunSignals(
         t_s=(np.array(stamps, dtype=np.int64) - origin) / wire.NS_PER_S,
         raw_pos=raw_pos,
         shaped_pos=shaped_pos,
-        x1=np.array([_joint(truth[s], wire.M1, "position", wire.TRUTH) for s in stamps]),
-        x2=np.array([_joint(truth[s], wire.M2, "position", wire.TRUTH) for s in stamps]),
-        effort_n=np.array([_joint(truth[s], wire.M1, "effort", wire.TRUTH) for s in stamps]),
+        x1=x1,
+        x2=x2,
+        effort_n=effort,
         umax_n=limit,
     )
     return RecordedRun(

@@ -71,7 +71,10 @@ class _Cursor:
         if length == 0 or len(raw) != length:
             raise BagError("message is truncated or not CDR: bad string")
         self.offset += length
-        return raw[:-1].decode("utf-8")
+        try:
+            return raw[:-1].decode("utf-8")
+        except UnicodeDecodeError:
+            raise BagError(f"message has a string that is not UTF-8: {raw[:-1]!r}") from None
 
     def strings(self) -> tuple[str, ...]:
         return tuple(self.string() for _ in range(self.uint32()))

@@ -206,7 +206,11 @@ def _metadata_yaml(path: Path) -> dict[str, Any] | None:
     listed = path / "metadata.yaml"
     if not listed.is_file():
         return None
-    info = _parse_bag_metadata(listed.read_text(encoding="utf-8"), str(listed))
+    try:
+        text = listed.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise BagError(f"{listed} is not rosbag2 metadata: not UTF-8 text ({exc.reason})") from None
+    info = _parse_bag_metadata(text, str(listed))
     inner = info.get("rosbag2_bagfile_information")
     if not isinstance(inner, dict):
         raise BagError(f"{listed} is not rosbag2 metadata: no rosbag2_bagfile_information")

@@ -20,10 +20,19 @@ from rosgraph_msgs.msg import Clock
 from shaped_control.bag import schemas
 from shaped_control.bag.qos import subscription_qos
 from shaped_control.bag.reader import BagReader, RawMessage
-from shaped_control.core.errors import BagError, require_non_negative, require_positive
+from shaped_control.bag.replay_cli import CLOCK_HZ_MAX, RATE_MAX, RATE_MIN
+from shaped_control.core.errors import (
+    BagError,
+    require_non_negative,
+    require_positive,
+    require_range,
+)
 from shaped_control.wire import CLOCK, NS_PER_S
 
 __all__ = ["ReplayOptions", "Replayer"]
+
+#: The longest single wait of the replay loop (s): a stop is seen, no timeout overflows.
+_MAX_WAIT_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -40,9 +49,9 @@ class ReplayOptions:
 
     def __post_init__(self) -> None:
         """Validate the options."""
-        require_positive("rate", self.rate, "replay")
+        require_range("rate", self.rate, RATE_MIN, RATE_MAX, context="replay")
         require_non_negative("start_offset_s", self.start_offset_s, "replay")
-        require_non_negative("clock_hz", self.clock_hz, "replay")
+        require_range("clock_hz", self.clock_hz, 0.0, CLOCK_HZ_MAX, context="replay")
         require_non_negative("wait_for_subscribers_s", self.wait_for_subscribers_s, "replay")
         require_positive("queue_depth", self.queue_depth, "replay")
 
@@ -64,6 +73,17 @@ class _Clock:
             self.next_s = max(self.next_s + self.period_s, now_s)
 
 
+def _require_start_in(bag: BagReader, start_offset_s: float) -> None:
+    """Refuse a start offset at or past the end of the bag: nothing would be replayed."""
+    start_ns, end_ns = bag.time_range_ns
+    length_s = (end_ns - start_ns) / NS_PER_S
+    if start_offset_s and start_offset_s >= length_s:
+        raise BagError(
+            f"start_offset_s={start_offset_s:g} is past the end of bag {bag.path}: "
+            f"expected less than its length, {length_s:.3f} s"
+        )
+
+
 class Replayer(Node):
     """A node that republishes a bag's raw messages; call :meth:`play`."""
 
@@ -77,9 +97,11 @@ class Replayer(Node):
         **node_options: Any,
     ) -> None:
         """``stop``: an event that ends ``play`` when set (e.g. by a signal handler)."""
+        options = options or ReplayOptions()
+        _require_start_in(bag, options.start_offset_s)
         super().__init__(node_name, **node_options)
         self.bag = bag
-        self.options = options or ReplayOptions()
+        self.options = options
         recorded = bag.topics()
         if unknown := set(self.options.topics) - recorded.keys():
             raise BagError(f"topics {sorted(unknown)} are not in bag {bag.path}")
@@ -147,7 +169,7 @@ class Replayer(Node):
                 if now >= due:
                     break
                 wake = due if self._ticker is None else min(due, self._ticker.next_s)
-                self._stop.wait(max(wake - now, 0.0))
+                self._stop.wait(min(max(wake - now, 0.0), _MAX_WAIT_S))
             if self._stop.is_set():
                 return
             yield message

@@ -30,6 +30,11 @@ __all__ = [
     "type_hash",
 ]
 
+#: What to do when the ROS 2 environment is missing (said by every such error).
+ENVIRONMENT_HINT = (
+    "start it through ./run.sh, source scripts/env.sh, or source a ROS 2 Jazzy setup.bash "
+    "(colcon: install/setup.bash)"
+)
 SEPARATOR = "=" * 80
 PRIMITIVES = frozenset(
     {
@@ -61,6 +66,11 @@ def _interface_file(type_name: str, suffix: str) -> Path:
         raise BagError(
             f"message package {package!r} of {type_name} is not installed: "
             "expected it under AMENT_PREFIX_PATH"
+        ) from None
+    except OSError:  # ament_index: AMENT_PREFIX_PATH is not set
+        raise BagError(
+            f"AMENT_PREFIX_PATH is not set, so the definition of {type_name} cannot be found: "
+            f"{ENVIRONMENT_HINT}"
         ) from None
     path = share / "msg" / f"{name}{suffix}"
     if not path.is_file():

@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from shaped_control.bag.reader import open_bag
+from shaped_control.bag.reader import BagReader, open_bag
 from shaped_control.bag.replay import Replayer, ReplayOptions
 from shaped_control.bag.replay_cli import add_arguments
 from shaped_control.config import RosArguments
@@ -27,9 +27,9 @@ USAGE = Usage(
 )
 
 
-def play(process: RosProcess, args: argparse.Namespace) -> int:
-    """Replay the bag of ``args`` on ``process``; print the counts per topic."""
-    options = ReplayOptions(
+def _options(args: argparse.Namespace) -> ReplayOptions:
+    """The replay options of the command line, validated."""
+    return ReplayOptions(
         rate=args.rate,
         loop=args.loop,
         topics=tuple(args.topics),
@@ -37,10 +37,11 @@ def play(process: RosProcess, args: argparse.Namespace) -> int:
         clock_hz=args.clock,
         wait_for_subscribers_s=args.wait_for_subscribers,
     )
-    bag = open_bag(args.bag)
-    replayer = process.add(
-        Replayer(bag, options, context=process.context, stop=process.stop)
-    )
+
+
+def play(process: RosProcess, bag: BagReader, options: ReplayOptions) -> int:
+    """Replay ``bag`` on ``process``; print the counts per topic."""
+    replayer = process.add(Replayer(bag, options, context=process.context, stop=process.stop))
     counts = replayer.play()
     per_topic = ", ".join(f"{t}={n}" for t, n in sorted(counts.items()))
     print(f"replayed {sum(counts.values())} messages: {per_topic}")
@@ -48,9 +49,13 @@ def play(process: RosProcess, args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``shaped-control replay``: the same replay, its options already parsed."""
+    """``shaped-control replay``: the same replay, its options already parsed.
+
+    The options and the bag are checked before ROS starts.
+    """
+    options, bag = _options(args), open_bag(args.bag)
     with ros_process(["replay"], stop_on_signals()) as process:
-        return play(process, args)
+        return play(process, bag, options)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -59,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_arguments(parser)
 
     def replay(process: RosProcess, args: argparse.Namespace, _: RosArguments) -> int:
-        return play(process, args)
+        return play(process, open_bag(args.bag), _options(args))
 
     return run_executable(None if argv is None else ["replay", *argv], USAGE, replay, parser)
 

@@ -12,6 +12,7 @@ and replay all run this way.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -26,6 +27,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 
+from shaped_control.bag.schemas import ENVIRONMENT_HINT
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
@@ -99,6 +101,47 @@ def init_context(argv: Sequence[str], context: Context | None = None, **options:
         raise ConfigError(f"ROS refused the arguments: {rcl_message(error)}") from None
 
 
+def require_ros_environment() -> None:
+    """Refuse to start ROS without the environment that run.sh sets.
+
+    The recorder and replay find message definitions through AMENT_PREFIX_PATH.
+    """
+    if not os.environ.get("AMENT_PREFIX_PATH"):
+        raise ConfigError(
+            f"AMENT_PREFIX_PATH is not set (no ROS 2 environment): {ENVIRONMENT_HINT}"
+        )
+
+
+@contextmanager
+def _stderr_to_null() -> Iterator[None]:
+    """Silence file descriptor 2 (rcl logs its own lines there before it raises)."""
+    sys.stderr.flush()
+    saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
+def check_ros_arguments(argv: Sequence[str]) -> None:
+    """Have rcl read ``argv``'s ROS arguments as a start would, and start nothing.
+
+    rcl reads params files by rules of its own (say, a list holds one type only); a
+    program that runs several in turn checks them all first, so none is refused late.
+    Raises ConfigError with rcl's reason.
+    """
+    require_ros_environment()
+    context = Context()
+    try:
+        with _stderr_to_null():
+            init_context(argv, context)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 class RosProcess:
     """A context, its executor and its nodes, with one cleanup path (``close``).
 
@@ -109,6 +152,7 @@ class RosProcess:
     """
 
     def __init__(self, argv: Sequence[str], stop: SignalStop | None = None) -> None:
+        require_ros_environment()
         self.stop = stop if stop is not None else SignalStop()
         self.context = Context()
         init_context(argv, self.context)
@@ -159,13 +203,17 @@ def run_executable(
 
     ``--help`` prints ``usage`` and returns 0 without starting ROS; an unknown argument,
     a bad params file, a bad value or any other ShapedControlError is one line
-    ``error: ...`` and 2.
+    ``error: ...`` and 2; a Ctrl-C before the signal handlers are in place, ``interrupted``
+    and 130.
     """
     args = list(sys.argv if argv is None else argv)
     try:
         options, ros = parse_command_line(args, usage, parser)
     except SystemExit as done:  # --help (0) or an unknown argument (2)
         return int(done.code or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
     stop = stop_on_signals()
     try:
         arguments = RosArguments.parse(ros)

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from shaped_control.bag.reader import open_bag
 from shaped_control.bag.replay import Replayer, ReplayOptions
 from shaped_control.bag.writer import BagWriter
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import BagError, ConfigError
 
 pytestmark = pytest.mark.ros
 
@@ -128,6 +128,17 @@ def test_loop_start_offset_and_topic_choice(bag_dir: Path) -> None:
 def test_bad_options_are_refused() -> None:
     with pytest.raises(ConfigError, match="rate=0"):
         ReplayOptions(rate=0)
+    for rate in (1e-300, 0.0099, 100.5, 1e300):
+        with pytest.raises(ConfigError, match=r"expected 0.01 <= rate <= 100"):
+            ReplayOptions(rate=rate)
+    assert ReplayOptions(rate=0.01).rate == 0.01 and ReplayOptions(rate=100).rate == 100
+    with pytest.raises(ConfigError, match=r"clock_hz=1000000.0 is out of range"):
+        ReplayOptions(clock_hz=1e6)
+
+
+def test_a_start_offset_past_the_end_is_refused(bag_dir: Path) -> None:
+    with ros_context() as ctx, pytest.raises(BagError, match=r"start_offset_s=1e\+300 is past the end of bag .*0\.990 s"):
+        Replayer(open_bag(bag_dir), ReplayOptions(start_offset_s=1e300), context=ctx)
 
 
 def test_replay_executable(bag_dir: Path) -> None:

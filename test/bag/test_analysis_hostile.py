@@ -1,0 +1,160 @@
+"""Bags that no graph could have written: the analysis refuses them in one line, naming why.
+
+The bags are real MCAP files from the project's writer, edited where a writer would never
+go (bytes that are not UTF-8, values that are not finite); ``analyze`` must answer each
+with ``error: ...`` and status 2, and JSON output must stay JSON.
+"""
+
+import json
+import shutil
+
+import pytest
+import test_analysis as recorded
+from test_analysis import SMC_SECTIONS, write_run_bag
+
+from shaped_control.bag.analysis import load_run
+from shaped_control.cli import main
+from shaped_control.core.errors import BagError
+from shaped_control.core.parameters import resolve
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import simulate
+
+SHORT = {
+    **SMC_SECTIONS,
+    "trajectory": {"ros__parameters": {"start_delay_s": 0.1, "ramp_s": 0.3, "wait_s": 1.5, "return_s": 0.3, "hold_s": 0.2}},
+}
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate(Scenario.from_params(SHORT))
+
+
+def analyze(capsys, *argv):
+    code = main(["analyze", *map(str, argv), "--no-plots"])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def assert_refused(code, err, *expected):
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    for text in expected:
+        assert text in lines[-1], err
+
+
+def _patched_joints(monkeypatch, edit):
+    original = recorded._joints
+    monkeypatch.setattr(recorded, "_joints", lambda *a, **k: edit(original, *a, **k))
+
+
+def test_joint_names_that_are_not_utf8(tmp_path, capsys, monkeypatch, run):
+    _patched_joints(monkeypatch, lambda f, *a, **k: f(*a, **k).replace(b"m2\x00", b"\xff2\x00"))
+    write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
+    code, _, err = analyze(capsys, tmp_path / "bag")
+    assert_refused(code, err, "/plant/truth at log time 0 ns", "a string that is not UTF-8")
+
+
+@pytest.mark.parametrize(("bad", "field"), [("position", "position of m2"), ("effort", "effort of m1")])
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_non_finite_truth_is_refused_naming_the_sample(tmp_path, capsys, monkeypatch, run, bad, field, value):
+    def edit(original, t_ns, names, position=(), velocity=(), effort=()):
+        if t_ns == 1_000_000_000 and len(names) == 2:
+            position, effort = list(position), list(effort)
+            (position if bad == "position" else effort)[1 if bad == "position" else 0] = value
+        return original(t_ns, names, position, velocity, effort)
+
+    _patched_joints(monkeypatch, edit)
+    write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
+    with pytest.raises(BagError, match=f"/plant/truth {field} is {value} at stamp 1000000000 ns"):
+        load_run(tmp_path / "bag")
+    code, out, err = analyze(capsys, tmp_path / "bag", "--json")
+    assert_refused(code, err, "non-finite in 1 of")
+    assert out == ""
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (-5.0, "controller.umax_n=-5.0 is out of range"),
+        (float("nan"), "controller.umax_n=nan is not finite"),
+        (float("inf"), "controller.umax_n=inf is not finite"),
+        ("75", "controller.umax_n='75' is not a number"),
+        ([75.0], "controller.umax_n=[75.0] is not a number"),
+    ],
+)
+def test_impossible_actuator_limits_in_the_run_information(tmp_path, capsys, run, value, message):
+    params = resolve(SHORT)
+    params["controller"] = {**params["controller"], "umax_n": value}
+    write_run_bag(tmp_path / "bag", run, params=params)  # json.dumps writes NaN, Infinity
+    code, out, err = analyze(capsys, tmp_path / "bag", "--json")
+    assert_refused(code, err, "its run information is not a valid run", message)
+    assert out == ""
+
+
+def test_metadata_yaml_that_is_not_utf8(tmp_path, capsys, run):
+    write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
+    (tmp_path / "bag" / "metadata.yaml").write_bytes(b"rosbag2_bagfile_information: \xff\xfe")
+    code, _, err = analyze(capsys, tmp_path / "bag")
+    assert_refused(code, err, "metadata.yaml is not rosbag2 metadata: not UTF-8 text")
+
+
+def test_mcap_metadata_that_is_not_utf8(tmp_path, capsys, run):
+    write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
+    (mcap,) = (tmp_path / "bag").glob("*.mcap")
+    data = mcap.read_bytes()
+    assert b'"type": "smc"' in data
+    mcap.write_bytes(data.replace(b'"type": "smc"', b'"type": "\xffmc"'))
+    code, _, err = analyze(capsys, tmp_path / "bag")
+    assert_refused(code, err, "utf-8")
+
+
+@pytest.mark.parametrize("cut", [0, 8, 20, 300])
+def test_cut_and_corrupt_files_are_one_line(tmp_path, capsys, run, cut):
+    write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
+    (mcap,) = (tmp_path / "bag").glob("*.mcap")
+    data = mcap.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[:cut])
+    code, _, err = analyze(capsys, tmp_path / "cut.mcap")
+    assert "Traceback" not in err
+    assert code == 2 and err.strip().splitlines()[-1].startswith("error: "), err
+    flipped = bytearray(data)
+    flipped[len(data) // 2 : len(data) // 2 + 64] = b"\xff" * 64
+    (tmp_path / "flip.mcap").write_bytes(bytes(flipped))
+    code, _, err = analyze(capsys, tmp_path / "flip.mcap")
+    assert code == 2 and err.startswith("error: ") and "Traceback" not in err
+
+
+def test_a_file_cut_in_half_is_analysed_up_to_its_last_chunk(tmp_path, capsys, run):
+    write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
+    (mcap,) = (tmp_path / "bag").glob("*.mcap")
+    data = mcap.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
+    code, out, err = analyze(capsys, tmp_path / "cut.mcap", "--json")
+    assert code == 0 and "was never finished" in err and "Traceback" not in err
+    assert json.loads(out)[str(tmp_path / "cut.mcap")]["effort"]["peak"] > 0
+
+
+def test_two_copies_of_a_bag_are_both_kept_and_told_apart(tmp_path, capsys, run):
+    write_run_bag(tmp_path / "r1" / "x_bag", run, params=resolve(SHORT))
+    shutil.copytree(tmp_path / "r1", tmp_path / "r2")
+    one, two = tmp_path / "r1" / "x_bag", tmp_path / "r2" / "x_bag"
+    code = main(["analyze", str(one), str(two), str(one), "--json", "--plots", str(tmp_path / "png")])
+    out = capsys.readouterr().out
+    assert code == 0
+    data = json.loads(out)
+    assert list(data) == [str(one), str(two), f"{one} #2"]
+    assert data[str(one)] == data[str(two)] == data[f"{one} #2"]
+    names = sorted(p.name for p in (tmp_path / "png").iterdir())
+    assert names == ["comparison_analysis.png", "r1_x_2_analysis.png", "r1_x_analysis.png", "r2_x_analysis.png"]
+    assert main(["analyze", str(one), str(two), "--no-plots"]) == 0
+    table = capsys.readouterr().out
+    assert "r1/x" in table.splitlines()[0] and "r2/x" in table.splitlines()[0]
+    assert f"r1/x: {one}\n" in table
+
+
+def test_a_bag_whose_residual_window_is_empty_is_named(tmp_path, capsys, run):
+    write_run_bag(tmp_path / "a", run, params=resolve(SHORT))
+    code, _, err = analyze(capsys, tmp_path / "a", "--settle-s", "100")
+    assert_refused(code, err, f"bag {tmp_path / 'a'}: the residual window is empty")

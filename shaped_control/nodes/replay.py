@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 
-from shaped_control.bag.reader import BagReader, open_bag
+from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.bag.replay import Replayer, ReplayOptions
 from shaped_control.bag.replay_cli import add_arguments
 from shaped_control.config import RosArguments
@@ -25,6 +26,16 @@ USAGE = Usage(
     doc=__doc__ or "",
     publishes=(Topic("(recorded)", "as recorded", "the bag's topics, or those of --topics"),),
 )
+
+
+def _open(path: str) -> BagReader:
+    """Open the bag; a file that was never finished is said in one line, ``warning: ...``."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TruncatedBagWarning)
+        bag = open_bag(path)
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    return bag
 
 
 def _options(args: argparse.Namespace) -> ReplayOptions:
@@ -53,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     The options and the bag are checked before ROS starts.
     """
-    options, bag = _options(args), open_bag(args.bag)
+    options, bag = _options(args), _open(args.bag)
     with ros_process(["replay"], stop_on_signals()) as process:
         return play(process, bag, options)
 
@@ -64,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_arguments(parser)
 
     def replay(process: RosProcess, args: argparse.Namespace, _: RosArguments) -> int:
-        return play(process, open_bag(args.bag), _options(args))
+        return play(process, _open(args.bag), _options(args))
 
     return run_executable(None if argv is None else ["replay", *argv], USAGE, replay, parser)
 

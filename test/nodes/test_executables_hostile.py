@@ -115,3 +115,17 @@ def test_an_rclpy_that_cannot_load_is_one_line(tmp_path, bag, name):
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith("error: cannot import rclpy (librcl.so: cannot open")
     assert done.stderr.count("\n") == 1 and "run.sh" in done.stderr
+
+
+def test_replay_of_an_unfinished_file_warns_in_one_line(tmp_path, bag):
+    (mcap,) = bag.glob("*.mcap")
+    data = mcap.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) - 40])  # no footer: never finished
+    done = subprocess.run(
+        [sys.executable, "-m", "shaped_control.nodes.replay", str(cut), "--rate", "100"],
+        capture_output=True, text=True, timeout=60, cwd=tmp_path, env=_env(), check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.startswith(f"warning: {cut} was never finished") and done.stderr.count("\n") == 1
+    assert done.stdout.startswith("replayed ")

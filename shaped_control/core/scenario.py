@@ -105,14 +105,19 @@ def _from_values(kind: type[T], values: NodeValues) -> T:
     return kind(**{field.name: values[field.name] for field in fields(kind)})
 
 
+def _count(n: int) -> str:
+    """A count for a message: exact while short, else in scientific notation."""
+    return str(n) if n < 10**12 else f"{n:.3e}"
+
+
 def require_shaper_samples(shaper: Shaper, dt_s: float) -> int:
     """The samples of history ``shaper`` needs at period ``dt_s``; ConfigError if too many."""
     samples = steps_for(shaper.duration_s, dt_s) + 1
     if samples > MAX_SHAPER_SAMPLES:
         mode = f" for wn_rad_s={shaper.modes[0].wn_rad_s:g}" if shaper.modes else ""
         raise ConfigError(
-            f"the {shaper.name} shaper{mode} lasts {shaper.duration_s:.4g} s, {samples} samples "
-            f"of control_period_s={dt_s:g}: at most {MAX_SHAPER_SAMPLES} (the shaper keeps "
+            f"the {shaper.name} shaper{mode} lasts {shaper.duration_s:.4g} s, "
+            f"{_count(samples)} samples of control_period_s={dt_s:g}: at most {MAX_SHAPER_SAMPLES} (the shaper keeps "
             "that much history); raise wn_rad_s or control_period_s, or lower the order"
         )
     return samples
@@ -124,8 +129,8 @@ def require_trajectory_steps(trajectory: RampWaitReturn, dt_s: float) -> int:
     if steps > MAX_TRAJECTORY_STEPS:
         raise ConfigError(
             f"the trajectory lasts {trajectory.duration_s:.6g} s (start_delay_s + ramp_s + "
-            f"wait_s + return_s + hold_s), {steps} steps of control_period_s={dt_s:g}: at most "
-            f"{MAX_TRAJECTORY_STEPS}; shorten it or raise control_period_s"
+            f"wait_s + return_s + hold_s), {_count(steps)} steps of control_period_s={dt_s:g}: "
+            f"at most {MAX_TRAJECTORY_STEPS}; shorten it or raise control_period_s"
         )
     return steps
 
@@ -134,13 +139,14 @@ def require_run_steps(steps: int, substeps: int, what: str, dt_s: float) -> None
     """Raise ConfigError if a run of ``steps`` periods (``what`` says why) costs too much."""
     if steps > MAX_RUN_STEPS:
         raise ConfigError(
-            f"the run may last {steps} steps ({what}, at control_period_s={dt_s:g}): at most "
-            f"{MAX_RUN_STEPS}; raise control_period_s, shorten the trajectory or set a "
+            f"the run may last {_count(steps)} steps ({what}, at control_period_s={dt_s:g}): "
+            f"at most {MAX_RUN_STEPS}; raise control_period_s, shorten the trajectory or set a "
             "shorter plant.duration_s"
         )
     if steps * substeps > MAX_PLANT_SUBSTEPS:
         raise ConfigError(
-            f"the run may take {steps * substeps} integration sub-steps ({steps} steps of "
+            f"the run may take {_count(steps * substeps)} integration sub-steps "
+            f"({_count(steps)} steps of "
             f"control_period_s={dt_s:g} x plant.substeps={substeps}): at most "
             f"{MAX_PLANT_SUBSTEPS}; lower plant.substeps or raise control_period_s"
         )

@@ -117,8 +117,9 @@ def require_shaper_samples(shaper: Shaper, dt_s: float) -> int:
         mode = f" for wn_rad_s={shaper.modes[0].wn_rad_s:g}" if shaper.modes else ""
         raise ConfigError(
             f"the {shaper.name} shaper{mode} lasts {shaper.duration_s:.4g} s, "
-            f"{_count(samples)} samples of control_period_s={dt_s:g}: at most {MAX_SHAPER_SAMPLES} (the shaper keeps "
-            "that much history); raise wn_rad_s or control_period_s, or lower the order"
+            f"{_count(samples)} samples of control_period_s={dt_s:g}: at most "
+            f"{MAX_SHAPER_SAMPLES} (the shaper keeps that much history); raise wn_rad_s or "
+            "control_period_s, or lower the order"
         )
     return samples
 

@@ -13,7 +13,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from shaped_control.bag.writer import OfferedQos
 
-__all__ = ["subscription_qos"]
+__all__ = ["recording_qos", "subscription_qos"]
 
 
 def subscription_qos(offered: Sequence[OfferedQos], depth: int) -> QoSProfile:
@@ -26,3 +26,16 @@ def subscription_qos(offered: Sequence[OfferedQos], depth: int) -> QoSProfile:
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
+
+
+def recording_qos(offered: Sequence[OfferedQos], depth: int) -> QoSProfile:
+    """The recorder's subscription: ``subscription_qos``, keeping all messages if reliable.
+
+    A reliable keep-last reader overwrites what its executor has not taken yet, silently;
+    keep-all instead holds them and lets the reliable protocol slow the publisher, whose
+    own depth then bounds the loss (which DDS reports as lost messages).
+    """
+    qos = subscription_qos(offered, depth)
+    if qos.reliability == ReliabilityPolicy.RELIABLE:
+        qos.history = HistoryPolicy.KEEP_ALL
+    return qos

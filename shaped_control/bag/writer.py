@@ -14,25 +14,28 @@ process leaves a file that is readable up to its last chunk.
 from __future__ import annotations
 
 import enum
+import os
 import threading
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import BinaryIO, NamedTuple
+from typing import BinaryIO, NamedTuple, NoReturn
 
 import yaml
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from shaped_control import __version__
-from shaped_control.bag import schemas
+from shaped_control.bag import salvage, schemas
 from shaped_control.core.errors import BagError, require_choice, require_non_negative
 from shaped_control.wire import NS_PER_S
 
 __all__ = [
     "ROSBAG2_RECORD",
     "SERIALIZED_METADATA",
+    "BagWriteError",
     "BagWriter",
     "Compression",
     "OfferedQos",
@@ -46,6 +49,10 @@ ROS_DISTRO = "jazzy"
 ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record rosbag2's MCAP plugin owns
 SERIALIZED_METADATA = "serialized_metadata"  # its one key: the bag metadata as YAML
 LIBRARY = f"shaped_control/{__version__}"
+
+
+class BagWriteError(BagError):
+    """The file system refused a write (full disk, file size limit): the bag takes no more."""
 
 
 class Compression(enum.Enum):
@@ -141,33 +148,59 @@ class _FileInfo(NamedTuple):
 
 
 class _File:
-    """One open MCAP file of the bag."""
+    """One open MCAP file of the bag.
+
+    ``good`` is the size of its complete part: every byte up to it has reached the OS and
+    ends a record. After a failed write, ``salvage`` cuts the file there and it is finished
+    from a scan of itself instead of by the mcap writer (whose state then is unknown).
+    """
 
     def __init__(self, path: Path, compression: Compression, chunk_size_bytes: int) -> None:
         self.path = path
         self.stream: BinaryIO = path.open("xb")
-        self.mcap = Writer(
+        self.mcap: Writer | None = Writer(
             self.stream, chunk_size=chunk_size_bytes, compression=_MCAP_COMPRESSION[compression]
         )
         self.mcap.start(profile="ros2", library=LIBRARY)
         self.schema_ids: dict[str, int] = {}
         self.channel_ids: dict[str, int] = {}
+        self.schemas: list[Schema] = []  # as registered: a salvaged file's summary lists them
+        self.channels: list[Channel] = []
         self.count = 0
         self.start_ns = 0
         self.end_ns = 0
+        self.good = 0
+        self.held: salvage.Salvaged | None = None  # after a salvage: what the file holds
 
     def add_topic(self, topic: str, info: _Topic) -> None:
+        mcap = self._writer()
         if info.type_name not in self.schema_ids:
             definition = schemas.message_definition(info.type_name).encode()
-            self.schema_ids[info.type_name] = self.mcap.register_schema(
-                info.type_name, "ros2msg", definition
+            schema_id = mcap.register_schema(info.type_name, "ros2msg", definition)
+            self.schema_ids[info.type_name] = schema_id
+            self.schemas.append(
+                Schema(id=schema_id, data=definition, encoding="ros2msg", name=info.type_name)
             )
-        self.channel_ids[topic] = self.mcap.register_channel(
-            topic,
-            "cdr",
-            self.schema_ids[info.type_name],
-            {"offered_qos_profiles": info.qos_yaml, "topic_type_hash": info.type_hash},
+        metadata = {"offered_qos_profiles": info.qos_yaml, "topic_type_hash": info.type_hash}
+        schema_id = self.schema_ids[info.type_name]
+        channel_id = mcap.register_channel(topic, "cdr", schema_id, metadata)
+        self.channel_ids[topic] = channel_id
+        self.channels.append(
+            Channel(
+                id=channel_id,
+                topic=topic,
+                message_encoding="cdr",
+                metadata=metadata,
+                schema_id=schema_id,
+            )
         )
+
+    def add_metadata(self, name: str, record: Mapping[str, str]) -> None:
+        if self.mcap is None:
+            salvage.append_metadata(self.stream, name, record)
+        else:
+            self.mcap.add_metadata(name, record)
+        self._hand_over()
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         if self.count == 0:
@@ -175,10 +208,17 @@ class _File:
         self.start_ns = min(self.start_ns, log_time_ns)
         self.end_ns = max(self.end_ns, log_time_ns)
         self.count += 1
-        self.mcap.add_message(
+        self._writer().add_message(
             self.channel_ids[topic], log_time_ns, data, publish_time_ns, sequence=self.count
         )
-        self.stream.flush()  # a finished chunk reaches the OS now: it survives SIGKILL
+        if self.stream.tell() != self.good:  # a chunk was finished: to the OS now (SIGKILL)
+            self._hand_over()
+
+    def flush(self) -> None:
+        """Finish the chunk in progress and hand it to the OS."""
+        if self.mcap is not None:
+            self.mcap.flush()
+            self._hand_over()
 
     def info(self) -> _FileInfo:
         """Return the entry of this file in the bag metadata, as of now."""
@@ -189,9 +229,54 @@ class _File:
             count=self.count,
         )
 
+    def salvage(self) -> None:
+        """After a failed write: cut the file to its complete part, which it then holds.
+
+        ``held``, the count and the times become those of that part; from now on the file
+        takes metadata records only. Raises OSError if the file cannot be reopened.
+        """
+        with suppress(OSError):  # closing retries the buffered write that failed
+            self.stream.close()
+        self.mcap = None
+        self.stream = self.path.open("r+b")
+        os.ftruncate(self.stream.fileno(), self.good)
+        self.held = salvage.contents(self.stream, self.good, self.channels)
+        self.stream.seek(self.good)
+        self.count = sum(self.held.counts.values())
+        self.start_ns, self.end_ns = self.held.start_ns, self.held.end_ns
+
     def finish(self) -> None:
-        self.mcap.finish()
-        self.stream.close()
+        """Write the summary and close the file.
+
+        If that fails (a full disk), the file is salvaged and finished from a scan of
+        itself, and the OSError is raised after; if even that fails, the file is left cut
+        at its complete part (a scan reads it).
+        """
+        failed: OSError | None = None
+        try:
+            if self.mcap is not None:
+                try:
+                    self.mcap.finish()
+                    self._hand_over()
+                    return
+                except OSError as error:
+                    failed = error
+                    self.salvage()
+            salvage.finish(self.stream, self.good, self.schemas, self.channels)
+        finally:
+            with suppress(OSError):
+                self.stream.close()
+        if failed is not None:
+            raise failed
+
+    def _writer(self) -> Writer:
+        if self.mcap is None:
+            raise BagError(f"{self.path} takes no more messages: a write to it failed")
+        return self.mcap
+
+    def _hand_over(self) -> None:
+        self.stream.flush()
+        self.good = self.stream.tell()
 
 
 class BagWriter:
@@ -248,6 +333,8 @@ class BagWriter:
         self._metadata: dict[str, dict[str, str]] = {}
         self._counts: dict[str, int] = {}
         self._closed_files: list[_FileInfo] = []
+        self._closed_counts: dict[str, int] = {}  # messages per topic in the closed files
+        self.failure: str | None = None  # why writing stopped (a failed write), if it did
         self._lock = threading.RLock()
         self._busy = False
         self._close_requested = False
@@ -264,6 +351,11 @@ class BagWriter:
     def counts(self) -> dict[str, int]:
         """Messages written per topic."""
         return dict(self._counts)
+
+    @property
+    def failed(self) -> bool:
+        """True once a write has failed: the bag then keeps what it held and takes no more."""
+        return self.failure is not None
 
     @property
     def closed(self) -> bool:
@@ -290,7 +382,7 @@ class BagWriter:
             schemas.message_definition(normalized)  # fail here, not at the first message
             self._topics[topic] = info
             self._counts[topic] = 0
-            current.add_topic(topic, info)
+            current.add_topic(topic, info)  # buffered: an OSError comes at the next hand-over
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Store an MCAP metadata record (string map) in this file and every later split."""
@@ -302,33 +394,53 @@ class BagWriter:
                 )
             record = {str(k): str(v) for k, v in data.items()}
             self._metadata[name] = record
-            self._require_open().mcap.add_metadata(name, record)
+            current = self._require_open()
+            try:
+                current.add_metadata(name, record)
+            except OSError as error:
+                self._fail(error)
 
     def write(
         self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
     ) -> None:
-        """Write one CDR message (receive time ``log_time_ns``, stamp ``publish_time_ns``)."""
+        """Write one CDR message (receive time ``log_time_ns``, stamp ``publish_time_ns``).
+
+        Raises BagWriteError if the file system refuses the write (a full disk, a file size
+        limit), and on every later call: the bag keeps what it held until then (``failure``
+        says why) and is finished by ``close`` as usual.
+        """
         with self._operation():
+            if self.failure is not None:
+                raise BagWriteError(self.failure)
             current = self._require_open()
             if topic not in self._topics:
                 raise BagError(f"topic {topic} is not registered: call add_topic first")
-            if self._should_split(current, log_time_ns):
-                current = self._rotate()
             stamp_ns = log_time_ns if publish_time_ns is None else publish_time_ns
-            current.write(topic, data, log_time_ns, stamp_ns)
+            try:
+                if self._should_split(current, log_time_ns):
+                    current = self._rotate()
+                    if self.failure is not None:  # the finished file could not be finished
+                        raise BagWriteError(self.failure)
+                current.write(topic, data, log_time_ns, stamp_ns)
+            except OSError as error:
+                self._fail(error)
             self._counts[topic] += 1
 
     def flush(self) -> None:
         """Finish the chunk in progress and hand it to the OS (bounds the loss on a kill)."""
         with self._operation():
-            if self._file is not None:
-                self._file.mcap.flush()
+            if self._file is not None and self.failure is None:
+                try:
+                    self._file.flush()
+                except OSError as error:
+                    self._fail(error)
 
     def close(self) -> None:
         """Finish every file and write metadata.yaml; idempotent and safe in a signal handler.
 
         Called from a handler that interrupted a write in the same thread, it defers the
-        close to the end of that write.
+        close to the end of that write. It does not raise for a full disk: what could not
+        be finished is said in ``failure``.
         """
         with self._lock:
             if self._busy:
@@ -337,9 +449,12 @@ class BagWriter:
             self._busy = True
             try:
                 if not self._closed:
-                    self._finish_file()
-                    self._write_metadata_yaml()
                     self._closed = True
+                    try:
+                        self._finish_file()
+                        self._write_metadata_yaml()
+                    except OSError as error:
+                        self.failure = self.failure or self._reason(error)
             finally:
                 self._busy = False
 
@@ -379,11 +494,17 @@ class BagWriter:
         index = len(self._closed_files)
         path = self.bag_dir / f"{self.bag_dir.name}_{index}.mcap"
         opened = _File(path, self._compression, self._chunk_size)
-        for topic, info in self._topics.items():
-            opened.add_topic(topic, info)
-        for name, record in self._metadata.items():
-            opened.mcap.add_metadata(name, record)
-        self._add_bag_record(opened, [*self._closed_files, opened.info()])
+        try:
+            for topic, info in self._topics.items():
+                opened.add_topic(topic, info)
+            for name, record in self._metadata.items():
+                opened.add_metadata(name, record)
+            self._add_bag_record(opened, [*self._closed_files, opened.info()])
+        except OSError:
+            with suppress(OSError):  # a file without its schemas is of no use: none at all
+                opened.stream.close()
+            path.unlink(missing_ok=True)
+            raise
         return opened
 
     def _should_split(self, current: _File, log_time_ns: int) -> bool:
@@ -398,18 +519,52 @@ class BagWriter:
         self._file = self._open_file()
         return self._file
 
+    def _fail(self, error: OSError) -> NoReturn:
+        """Stop writing after ``error``: keep the complete part of the file, then raise."""
+        self.failure = self.failure or self._reason(error)
+        current = self._file
+        if current is not None:
+            try:
+                current.salvage()
+            except OSError:  # cannot even cut it: a scan still reads it to its last chunk
+                self._file = None
+                self._closed_files.append(current.info())
+            else:
+                self._count_held(current)
+        raise BagWriteError(self.failure) from None
+
+    def _count_held(self, current: _File) -> None:
+        """Count per topic what the closed files and the salvaged ``current`` hold."""
+        held = current.held.counts if current.held is not None else {}
+        self._counts = {
+            topic: self._closed_counts.get(topic, 0) + held.get(topic, 0) for topic in self._topics
+        }
+
+    def _reason(self, error: OSError) -> str:
+        where = error.filename or (self._file.path if self._file else self.bag_dir)
+        return f"cannot write {where}: {error.strerror or error}"
+
     def _finish_file(self) -> None:
-        current = self._require_open()
+        current = self._file
+        if current is None:
+            return
         self._file = None
-        files = [*self._closed_files, current.info()]
-        self._add_bag_record(current, files)
-        current.finish()
-        self._closed_files = files
+        try:
+            if current.mcap is not None:
+                with suppress(OSError):  # then the finish fails too, and salvages the file
+                    self._add_bag_record(current, [*self._closed_files, current.info()])
+            current.finish()
+        except OSError as error:
+            self.failure = self.failure or self._reason(error)
+        if current.held is not None:
+            self._count_held(current)
+        self._closed_files = [*self._closed_files, current.info()]
+        self._closed_counts = dict(self._counts)
 
     def _add_bag_record(self, file: _File, files: list[_FileInfo]) -> None:
         """Write rosbag2's ``rosbag2`` record: the bag's metadata as of ``files``."""
         text = yaml.safe_dump(self._bag_metadata(files), sort_keys=False)
-        file.mcap.add_metadata(ROSBAG2_RECORD, {SERIALIZED_METADATA: text})
+        file.add_metadata(ROSBAG2_RECORD, {SERIALIZED_METADATA: text})
 
     def _bag_metadata(self, files: list[_FileInfo]) -> dict[str, object]:
         """Return the bag's rosbag2 metadata (metadata.yaml's content) over ``files``."""

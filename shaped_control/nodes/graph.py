@@ -5,7 +5,9 @@ All nodes share one context and one EventsExecutor, driven by a loop of ``spin_o
 (``--ros-args --params-file FILE``, sections per node and ``/**``) configures every node,
 the same file a single node takes. The run ends by itself when the plant reaches
 ``duration_s``, or, with ``duration_s = 0``, when the shaped trajectory is over and the
-plant has settled; ``keep_running`` ignores both and runs until SIGINT.
+plant has settled; ``keep_running`` ignores both and runs until SIGINT (keeping the last
+KEPT_STEPS steps of history, so that its memory stays flat). Before the first step the
+graph waits for every subscriber it has discovered (a recorder) to match.
 
 From Python: ``run_graph("config/pid_zv.yaml")`` returns the recorded x1, x2 and u.
 """
@@ -17,6 +19,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -66,6 +69,13 @@ DRAIN_S = 0.2
 LATE_FRACTION = 0.95
 #: Longest wall time (s) to wait for the nodes to discover each other.
 DISCOVERY_TIMEOUT_S = 10.0
+#: Longest wall time (s) to wait for other subscribers of the graph's topics (a recorder
+#: of another process) to match before the first step; the run then starts without them.
+SUBSCRIBER_WAIT_S = 5.0
+#: With ``wait_for_recorder``: longest wall time (s) to wait for a recorder to appear.
+RECORDER_WAIT_S = 10.0
+#: Steps of plant and shaper history a ``keep_running`` graph keeps (its memory is flat).
+KEPT_STEPS = 30_000
 
 PathLike = str | os.PathLike[str]
 
@@ -87,6 +97,10 @@ class GraphResult(StateHistory):
     wall_s: float  # wall time from the first step to the end
     finished: bool  # False: stopped by a wall timeout or SIGINT before the end
     diagnostics: dict[str, int] = field(default_factory=dict)  # drop and timeout counts
+    #: (steps, first t_k in s) of the whole run when the rows hold only its last steps
+    #: (keep_running keeps KEPT_STEPS); None: every step is here.
+    whole_run: tuple[int, float] | None = None
+    recording: str = ""  # what the bag lacks (lost messages, a write failure); empty: nothing
 
     def signals(self) -> RunSignals:
         """The live signals of this run, for ``compute_metrics``."""
@@ -148,6 +162,7 @@ class Graph:
         self._scenario: tuple[tuple[NodeValues, ...], Scenario] | None = None
         self._started_wall = 0.0
         self._ended_wall = 0.0
+        self._first_t_s: float | None = None  # t_0 of a bounded history, once stepped
 
     @property
     def loop_nodes(self) -> tuple[Node, ...]:
@@ -156,9 +171,7 @@ class Graph:
 
     def _add(self, kind: type[Node], name: str, **kwargs: Any) -> Any:
         overrides = values_as_overrides(self.config.values[name])
-        return self.process.add(
-            kind(context=self.context, parameter_overrides=overrides, **kwargs)
-        )
+        return self.process.add(kind(context=self.context, parameter_overrides=overrides, **kwargs))
 
     def _add_recorder(self, parameters: Mapping[str, Any]) -> Node:
         from shaped_control.nodes.recorder import Recorder
@@ -202,50 +215,94 @@ class Graph:
     def _stopped(self, stop: threading.Event | None) -> bool:
         return self.process.stop.is_set() or (stop is not None and stop.is_set())
 
-    def ready(self) -> bool:
-        """Whether every publisher of the graph has matched every subscriber, both ways.
+    def unmatched(self) -> tuple[list[str], list[str]]:
+        """What the first step waits for: (links of the loop, topics with unmatched subscribers).
 
-        Each link of the loop needs at least one subscriber; a recorder must have
-        subscribed to every topic of the graph first.
+        Each link of the loop needs a subscriber and a publisher; a recorder of the graph
+        must have subscribed to every topic; and every subscriber the graph has discovered
+        (a recorder of another process) should be matched, or it misses the first steps.
         """
+        loop: list[str] = []
         if self.recorder is not None:
-            self.recorder.discover()
             topics = set(messages.TOPICS) - ({messages.CLOCK} if not self.lockstep else set())
             if not topics <= set(self.recorder.recorded_topics):
-                return False
+                loop.append("the recorder's subscriptions")
+        others: set[str] = set()
         for node in self.loop_nodes:
             for publisher in node.publishers:
                 topic = publisher.topic_name
-                if topic in messages.TOPICS:
-                    least = 1 if topic in LOOP_TOPICS else 0
-                    wanted = max(least, node.count_subscribers(topic))
-                    if publisher.get_subscription_count() < wanted:
-                        return False
+                if topic not in messages.TOPICS:
+                    continue
+                matched = publisher.get_subscription_count()
+                if topic in LOOP_TOPICS and matched < 1:
+                    loop.append(f"a subscriber of {topic}")
+                elif matched < node.count_subscribers(topic):
+                    others.add(topic)
             for subscription in node.subscriptions:
                 topic = subscription.topic_name
                 if topic in messages.TOPICS and subscription.get_publisher_count() < 1:
-                    return False
-        return True
+                    loop.append(f"a publisher of {topic}")
+        return loop, sorted(others)
+
+    def ready(self) -> bool:
+        """Whether every publisher of the graph has matched every subscriber, both ways."""
+        loop, others = self.unmatched()
+        return not loop and not others
+
+    def _recorder_seen(self) -> bool:
+        """Whether a node named ``recorder`` (of any process) is in the ROS graph."""
+        return any(name == "recorder" for name, _ in self.plant.get_node_names_and_namespaces())
 
     def wait_ready(
-        self, timeout_s: float = DISCOVERY_TIMEOUT_S, stop: threading.Event | None = None
+        self,
+        timeout_s: float = DISCOVERY_TIMEOUT_S,
+        stop: threading.Event | None = None,
+        wait_for_recorder: bool = False,
     ) -> bool:
         """Spin until ``ready()`` (True) or ``stop`` is set (False).
 
-        Raises ConfigError if discovery takes over ``timeout_s``.
+        Other subscribers are waited for SUBSCRIBER_WAIT_S at most (then the run starts,
+        with a warning); ``wait_for_recorder`` first waits up to RECORDER_WAIT_S for a
+        recorder to appear. Raises ConfigError if the loop's own links take over
+        ``timeout_s``.
         """
-        deadline = time.monotonic() + timeout_s
-        while not self.ready():
+        logger = self.plant.get_logger()
+        started = time.monotonic()
+        told: set[str] = set()
+        while True:
+            now = time.monotonic()
+            loop, others = self.unmatched()
+            if wait_for_recorder and self.recorder is None and not self._recorder_seen():
+                if now - started > RECORDER_WAIT_S:
+                    logger.warning(f"no recorder appeared in {RECORDER_WAIT_S:g} s: starting")
+                    wait_for_recorder = False
+                elif "recorder" not in told:
+                    told.add("recorder")
+                    logger.info(f"waiting up to {RECORDER_WAIT_S:g} s for a recorder to appear")
+                others = others or ["a recorder"]
+            if not loop and not others:
+                return True
+            if not loop and now - started > SUBSCRIBER_WAIT_S and not wait_for_recorder:
+                logger.warning(
+                    f"starting although the subscribers of {', '.join(others)} did not match "
+                    f"in {SUBSCRIBER_WAIT_S:g} s: a recorder may miss their first messages"
+                )
+                return True
+            if not loop and others and "others" not in told:
+                told.add("others")
+                logger.info(
+                    f"waiting up to {SUBSCRIBER_WAIT_S:g} s for the subscribers of "
+                    f"{', '.join(others)} (a recorder?) to match before the first step"
+                )
             if self._stopped(stop):
                 return False
-            if time.monotonic() > deadline:
+            if loop and now - started > timeout_s:
                 raise ConfigError(f"the graph's nodes did not discover each other in {timeout_s} s")
             self.spin_once(0.01)
-        return True
 
-    def start(self, stop: threading.Event | None = None) -> None:
+    def start(self, stop: threading.Event | None = None, wait_for_recorder: bool = False) -> None:
         """Wait for discovery, then (lockstep) publish the first state (not if ``stop``)."""
-        ready = self.wait_ready(stop=stop)
+        ready = self.wait_ready(stop=stop, wait_for_recorder=wait_for_recorder)
         self._started_wall = time.monotonic()
         if ready and self.lockstep:
             self.plant.start()
@@ -262,9 +319,17 @@ class Graph:
         keep_running: bool = False,
         wall_timeout_s: float | None = None,
         stop: threading.Event | None = None,
+        wait_for_recorder: bool = False,
     ) -> GraphResult:
-        """Start and spin until finished (or ``stop`` is set, or ``wall_timeout_s``)."""
-        self.start(stop)
+        """Start and spin until finished (or ``stop`` is set, or ``wall_timeout_s``).
+
+        ``keep_running``: ignore the end rule, and keep only the last KEPT_STEPS steps of
+        history (the result then covers those, and says so in ``whole_run``).
+        ``wait_for_recorder``: wait for a recorder of another process before the first step.
+        """
+        if keep_running:
+            self._keep_last_steps()
+        self.start(stop, wait_for_recorder)
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         finished = False
         try:
@@ -274,6 +339,8 @@ class Graph:
                     break
                 if deadline is not None and time.monotonic() > deadline:
                     break
+                if keep_running and self._first_t_s is None and self.plant.history:
+                    self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
                 self.spin_once()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
@@ -282,6 +349,12 @@ class Graph:
         if self.recorder is not None:
             self._drain()
         return self.result(finished)
+
+    def _keep_last_steps(self) -> None:
+        """Bound the plant's and the shaper's histories to KEPT_STEPS (an unbounded run)."""
+        for node in (self.plant, self.shaper):
+            if node.history is not None and not isinstance(node.history, deque):
+                node.history = deque(node.history, maxlen=KEPT_STEPS)
 
     def _drain(self) -> None:
         """Spin for DRAIN_S so that the messages still in flight are delivered."""
@@ -302,6 +375,10 @@ class Graph:
             "plant_step_timeouts": self.plant.step_timeouts,
             "plant_clamped_steps": self.plant.clamped_steps,
         }
+        steps = self.plant.step_index
+        whole_run = None
+        if len(history) < steps:  # a bounded history (keep_running)
+            whole_run = (steps, self._first_t_s or 0.0)
         return GraphResult(
             t_s=history[:, 0] / messages.NS_PER_S,
             state=history[:, 1:5],
@@ -312,6 +389,8 @@ class Graph:
             wall_s=self._ended_wall - self._started_wall,
             finished=finished,
             diagnostics=counts,
+            whole_run=whole_run,
+            recording=self.recorder.problems() if self.recorder is not None else "",
         )
 
     def close(self) -> None:
@@ -350,22 +429,27 @@ def summary(graph: Graph, result: GraphResult) -> str:
     The run time is counted from the first sample (in realtime the stamps are wall-clock
     time); in realtime a loop slower than the control rate is named.
     """
-    steps = len(result.t_s)
-    run_s = float(result.t_s[-1] - result.t_s[0]) if steps else 0.0
+    kept = len(result.t_s)
+    steps, first_s = result.whole_run or (kept, float(result.t_s[0]) if kept else 0.0)
+    run_s = float(result.t_s[-1] - first_s) if kept else 0.0
     controller = graph.controller.parameters.values["type"]
     shaper = graph.shaper.parameters.values["type"]
+    peak = "peak |u|" if result.whole_run is None else f"over the last {kept} steps: peak |u|"
+    rate = steps / result.wall_s if result.wall_s > 0.0 else 0.0
     line = (
-        f"{steps} steps to t={run_s:.3f} s in {result.wall_s:.2f} s wall "
-        f"({result.cycles_per_s:.0f} steps/s); controller {controller}, shaper {shaper}; "
-        f"peak |u| = {np.abs(result.effort_n).max(initial=0.0):.2f} N"
+        f"{steps} steps to t={run_s:.3f} s in {result.wall_s:.2f} s wall ({rate:.0f} steps/s); "
+        f"controller {controller}, shaper {shaper}; "
+        f"{peak} = {np.abs(result.effort_n).max(initial=0.0):.2f} N"
     )
     if not graph.lockstep and steps and result.wall_s > 0.0:
         rate_hz = 1.0 / graph.plant.parameters.values["control_period_s"]
-        if result.cycles_per_s < LATE_FRACTION * rate_hz:
+        if rate < LATE_FRACTION * rate_hz:
             line += (
-                f"; {result.cycles_per_s:.0f} steps/s for a {rate_hz:.0f} Hz loop: "
+                f"; {rate:.0f} steps/s for a {rate_hz:.0f} Hz loop: "
                 "the plant caught up on late ticks"
             )
+    if result.recording:
+        line += f"; the bag is incomplete: {result.recording}"
     return line
 
 
@@ -388,7 +472,7 @@ def _usage() -> Usage:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The ``graph`` executable: ``graph [--keep-running] --ros-args --params-file FILE``.
+    """The ``graph`` executable: ``graph [--keep-running] [--record DIR] --ros-args ...``.
 
     Exit status: 0 at the end of the run, 2 for a configuration error, 130 on SIGINT and
     143 on SIGTERM (the bag, if any, is finished cleanly), 1 if it stopped otherwise.
@@ -400,6 +484,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--keep-running", action="store_true", help="do not stop at the end of the run"
     )
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
+    parser.add_argument(
+        "--wait-for-recorder",
+        action="store_true",
+        help=f"before the first step, wait up to {RECORDER_WAIT_S:g} s for a recorder of "
+        "another process, so that its bag starts at step 0",
+    )
     try:
         options, _ = parse_command_line(argv, usage, parser)
     except SystemExit as done:  # --help (0) or an unknown argument (2)
@@ -411,7 +501,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ShapedControlError as error:
         return report(error)
     try:
-        result = graph.run(keep_running=options.keep_running)
+        result = graph.run(
+            keep_running=options.keep_running, wait_for_recorder=options.wait_for_recorder
+        )
     except ShapedControlError as error:
         return report(error)
     finally:

@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 import time
 from collections.abc import Callable, Collection
+from contextlib import suppress
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -27,8 +29,12 @@ from typing import Any
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.client import Client
+from rclpy.event_handler import QoSSubscriptionEventType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
 from rclpy.task import Future
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
@@ -36,8 +42,8 @@ from shaped_control import __version__, wire
 from shaped_control.bag import schemas
 from shaped_control.bag.analysis import run_info_record
 from shaped_control.bag.cdr import leading_stamp_ns
-from shaped_control.bag.qos import subscription_qos
-from shaped_control.bag.writer import BagWriter, OfferedQos
+from shaped_control.bag.qos import recording_qos
+from shaped_control.bag.writer import BagWriteError, BagWriter, OfferedQos
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import (
     BagError,
@@ -48,6 +54,7 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.parameters import NODES, node_parameters
 from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
+from shaped_control.nodes.qos import TOPIC_QOS
 from shaped_control.nodes.spin import RosProcess, run_executable
 from shaped_control.nodes.usage import Topic, Usage, graph_parameter_names
 
@@ -57,6 +64,9 @@ __all__ = ["Recorder", "RecorderSettings", "main"]
 RECORDER_INFO = "shaped_control.recorder"
 #: Topics of the ROS infrastructure that "record everything" leaves out.
 INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
+#: Smallest split size (MB) and duration (s) but 0: smaller ones make thousands of files.
+MIN_SPLIT_MB = 1.0
+MIN_SPLIT_S = 1.0
 #: A parameter request unanswered this long is sent again: a response can be lost while
 #: the service's endpoints are still matching, or the node may have been restarted.
 REQUEST_TIMEOUT_S = 2.0
@@ -91,15 +101,16 @@ class RecorderSettings:
         )
 
 
-def _descriptor(description: str, *, dynamic: bool = False) -> ParameterDescriptor:
-    # Read-only: the bag is opened at start-up. Dynamic typing lets `5` stand for `5.0`.
-    return ParameterDescriptor(description=description, read_only=True, dynamic_typing=dynamic)
+def _descriptor(description: str) -> ParameterDescriptor:
+    # Read-only: the bag is opened at start-up. Dynamic typing: any value is read, and
+    # _typed refuses a wrong type in one line (rclpy would raise at the declaration).
+    return ParameterDescriptor(description=description, read_only=True, dynamic_typing=True)
 
 
 #: name: (default, description, valid values)
 _PARAMETERS: dict[str, tuple[Any, str, str]] = {
     "topics": (
-        Parameter.Type.STRING_ARRAY,
+        None,
         "topics to record (unset: see topic_regex)",
         "topic names",
     ),
@@ -110,11 +121,19 @@ _PARAMETERS: dict[str, tuple[Any, str, str]] = {
         "a Python regular expression",
     ),
     "output_dir": ("runs", "directory that receives the bag directory", "a directory"),
-    "run_name": ("", "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)", "a name"),
+    "run_name": (
+        "",
+        "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)",
+        "one directory name: no '/', not '.' or '..'",
+    ),
     "compression": ("none", "chunk compression", "one of none / zstd / lz4"),
-    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never", "x >= 0"),
-    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never", "x >= 0"),
-    "queue_depth": (1000, "subscription history depth per topic", "integer x > 0"),
+    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never", "0 or x >= 1"),
+    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never", "0 or x >= 1"),
+    "queue_depth": (
+        1000,
+        "history depth of a best-effort subscription (reliable ones keep every message)",
+        "integer x > 0",
+    ),
     "discovery_period_s": (0.2, "period of the topic discovery, s", "x > 0"),
     "flush_period_s": (1.0, "write the chunk in progress at least this often, s", "x > 0"),
 }
@@ -123,7 +142,7 @@ _PARAMETERS: dict[str, tuple[Any, str, str]] = {
 def _parameters_text() -> str:
     lines = ["parameters (--ros-args -p name:=value, or a 'recorder:' section), all read-only:"]
     for name, (default, description, valid) in _PARAMETERS.items():
-        shown = "unset" if isinstance(default, Parameter.Type) else repr(default)
+        shown = "unset" if default is None else repr(default)
         lines.append(f"  {name} = {shown}  ({valid})")
         lines.append(f"      {description}")
     return "\n".join(lines)
@@ -155,8 +174,8 @@ def _stamp_reader(type_name: str) -> Callable[[bytes], int] | None:
     return leading_stamp_ns if schemas.has_leading_stamp(type_name) else None
 
 
-def _offered(info: TopicEndpointInfo) -> OfferedQos:
-    qos = info.qos_profile
+def _offered(qos: QoSProfile) -> OfferedQos:
+    """A publisher's QoS profile as rosbag2 records it."""
     return OfferedQos(
         history=qos.history.name.lower(),
         depth=qos.depth,
@@ -168,6 +187,35 @@ def _offered(info: TopicEndpointInfo) -> OfferedQos:
         liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
         avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions,
     )
+
+
+class _LostMessages:
+    """The count of a subscription's messages that DDS reports lost, polled.
+
+    rclpy's ``message_lost`` event callbacks deadlock with the EventsExecutor of these
+    wheels now and then (take_event against the listener: rmw_fastrtps #890); reading the
+    same status from a timer does not, so the recorder polls it.
+    """
+
+    def __init__(self, subscription: Subscription) -> None:
+        with subscription.handle:
+            self._event = _rclpy.EventHandle(
+                subscription.handle, QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
+            )
+        self.total = 0
+
+    def poll(self) -> int:
+        """Read the status; return how many more were lost since the last poll."""
+        with self._event:
+            status = self._event.take_event()
+        if status is None or status.total_count <= self.total:
+            return 0
+        more, self.total = status.total_count - self.total, status.total_count
+        return more
+
+    def destroy(self) -> None:
+        """Release the event before its subscription goes."""
+        self._event.destroy_when_not_in_use()
 
 
 class _ParameterQuery:
@@ -226,7 +274,15 @@ class _ParameterQuery:
 
 
 class Recorder(Node):
-    """Record the graph's topics to ``output_dir/run_name`` (a rosbag2 MCAP bag directory)."""
+    """Record the graph's topics to ``output_dir/run_name`` (a rosbag2 MCAP bag directory).
+
+    The graph's own topics (``wire.TOPIC_TYPES``) are subscribed at once, with the QoS the
+    graph publishes them with, so that nothing is missed while discovery runs; other
+    topics as they are discovered. Reliable topics keep all messages (``recording_qos``);
+    what DDS still reports lost is counted per topic in ``lost``, logged and stored in the
+    bag. A write that the file system refuses (a full disk) stops the recording, not the
+    process: ``failure`` says why, and the bag keeps, finished, what it held.
+    """
 
     def __init__(
         self,
@@ -259,16 +315,18 @@ class Recorder(Node):
                 f"cannot record to {_unusable(self.settings.bag_dir, error)}: "
                 f"{error.strerror or error}"
             ) from None
-        self._writer.add_metadata(
-            RECORDER_INFO,
-            {
-                "version": __version__,
-                "node": self.get_fully_qualified_name(),
-                "run_name": self.settings.run_name,
-                "started": datetime.now(timezone.utc).isoformat(),
-            },
-        )
-        self._recorded: dict[str, Any] = {}  # topic -> subscription, None if refused
+        self._started = datetime.now(timezone.utc).isoformat()
+        self._by_topic: dict[str, Any] = {}  # topic -> subscription, None if refused
+        self._types: dict[str, str] = {}  # topic -> type of its subscription
+        self._registered: set[str] = set()  # topics with a channel in the bag
+        self._lost_counters: dict[str, _LostMessages] = {}
+        #: Messages per topic that DDS reported lost before they reached the recorder.
+        self.lost: dict[str, int] = {}
+        #: Why writing stopped (a write the file system refused); None while it records.
+        self.failure: str | None = None
+        #: Messages received after writing stopped.
+        self.not_written = 0
+        self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
         self._reported = False
         self._queries = (
             [_ParameterQuery(self, node, self._store_run_info) for node in NODES]
@@ -277,6 +335,9 @@ class Recorder(Node):
         )
         if self._queries:
             self._store_run_info()  # a bag closed before any answer still says who is missing
+        for topic, type_name in wire.TOPIC_TYPES.items():
+            if self.settings.wants(topic):
+                self._subscribe(topic, type_name, [_offered(TOPIC_QOS[topic])])
         self.create_timer(self.settings.discovery_period_s, self._on_discovery_timer)
         self.create_timer(self.settings.flush_period_s, self._flush)
         self.discover()
@@ -290,11 +351,11 @@ class Recorder(Node):
     @property
     def recorded_topics(self) -> list[str]:
         """Topics subscribed so far."""
-        return [topic for topic, sub in self._recorded.items() if sub is not None]
+        return [topic for topic, sub in self._by_topic.items() if sub is not None]
 
     @property
     def counts(self) -> dict[str, int]:
-        """Messages written per topic."""
+        """Messages written per topic (after a failed write: those the bag holds)."""
         return self._writer.counts
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -313,32 +374,75 @@ class Recorder(Node):
             params, source="recorder", missing_nodes=json.dumps(self.missing_nodes)
         )
 
+    def recorder_info(self) -> dict[str, str]:
+        """The recorder's own record: who recorded, and what the bag lacks and why."""
+        return {
+            "version": __version__,
+            "node": self.get_fully_qualified_name(),
+            "run_name": self.settings.run_name,
+            "started": self._started,
+            "lost": json.dumps(self.lost),  # per topic, as DDS reported them
+            "write_failure": self.failure or "",
+            "not_written": str(self.not_written),
+        }
+
+    def problems(self) -> str:
+        """What the bag lacks, in one phrase (empty: nothing): lost messages, a write failure."""
+        self._count_lost()
+        parts = []
+        if self.failure is not None:
+            parts.append(
+                f"recording stopped ({self.failure}); the bag holds "
+                f"{sum(self.counts.values())} messages, {self.not_written} came after"
+            )
+        if any(self.lost.values()):
+            per_topic = ", ".join(f"{t}={n}" for t, n in sorted(self.lost.items()) if n)
+            parts.append(
+                f"{sum(self.lost.values())} messages lost before the recorder: {per_topic}"
+            )
+        return "; ".join(parts)
+
     def discover(self) -> None:
-        """Subscribe to every wanted topic that has a publisher and is not recorded yet."""
+        """Subscribe to every wanted topic with a publisher; give each its channel in the bag."""
         if self._writer.closed:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded or not self.settings.wants(topic):
+            if not self.settings.wants(topic) or topic in self._registered:
                 continue
-            if len(types) != 1:
-                self.get_logger().warning(f"not recording {topic}: it has several types {types}")
-                self._recorded[topic] = None
-                continue
-            publishers = self.get_publishers_info_by_topic(topic)
-            if publishers:
-                self._subscribe(topic, types[0], publishers)
+            if topic not in self._by_topic:
+                if len(types) != 1:
+                    self.get_logger().warning(
+                        f"not recording {topic}: it has several types {types}"
+                    )
+                    self._by_topic[topic] = None
+                    continue
+                publishers = self.get_publishers_info_by_topic(topic)
+                if publishers:
+                    self._subscribe(topic, types[0], [_offered(p.qos_profile) for p in publishers])
+                    self._register(topic, publishers)
+            elif self._by_topic[topic] is not None and self._types[topic] in types:
+                publishers = self.get_publishers_info_by_topic(topic)  # an announced topic
+                if publishers:
+                    self._register(topic, publishers)
 
     def close(self) -> None:
         """Finish the bag and log the counts; idempotent and safe in a signal handler."""
+        if not self._writer.closed and not self._reported:
+            self._count_lost()
+            with suppress(BagError):  # busy (a signal in a write), or nothing more fits
+                self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
         self._writer.close()  # deferred to the end of a write that a signal interrupted
         if self._writer.closed and not self._reported:
             self._reported = True
+            self.failure = self.failure or self._writer.failure
             counts = self._writer.counts
             per_topic = ", ".join(f"{t}={n}" for t, n in sorted(counts.items()))
             self.get_logger().info(
                 f"recorded {sum(counts.values())} messages on {len(counts)} topics to "
                 f"{self.settings.bag_dir}: {per_topic}"
             )
+            if self.problems():
+                self.get_logger().warning(f"the bag is incomplete: {self.problems()}")
             if self.missing_nodes:
                 self.get_logger().warning(
                     f"the run information lacks {', '.join(self.missing_nodes)}: "
@@ -348,80 +452,172 @@ class Recorder(Node):
     def destroy_node(self) -> None:
         """Finish the bag, then destroy the node."""
         self.close()
+        for counter in self._lost_counters.values():
+            counter.destroy()
         super().destroy_node()
 
-    def _subscribe(self, topic: str, type_name: str, publishers: list[TopicEndpointInfo]) -> None:
-        message_type = schemas.message_class(type_name)
-        offered = [_offered(p) for p in publishers]
-        try:
-            self._writer.add_topic(
-                topic,
-                type_name,
-                offered_qos=offered,
-                type_hash=str(publishers[0].topic_type_hash),
-            )
-        except BagError as exc:
-            self.get_logger().error(f"not recording {topic}: {exc}")
-            self._recorded[topic] = None
-            return
+    def _subscribe(self, topic: str, type_name: str, offered: list[OfferedQos]) -> None:
+        """Subscribe to ``topic``; its channel is added when its publishers are known."""
         write = self._writer.write
         stamp_ns = _stamp_reader(type_name)
 
         def on_message(data: bytes) -> None:
+            if topic not in self._registered:
+                self._register(topic, self.get_publishers_info_by_topic(topic))
+            if self.failure is not None:
+                self.not_written += 1
+                return
             try:
                 write(topic, data, time.time_ns(), stamp_ns(data) if stamp_ns else None)
+            except BagWriteError as error:
+                self._stop_writing(error)
             except BagError:
                 if not self._writer.closed:
                     raise
 
-        qos = subscription_qos(offered, self.settings.queue_depth)
-        self._recorded[topic] = self.create_subscription(
-            message_type, topic, on_message, qos, raw=True
+        self._types[topic] = type_name
+        subscription = self.create_subscription(
+            schemas.message_class(type_name),
+            topic,
+            on_message,
+            recording_qos(offered, self.settings.queue_depth),
+            raw=True,
         )
+        self._by_topic[topic] = subscription
+        self._lost_counters[topic] = _LostMessages(subscription)
+
+    def _register(self, topic: str, publishers: list[TopicEndpointInfo]) -> None:
+        """Add ``topic``'s channel, with its publishers' offered QoS (or the graph's)."""
+        if topic in self._registered or self.failure is not None:
+            return
+        self._registered.add(topic)
+        type_name = self._types[topic]
+        offered = [_offered(p.qos_profile) for p in publishers]
+        if not offered and topic in TOPIC_QOS:
+            offered = [_offered(TOPIC_QOS[topic])]
+        type_hash = str(publishers[0].topic_type_hash) if publishers else ""
+        try:
+            self._writer.add_topic(topic, type_name, offered_qos=offered, type_hash=type_hash)
+        except BagError as exc:
+            self.get_logger().error(f"not recording {topic}: {exc}")
+            self.destroy_subscription(self._by_topic[topic])
+            self._by_topic[topic] = None
+            return
         self.get_logger().info(f"recording {topic} [{type_name}]")
 
+    def _count_lost(self) -> None:
+        """Add what DDS reports lost since the last poll; say so the first time per topic."""
+        for topic, counter in self._lost_counters.items():
+            more = counter.poll()
+            if more and not self.lost.get(topic):
+                self.get_logger().warning(
+                    f"{more} messages of {topic} lost before they reached the recorder "
+                    "(DDS reports them); the totals are logged and stored in the bag at the end"
+                )
+            if more:
+                self.lost[topic] = self.lost.get(topic, 0) + more
+
+    def _stop_writing(self, error: BagWriteError) -> None:
+        """A write failed: say so once; the bag keeps what it held and is finished on close."""
+        self.failure = str(error)
+        self.not_written += 1
+        self.get_logger().error(
+            f"recording stopped: {error}; the bag keeps the {sum(self.counts.values())} "
+            "messages written before, finished when the recorder stops"
+        )
+
     def _on_discovery_timer(self) -> None:
+        self._count_lost()
         self.discover()
         for query in self._queries:
             query.poll()
 
     def _store_run_info(self) -> None:
         """Write the run information so far; rewritten as nodes answer (the last record wins)."""
-        if not self._writer.closed:
+        if not self._writer.closed and self.failure is None:
             self._writer.add_metadata(wire.RUN_INFO, self.run_info())
 
     def _flush(self) -> None:
-        if not self._writer.closed:
+        if self._writer.closed or self.failure is not None:
+            return
+        try:
             self._writer.flush()
+        except BagWriteError as error:
+            self._stop_writing(error)
 
     def _read_settings(self) -> RecorderSettings:
         values: dict[str, Any] = {}
         for name, (default, description, _) in _PARAMETERS.items():
-            dynamic = isinstance(default, float)
-            values[name] = self.declare_parameter(
-                name, default, _descriptor(description, dynamic=dynamic)
-            ).value
-        topics = tuple(values["topics"] or ())
-        regex = str(values["topic_regex"])
+            value = self.declare_parameter(name, default, _descriptor(description)).value
+            values[name] = _typed(name, value, default)
+        regex = values["topic_regex"]
         try:
             re.compile(regex)
         except re.error as exc:
             raise ConfigError(f"topic_regex={regex!r} is not a regular expression: {exc}") from None
         run_name = values["run_name"] or datetime.now(timezone.utc).strftime("run_%Y%m%d_%H%M%S")
         return RecorderSettings(
-            topics=topics,
+            topics=values["topics"],
             topic_regex=regex,
             output_dir=Path(values["output_dir"]),
-            run_name=run_name,
+            run_name=_plain_name(run_name),
             compression=require_choice(
                 "compression", values["compression"], ("none", "zstd", "lz4"), "recorder"
             ),
-            split_size_mb=require_non_negative("split_size_mb", values["split_size_mb"]),
-            split_duration_s=require_non_negative("split_duration_s", values["split_duration_s"]),
+            split_size_mb=_split("split_size_mb", values["split_size_mb"], MIN_SPLIT_MB, "MB"),
+            split_duration_s=_split(
+                "split_duration_s", values["split_duration_s"], MIN_SPLIT_S, "s"
+            ),
             queue_depth=int(require_positive("queue_depth", values["queue_depth"])),
             discovery_period_s=require_positive("discovery_period_s", values["discovery_period_s"]),
             flush_period_s=require_positive("flush_period_s", values["flush_period_s"]),
         )
+
+
+def _typed(name: str, value: Any, default: Any) -> Any:
+    """``value`` if it has the type of ``default`` (an int for a float), else ConfigError."""
+    given = f"recorder.{name}={value!r}"
+    if default is None:  # the topic list: unset, one name or a list
+        if value is None:
+            return ()
+        if isinstance(value, str):
+            return (value,)
+        if isinstance(value, list | tuple) and all(isinstance(v, str) for v in value):
+            return tuple(value)
+        raise ConfigError(f"{given} is not a list of topic names")
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{given} is not a string (to pass a number as text: \"'{value}'\")")
+        return value
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise ConfigError(f"{given} is not a number")
+    if isinstance(default, int):
+        if value != int(value):
+            raise ConfigError(f"{given} is not an integer")
+        return int(value)
+    return value
+
+
+def _plain_name(run_name: str) -> str:
+    """``run_name`` if it is one plain directory name, else ConfigError (no ``..``, no ``/``)."""
+    separators = {os.sep, os.altsep or os.sep, "\0"}
+    if run_name in {".", ".."} or any(s in run_name for s in separators):
+        raise ConfigError(
+            f"recorder.run_name={run_name!r} is not a plain name: expected one directory "
+            "name for the bag inside output_dir (no '/', not '.' or '..')"
+        )
+    return run_name
+
+
+def _split(name: str, value: float, least: float, unit: str) -> float:
+    """A split size or duration: 0 (no split) or at least ``least``, else ConfigError."""
+    number = require_non_negative(name, value, "recorder")
+    if 0.0 < number < least:
+        raise ConfigError(
+            f"{name}={value!r} is out of range for recorder: expected 0 (no split) or "
+            f"{name} >= {least:g} {unit} (smaller splits make thousands of files)"
+        )
+    return number
 
 
 def main(argv: list[str] | None = None) -> int:

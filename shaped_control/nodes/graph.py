@@ -115,6 +115,15 @@ class GraphResult(StateHistory):
         )
 
     @property
+    def steps_and_run_s(self) -> tuple[int, float]:
+        """Steps of the whole run and its time from the first sample (s)."""
+        kept = len(self.t_s)
+        if not kept:
+            return 0, 0.0
+        steps, first_s = self.whole_run or (kept, float(self.t_s[0]))
+        return steps, float(self.t_s[-1] - first_s)
+
+    @property
     def cycles_per_s(self) -> float:
         """Steps per wall-clock second."""
         return len(self.t_s) / self.wall_s if self.wall_s > 0.0 else 0.0
@@ -352,9 +361,10 @@ class Graph:
 
     def _keep_last_steps(self) -> None:
         """Bound the plant's and the shaper's histories to KEPT_STEPS (an unbounded run)."""
-        for node in (self.plant, self.shaper):
+        # the shaper is a step ahead of the plant: one more keeps every row's references
+        for node, kept in ((self.plant, KEPT_STEPS), (self.shaper, KEPT_STEPS + 1)):
             if node.history is not None and not isinstance(node.history, deque):
-                node.history = deque(node.history, maxlen=KEPT_STEPS)
+                node.history = deque(node.history, maxlen=kept)
 
     def _drain(self) -> None:
         """Spin for DRAIN_S so that the messages still in flight are delivered."""
@@ -430,8 +440,7 @@ def summary(graph: Graph, result: GraphResult) -> str:
     time); in realtime a loop slower than the control rate is named.
     """
     kept = len(result.t_s)
-    steps, first_s = result.whole_run or (kept, float(result.t_s[0]) if kept else 0.0)
-    run_s = float(result.t_s[-1] - first_s) if kept else 0.0
+    steps, run_s = result.steps_and_run_s
     controller = graph.controller.parameters.values["type"]
     shaper = graph.shaper.parameters.values["type"]
     peak = "peak |u|" if result.whole_run is None else f"over the last {kept} steps: peak |u|"
@@ -510,7 +519,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         graph.close()
     print(summary(graph, result), flush=True)
     if stop.signum is not None:
-        run_s = float(result.t_s[-1] - result.t_s[0]) if len(result.t_s) else 0.0
+        run_s = result.steps_and_run_s[1]
         name = signal.Signals(stop.signum).name
         print(f"interrupted at t={run_s:.3f} s ({name})", file=sys.stderr)
         return 128 + stop.signum

@@ -1,9 +1,13 @@
 """The ``recorder`` node: record topics of the graph to a rosbag2 MCAP bag, bytes as they are.
 
 Subscriptions are raw (the CDR bytes with their encapsulation header, never
-re-serialised) with one-argument callbacks, which work on the EventsExecutor. Topics are
-discovered periodically; each subscription's reliability and durability match its
-publishers'. The bag is finished on ``close()``, on SIGINT and on SIGTERM.
+re-serialised) with one-argument callbacks, which work on the EventsExecutor. The graph's
+topics are subscribed at start-up with the QoS the graph offers, so that a run is
+recorded from its first message; other topics are discovered periodically, each
+subscription's reliability and durability matching its publishers'. Reliable topics keep
+every message; losses that DDS reports are counted, logged and stored in the bag. A full
+disk stops the recording, never the process, and the bag is finished with what it held.
+The bag is finished on ``close()``, on SIGINT and on SIGTERM.
 
 Run as its own process, the recorder also asks the loop nodes for their parameters
 through their standard parameter services (what ``ros2 param dump`` does) and stores them
@@ -441,8 +445,9 @@ class Recorder(Node):
                 f"recorded {sum(counts.values())} messages on {len(counts)} topics to "
                 f"{self.settings.bag_dir}: {per_topic}"
             )
-            if self.problems():
-                self.get_logger().warning(f"the bag is incomplete: {self.problems()}")
+            problems = self.problems()
+            if problems:
+                self.get_logger().warning(f"the bag is incomplete: {problems}")
             if self.missing_nodes:
                 self.get_logger().warning(
                     f"the run information lacks {', '.join(self.missing_nodes)}: "
@@ -464,6 +469,8 @@ class Recorder(Node):
         def on_message(data: bytes) -> None:
             if topic not in self._registered:
                 self._register(topic, self.get_publishers_info_by_topic(topic))
+            if self._by_topic[topic] is None:  # its channel was refused
+                return
             if self.failure is not None:
                 self.not_written += 1
                 return
@@ -500,8 +507,7 @@ class Recorder(Node):
             self._writer.add_topic(topic, type_name, offered_qos=offered, type_hash=type_hash)
         except BagError as exc:
             self.get_logger().error(f"not recording {topic}: {exc}")
-            self.destroy_subscription(self._by_topic[topic])
-            self._by_topic[topic] = None
+            self._by_topic[topic] = None  # its messages are ignored from now on
             return
         self.get_logger().info(f"recording {topic} [{type_name}]")
 

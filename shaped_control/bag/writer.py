@@ -8,7 +8,9 @@ metadata record whose ``serialized_metadata`` is the bag's metadata as YAML, wri
 the file is opened and again before it is finished (rosbag2's ``update_metadata``): a
 file read without metadata.yaml keeps the distro and custom data. Messages are chunked,
 indexed and summarised; every finished chunk is handed to the OS at once, so a killed
-process leaves a file that is readable up to its last chunk.
+process leaves a file that is readable up to its last chunk. A write that the file system
+refuses (a full disk) stops the writer: the file is cut after its last complete chunk and
+finished there (``bag.salvage``), and metadata.yaml counts what the bag holds.
 """
 
 from __future__ import annotations
@@ -540,8 +542,9 @@ class BagWriter:
             topic: self._closed_counts.get(topic, 0) + held.get(topic, 0) for topic in self._topics
         }
 
-    def _reason(self, error: OSError) -> str:
-        where = error.filename or (self._file.path if self._file else self.bag_dir)
+    def _reason(self, error: OSError, file: _File | None = None) -> str:
+        file = file or self._file
+        where = error.filename or (file.path if file is not None else self.bag_dir)
         return f"cannot write {where}: {error.strerror or error}"
 
     def _finish_file(self) -> None:
@@ -555,7 +558,7 @@ class BagWriter:
                     self._add_bag_record(current, [*self._closed_files, current.info()])
             current.finish()
         except OSError as error:
-            self.failure = self.failure or self._reason(error)
+            self.failure = self.failure or self._reason(error, current)
         if current.held is not None:
             self._count_held(current)
         self._closed_files = [*self._closed_files, current.info()]

@@ -259,8 +259,13 @@ class Graph:
         return not loop and not others
 
     def _recorder_seen(self) -> bool:
-        """Whether a node named ``recorder`` (of any process) is in the ROS graph."""
-        return any(name == "recorder" for name, _ in self.plant.get_node_names_and_namespaces())
+        """Whether a node named ``recorder`` (of any process) subscribes to a graph topic."""
+        for name, namespace in self.plant.get_node_names_and_namespaces():
+            if name == "recorder":
+                topics = self.plant.get_subscriber_names_and_types_by_node(name, namespace)
+                if any(topic in messages.TOPICS for topic, _ in topics):
+                    return True
+        return False
 
     def wait_ready(
         self,

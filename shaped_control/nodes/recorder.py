@@ -598,7 +598,7 @@ def _typed(name: str, value: Any, default: Any) -> Any:
     if not isinstance(value, int | float) or isinstance(value, bool):
         raise ConfigError(f"{given} is not a number")
     if isinstance(default, int):
-        if value != int(value):
+        if not float(value).is_integer():  # 1.5, inf and nan
             raise ConfigError(f"{given} is not an integer")
         return int(value)
     return value

@@ -201,6 +201,7 @@ def test_a_burst_beyond_the_publishers_depth_is_counted_message_by_message(tmp_p
         ("split_size_mb:=0.001", "split_size_mb=0.001 is out of range for recorder"),
         ("split_duration_s:=0.01", "split_duration_s=0.01 is out of range for recorder"),
         ("queue_depth:=1.5", "recorder.queue_depth=1.5 is not an integer"),
+        ("queue_depth:=.inf", "recorder.queue_depth=inf is not an integer"),
         ("output_dir:=5", "recorder.output_dir=5 is not a string"),
         ("flush_period_s:=fast", "recorder.flush_period_s='fast' is not a number"),
         ("topics:=[1,2]", "recorder.topics=[1, 2] is not a list of topic names"),

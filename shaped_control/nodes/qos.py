@@ -1,13 +1,16 @@
 """QoS profiles of the graph's topics.
 
 The lockstep chain must not lose a sample, so every data topic is reliable with room for
-a burst (depth 100). Volatile durability: a late joiner starts from the next sample,
-except on /reference/raw, which keeps a history for a restarted shaper.
+a burst (depth 100). Volatile durability: a late joiner starts from the next sample, so a
+recorder subscribes to ``TOPIC_QOS`` before the graph starts (and the graph waits for it);
+/reference/raw alone keeps a history, for a restarted shaper (and a late recorder).
 """
 
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from shaped_control import wire
 
 #: /clock, references, measured state, truth and effort.
 CHAIN_QOS = QoSProfile(
@@ -37,3 +40,10 @@ DIAGNOSTICS_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+#: The QoS every topic of the graph (``wire.TOPIC_TYPES``) is published with.
+TOPIC_QOS: dict[str, QoSProfile] = {
+    **{topic: CHAIN_QOS for topic in wire.TOPIC_TYPES},
+    wire.DIAGNOSTICS: DIAGNOSTICS_QOS,
+    wire.REFERENCE_RAW: RAW_HISTORY_QOS,
+}

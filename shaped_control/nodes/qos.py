@@ -41,9 +41,9 @@ DIAGNOSTICS_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: The QoS every topic of the graph (``wire.TOPIC_TYPES``) is published with.
+#: The QoS of each topic of the graph (``wire.TOPIC_TYPES``) as a recorder subscribes to
+#: it ahead of discovery: volatile, so that it matches any publisher, the raw reference's
+#: transient-local one included (whose history a recorder there from the start needs not).
 TOPIC_QOS: dict[str, QoSProfile] = {
-    **{topic: CHAIN_QOS for topic in wire.TOPIC_TYPES},
-    wire.DIAGNOSTICS: DIAGNOSTICS_QOS,
-    wire.REFERENCE_RAW: RAW_HISTORY_QOS,
+    topic: DIAGNOSTICS_QOS if topic == wire.DIAGNOSTICS else CHAIN_QOS for topic in wire.TOPIC_TYPES
 }

@@ -53,20 +53,21 @@ def _write(path, text):
 
 
 def test_run_checks_every_scenario_with_rcl_before_running_any(tmp_path, capfd):
-    # PyYAML reads this list; rcl refuses a list that mixes integers and floats
+    # PyYAML reads this list; rcl (and so the params-file reader) refuses a mixed list
     mixed = _write(tmp_path / "mixed.yaml", "controller:\n  ros__parameters:\n    type: smc\n    smc_m1_bounds_kg: [2, 8.0]\n")
     assert main(["run", "pid_zv", mixed, "--out", str(tmp_path / "runs")]) == 2
     err = capfd.readouterr().err
-    assert err.startswith("error: scenario ") and "mixed.yaml" in err and err.count("\n") == 1
+    assert err.startswith("error: params file ") and "mixed.yaml" in err and err.count("\n") == 1
     assert not (tmp_path / "runs").exists()
 
 
 def test_run_refuses_a_scenario_it_cannot_measure_before_running_any(tmp_path, capsys):
     short_wait = _write(tmp_path / "short_wait.yaml", "trajectory:\n  ros__parameters:\n    wait_s: 0.1\n")
     assert main(["run", "--offline", "pid_zv", short_wait, "--out", str(tmp_path / "runs")]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("error: scenario short_wait: the shaped reference never reaches the target")
-    assert "[1/2]" not in err and not (tmp_path / "runs").exists()
+    warning, error = capsys.readouterr().err.splitlines()
+    assert warning.startswith("warning: the zv shaper lasts 0.315 s, longer than the wait")
+    assert error.startswith("error: scenario short_wait: the shaped reference never reaches the target")
+    assert not (tmp_path / "runs").exists()
 
 
 def test_the_same_scenario_twice_is_run_twice(tmp_path, capsys):

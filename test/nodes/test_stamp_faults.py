@@ -361,7 +361,8 @@ def test_realtime_loop_on_sim_time_survives_a_clock_that_wraps_back(capfd):
 
 def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capfd):
     """The README's replay recipe, looped: /clock wraps back each loop (x1 ran to 21.7 m)."""
-    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.0}}
+    # the whole move, at rest at both ends: each loop starts where the last one ended
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 3.5}}
     with Graph(values=values, recorder={"output_dir": str(tmp_path), "run_name": "bag"}) as graph:
         assert graph.run(wall_timeout_s=60.0).finished
     context = Context()
@@ -374,11 +375,13 @@ def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capf
         executor.add_node(node)
     replay = subprocess.Popen(
         [sys.executable, "-m", "shaped_control", "replay", str(tmp_path / "bag"), "--topics",
-         "/clock", "/reference/shaped", "--loop", "--wait-for-subscribers", "10"],
+         "/clock", "/reference/shaped", "--loop", "--rate", "0.5", "--wait-for-subscribers", "10"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 9.0  # about three loops of the 2 s bag, with waits
+        # at half speed (as the replay test in test_graph_recording, for a loaded machine):
+        # about three loops of the 3.5 s bag
+        deadline = time.monotonic() + 22.0
         while replay.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         looping = replay.poll() is None
@@ -393,8 +396,7 @@ def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capf
 
     assert looping, output
     history = np.array(plant.history)
-    assert len(history) > 600
-    # x1 of a 1 m move: the reference jumps back at each loop, so m1 overshoots a little
-    assert np.abs(history[:, 1]).max() < 1.5
+    assert len(history) > 1500
+    assert np.abs(history[:, 1]).max() < 1.2  # x1 of a 1 m move
     assert np.abs(history[:, 5]).max() <= 75.0
     assert "the clock jumped by -" in out.err + out.out

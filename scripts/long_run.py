@@ -238,20 +238,22 @@ def metrics_difference(bag: Path, values: dict[str, dict[str, Any]], path: Path)
     }
 
 
-def run_long(args: argparse.Namespace) -> dict[str, Any]:
-    """Run the graph recorded for the sim time asked, then check it; return the results."""
+def _stage(what: str) -> None:
+    """Say what the checks do now (for an hour of sim time each stage takes minutes)."""
+    print(f"{time.strftime('%H:%M:%S')} {what} ...", file=sys.stderr, flush=True)
+
+
+def _record(
+    path: Path, values: dict[str, dict[str, Any]], folder: str, name: str, args: argparse.Namespace
+) -> tuple[Any, list[Sample]]:
+    """Run the graph recorded, sampling memory; its live history is freed on return."""
     from shaped_control.nodes.graph import Graph
 
-    path = scenario_path(args.scenario)
-    duration_s = args.sim_hours * 3600.0
-    values = {"plant": {"duration_s": duration_s}}
-    dt_s = resolve_run([path], values=values).scenario.dt_s  # refuse bad values before ROS
-    folder = new_run_folder(Path(args.out), f"long-{path.stem}")
-    bag = folder / "bag"
-    print(f"run folder: {folder}; {duration_s:.0f} s of sim time", file=sys.stderr)
     quiet = ["--ros-args", "--log-level", "warn"]
-    recorder = {"output_dir": str(folder), "run_name": bag.name}
+    recorder = {"output_dir": folder, "run_name": name}
+    duration_s = values["plant"]["duration_s"]
     with Graph(path, values=values, args=quiet, recorder=recorder) as graph:
+        dt_s = graph.scenario.dt_s
         sampler = MemorySampler(
             lambda: graph.plant.step_index * dt_s, duration_s, args.sample_s, args.progress_s
         )
@@ -259,16 +261,32 @@ def run_long(args: argparse.Namespace) -> dict[str, Any]:
         sampler.start()
         result = graph.run()
         sampler.stop()
+    return result, sampler.samples
+
+
+def run_long(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the graph recorded for the sim time asked, then check it; return the results."""
+    path = scenario_path(args.scenario)
+    duration_s = args.sim_hours * 3600.0
+    values = {"plant": {"duration_s": duration_s}}
+    dt_s = resolve_run([path], values=values).scenario.dt_s  # refuse bad values before ROS
+    folder = new_run_folder(Path(args.out), f"long-{path.stem}")
+    bag = folder / "bag"
+    print(f"run folder: {folder}; {duration_s:.0f} s of sim time", file=sys.stderr)
+    result, samples = _record(path, values, str(folder), bag.name, args)
     steps = len(result.t_s)
-    print(f"{steps} steps in {result.wall_s:.0f} s wall; checking the bag ...", file=sys.stderr)
-    memory = memory_growth(sampler.samples, args.warmup * duration_s)
+    print(f"{steps} steps in {result.wall_s:.0f} s wall", file=sys.stderr)
+    memory = memory_growth(samples, args.warmup * duration_s)
+    _stage("counting the bag's messages with the project's reader")
     ours, our_backwards = read_with_project(bag)
+    _stage("counting them with rosbags")
     theirs, their_backwards = read_with_rosbags(bag)
     lost = {
         topic: ours[topic]
         for topic in PER_STEP_TOPICS
         if not (ours[topic] == steps if topic == wire.TRUTH else steps <= ours[topic] <= steps + 1)
     }
+    _stage("the bag's metrics against the offline simulation")
     metrics = metrics_difference(bag, values, path)
     checks = {
         "finished": result.finished and steps == round(duration_s / dt_s),
@@ -286,7 +304,7 @@ def run_long(args: argparse.Namespace) -> dict[str, Any]:
         "steps_per_s": result.cycles_per_s,
         "memory": memory,
         "max_growth_mb_h": args.max_growth_mb_h,
-        "counts": {"project": dict(ours), "rosbags": dict(theirs), "off": lost},
+        "counts": {"project": dict(ours), "rosbags": dict(theirs), "not_per_step": lost},
         "clock_backwards": {"project": our_backwards, "rosbags": their_backwards},
         "metrics": metrics,
         "checks": checks,

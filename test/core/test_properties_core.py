@@ -43,7 +43,7 @@ def table(node: str, name: str, *, low: float | None = None, high: float | None 
     spec = next(s for s in node_parameters(node) if s.name == name)
     lowest = spec.low if low is None else max(low, spec.low)
     highest = spec.high if high is None else min(high, spec.high)
-    return st.floats(lowest, highest, exclude_min=spec.low_open and low is None)
+    return st.floats(lowest, highest, exclude_min=spec.low_open and lowest == spec.low)
 
 
 def within(interval: Interval, *, high: float | None = None):

@@ -149,4 +149,8 @@ def compute_metrics(signals: RunSignals, settle_s: float = DEFAULT_SETTLE_S) -> 
 
 
 def _rms(values: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(values**2)))
+    """Root mean square, scaled by the largest value so that squares cannot overflow."""
+    largest = float(np.max(np.abs(values))) if values.size else 0.0
+    if largest == 0.0 or not np.isfinite(largest):
+        return largest
+    return largest * float(np.sqrt(np.mean((values / largest) ** 2)))

@@ -17,6 +17,7 @@ from typing import Any
 
 from shaped_control.core.errors import ConfigError, clip, shown
 from shaped_control.core.shapers import SHAPERS, Interval
+from shaped_control.core.trajectory import MIN_DURATION_S
 
 ParamValue = bool | int | float | str | tuple[float, ...]
 
@@ -187,8 +188,7 @@ _TRAJECTORY = (
         1.0,
         "Duration of the constant-velocity move out.",
         unit="s",
-        low=0.0,
-        low_open=True,
+        low=MIN_DURATION_S,
         high=3600.0,
     ),
     _p(
@@ -206,8 +206,7 @@ _TRAJECTORY = (
         1.0,
         "Duration of the constant-velocity move back.",
         unit="s",
-        low=0.0,
-        low_open=True,
+        low=MIN_DURATION_S,
         high=3600.0,
     ),
     _p(
@@ -223,7 +222,8 @@ _TRAJECTORY = (
         "trajectory",
         "blend_s",
         0.0,
-        "Constant-acceleration blend at each corner (0: sharp corners, as in the paper).",
+        "Constant-acceleration blend at each corner (0: sharp corners, as in the paper; "
+        "else at least 1e-6 s).",
         unit="s",
         low=0.0,
         high=3600.0,

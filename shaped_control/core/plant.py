@@ -66,6 +66,25 @@ def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarr
     return expm[:n, :n], expm[:n, n]
 
 
+def _exact_step(params: TwoMassParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact (zero-order hold) step of ``params``; ConfigError if it is not computable.
+
+    Extreme values inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would
+    step a state at rest to NaN; they are refused here, by name, instead.
+    """
+    with np.errstate(all="ignore"):
+        ad, bd = zoh(*params.state_matrices(), dt_s)
+        finite = bool(np.all(np.isfinite(ad)) and np.all(np.isfinite(bd)))
+    if not finite:
+        raise ConfigError(
+            f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
+            f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
+            f"at {dt_s:g} s (its exact step is not finite): use masses and "
+            "stiffnesses of a physical scale"
+        )
+    return ad, bd
+
+
 class TwoMassPlant:
     """Exact discrete-time two-mass plant, for one parameter set or a batch of them.
 
@@ -86,7 +105,7 @@ class TwoMassPlant:
         self.dt_s = float(dt_s)
         self.substeps = substeps
         batch = [params] if isinstance(params, TwoMassParams) else list(params)
-        pairs = [zoh(*p.state_matrices(), self.dt_s / substeps) for p in batch]
+        pairs = [_exact_step(p, self.dt_s / substeps) for p in batch]
         self._ad = np.stack([ad for ad, _ in pairs])
         self._bd = np.stack([bd for _, bd in pairs])
         if isinstance(params, TwoMassParams):

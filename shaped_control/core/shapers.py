@@ -52,6 +52,11 @@ class Mode:
         object.__setattr__(self, "wn_rad_s", require_positive("wn_rad_s", self.wn_rad_s, "a mode"))
         zeta = require_range("zeta", self.zeta, 0.0, 1.0, context="a mode", high_open=True)
         object.__setattr__(self, "zeta", zeta)
+        if not math.isfinite(self.damped_period_s):
+            raise ConfigError(
+                f"wn_rad_s={self.wn_rad_s!r} with zeta={zeta!r} gives a damped period that is "
+                "not a finite number: no shaper can be timed for it; raise wn_rad_s"
+            )
 
     @property
     def wd_rad_s(self) -> float:
@@ -167,7 +172,8 @@ def _zvdn(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndar
     k = _decay(mode, 0.5)
     index = np.arange(order + 2)
     weights = np.array([math.comb(order + 1, i) for i in index], float) * k**index
-    return weights / weights.sum(), index * mode.damped_period_s / 2.0
+    kept = weights > 0.0  # K^i underflows for a high order at a damping near 1: no impulse
+    return weights[kept] / weights[kept].sum(), index[kept] * mode.damped_period_s / 2.0
 
 
 def _zv(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,6 +1,7 @@
 """The paper's reference: ramp out, wait at the target, ramp back, hold (Fig. 5).
 
-Position, velocity and acceleration are exact at any time. With ``blend_s = 0`` the corners
+Position, velocity and acceleration are exact at any time (the position to round-off,
+and never outside the span from start to target). With ``blend_s = 0`` the corners
 are sharp, as in the paper (the velocity steps, the acceleration is zero between corners);
 a positive ``blend_s`` replaces each velocity step by a constant-acceleration blend centred
 on the corner, which keeps the same displacement.
@@ -16,8 +17,11 @@ from shaped_control.core.errors import (
     ConfigError,
     require_finite,
     require_non_negative,
-    require_positive,
 )
+
+#: Shortest ramp, return and (non-zero) blend (s): a shorter one makes a speed or an
+#: acceleration that overflows.
+MIN_DURATION_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -37,10 +41,19 @@ class RampWaitReturn:
         context = "the ramp-wait-return trajectory"
         require_finite("amplitude_m", self.amplitude_m, context)
         require_finite("start_m", self.start_m, context)
-        require_positive("ramp_s", self.ramp_s, context)
-        require_positive("return_s", self.return_s, context)
+        for name in ("ramp_s", "return_s"):
+            if not require_finite(name, getattr(self, name), context) >= MIN_DURATION_S:
+                raise ConfigError(
+                    f"{name}={getattr(self, name)!r} is out of range for {context}: expected "
+                    f"{name} >= {MIN_DURATION_S:g}"
+                )
         for name in ("wait_s", "start_delay_s", "hold_s", "blend_s"):
             require_non_negative(name, getattr(self, name), context)
+        if 0.0 < self.blend_s < MIN_DURATION_S:
+            raise ConfigError(
+                f"blend_s={self.blend_s!r} is out of range for {context}: expected 0 (sharp "
+                f"corners) or blend_s >= {MIN_DURATION_S:g}"
+            )
         if self.blend_s > 0.0:
             room = min(self.ramp_s, self.return_s, self.wait_s, 2 * self.start_delay_s)
             if self.blend_s > room:
@@ -94,7 +107,17 @@ class RampWaitReturn:
             out[..., 0] += dv * position
             out[..., 1] += dv * velocity
             out[..., 2] += dv * acceleration
+        np.clip(out[..., 0], *self._span, out=out[..., 0])
         return out
+
+    @property
+    def _span(self) -> tuple[float, float]:
+        """(lowest, highest) position, which a sample never leaves.
+
+        The sum of four ramps drifts by round-off over time, and the analysis finds the
+        wait phase by the position.
+        """
+        return min(self.start_m, self.target_m), max(self.start_m, self.target_m)
 
     def _sample_scalar(self, t_s: float) -> tuple[float, float, float]:
         """``sample`` for one time, in plain floats (a node calls it at every step)."""
@@ -113,7 +136,8 @@ class RampWaitReturn:
                 position += dv * (tau + half) ** 2 / (2 * self.blend_s)
                 velocity += dv * (tau + half) / self.blend_s
                 acceleration += dv / self.blend_s
-        return position, velocity, acceleration
+        low, high = self._span
+        return min(max(position, low), high), velocity, acceleration
 
 
 def _blended_step(tau: np.ndarray, blend_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

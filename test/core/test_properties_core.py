@@ -96,12 +96,6 @@ def test_every_design_has_unit_gain_and_sorted_times_from_zero(design):
     assert float(level) == pytest.approx(expected, abs=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="ZV-D^n amplitudes binomial*K^i underflow to exactly 0.0 for large order and "
-    "zeta near the table's 0.999 (K = exp(-70) at 0.999): impulses of zero amplitude",
-)
 @FAST
 @given(designs())
 @example(("zvdn", 10.0, 0.999, 0.05, 20))
@@ -111,12 +105,6 @@ def test_every_design_has_positive_amplitudes(design):
     assert min(shaper.amplitudes) > 0.0, shaper.amplitudes
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the table accepts any wn_rad_s > 0, but a subnormal wn makes the damped period "
-    "inf and the design fails with 'amplitudes[0]=nan is not finite', naming no input",
-)
 @overflows
 @FAST
 @given(st.sampled_from(sorted(SHAPERS)), st.floats(5e-324, 1e-300))
@@ -286,12 +274,6 @@ def hostile_samples(draw: st.DrawFn):
     return flat[:3], flat[3:], dt_s
 
 
-@pytest.mark.xfail(
-    strict=False,
-    raises=AssertionError,
-    reason="a hostile measurement poisons the PID's derivative state on the current code "
-    "(NaN, then 0 N forever); being fixed in core/controllers.py",
-)
 @overflows
 @FAST
 @given(
@@ -373,9 +355,10 @@ def test_energy_never_grows_without_input(params, dt, substeps, start):
     plant = TwoMassPlant(params, dt, substeps)
     state = np.array(start)
     level = initial = energy(params, state)
-    # the energy of a state error of 1e-12 of the start: the round-off floor once decayed
+    # the energy of a state error of 1e-10 of the start: the round-off floor once decayed
+    # (hypothesis found 6e-23 J from a start of zero energy with a damping of 3e4 N s/m)
     scale = params.m1_kg + params.m2_kg + params.k1_n_m + params.k2_n_m
-    floor = 1e-12 * initial + 1e-24 * scale * float(np.max(np.abs(state))) ** 2
+    floor = 1e-12 * initial + 1e-20 * scale * float(np.max(np.abs(state))) ** 2
     for _ in range(50):
         state = plant.step(state, 0.0)
         now = energy(params, state)
@@ -383,12 +366,6 @@ def test_energy_never_grows_without_input(params, dt, substeps, start):
         level = now
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the table accepts any mass > 0: m2_kg=1e-70 (sqrt(k2/m2)*dt = 1e35) or "
-    "m1_kg=5e-324 (1/m1 = inf) step a state at rest to NaN, silently",
-)
 @overflows
 @FAST
 @given(plant_params, table("plant", "control_period_s"), st.integers(1, 20))
@@ -469,13 +446,6 @@ DRIFTING = RampWaitReturn(
 )  # fmt: skip
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the position sums four ramps dv * (t - corner), so it drifts by eps * dv * t: "
-    "with a 1 ms ramp it leaves [start, target] by more than 1e-9 of the move after an "
-    "hour, the tolerance metrics.wait_window uses to find the wait phase",
-)
 @FAST
 @given(trajectories().flatmap(lambda tr: st.tuples(st.just(tr), sample_times(tr))))
 @example((DRIFTING, np.array([DRIFTING.duration_s])))  # -5.96e-8 m at the end, 4098 s
@@ -486,19 +456,25 @@ def test_trajectory_stays_within_the_analysis_tolerance(case):
     assert below <= slack and above <= slack, (below, above, slack)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the table accepts any ramp_s, return_s > 0 and blend_s >= 0, but a subnormal "
-    "one makes the speed or the acceleration inf and the samples NaN, silently",
-)
 @overflows
 @FAST
-@given(trajectories(ramp_floor_s=0.0).flatmap(lambda tr: st.tuples(st.just(tr), sample_times(tr))))
-@example((RampWaitReturn(1.0, ramp_s=5e-324), np.array([0.0, 0.5, 0.6, 10.0])))
-def test_tiny_ramps_are_refused_or_stay_finite(case):
-    trajectory, times = case
-    assert np.all(np.isfinite(trajectory.sample(times)))
+@given(
+    st.floats(0.0, 1e-3),
+    st.floats(0.0, 1e-3),
+    st.floats(0.0, 1e-6),
+    st.lists(st.floats(-1.0, 10.0), min_size=1, max_size=20),
+)
+@example(5e-324, 1.0, 0.0, [0.0, 0.5, 0.6, 10.0])
+@example(1.0, 1.0, 5e-324, [0.5, 1.5])
+def test_tiny_ramps_are_refused_by_name_or_stay_finite(ramp_s, return_s, blend_s, times):
+    try:
+        trajectory = RampWaitReturn(
+            1.0, ramp_s=ramp_s, return_s=return_s, wait_s=1.0, blend_s=blend_s
+        )
+    except ConfigError as error:
+        assert any(name in str(error) for name in ("ramp_s", "return_s", "blend_s")), error
+        return
+    assert np.all(np.isfinite(trajectory.sample(np.array(times))))
 
 
 @st.composite
@@ -559,15 +535,13 @@ def test_metrics_are_finite_for_finite_signals(case):
     assert 0.0 <= metrics["effort"]["saturated_fraction"] <= 1.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the RMS errors square the errors (and |x2 - x1| subtracts): a finite position "
-    "above 1.3e154 m gives inf",
-)
+#: Largest |signal| drawn: the difference of two (|x2 - x1|) must be a float too.
+SIGNAL_CEILING = 1e300
+
+
 @overflows
 @FAST
-@given(run_signals(st.floats(allow_nan=False, allow_infinity=False)))
+@given(run_signals(st.floats(-SIGNAL_CEILING, SIGNAL_CEILING)))
 @example((RunSignals(
     t_s=np.arange(700) * 0.01,
     raw_pos=np.where((np.arange(700) >= 100) & (np.arange(700) < 400), 1.0, 0.0),

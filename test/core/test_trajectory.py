@@ -45,7 +45,7 @@ def test_scalar_samples_equal_the_vectorised_ones(blend_s):
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"ramp_s": 0.0}, r"ramp_s=0.0 is out of range .* expected ramp_s > 0"),
+        ({"ramp_s": 0.0}, r"ramp_s=0.0 is out of range .* expected ramp_s >= 1e-06"),
         ({"wait_s": -1.0}, r"wait_s=-1.0 is out of range .* expected wait_s >= 0"),
         ({"amplitude_m": float("nan")}, r"amplitude_m=nan is not finite"),
         ({"blend_s": 2.0}, r"blend_s=2.0 is out of range .* expected blend_s <= 1"),

@@ -246,8 +246,8 @@ def _stage(what: str) -> None:
 def _record(
     path: Path, values: dict[str, dict[str, Any]], folder: str, name: str, args: argparse.Namespace
 ) -> tuple[Any, list[Sample]]:
-    """Run the graph recorded, sampling memory; its live history is freed on return."""
-    from shaped_control.nodes.graph import Graph
+    """Run the graph recorded, sampling memory, keeping the last KEPT_STEPS of history."""
+    from shaped_control.nodes.graph import KEPT_STEPS, Graph
 
     quiet = ["--ros-args", "--log-level", "warn"]
     recorder = {"output_dir": folder, "run_name": name}
@@ -259,7 +259,7 @@ def _record(
         )
         sampler.sample()
         sampler.start()
-        result = graph.run()
+        result = graph.run(keep_steps=KEPT_STEPS)  # the bag holds the run: memory stays flat
         sampler.stop()
     return result, sampler.samples
 
@@ -274,7 +274,7 @@ def run_long(args: argparse.Namespace) -> dict[str, Any]:
     bag = folder / "bag"
     print(f"run folder: {folder}; {duration_s:.0f} s of sim time", file=sys.stderr)
     result, samples = _record(path, values, str(folder), bag.name, args)
-    steps = len(result.t_s)
+    steps = result.steps_and_run_s[0]
     print(f"{steps} steps in {result.wall_s:.0f} s wall", file=sys.stderr)
     memory = memory_growth(samples, args.warmup * duration_s)
     _stage("counting the bag's messages with the project's reader")

@@ -46,9 +46,10 @@ MAX_SETTLE_S = 30.0
 MAX_SHAPER_SAMPLES = 100_000
 #: Control periods of the reference (the trajectory's duration / control period).
 MAX_TRAJECTORY_STEPS = 500_000
-#: Control periods of a whole run, the settle tail included: the simulator keeps about
-#: 120 bytes a step, the graph's history about 350, and the graph runs 1,000-2,600 steps/s.
-MAX_RUN_STEPS = 1_000_000
+#: Control periods of a whole run, the settle tail included: more than an hour at 1 kHz
+#: (the long-run check). The simulator keeps about 120 bytes a step (600 MB here), the
+#: graph's history at most its last million steps, and the graph runs 1,000-2,600 steps/s.
+MAX_RUN_STEPS = 5_000_000
 #: Integration sub-steps of a whole run (steps x substeps; about 4 us each).
 MAX_PLANT_SUBSTEPS = 100_000_000
 

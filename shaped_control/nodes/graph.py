@@ -76,6 +76,9 @@ SUBSCRIBER_WAIT_S = 5.0
 RECORDER_WAIT_S = 10.0
 #: Steps of plant and shaper history a ``keep_running`` graph keeps (its memory is flat).
 KEPT_STEPS = 30_000
+#: Steps of history any other run keeps (about 350 bytes a step): the paper's runs are
+#: 10,000 to 16,000 steps; a longer run's result covers its last MAX_KEPT_STEPS.
+MAX_KEPT_STEPS = 1_000_000
 
 PathLike = str | os.PathLike[str]
 
@@ -98,7 +101,7 @@ class GraphResult(StateHistory):
     finished: bool  # False: stopped by a wall timeout or SIGINT before the end
     diagnostics: dict[str, int] = field(default_factory=dict)  # drop and timeout counts
     #: (steps, first t_k in s) of the whole run when the rows hold only its last steps
-    #: (keep_running keeps KEPT_STEPS); None: every step is here.
+    #: (keep_running keeps KEPT_STEPS, any run at most MAX_KEPT_STEPS); None: every step.
     whole_run: tuple[int, float] | None = None
     recording: str = ""  # what the bag lacks (lost messages, a write failure); empty: nothing
 
@@ -125,8 +128,8 @@ class GraphResult(StateHistory):
 
     @property
     def cycles_per_s(self) -> float:
-        """Steps per wall-clock second."""
-        return len(self.t_s) / self.wall_s if self.wall_s > 0.0 else 0.0
+        """Steps of the whole run per wall-clock second."""
+        return self.steps_and_run_s[0] / self.wall_s if self.wall_s > 0.0 else 0.0
 
 
 class Graph:
@@ -334,15 +337,18 @@ class Graph:
         wall_timeout_s: float | None = None,
         stop: threading.Event | None = None,
         wait_for_recorder: bool = False,
+        keep_steps: int | None = None,
     ) -> GraphResult:
         """Start and spin until finished (or ``stop`` is set, or ``wall_timeout_s``).
 
-        ``keep_running``: ignore the end rule, and keep only the last KEPT_STEPS steps of
-        history (the result then covers those, and says so in ``whole_run``).
+        ``keep_running``: ignore the end rule. ``keep_steps``: the steps of history kept
+        (default KEPT_STEPS with keep_running, else MAX_KEPT_STEPS); a result of a longer
+        run covers its last steps and says so in ``whole_run``.
         ``wait_for_recorder``: wait for a recorder of another process before the first step.
         """
-        if keep_running:
-            self._keep_last_steps()
+        if keep_steps is None:
+            keep_steps = KEPT_STEPS if keep_running else MAX_KEPT_STEPS
+        self._keep_last_steps(keep_steps)
         self.start(stop, wait_for_recorder)
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
         finished = False
@@ -353,7 +359,7 @@ class Graph:
                     break
                 if deadline is not None and time.monotonic() > deadline:
                     break
-                if keep_running and self._first_t_s is None and self.plant.history:
+                if self._first_t_s is None and self.plant.history:
                     self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
                 self.spin_once()
         except (KeyboardInterrupt, ExternalShutdownException):
@@ -364,10 +370,10 @@ class Graph:
             self._drain()
         return self.result(finished)
 
-    def _keep_last_steps(self) -> None:
-        """Bound the plant's and the shaper's histories to KEPT_STEPS (an unbounded run)."""
+    def _keep_last_steps(self, steps: int) -> None:
+        """Bound the plant's and the shaper's histories to ``steps``."""
         # the shaper is a step ahead of the plant: one more keeps every row's references
-        for node, kept in ((self.plant, KEPT_STEPS), (self.shaper, KEPT_STEPS + 1)):
+        for node, kept in ((self.plant, steps), (self.shaper, steps + 1)):
             if node.history is not None and not isinstance(node.history, deque):
                 node.history = deque(node.history, maxlen=kept)
 
@@ -392,7 +398,7 @@ class Graph:
         }
         steps = self.plant.step_index
         whole_run = None
-        if len(history) < steps:  # a bounded history (keep_running)
+        if len(history) < steps:  # the history kept only the last steps
             whole_run = (steps, self._first_t_s or 0.0)
         return GraphResult(
             t_s=history[:, 0] / messages.NS_PER_S,

@@ -66,10 +66,13 @@ def test_a_node_refuses_what_would_cost_too_much(node, given, build, message):
 
 def test_the_settle_tail_and_the_sub_steps_of_the_whole_run_count():
     tiny = {"/**": {"ros__parameters": {"control_period_s": 2e-5}}}
-    scenario = Scenario.from_params(tiny)  # each part is within its bound ...
-    assert scenario.max_steps == scenario.n_steps + 1_500_000
-    with pytest.raises(ConfigError, match=r"the run may last \d+ steps \(trajectory 8\.5 s .* up to 30 s"):
-        scenario.check_cost()  # ... the whole run, settle tail included, is not
+    scenario = Scenario.from_params(tiny)
+    assert scenario.max_steps == scenario.n_steps + 1_500_000  # the settle tail counts
+    scenario.check_cost()  # 1.95 million steps: within the bound
+    hour = Scenario.from_params({"plant": {"ros__parameters": {"duration_s": 3600.0}}})
+    hour.check_cost()  # the long run: an hour at 1 kHz
+    with pytest.raises(ConfigError, match=r"the run may last 6000000 steps \(plant\.duration_s"):
+        Scenario.from_params({"plant": {"ros__parameters": {"duration_s": 6000.0}}}).check_cost()
     heavy = Scenario.from_params({"plant": {"ros__parameters": {"substeps": 1000}}})
     heavy.check_cost()  # the paper's run with 1000 sub-steps: 39.5 million
     longer = {

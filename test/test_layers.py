@@ -23,7 +23,8 @@ NO_RCLPY = ["shaped_control.wire", "shaped_control.config", "shaped_control.bag.
             "shaped_control.report", "shaped_control.cli", "shaped_control.main_job",
             "shaped_control.bag.replay_cli"]
 #: Layer of each module, lowest first: a module may import only from its layer or below.
-LAYERS = {"wire": 0, "core": 1, "config": 2, "bag": 3, "nodes": 4}
+LAYERS = {"startup": 0, "wire": 0, "core": 1, "config": 2, "bag": 3, "nodes": 4}  # startup: the
+# package itself imports it, so it is at the bottom (standard library only)
 APP = 5  # cli, main_job, report, __main__
 
 

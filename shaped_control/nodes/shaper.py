@@ -146,10 +146,11 @@ class ShaperNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Publish the shaper's status on /diagnostics: its design, steps and drops."""
-        drops = self.drops.counts
-        level, message = (diagnostics.WARN, "messages dropped") if drops else (
-            diagnostics.OK, "shaping" if self.steps else "waiting for " + messages.REFERENCE_RAW
-        )
+        if self.drops.counts:
+            level, message = diagnostics.WARN, "messages dropped"
+        else:
+            level = diagnostics.OK
+            message = "shaping" if self.steps else "waiting for " + messages.REFERENCE_RAW
         values = {
             "mode": self.parameters.values["mode"],
             "type": self.parameters.values["type"],

@@ -38,6 +38,7 @@ from shaped_control.nodes.usage import (
     rcl_message,
     report,
 )
+from shaped_control.startup import EXIT_INTERRUPTED
 
 #: Longest wait of one spin_once (s): how quickly a stop request is noticed.
 SPIN_TIMEOUT_S = 0.05
@@ -213,7 +214,7 @@ def run_executable(
         return int(done.code or 0)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 128 + signal.SIGINT
+        return EXIT_INTERRUPTED
     stop = stop_on_signals()
     try:
         arguments = RosArguments.parse(ros)

@@ -25,9 +25,7 @@ from shaped_control.core.parameters import (
     graph_parameter_names,  # noqa: F401 (for the executables)
     node_parameters,
 )
-
-#: Exit status of a usage or configuration error.
-EXIT_USAGE = 2
+from shaped_control.startup import EXIT_USAGE
 
 
 def report(error: object) -> int:

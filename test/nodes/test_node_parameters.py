@@ -85,6 +85,21 @@ def test_bad_value_at_start_up_is_a_config_error():
         make_node("controller", "-p", "kp:=fast")
 
 
+def run_node_executable(
+    node: str, ros_arguments: list[str], cwd: Path
+) -> subprocess.CompletedProcess[str]:
+    """Run ``python -m shaped_control.nodes.<node> --ros-args ...`` to its end."""
+    return subprocess.run(
+        [sys.executable, "-m", f"shaped_control.nodes.{node}", "--ros-args", *ros_arguments],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+        cwd=cwd,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *PYTHONPATH])},
+    )
+
+
 @pytest.mark.parametrize(
     ("node", "argument", "message"),
     [
@@ -94,15 +109,7 @@ def test_bad_value_at_start_up_is_a_config_error():
     ],
 )
 def test_executable_refuses_a_bad_value_with_a_readable_error(node, argument, message, tmp_path):
-    done = subprocess.run(
-        [sys.executable, "-m", f"shaped_control.nodes.{node}", "--ros-args", "-p", argument],
-        capture_output=True,
-        text=True,
-        timeout=30,
-        check=False,
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *PYTHONPATH])},
-    )
+    done = run_node_executable(node, ["-p", argument], tmp_path)
     assert done.returncode == 2
     assert message in done.stderr
     assert "Traceback" not in done.stderr
@@ -176,15 +183,7 @@ def test_a_runtime_change_that_would_cost_too_much_is_refused_with_the_reason(
 def test_executable_refuses_what_rcl_or_the_run_cannot_take_in_one_line(
     node, arguments, message, tmp_path
 ):
-    done = subprocess.run(
-        [sys.executable, "-m", f"shaped_control.nodes.{node}", "--ros-args", *arguments],
-        capture_output=True,
-        text=True,
-        timeout=30,
-        check=False,
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *PYTHONPATH])},
-    )
+    done = run_node_executable(node, arguments, tmp_path)
     assert done.returncode == 2
     assert message in done.stderr
     assert done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr

@@ -206,10 +206,15 @@ def _sanitised(
     others keeps the law free of overflow (and of numpy's warnings about it).
     """
     reference, measured = np.asarray(reference, dtype=float), np.asarray(measured, dtype=float)
-    with np.errstate(invalid="ignore"):
-        ok_ref = np.all(np.abs(reference) <= SIGNAL_LIMIT, axis=-1)
-        ok_meas = np.all(np.abs(measured) <= SIGNAL_LIMIT, axis=-1)
-    sane = ok_ref & ok_meas  # NaN compares False: refused too
+    if reference.ndim == 1:  # one sample (the node, once a step): plain floats are faster
+        values = reference.tolist() + measured.tolist()
+        sane = np.bool_(all(abs(value) <= SIGNAL_LIMIT for value in values))  # NaN: False
+    else:
+        with np.errstate(invalid="ignore"):  # NaN compares False: refused too
+            sane = (np.abs(reference) <= SIGNAL_LIMIT).all(axis=-1)
+            sane &= (np.abs(measured) <= SIGNAL_LIMIT).all(axis=-1)
+    if sane.all():  # the usual case: nothing to zero
+        return sane, reference, measured
     return (
         sane,
         np.where(sane[..., None], reference, 0.0),
@@ -305,11 +310,16 @@ class PIDController:
         integral = np.where(winding, self._integral, integral)
         # an insane input (or a state it would make non-finite) leaves the state as it was
         keep = sane & np.isfinite(derivative) & np.isfinite(integral)
-        self._derivative = np.where(keep, derivative, self._derivative)
-        self._integral = np.where(keep, integral, self._integral)
-        self._started = self._started or bool(np.any(keep))
-        command = kp * error + ki * self._integral + kd * self._derivative
-        effort, self.saturated = _limit(np.where(keep, command, 0.0), self._umax_n)
+        if keep.all():  # the usual case: every sample takes its new state
+            self._derivative, self._integral, self._started = derivative, integral, True
+            command = kp * error + ki * integral + kd * derivative
+        else:
+            self._derivative = np.where(keep, derivative, self._derivative)
+            self._integral = np.where(keep, integral, self._integral)
+            self._started = self._started or bool(np.any(keep))
+            command = kp * error + ki * self._integral + kd * self._derivative
+            command = np.where(keep, command, 0.0)
+        effort, self.saturated = _limit(command, self._umax_n)
         return effort
 
 
@@ -381,7 +391,9 @@ class SMCController:
         else:
             switch = np.sign(surface)
         command = nominal - (bound + self._eta) * switch
-        effort, self.saturated = _limit(np.where(sane, command, 0.0), self._umax_n)
+        if not sane.all():
+            command = np.where(sane, command, 0.0)
+        effort, self.saturated = _limit(command, self._umax_n)
         return effort
 
 

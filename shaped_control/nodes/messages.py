@@ -80,11 +80,11 @@ def set_stamp(stamp: Time, time_ns: int) -> None:
 
 def _fault(*values: float) -> Rejected | None:
     """NON_FINITE or OUT_OF_RANGE if a value is one, else None."""
+    if all(abs(value) <= SIGNAL_LIMIT for value in values):  # the usual case; NaN fails it
+        return None
     if not all(math.isfinite(value) for value in values):
         return Rejected.NON_FINITE
-    if any(abs(value) > SIGNAL_LIMIT for value in values):
-        return Rejected.OUT_OF_RANGE
-    return None
+    return Rejected.OUT_OF_RANGE
 
 
 class ClockWriter:

@@ -31,6 +31,7 @@ from shaped_control.core.errors import (
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
 from shaped_control.nodes.usage import report
+from shaped_control.paper import add_arguments as add_paper_arguments
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
 
@@ -280,6 +281,12 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from shaped_control.paper import run_paper
+
+    return run_paper(args)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from shaped_control.main_job import run_main_job
 
@@ -330,6 +337,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_settle_option(run)
     run.set_defaults(handler=_cmd_run)
+
+    pap = sub.add_parser(
+        "paper",
+        help="the paper, claim by claim: its scenario matrix run, each claim checked",
+        description=(
+            "Run the paper's scenario matrix (PID and SMC with no shaping, ZV and ZVD; SMC + ZVD "
+            "at the ends of Table II; the unshaped SMC over lambda) over the ROS 2 node graph "
+            "in lockstep, recording each run, and check each of the paper's claims against "
+            "numbers computed from the runs: holds, holds only against the shaped reference, "
+            "or does not hold. Writes report.md, report.json, figures in the manner of Figs. "
+            "6-12 and the bags into a new run folder."
+        ),
+    )
+    add_paper_arguments(pap)
+    _add_settle_option(pap)
+    pap.set_defaults(handler=_cmd_paper)
 
     sim = sub.add_parser(
         "simulate",

@@ -17,10 +17,10 @@ import shutil
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from shaped_control import __version__
 from shaped_control.config import resolve_run, scenario_path
@@ -82,8 +82,12 @@ def _check_out(out: Path) -> None:
         raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
 
 
-def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
+def _signals_graph(
+    scenario_file: Path, folder: Path, values: Mapping[str, Mapping[str, Any]] | None = None
+) -> RunSignals:
     """Run the scenario over the composed graph, recorded; the signals come from the bag.
+
+    ``values``: ``{node: {name: value}}`` on top of the file (as ``Graph`` takes them).
 
     SIGINT and SIGTERM stop the graph cleanly (its bag finished) and then raise
     KeyboardInterrupt; the previous handlers are back afterwards.
@@ -98,7 +102,9 @@ def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
     previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
     stop = stop_on_signals()
     try:
-        with Graph(scenario_file, args=quiet, recorder=recorder, stop=stop) as graph:
+        with Graph(
+            scenario_file, values=values, args=quiet, recorder=recorder, stop=stop
+        ) as graph:
             result = graph.run()
     finally:
         for signum, handler in previous.items():
@@ -222,3 +228,34 @@ def run_main_job(args: argparse.Namespace) -> int:
         print(report.split("\n", 2)[2].rstrip())
         print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
     return 0
+
+
+# -- for other jobs that run scenarios into a run folder (`paper`) --------------------------
+
+
+def check_graph_files(paths: Sequence[Path]) -> None:
+    """Have rcl read every scenario file as the graph will (see ``_check_graph_files``)."""
+    _check_graph_files(paths)
+
+
+def check_out(out: Path) -> None:
+    """Refuse a parent folder for run folders that is, or lies under, a file."""
+    _check_out(out)
+
+
+def graph_signals(
+    scenario_file: Path, folder: Path, values: Mapping[str, Mapping[str, Any]] | None = None
+) -> RunSignals:
+    """One scenario over the recorded graph into ``folder`` (see ``_signals_graph``)."""
+    return _signals_graph(scenario_file, folder, values)
+
+
+def abandon_run(
+    folder: Path,
+    failed: str,
+    finished: dict[str, RunSignals],
+    settle_s: float,
+    error: BaseException,
+) -> None:
+    """Clean up after a run that stopped (see ``_abandon``)."""
+    _abandon(folder, failed, finished, settle_s, error)

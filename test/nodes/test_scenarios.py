@@ -24,6 +24,12 @@ SHAPED = {
     "smc_zvd_m1_8kg": "smc_unshaped",
     "smc_zvd_k1_1": "smc_unshaped",
     "smc_zvd_k1_10": "smc_unshaped",
+    # the paper's matrix (`shaped-control paper`): each controller with the other's shaper,
+    # and the ends of Table II for b1
+    "pid_zvd": "pid_unshaped",
+    "smc_zv": "smc_unshaped",
+    "smc_zvd_b1_0_5": "smc_unshaped",
+    "smc_zvd_b1_1_3": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
 

@@ -1,0 +1,42 @@
+# PID + ZVD shaper: the PID of Section IV with the SMC's shaper (eq. 16), for the paper's matrix.
+# Run: ros2 run shaped_control graph --ros-args --params-file config/pid_zvd.yaml
+/**:
+  ros__parameters:
+    mode: lockstep
+    control_period_s: 0.001
+
+trajectory:
+  ros__parameters:
+    amplitude_m: 1.0
+    start_delay_s: 0.5
+    ramp_s: 1.0
+    wait_s: 3.0
+    return_s: 1.0
+    hold_s: 3.0
+
+shaper:
+  ros__parameters:
+    type: zvd
+    wn_rad_s: 10.0  # sqrt(k2 / m2)
+    zeta: 0.05  # b2 / (2 sqrt(k2 m2))
+
+controller:
+  ros__parameters:
+    type: pid
+    # Section IV: gains optimised on the reduced-order model (integers work for floats)
+    kp: 238
+    ki: 186
+    kd: 28
+    umax_n: 75.0
+
+plant:
+  ros__parameters:
+    # Table I of the paper
+    m1_kg: 5.0
+    m2_kg: 0.1
+    k1_n_m: 5.5
+    k2_n_m: 10.0
+    b1_n_s_m: 0.9
+    b2_n_s_m: 0.1
+    substeps: 1
+    duration_s: 0.0  # 0: stop when the shaped move is over and the plant has settled

@@ -1,0 +1,481 @@
+"""The paper's claims, each with its words, its place and a predicate over the runs' metrics.
+
+A claim reads the metrics of its comparison groups (runs compared in one shared window,
+``core.metrics.compare_metrics``) and gives the numbers it used and two booleans: whether
+it holds measured against the unshaped reference (the paper's own measure: "the
+deviation from the desired trajectory given in Fig. 5") and whether it holds against the
+shaped reference (the feedback's own tracking, apart from the shaper's delay). The
+verdict comes from those two booleans alone, in ``verdict_of``: no claim states its own.
+
+How the paper's words are read as numbers is each claim's ``criterion``, stated in the
+report beside the numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from enum import Enum
+from itertools import pairwise
+
+from shaped_control.core.errors import ShapedControlError
+from shaped_control.core.metrics import MassMetrics, Metrics
+
+#: The actuator limit of Table I and of eq. 7 (N): what the effort claims quote.
+PAPER_UMAX_N = 75.0
+#: The shaper durations the paper gives (s): eq. 8 (ZV, t2) and eq. 16 (ZVD, t3).
+PAPER_ZV_S = 0.3146
+PAPER_ZVD_S = 0.6291
+#: The SMC's lambda of Sec. V-A (1/s).
+PAPER_LAMBDA = 1000.0
+#: A delay measured in a run is on the control grid: it may differ by one period (s).
+DELAY_TOLERANCE_S = 0.001
+#: "Eliminated": at least this share of the residual deflection of m2 is gone.
+ELIMINATED = 0.90
+#: "Significant" and "far superior": a factor of at least this between two errors.
+FACTOR = 2.0
+#: "Robust": no end of Table II makes an error more than this times the nominal one.
+ROBUST_FACTOR = 1.5
+#: "Will not improve": no larger lambda lowers m2's error by this share or more.
+NO_IMPROVEMENT = 0.10
+
+Groups = Mapping[str, Mapping[str, Metrics]]  # group -> run -> its metrics in the group
+
+
+class Verdict(str, Enum):
+    """What the runs say of a claim."""
+
+    HOLDS = "holds"
+    SHAPED_ONLY = "holds only against the shaped reference"
+    FAILS = "does not hold"
+
+
+@dataclass(frozen=True)
+class Reading:
+    """A claim's predicate evaluated: the numbers it used and what they say."""
+
+    numbers: dict[str, float]  # label (with its unit) -> value
+    raw: bool  # holds measured against the unshaped reference (the paper's measure)
+    shaped: bool  # holds measured against the shaped reference
+
+
+def verdict_of(reading: Reading) -> Verdict:
+    """The verdict: the paper's own measure first, then the shaped reference."""
+    if reading.raw:
+        return Verdict.HOLDS
+    return Verdict.SHAPED_ONLY if reading.shaped else Verdict.FAILS
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and how the runs check it."""
+
+    key: str
+    source: str  # section, figure or equation
+    quote: str  # the paper's words
+    criterion: str  # how the words are read as numbers
+    groups: tuple[str, ...]  # the comparison groups it reads
+    predicate: Callable[[Groups, Mapping[str, float]], Reading]  # (metrics, lambdas)
+
+
+@dataclass(frozen=True)
+class Finding:
+    """A claim checked: its reading and the verdict computed from it."""
+
+    claim: Claim
+    reading: Reading
+
+    @property
+    def verdict(self) -> Verdict:
+        """The verdict of ``verdict_of``."""
+        return verdict_of(self.reading)
+
+    def to_dict(self) -> dict[str, object]:
+        """The claim, its numbers and verdict, for report.json."""
+        claim = self.claim
+        return {
+            "key": claim.key,
+            "source": claim.source,
+            "quote": claim.quote,
+            "criterion": claim.criterion,
+            "groups": list(claim.groups),
+            "numbers": dict(self.reading.numbers),
+            "holds_vs_raw_reference": self.reading.raw,
+            "holds_vs_shaped_reference": self.reading.shaped,
+            "verdict": self.verdict.value,
+        }
+
+
+def check(claim: Claim, groups: Groups, lambdas: Mapping[str, float]) -> Finding:
+    """Evaluate ``claim`` on the groups' metrics (``lambdas``: SMC lambda of each run)."""
+    return Finding(claim, claim.predicate(groups, lambdas))
+
+
+# -- what the predicates read --------------------------------------------------------------
+
+
+def _rms(mass: MassMetrics, shaped: bool) -> float:
+    return mass.rms_error_shaped if shaped else mass.rms_error
+
+
+def _mm(value: float) -> float:
+    return 1e3 * value
+
+
+def _errors(runs: Mapping[str, Metrics], names: tuple[str, ...]) -> dict[str, float]:
+    """RMS errors of m1 and m2 of ``names``, against both references (mm)."""
+    numbers = {}
+    for name in names:
+        for mass in ("m1", "m2"):
+            metrics = getattr(runs[name], mass)
+            numbers[f"{name} {mass} rms error vs raw [mm]"] = _mm(metrics.rms_error)
+            numbers[f"{name} {mass} rms error vs shaped [mm]"] = _mm(metrics.rms_error_shaped)
+    return numbers
+
+
+def _reduction(before: float, after: float) -> float:
+    """The share of ``before`` that ``after`` removed (1: all of it)."""
+    return 1.0 - after / before if before > 0.0 else 0.0
+
+
+def _peak_command(metrics: Metrics, run: str) -> float:
+    peak = metrics.effort.peak_command
+    if peak is None:
+        raise ShapedControlError(f"run {run} lacks the controller's command: no effort claim")
+    return peak
+
+
+# -- the predicates -------------------------------------------------------------------------
+
+
+def _m2_worse_than_m1(runs: Mapping[str, Metrics], name: str) -> Reading:
+    """m2's RMS error at least FACTOR times m1's (the unshaped runs: both references agree)."""
+    numbers = _errors(runs, (name,))
+    ok = [
+        _rms(runs[name].m2, shaped) >= FACTOR * _rms(runs[name].m1, shaped)
+        for shaped in (False, True)
+    ]
+    return Reading(numbers, *ok)
+
+
+def _pid_fig6(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _m2_worse_than_m1(groups["pid"], "pid_unshaped")
+
+
+def _both_small(runs: Mapping[str, Metrics], shaped_run: str, unshaped_run: str) -> Reading:
+    """Both masses of ``shaped_run`` track as well as m1 does without shaping."""
+    numbers = _errors(runs, (unshaped_run, shaped_run))
+    ok = [
+        max(_rms(runs[shaped_run].m1, s), _rms(runs[shaped_run].m2, s))
+        <= _rms(runs[unshaped_run].m1, s)
+        for s in (False, True)
+    ]
+    return Reading(numbers, *ok)
+
+
+def _pid_fig7(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _both_small(groups["pid"], "pid_zv", "pid_unshaped")
+
+
+def _pid_m2_reduced(groups: Groups, _: Mapping[str, float]) -> Reading:
+    runs = groups["pid"]
+    numbers = _errors(runs, ("pid_unshaped", "pid_zv"))
+    ok = [
+        FACTOR * _rms(runs["pid_zv"].m2, s) <= _rms(runs["pid_unshaped"].m2, s)
+        for s in (False, True)
+    ]
+    return Reading(numbers, *ok)
+
+
+def _smc_fig8(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _both_small(groups["smc"], "smc_zvd", "smc_unshaped")
+
+
+def _smc_beats_pid(groups: Groups, _: Mapping[str, float]) -> Reading:
+    runs = groups["shaped"]
+    numbers = _errors(runs, ("pid_zv", "smc_zvd"))
+    ok = [
+        all(
+            FACTOR * _rms(getattr(runs["smc_zvd"], m), s) <= _rms(getattr(runs["pid_zv"], m), s)
+            for m in ("m1", "m2")
+        )
+        for s in (False, True)
+    ]
+    return Reading(numbers, *ok)
+
+
+def _command_within(runs: Mapping[str, Metrics], names: tuple[str, ...]) -> Reading:
+    """Every run's command, before the clamp, within the paper's limit."""
+    numbers: dict[str, float] = {}
+    ok = True
+    for name in names:
+        effort = runs[name].effort
+        peak = _peak_command(runs[name], name)
+        numbers[f"{name} peak command before the clamp [N]"] = peak
+        numbers[f"{name} peak effort applied [N]"] = effort.peak
+        numbers[f"{name} time at the limit [ms]"] = effort.saturated_ms
+        ok = ok and peak <= PAPER_UMAX_N
+    numbers["limit (Table I) [N]"] = PAPER_UMAX_N
+    return Reading(numbers, ok, ok)
+
+
+def _smc_fig9(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _command_within(groups["smc"], ("smc_zvd",))
+
+
+def _lambda_runs(groups: Groups, lambdas: Mapping[str, float]) -> list[tuple[float, str]]:
+    """The lambda group's runs as (lambda, name), smallest lambda first."""
+    return sorted((lambdas[name], name) for name in groups["lambda"])
+
+
+def _lambda_1000(groups: Groups, lambdas: Mapping[str, float]) -> Reading:
+    paper = [name for lam, name in _lambda_runs(groups, lambdas) if lam == PAPER_LAMBDA]
+    if not paper:
+        raise ShapedControlError(f"the lambda group has no run with lambda = {PAPER_LAMBDA:g}")
+    return _command_within(groups["lambda"], (paper[0],))
+
+
+def _lambda_m1(groups: Groups, lambdas: Mapping[str, float]) -> Reading:
+    runs = groups["lambda"]
+    order = _lambda_runs(groups, lambdas)
+    errors = [runs[name].m1.rms_error for _, name in order]
+    numbers = {
+        f"m1 rms error at lambda={lam:g} [mm]": _mm(e)
+        for (lam, _), e in zip(order, errors, strict=True)
+    }
+    ok = all(later < earlier for earlier, later in pairwise(errors))
+    return Reading(numbers, ok, ok)  # unshaped runs: both references agree
+
+
+def _lambda_m2(groups: Groups, lambdas: Mapping[str, float]) -> Reading:
+    runs = groups["lambda"]
+    order = _lambda_runs(groups, lambdas)
+    numbers: dict[str, float] = {}
+    ok = True
+    for what, get in (
+        ("m2 rms error", lambda m: m.m2.rms_error),
+        ("m2 residual deflection", lambda m: m.residual.residual_vibration),
+    ):
+        values = [get(runs[name]) for _, name in order]
+        numbers.update(
+            {
+                f"{what} at lambda={lam:g} [mm]": _mm(v)
+                for (lam, _), v in zip(order, values, strict=True)
+            }
+        )
+        best_gain = max(_reduction(values[0], v) for v in values[1:])
+        numbers[f"{what}: largest reduction over lambda={order[0][0]:g} [%]"] = 100 * best_gain
+        ok = ok and best_gain < NO_IMPROVEMENT
+    return Reading(numbers, ok, ok)
+
+
+def _smc_fig12(groups: Groups, _: Mapping[str, float]) -> Reading:
+    runs = groups["smc"]
+    base = _m2_worse_than_m1(runs, "smc_unshaped")
+    unshaped = runs["smc_unshaped"].residual.residual_vibration
+    shaped = runs["smc_zvd"].residual.residual_vibration
+    oscillates = unshaped >= (1.0 - ELIMINATED) ** -1 * shaped
+    numbers = {
+        **base.numbers,
+        "smc_unshaped m2 residual deflection [mm]": _mm(unshaped),
+        "smc_zvd m2 residual deflection [mm]": _mm(shaped),
+    }
+    return Reading(numbers, base.raw and oscillates, base.shaped and oscillates)
+
+
+def _reductions(groups: Groups, pairs: tuple[tuple[str, str, str], ...]) -> Reading:
+    """Residual deflection of m2 cut by ELIMINATED in every (group, unshaped, shaped) pair."""
+    numbers: dict[str, float] = {}
+    ok = True
+    for group, before_run, after_run in pairs:
+        runs = groups[group]
+        before = runs[before_run].residual.residual_vibration
+        after = runs[after_run].residual.residual_vibration
+        numbers[f"{before_run} m2 residual deflection [mm]"] = _mm(before)
+        numbers[f"{after_run} m2 residual deflection [mm]"] = _mm(after)
+        numbers[f"{after_run} reduction [%]"] = 100 * _reduction(before, after)
+        ok = ok and _reduction(before, after) >= ELIMINATED
+    return Reading(numbers, ok, ok)  # the deflection x2 - x1 needs no reference
+
+
+def _conclusion(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _reductions(
+        groups, (("pid", "pid_unshaped", "pid_zv"), ("smc", "smc_unshaped", "smc_zvd"))
+    )
+
+
+def _independent_design(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _reductions(
+        groups,
+        (
+            ("pid", "pid_unshaped", "pid_zv"),
+            ("pid", "pid_unshaped", "pid_zvd"),
+            ("smc", "smc_unshaped", "smc_zv"),
+            ("smc", "smc_unshaped", "smc_zvd"),
+        ),
+    )
+
+
+#: The ends of Table II, each a scenario file of the same controller and shaper.
+TABLE_II_ENDS = (
+    "smc_zvd_m1_2kg", "smc_zvd_m1_8kg", "smc_zvd_k1_1", "smc_zvd_k1_10",
+    "smc_zvd_b1_0_5", "smc_zvd_b1_1_3",
+)  # fmt: skip
+
+
+def _table2(groups: Groups, _: Mapping[str, float]) -> Reading:
+    runs = groups["table2"]
+    nominal = runs["smc_zvd"]
+    numbers = _errors(runs, ("smc_zvd", *TABLE_II_ENDS))
+    unshaped = runs["smc_unshaped"].residual.residual_vibration
+    numbers["smc_unshaped m2 residual deflection [mm]"] = _mm(unshaped)
+    eliminated = True
+    for end in TABLE_II_ENDS:
+        deflection = runs[end].residual.residual_vibration
+        numbers[f"{end} m2 residual deflection [mm]"] = _mm(deflection)
+        eliminated = eliminated and _reduction(unshaped, deflection) >= ELIMINATED
+    ok = []
+    for shaped in (False, True):
+        worst = max(
+            _rms(getattr(runs[end], m), shaped) / _rms(getattr(nominal, m), shaped)
+            for end in TABLE_II_ENDS
+            for m in ("m1", "m2")
+        )
+        numbers[f"worst end / nominal rms error vs {'shaped' if shaped else 'raw'}"] = worst
+        ok.append(eliminated and worst <= ROBUST_FACTOR)
+    return Reading(numbers, *ok)
+
+
+def _pid_effort(groups: Groups, _: Mapping[str, float]) -> Reading:
+    return _command_within(groups["pid"], ("pid_unshaped", "pid_zv", "pid_zvd"))
+
+
+def _shaper_delay(groups: Groups, _: Mapping[str, float]) -> Reading:
+    zv = groups["pid"]["pid_zv"].shaper_delay_s
+    zvd = groups["smc"]["smc_zvd"].shaper_delay_s
+    numbers = {
+        "pid_zv shaper delay [s]": zv,
+        "eq. 8 ZV duration [s]": PAPER_ZV_S,
+        "smc_zvd shaper delay [s]": zvd,
+        "eq. 16 ZVD duration [s]": PAPER_ZVD_S,
+    }
+    ok = abs(zv - PAPER_ZV_S) <= DELAY_TOLERANCE_S and abs(zvd - PAPER_ZVD_S) <= DELAY_TOLERANCE_S
+    return Reading(numbers, ok, ok)
+
+
+_ELIM = f"{100 * ELIMINATED:.0f} %"
+#: Every claim of the paper that the matrix checks, in the paper's order.
+CLAIMS: tuple[Claim, ...] = (
+    Claim(
+        "shaper_delay", "Sec. II; eqs. 8 and 16",
+        "It is important to note that the shaping process increases the rise time of the "
+        "command by the duration of the shaper. [...] the ZV shaper is composed of two "
+        "impulses separated by approximately 0.31 seconds.",
+        f"the shaper's delay measured in the runs equals eq. 8's {PAPER_ZV_S} s (ZV) and "
+        f"eq. 16's {PAPER_ZVD_S} s (ZVD) within {1e3 * DELAY_TOLERANCE_S:g} ms (one period)",
+        ("pid", "smc"), _shaper_delay,
+    ),
+    Claim(
+        "independent_design", "Sec. I-C",
+        "This two-part design procedure implies that the feedback and command generator "
+        "blocks can be designed independently of one another. This paper demonstrates that "
+        "this simple design procedure is extremely effective.",
+        f"each shaper (ZV, ZVD), designed from the hidden mode alone, cuts m2's residual "
+        f"deflection |x2-x1| in the wait by at least {_ELIM} with either controller",
+        ("pid", "smc"), _independent_design,
+    ),
+    Claim(
+        "pid_effort", "Sec. IV-A, eq. 7",
+        "such that: max |F(t)| < Flimit [...] which was set to 75 N. [...] the optimal PID "
+        "gains were found to be: P=238, D=28, I=186.",
+        f"the PID's command, before any clamp, stays within {PAPER_UMAX_N:g} N, shaped or not",
+        ("pid",), _pid_effort,
+    ),
+    Claim(
+        "pid_fig6", "Sec. IV-B, Fig. 6",
+        "Notice that the PID control achieves good trajectory tracking for mass m1. [...] "
+        "However mass m2 has significant tracking error because it is unobservable.",
+        f"without shaping, m2's RMS tracking error is at least {FACTOR:g} times m1's",
+        ("pid",), _pid_fig6,
+    ),
+    Claim(
+        "pid_fig7", "Sec. IV-B, Fig. 7",
+        "Notice that the errors in both masses are small over the course of the trajectory.",
+        "with ZV, the RMS errors of both masses are no larger than m1's without shaping "
+        "(Fig. 6's good tracking)",
+        ("pid",), _pid_fig7,
+    ),
+    Claim(
+        "pid_m2_reduced", "Sec. IV-B, Figs. 6-7",
+        "Comparing Figs. 7 and 6 we see that the command generator plays a significant role "
+        "in reducing the error of the unobservable mode.",
+        f"ZV divides m2's RMS tracking error by at least {FACTOR:g}",
+        ("pid",), _pid_m2_reduced,
+    ),
+    Claim(
+        "lambda_m1", "Sec. V-A",
+        "The larger the value of λ, the smaller the trajectory tracking error for x1.",
+        "over the unshaped SMC's lambda sweep, m1's RMS error falls at every larger lambda",
+        ("lambda",), _lambda_m1,
+    ),
+    Claim(
+        "lambda_1000_effort", "Sec. V-A",
+        "For the reduced-order system λ=1000 provided good tracking error without exceeding "
+        "the actuator constraints.",
+        f"at lambda = 1000 (unshaped SMC) the command, before the clamp, stays within "
+        f"{PAPER_UMAX_N:g} N",
+        ("lambda",), _lambda_1000,
+    ),
+    Claim(
+        "smc_fig8", "Sec. V-A, Fig. 8",
+        "Note that the system exhibits good tracking in both x1 and x2.",
+        "with ZVD, the RMS errors of both masses are no larger than m1's with the unshaped "
+        "SMC (Fig. 12's very good tracking)",
+        ("smc",), _smc_fig8,
+    ),
+    Claim(
+        "smc_beats_pid", "Sec. V-A, Figs. 7-8",
+        "Furthermore, the tracking error is far superior to the PID case previously shown "
+        "in Fig. 7.",
+        f"SMC + ZVD's RMS errors of both masses are at most 1/{FACTOR:g} of PID + ZV's",
+        ("shaped",), _smc_beats_pid,
+    ),
+    Claim(
+        "smc_fig9", "Sec. V-A, Fig. 9",
+        "Also note that the actuator effort remains with the prescribed bounds of 75 N.",
+        f"SMC + ZVD's command, before the clamp, stays within {PAPER_UMAX_N:g} N (the effort "
+        "applied cannot exceed it: the actuator clamps it)",
+        ("smc",), _smc_fig9,
+    ),
+    Claim(
+        "table2_robust", "Sec. V-A, Figs. 10-11",
+        "The results clearly show that the control system is robust to parameter variation.",
+        f"at every end of Table II (m1, k1, b1), with the same SMC + ZVD, the RMS errors of "
+        f"both masses stay within {ROBUST_FACTOR:g} times the nominal ones and m2's residual "
+        f"deflection stays at least {_ELIM} below the unshaped SMC's",
+        ("table2",), _table2,
+    ),
+    Claim(
+        "smc_fig12", "Sec. V-B, Fig. 12",
+        "Mass m1 has very good tracking, but mass m2 shows large error and oscillation.",
+        f"without shaping, m2's RMS error is at least {FACTOR:g} times m1's, and its residual "
+        f"deflection at least {1 / (1 - ELIMINATED):g} times that with ZVD",
+        ("smc",), _smc_fig12,
+    ),
+    Claim(
+        "lambda_m2", "Sec. V-B",
+        "In addition, increasing the value of λ will not improve tracking in the "
+        "unobservable mode.",
+        f"no larger lambda of the sweep lowers m2's RMS error or residual deflection by "
+        f"{100 * NO_IMPROVEMENT:.0f} % or more from the smallest lambda's",
+        ("lambda",), _lambda_m2,
+    ),
+    Claim(
+        "conclusion", "Sec. VI (and the abstract)",
+        "For both of these control schemes, command shaping effectively eliminated the "
+        "vibration from the unobservable mode.",
+        f"the paper's shapers (PID + ZV, SMC + ZVD) cut m2's residual deflection |x2-x1| in "
+        f"the wait by at least {_ELIM}",
+        ("pid", "smc"), _conclusion,
+    ),
+)  # fmt: skip

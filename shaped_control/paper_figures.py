@@ -72,6 +72,8 @@ def effort_figure(runs: Mapping[str, RunSignals], title: str, path: Path) -> Pat
     thousands of newtons where the applied effort sits at the limit.
     """
     plt = _pyplot()
+    from matplotlib.ticker import FuncFormatter, NullLocator
+
     fig, axes = plt.subplots(
         len(runs), 1, figsize=(8, 2.3 * len(runs) + 0.6), sharex=True, squeeze=False,
         constrained_layout=True,
@@ -85,6 +87,8 @@ def effort_figure(runs: Mapping[str, RunSignals], title: str, path: Path) -> Pat
             ax.axhline(sign * PAPER_UMAX_N, color="k", linestyle="--", linewidth=0.8)
         ax.set_yscale("symlog", linthresh=PAPER_UMAX_N)
         ax.set_yticks(_force_ticks(s))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+        ax.yaxis.set_minor_locator(NullLocator())
         ax.set_ylabel(f"{name}\nforce [N]")
     axes[0, 0].set_title(title)
     axes[0, 0].legend(loc="upper right", fontsize="small")

@@ -238,3 +238,43 @@ def test_help_says_what_it_does(capsys):
     out = capsys.readouterr().out
     for words in ("claim", "--offline", "--group", "Table II", "lambda", "report.md", "--settle-s"):
         assert words in out
+
+
+def _cached(outcomes):
+    return lambda planned, progress=True: {r.case.name: outcomes[r.case.name] for r in planned}
+
+
+def test_json_prints_the_report_of_a_chosen_group(matrix, tmp_path, capsys, monkeypatch):
+    _, outcomes = matrix
+    monkeypatch.setattr(paper, "simulate_all", _cached(outcomes))
+    assert main(["paper", "--offline", "--group", "shaped", "--json", "--out", str(tmp_path)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    (folder,) = tmp_path.iterdir()
+    assert printed == json.loads((folder / "report.json").read_text())
+    assert list(printed["groups"]) == ["shaped"] and set(printed["runs"]) == {"pid_zv", "smc_zvd"}
+    assert [c["key"] for c in printed["claims"]] == ["smc_beats_pid"]
+    assert len(printed["claims_left_out"]) == len(CLAIMS) - 1
+    assert sorted(p.name for p in folder.glob("*.png")) == ["fig7-8_shaped.png"]
+
+
+def test_a_graph_run_that_fails_keeps_the_runs_that_finished(matrix, tmp_path, capsys, monkeypatch):
+    import shaped_control.main_job as main_job
+
+    _, outcomes = matrix
+    calls = []
+
+    def graph_signals(path, folder, values):
+        calls.append(folder.name)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device", str(folder))
+        return outcomes[folder.name].signals
+
+    monkeypatch.setattr(paper, "simulate_all", _cached(outcomes))
+    monkeypatch.setattr(main_job, "check_graph_files", lambda paths: None)
+    monkeypatch.setattr(main_job, "graph_signals", graph_signals)
+    assert main(["paper", "--group", "shaped", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "[2/2] smc_zvd: running ..." in err and err.rstrip().endswith("No space left on device")
+    (folder,) = tmp_path.iterdir()
+    assert sorted(p.name for p in folder.iterdir()) == ["INCOMPLETE.txt", "pid_zv"]
+    assert "stopped during smc_zvd" in (folder / "INCOMPLETE.txt").read_text()

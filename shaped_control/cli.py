@@ -235,26 +235,31 @@ def _file_name(label: str) -> str:
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from shaped_control.bag.analysis import load_run
-    from shaped_control.core.metrics import compute_metrics
+    from shaped_control.core.metrics import compare_metrics, compute_metrics
     from shaped_control.report import plot_comparison, plot_run, summary_table
 
     if args.umax is not None:
         require_positive("--umax", args.umax)
     folder = None if args.no_plots else _plot_folder(args)
     labels = bag_labels(args.bags)
-    metrics, signals, by_path = {}, {}, {}
-    for bag, label, key in zip(args.bags, labels, _numbered(args.bags), strict=True):
+    signals = {}
+    for bag, label in zip(args.bags, labels, strict=True):
         try:
             run = load_run(bag, umax_n=args.umax)
         except MissingLimitError as error:
             raise ConfigError(f"{error}: give it with --umax N") from None
         _warn_about(run)
         try:
-            metrics[label] = compute_metrics(run.signals, settle_s=args.settle_s)
+            compute_metrics(run.signals, settle_s=args.settle_s)  # each bag measurable alone
         except ShapedControlError as error:
             raise BagError(f"bag {bag}: {error}") from None
         signals[label] = run.signals
-        by_path[key] = metrics[label].to_dict()
+    try:
+        metrics = compare_metrics(signals, settle_s=args.settle_s)
+    except ShapedControlError as error:
+        raise BagError(f"bags {', '.join(args.bags)}: {error}") from None
+    keys = _numbered(args.bags)
+    by_path = {key: metrics[label].to_dict() for key, label in zip(keys, labels, strict=True)}
     written = []
     if folder is not None:
         for label, run_signals in signals.items():
@@ -292,7 +297,8 @@ def _add_settle_option(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=DEFAULT_SETTLE_S,
         metavar="S",
-        help=f"open the residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})",
+        help="open the residual window S s after the longest shaper among the runs has "
+        f"finished (default {DEFAULT_SETTLE_S:g})",
     )
 
 
@@ -393,8 +399,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="compute the metrics of recorded bags, side by side, with plots",
         description=(
             "Compute, from each bag alone, the tracking errors of m1 and m2 against the unshaped "
-            "reference, the residual vibration of m2, the peak effort and the saturated fraction; "
-            "print them side by side and write paper-style PNG figures."
+            "and the shaped reference, the residual vibration of m2 (deflection and tool "
+            "position), the peak effort and command, the saturation and the shaper's delay; "
+            "print them side by side and write paper-style PNG figures. Bags given together "
+            "are measured in one shared residual window and over their common duration."
         ),
     )
     ana.add_argument("bags", nargs="+", metavar="BAG", help="MCAP file or rosbag2 folder")

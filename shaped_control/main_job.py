@@ -25,7 +25,7 @@ from typing import NamedTuple
 from shaped_control import __version__
 from shaped_control.config import resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError, ShapedControlError
-from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
+from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics, compute_metrics
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 from shaped_control.report import (
@@ -112,9 +112,8 @@ def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
 
 
 class Measured(NamedTuple):
-    """One scenario's run: its metrics, its signals and how long it took (wall, s)."""
+    """One scenario's run: its signals and how long it took (wall, s)."""
 
-    metrics: Metrics
     signals: RunSignals
     wall_s: float
 
@@ -122,43 +121,63 @@ class Measured(NamedTuple):
 def _measured_offline(
     stems: Sequence[str], scenarios: Sequence[Scenario], settle_s: float
 ) -> dict[str, Measured]:
-    """Each scenario simulated offline and measured (a fraction of a second each).
+    """Each scenario simulated offline (a fraction of a second each), checked measurable.
 
-    A scenario whose metrics cannot be computed (say, the shaper outlasts the wait) is
-    refused here, before anything runs: the graph's lockstep run equals the simulator.
+    A scenario whose metrics cannot be computed (say, the shaper outlasts the wait), or
+    scenarios that share no residual window, are refused here, before anything runs: the
+    graph's lockstep run equals the simulator.
     """
     measured = {}
     for stem, scenario in zip(stems, scenarios, strict=True):
         started = time.monotonic()
         run = simulate(scenario).signals()
         try:
-            measured[stem] = Measured(
-                compute_metrics(run, settle_s=settle_s), run, time.monotonic() - started
-            )
+            compute_metrics(run, settle_s=settle_s)
         except ShapedControlError as error:
             raise ConfigError(f"scenario {stem}: {error}") from None
+        measured[stem] = Measured(run, time.monotonic() - started)
+    try:
+        compare_metrics({stem: m.signals for stem, m in measured.items()}, settle_s)
+    except ShapedControlError as error:
+        raise ConfigError(f"scenarios {', '.join(stems)}: {error}") from None
     return measured
 
 
-def _measured_graph(path: Path, sub: Path, args: argparse.Namespace) -> Measured:
-    """Run the scenario over the graph into ``sub`` and measure it from its bag."""
+def _measured_graph(path: Path, sub: Path) -> Measured:
+    """Run the scenario over the graph into ``sub``; its signals come from its bag."""
     started = time.monotonic()
     try:
         run = _signals_graph(path, sub)
     except BaseException:
         print(file=sys.stderr)  # end the progress line
         raise
-    return Measured(compute_metrics(run, settle_s=args.settle_s), run, time.monotonic() - started)
+    return Measured(run, time.monotonic() - started)
 
 
-def _abandon(folder: Path, failed: str, finished: Sequence[str], error: BaseException) -> None:
-    """Leave no partial scenario folder behind; say what stopped the run and what is kept."""
+def _write_metrics(folder: Path, metrics: dict[str, Metrics]) -> None:
+    """Each scenario's ``metrics.json``: its metrics in the window the runs share."""
+    for stem, result in metrics.items():
+        (folder / stem / "metrics.json").write_text(json_text(result.to_dict()) + "\n")
+
+
+def _abandon(
+    folder: Path,
+    failed: str,
+    finished: dict[str, RunSignals],
+    settle_s: float,
+    error: BaseException,
+) -> None:
+    """Leave no partial scenario folder behind; say what stopped the run and what is kept.
+
+    The finished scenarios get their metrics, compared among themselves.
+    """
     shutil.rmtree(folder / failed, ignore_errors=True)
     why = "interrupted" if isinstance(error, KeyboardInterrupt) else " ".join(str(error).split())
     if not finished:
         shutil.rmtree(folder, ignore_errors=True)
         print(f"removed {folder}: no scenario finished", file=sys.stderr)
         return
+    _write_metrics(folder, compare_metrics(finished, settle_s))
     (folder / "INCOMPLETE.txt").write_text(
         f"This run stopped during {failed}: {why}\nfinished: {', '.join(finished)}\n"
         "(no summary: the finished scenarios' folders hold their bags, metrics and plots)\n"
@@ -180,7 +199,6 @@ def run_main_job(args: argparse.Namespace) -> int:
     folder = new_run_folder(Path(args.out), label + ("-offline" if args.offline else ""))
     how = "offline simulator" if args.offline else "ROS 2 node graph (lockstep, recorded to MCAP)"
     print(f"run folder: {folder}\nengine: {how}", file=sys.stderr)
-    metrics: dict[str, Metrics] = {}
     signals: dict[str, RunSignals] = {}
     for index, (path, stem) in enumerate(zip(paths, stems, strict=True), start=1):
         sub = folder / stem
@@ -188,30 +206,33 @@ def run_main_job(args: argparse.Namespace) -> int:
             sub.mkdir()
             counter = f"[{index}/{len(paths)}]"
             print(f"{counter} {stem}: running ...", end="", file=sys.stderr, flush=True)
-            done = offline[stem] if args.offline else _measured_graph(path, sub, args)
-            result, run = done.metrics, done.signals
+            done = offline[stem] if args.offline else _measured_graph(path, sub)
+            run = done.signals
             steps = len(run.t_s)
             print(
                 f" {steps} steps ({steps * scenarios[index - 1].dt_s:.2f} s of sim time) "
                 f"in {done.wall_s:.1f} s",
                 file=sys.stderr,
             )
-            (sub / "metrics.json").write_text(json_text(result.to_dict()) + "\n")
             plot_run(run, stem, sub / f"{stem}.png")
         except BaseException as error:
-            _abandon(folder, stem, list(metrics), error)
+            _abandon(folder, stem, signals, args.settle_s, error)
             raise
-        metrics[stem], signals[stem] = result, run
+        signals[stem] = run
+    metrics = compare_metrics(signals, args.settle_s)
+    _write_metrics(folder, metrics)
     header = (
         f"shaped_control {__version__}, {how}, "
         f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; scenarios: "
         + ", ".join(str(p) for p in paths)
-        + f"; residual window opens {args.settle_s:g} s after the shaper"
+        + f"; the runs share one residual window, opened {args.settle_s:g} s after the "
+        "longest shaper has finished"
     )
     report = "\n".join([header, "", summary_table(metrics), "", *shaping_effect(metrics)])
     (folder / "summary.txt").write_text(report.rstrip() + "\n")
     as_json = {
-        "units": "m for errors and vibration, N for effort, fraction for saturated_fraction",
+        "units": "m for errors and vibration, N for effort, ms for saturated_ms, s for times, "
+        "fraction for saturated_fraction",
         "scenarios": {name: m.to_dict() for name, m in metrics.items()},
     }
     (folder / "summary.json").write_text(json_text(as_json) + "\n")

@@ -20,6 +20,9 @@ REFERENCE_SHAPED = "/reference/shaped"
 MEASURED = "/plant/measured"
 TRUTH = "/plant/truth"
 EFFORT = "/plant/effort"
+#: One message per step at which the controller clamped its command: the command before
+#: the clamp (N), stamped with the state it answers. Empty while nothing saturates.
+SATURATION = "/controller/saturation"
 DIAGNOSTICS = "/diagnostics"
 
 #: Every topic of the graph and its message type (``pkg/msg/Type``).
@@ -30,6 +33,7 @@ TOPIC_TYPES: dict[str, str] = {
     MEASURED: "sensor_msgs/msg/JointState",
     TRUTH: "sensor_msgs/msg/JointState",
     EFFORT: "sensor_msgs/msg/JointState",
+    SATURATION: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 

@@ -81,7 +81,9 @@ def test_more_bad_input(capsys, argv, message):
 def test_shared_parameters_need_no_node_and_exponents_are_numbers(capsys):
     code, out, _ = run_cli(capsys, "simulate", "--json", "-p", "control_period_s=2e-3", "-p", "shaper.wn_rad_s=1e1")
     assert code == 0
-    assert json.loads(out)["m2"]["residual_vibration"] < 0.02
+    metrics = json.loads(out)
+    assert metrics["m2"]["residual_vibration"] < 0.05  # the ZV at 10 rad/s applies: 0.04
+    assert metrics["shaper_delay_s"] == pytest.approx(0.314, abs=3e-3)  # pi / wd, 2 ms grid
 
 
 def test_plant_limit_counts_in_the_effort_metrics(capsys):

@@ -38,6 +38,11 @@ _TOPICS: dict[str, Callable[[bytes], StampedJoints]] = {
 }
 
 
+#: Optional topics that give the controller's command before any clamp: every effort it
+#: sent, and the law's own output at the steps where it clamped.
+_COMMAND_TOPICS = (wire.EFFORT, wire.SATURATION)
+
+
 class MissingLimitError(BagError):
     """The bag does not say the actuator limit, and none was given."""
 
@@ -121,7 +126,7 @@ def scenario_from(info: dict[str, object], path: str | Path) -> tuple[Scenario |
 
 
 def _series(reader: BagReader, topic: str) -> dict[int, StampedJoints]:
-    decode = _TOPICS[topic]
+    decode = _TOPICS.get(topic, decode_joint_state)
     by_stamp: dict[int, StampedJoints] = {}
     for raw in reader.messages([topic]):
         try:
@@ -166,6 +171,31 @@ def _latest(series: dict[int, StampedJoints], at_ns: np.ndarray, topic: str) -> 
     values = _positions(series, list(stamps), topic)
     index = np.searchsorted(stamps, at_ns, side="right") - 1
     return np.where(index >= 0, values[np.clip(index, 0, None)], np.nan)
+
+
+def _commands(
+    reader: BagReader, stamps: list[int], lockstep: bool
+) -> tuple[np.ndarray | None, str]:
+    """The command before any clamp at each stamp, or None and why it is not known."""
+    if wire.EFFORT not in reader.topics():
+        return None, f"no {wire.EFFORT} in the bag: the command before the clamp is unknown"
+    commanded = _series(reader, wire.EFFORT)
+    if wire.SATURATION in reader.topics():
+        commanded.update(_series(reader, wire.SATURATION))  # the law's output where it clamped
+    if not commanded:
+        return None, f"{wire.EFFORT} is empty: the command before the clamp is unknown"
+    known = sorted(commanded)
+    if lockstep:  # the command that answers each state, at its stamp
+        chosen = [s if s in commanded else None for s in stamps]
+    else:  # the latest command sent at or before each truth sample
+        index = np.searchsorted(known, stamps, side="right") - 1
+        chosen = [known[i] if i >= 0 else None for i in index.tolist()]
+    missing = chosen.count(None)
+    if missing:
+        return None, (
+            f"{missing} samples have no {wire.EFFORT}: the command before the clamp is unknown"
+        )
+    return np.array([_joint(commanded[s], wire.M1, "effort", wire.EFFORT) for s in chosen]), ""
 
 
 def _open(path: str | Path) -> tuple[BagReader, bool]:
@@ -256,6 +286,11 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
             f"{wire.TRUTH} effort of {wire.M1}": effort,
         },
     )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedBagWarning)
+        command, unknown = _commands(reader, stamps, time_model is TimeModel.LOCKSTEP)
+    if unknown:
+        notes.append(unknown)
     signals = RunSignals(
         t_s=(np.array(stamps, dtype=np.int64) - origin) / wire.NS_PER_S,
         raw_pos=raw_pos,
@@ -264,6 +299,7 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         x2=x2,
         effort_n=effort,
         umax_n=limit,
+        command_n=command,
     )
     return RecordedRun(
         path=Path(path),

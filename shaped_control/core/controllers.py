@@ -119,7 +119,8 @@ class Controller(Protocol):
     """What the simulator and the controller node need from a feedback law."""
 
     umax_n: float | np.ndarray
-    saturated: np.ndarray
+    saturated: np.ndarray  # the last step clipped its command
+    command: np.ndarray  # the last step's command before the clip (N)
 
     def step(
         self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
@@ -222,11 +223,13 @@ def _sanitised(
     )
 
 
-def _limit(command: np.ndarray, umax_n: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Clip to +-umax and replace non-finite commands by zero; also say where it clipped."""
+def _limit(
+    command: np.ndarray, umax_n: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The command with non-finite values zeroed, it clipped to +-umax, and where it clipped."""
     finite = np.where(np.isfinite(command), command, 0.0)
     clipped = np.clip(finite, -umax_n, umax_n)
-    return clipped, np.abs(finite) >= umax_n
+    return finite, clipped, np.abs(finite) >= umax_n
 
 
 class PIDController:
@@ -281,6 +284,7 @@ class PIDController:
         self._derivative = np.zeros(shape)
         self._started = False
         self.saturated = np.zeros(shape, dtype=bool)
+        self.command = np.zeros(shape)  # the last law output before the clamp (N)
 
     def step(
         self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
@@ -319,7 +323,7 @@ class PIDController:
             self._started = self._started or bool(np.any(keep))
             command = kp * error + ki * self._integral + kd * self._derivative
             command = np.where(keep, command, 0.0)
-        effort, self.saturated = _limit(command, self._umax_n)
+        self.command, effort, self.saturated = _limit(command, self._umax_n)
         return effort
 
 
@@ -357,9 +361,10 @@ class SMCController:
         self._set(params, _same_batch(params, SMCParams, "the sliding-mode controller", self.batch))
 
     def reset(self) -> None:
-        """Nothing is integrated; only the saturation flag is cleared."""
+        """Nothing is integrated; only the saturation flag and the last command are cleared."""
         shape = () if self.batch is None else (self.batch,)
         self.saturated = np.zeros(shape, dtype=bool)
+        self.command = np.zeros(shape)  # the last law output before the clamp (N)
 
     def step(
         self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
@@ -393,7 +398,7 @@ class SMCController:
         command = nominal - (bound + self._eta) * switch
         if not sane.all():
             command = np.where(sane, command, 0.0)
-        effort, self.saturated = _limit(command, self._umax_n)
+        self.command, effort, self.saturated = _limit(command, self._umax_n)
         return effort
 
 

@@ -1,72 +1,139 @@
-"""Metrics of a run, computed from sampled signals alone (the same code for live and bags).
+"""Metrics of runs, computed from sampled signals alone (the same code for live and bags).
 
-Tracking errors are measured against the unshaped reference for both masses over the whole
-cycle, as the paper does. The residual vibration of mass 2 is measured in the wait phase,
-from the moment the shaped reference has arrived at the target (the shaper has finished)
-plus ``settle_s``, to the start of the return: max |x2 - x1| (the deflection of the hidden
-mode) and max |x2 - target|. The wait phase and the target are found in the references
-themselves, so a bag needs no side information.
+Runs that are compared are measured on one footing (``compare_metrics``):
+
+- the residual window is shared. It opens when the longest shaper among the runs has
+  finished (its shaped reference has arrived at the target), plus ``settle_s`` (default
+  0), and closes when the earliest wait phase ends. In it: the deflection of the hidden
+  mode max |x2 - x1| and the tool's distance to the target max |x2 - target|;
+- tracking errors, effort and saturation cover a common duration: from the first sample
+  to the end of the shortest run. Tracking errors are given against the unshaped and
+  against the shaped reference;
+- saturation is given in milliseconds and as a fraction of that duration, and the peak
+  of the command before any clamp beside the peak of the effort applied;
+- each run's shaper cost is its delay: when its shaped reference arrives at the target,
+  less when the raw reference did.
+
+The wait phase and the target are found in the references themselves, so a bag needs
+no side information. ``compute_metrics`` measures one run alone (its own window).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from shaped_control.core.errors import ConfigError, require_non_negative
 
-#: Default wait after the shaper has finished before the residual window opens (s). The
-#: paper's PID loop has a 6.6 rad/s pole pair with zeta 0.36 (time constant 0.42 s): its
-#: own transient, which no shaper for the hidden mode can remove, has died down by then.
-DEFAULT_SETTLE_S = 0.5
+#: Default wait after the longest shaper has finished before the residual window opens
+#: (s). Zero: the window starts where the last shaped move is complete, so no run is
+#: measured while another is still moving. A larger value leaves the feedback's own
+#: transient out (the paper's PID loop: 6.6 rad/s, zeta 0.36, time constant 0.42 s).
+DEFAULT_SETTLE_S = 0.0
 
 
 @dataclass(frozen=True)
 class MassMetrics:
-    """Tracking error of one mass against the unshaped reference (m)."""
+    """Tracking error of one mass over the common duration (m).
+
+    ``rms_error`` and ``max_error`` are against the unshaped reference (the paper's
+    measure), the ``_shaped`` ones against the shaped reference (the feedback's own
+    tracking, apart from the delay that the shaper adds to the move).
+    """
 
     rms_error: float
     max_error: float
+    rms_error_shaped: float
+    max_error_shaped: float
 
 
 @dataclass(frozen=True)
 class ResidualMetrics:
     """Mass 2 in the residual window: mode deflection and distance to the target (m)."""
 
-    residual_vibration: float
-    residual_deviation: float
+    residual_vibration: float  # max |x2 - x1|
+    residual_deviation: float  # max |x2 - target|
     window_s: tuple[float, float]
 
 
 @dataclass(frozen=True)
 class EffortMetrics:
-    """Actuator use: peak |u| (N) and the fraction of samples at the limit."""
+    """Actuator use over the common duration.
+
+    ``peak``: max |u| applied (N); ``peak_command``: max |command| before any clamp (N),
+    None when the run does not record it; ``saturated_ms`` and ``saturated_fraction``:
+    the time at the limit, and its share of the common duration.
+    """
 
     peak: float
+    peak_command: float | None
+    saturated_ms: float
     saturated_fraction: float
 
 
 @dataclass(frozen=True)
 class Metrics:
-    """All the metrics of one run."""
+    """All the metrics of one run, in the window and duration it was compared on."""
 
     m1: MassMetrics
     m2: MassMetrics
     residual: ResidualMetrics
     effort: EffortMetrics
+    shaper_delay_s: float  # the shaper's time cost in this run
+    duration_s: tuple[float, float]  # the common duration the errors and effort cover
 
-    def to_dict(self) -> dict[str, dict[str, object]]:
-        """The JSON layout of `simulate --json` and `analyze --json`."""
+    def to_dict(self) -> dict[str, object]:
+        """The JSON layout of `simulate --json`, `analyze --json` and the run folders."""
         m2 = {**asdict(self.m2), **asdict(self.residual)}
         m2["window_s"] = list(self.residual.window_s)
-        return {"m1": asdict(self.m1), "m2": m2, "effort": asdict(self.effort)}
+        return {
+            "m1": asdict(self.m1),
+            "m2": m2,
+            "effort": asdict(self.effort),
+            "shaper_delay_s": self.shaper_delay_s,
+            "duration_s": list(self.duration_s),
+        }
 
 
-def wait_window(
-    t_s: np.ndarray, raw_pos: np.ndarray, shaped_pos: np.ndarray
-) -> tuple[float, float, float]:
-    """(target, window start, window end) of the wait phase, found in the references.
+@dataclass(frozen=True)
+class RunSignals:
+    """The sampled signals the metrics need, all of one length n (SI units).
+
+    ``command_n``: the controller's command before any clamp (None if not recorded).
+    """
+
+    t_s: np.ndarray
+    raw_pos: np.ndarray  # unshaped reference position
+    shaped_pos: np.ndarray
+    x1: np.ndarray
+    x2: np.ndarray
+    effort_n: np.ndarray
+    umax_n: float
+    command_n: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class WaitPhase:
+    """What a run's references say about its wait phase (times in s, target in m)."""
+
+    target: float
+    arrived_s: float  # the raw reference reaches the target
+    finished_s: float  # the shaped reference has arrived too: the shaper has finished
+    end_s: float  # the raw reference leaves the target (the return starts)
+
+
+@dataclass(frozen=True)
+class SharedWindow:
+    """Where compared runs are measured: residual window and common duration (s)."""
+
+    residual_s: tuple[float, float]
+    duration_s: tuple[float, float]
+
+
+def wait_phase(t_s: np.ndarray, raw_pos: np.ndarray, shaped_pos: np.ndarray) -> WaitPhase:
+    """The wait phase of a run, found in its references.
 
     The target is the raw reference's farthest point from its start; the wait phase is the
     longest run of samples where the raw reference sits there; the shaper has finished at
@@ -90,7 +157,7 @@ def wait_window(
             "did the run end before the shaper finished?)"
         )
     finished = first + int(np.argmax(arrived))
-    return target, float(t_s[finished]), float(t_s[last])
+    return WaitPhase(target, float(t_s[first]), float(t_s[finished]), float(t_s[last]))
 
 
 def _longest_run(mask: np.ndarray) -> tuple[int, int]:
@@ -102,50 +169,106 @@ def _longest_run(mask: np.ndarray) -> tuple[int, int]:
     return int(starts[longest]), int(ends[longest])
 
 
-@dataclass(frozen=True)
-class RunSignals:
-    """The sampled signals the metrics need, all of one length n (SI units)."""
+_NAMES = ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n")
 
-    t_s: np.ndarray
-    raw_pos: np.ndarray  # unshaped reference position
-    shaped_pos: np.ndarray
-    x1: np.ndarray
-    x2: np.ndarray
-    effort_n: np.ndarray
-    umax_n: float
+
+def _arrays(signals: RunSignals) -> list[np.ndarray]:
+    """The signals as float arrays, checked to be 1-D, of one length, 2 samples or more."""
+    arrays = [np.asarray(getattr(signals, name), dtype=float) for name in _NAMES]
+    if signals.command_n is not None:
+        arrays.append(np.asarray(signals.command_n, dtype=float))
+    t = arrays[0]
+    if len({a.shape for a in arrays}) != 1 or t.ndim != 1 or t.size < 2:
+        raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
+    return arrays
+
+
+def shared_window(
+    runs: Sequence[RunSignals], settle_s: float = DEFAULT_SETTLE_S
+) -> SharedWindow:
+    """The window that compared runs share; the same whatever order they come in."""
+    if not runs:
+        raise ConfigError("no runs to measure: expected at least one")
+    require_non_negative("settle_s", settle_s, "the residual window")
+    phases = []
+    for run in runs:
+        t, raw, shaped = _arrays(run)[:3]
+        phases.append((wait_phase(t, raw, shaped), float(t[0]), float(t[-1])))
+    opens = max(phase.finished_s for phase, _, _ in phases) + settle_s
+    closes = min(phase.end_s for phase, _, _ in phases)
+    if opens > closes + 1e-12:
+        raise ConfigError(
+            f"the residual window is empty: the last shaper finishes at "
+            f"{opens - settle_s:.3f} s, plus settle_s={settle_s:g} s, after the earliest wait "
+            f"ends at {closes:.3f} s"
+        )
+    start = max(first for _, first, _ in phases)
+    end = min(last for _, _, last in phases)
+    return SharedWindow(residual_s=(opens, closes), duration_s=(start, end))
+
+
+def compare_metrics(
+    runs: Mapping[str, RunSignals], settle_s: float = DEFAULT_SETTLE_S
+) -> dict[str, Metrics]:
+    """Metrics of each run, all in one shared window and over one common duration."""
+    window = shared_window(list(runs.values()), settle_s)
+    return {name: _measure(signals, window) for name, signals in runs.items()}
 
 
 def compute_metrics(signals: RunSignals, settle_s: float = DEFAULT_SETTLE_S) -> Metrics:
-    """Metrics of one run from its sampled signals."""
-    names = ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n")
-    arrays = [np.asarray(getattr(signals, name), dtype=float) for name in names]
-    t, raw, shaped, p1, p2, u = arrays
-    if len({a.shape for a in arrays}) != 1 or t.ndim != 1 or t.size < 2:
-        raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
-    umax_n = signals.umax_n
-    require_non_negative("settle_s", settle_s, "the residual window")
-    target, finished, end = wait_window(t, raw, shaped)
-    opens = finished + settle_s
-    window = (t >= opens - 1e-12) & (t <= end)
-    if not window.any():
+    """Metrics of one run alone: its own residual window and its whole length."""
+    return _measure(signals, shared_window([signals], settle_s))
+
+
+def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
+    arrays = _arrays(signals)
+    t, raw, shaped, p1, p2, u = arrays[:6]
+    phase = wait_phase(t, raw, shaped)
+    slack = 1e-12
+    opens, closes = window.residual_s
+    residual = (t >= opens - slack) & (t <= closes + slack)
+    first, last = window.duration_s
+    common = (t >= first - slack) & (t <= last + slack)
+    if not residual.any() or not common.any():
         raise ConfigError(
-            f"the residual window is empty: the shaper finishes at {finished:.3f} s, plus "
-            f"settle_s={settle_s:g} s, after the wait ends at {end:.3f} s"
+            f"the run ({t[0]:.3f} to {t[-1]:.3f} s) has no sample in the shared window "
+            f"{opens:.3f} to {closes:.3f} s"
         )
-    e1, e2 = p1 - raw, p2 - raw
+    at_limit = np.abs(u[common]) >= signals.umax_n * (1.0 - 1e-12)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    command = arrays[6][common] if signals.command_n is not None else None
     return Metrics(
-        m1=MassMetrics(_rms(e1), float(np.max(np.abs(e1)))),
-        m2=MassMetrics(_rms(e2), float(np.max(np.abs(e2)))),
+        m1=_mass(p1[common], raw[common], shaped[common]),
+        m2=_mass(p2[common], raw[common], shaped[common]),
         residual=ResidualMetrics(
-            residual_vibration=float(np.max(np.abs(p2[window] - p1[window]))),
-            residual_deviation=float(np.max(np.abs(p2[window] - target))),
-            window_s=(opens, end),
+            residual_vibration=float(np.max(np.abs(p2[residual] - p1[residual]))),
+            residual_deviation=float(np.max(np.abs(p2[residual] - phase.target))),
+            window_s=(opens, closes),
         ),
         effort=EffortMetrics(
-            peak=float(np.max(np.abs(u))),
-            saturated_fraction=float(np.mean(np.abs(u) >= umax_n * (1.0 - 1e-12))),
+            peak=float(np.max(np.abs(u[common]))),
+            peak_command=None if command is None else float(np.max(np.abs(command))),
+            saturated_ms=1e3 * dt * int(np.count_nonzero(at_limit)),
+            saturated_fraction=float(np.mean(at_limit)),
         ),
+        shaper_delay_s=phase.finished_s - phase.arrived_s,
+        duration_s=(first, last),
     )
+
+
+def _mass(position: np.ndarray, raw: np.ndarray, shaped: np.ndarray) -> MassMetrics:
+    against_raw, against_shaped = position - raw, position - shaped
+    return MassMetrics(
+        rms_error=_rms(against_raw),
+        max_error=float(np.max(np.abs(against_raw))),
+        rms_error_shaped=_rms(against_shaped),
+        max_error_shaped=float(np.max(np.abs(against_shaped))),
+    )
+
+
+def reduction(before: float, after: float) -> float | None:
+    """The fraction of ``before`` that ``after`` removes (None when there is nothing)."""
+    return None if before <= 0.0 else 1.0 - after / before
 
 
 def _rms(values: np.ndarray) -> float:

@@ -70,16 +70,19 @@ def _exact_step(params: TwoMassParams, dt_s: float) -> tuple[np.ndarray, np.ndar
     """The exact (zero-order hold) step of ``params``; ConfigError if it is not computable.
 
     Extreme values inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would
-    step a state at rest to NaN; they are refused here, by name, instead.
+    step a state at rest to NaN, or make an exact step grow (eigenvalues beyond 1: the
+    matrix exponential lost to round-off); they are refused here, by name, instead.
     """
     with np.errstate(all="ignore"):
         ad, bd = zoh(*params.state_matrices(), dt_s)
         finite = bool(np.all(np.isfinite(ad)) and np.all(np.isfinite(bd)))
-    if not finite:
+        # a passive plant never grows at rest: a step that does is round-off, not physics
+        passive = finite and float(np.max(np.abs(np.linalg.eigvals(ad)))) <= 1.0 + 1e-6
+    if not passive:
         raise ConfigError(
             f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
             f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
-            f"at {dt_s:g} s (its exact step is not finite): use masses and "
+            f"at {dt_s:g} s (its exact step is not finite, or grows): use masses and "
             "stiffnesses of a physical scale"
         )
     return ad, bd

@@ -51,6 +51,7 @@ class SimResult(StateHistory):
     state: np.ndarray  # (n, 4): x1, v1, x2, v2 at t_k (before u_k acts)
     measured: np.ndarray  # (n, 2): x1, v1 as the sensor reported them
     effort_n: np.ndarray  # (n,) the effort applied (the command clamped by the plant)
+    command_n: np.ndarray  # (n,) the controller's command before any clamp
     saturated: np.ndarray  # (n,) bool: the command was clipped (controller or plant)
     umax_n: float  # the effective limit: the tighter of controller's and plant's
 
@@ -64,6 +65,7 @@ class SimResult(StateHistory):
             x2=self.x2,
             effort_n=self.effort_n,
             umax_n=self.umax_n,
+            command_n=self.command_n,
         )
 
 
@@ -113,6 +115,7 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
     states = np.empty((batch, capacity, 4))
     measured = np.empty((batch, capacity, 2))
     effort = np.empty((batch, capacity))
+    commands = np.empty((batch, capacity))
     saturated = np.empty((batch, capacity), dtype=bool)
     k = 0
     while not run_complete(k, min_steps, state, until_settled=until_settled, dt_s=dt):
@@ -122,6 +125,7 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
         command = controller.step(shaped[:, k], y)
         u, clamped = actuate(command, limit)
         effort[:, k] = u
+        commands[:, k] = controller.command
         saturated[:, k] = controller.saturated | clamped
         state = plant.step(state, u)
         k += 1
@@ -133,6 +137,7 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
             state=states[b, :k],
             measured=measured[b, :k],
             effort_n=effort[b, :k],
+            command_n=commands[b, :k],
             saturated=saturated[b, :k],
             umax_n=scenarios[b].umax_n,
         )

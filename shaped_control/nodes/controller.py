@@ -68,9 +68,15 @@ class _Input:
 
 
 class ControllerNode(Node):
-    """Feedback on the measured mass, tracking the shaped reference."""
+    """Feedback on the measured mass, tracking the shaped reference.
 
-    def __init__(self, node_name: str = "controller", **kwargs: Any) -> None:
+    ``record_history``: keep (t_k, command before the clamp) of every saturated step in
+    ``history`` (the composed graph's result; a bag has them on /controller/saturation).
+    """
+
+    def __init__(
+        self, node_name: str = "controller", *, record_history: bool = False, **kwargs: Any
+    ) -> None:
         super().__init__(node_name, **kwargs)
         self.parameters = NodeParameters(self, "controller", build_controller, self._apply)
         values = self.parameters.values
@@ -83,6 +89,10 @@ class ControllerNode(Node):
         self._gate = StepGate(period_ns(values["control_period_s"]))
         self._stepped_ns = -1  # realtime: node time of the last control step (-1: none)
         self._effort_n = 0.0
+        self._command_n = 0.0
+        self._saturated = False
+        #: With ``record_history``: (t_k, command before the clamp) of each saturated step.
+        self.history: list[tuple[int, float]] | None = [] if record_history else None
         self.steps = 0
         self.saturated_steps = 0
         self.zero_effort_steps = 0
@@ -94,6 +104,10 @@ class ControllerNode(Node):
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._writer = messages.EffortWriter()
         self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
+        self._saturation_writer = messages.EffortWriter()
+        self._saturation_pub = self.create_publisher(
+            JointState, messages.SATURATION, CHAIN_QOS
+        )
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
@@ -276,7 +290,8 @@ class ControllerNode(Node):
         """One control step on the stored inputs, ``dt_s`` after the last (None: nominal)."""
         reference, measured = self._reference.sample, self._measured.sample
         self._effort_n = float(self.controller.step(reference, measured, dt_s))
-        saturated = bool(self.controller.saturated)
+        saturated = self._saturated = bool(self.controller.saturated)
+        self._command_n = float(self.controller.command)
         error = float(reference[0] - measured[0])
         self.steps += 1
         self.saturated_steps += saturated
@@ -289,6 +304,10 @@ class ControllerNode(Node):
 
     def _publish_effort(self, stamp_ns: int) -> None:
         self._effort_pub.publish(self._writer.fill(stamp_ns, self._effort_n))
+        if self._saturated:  # the rare step: what the law asked for beyond the limit
+            self._saturation_pub.publish(self._saturation_writer.fill(stamp_ns, self._command_n))
+            if self.history is not None:
+                self.history.append((stamp_ns, self._command_n))
 
     def waiting_for(self) -> list[str]:
         """The inputs that have not arrived once yet (empty once both have)."""
@@ -347,6 +366,7 @@ USAGE = node_usage(
     __doc__,
     publishes=[
         topic(messages.EFFORT, "the force on m1 (N), stamped with the state it answers"),
+        topic(messages.SATURATION, "at each clamped step: the command before the clamp (N)"),
         topic(messages.DIAGNOSTICS),
     ],
     subscribes=[topic(messages.REFERENCE_SHAPED), topic(messages.MEASURED)],

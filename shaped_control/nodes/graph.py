@@ -93,7 +93,8 @@ class GraphResult(StateHistory):
 
     t_s: np.ndarray  # (n,)
     state: np.ndarray  # (n, 4): x1, v1, x2, v2 (m, m/s) at t_k, before u_k acts
-    effort_n: np.ndarray  # (n,)
+    effort_n: np.ndarray  # (n,) applied
+    command_n: np.ndarray  # (n,) the controller's command before any clamp
     raw_pos: np.ndarray  # (n,)
     shaped_pos: np.ndarray  # (n,)
     umax_n: float  # the effective limit: the tighter of the controller's and the plant's
@@ -115,6 +116,7 @@ class GraphResult(StateHistory):
             x2=self.x2,
             effort_n=self.effort_n,
             umax_n=self.umax_n,
+            command_n=self.command_n,
         )
 
     @property
@@ -163,7 +165,7 @@ class Graph:
         try:
             self.trajectory = self._add(TrajectoryNode, "trajectory")
             self.shaper = self._add(ShaperNode, "shaper", record_history=True)
-            self.controller = self._add(ControllerNode, "controller")
+            self.controller = self._add(ControllerNode, "controller", record_history=True)
             self.plant = self._add(PlantNode, "plant", autostart=False, record_history=True)
             self.recorder = None if recorder is None else self._add_recorder(recorder)
             if self.recorder is not None:
@@ -373,7 +375,8 @@ class Graph:
     def _keep_last_steps(self, steps: int) -> None:
         """Bound the plant's and the shaper's histories to ``steps``."""
         # the shaper is a step ahead of the plant: one more keeps every row's references
-        for node, kept in ((self.plant, steps), (self.shaper, steps + 1)):
+        kept_nodes = ((self.plant, steps), (self.shaper, steps + 1), (self.controller, steps))
+        for node, kept in kept_nodes:
             if node.history is not None and not isinstance(node.history, deque):
                 node.history = deque(node.history, maxlen=kept)
 
@@ -385,10 +388,12 @@ class Graph:
 
     def result(self, finished: bool = True) -> GraphResult:
         """The plant's history so far."""
-        history = np.array(self.plant.history or [], dtype=float).reshape(-1, 6)
+        history = np.array(self.plant.history or [], dtype=float).reshape(-1, 7)
         references = {int(t): (raw, shaped) for t, raw, shaped in self.shaper.history or []}
         stamps = history[:, 0].astype(np.int64)
         paired = np.array([references.get(int(t), (np.nan, np.nan)) for t in stamps]).reshape(-1, 2)
+        commanded = dict(zip(stamps.tolist(), history[:, 6].tolist(), strict=True))
+        commanded.update(self.controller.history or ())  # the law's output where it clamped
         counts = {
             **{f"controller_{k}": v for k, v in self.controller.drops.by_reason().items()},
             **{f"plant_{k}": v for k, v in self.plant.drops.by_reason().items()},
@@ -404,6 +409,7 @@ class Graph:
             t_s=history[:, 0] / messages.NS_PER_S,
             state=history[:, 1:5],
             effort_n=history[:, 5],
+            command_n=np.array([commanded[t] for t in stamps.tolist()], dtype=float),
             raw_pos=paired[:, 0],
             shaped_pos=paired[:, 1],
             umax_n=self.scenario.umax_n,

@@ -33,14 +33,15 @@ from shaped_control.wire import (
     NS_PER_S,
     REFERENCE_RAW,
     REFERENCE_SHAPED,
+    SATURATION,
     TOPIC_TYPES,
     TRUTH,
 )
 
 __all__ = [  # the wire contract's names too, so that nodes need one import
     "CLOCK", "DIAGNOSTICS", "EFFORT", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
-    "REFERENCE_SHAPED", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "MeasuredWriter",
-    "ReferenceWriter", "Rejected", "TruthWriter", "read_effort", "read_measured",
+    "REFERENCE_SHAPED", "SATURATION", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter",
+    "MeasuredWriter", "ReferenceWriter", "Rejected", "TruthWriter", "read_effort", "read_measured",
     "read_reference", "set_stamp", "stamp_ns",
 ]  # fmt: skip
 

@@ -67,7 +67,8 @@ class PlantNode(Node):
 
     ``autostart``: in lockstep, start stepping once a controller and a subscriber of the
     measured state are there (the composed graph starts it itself when all are matched).
-    ``record_history``: keep (t_k, state, effort) of every step in ``history``.
+    ``record_history``: keep (t_k, state, effort applied, effort commanded) of every step
+    in ``history``.
     """
 
     def __init__(
@@ -234,7 +235,7 @@ class PlantNode(Node):
         state = self.state
         self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
         if self.history is not None:
-            self.history.append((time_ns, *state, applied))
+            self.history.append((time_ns, *state, applied, effort_n))
         for _ in range(periods):
             state = self.model.step(state, applied)
         self.state = state

@@ -47,6 +47,7 @@ def write_run_bag(
             ("/reference/shaped", "trajectory_msgs/msg/JointTrajectory"),
             ("/plant/truth", "sensor_msgs/msg/JointState"),
             ("/plant/effort", "sensor_msgs/msg/JointState"),
+            ("/controller/saturation", "sensor_msgs/msg/JointState"),
         ):
             writer.add_topic(topic, type_name)
         if with_info:
@@ -62,6 +63,9 @@ def write_run_bag(
             truth = _joints(truth_ns, ["m1", "m2"], [x1, x2], [v1, v2], [result.effort_n[k], 0.0])
             writer.write("/plant/truth", truth, truth_ns)
             writer.write("/plant/effort", _joints(t_ns, ["m1"], effort=[result.effort_n[k]]), t_ns)
+            if result.command_n[k] != result.effort_n[k]:  # as the controller: clamped steps
+                clamped = _joints(t_ns, ["m1"], effort=[result.command_n[k]])
+                writer.write("/controller/saturation", clamped, t_ns)
 
 
 SMC_SECTIONS = {
@@ -108,7 +112,7 @@ def test_bag_without_run_info_needs_umax(tmp_path, capsys, smc_run):
     assert "give it with --umax N" in capsys.readouterr().err
     assert main(["analyze", str(tmp_path / "run"), "--umax", "75", "--no-plots"]) == 0
     captured = capsys.readouterr()
-    assert "m2 residual vibration" in captured.out
+    assert "m2 residual deflection" in captured.out
     # the time model was not stored: the analysis says it read it from the stamps
     assert "the time model (lockstep) is read from the stamps" in captured.err
 

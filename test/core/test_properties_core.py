@@ -521,7 +521,7 @@ def _numbers(tree: dict) -> list[float]:
     for value in tree.values():
         if isinstance(value, dict):
             values += _numbers(value)
-        else:
+        elif value is not None:  # a metric the signals cannot give (the command unknown)
             values += [float(v) for v in np.atleast_1d(value)]
     return values
 

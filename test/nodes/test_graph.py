@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -78,11 +79,18 @@ def test_keep_running_goes_past_the_end_until_stopped():
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 0.0}}
     stop = threading.Event()
     with Graph(values=values) as graph:
-        timer = threading.Timer(5.0, stop.set)
-        timer.start()
-        result = graph.run(keep_running=True, stop=stop, wall_timeout_s=30.0)
-        timer.cancel()
+        end_s = graph.trajectory.duration_s + graph.shaper.duration_s
+        past_end = round((end_s + 0.5) / graph.scenario.dt_s)
 
-    end_s = graph.trajectory.duration_s + graph.shaper.duration_s
+        def stop_past_the_end() -> None:  # however loaded the machine: by steps, not wall time
+            while not stop.is_set() and graph.plant.step_index < past_end:
+                time.sleep(0.01)
+            stop.set()
+
+        watcher = threading.Thread(target=stop_past_the_end, daemon=True)
+        watcher.start()
+        result = graph.run(keep_running=True, stop=stop, wall_timeout_s=60.0)
+        stop.set()
+
     assert not result.finished
     assert result.t_s[-1] > end_s

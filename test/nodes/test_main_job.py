@@ -12,8 +12,20 @@ import pytest
 
 from shaped_control.cli import main
 from shaped_control.config import resolve_run
-from shaped_control.core.metrics import compute_metrics
+from shaped_control.core.metrics import compare_metrics
 from shaped_control.core.simulation import simulate
+
+
+def flat(tree, prefix=""):
+    """A nested JSON dict as {dotted.key: number}."""
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(flat(value, f"{prefix}{key}."))
+        else:
+            for i, number in enumerate(value if isinstance(value, list) else [value]):
+                out[f"{prefix}{key}[{i}]"] = number
+    return out
 
 
 def test_run_writes_a_run_folder_whose_bag_metrics_equal_the_simulator(tmp_path, config_dir, capfd):
@@ -21,20 +33,24 @@ def test_run_writes_a_run_folder_whose_bag_metrics_equal_the_simulator(tmp_path,
     out = capfd.readouterr()
     (folder,) = tmp_path.iterdir()
     assert folder.name.endswith("-smc_unshaped-smc_zvd")
-    for name in ("smc_unshaped", "smc_zvd"):
+    names = ("smc_unshaped", "smc_zvd")
+    offline = compare_metrics({
+        name: simulate(resolve_run([config_dir / f"{name}.yaml"]).scenario).signals() for name in names
+    })  # fmt: skip
+    for name in names:
         sub = folder / name
         assert (sub / f"{name}_bag" / "metadata.yaml").is_file()
         assert (sub / f"{name}_bag" / f"{name}_bag_0.mcap").is_file()
         assert (sub / f"{name}.png").stat().st_size > 20_000
-        offline = compute_metrics(simulate(resolve_run([config_dir / f"{name}.yaml"]).scenario).signals())
         recorded = json.loads((sub / "metrics.json").read_text())
-        for group, values in offline.to_dict().items():
-            for key, value in values.items():
-                assert recorded[group][key] == pytest.approx(value, abs=1e-9), (name, group, key)
+        expected = offline[name].to_dict()
+        assert recorded["m2"]["window_s"] == expected["m2"]["window_s"]  # shared: ZVD's end
+        assert recorded["effort"]["peak_command"] > 3000.0  # SMC's corners, before the clamp
+        assert flat(recorded) == pytest.approx(flat(expected), abs=1e-9), name
     summary = (folder / "summary.txt").read_text()
     assert "ROS 2 node graph" in summary
     assert "smc_zvd: residual vibration of m2" in summary and "% less" in summary
-    assert "m2 residual vibration |x2-x1| [mm]" in out.out
+    assert "m2 residual deflection |x2-x1| [mm]" in out.out
     assert "[2/2] smc_zvd: running ..." in out.err
     assert (folder / "comparison.png").is_file()
     data = json.loads((folder / "summary.json").read_text())

@@ -268,6 +268,7 @@ def _result(t_s: np.ndarray, wall_s: float) -> GraphResult:
         t_s=t_s,
         state=np.zeros((n, 4)),
         effort_n=np.linspace(-3.0, 2.0, n),
+        command_n=np.linspace(-3.0, 2.0, n),
         raw_pos=np.zeros(n),
         shaped_pos=np.zeros(n),
         umax_n=75.0,

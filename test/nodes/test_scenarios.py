@@ -10,7 +10,7 @@ import pytest
 
 from shaped_control.config import resolve_run
 from shaped_control.core.discrete import discretize, shape_signal
-from shaped_control.core.metrics import Metrics, RunSignals, compute_metrics
+from shaped_control.core.metrics import RunSignals, compare_metrics, compute_metrics
 from shaped_control.nodes.graph import GraphResult, run_graph
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -29,8 +29,8 @@ UNSHAPED = sorted(set(SHAPED.values()))
 
 
 @cache
-def run(name: str) -> tuple[GraphResult, Metrics]:
-    """The graph's run of config/<name>.yaml and its metrics (each file runs once)."""
+def run(name: str) -> tuple[GraphResult, RunSignals]:
+    """The graph's run of config/<name>.yaml and its signals (each file runs once)."""
     path = CONFIG / f"{name}.yaml"
     result = run_graph(path, wall_timeout_s=55.0)
     scenario = resolve_run([path]).scenario
@@ -39,7 +39,7 @@ def run(name: str) -> tuple[GraphResult, Metrics]:
     signals = RunSignals(
         result.t_s, raw[:, 0], shaped[:, 0], result.x1, result.x2, result.effort_n, 75.0
     )
-    return result, compute_metrics(signals)
+    return result, signals
 
 
 def test_every_scenario_file_is_tested():
@@ -48,16 +48,19 @@ def test_every_scenario_file_is_tested():
 
 @pytest.mark.parametrize("name", UNSHAPED)
 def test_unshaped_run_leaves_mass_2_vibrating(name):
-    result, metrics = run(name)
+    result, signals = run(name)
     assert result.finished
     assert np.abs(result.effort_n).max() <= 75.0
-    assert metrics.residual.residual_vibration > 0.05
+    assert compute_metrics(signals).residual.residual_vibration > 0.05
 
 
 @pytest.mark.parametrize("name", sorted(SHAPED))
 def test_shaped_run_cancels_the_residual_vibration(name):
-    result, metrics = run(name)
-    _, unshaped = run(SHAPED[name])
+    result, signals = run(name)
+    _, unshaped_signals = run(SHAPED[name])
+    # one window for both, 0.5 s after the shaper: the PID loop's own transient left out
+    compared = compare_metrics({"shaped": signals, "unshaped": unshaped_signals}, settle_s=0.5)
+    metrics, unshaped = compared["shaped"], compared["unshaped"]
     assert result.finished
     assert np.abs(result.effort_n).max() <= 75.0
     assert metrics.residual.residual_vibration < 0.2 * unshaped.residual.residual_vibration

@@ -16,6 +16,7 @@ EXECUTABLES = {
     "controller": "shaped_control.nodes.controller:main",
     "plant": "shaped_control.nodes.plant:main",
     "graph": "shaped_control.nodes.graph:main",
+    "live": "shaped_control.nodes.live:main",
 }
 
 setup(
@@ -26,6 +27,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
+        (f"share/{PACKAGE}/layouts", sorted(glob("layouts/*"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -30,6 +30,7 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
+from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.usage import report
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
@@ -328,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--json", action="store_true", help="print the metrics as JSON, keyed by scenario"
     )
+    add_live_argument(run)
     _add_settle_option(run)
     run.set_defaults(handler=_cmd_run)
 

@@ -18,9 +18,10 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
+from contextlib import ExitStack
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from shaped_control import __version__
 from shaped_control.config import resolve_run, scenario_path
@@ -35,6 +36,9 @@ from shaped_control.report import (
     shaping_effect,
     summary_table,
 )
+
+if TYPE_CHECKING:
+    from shaped_control.nodes.live import LiveServer
 
 #: The paper's four cases: feedback alone, and feedback with its shaper.
 PAPER_SCENARIOS = ("pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd")
@@ -82,8 +86,10 @@ def _check_out(out: Path) -> None:
         raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
 
 
-def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
+def _signals_graph(scenario_file: Path, folder: Path, live: LiveServer | None) -> RunSignals:
     """Run the scenario over the composed graph, recorded; the signals come from the bag.
+
+    ``live``: a live server the graph's topics are forwarded to (a new session per run).
 
     SIGINT and SIGTERM stop the graph cleanly (its bag finished) and then raise
     KeyboardInterrupt; the previous handlers are back afterwards.
@@ -98,7 +104,9 @@ def _signals_graph(scenario_file: Path, folder: Path) -> RunSignals:
     previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
     stop = stop_on_signals()
     try:
-        with Graph(scenario_file, args=quiet, recorder=recorder, stop=stop) as graph:
+        if live is not None:
+            live.new_session()
+        with Graph(scenario_file, args=quiet, recorder=recorder, stop=stop, live=live) as graph:
             result = graph.run()
     finally:
         for signum, handler in previous.items():
@@ -140,11 +148,13 @@ def _measured_offline(
     return measured
 
 
-def _measured_graph(path: Path, sub: Path, args: argparse.Namespace) -> Measured:
+def _measured_graph(
+    path: Path, sub: Path, args: argparse.Namespace, live: LiveServer | None
+) -> Measured:
     """Run the scenario over the graph into ``sub`` and measure it from its bag."""
     started = time.monotonic()
     try:
-        run = _signals_graph(path, sub)
+        run = _signals_graph(path, sub, live)
     except BaseException:
         print(file=sys.stderr)  # end the progress line
         raise
@@ -174,6 +184,30 @@ def run_main_job(args: argparse.Namespace) -> int:
     if not args.offline:
         _check_graph_files(paths)
     _check_out(Path(args.out))
+    with ExitStack() as stack:
+        live = None if args.live is None else stack.enter_context(_live_server(args))
+        return _run_scenarios(args, names, paths, scenarios, live)
+
+
+def _live_server(args: argparse.Namespace) -> LiveServer:
+    """The live view of ``run --live``: one server for every scenario, said on stderr."""
+    if args.offline:
+        raise ConfigError("--live serves the ROS 2 graph's topics: leave out --offline")
+    from shaped_control.nodes.live import LiveServer
+
+    server = LiveServer(args.live)
+    print(f"live view: {server.url} (Foxglove: Open connection)", file=sys.stderr)
+    return server
+
+
+def _run_scenarios(
+    args: argparse.Namespace,
+    names: Sequence[str],
+    paths: Sequence[Path],
+    scenarios: Sequence[Scenario],
+    live: LiveServer | None,
+) -> int:
+    """Run and measure every scenario, then write the run folder's summary."""
     stems = unique_names(paths)
     offline = _measured_offline(stems, scenarios, args.settle_s)
     label = "paper" if not args.scenarios else "-".join(stems)[:60]
@@ -188,7 +222,7 @@ def run_main_job(args: argparse.Namespace) -> int:
             sub.mkdir()
             counter = f"[{index}/{len(paths)}]"
             print(f"{counter} {stem}: running ...", end="", file=sys.stderr, flush=True)
-            done = offline[stem] if args.offline else _measured_graph(path, sub, args)
+            done = offline[stem] if args.offline else _measured_graph(path, sub, args, live)
             result, run = done.metrics, done.signals
             steps = len(run.t_s)
             print(

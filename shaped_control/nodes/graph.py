@@ -21,8 +21,9 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rclpy.executors import ExternalShutdownException
@@ -38,6 +39,7 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import StateHistory
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
+from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.shaper import ShaperNode
@@ -52,6 +54,9 @@ from shaped_control.nodes.usage import (
     report,
     topic,
 )
+
+if TYPE_CHECKING:
+    from shaped_control.nodes.live import LiveServer
 
 #: Topics of the control loop: each needs a matched subscriber before the first step.
 LOOP_TOPICS = frozenset(
@@ -137,7 +142,8 @@ class Graph:
 
     ``params_file``: a ROS 2 params file; ``values``: ``{node: {name: value}}`` on top of it
     (``/**`` for every node); ``args``: more command-line arguments (``--ros-args ...``);
-    ``recorder``: parameters of a recorder node to add (None: no recorder).
+    ``recorder``: parameters of a recorder node to add (None: no recorder); ``live``: a
+    live server to forward the graph's topics to (None: no live view).
     Raises ConfigError if a params file is missing or not in the params layout, if it or
     an override names an unknown section or parameter or a parameter is invalid, or if
     the recorder cannot write its bag.
@@ -151,6 +157,7 @@ class Graph:
         args: Sequence[str] = (),
         recorder: Mapping[str, Any] | None = None,
         stop: SignalStop | None = None,
+        live: LiveServer | None = None,
     ) -> None:
         argv = ["graph", *args]
         if params_file is not None:
@@ -168,6 +175,7 @@ class Graph:
             self.recorder = None if recorder is None else self._add_recorder(recorder)
             if self.recorder is not None:
                 self.recorder.add_metadata(wire.RUN_INFO, self.run_info())
+            self.live = None if live is None else self._add_live(live)
         except BaseException:
             self.close()
             raise
@@ -196,6 +204,11 @@ class Graph:
                 shared=graph_parameter_names(),  # what /** and -p may set for the other nodes
             )
         )
+
+    def _add_live(self, server: LiveServer) -> Node:
+        from shaped_control.nodes.live import LiveBridge
+
+        return self.process.add(LiveBridge(server, context=self.context))
 
     @property
     def scenario(self) -> Scenario:
@@ -497,6 +510,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Exit status: 0 at the end of the run, 2 for a configuration error, 130 on SIGINT and
     143 on SIGTERM (the bag, if any, is finished cleanly), 1 if it stopped otherwise.
     """
+    from shaped_control.nodes.live import LiveServer
+
     argv = list(sys.argv if argv is None else argv)
     usage = _usage()
     parser = make_parser(usage)
@@ -504,6 +519,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--keep-running", action="store_true", help="do not stop at the end of the run"
     )
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
+    add_live_argument(parser)
     parser.add_argument(
         "--wait-for-recorder",
         action="store_true",
@@ -516,18 +532,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(done.code or 0)
     recorder = None if options.record is None else {"output_dir": options.record}
     stop = stop_on_signals()
-    try:
-        graph = Graph(args=argv[1:], recorder=recorder, stop=stop)
-    except ShapedControlError as error:
-        return report(error)
-    try:
-        result = graph.run(
-            keep_running=options.keep_running, wait_for_recorder=options.wait_for_recorder
-        )
-    except ShapedControlError as error:
-        return report(error)
-    finally:
-        graph.close()
+    with ExitStack() as stack:
+        try:
+            live = None if options.live is None else stack.enter_context(LiveServer(options.live))
+            graph = Graph(args=argv[1:], recorder=recorder, stop=stop, live=live)
+        except ShapedControlError as error:
+            return report(error)
+        if live is not None:
+            print(f"live view: {live.url} (Foxglove: Open connection)", file=sys.stderr)
+        try:
+            result = graph.run(
+                keep_running=options.keep_running, wait_for_recorder=options.wait_for_recorder
+            )
+        except ShapedControlError as error:
+            return report(error)
+        finally:
+            graph.close()
     print(summary(graph, result), flush=True)
     if stop.signum is not None:
         run_s = result.steps_and_run_s[1]

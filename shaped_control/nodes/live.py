@@ -1,0 +1,224 @@
+"""The live view: the graph's topics served over the Foxglove WebSocket protocol, as they run.
+
+``live`` (and ``graph --live``, ``shaped-control run --live``) starts the WebSocket server of
+the ``foxglove-sdk`` package and advertises one channel per topic of the graph, with the
+``ros2msg`` schema text the bags carry and the ``cdr`` encoding. The CDR bytes are
+forwarded as they came from DDS, never re-serialised, as the recorder writes them; the log
+time of a message is its own stamp (sim time in lockstep), as foxglove_bridge does on sim
+time. A topic is subscribed only while a client subscribes to its channel, so a server
+that nobody watches costs the graph nothing. Open it in Foxglove: Open connection, Foxglove
+WebSocket, ``ws://localhost:8765``; layouts are in ``share/shaped_control/layouts``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import foxglove
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+from shaped_control import wire
+from shaped_control.bag import schemas
+from shaped_control.bag.cdr import leading_stamp_ns
+from shaped_control.config import RosArguments
+from shaped_control.core.errors import BagError, ConfigError, require_range
+from shaped_control.nodes.live_options import (
+    DEFAULT_ADDRESS,
+    DEFAULT_PORT,
+    add_address_arguments,
+)
+from shaped_control.nodes.qos import TOPIC_QOS
+from shaped_control.nodes.spin import RosProcess, run_executable
+from shaped_control.nodes.usage import Usage, make_parser, topic
+
+__all__ = ["LiveBridge", "LiveServer", "main"]
+
+#: How often (wall-clock s) the bridge follows the clients' subscriptions.
+SYNC_PERIOD_S = 0.05
+#: Messages the server holds per client before it drops the oldest (the SDK's default,
+#: 1024, is a fraction of a second of the lockstep graph): about 8 s of every topic.
+MESSAGE_BACKLOG = 50_000
+#: The WebSocket subprotocol of the SDK's server: the Foxglove WebSocket protocol v1,
+#: renamed from ``foxglove.websocket.v1`` by foxglove-sdk (same messages).
+SUBPROTOCOL = "foxglove.sdk.v1"
+
+
+def _log_time_ns(data: bytes) -> int:
+    """A message's own stamp (ns); the wall clock for one without a sane stamp."""
+    try:
+        stamp = leading_stamp_ns(data)
+    except BagError:
+        return time.time_ns()
+    return stamp if stamp >= 0 else time.time_ns()
+
+
+class LiveServer:
+    """The Foxglove WebSocket server with one ``cdr`` channel per topic, ros2msg schemas.
+
+    ``port`` 0 takes any free port (``port`` then says which). Counts which channels
+    clients subscribe to (``wanted``), from the server's thread. Raises ConfigError if the
+    port is out of range or cannot be bound. Close it (or use it in ``with``) to stop it.
+    """
+
+    def __init__(
+        self,
+        port: int = DEFAULT_PORT,
+        address: str = DEFAULT_ADDRESS,
+        topics: Mapping[str, str] = wire.TOPIC_TYPES,
+    ) -> None:
+        if isinstance(port, bool) or not isinstance(port, int):
+            raise ConfigError(f"live port={port!r} is not an integer")
+        require_range("port", port, 0, 65535, context="live")
+        self._lock = threading.Lock()
+        self._clients: dict[str, int] = {}  # topic -> subscribed clients
+        self._context = foxglove.Context()
+        self.channels = {
+            name: foxglove.Channel(
+                name,
+                schema=foxglove.Schema(
+                    name=type_name,
+                    encoding="ros2msg",
+                    data=schemas.message_definition(type_name).encode(),
+                ),
+                message_encoding="cdr",
+                context=self._context,
+            )
+            for name, type_name in topics.items()
+        }
+        self.types = dict(topics)
+        try:
+            self._server = foxglove.start_server(
+                name="shaped_control",
+                host=address,
+                port=port,
+                context=self._context,
+                server_listener=self,
+                message_backlog_size=MESSAGE_BACKLOG,
+            )
+        except RuntimeError as error:
+            reason = str(error).removeprefix("FoxgloveError: ")
+            raise ConfigError(f"live: cannot serve on {address}:{port}: {reason}") from None
+        self.address = address
+        self.port = self._server.port
+
+    @property
+    def url(self) -> str:
+        """Where a client connects: ``ws://address:port``."""
+        host = "localhost" if self.address in ("127.0.0.1", "0.0.0.0") else self.address
+        return f"ws://{host}:{self.port}"
+
+    def on_subscribe(self, _client: object, channel: Any) -> None:
+        """A client subscribed to ``channel`` (the server's thread)."""
+        with self._lock:
+            self._clients[channel.topic] = self._clients.get(channel.topic, 0) + 1
+
+    def on_unsubscribe(self, _client: object, channel: Any) -> None:
+        """A client unsubscribed from ``channel`` or went away (the server's thread)."""
+        with self._lock:
+            left = self._clients.get(channel.topic, 0) - 1
+            if left > 0:
+                self._clients[channel.topic] = left
+            else:
+                self._clients.pop(channel.topic, None)
+
+    def wanted(self) -> frozenset[str]:
+        """The topics some client subscribes to now."""
+        with self._lock:
+            return frozenset(self._clients)
+
+    def new_session(self) -> None:
+        """Tell the clients that a new run starts: they clear what they show."""
+        self._server.clear_session()
+
+    def close(self) -> None:
+        """Stop the server (the clients are disconnected); idempotent."""
+        self._server.stop()
+
+    def __enter__(self) -> LiveServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class LiveBridge(Node):
+    """Forward the raw CDR bytes of each topic a client of ``server`` subscribes to.
+
+    A timer on the steady clock follows the clients: it subscribes to a topic (raw, with
+    the QoS the graph publishes it with) when the first client subscribes to its channel
+    and drops the subscription when the last one leaves. ``forwarded`` counts per topic.
+    The server belongs to the caller: the bridge never closes it.
+    """
+
+    def __init__(self, server: LiveServer, node_name: str = "live", **node_options: Any) -> None:
+        super().__init__(node_name, **node_options)
+        self.server = server
+        self.forwarded: dict[str, int] = {}
+        self._served: dict[str, Subscription] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(SYNC_PERIOD_S, self.sync, clock=steady)
+
+    @property
+    def serving(self) -> frozenset[str]:
+        """The topics subscribed to now (and forwarded)."""
+        return frozenset(self._served)
+
+    def sync(self) -> None:
+        """Subscribe to the topics clients want now; unsubscribe from the others."""
+        wanted = self.server.wanted()
+        for name in sorted(wanted - self._served.keys()):
+            self._served[name] = self._subscribe(name)
+            self.get_logger().info(f"a client subscribed: serving {name}")
+        for name in sorted(self._served.keys() - wanted):
+            self.destroy_subscription(self._served.pop(name))
+
+    def _subscribe(self, name: str) -> Subscription:
+        log = self.server.channels[name].log
+        type_name = self.server.types[name]
+        self.forwarded.setdefault(name, 0)
+        forwarded = self.forwarded
+
+        def forward(data: bytes) -> None:
+            log(data, log_time=_log_time_ns(data))
+            forwarded[name] += 1
+
+        return self.create_subscription(
+            schemas.message_class(type_name), name, forward, TOPIC_QOS[name], raw=True
+        )
+
+
+def _usage() -> Usage:
+    served = tuple(topic(name, "(while a client subscribes)") for name in wire.TOPIC_TYPES)
+    return Usage("live", __doc__ or "", subscribes=served)
+
+
+def serve(process: RosProcess, server: LiveServer, say: Callable[[str], None]) -> int:
+    """Bridge the graph's topics to ``server`` until a signal; say where to connect."""
+    process.add(LiveBridge(server, context=process.context))
+    say(f"live view: {server.url} (Foxglove: Open connection, Foxglove WebSocket)")
+    process.spin()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``live`` executable: serve the graph's topics until SIGINT or SIGTERM."""
+    usage = _usage()
+    parser = make_parser(usage)
+    add_address_arguments(parser)
+
+    def live(process: RosProcess, options: argparse.Namespace, _: RosArguments) -> int:
+        with LiveServer(options.port, options.address) as server:
+            return serve(process, server, lambda line: print(line, file=sys.stderr, flush=True))
+
+    return run_executable(None if argv is None else ["live", *argv], usage, live, parser)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""The four nodes as processes of their own, plus a recorder and a live server if asked.
+
+``ros2 launch shaped_control nodes.launch.py params_file:=FILE mode:=realtime record:=true
+live:=true``: ``plant``, ``controller``, ``shaper`` and ``trajectory`` each read their
+section of the params file; ``recorder`` writes a bag to ``output_dir``; ``live`` serves
+the topics to Foxglove on ``live_port``. Stop it with Ctrl-C (the bag is finished).
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+PACKAGE = "shaped_control"
+LOOP_NODES = ("plant", "controller", "shaper", "trajectory")
+
+ARGUMENTS = [
+    DeclareLaunchArgument(
+        "params_file",
+        default_value=PathJoinSubstitution([FindPackageShare(PACKAGE), "config", "pid_zv.yaml"]),
+        description="ROS 2 params file of the run (a section per node and '/**')",
+    ),
+    DeclareLaunchArgument(
+        "mode",
+        default_value="lockstep",
+        choices=["lockstep", "realtime"],
+        description="time model of every node: lockstep (sim time, reproducible) or realtime",
+    ),
+    DeclareLaunchArgument(
+        "record",
+        default_value="false",
+        choices=["true", "false"],
+        description="start a recorder that writes every topic to an MCAP bag in output_dir",
+    ),
+    DeclareLaunchArgument(
+        "output_dir", default_value="runs", description="where record:=true writes the bag"
+    ),
+    DeclareLaunchArgument(
+        "live",
+        default_value="false",
+        choices=["true", "false"],
+        description="start a live server for Foxglove (WebSocket) on live_port",
+    ),
+    DeclareLaunchArgument(
+        "live_port", default_value="8765", description="WebSocket port of live:=true"
+    ),
+]
+
+
+def generate_launch_description() -> LaunchDescription:
+    """The launch arguments, the recorder and live server if asked, then the loop nodes."""
+    recorder = Node(
+        package=PACKAGE,
+        executable="recorder",
+        ros_arguments=["-p", ["output_dir:=", LaunchConfiguration("output_dir")]],
+        condition=IfCondition(LaunchConfiguration("record")),
+        output="screen",
+    )
+    live = Node(
+        package=PACKAGE,
+        executable="live",
+        arguments=["--port", LaunchConfiguration("live_port")],
+        condition=IfCondition(LaunchConfiguration("live")),
+        output="screen",
+    )
+    loop = [
+        Node(
+            package=PACKAGE,
+            executable=role,
+            parameters=[LaunchConfiguration("params_file")],
+            ros_arguments=["-p", ["mode:=", LaunchConfiguration("mode")]],
+            output="screen",
+        )
+        for role in LOOP_NODES
+    ]
+    return LaunchDescription([*ARGUMENTS, recorder, live, *loop])

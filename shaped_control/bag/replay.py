@@ -1,12 +1,15 @@
 """Replay a recorded run: publish its CDR bytes again with the original timing.
 
 Each topic gets a publisher with the recorded type and the reliability and durability
-its original publishers offered. Messages go out at their log (receive) times, scaled by
-``rate``; optionally ``/clock`` carries the bag time, as ``ros2 bag play --clock`` does.
+its original publishers offered (under a new name if remapped). Messages go out at their
+log (receive) times, scaled by ``rate``; optionally ``/clock`` carries the bag time, as
+``ros2 bag play --clock`` does. A thread reads the bag up to ``read_ahead_queue_size``
+messages ahead, so that reading and decompressing a chunk never delays a message.
 """
 
 from __future__ import annotations
 
+import queue
 import threading
 import time
 from collections.abc import Iterator
@@ -20,9 +23,16 @@ from rosgraph_msgs.msg import Clock
 from shaped_control.bag import schemas
 from shaped_control.bag.qos import subscription_qos
 from shaped_control.bag.reader import BagReader, RawMessage
-from shaped_control.bag.replay_cli import CLOCK_HZ_MAX, RATE_MAX, RATE_MIN
+from shaped_control.bag.replay_cli import (
+    CLOCK_HZ_MAX,
+    RATE_MAX,
+    RATE_MIN,
+    READ_AHEAD_DEFAULT,
+    require_topic_name,
+)
 from shaped_control.core.errors import (
     BagError,
+    ConfigError,
     require_non_negative,
     require_positive,
     require_range,
@@ -33,6 +43,8 @@ __all__ = ["ReplayOptions", "Replayer"]
 
 #: The longest single wait of the replay loop (s): a stop is seen, no timeout overflows.
 _MAX_WAIT_S = 1.0
+#: What the read-ahead thread puts last in its queue: the bag is read to its end.
+_END = object()
 
 
 @dataclass(frozen=True)
@@ -42,6 +54,9 @@ class ReplayOptions:
     rate: float = 1.0  # playback speed factor; 2 plays twice as fast
     loop: bool = False  # start again at the end, until stopped
     topics: tuple[str, ...] = ()  # topics to replay; empty: all
+    exclude_topics: tuple[str, ...] = ()  # topics not to replay
+    remap: tuple[tuple[str, str], ...] = ()  # (recorded topic, name to publish it as)
+    read_ahead_queue_size: int = READ_AHEAD_DEFAULT  # messages read ahead of their time
     start_offset_s: float = 0.0  # skip this much bag time at the start, s
     clock_hz: float = 0.0  # publish /clock (bag time) at this rate, Hz; 0: off
     wait_for_subscribers_s: float = 0.0  # wait up to this long for every topic to have one, s
@@ -54,6 +69,16 @@ class ReplayOptions:
         require_range("clock_hz", self.clock_hz, 0.0, CLOCK_HZ_MAX, context="replay")
         require_non_negative("wait_for_subscribers_s", self.wait_for_subscribers_s, "replay")
         require_positive("queue_depth", self.queue_depth, "replay")
+        if isinstance(self.read_ahead_queue_size, bool) or not isinstance(
+            self.read_ahead_queue_size, int
+        ):
+            raise ConfigError(f"read_ahead_queue_size={self.read_ahead_queue_size!r} is no integer")
+        require_positive("read_ahead_queue_size", self.read_ahead_queue_size, "replay")
+        for name in (*self.topics, *self.exclude_topics):
+            require_topic_name(name, "topic")
+        targets = [new for _, new in self.remap]
+        if doubles := sorted({t for t in targets if targets.count(t) > 1}):
+            raise ConfigError(f"--remap gives several topics the name {doubles[0]}")
 
 
 @dataclass
@@ -103,16 +128,20 @@ class Replayer(Node):
         self.bag = bag
         self.options = options
         recorded = bag.topics()
-        if unknown := set(self.options.topics) - recorded.keys():
+        given = {*self.options.topics, *self.options.exclude_topics}
+        if unknown := given - recorded.keys():
             raise BagError(f"topics {sorted(unknown)} are not in bag {bag.path}")
-        chosen = self.options.topics or tuple(recorded)
+        chosen = tuple(
+            t for t in self.options.topics or recorded if t not in self.options.exclude_topics
+        )
         if self.options.clock_hz and CLOCK in chosen:
             self.get_logger().warning("publishing /clock: the recorded /clock is not replayed")
             chosen = tuple(t for t in chosen if t != CLOCK)
+        names = self._published_names(chosen)
         self._outputs = {
             topic: self.create_publisher(
                 schemas.message_class(recorded[topic].type_name),
-                topic,
+                names[topic],
                 subscription_qos(recorded[topic].offered_qos, self.options.queue_depth),
             )
             for topic in chosen
@@ -124,10 +153,29 @@ class Replayer(Node):
         )
         self._stop = stop if stop is not None else threading.Event()
 
+    def _published_names(self, chosen: tuple[str, ...]) -> dict[str, str]:
+        """The name each chosen topic is published as: its own, or its ``remap`` target."""
+        names = dict(zip(chosen, chosen, strict=True))
+        for old, new in self.options.remap:
+            if old not in names:
+                raise BagError(
+                    f"--remap {old}:={new}: {old} is not among the replayed topics {list(chosen)}"
+                )
+            names[old] = new
+        kept = [name for topic, name in names.items() if topic not in dict(self.options.remap)]
+        if clash := sorted(set(kept) & {new for _, new in self.options.remap}):
+            raise BagError(f"--remap publishes onto {clash[0]}, which is replayed too")
+        return names
+
     @property
     def topics(self) -> list[str]:
-        """The topics this replay publishes (not counting a generated /clock)."""
+        """The recorded topics this replay publishes (not counting a generated /clock)."""
         return list(self._outputs)
+
+    @property
+    def published(self) -> dict[str, str]:
+        """Each replayed topic and the name it is published as (another if remapped)."""
+        return {topic: publisher.topic_name for topic, publisher in self._outputs.items()}
 
     def stop(self) -> None:
         """Make :meth:`play` return soon; safe from a signal handler or another thread."""
@@ -148,10 +196,48 @@ class Replayer(Node):
         return counts
 
     def _messages(self) -> Iterator[RawMessage]:
+        """The bag's messages from the start offset on, read ahead by a thread of their own.
+
+        The thread stops when the queue is drained or the replay stops; an error it meets
+        (a damaged file) is raised here, in order, after the messages before it.
+        """
+        ahead: queue.Queue[Any] = queue.Queue(maxsize=self.options.read_ahead_queue_size)
+        done = threading.Event()
+        reader = threading.Thread(target=self._read_ahead, args=(ahead, done), daemon=True)
+        reader.start()
+        try:
+            while True:
+                item = ahead.get()
+                if item is _END:
+                    return
+                if isinstance(item, BaseException):
+                    raise item
+                yield item
+        finally:
+            done.set()
+            reader.join()
+
+    def _read_ahead(self, ahead: queue.Queue[Any], done: threading.Event) -> None:
+        """Fill ``ahead`` with the messages to play, then _END (or the error met)."""
         start_ns = self.bag.time_range_ns[0] + int(self.options.start_offset_s * NS_PER_S)
-        for message in self.bag.messages(self._outputs):
-            if message.log_time_ns >= start_ns:
-                yield message
+        item: Any = _END
+        try:
+            for message in self.bag.messages(self._outputs):
+                if message.log_time_ns >= start_ns and not self._put(ahead, message, done):
+                    return
+        except Exception as error:  # a damaged file, or any other failure: the player raises it
+            item = error
+        self._put(ahead, item, done)
+
+    def _put(self, ahead: queue.Queue[Any], item: object, done: threading.Event) -> bool:
+        """Put ``item`` once there is room; False if the player went away first."""
+        while not done.is_set():
+            try:
+                ahead.put(item, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
 
     def _timed(self, messages: Iterator[RawMessage]) -> Iterator[RawMessage]:
         """Yield each message at its scaled log time, ticking /clock while waiting."""

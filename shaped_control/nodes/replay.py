@@ -1,8 +1,10 @@
 """The ``replay`` executable: ``replay BAG [--rate R] [--loop] [--topics T ...] [--clock HZ]``.
 
 Publishes a bag's topics again, raw CDR bytes unchanged, with their recorded timing scaled
-by ``--rate`` (see ``bag.replay``). ROS arguments follow ``--ros-args``. SIGINT or SIGTERM
-ends the replay; the counts are printed either way.
+by ``--rate`` (see ``bag.replay``). The options are ``ros2 bag play``'s where they mean the
+same: also ``--exclude-topics``, ``--start-offset``, ``--remap OLD:=NEW`` and
+``--read-ahead-queue-size``. ROS arguments follow ``--ros-args``. SIGINT or SIGTERM ends
+the replay; the counts are printed either way.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from collections.abc import Sequence
 
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.bag.replay import Replayer, ReplayOptions
-from shaped_control.bag.replay_cli import add_arguments
+from shaped_control.bag.replay_cli import add_arguments, parse_remaps
 from shaped_control.config import RosArguments
 from shaped_control.nodes.spin import RosProcess, ros_process, run_executable, stop_on_signals
 from shaped_control.nodes.usage import Topic, Usage, make_parser
@@ -44,6 +46,9 @@ def _options(args: argparse.Namespace) -> ReplayOptions:
         rate=args.rate,
         loop=args.loop,
         topics=tuple(args.topics),
+        exclude_topics=tuple(args.exclude_topics),
+        remap=parse_remaps(args.remap),
+        read_ahead_queue_size=args.read_ahead_queue_size,
         start_offset_s=args.start_offset,
         clock_hz=args.clock,
         wait_for_subscribers_s=args.wait_for_subscribers,
@@ -54,7 +59,8 @@ def play(process: RosProcess, bag: BagReader, options: ReplayOptions) -> int:
     """Replay ``bag`` on ``process``; print the counts per topic."""
     replayer = process.add(Replayer(bag, options, context=process.context, stop=process.stop))
     counts = replayer.play()
-    per_topic = ", ".join(f"{t}={n}" for t, n in sorted(counts.items()))
+    names = {t: t if t == p else f"{t} (as {p})" for t, p in replayer.published.items()}
+    per_topic = ", ".join(f"{names[t]}={n}" for t, n in sorted(counts.items()))
     print(f"replayed {sum(counts.values())} messages: {per_topic}")
     return 0
 

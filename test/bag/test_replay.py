@@ -171,3 +171,86 @@ def test_replay_executable_reports_a_missing_bag(tmp_path: Path) -> None:
     )
     assert result.returncode == 2
     assert result.stderr.startswith("error: bag ") and "does not exist" in result.stderr
+
+
+# -- the options of ros2 bag play ----------------------------------------------------------
+
+
+def test_exclude_topics_and_remap_publish_what_was_asked_under_the_new_name(bag_dir: Path) -> None:
+    options = ReplayOptions(
+        rate=4.0, exclude_topics=("/clock",), remap=(("/plant/measured", "/replayed/measured"),),
+        wait_for_subscribers_s=10.0,
+    )  # fmt: skip
+    topics = {"/replayed/measured": JointState, "/plant/measured": JointState, "/clock": Clock}
+    listener, counts = replay(bag_dir, options, topics, {"/replayed/measured": STEPS})
+    assert counts == {"/plant/measured": STEPS}
+    sent = [m.data for m in open_bag(bag_dir).messages(["/plant/measured"])]
+    assert [data for _, data in listener.received["/replayed/measured"]] == sent
+    assert listener.received["/plant/measured"] == [] and listener.received["/clock"] == []
+
+
+def test_a_read_ahead_queue_of_one_keeps_every_message_and_the_timing(bag_dir: Path) -> None:
+    options = ReplayOptions(rate=2.0, read_ahead_queue_size=1, wait_for_subscribers_s=10.0)
+    topics = {"/plant/measured": JointState, "/clock": Clock}
+    listener, counts = replay(bag_dir, options, topics, dict.fromkeys(topics, STEPS))
+    assert counts == dict.fromkeys(topics, STEPS)
+    sent = [m.data for m in open_bag(bag_dir).messages(["/plant/measured"])]
+    assert [data for _, data in listener.received["/plant/measured"]] == sent
+    assert 0.4 < listener.span_s("/plant/measured") < 0.7
+
+
+def test_bad_ros2_bag_play_options_are_refused(bag_dir: Path) -> None:
+    with pytest.raises(ConfigError, match=r"read_ahead_queue_size=0 is out of range"):
+        ReplayOptions(read_ahead_queue_size=0)
+    with pytest.raises(ConfigError, match=r"--remap gives several topics the name /x"):
+        ReplayOptions(remap=(("/a", "/x"), ("/b", "/x")))
+    with pytest.raises(ConfigError, match=r"topic 'plant' is not a topic name"):
+        ReplayOptions(exclude_topics=("plant",))
+    refused = {
+        ReplayOptions(exclude_topics=("/nope",)): r"topics \['/nope'\] are not in bag",
+        ReplayOptions(topics=("/clock",), remap=(("/plant/measured", "/m"),)): (
+            r"--remap /plant/measured:=/m: /plant/measured is not among the replayed topics"
+        ),
+        ReplayOptions(remap=(("/plant/measured", "/clock"),)): (
+            r"--remap publishes onto /clock, which is replayed too"
+        ),
+    }
+    for options, message in refused.items():
+        with ros_context() as ctx, pytest.raises(BagError, match=message):
+            Replayer(open_bag(bag_dir), options, context=ctx)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--remap", "/plant/measured"], "error: --remap '/plant/measured' is not a remapping: expected OLD:=NEW"),
+        (["-m", "/plant/measured:=bad name"], "error: --remap 'bad name' is not a topic name"),
+        (["--read-ahead-queue-size", "0"], "error: read_ahead_queue_size=0 is out of range"),
+        (["--exclude-topics", "/nope"], "error: topics ['/nope'] are not in bag"),
+    ],
+)
+def test_the_executable_refuses_bad_ros2_bag_play_options_in_one_line(bag_dir, argv, message):
+    command = [sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir), *argv]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(message) and done.stderr.count("\n") == 1, done.stderr
+
+
+def test_the_executable_takes_ros2_bag_play_spellings(bag_dir: Path) -> None:
+    with ros_context() as ctx:
+        node = Node("listener", context=ctx)
+        listener = Listener(node, {"/other": JointState})
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(node)
+        command = [
+            sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir), "-r", "4",
+            "-m", "/plant/measured:=/other", "--exclude-topics", "/clock",
+            "--read-ahead-queue-size", "10", "--wait-for-subscribers", "10",
+        ]  # fmt: skip
+        process = subprocess.Popen(command, env=dict(os.environ), stdout=subprocess.PIPE, text=True)
+        spin_until(executor, lambda: len(listener.received["/other"]) >= STEPS, 15.0)
+        output, _ = process.communicate(timeout=10)
+        executor.shutdown()
+    assert process.returncode == 0
+    assert "replayed 100 messages: /plant/measured (as /other)=100" in output
+    assert len(listener.received["/other"]) == STEPS

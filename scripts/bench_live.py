@@ -4,8 +4,11 @@ Runs one scenario over the composed graph (no recorder) in three ways, side by s
 rounds: ``off`` (no live server), ``idle`` (``--live``, no client connected) and
 ``watched`` (``--live`` with a Foxglove WebSocket client, another process, subscribed to
 every topic and reading every frame). Each round runs the three in turn, so that a change
-of the machine's load hits all three alike; the table gives the median steps/s of each and
-its ratio to ``off``. On a shared machine only the ratios mean something.
+of the machine's load hits all three alike. Two measures per run: the wall-clock steps/s,
+and the graph process's CPU time per step (its own threads and the WebSocket server's;
+the client's process is not counted, as Foxglove's would not be). The table gives the
+median of each and the median of the per-round ratios to ``off``. On a shared machine only
+the ratios mean something, and the CPU time much more steadily than the wall time.
 
 ``python scripts/bench_live.py [--scenario pid_zv] [--rounds 3] [--duration-s 5] [--json]``
 with the project's environment (``source scripts/env.sh``). Progress goes to stderr.
@@ -58,14 +61,22 @@ def client(port: int) -> None:
             print(f"frames {frames}", flush=True)
 
 
+def timed_run(graph: Graph) -> dict[str, float]:
+    """Run ``graph``: steps/s (wall) and CPU microseconds per step of this process."""
+    cpu = time.process_time()
+    result = graph.run(wall_timeout_s=600.0)
+    cpu = time.process_time() - cpu
+    steps = len(result.t_s)
+    return {"steps_per_s": result.cycles_per_s, "cpu_us_per_step": 1e6 * cpu / steps}
+
+
 def one_run(mode: str, params: Path, duration_s: float) -> dict[str, float]:
-    """One run of the graph in ``mode``: its steps/s (and the frames a client read)."""
+    """One run of the graph in ``mode``: its rates (and the frames a client read)."""
     values = {"plant": {"duration_s": duration_s}}
     quiet = ["--ros-args", "--log-level", "warn"]
     if mode == "off":
         with Graph(params, values=values, args=quiet) as graph:
-            result = graph.run(wall_timeout_s=600.0)
-        return {"steps_per_s": result.cycles_per_s, "frames": 0}
+            return {**timed_run(graph), "frames": 0}
     with LiveServer(port=0) as server:
         with Graph(params, values=values, args=quiet, live=server) as graph:
             reader = None
@@ -79,13 +90,13 @@ def one_run(mode: str, params: Path, duration_s: float) -> dict[str, float]:
                     if time.monotonic() > deadline:
                         raise ShapedControlError("the bridge did not serve every topic in 10 s")
                     graph.spin_once(0.01)
-            result = graph.run(wall_timeout_s=600.0)
+            measured = timed_run(graph)
         frames = 0
         if reader is not None:
             server.close()  # the client reads to the end, then sees the connection close
             out, _ = reader.communicate(timeout=60)
             frames = int(out.split()[-1])
-    return {"steps_per_s": result.cycles_per_s, "frames": frames}
+    return {**measured, "frames": frames}
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -131,43 +142,59 @@ def main(argv: list[str]) -> int:
                 print(f" {runs[mode][-1]['steps_per_s']:.0f} steps/s", file=sys.stderr, flush=True)
     except ShapedControlError as error:
         return report(error)
-    base = statistics.median(r["steps_per_s"] for r in runs["off"])
-    results = {
-        mode: {
-            "steps_per_s": [round(r["steps_per_s"], 1) for r in runs[mode]],
-            "median_steps_per_s": statistics.median(r["steps_per_s"] for r in runs[mode]),
-            "ratio_to_off": statistics.median(r["steps_per_s"] for r in runs[mode]) / base,
-            "frames_read": [int(r["frames"]) for r in runs[mode]],
-        }
-        for mode in MODES
-    }
-    idle_slowdown = 1.0 - results["idle"]["ratio_to_off"]
+    results = summarise(runs)
+    idle_slowdown = 1.0 - results["idle"]["steps_ratio_to_off"]
+    idle_cpu = results["idle"]["cpu_ratio_to_off"] - 1.0
     if args.json:
-        print(
-            json_text(
-                {
-                    "scenario": args.scenario,
-                    "duration_s": args.duration_s,
-                    "modes": results,
-                    "idle_slowdown": idle_slowdown,
-                    "idle_bound": IDLE_BOUND,
-                }
-            )
-        )
+        summary = {"scenario": args.scenario, "duration_s": args.duration_s, "modes": results}
+        summary |= {"idle_slowdown": idle_slowdown, "idle_cpu_increase": idle_cpu}
+        print(json_text(summary | {"idle_bound": IDLE_BOUND}))
     else:
-        print(f"{'mode':<8} {'median steps/s':>15} {'ratio to off':>13}  runs (steps/s)")
-        for mode, row in results.items():
-            each = ", ".join(f"{v:.0f}" for v in row["steps_per_s"])
-            print(
-                f"{mode:<8} {row['median_steps_per_s']:>15.0f} {row['ratio_to_off']:>13.3f}  {each}"
-            )
-        verdict = "within" if idle_slowdown <= IDLE_BOUND else "OVER"
+        print(table(results))
+        verdict = "within" if max(idle_slowdown, idle_cpu) <= IDLE_BOUND else "OVER"
         print(
-            f"\nidle live server: {100 * idle_slowdown:.1f} % slower than off ({verdict} the "
+            f"\nidle live server: {100 * idle_slowdown:.1f} % fewer steps/s, "
+            f"{100 * idle_cpu:.1f} % more CPU per step than off ({verdict} the "
             f"{100 * IDLE_BOUND:.0f} % bound); frames the client read: "
             f"{results['watched']['frames_read']}"
         )
-    return 0 if idle_slowdown <= IDLE_BOUND else 1
+    return 0 if max(idle_slowdown, idle_cpu) <= IDLE_BOUND else 1
+
+
+def summarise(runs: dict[str, list[dict[str, float]]]) -> dict[str, dict[str, object]]:
+    """Per mode: the runs, their medians and the medians of the per-round ratios to off."""
+    off = runs["off"]
+    results: dict[str, dict[str, object]] = {}
+    for mode in MODES:
+        rows = runs[mode]
+        results[mode] = {
+            "steps_per_s": [round(r["steps_per_s"], 1) for r in rows],
+            "cpu_us_per_step": [round(r["cpu_us_per_step"], 1) for r in rows],
+            "median_steps_per_s": statistics.median(r["steps_per_s"] for r in rows),
+            "median_cpu_us_per_step": statistics.median(r["cpu_us_per_step"] for r in rows),
+            "steps_ratio_to_off": statistics.median(
+                r["steps_per_s"] / o["steps_per_s"] for r, o in zip(rows, off, strict=True)
+            ),
+            "cpu_ratio_to_off": statistics.median(
+                r["cpu_us_per_step"] / o["cpu_us_per_step"] for r, o in zip(rows, off, strict=True)
+            ),
+            "frames_read": [int(r["frames"]) for r in rows],
+        }
+    return results
+
+
+def table(results: dict[str, dict[str, object]]) -> str:
+    """The summary table: medians and ratios to off, per mode."""
+    lines = [
+        f"{'mode':<8} {'steps/s':>8} {'ratio':>6} {'CPU us/step':>12} {'ratio':>6}  runs (steps/s)"
+    ]
+    for mode, row in results.items():
+        each = ", ".join(f"{v:.0f}" for v in row["steps_per_s"])
+        lines.append(
+            f"{mode:<8} {row['median_steps_per_s']:>8.0f} {row['steps_ratio_to_off']:>6.3f} "
+            f"{row['median_cpu_us_per_step']:>12.0f} {row['cpu_ratio_to_off']:>6.3f}  {each}"
+        )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

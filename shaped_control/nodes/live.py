@@ -17,9 +17,9 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
+from types import ModuleType
 from typing import Any
 
-import foxglove
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.subscription import Subscription
@@ -50,6 +50,17 @@ MESSAGE_BACKLOG = 50_000
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 
+def _sdk() -> ModuleType:
+    """The foxglove-sdk package; ConfigError if it is not installed (a colcon install)."""
+    try:
+        import foxglove
+    except ImportError as error:
+        raise ConfigError(
+            f"the live view needs the foxglove-sdk package ({error}): pip install foxglove-sdk"
+        ) from None
+    return foxglove
+
+
 def _log_time_ns(data: bytes) -> int:
     """A message's own stamp (ns); the wall clock for one without a sane stamp."""
     try:
@@ -76,6 +87,7 @@ class LiveServer:
         if isinstance(port, bool) or not isinstance(port, int):
             raise ConfigError(f"live port={port!r} is not an integer")
         require_range("port", port, 0, 65535, context="live")
+        foxglove = _sdk()
         self._lock = threading.Lock()
         self._clients: dict[str, int] = {}  # topic -> subscribed clients
         self._context = foxglove.Context()

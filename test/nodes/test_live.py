@@ -10,6 +10,7 @@ forwarded bytes can be compared with the bag's, message by message.
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import struct
@@ -219,3 +220,53 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
     assert len(stamps) >= len(result.t_s), (len(stamps), len(result.t_s))
     assert np.all(np.diff(stamps) > 0)
     assert set(np.array(stamps) / wire.NS_PER_S) <= set(result.t_s) | {result.t_s[-1] + 0.001}
+
+
+def run_live(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "shaped_control.nodes.live", *argv]
+    return subprocess.run(command, capture_output=True, text=True, timeout=60, env=env, check=False)
+
+
+def test_live_help_says_what_it_serves_and_starts_nothing():
+    done = run_live("--help")
+    assert done.returncode == 0 and done.stderr == ""
+    assert "Foxglove WebSocket protocol" in done.stdout and "--port" in done.stdout
+    assert all(topic in done.stdout for topic in wire.TOPIC_TYPES)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--port", "70000"], "error: port=70000 is out of range for live: expected 0 <= port <= 65535"),
+        (["--port", "http"], "error: argument --port: invalid int value: 'http'"),
+        (["--address", "no.such.host.invalid"], "error: live: cannot serve on no.such.host.invalid:8765"),
+    ],
+)
+def test_a_bad_port_or_address_is_one_line_and_status_2(argv, message):
+    done = run_live(*argv)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(message) and done.stderr.count("\n") == 1, done.stderr
+
+
+def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
+    fake = tmp_path / "fake" / "foxglove"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text('raise ImportError("No module named foxglove", name="foxglove")\n')
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": f"{fake.parent}{os.pathsep}{root}"}
+    done = run_live("--port", "0", env=env)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith("error: the live view needs the foxglove-sdk package")
+    assert "pip install foxglove-sdk" in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
+    params = write_params(tmp_path / "short.yaml", {**VALUES, "plant": {"duration_s": 0.5}})
+    command = [sys.executable, "-m", "shaped_control", "run", str(params), "--out", str(tmp_path / "runs")]
+    done = subprocess.run([*command, "--live", "0"], capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert re.search(r"^live view: ws://localhost:\d+ \(Foxglove", done.stderr, re.M), done.stderr
+    assert len(list((tmp_path / "runs").glob("*/short/short_bag/metadata.yaml"))) == 1
+    refused = subprocess.run([*command, "--live", "--offline"], capture_output=True, text=True, timeout=60, check=False)
+    assert refused.returncode == 2
+    assert refused.stderr == "error: --live serves the ROS 2 graph's topics: leave out --offline\n"

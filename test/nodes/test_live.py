@@ -261,7 +261,7 @@ def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
 
 
 def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
-    params = write_params(tmp_path / "short.yaml", {**VALUES, "plant": {"duration_s": 0.5}})
+    params = write_params(tmp_path / "short.yaml", VALUES)
     command = [sys.executable, "-m", "shaped_control", "run", str(params), "--out", str(tmp_path / "runs")]
     done = subprocess.run([*command, "--live", "0"], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr

@@ -60,6 +60,15 @@ def test_ament_index_finds_the_package_and_every_executable(install, monkeypatch
         assert os.access(lib / name, os.X_OK), f"{name} is not in {lib}"
 
 
+def test_launch_files_and_layouts_are_installed_to_share(install):
+    share = install / "share" / "shaped_control"
+    for folder, pattern in (("launch", "*.launch.py"), ("layouts", "*")):
+        installed = sorted(p.name for p in (share / folder).glob(pattern))
+        assert installed == sorted(p.name for p in (ROOT / folder).glob(pattern)), folder
+        assert installed, f"nothing in {folder}/"
+    assert {"graph.launch.py", "nodes.launch.py"} <= {p.name for p in (share / "launch").iterdir()}
+
+
 def test_graph_executable_runs_from_the_install_tree(install, tmp_path):
     env = install_env(install)
     where = subprocess.run(

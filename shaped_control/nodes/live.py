@@ -16,7 +16,7 @@ import argparse
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from types import ModuleType
 from typing import Any
 
@@ -34,9 +34,10 @@ from shaped_control.nodes.live_options import (
     DEFAULT_PORT,
     add_address_arguments,
 )
+from shaped_control.nodes.params import refuse_undeclared
 from shaped_control.nodes.qos import TOPIC_QOS
 from shaped_control.nodes.spin import RosProcess, run_executable
-from shaped_control.nodes.usage import Usage, make_parser, topic
+from shaped_control.nodes.usage import Usage, graph_parameter_names, make_parser, topic
 
 __all__ = ["LiveBridge", "LiveServer", "main"]
 
@@ -211,23 +212,24 @@ def _usage() -> Usage:
     return Usage("live", __doc__ or "", subscribes=served)
 
 
-def serve(process: RosProcess, server: LiveServer, say: Callable[[str], None]) -> int:
-    """Bridge the graph's topics to ``server`` until a signal; say where to connect."""
-    process.add(LiveBridge(server, context=process.context))
-    say(f"live view: {server.url} (Foxglove: Open connection, Foxglove WebSocket)")
-    process.spin()
-    return 0
-
-
 def main(argv: list[str] | None = None) -> int:
     """The ``live`` executable: serve the graph's topics until SIGINT or SIGTERM."""
     usage = _usage()
     parser = make_parser(usage)
     add_address_arguments(parser)
 
-    def live(process: RosProcess, options: argparse.Namespace, _: RosArguments) -> int:
+    def live(process: RosProcess, options: argparse.Namespace, arguments: RosArguments) -> int:
         with LiveServer(options.port, options.address) as server:
-            return serve(process, server, lambda line: print(line, file=sys.stderr, flush=True))
+            bridge = process.add(LiveBridge(server, context=process.context))
+            try:  # it has no parameters: a -p or a 'live:' section for it is a mistake
+                refuse_undeclared(bridge, (), arguments.wildcard_names() & graph_parameter_names())
+            except ConfigError as error:
+                stray = str(error).partition(":")[0]
+                options_text = "it has none; its options are --port and --address"
+                raise ConfigError(f"{stray}: {options_text}") from None
+            print(f"live view: {server.url} (Foxglove: Open connection)", file=sys.stderr)
+            process.spin()
+        return 0
 
     return run_executable(None if argv is None else ["live", *argv], usage, live, parser)
 

@@ -270,3 +270,11 @@ def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
     refused = subprocess.run([*command, "--live", "--offline"], capture_output=True, text=True, timeout=60, check=False)
     assert refused.returncode == 2
     assert refused.stderr == "error: --live serves the ROS 2 graph's topics: leave out --offline\n"
+
+
+def test_a_parameter_for_live_is_refused_it_has_none():
+    done = run_live("--port", "0", "--ros-args", "-p", "port:=9000")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr == (
+        "error: live.port is not a parameter of live: it has none; its options are --port and --address\n"
+    )

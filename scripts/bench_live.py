@@ -3,12 +3,13 @@
 Runs one scenario over the composed graph (no recorder) in three ways, side by side, in
 rounds: ``off`` (no live server), ``idle`` (``--live``, no client connected) and
 ``watched`` (``--live`` with a Foxglove WebSocket client, another process, subscribed to
-every topic and reading every frame). Each round runs the three in turn, so that a change
-of the machine's load hits all three alike. Two measures per run: the wall-clock steps/s,
-and the graph process's CPU time per step (its own threads and the WebSocket server's;
-the client's process is not counted, as Foxglove's would not be). The table gives the
-median of each and the median of the per-round ratios to ``off``. On a shared machine only
-the ratios mean something, and the CPU time much more steadily than the wall time.
+every topic and reading every frame). Each round runs the three in turn (a different one
+first in each round), so that a change of the machine's load hits all three alike. Two
+measures per run: the wall-clock steps/s, and the graph process's CPU time per step (its
+own threads and the WebSocket server's; the client's process is not counted, as
+Foxglove's would not be). The table gives the median of each and the median of the
+per-round ratios to ``off``. On a shared machine only the ratios mean something, and the
+CPU time much more steadily than the wall time.
 
 ``python scripts/bench_live.py [--scenario pid_zv] [--rounds 3] [--duration-s 5] [--json]``
 with the project's environment (``source scripts/env.sh``). Progress goes to stderr.
@@ -131,7 +132,8 @@ def main(argv: list[str]) -> int:
         params = scenario_path(args.scenario)
         runs: dict[str, list[dict[str, float]]] = {mode: [] for mode in MODES}
         for round_index in range(1, args.rounds + 1):
-            for mode in MODES:
+            turn = (round_index - 1) % len(MODES)  # each mode goes first in turn
+            for mode in MODES[turn:] + MODES[:turn]:
                 print(
                     f"[round {round_index}/{args.rounds}] {mode}: ...",
                     end="",

@@ -69,11 +69,10 @@ class ReplayOptions:
         require_range("clock_hz", self.clock_hz, 0.0, CLOCK_HZ_MAX, context="replay")
         require_non_negative("wait_for_subscribers_s", self.wait_for_subscribers_s, "replay")
         require_positive("queue_depth", self.queue_depth, "replay")
-        if isinstance(self.read_ahead_queue_size, bool) or not isinstance(
-            self.read_ahead_queue_size, int
-        ):
-            raise ConfigError(f"read_ahead_queue_size={self.read_ahead_queue_size!r} is no integer")
-        require_positive("read_ahead_queue_size", self.read_ahead_queue_size, "replay")
+        size = self.read_ahead_queue_size
+        if isinstance(size, bool) or not isinstance(size, int):
+            raise ConfigError(f"read_ahead_queue_size={size!r} is not an integer")
+        require_positive("read_ahead_queue_size", size, "replay")
         for name in (*self.topics, *self.exclude_topics):
             require_topic_name(name, "topic")
         targets = [new for _, new in self.remap]
@@ -155,17 +154,15 @@ class Replayer(Node):
 
     def _published_names(self, chosen: tuple[str, ...]) -> dict[str, str]:
         """The name each chosen topic is published as: its own, or its ``remap`` target."""
-        names = dict(zip(chosen, chosen, strict=True))
-        for old, new in self.options.remap:
-            if old not in names:
+        remap = dict(self.options.remap)
+        for old, new in remap.items():
+            if old not in chosen:
                 raise BagError(
                     f"--remap {old}:={new}: {old} is not among the replayed topics {list(chosen)}"
                 )
-            names[old] = new
-        kept = [name for topic, name in names.items() if topic not in dict(self.options.remap)]
-        if clash := sorted(set(kept) & {new for _, new in self.options.remap}):
+        if clash := sorted((set(chosen) - remap.keys()) & set(remap.values())):
             raise BagError(f"--remap publishes onto {clash[0]}, which is replayed too")
-        return names
+        return {topic: remap.get(topic, topic) for topic in chosen}
 
     @property
     def topics(self) -> list[str]:

@@ -70,6 +70,10 @@ RECORDER_INFO = "shaped_control.recorder"
 INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
 #: Smallest split size (MB) and duration (s) but 0: smaller ones make thousands of files.
 MIN_SPLIT_MB = 1.0
+#: After a stop request: spin until no message came for DRAIN_QUIET_S (s), at most
+#: DRAIN_LIMIT_S, so that what DDS already delivered (and acknowledged) reaches the bag.
+DRAIN_QUIET_S = 0.2
+DRAIN_LIMIT_S = 3.0
 MIN_SPLIT_S = 1.0
 #: A parameter request unanswered this long is sent again: a response can be lost while
 #: the service's endpoints are still matching, or the node may have been restarted.
@@ -626,13 +630,30 @@ def _split(name: str, value: float, least: float, unit: str) -> float:
     return number
 
 
+def _drain(process: RosProcess, recorder: Recorder) -> None:
+    """Take the messages already delivered before the bag is finished (see DRAIN_QUIET_S).
+
+    A publisher's message is acknowledged once it is in the recorder's reader queue, not
+    once it is written: a stop right after must not lose it.
+    """
+    started = time.monotonic()
+    quiet_since, seen = started, sum(recorder.counts.values())
+    while process.context.ok() and time.monotonic() - started < DRAIN_LIMIT_S:
+        process.executor.spin_once(timeout_sec=0.02)
+        now, count = time.monotonic(), sum(recorder.counts.values())
+        if count != seen:
+            quiet_since, seen = now, count
+        elif now - quiet_since >= DRAIN_QUIET_S:
+            return
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run a recorder until SIGINT or SIGTERM; ROS arguments set the parameters."""
 
     def record(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
         shared = arguments.wildcard_names() & graph_parameter_names()
         given = values_as_overrides(arguments.node_values("recorder"))
-        process.add(
+        recorder = process.add(
             Recorder(
                 context=process.context,
                 parameter_overrides=given,
@@ -641,6 +662,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
         process.spin()
+        _drain(process, recorder)
         return 0
 
     return run_executable(argv, USAGE, record)

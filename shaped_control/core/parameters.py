@@ -53,6 +53,7 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = False
     shared: bool = False  # declared by every node (mode, control period)
+    max_items: int | None = None  # a list of 0 to max_items values (None: as many as default)
 
     @property
     def kind(self) -> type:
@@ -68,7 +69,8 @@ class ParamSpec:
             return ""
         low_op = "<" if self.low_open else "<="
         each = "each " if self.kind is tuple else ""
-        return f"{each}{self.low:g} {low_op} x <= {self.high:g}"
+        most = f", at most {self.max_items} values" if self.max_items is not None else ""
+        return f"{each}{self.low:g} {low_op} x <= {self.high:g}{most}"
 
     def coerce(self, value: Any) -> ParamValue:
         """Return ``value`` converted to this parameter's type, or raise ConfigError why not."""
@@ -92,7 +94,12 @@ class ParamSpec:
             if isinstance(value, str) or not hasattr(value, "__iter__"):
                 raise ConfigError(f"{where}={shown(value)} is not a list of numbers")
             items = list(value)
-            if len(items) != len(self.default):
+            if self.max_items is not None and len(items) > self.max_items:
+                raise ConfigError(
+                    f"{where}={shown(items)} has {len(items)} values: expected at most "
+                    f"{self.max_items}"
+                )
+            if self.max_items is None and len(items) != len(self.default):
                 raise ConfigError(
                     f"{where}={shown(items)} has {len(items)} values: expected {len(self.default)}"
                 )
@@ -239,6 +246,9 @@ def _widest(ranges: list[Interval]) -> Interval:
 #: Tolerance and order bounds of the table: the widest of the registry rows that take them.
 _TOLERANCE = _widest([s.tolerance_range for s in SHAPERS.values() if s.tolerance_range])
 _ORDER = _widest([s.order_range for s in SHAPERS.values() if s.order_range])
+#: Most extra modes of a multi-mode shaper (each one multiplies the impulses and adds its
+#: duration; the length is bounded by the scenario's MAX_SHAPER_SAMPLES too).
+MAX_EXTRA_MODES = 8
 
 _SHAPER = (
     _p(
@@ -274,6 +284,27 @@ _SHAPER = (
         "Number of derivative constraints of zvdn (0 = ZV, 1 = ZVD).",
         low=int(_ORDER.low),
         high=int(_ORDER.high),
+    ),
+    _p(
+        "shaper",
+        "extra_modes_wn_rad_s",
+        (),
+        "Natural frequencies of further modes, each shaped with the same type and convolved "
+        "with the design for wn_rad_s (multi-mode; see `shaped-control modes`).",
+        unit="rad/s",
+        low=0.0,
+        low_open=True,
+        high=1e5,
+        max_items=MAX_EXTRA_MODES,
+    ),
+    _p(
+        "shaper",
+        "extra_modes_zeta",
+        (),
+        "Damping ratios of the further modes, one per extra_modes_wn_rad_s.",
+        low=0.0,
+        high=0.999,
+        max_items=MAX_EXTRA_MODES,
     ),
 )
 

@@ -28,7 +28,7 @@ from shaped_control.core.discrete import DiscreteShaper, discretize
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.parameters import NODES, NodeValues, TimeModel, resolve
 from shaped_control.core.plant import SensorModel, TwoMassParams
-from shaped_control.core.shapers import Shaper, design_shaper
+from shaped_control.core.shapers import Shaper, convolve_shapers, design_shaper
 from shaped_control.core.trajectory import RampWaitReturn
 from shaped_control.wire import NS_PER_S
 
@@ -164,16 +164,44 @@ def build_trajectory(values: NodeValues) -> RampWaitReturn:
 def build_shaper(values: NodeValues) -> Shaper:
     """The continuous-time shaper of the shaper node's section (MAX_SHAPER_SAMPLES at most).
 
-    Designing is cheap at any wn; the length is checked here, before a discrete or
-    streaming shaper allocates its history.
+    With extra modes (``extra_modes_wn_rad_s``, ``extra_modes_zeta``) each is designed with
+    the same type and convolved with the primary design: a multi-mode shaper (type ``none``
+    passes the reference through whatever the modes). Designing is cheap at any wn; the
+    length is checked here, before a discrete or streaming shaper allocates its history.
     """
     name = str(values["type"])
     order = int(values["order"]) if name == "zvdn" else None
-    shaper = design_shaper(
-        name, values["wn_rad_s"], values["zeta"], tolerance=values["tolerance"], order=order
-    )
+
+    def design(wn_rad_s: float, zeta: float) -> Shaper:
+        return design_shaper(name, wn_rad_s, zeta, tolerance=values["tolerance"], order=order)
+
+    shaper = design(values["wn_rad_s"], values["zeta"])
+    extras = _extra_modes(values)
+    if extras and name != "none":
+        factors = [shaper]
+        for index, (wn_rad_s, zeta) in enumerate(extras):
+            try:
+                factors.append(design(wn_rad_s, zeta))
+            except ConfigError as error:
+                raise ConfigError(
+                    f"shaper extra mode {index} (extra_modes_wn_rad_s[{index}]={wn_rad_s:g}, "
+                    f"extra_modes_zeta[{index}]={zeta:g}): {error}"
+                ) from None
+        shaper = convolve_shapers(*factors)
     require_shaper_samples(shaper, values["control_period_s"])
     return shaper
+
+
+def _extra_modes(values: NodeValues) -> list[tuple[float, float]]:
+    """The (wn_rad_s, zeta) pairs of the further modes of a multi-mode shaper."""
+    frequencies, dampings = values["extra_modes_wn_rad_s"], values["extra_modes_zeta"]
+    if len(frequencies) != len(dampings):
+        raise ConfigError(
+            f"shaper.extra_modes_wn_rad_s has {len(frequencies)} values and "
+            f"shaper.extra_modes_zeta has {len(dampings)}: expected one damping ratio per "
+            "frequency (set both together, e.g. with set_parameters_atomically)"
+        )
+    return list(zip(frequencies, dampings, strict=True))
 
 
 def build_discrete_shaper(values: NodeValues) -> DiscreteShaper:

@@ -132,7 +132,7 @@ class NodeParameters:
         except ConfigError as error:
             self._refused[parameter.name] = str(error)
             value = self.values[parameter.name]
-        return Parameter(parameter.name, value=to_ros(value))
+        return typed_parameter(spec, value)
 
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
         refused, self._refused = self._refused, {}
@@ -163,8 +163,25 @@ def _declare(node: Node, spec: ParamSpec) -> ParamValue:
     )
     value = spec.coerce(_from_ros(provisional.value))
     node.undeclare_parameter(spec.name)
-    node.declare_parameter(spec.name, to_ros(value), descriptor(spec), ignore_override=True)
+    if spec.kind is tuple and not value:  # an empty list: declare the type, then the value
+        node.declare_parameter(
+            spec.name, Parameter.Type.DOUBLE_ARRAY, descriptor(spec), ignore_override=True
+        )
+        node.set_parameters([typed_parameter(spec, value)])
+    else:
+        node.declare_parameter(spec.name, to_ros(value), descriptor(spec), ignore_override=True)
     return value
+
+
+def typed_parameter(spec: ParamSpec, value: ParamValue) -> Parameter:
+    """``value`` as a Parameter of ``spec``'s ROS type.
+
+    A list is a double array even when empty (rclpy would type ``[]`` as bytes, and
+    ``ros2 param set ... "[]"`` as booleans: neither matches the declared type).
+    """
+    if spec.kind is tuple:
+        return Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, list(value))
+    return Parameter(spec.name, value=value)
 
 
 def _from_ros(value: Any) -> Any:

@@ -30,6 +30,7 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
+from shaped_control.modes_cli import register as register_modes
 from shaped_control.nodes.usage import report
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
@@ -425,6 +426,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
+
+    register_modes(sub)
 
     prm = sub.add_parser(
         "params",

@@ -220,9 +220,7 @@ def _mode(value: complex, vector: np.ndarray, dt_s: float | None) -> ClosedLoopM
     return ClosedLoopMode(wn, -pole.real / wn, shape, LOOP, pole, z)
 
 
-def _modes(
-    matrix: np.ndarray, dt_s: float | None, other: str = LOOP
-) -> list[ClosedLoopMode]:
+def _modes(matrix: np.ndarray, dt_s: float | None, other: str = LOOP) -> list[ClosedLoopMode]:
     """The modes of ``matrix`` (one per pair or real eigenvalue), classified and sorted.
 
     The complex pair with the largest deflection is structural if that exceeds

@@ -114,7 +114,7 @@ def test_continuous_and_discrete_loops_agree_as_the_period_shrinks():
         exact = closed_loop_modes(run)
         continuous = closed_loop_modes(run, discrete=False)
         assert [m.kind for m in exact] == [m.kind for m in continuous]
-        assert all(a.z is not None and b.z is None for a, b in zip(exact, continuous))
+        assert all(a.z is not None and b.z is None for a, b in zip(exact, continuous, strict=True))
         errors.append(
             max(
                 max(abs(a.wn_rad_s / b.wn_rad_s - 1.0), abs(a.zeta / b.zeta - 1.0))

@@ -19,6 +19,7 @@ CONFIG = Path(__file__).resolve().parents[2] / "config"
 #: Each shaped scenario and the unshaped run it improves on.
 SHAPED = {
     "pid_zv": "pid_unshaped",
+    "pid_multimode": "pid_unshaped",
     "smc_zvd": "smc_unshaped",
     "smc_zvd_m1_2kg": "smc_unshaped",
     "smc_zvd_m1_8kg": "smc_unshaped",

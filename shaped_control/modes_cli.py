@@ -173,7 +173,6 @@ def study(args: argparse.Namespace) -> Study:
     overrides = [cli_override(text) for text in args.param]
     run = resolve_run(files, overrides)
     scenario = run.scenario
-    _progress("computing the closed loop's modes ...")
     modes = closed_loop_modes(scenario)
     notes = linearisation_notes(scenario)
     designs = _designs(run, modes, args.type, notes)
@@ -263,8 +262,41 @@ def comparison_table(result: Study) -> str:
     return "\n".join(lines)
 
 
-def _percent_less(after: float, before: float) -> str:
-    return f"{100.0 * (1.0 - after / before):.0f} % less" if before > 0.0 else "n/a"
+def _change(after: float, before: float) -> str:
+    """``99 % less``, ``5 % more`` or ``the same`` (within 0.5 %)."""
+    if before <= 0.0:
+        return "n/a"
+    change = 100.0 * (after / before - 1.0)
+    if abs(change) < 0.5:
+        return "the same"
+    return f"{abs(change):.0f} % {'more' if change > 0 else 'less'}"
+
+
+def _same_design(first: Mapping[str, ParamValue], second: Mapping[str, ParamValue]) -> bool:
+    """Whether two shaper designs are equal within 0.1 % in every mode."""
+    keys = ("wn_rad_s", "zeta")
+    if first["extra_modes_wn_rad_s"] or second["extra_modes_wn_rad_s"]:
+        return False
+    return all(abs(float(first[k]) - float(second[k])) <= 1e-3 * float(second[k]) for k in keys)
+
+
+def _buys(result: Study, best: str, base: str) -> str:
+    """One sentence: what design ``best`` buys over ``base`` on both masses, and its cost."""
+    after, before = result.metrics[best], result.metrics[base]
+    deflection = (after.residual.residual_vibration, before.residual.residual_vibration)
+    tool = (after.residual.residual_deviation, before.residual.residual_deviation)
+    x1 = (result.x1_deviation[best], result.x1_deviation[base])
+    return (
+        f"{best} against {base}: m2 deflection {1e3 * deflection[0]:.3f} mm against "
+        f"{1e3 * deflection[1]:.3f} mm ({_change(*deflection)}); m2 tool to target "
+        f"{1e3 * tool[0]:.3f} against {1e3 * tool[1]:.3f} mm ({_change(*tool)}); m1 to target "
+        f"{1e3 * x1[0]:.3f} against {1e3 * x1[1]:.3f} mm; m1 rms error vs the shaped "
+        f"reference {1e3 * after.m1.rms_error_shaped:.2f} against "
+        f"{1e3 * before.m1.rms_error_shaped:.2f} mm. Its cost: the move takes "
+        f"{after.shaper_delay_s - before.shaper_delay_s:.3f} s longer, and m1's rms error vs "
+        f"the raw reference is {1e3 * after.m1.rms_error:.2f} against "
+        f"{1e3 * before.m1.rms_error:.2f} mm."
+    )
 
 
 def findings(result: Study, shaper_type: str) -> list[str]:
@@ -272,36 +304,43 @@ def findings(result: Study, shaper_type: str) -> list[str]:
     lines = []
     single = f"{shaper_type}_closed_loop"
     best = MULTI if MULTI in result.designs else single
-    if best in result.designs:
-        m, r = result.metrics, result.x1_deviation
-        for base in (shaper_type, single):
-            if base == best or base not in m:
-                continue
-            after, before = m[best].residual, m[base].residual
-            lines.append(
-                f"{best} against {base}: m2 deflection {1e3 * after.residual_vibration:.3f} mm "
-                f"against {1e3 * before.residual_vibration:.3f} mm "
-                f"({_percent_less(after.residual_vibration, before.residual_vibration)}), "
-                f"m2 tool to target {1e3 * after.residual_deviation:.3f} against "
-                f"{1e3 * before.residual_deviation:.3f} mm, m1 to target {1e3 * r[best]:.3f} "
-                f"against {1e3 * r[base]:.3f} mm; m1 rms error vs the shaped reference "
-                f"{1e3 * m[best].m1.rms_error_shaped:.2f} against "
-                f"{1e3 * m[base].m1.rms_error_shaped:.2f} mm; the move takes "
-                f"{m[best].shaper_delay_s - m[base].shaper_delay_s:.3f} s longer"
-            )
+    if best not in result.designs:
+        return lines
+    for base in (shaper_type, single):
+        if base == best:
+            continue
+        if _same_design(result.designs[best], result.designs[base]):
+            lines.append(f"{best} is {base}'s design within 0.1 %: the same shaper.")
+        else:
+            lines.append(_buys(result, best, base))
     real = [mode for mode in result.modes if mode.kind == REAL]
     if real:
         poles = ", ".join(
-            f"{mode.wn_rad_s:.4g} rad/s (time constant {mode.time_constant_s:.3g} s)"
-            + (", alternating each sample" if mode.alternates else "")
+            f"{mode.wn_rad_s:.4g} rad/s (time constant {mode.time_constant_s:.3g} s"
+            + (", alternating each sample)" if mode.alternates else ")")
             for mode in real
         )
-        deviation = min(m.residual.residual_deviation for m in result.metrics.values())
         lines.append(
             f"Not removed by any shaper: the real pole(s) {poles}. A shaper's impulses are "
             "positive, so at a real pole s = -a their sum of A_i exp(a t_i) is never 0: its "
-            f"transient stays. In the shared window m2 is still at least {1e3 * deviation:.3f} "
-            "mm from the target after every design."
+            "transient stays."
+        )
+    left = result.metrics[best]
+    vibration, deviation = left.residual.residual_vibration, left.residual.residual_deviation
+    if real and deviation > 3.0 * vibration:
+        lines.append(
+            f"What stays after {best}: m2 up to {1e3 * deviation:.3f} mm from the target "
+            f"with a deflection of only {1e3 * vibration:.3f} mm; both masses are off the "
+            f"target together (m1 up to {1e3 * result.x1_deviation[best]:.3f} mm): the real "
+            "poles' slow return."
+        )
+    if left.effort.saturated_ms > 0.0:
+        lines.append(
+            f"The effort of {best} is at the actuator limit for "
+            f"{left.effort.saturated_ms:.0f} ms of the run: there the loop is not linear, "
+            "and no design from its linear modes cancels exactly; part of the remaining "
+            f"deflection ({1e3 * vibration:.3f} mm) comes from there (a larger umax_n shows "
+            "the linear loop's)."
         )
     return lines
 
@@ -317,18 +356,32 @@ def _shaper_text(design: Mapping[str, ParamValue]) -> str:
     return text + "".join(f" * {design['type']} at {w:g} rad/s, {z:g}" for w, z in extras)
 
 
-def _markdown_modes(modes: Sequence[ClosedLoopMode], continuous: Sequence[ClosedLoopMode]) -> str:
-    rows = [
-        "| kind | wn [rad/s] | zeta | tau [s] | x1 | x2 | \\|x2-x1\\| | z | continuous wn, zeta |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+def _complex_text(value: complex) -> str:
+    """``0.648-0.278j``, or ``1.000`` when the imaginary part is below the last digit."""
+    if abs(value.imag) < 5e-4:
+        return f"{value.real:.3f}"
+    return f"{value.real:.3f}{value.imag:+.3f}j"
+
+
+def _markdown_modes(
+    modes: Sequence[ClosedLoopMode], continuous: Sequence[ClosedLoopMode] | None = None
+) -> str:
+    """A Markdown table of ``modes``; with ``continuous``, its z and its twin in that model."""
+    head = "| kind | wn [rad/s] | zeta | tau [s] | x1 | x2 | \\|x2-x1\\| |"
+    rule = "|---" * 7 + "|"
+    if continuous is not None:
+        head, rule = head + " z | continuous: wn, zeta |", rule + "---|---|"
+    rows = [head, rule]
     for index, m in enumerate(modes):
-        other = continuous[index] if index < len(continuous) else None
-        twin = f"{other.wn_rad_s:.4f}, {other.zeta:.4f}" if other is not None else "-"
-        rows.append(
+        row = (
             f"| {m.kind} | {m.wn_rad_s:.4f} | {m.zeta:.4f} | {m.time_constant_s:.4f} | "
-            f"{m.shape[0]:.3f} | {m.shape[1]:.3f} | {m.deflection:.3f} | {_z_text(m)} | {twin} |"
+            f"{_complex_text(m.shape[0])} | {_complex_text(m.shape[1])} | {m.deflection:.3f} |"
         )
+        if continuous is not None:
+            twin = continuous[index] if index < len(continuous) else None
+            same = f"{twin.wn_rad_s:.4f}, {twin.zeta:.4f}" if twin is not None else "-"
+            row += f" {_z_text(m)} | {same} |"
+        rows.append(row)
     return "\n".join(rows)
 
 
@@ -336,7 +389,8 @@ def _markdown_comparison(result: Study) -> str:
     names = list(result.designs)
     rows = ["| | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for label, values in comparison_rows(result):
-        rows.append(f"| {label} | " + " | ".join(f"{v:.3f}" for v in values) + " |")
+        cell = label.replace("|", "\\|")
+        rows.append(f"| {cell} | " + " | ".join(f"{v:.3f}" for v in values) + " |")
     return "\n".join(rows)
 
 
@@ -364,7 +418,7 @@ def report_markdown(result: Study, shaper_type: str, figures: Sequence[str]) -> 
         "",
         "## The plant alone (no feedback)",
         "",
-        _markdown_modes(result.plant_modes, []),
+        _markdown_modes(result.plant_modes),
         "",
         "## Designs compared",
         "",
@@ -423,10 +477,18 @@ def _plot_poles(result: Study, path: Path) -> Path:
     values = [m.z for m in result.modes if m.z is not None]
     values += [z.conjugate() for z in values if z.imag > 0.0]
     ax_z.scatter([z.real for z in values], [z.imag for z in values], marker="x", s=60)
+    low = min(z.real for z in values)
+    high = max([z.real for z in values] + [1.0])
+    pad = max(0.08 * (high - low), 5e-4)
+    tall = max(abs(z.imag) for z in values) + pad
+    ax_z.set_xlim(low - pad, high + pad)
+    ax_z.set_ylim(-tall, tall)
     ax_z.set_aspect("equal")
     ax_z.set_xlabel("Re z")
     ax_z.set_ylabel("Im z")
-    ax_z.set_title(f"z-plane: every eigenvalue of the loop at dt = {result.run.scenario.dt_s:g} s")
+    ax_z.set_title(
+        f"z-plane (unit circle): the loop's eigenvalues at dt = {result.run.scenario.dt_s:g} s"
+    )
     for ax in (ax_s, ax_z):
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
@@ -496,7 +558,17 @@ def params_file_text(run: RunConfig, shaper: Mapping[str, ParamValue], comment: 
     if "recorder" in run.sections:
         sections["recorder"] = run.sections["recorder"]
     header = "".join(f"# {line}\n" for line in comment.splitlines())
-    return header + yaml.safe_dump(sections, sort_keys=False, default_flow_style=None)
+    return header + yaml.dump(sections, Dumper=_ParamsDumper, sort_keys=False)
+
+
+class _ParamsDumper(yaml.SafeDumper):
+    """Block mappings, flow lists (``[6.6, 7.1]``), as the package's scenario files are."""
+
+    def represent_list(self, data: list[Any]) -> yaml.Node:
+        return self.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+
+_ParamsDumper.add_representer(list, _ParamsDumper.represent_list)
 
 
 def _write_params(path: Path, result: Study, which: str, shaper_type: str) -> dict[str, Any]:

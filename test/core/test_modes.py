@@ -177,8 +177,10 @@ def test_multi_mode_shaper_leaves_less_deflection_of_mass_two_than_zv_alone_with
     assert zv.window_s == multi.window_s  # one window: after the longer (multi-mode) shaper
     assert multi.residual_vibration < 0.2 * zv.residual_vibration
     assert zv.residual_vibration > 1e-3  # ZV alone leaves the loop's pair ringing in m2
-    # what no shaper removes: the integrator's real pole keeps both masses off the target
-    assert multi.residual_deviation > 0.5 * zv.residual_deviation
+    # what no shaper removes: the integrator's real pole keeps both masses off the target,
+    # together (the spring relaxed): m2 is mm away while its deflection is a tenth of one
+    assert multi.residual_deviation > 0.005
+    assert multi.residual_deviation > 50 * multi.residual_vibration
 
 
 def test_extra_modes_build_a_convolution_and_mismatched_lengths_are_refused():

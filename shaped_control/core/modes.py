@@ -42,10 +42,10 @@ LOOP = "loop"
 REAL = "real"
 #: The open loop's other pair: mass 1 on its ground spring, both masses nearly together.
 BASE = "base"
-#: A complex mode is structural (mass 2 on its spring) when the deflection x2 - x1 is more
-#: than this share of the larger motion of the two masses; the loop's own modes move the
-#: masses more nearly together (the paper's PID pair: 0.45; its hidden mode: 1.0).
-STRUCTURAL_DEFLECTION = 0.5
+#: A complex mode is structural (mass 2 on its spring) when x1 moves less than this
+#: fraction of x2 in it; the loop's own modes move mass 1 more (the paper's PID: 0.03 in
+#: its hidden mode, 0.71 in the loop's pair).
+STRUCTURAL_RATIO = 0.5
 #: An eigenvalue whose imaginary part is below this fraction of its modulus is real.
 _REAL_TOLERANCE = 1e-12
 _KIND_ORDER = {STRUCTURAL: 0, LOOP: 1, BASE: 1, REAL: 2}
@@ -72,13 +72,22 @@ class ClosedLoopMode:
 
     @property
     def time_constant_s(self) -> float:
-        """1 / (zeta wn): the time the mode's envelope takes to fall by 1/e (s)."""
-        return 1.0 / (self.zeta * self.wn_rad_s)
+        """1 / (zeta wn): the time the envelope takes to fall by 1/e (s); inf if undamped.
+
+        Negative for a mode that grows (an unstable loop): the time to grow by e.
+        """
+        rate = self.zeta * self.wn_rad_s
+        return math.inf if rate == 0.0 else 1.0 / rate
 
     @property
     def deflection(self) -> float:
         """|x2 - x1| of the shape: the spring's share of the larger motion (0 to 2)."""
         return abs(self.shape[1] - self.shape[0])
+
+    @property
+    def x1_ratio(self) -> float:
+        """|x1| / |x2| of the shape: how much mass 1 moves for a unit motion of mass 2."""
+        return abs(self.shape[0]) / abs(self.shape[1]) if self.shape[1] else math.inf
 
     @property
     def alternates(self) -> bool:
@@ -223,8 +232,8 @@ def _mode(value: complex, vector: np.ndarray, dt_s: float | None) -> ClosedLoopM
 def _modes(matrix: np.ndarray, dt_s: float | None, other: str = LOOP) -> list[ClosedLoopMode]:
     """The modes of ``matrix`` (one per pair or real eigenvalue), classified and sorted.
 
-    The complex pair with the largest deflection is structural if that exceeds
-    STRUCTURAL_DEFLECTION; the other pairs are of kind ``other``.
+    The complex pair in which x1 moves least against x2 is structural, if its x1_ratio is
+    below STRUCTURAL_RATIO; the other pairs are of kind ``other``.
     """
     values, vectors = np.linalg.eig(matrix)
     found = [
@@ -233,8 +242,8 @@ def _modes(matrix: np.ndarray, dt_s: float | None, other: str = LOOP) -> list[Cl
         if value.imag >= 0.0 or abs(value.imag) <= _REAL_TOLERANCE * abs(value)
     ]
     pairs = [mode for mode in found if mode.kind != REAL]
-    hidden = max(pairs, key=lambda mode: mode.deflection, default=None)
-    if hidden is not None and hidden.deflection <= STRUCTURAL_DEFLECTION:
+    hidden = min(pairs, key=lambda mode: mode.x1_ratio, default=None)
+    if hidden is not None and hidden.x1_ratio >= STRUCTURAL_RATIO:
         hidden = None
     found = [
         replace(m, kind=STRUCTURAL if m is hidden else other) if m.kind != REAL else m
@@ -287,15 +296,22 @@ def shaping_modes(modes: list[ClosedLoopMode]) -> tuple[Mode, tuple[Mode, ...]]:
     """The modes a closed-loop multi-mode shaper cancels: (structural, the loop's pairs).
 
     Real poles are left out: a shaper (positive impulses) cancels no real pole. Raises
-    ConfigError if the loop has no structural mode (say, the hidden mode overdamped).
+    ConfigError if the loop is unstable or has no structural mode (say, the hidden mode
+    overdamped).
     """
+    growing = [mode for mode in modes if mode.pole.real > 0.0]
+    if growing:
+        raise ConfigError(
+            f"the closed loop is unstable (a pole at s = {growing[0].pole.real:.4g}"
+            f"{growing[0].pole.imag:+.4g}j rad/s): no shaper helps; change the gains"
+        )
     hidden = [mode for mode in modes if mode.kind == STRUCTURAL]
     if not hidden:
         raise ConfigError(
             "the closed loop has no lightly damped structural mode (x2 moving against x1) "
             "to shape: see the table of `shaped-control modes`"
         )
-    loop = tuple(Mode(m.wn_rad_s, m.zeta) for m in modes if m.kind == LOOP)
+    loop = tuple(mode.shapable for mode in modes if mode.kind == LOOP)
     return Mode(hidden[0].wn_rad_s, hidden[0].zeta), loop
 
 

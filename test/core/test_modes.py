@@ -206,3 +206,13 @@ def test_extra_modes_are_bounded_in_number_and_range():
         resolve_run(values={"shaper": {"extra_modes_wn_rad_s": [5.0] * 9}})
     with pytest.raises(ConfigError, match=r"extra_modes_zeta=1\.5 is out of range"):
         resolve_run(values={"shaper": {"extra_modes_wn_rad_s": [5.0], "extra_modes_zeta": [1.5]}})
+
+
+def test_unstable_loop_is_shown_but_not_shaped():
+    modes = closed_loop_modes(scenario("pid_zv", controller={"kd": 0.0, "ki": 20000.0}))
+
+    assert any(mode.zeta < 0.0 and mode.time_constant_s < 0.0 for mode in modes)
+    [hidden] = by_kind(modes, STRUCTURAL)  # still told apart: x1 nearly still in it
+    assert hidden.wn_rad_s == pytest.approx(10.0, abs=0.05) and hidden.x1_ratio < 0.05
+    with pytest.raises(ConfigError, match="the closed loop is unstable"):
+        shaping_modes(modes)

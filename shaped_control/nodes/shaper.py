@@ -1,8 +1,11 @@
 """The shaper node: convolves /reference/raw with the input shaper into /reference/shaped.
 
-One shaped sample per raw sample, with the raw sample's stamp. A runtime change of the
-shaper (type, wn_rad_s, zeta, tolerance, order) goes through ``StreamingShaper.retarget``,
-which keeps the shaped reference free of jumps. In lockstep a repeated stamp (the plant
+One shaped sample per raw sample, with the raw sample's stamp. A multi-mode design
+(``extra_modes_wn_rad_s`` and ``extra_modes_zeta``: further modes, each shaped with the same
+type and convolved with the primary design) is built by ``scenario.build_shaper`` like a
+single one. A runtime change of the shaper (type, wn_rad_s, zeta, tolerance, order, the
+extra modes, which change together) goes through ``StreamingShaper.retarget``, which keeps
+the shaped reference free of jumps. In lockstep a repeated stamp (the plant
 re-sending a step) is answered with the same shaped sample, so the shaper never steps
 twice for one t_k; the step gate (core/freshness) refuses any other stamp but the next
 step. Realtime: a raw sample is taken while fresh on the node's clock (at most
@@ -154,6 +157,7 @@ class ShaperNode(Node):
         values = {
             "mode": self.parameters.values["mode"],
             "type": self.parameters.values["type"],
+            "extra_modes": len(self.parameters.values["extra_modes_wn_rad_s"]),
             "impulses": int(self.discrete.amplitudes.size),
             "duration_s": self.duration_s,
             "switching": self.streaming.switching,

@@ -6,8 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from node_helpers import SHORT_TRAJECTORY, offline
+from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
-from test_reconfigure import Tuner
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.parameter import get_parameter_value
+from test_reconfigure import Tuner, call
 
 from shaped_control.core.discrete import discretize
 from shaped_control.core.scenario import build_shaper
@@ -60,11 +63,17 @@ def test_extra_modes_change_at_runtime_together_and_refuse_mismatched_lengths(ca
         assert "extra_modes_zeta has 2" in reason
         assert list(tuner.get("shaper", "extra_modes_zeta").double_array_value) == [0.36]
 
-        # an empty list (as `ros2 param set ... "[]"` sends it) clears them, typed as before
-        assert tuner.set_atomically("shaper", extra_modes_wn_rad_s=[], extra_modes_zeta=[]) == (
-            True,
-            "",
+        # an empty list, as `ros2 param set ... "[]"` sends it (a boolean array), clears them
+        client = tuner.node.create_client(
+            SetParametersAtomically, "/shaper/set_parameters_atomically"
         )
+        empty = [
+            ParameterMsg(name=name, value=get_parameter_value("[]"))
+            for name in ("extra_modes_wn_rad_s", "extra_modes_zeta")
+        ]
+        assert empty[0].value.type == ParameterType.PARAMETER_BOOL_ARRAY
+        answer = call(graph, client, SetParametersAtomically.Request(parameters=empty)).result
+        assert (answer.successful, answer.reason) == (True, "")
         assert graph.shaper.discrete.duration_s == single
         cleared = tuner.get("shaper", "extra_modes_wn_rad_s")
         assert cleared.type == ParameterType.PARAMETER_DOUBLE_ARRAY

@@ -26,7 +26,7 @@ import yaml
 from shaped_control import __version__
 from shaped_control.config import RunConfig, cli_override, resolve_run, scenario_path
 from shaped_control.core.controllers import PIDGains
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import ConfigError, require_non_negative
 from shaped_control.core.metrics import DEFAULT_SETTLE_S, Metrics, RunSignals
 from shaped_control.core.modes import REAL, ClosedLoopMode
 from shaped_control.core.parameters import NODES, PARAMETERS, WILDCARD, ParamValue
@@ -619,6 +619,7 @@ def run(args: argparse.Namespace) -> int:
     from shaped_control.report import json_text
 
     write = _check_write_options(args)
+    require_non_negative("settle_s", args.settle_s, "the residual window")
     out = Path(args.out)
     blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
     if blocked is not None:

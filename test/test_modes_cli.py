@@ -134,9 +134,14 @@ def test_help_explains_the_model_and_the_options(modes):
             ["-p", "shaper.extra_modes_zeta=[0.3]"],
             "error: shaper.extra_modes_wn_rad_s has 0 values and shaper.extra_modes_zeta has 1",
         ),
+        (["--settle-s", "-1"], "error: settle_s=-1.0 is out of range"),
+        (
+            ["-p", "shaper.extra_modes_wn_rad_s=[0.001]", "-p", "shaper.extra_modes_zeta=[0.1]"],
+            "and extra_modes_wn_rad_s=[0.001] lasts 3158 s",
+        ),
     ],
     ids=["write_without_modes", "modes_without_write", "not_yaml", "no_folder", "bad_type",
-         "sign_switching", "mismatched_lengths"],
+         "sign_switching", "mismatched_lengths", "negative_settle", "extra_mode_too_long"],
 )  # fmt: skip
 def test_bad_input_is_one_line_and_status_2(modes, tmp_path, args, message):
     done = modes(*args, "--out", str(tmp_path / "runs"))

@@ -116,6 +116,9 @@ def require_shaper_samples(shaper: Shaper, dt_s: float) -> int:
     samples = steps_for(shaper.duration_s, dt_s) + 1
     if samples > MAX_SHAPER_SAMPLES:
         mode = f" for wn_rad_s={shaper.modes[0].wn_rad_s:g}" if shaper.modes else ""
+        if len(shaper.modes) > 1:
+            extra = ", ".join(f"{m.wn_rad_s:g}" for m in shaper.modes[1:])
+            mode += f" and extra_modes_wn_rad_s=[{extra}]"
         raise ConfigError(
             f"the {shaper.name} shaper{mode} lasts {shaper.duration_s:.4g} s, "
             f"{_count(samples)} samples of control_period_s={dt_s:g}: at most "

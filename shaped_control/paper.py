@@ -358,7 +358,7 @@ def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> st
         lines += [f"### {group}: {GROUP_TITLES[group]}", "", "```", summary_table(runs), "```", ""]
     lines += ["## Figures", ""]
     for caption, path in figures:
-        lines += [f"![{caption}]({path.name})", "", f"*{caption}*", ""]
+        lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
     lines += ["## Runs", "", "| run | scenario | values on top | steps | wall [s] |",
               "|---|---|---|---|---|"]  # fmt: skip
     for run in result.runs:

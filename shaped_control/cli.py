@@ -426,6 +426,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
 
+    from shaped_control.sweep_cli import DESCRIPTION as SWEEP_DESCRIPTION
+    from shaped_control.sweep_cli import add_arguments as add_sweep_arguments
+    from shaped_control.sweep_cli import cmd_sweep
+
+    swp = sub.add_parser(
+        "sweep",
+        help="batched offline sweeps over the parameter table (grid, random, ready studies)",
+        description=SWEEP_DESCRIPTION,
+    )
+    add_sweep_arguments(swp)
+    swp.set_defaults(handler=cmd_sweep)
+
     prm = sub.add_parser(
         "params",
         help="list every node parameter with unit, default and meaning",

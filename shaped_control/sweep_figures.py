@@ -1,0 +1,246 @@
+"""Figures and the mismatch table of `shaped-control sweep`, drawn from its rows alone.
+
+An arm's swept parameters that take more than one value are its axes: numbers are axes
+of a plot, anything else (a shaper type, a controller type) separates the panels. Two
+or more numeric axes on a grid give heat maps over the first two (each cell the worst
+over the others), one numeric axis gives curves, a random sample gives scatter plots.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shaped_control.sweep_studies import Arm
+
+#: What the figures show: (column suffix, label, scale), the worst of each is the largest
+#: but for the reduction (the smallest).
+PLOTTED = (
+    ("residual_vibration", "residual vibration |x2-x1| [mm]", 1e3),
+    ("reduction", "reduction of the residual [%]", 100.0),
+    ("m1.rms_error", "m1 rms error [mm]", 1e3),
+    ("effort.peak", "peak |u| [N]", 1.0),
+)
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def column(records: Sequence[Mapping[str, Any]], suffix: str) -> str | None:
+    """The first column named ``suffix`` or ending in ``.suffix`` (not the twin's)."""
+    for name in records[0] if records else ():
+        if (name == suffix or name.endswith("." + suffix)) and not name.startswith("unshaped"):
+            return name
+    return None
+
+
+def _value(record: Mapping[str, Any], name: str, scale: float) -> float:
+    value = record.get(name)
+    return scale * float(value) if _is_number(value) else math.nan
+
+
+def _split_axes(arm: Arm, records: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[str]]:
+    """(numeric axes, other axes) of ``arm`` that take more than one value."""
+    numeric, other = [], []
+    for key in arm.keys:
+        values = [r[key] for r in records]
+        if len({str(v) for v in values}) < 2:
+            continue
+        (numeric if all(_is_number(v) for v in values) else other).append(key)
+    return numeric, other
+
+
+def _panels(records: Sequence[Mapping[str, Any]], other: Sequence[str]) -> dict[str, list[int]]:
+    """Record indices per combination of the non-numeric axes (one panel each)."""
+    panels: dict[str, list[int]] = {}
+    for i, record in enumerate(records):
+        label = ", ".join(f"{key}={record[key]}" for key in other) or "all rows"
+        panels.setdefault(label, []).append(i)
+    return panels
+
+
+def _worst(values: Sequence[float], suffix: str) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    if not finite:
+        return math.nan
+    return min(finite) if suffix == "reduction" else max(finite)
+
+
+def _grid_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequence[str],
+                 other: Sequence[str], folder: Path) -> list[Path]:  # fmt: skip
+    """One PNG per plotted metric: heat maps over the first two numeric axes."""
+    plt = _plt()
+    xkey, ykey = numeric[0], numeric[1]
+    xs = sorted({r[xkey] for r in records})
+    ys = sorted({r[ykey] for r in records})
+    panels = _panels(records, other)
+    rest = ", ".join(k.rpartition(".")[2] for k in numeric[2:])
+    written = []
+    for suffix, label, scale in PLOTTED:
+        name = column(records, suffix)
+        if name is None:
+            continue
+        cols = min(4, len(panels))
+        rows_n = math.ceil(len(panels) / cols)
+        fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.6 * rows_n),
+                                 squeeze=False, constrained_layout=True)  # fmt: skip
+        for ax, (title, members) in zip(axes.flat, panels.items(), strict=False):
+            cells = np.full((len(ys), len(xs)), math.nan)
+            for i, y in enumerate(ys):
+                for j, x in enumerate(xs):
+                    values = [_value(records[m], name, scale) for m in members
+                              if records[m][xkey] == x and records[m][ykey] == y]  # fmt: skip
+                    cells[i, j] = _worst(values, suffix)
+            image = ax.pcolormesh(_edges(xs), _edges(ys), cells, shading="flat", cmap="viridis")
+            fig.colorbar(image, ax=ax)
+            ax.set_xlabel(xkey)
+            ax.set_ylabel(ykey)
+            ax.set_title(title, fontsize="small")
+        for ax in list(axes.flat)[len(panels) :]:
+            ax.set_visible(False)
+        worst_of = f" (worst over {rest})" if rest else ""
+        fig.suptitle(f"{arm.name}: {label}{worst_of}")
+        path = folder / f"heatmap_{arm.name}_{suffix.replace('.', '_')}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _edges(values: Sequence[float]) -> np.ndarray:
+    """Cell edges around sorted centres (midpoints; the outer cells as wide as their inner)."""
+    centres = np.asarray(values, dtype=float)
+    if centres.size == 1:
+        return np.array([centres[0] - 0.5, centres[0] + 0.5])
+    middles = 0.5 * (centres[1:] + centres[:-1])
+    return np.concatenate(([2 * centres[0] - middles[0]], middles, [2 * centres[-1] - middles[-1]]))
+
+
+def _line_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequence[str],
+                 other: Sequence[str], folder: Path, *, scatter: bool) -> list[Path]:  # fmt: skip
+    """Curves of each plotted metric against the numeric axis (scatter: against each)."""
+    plt = _plt()
+    shown = [(s, lab, sc, column(records, s)) for s, lab, sc in PLOTTED]
+    shown = [item for item in shown if item[3] is not None]
+    keys = list(numeric) or ["row"]
+    fig, axes = plt.subplots(len(shown), len(keys), figsize=(5 * len(keys), 2.6 * len(shown)),
+                             squeeze=False, constrained_layout=True)  # fmt: skip
+    panels = _panels(records, other)
+    for (_, label, scale, name), row_axes in zip(shown, axes, strict=True):
+        for key, ax in zip(keys, row_axes, strict=True):
+            for title, members in panels.items():
+                x = [records[m][key] if key != "row" else m for m in members]
+                y = [_value(records[m], name, scale) for m in members]
+                if scatter:
+                    ax.plot(x, y, ".", label=title, markersize=4)
+                else:
+                    ax.plot(x, y, "o-", label=title, markersize=3)
+            ax.set_xlabel(key)
+            ax.set_ylabel(label, fontsize="small")
+            ax.grid(True, alpha=0.3)
+    if len(panels) > 1:
+        axes[0][0].legend(fontsize="x-small")
+    fig.suptitle(arm.name)
+    path = folder / f"{'scatter' if scatter else 'curves'}_{arm.name}.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return [path]
+
+
+def _mismatch_figure(arm: Arm, records: Sequence[Mapping[str, Any]], folder: Path) -> Path:
+    """Per shaper: closed-loop vibration left (1 - reduction) and V at the actual mode."""
+    from shaped_control.config import cli_override, resolve_run
+    from shaped_control.core.shapers import sensitivity_curve
+
+    plt = _plt()
+    kinds = list(dict.fromkeys(r["shaper.type"] for r in records))
+    cols = 4
+    fig, axes = plt.subplots(math.ceil(len(kinds) / cols), cols, figsize=(16, 7.5),
+                             squeeze=False, sharey=True, constrained_layout=True)  # fmt: skip
+    ratios = [r["frequency_ratio"] for r in records]
+    grid = np.linspace(0.9 * min(ratios), 1.1 * max(ratios), 300)
+    masses = sorted({r["plant.m2_kg"] for r in records})
+    colours = plt.cm.plasma(np.linspace(0.0, 0.85, len(masses)))
+    for ax, kind in zip(axes.flat, kinds, strict=False):
+        scenario = resolve_run(arm.base_files, [cli_override(f"shaper.type={kind}")]).scenario
+        zeta = scenario.plant.second_mode.zeta
+        curve = sensitivity_curve(scenario.shaper, zeta, grid)
+        ax.plot(grid, curve, "k-", linewidth=1, label=f"V, open loop (zeta {zeta:.3g})")
+        mine = [r for r in records if r["shaper.type"] == kind]
+        ax.plot([r["frequency_ratio"] for r in mine], [r["shaper_v"] for r in mine], "o",
+                mfc="none", mec="0.4", markersize=6, label="V at the actual mode")  # fmt: skip
+        for mass, colour in zip(masses, colours, strict=True):
+            points = [r for r in mine if r["plant.m2_kg"] == mass and r["reduction"] is not None]
+            left = [1 - r["reduction"] for r in points]
+            ax.plot([r["frequency_ratio"] for r in points], left, ".", color=colour,
+                    markersize=8, label=f"closed loop, m2={mass:.3g} kg")  # fmt: skip
+        ax.set_title(kind)
+        ax.set_xlabel("actual hidden wn / design wn")
+        ax.grid(True, alpha=0.3)
+    for ax in list(axes.flat)[len(kinds) :]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("vibration left (1 - reduction; V)")
+    axes.flat[0].legend(fontsize="x-small")
+    fig.suptitle(f"{arm.name}: closed-loop residual against the shaper's sensitivity curve")
+    path = folder / f"{arm.name}_sensitivity.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def sweep_figures(
+    arms: Sequence[Arm], records: Mapping[str, list[dict[str, Any]]], folder: Path,
+    *, random: bool, study: str | None,
+) -> list[Path]:  # fmt: skip
+    """Every figure of a sweep, written into ``folder``; the paths."""
+    written: list[Path] = []
+    for arm in arms:
+        rows = records[arm.name]
+        numeric, other = _split_axes(arm, rows)
+        if study == "mismatch":
+            written.append(_mismatch_figure(arm, rows, folder))
+        if len(numeric) >= 2 and not random:
+            written += _grid_figure(arm, rows, numeric, other, folder)
+        else:
+            written += _line_figure(arm, rows, numeric, other, folder, scatter=random)
+    return written
+
+
+def mismatch_summary(records: Mapping[str, list[dict[str, Any]]]) -> str:
+    """Markdown: per shaper, the closed-loop reduction beside the open-loop 1 - V."""
+    lines = [
+        "## Closed loop against the sensitivity curve", "",
+        "| shaper | rows | reduction: worst | median | 1 - V: worst | median | rows where the "
+        "closed loop keeps less than V |",
+        "|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for rows in records.values():
+        for kind, group in itertools.groupby(
+            sorted(rows, key=lambda r: str(r["shaper.type"])), key=lambda r: r["shaper.type"]
+        ):
+            mine = [r for r in group if r["reduction"] is not None]
+            reduction = np.array([r["reduction"] for r in mine])
+            theory = 1.0 - np.array([r["shaper_v"] for r in mine])
+            better = int(np.sum(reduction > theory))
+            lines.append(
+                f"| {kind} | {len(mine)} | {100 * reduction.min():.1f} % | "
+                f"{100 * np.median(reduction):.1f} % | {100 * theory.min():.1f} % | "
+                f"{100 * np.median(theory):.1f} % | {better} of {len(mine)} |"
+            )
+    return "\n".join(lines) + "\n"

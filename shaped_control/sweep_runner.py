@@ -1,0 +1,199 @@
+"""Running a sweep: rows checked and grouped into batches, batches run in worker processes.
+
+The worker is ``run_batch(base_files, rows, settle_s)``: a plain, picklable module-level
+function of plain data (paths and ``-p`` texts in, a list of dicts of numbers and strings
+out) that imports its dependencies when called, so that any engine can drive it:
+
+    with ProcessPoolExecutor() as pool:                     # what `sweep -j N` does
+        records = pool.submit(run_batch, files, rows).result()
+    records = dask.delayed(run_batch)(files, rows).compute()  # Dask
+    records = ray.get(ray.remote(run_batch).remote(files, rows))  # Ray
+
+A batch must be simulable in one vectorised loop (one control period, one number of
+plant sub-steps, one kind of controller); ``plan`` groups a sweep's rows that way.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any
+
+#: Most rows per batch: one batch steps its rows together (a wider batch amortises the
+#: per-step overhead, a narrower one balances the workers and shows progress sooner).
+MAX_BATCH_ROWS = 32
+
+
+def run_batch(
+    base_files: Sequence[str], rows: Sequence[Sequence[str]], settle_s: float = 0.0
+) -> list[dict[str, Any]]:
+    """Simulate ``rows`` (each a list of ``-p`` texts on top of ``base_files``) in one batch.
+
+    Each row's twin (the same with ``shaper.type=none``) is simulated in the same batch
+    (once for rows that share it). Returns one record per row, in order: the value of each
+    swept parameter as the table resolved it, then ``core.sweep.row_record``. Every row
+    must resolve (``plan`` checks them) and share one period, sub-steps and controller kind.
+    """
+    from shaped_control.config import cli_override, resolve_run
+    from shaped_control.core.simulation import simulate_batch
+    from shaped_control.core.sweep import own_steps, row_record, truncated, twin_row
+
+    runs: dict[tuple[str, ...], Any] = {}  # row -> its RunConfig, twins included
+    for row in rows:
+        for needed in (tuple(row), twin_row(tuple(row))):
+            if needed not in runs:
+                runs[needed] = resolve_run(base_files, [cli_override(text) for text in needed])
+    scenarios = [config.scenario for config in runs.values()]
+    results = {
+        row: truncated(result, own_steps(result, scenario))
+        for row, scenario, result in zip(runs, scenarios, simulate_batch(scenarios), strict=True)
+    }
+    records = []
+    for row in rows:
+        key = tuple(row)
+        config = runs[key]
+        swept = {text.partition("=")[0]: resolved_value(config.values, text) for text in key}
+        record = row_record(config.scenario, results[key], results[twin_row(key)], settle_s)
+        records.append({**swept, **record})
+    return records
+
+
+def resolved_value(values: dict[str, dict[str, Any]], text: str) -> Any:
+    """The value that ``-p`` text ``node.name=value`` resolved to (a shared name: the plant's)."""
+    key = text.partition("=")[0]
+    node, _, name = key.rpartition(".")
+    value = values[node if node in values else "plant"][name]
+    return list(value) if isinstance(value, tuple) else value
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Rows of one arm of a sweep that run together; ``index`` says where each row goes."""
+
+    arm: str
+    base_files: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    index: tuple[int, ...]  # each row's position in its arm
+
+
+def plan(
+    arm: str,
+    base_files: Sequence[str],
+    rows: Sequence[tuple[str, ...]],
+    batch_rows: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Batch]:
+    """Check every row (and its twin) with the table as ``simulate -p`` would, then batch.
+
+    A row that does not resolve raises ConfigError naming the row; rows are grouped by
+    what a batch needs equal, in order, then cut into batches of ``batch_rows``.
+    """
+    from shaped_control.config import cli_override, resolve_run
+    from shaped_control.core.errors import ConfigError
+    from shaped_control.core.sweep import batch_key, twin_row
+
+    groups: dict[tuple[int, int, str], list[int]] = {}
+    for i, row in enumerate(rows):
+        try:
+            scenario = resolve_run(base_files, [cli_override(t) for t in row]).scenario
+            resolve_run(base_files, [cli_override(t) for t in twin_row(row)])
+        except ConfigError as error:
+            raise ConfigError(
+                f"{arm} row {i + 1} of {len(rows)} ({', '.join(row) or 'no override'}): {error}"
+            ) from None
+        groups.setdefault(batch_key(scenario), []).append(i)
+        if progress is not None:
+            progress(i + 1, len(rows))
+    batches = []
+    for members in groups.values():
+        for start in range(0, len(members), batch_rows):
+            chosen = members[start : start + batch_rows]
+            batches.append(
+                Batch(arm, tuple(base_files), tuple(rows[i] for i in chosen), tuple(chosen))
+            )
+    return batches
+
+
+def batch_size(total_rows: int, jobs: int) -> int:
+    """Rows per batch: about four batches per worker, at most MAX_BATCH_ROWS."""
+    return max(1, min(MAX_BATCH_ROWS, math.ceil(total_rows / (4 * jobs))))
+
+
+class Progress:
+    """Progress on stderr: ``label: done/total rows (pct), rate rows/s, ETA``, at most 1/s."""
+
+    def __init__(self, label: str, total: int, stream: Any = None) -> None:
+        self.label, self.total = label, total
+        self.stream = stream if stream is not None else sys.stderr
+        self.start = self.last = time.monotonic()
+        self.shown = -1  # the count last reported
+
+    def update(self, done: int, total: int | None = None, *, final: bool = False) -> None:
+        """Report ``done`` rows (every second at most, and always when ``final``)."""
+        now = time.monotonic()
+        total = self.total if total is None else total
+        if done == self.shown or (not final and now - self.last < 1.0 and done < total):
+            return
+        self.last, self.shown = now, done
+        elapsed = now - self.start
+        rate = done / elapsed if elapsed > 0 else 0.0
+        eta = f", ETA {(total - done) / rate:.0f} s" if rate > 0 and done < total else ""
+        print(
+            f"{self.label}: {done}/{total} rows ({100 * done / max(total, 1):.0f} %), "
+            f"{rate:.1f} rows/s{eta}, {elapsed:.0f} s",
+            file=self.stream,
+            flush=True,
+        )
+
+
+def _completed(
+    batches: Sequence[Batch], jobs: int, settle_s: float
+) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
+    """Each batch with its records, as they complete (in-process when ``jobs`` is 1)."""
+    if jobs == 1 or len(batches) == 1:
+        for batch in batches:
+            yield batch, run_batch(batch.base_files, batch.rows, settle_s)
+        return
+    with ProcessPoolExecutor(max_workers=min(jobs, len(batches))) as pool:
+        pending: dict[Future[list[dict[str, Any]]], Batch] = {
+            pool.submit(run_batch, b.base_files, b.rows, settle_s): b for b in batches
+        }
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    yield pending.pop(future), future.result()
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def run_batches(
+    batches: Sequence[Batch], jobs: int, settle_s: float, progress: Progress | None = None
+) -> dict[str, list[dict[str, Any]]]:
+    """Run every batch (``jobs`` worker processes); the records of each arm, in row order."""
+    by_arm: dict[str, dict[int, dict[str, Any]]] = {batch.arm: {} for batch in batches}
+    done = 0
+    for batch, records in _completed(batches, jobs, settle_s):
+        slot = by_arm[batch.arm]
+        for index, record in zip(batch.index, records, strict=True):
+            slot[index] = record
+        done += len(records)
+        if progress is not None:
+            progress.update(done)
+    if progress is not None:
+        progress.update(done, final=True)
+    return {arm: [slot[i] for i in sorted(slot)] for arm, slot in by_arm.items()}
+
+
+def default_jobs() -> int:
+    """Worker processes by default: one per CPU this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import shutil
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -23,7 +24,15 @@ from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.sweep import MAX_ROWS, metric_columns, worst_cases
 from shaped_control.main_job import new_run_folder
 from shaped_control.report import json_text
-from shaped_control.sweep_runner import Progress, batch_size, default_jobs, plan, run_batches
+from shaped_control.sweep_runner import (
+    MAX_BATCH_ROWS,
+    Progress,
+    batch_size,
+    default_jobs,
+    plan,
+    run_batches,
+    worker_pool,
+)
 from shaped_control.sweep_studies import (
     DEFAULT_POINTS,
     STUDIES,
@@ -79,7 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--batch-rows", type=int, default=None, metavar="N",
         help="rows simulated together in one batch (default: about 4 batches per job, at "
-        "most 32)",
+        f"most {MAX_BATCH_ROWS})",
     )  # fmt: skip
     parser.add_argument("--name", help="name of the run folder (default: the study, or 'grid')")
     parser.add_argument("--out", default="runs", help="parent of the run folder (default: runs)")
@@ -250,9 +259,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     try:
-        records = run_batches(batches, jobs, args.settle_s, Progress("sweep", total))
+        if jobs == 1 or len(batches) == 1:
+            records = run_batches(batches, args.settle_s, None, Progress("sweep", total))
+        else:
+            with worker_pool(min(jobs, len(batches))) as pool:
+                records = run_batches(batches, args.settle_s, pool, Progress("sweep", total))
     except BaseException:
-        (folder / "INCOMPLETE.txt").write_text("The sweep stopped before every row had run.\n")
+        shutil.rmtree(folder, ignore_errors=True)
+        print(f"removed {folder}: the sweep did not finish", file=sys.stderr)
         raise
     wall_s = time.monotonic() - started
     document = _document(args, arms, records)

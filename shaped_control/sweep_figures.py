@@ -83,43 +83,71 @@ def _worst(values: Sequence[float], suffix: str) -> float:
 
 def _grid_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequence[str],
                  other: Sequence[str], folder: Path) -> list[Path]:  # fmt: skip
-    """One PNG per plotted metric: heat maps over the first two numeric axes."""
-    plt = _plt()
+    """Heat maps over the first two numeric axes, each cell the worst over the other axes.
+
+    One PNG per arm with a panel per metric when no other axis separates panels, else one
+    PNG per metric with a panel per combination of the other axes.
+    """
     xkey, ykey = numeric[0], numeric[1]
+    panels = _panels(records, other)
+    shown = [(s, lab, sc, c) for s, lab, sc in PLOTTED if (c := column(records, s)) is not None]
+    rest = ", ".join(k.rpartition(".")[2] for k in numeric[2:])
+    note = f"; each cell: the worst over {rest}" if rest else ""
+    figures: dict[str, tuple[str, list[Any]]] = {}
+    if len(panels) == 1:
+        members = next(iter(panels.values()))
+        figures[f"heatmap_{arm.name}.png"] = (
+            f"{arm.name}{note}",
+            [(item, item[1], members) for item in shown],
+        )
+    else:
+        for item in shown:
+            figures[f"heatmap_{arm.name}_{item[0].replace('.', '_')}.png"] = (
+                f"{arm.name}: {item[1]}{note}",
+                [(item, title, members) for title, members in panels.items()],
+            )
+    return [
+        _heat_maps(records, xkey, ykey, maps, title=title, path=folder / name)
+        for name, (title, maps) in figures.items()
+    ]
+
+
+def _heat_maps(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str,
+               panels: Sequence[tuple[tuple[str, str, float, str], str, Sequence[int]]],
+               *, title: str, path: Path) -> Path:  # fmt: skip
+    """One figure of heat maps: (metric, panel title, record indices) per panel."""
+    plt = _plt()
     xs = sorted({r[xkey] for r in records})
     ys = sorted({r[ykey] for r in records})
-    panels = _panels(records, other)
-    rest = ", ".join(k.rpartition(".")[2] for k in numeric[2:])
-    written = []
-    for suffix, label, scale in PLOTTED:
-        name = column(records, suffix)
-        if name is None:
-            continue
-        cols = min(4, len(panels))
-        rows_n = math.ceil(len(panels) / cols)
-        fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.6 * rows_n),
-                                 squeeze=False, constrained_layout=True)  # fmt: skip
-        for ax, (title, members) in zip(axes.flat, panels.items(), strict=False):
-            cells = np.full((len(ys), len(xs)), math.nan)
+    cols = min(4, len(panels)) if len(panels) != 4 else 2
+    rows_n = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(rows_n, cols, figsize=(max(4.6 * cols, 7), 3.8 * rows_n),
+                             squeeze=False, constrained_layout=True)  # fmt: skip
+    for ax, ((suffix, _, scale, name), panel_title, members) in zip(axes.flat, panels,
+                                                                   strict=False):  # fmt: skip
+        cells = np.full((len(ys), len(xs)), math.nan)
+        for i, y in enumerate(ys):
+            for j, x in enumerate(xs):
+                values = [_value(records[m], name, scale) for m in members
+                          if records[m][xkey] == x and records[m][ykey] == y]  # fmt: skip
+                cells[i, j] = _worst(values, suffix)
+        image = ax.pcolormesh(_edges(xs), _edges(ys), cells, shading="flat", cmap="viridis")
+        fig.colorbar(image, ax=ax)
+        if len(xs) * len(ys) <= 64:
+            bright = image.norm(cells) > 0.6  # dark text on the bright end of the map
             for i, y in enumerate(ys):
                 for j, x in enumerate(xs):
-                    values = [_value(records[m], name, scale) for m in members
-                              if records[m][xkey] == x and records[m][ykey] == y]  # fmt: skip
-                    cells[i, j] = _worst(values, suffix)
-            image = ax.pcolormesh(_edges(xs), _edges(ys), cells, shading="flat", cmap="viridis")
-            fig.colorbar(image, ax=ax)
-            ax.set_xlabel(xkey)
-            ax.set_ylabel(ykey)
-            ax.set_title(title, fontsize="small")
-        for ax in list(axes.flat)[len(panels) :]:
-            ax.set_visible(False)
-        worst_of = f" (worst over {rest})" if rest else ""
-        fig.suptitle(f"{arm.name}: {label}{worst_of}")
-        path = folder / f"heatmap_{arm.name}_{suffix.replace('.', '_')}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
-    return written
+                    ax.text(x, y, f"{cells[i, j]:.3g}", ha="center", va="center",
+                            fontsize="x-small", color="k" if bright[i, j] else "w")  # fmt: skip
+        ax.set_xlabel(xkey)
+        ax.set_ylabel(ykey)
+        ax.set_title(panel_title, fontsize="small")
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def _edges(values: Sequence[float]) -> np.ndarray:

@@ -4,10 +4,15 @@ The worker is ``run_batch(base_files, rows, settle_s)``: a plain, picklable modu
 function of plain data (paths and ``-p`` texts in, a list of dicts of numbers and strings
 out) that imports its dependencies when called, so that any engine can drive it:
 
-    with ProcessPoolExecutor() as pool:                     # what `sweep -j N` does
+    records = run_batch(files, rows)                              # in this process
+    with worker_pool(4) as pool:                                  # what `sweep -j 4` does
         records = pool.submit(run_batch, files, rows).result()
-    records = dask.delayed(run_batch)(files, rows).compute()  # Dask
+    records = dask.delayed(run_batch)(files, rows).compute()      # Dask
     records = ray.get(ray.remote(run_batch).remote(files, rows))  # Ray
+
+``run_batches`` takes any ``concurrent.futures.Executor`` (a Dask client's
+``get_executor()`` too) and collects the records with progress. The worker needs the
+params files at the same paths and this package installed wherever it runs.
 
 A batch must be simulable in one vectorised loop (one control period, one number of
 plant sub-steps, one kind of controller); ``plan`` groups a sweep's rows that way.
@@ -17,16 +22,18 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
 #: Most rows per batch: one batch steps its rows together (a wider batch amortises the
-#: per-step overhead, a narrower one balances the workers and shows progress sooner).
-MAX_BATCH_ROWS = 32
+#: per-step overhead, a narrower one balances the workers, shows progress sooner and
+#: holds less: a batch of 16 rows and their twins allocates about 150 MB at 1 ms).
+MAX_BATCH_ROWS = 16
 
 
 def run_batch(
@@ -152,34 +159,53 @@ class Progress:
 
 
 def _completed(
-    batches: Sequence[Batch], jobs: int, settle_s: float
+    batches: Sequence[Batch], settle_s: float, executor: Executor | None
 ) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
-    """Each batch with its records, as they complete (in-process when ``jobs`` is 1)."""
-    if jobs == 1 or len(batches) == 1:
+    """Each batch with its records, as they complete (in this process without ``executor``).
+
+    On an error or Ctrl-C the batches not started yet are cancelled.
+    """
+    if executor is None:
         for batch in batches:
             yield batch, run_batch(batch.base_files, batch.rows, settle_s)
         return
-    with ProcessPoolExecutor(max_workers=min(jobs, len(batches))) as pool:
-        pending: dict[Future[list[dict[str, Any]]], Batch] = {
-            pool.submit(run_batch, b.base_files, b.rows, settle_s): b for b in batches
-        }
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield pending.pop(future), future.result()
-        finally:
-            for future in pending:
-                future.cancel()
+    pending: dict[Future[list[dict[str, Any]]], Batch] = {
+        executor.submit(run_batch, b.base_files, b.rows, settle_s): b for b in batches
+    }
+    try:
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield pending.pop(future), future.result()
+    finally:
+        for future in pending:
+            future.cancel()
+
+
+def _leave_interrupts() -> None:
+    """In a worker: ignore Ctrl-C, which the parent handles (no worker traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def worker_pool(jobs: int) -> ProcessPoolExecutor:
+    """``jobs`` worker processes that leave Ctrl-C to this one."""
+    return ProcessPoolExecutor(jobs, initializer=_leave_interrupts)
 
 
 def run_batches(
-    batches: Sequence[Batch], jobs: int, settle_s: float, progress: Progress | None = None
+    batches: Sequence[Batch],
+    settle_s: float,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Run every batch (``jobs`` worker processes); the records of each arm, in row order."""
+    """Run every batch; the records of each arm, in row order.
+
+    ``executor`` is any ``concurrent.futures.Executor`` (``worker_pool``, or e.g. Dask's
+    ``client.get_executor()``); None runs the batches here, one after another.
+    """
     by_arm: dict[str, dict[int, dict[str, Any]]] = {batch.arm: {} for batch in batches}
     done = 0
-    for batch, records in _completed(batches, jobs, settle_s):
+    for batch, records in _completed(batches, settle_s, executor):
         slot = by_arm[batch.arm]
         for index, record in zip(batch.index, records, strict=True):
             slot[index] = record

@@ -306,7 +306,7 @@ def worst_cases(
             (sign * float(r[column]), i) for i, r in enumerate(records) if _number(r.get(column))
         ]
         if found:
-            value, index = max(found)
+            value, index = max(found, key=lambda pair: pair[0])  # the first of equals
             worst[column] = (sign * value, index)
     return worst
 

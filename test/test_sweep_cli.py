@@ -96,13 +96,18 @@ def test_parallel_equals_serial_and_the_folder_holds_every_output(tmp_path, caps
     assert (folder / pngs[0]).stat().st_size > 10_000
 
 
-def test_progress_goes_to_stderr(tmp_path, capsys):
-    code = main(["sweep", "-p", "plant.m1_kg=2:3:2", *QUICK, "--out", str(tmp_path), "-j", "1",
-                 "--no-plots"])  # fmt: skip
+def test_a_random_sample_shows_progress_and_scatter_plots(tmp_path, capsys):
+    code = main(["sweep", "--random", "2", "--seed", "3", "-p", "plant.m1_kg=2:3", *QUICK,
+                 "--out", str(tmp_path), "-j", "1"])  # fmt: skip
     out = capsys.readouterr()
     assert code == 0
     assert "sweep: 2/2 rows (100 %)" in out.err and "rows/s" in out.err
     assert "| m1.rms_error |" in out.out
+    folder = next(tmp_path.iterdir())
+    rows = json.loads((folder / "rows.json").read_text())["arms"]["defaults"]["rows"]
+    assert all(2.0 <= r["plant.m1_kg"] < 3.0 for r in rows)
+    assert rows[0]["plant.m1_kg"] != rows[1]["plant.m1_kg"]
+    assert (folder / "scatter_defaults.png").stat().st_size > 10_000
 
 
 @pytest.mark.parametrize(

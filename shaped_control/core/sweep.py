@@ -35,7 +35,7 @@ import numpy as np
 
 from shaped_control.core.errors import ConfigError, clip
 from shaped_control.core.metrics import Metrics, compare_metrics, compute_metrics
-from shaped_control.core.parameters import PARAMETERS, ParamSpec
+from shaped_control.core.parameters import OTHER_SECTIONS, PARAMETERS, ParamSpec
 from shaped_control.core.scenario import MAX_SETTLE_S, Scenario, is_settled, steps_for
 from shaped_control.core.shapers import residual_vibration
 from shaped_control.core.simulation import SimResult
@@ -106,6 +106,11 @@ def parse_axis(text: str, *, random: bool = False) -> Axis:
         raise ConfigError(
             f"{where} is not of the form node.name=SPEC (SPEC: start:stop:count, a,b,c or "
             "one value; e.g. -p plant.m1_kg=2:8:7)"
+        )
+    if key.rpartition(".")[0] in OTHER_SECTIONS:
+        raise ConfigError(
+            f"{where}: {clip(key)} does not change a simulation: sweep the loop's parameters "
+            "(shaped-control params)"
         )
     parameter = parameter_spec(key)
     integer = parameter is not None and parameter.kind is int

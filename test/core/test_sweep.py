@@ -56,6 +56,7 @@ def test_a_grid_is_every_combination_last_axis_fastest():
         ("shaper.type=a:b:3", "not a number"),
         ("plant.m1_kg", "node.name=SPEC"),
         ("plant.m1_kg=2,,3", "empty value"),
+        ("recorder.compression=zstd", "does not change a simulation"),
         (f"plant.m1_kg=2:8:{MAX_ROWS + 1}", "more than"),
     ],
 )

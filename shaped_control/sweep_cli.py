@@ -79,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "uniformly among their values",
     )  # fmt: skip
     parser.add_argument(
-        "--seed", type=int, default=0, help="seed of --random (default 0: reproducible)"
+        "--seed", type=int, default=None, help="seed of --random (default 0: reproducible)"
     )
     parser.add_argument(
         "-j", "--jobs", type=int, default=None, metavar="N",
@@ -129,7 +129,7 @@ def _arms(args: argparse.Namespace) -> list[Arm]:
         raise ConfigError("nothing to sweep: give -p NODE.NAME=SPEC axes or --study NAME")
     base = [str(scenario_path(args.params_file))] if args.params_file else []
     name = Path(args.params_file).stem if args.params_file else "defaults"
-    return [from_specs(name, base, args.param, args.random, args.seed)]
+    return [from_specs(name, base, args.param, args.random, args.seed or 0)]
 
 
 def _check_numbers(args: argparse.Namespace) -> int:
@@ -140,6 +140,10 @@ def _check_numbers(args: argparse.Namespace) -> int:
         require_range("--batch-rows", args.batch_rows, 1, 10_000)
     if args.random is not None:
         require_range("--random", args.random, 1, MAX_ROWS)
+    elif args.seed is not None:
+        raise ConfigError("--seed seeds a --random sample: give --random N too")
+    if args.name is not None and (not args.name or "/" in args.name or args.name in (".", "..")):
+        raise ConfigError(f"--name {args.name!r}: expected one folder name (no '/')")
     require_range("--settle-s", args.settle_s, 0.0, 3600.0)
     return int(jobs)
 
@@ -170,7 +174,7 @@ def _document(
             "base_files": list(arm.base_files),
             "axes": arm.keys,
             "random": args.random,
-            "seed": args.seed if args.random is not None else None,
+            "seed": (args.seed or 0) if args.random is not None else None,
             "worst": worst,
             "rows": rows,
         }
@@ -204,11 +208,25 @@ def _cell(value: Any) -> Any:
 
 def worst_table(worst: Mapping[str, Mapping[str, Any]]) -> list[str]:
     """A Markdown table: each metric's worst value and the parameters where it occurs."""
-    lines = ["| metric | worst | row | where |", "|---|---|---|---|"]
+    lines = ["| metric | worst | unit | row | where |", "|---|---|---|---|---|"]
     for column, found in worst.items():
         where = ", ".join(f"{k}={_short(v)}" for k, v in found["parameters"].items())
-        lines.append(f"| {column} | {_short(found['value'])} | {found['row']} | {where} |")
+        lines.append(
+            f"| {column} | {_short(found['value'])} | {unit(column)} | {found['row']} | {where} |"
+        )
     return lines
+
+
+def unit(column: str) -> str:
+    """The SI unit of a metric column, from its name ('' for a fraction)."""
+    name = column.rpartition(".")[2]
+    if name.endswith("_s") or "delay" in name:
+        return "s"
+    if "error" in name or "vibration" in name or "deviation" in name:
+        return "m"
+    if "peak" in name or name.endswith("_n"):
+        return "N"
+    return ""
 
 
 def _short(value: Any) -> str:

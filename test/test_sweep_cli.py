@@ -90,7 +90,7 @@ def test_parallel_equals_serial_and_the_folder_holds_every_output(tmp_path, caps
     summary = (folder / "summary.md").read_text()
     worst = parallel["arms"]["defaults"]["worst"]["reduction"]
     assert worst["value"] == min(r["reduction"] for r in rows)
-    assert f"| reduction | {worst['value']:.6g} | {worst['row']} |" in summary
+    assert f"| reduction | {worst['value']:.6g} |  | {worst['row']} |" in summary
     pngs = sorted(p.name for p in folder.glob("*.png"))
     assert pngs == ["curves_defaults.png"]
     assert (folder / pngs[0]).stat().st_size > 10_000
@@ -119,6 +119,8 @@ def test_a_random_sample_shows_progress_and_scatter_plots(tmp_path, capsys):
         (["--study", "table2", "--points", "1"], "--points"),
         (["--study", "table2", "-p", "plant.m1_kg=2"], "leave -p and --random out"),
         ([], "nothing to sweep"),
+        (["-p", "plant.m1_kg=2", "--seed", "3"], "give --random N too"),
+        (["-p", "plant.m1_kg=2", "--name", "a/b"], "one folder name"),
         (["-p", "shaper.type=zv,zvx"], "row 2 of 2 (shaper.type=zvx): shaper.type='zvx' is not"),
     ],
 )

@@ -87,8 +87,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--batch-rows", type=int, default=None, metavar="N",
-        help="rows simulated together in one batch (default: about 4 batches per job, at "
-        f"most {MAX_BATCH_ROWS})",
+        help=f"rows simulated together in one batch (default: {MAX_BATCH_ROWS}, fewer only to "
+        "give every job a batch)",
     )  # fmt: skip
     parser.add_argument("--name", help="name of the run folder (default: the study, or 'grid')")
     parser.add_argument("--out", default="runs", help="parent of the run folder (default: runs)")

@@ -205,7 +205,10 @@ def _mismatch_figure(arm: Arm, records: Sequence[Mapping[str, Any]], folder: Pat
     masses = sorted({r["plant.m2_kg"] for r in records})
     colours = plt.cm.plasma(np.linspace(0.0, 0.85, len(masses)))
     for ax, kind in zip(axes.flat, kinds, strict=False):
-        scenario = resolve_run(arm.base_files, [cli_override(f"shaper.type={kind}")]).scenario
+        # the shaper as the rows ran it (type, order, ...) on the base's own plant
+        row = arm.rows[next(i for i, r in enumerate(records) if r["shaper.type"] == kind)]
+        design = [cli_override(t) for t in row if not t.startswith("plant.")]
+        scenario = resolve_run(arm.base_files, design).scenario
         zeta = scenario.plant.second_mode.zeta
         curve = sensitivity_curve(scenario.shaper, zeta, grid)
         ax.plot(grid, curve, "k-", linewidth=1, label=f"V, open loop (zeta {zeta:.3g})")

@@ -122,7 +122,7 @@ def _heat_maps(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str,
     cols = min(4, len(panels)) if len(panels) != 4 else 2
     rows_n = math.ceil(len(panels) / cols)
     fig, axes = plt.subplots(rows_n, cols, figsize=(max(4.6 * cols, 7), 3.8 * rows_n),
-                             squeeze=False, constrained_layout=True)  # fmt: skip
+                             squeeze=False)  # fmt: skip
     for ax, ((suffix, _, scale, name), panel_title, members) in zip(axes.flat, panels,
                                                                    strict=False):  # fmt: skip
         cells = np.full((len(ys), len(xs)), math.nan)
@@ -145,6 +145,7 @@ def _heat_maps(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str,
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     fig.suptitle(title)
+    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
@@ -190,7 +191,7 @@ def _line_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequen
     return [path]
 
 
-def _mismatch_figure(arm: Arm, records: Sequence[Mapping[str, Any]], folder: Path) -> Path:
+def mismatch_figure(arm: Arm, records: Sequence[Mapping[str, Any]], folder: Path) -> Path:
     """Per shaper: closed-loop vibration left (1 - reduction) and V at the actual mode."""
     from shaped_control.config import cli_override, resolve_run
     from shaped_control.core.shapers import sensitivity_curve
@@ -245,7 +246,7 @@ def sweep_figures(
         rows = records[arm.name]
         numeric, other = _split_axes(arm, rows)
         if study == "mismatch":
-            written.append(_mismatch_figure(arm, rows, folder))
+            written.append(mismatch_figure(arm, rows, folder))
         if len(numeric) >= 2 and not random:
             written += _grid_figure(arm, rows, numeric, other, folder)
         else:

@@ -13,6 +13,7 @@ from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.metrics import compare_metrics, compute_metrics
 from shaped_control.core.simulation import simulate
 from shaped_control.core.sweep import flat_metrics, grid_rows, parse_axis
+from shaped_control.sweep_figures import mismatch_figure
 from shaped_control.sweep_runner import plan, run_batch
 from shaped_control.sweep_studies import TABLE2_BOX, mismatch, table2
 
@@ -163,3 +164,33 @@ def test_the_studies_cover_their_boxes():
     k2 = sorted({float(r[0].partition("=")[2]) for r in arm.rows})
     m2 = sorted({float(r[1].partition("=")[2]) for r in arm.rows})
     assert k2 == [5.0, 10.0, 15.0] and m2 == pytest.approx([0.05, 0.1, 0.15])
+
+
+def test_the_mismatch_study_on_a_short_base(tmp_path, capsys):
+    base = tmp_path / "short.yaml"
+    text = (scenario_path("pid_zv")).read_text()
+    for old, new in [("control_period_s: 0.001", "control_period_s: 0.002"),
+                     ("ramp_s: 1.0", "ramp_s: 0.5"), ("wait_s: 3.0", "wait_s: 1.5"),
+                     ("return_s: 1.0", "return_s: 0.5"), ("duration_s: 0.0", "duration_s: 3.5")]:  # fmt: skip
+        assert old in text
+        text = text.replace(old, new)
+    base.write_text(text)
+    doc = _sweep(tmp_path, capsys, "--study", "mismatch", "--points", "2", "--params-file",
+                 str(base), "-j", "1", "--no-plots")  # fmt: skip
+    rows = doc["arms"]["mismatch_short"]["rows"]
+    assert len(rows) == 2 * 2 * 8
+    assert {r["shaper.order"] for r in rows} == {3}
+    folder = next(p for p in tmp_path.iterdir() if p.name.endswith("-sweep-mismatch"))
+    summary = (folder / "summary.md").read_text()
+    assert "## Closed loop against the sensitivity curve" in summary
+    assert summary.count(" of 4 |") == 8  # a line per shaper, 4 plants each
+    # far off the design mode the robust shaper leaves less, in theory and in the closed loop
+    far = [r for r in rows if abs(r["frequency_ratio"] - 1.0) > 0.3]
+    assert far
+    for corner in {(r["plant.k2_n_m"], r["plant.m2_kg"]) for r in far}:
+        mine = {r["shaper.type"]: r for r in far if (r["plant.k2_n_m"], r["plant.m2_kg"]) == corner}
+        assert mine["ei3"]["shaper_v"] < mine["zv"]["shaper_v"]
+        assert mine["ei3"]["reduction"] > mine["zv"]["reduction"]
+    (arm,) = mismatch(2, str(base))
+    figure = mismatch_figure(arm, rows, tmp_path)
+    assert figure.name == "mismatch_short_sensitivity.png" and figure.stat().st_size > 30_000

@@ -266,14 +266,13 @@ def row_record(
     mode = scenario.plant.second_mode
     shaper = scenario.shaper
     theory = residual_vibration(shaper.amplitudes, shaper.times_s, mode.wn_rad_s, mode.zeta)
-    design = shaper.modes[0].wn_rad_s if shaper.modes else math.nan
     return {
         **flat_metrics(own),
         "unshaped_residual_vibration": unshaped,
         "reduction": 1.0 - residual / unshaped if unshaped > 0.0 else None,
         "hidden_wn_rad_s": mode.wn_rad_s,
         "hidden_zeta": mode.zeta,
-        "frequency_ratio": mode.wn_rad_s / design if shaper.modes else None,
+        "frequency_ratio": mode.wn_rad_s / shaper.modes[0].wn_rad_s if shaper.modes else None,
         "shaper_v": float(theory),
     }
 
@@ -287,13 +286,7 @@ LARGER_IS_BETTER = ("reduction",)
 def metric_columns(records: Sequence[Mapping[str, Any]], parameters: Sequence[str]) -> list[str]:
     """The measured columns of ``records``, in their order (no parameter, no description)."""
     columns = list(records[0]) if records else []
-    return [
-        c
-        for c in columns
-        if c not in parameters
-        and not any(c.startswith(d) or f".{d}" in c for d in DESCRIPTIVE)
-        and c not in ("arm", "row")
-    ]
+    return [c for c in columns if c not in parameters and not any(d in c for d in DESCRIPTIVE)]
 
 
 def worst_cases(

@@ -220,6 +220,8 @@ def worst_table(worst: Mapping[str, Mapping[str, Any]]) -> list[str]:
 def unit(column: str) -> str:
     """The SI unit of a metric column, from its name ('' for a fraction)."""
     name = column.rpartition(".")[2]
+    if name.endswith("_ms"):
+        return "ms"
     if name.endswith("_s") or "delay" in name:
         return "s"
     if "error" in name or "vibration" in name or "deviation" in name:

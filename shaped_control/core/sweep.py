@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from shaped_control.core.errors import ConfigError, clip
-from shaped_control.core.metrics import Metrics, compare_metrics, compute_metrics
+from shaped_control.core.metrics import Metrics, compare_metrics, compute_metrics, reduction
 from shaped_control.core.parameters import OTHER_SECTIONS, PARAMETERS, ParamSpec
 from shaped_control.core.scenario import MAX_SETTLE_S, Scenario, is_settled, steps_for
 from shaped_control.core.shapers import residual_vibration
@@ -262,14 +262,13 @@ def row_record(
     own = compute_metrics(result.signals(), settle_s=settle_s)
     paired = compare_metrics({"row": result.signals(), "twin": twin.signals()}, settle_s=settle_s)
     unshaped = paired["twin"].residual.residual_vibration
-    residual = own.residual.residual_vibration
     mode = scenario.plant.second_mode
     shaper = scenario.shaper
     theory = residual_vibration(shaper.amplitudes, shaper.times_s, mode.wn_rad_s, mode.zeta)
     return {
         **flat_metrics(own),
         "unshaped_residual_vibration": unshaped,
-        "reduction": 1.0 - residual / unshaped if unshaped > 0.0 else None,
+        "reduction": reduction(unshaped, own.residual.residual_vibration),
         "hidden_wn_rad_s": mode.wn_rad_s,
         "hidden_zeta": mode.zeta,
         "frequency_ratio": mode.wn_rad_s / shaper.modes[0].wn_rad_s if shaper.modes else None,
@@ -278,7 +277,7 @@ def row_record(
 
 
 #: Columns of a record that describe the run rather than measure how well it went.
-DESCRIPTIVE = ("window", "hidden_", "frequency_ratio", "shaper_v", "unshaped_")
+DESCRIPTIVE = ("window", "duration", "hidden_", "frequency_ratio", "shaper_v", "unshaped_")
 #: Metrics where a larger value is better (their worst case is the smallest).
 LARGER_IS_BETTER = ("reduction",)
 

@@ -256,9 +256,17 @@ def _summary(
     return "\n".join(lines).rstrip() + "\n"
 
 
+def _check_out(out: Path) -> None:
+    """Refuse an --out under a file before any row is checked or run."""
+    blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+    if blocked is not None:
+        raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Handler of `shaped-control sweep`."""
     jobs = _check_numbers(args)
+    _check_out(Path(args.out))
     arms = _arms(args)
     total = sum(len(arm.rows) for arm in arms)
     started = time.monotonic()

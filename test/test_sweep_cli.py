@@ -134,6 +134,12 @@ def test_bad_sweeps_are_refused_in_one_line(argv, words, tmp_path, capsys):
     assert not list(tmp_path.iterdir())  # refused before any folder is made
 
 
+def test_an_out_under_a_file_is_refused_before_anything_runs(tmp_path, capsys):
+    (tmp_path / "FILE").write_text("a file")
+    assert main(["sweep", "-p", "plant.m1_kg=2:8:3", "--out", str(tmp_path / "FILE" / "x")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("value", ["plant.m1_kgg=2.0", "plant.m1_kg=-1.0", "controller.kp=fast"])
 def test_a_sweep_value_gets_the_same_error_as_simulate(value, tmp_path, capsys):
     assert main(["simulate", "-p", value]) == 2

@@ -30,10 +30,12 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
+from shaped_control.modes_cli import register as register_modes
 from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.usage import report
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
+from shaped_control.sweep_cli import register as register_sweep
 
 DEFAULT_TOLERANCE = next(
     p.default for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance"
@@ -436,17 +438,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
 
-    from shaped_control.sweep_cli import DESCRIPTION as SWEEP_DESCRIPTION
-    from shaped_control.sweep_cli import add_arguments as add_sweep_arguments
-    from shaped_control.sweep_cli import cmd_sweep
-
-    swp = sub.add_parser(
-        "sweep",
-        help="batched offline sweeps over the parameter table (grid, random, ready studies)",
-        description=SWEEP_DESCRIPTION,
-    )
-    add_sweep_arguments(swp)
-    swp.set_defaults(handler=cmd_sweep)
+    register_modes(sub)
+    register_sweep(sub)
 
     prm = sub.add_parser(
         "params",

@@ -52,7 +52,7 @@ WINDOW_NOTE = (
 )
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `shaped-control sweep`."""
     parser.add_argument(
         "-p", "--param", action="append", default=[], metavar="NODE.NAME=SPEC",
@@ -107,6 +107,17 @@ DESCRIPTION = (
     "reduction of the residual vibration. Writes rows.csv, rows.json, summary.md and figures "
     "into a run folder. " + WINDOW_NOTE
 )
+
+
+def register(sub: Any) -> None:
+    """Add the ``sweep`` subcommand to the CLI's subparsers ``sub``."""
+    parser = sub.add_parser(
+        "sweep",
+        help="batched offline sweeps over the parameter table (grid, random, ready studies)",
+        description=DESCRIPTION,
+    )
+    _add_arguments(parser)
+    parser.set_defaults(handler=cmd_sweep)
 
 
 def _arms(args: argparse.Namespace) -> list[Arm]:

@@ -3,7 +3,8 @@
 An arm's swept parameters that take more than one value are its axes: numbers are axes
 of a plot, anything else (a shaper type, a controller type) separates the panels. Two
 or more numeric axes on a grid give heat maps over the first two (each cell the worst
-over the others), one numeric axis gives curves, a random sample gives scatter plots.
+over the others), one numeric axis gives curves, a random sample gives scatter plots,
+none gives bars.
 """
 
 from __future__ import annotations
@@ -166,14 +167,14 @@ def _line_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequen
     plt = _plt()
     shown = [(s, lab, sc, column(records, s)) for s, lab, sc in PLOTTED]
     shown = [item for item in shown if item[3] is not None]
-    keys = list(numeric) or ["row"]
+    keys = list(numeric)
     fig, axes = plt.subplots(len(shown), len(keys), figsize=(5 * len(keys), 2.6 * len(shown)),
                              squeeze=False, constrained_layout=True)  # fmt: skip
     panels = _panels(records, other)
     for (_, label, scale, name), row_axes in zip(shown, axes, strict=True):
         for key, ax in zip(keys, row_axes, strict=True):
             for title, members in panels.items():
-                x = [records[m][key] if key != "row" else m for m in members]
+                x = [records[m][key] for m in members]
                 y = [_value(records[m], name, scale) for m in members]
                 if scatter:
                     ax.plot(x, y, ".", label=title, markersize=4)
@@ -186,6 +187,27 @@ def _line_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequen
         axes[0][0].legend(fontsize="x-small")
     fig.suptitle(arm.name)
     path = folder / f"{'scatter' if scatter else 'curves'}_{arm.name}.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return [path]
+
+
+def _bar_figure(arm: Arm, records: Sequence[Mapping[str, Any]], other: Sequence[str],
+                folder: Path) -> list[Path]:  # fmt: skip
+    """Bars of each plotted metric, one per row, when no swept parameter is a number."""
+    plt = _plt()
+    shown = [(lab, sc, c) for s, lab, sc in PLOTTED if (c := column(records, s)) is not None]
+    labels = [", ".join(f"{key}={r[key]}" for key in other) or f"row {i}"
+              for i, r in enumerate(records)]  # fmt: skip
+    fig, axes = plt.subplots(len(shown), 1, figsize=(max(6, 0.9 * len(labels) + 2),
+                             2.4 * len(shown)), squeeze=False, constrained_layout=True)  # fmt: skip
+    for (label, scale, name), ax in zip(shown, axes[:, 0], strict=True):
+        ax.bar(range(len(records)), [_value(r, name, scale) for r in records])
+        ax.set_ylabel(label, fontsize="small")
+        ax.set_xticks(range(len(records)), labels, fontsize="x-small", rotation=20)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(arm.name)
+    path = folder / f"bars_{arm.name}.png"
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return [path]
@@ -249,6 +271,8 @@ def sweep_figures(
             written.append(mismatch_figure(arm, rows, folder))
         if len(numeric) >= 2 and not random:
             written += _grid_figure(arm, rows, numeric, other, folder)
+        elif not numeric:
+            written += _bar_figure(arm, rows, other, folder)
         else:
             written += _line_figure(arm, rows, numeric, other, folder, scatter=random)
     return written

@@ -30,7 +30,9 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
+from shaped_control.core.shapers import Shaper
 from shaped_control.nodes.usage import report
+from shaped_control.recommend_cli import add_arguments as add_recommend_arguments
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
 
@@ -38,6 +40,9 @@ DEFAULT_TOLERANCE = next(
     p.default for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance"
 )
 DEFAULT_ORDER = next(p.default for p in PARAMETERS if p.node == "shaper" and p.name == "order")
+DEFAULT_SI_WIDTH = next(
+    p.default for p in PARAMETERS if p.node == "shaper" and p.name == "si_width"
+)
 #: ``shaper --dt`` takes the sample periods that a node's control period may have.
 PERIOD = next(p for p in PARAMETERS if p.name == "control_period_s")
 
@@ -59,6 +64,15 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
     from shaped_control.core.discrete import discretize
     from shaped_control.core.shapers import SHAPERS, design_shaper, insensitivity_band
 
+    if args.type is None:
+        if not (args.plot and args.types):
+            raise ConfigError("give a shaper type, or --plot FILE with --types zv,zvd,...")
+        level = DEFAULT_TOLERANCE if args.band_tolerance is None else args.band_tolerance
+        require_range("--band-tolerance", level, 0.0, 1.0, low_open=True, high_open=True)
+        print(f"plot: {_shaper_plot(args, None, level)}")
+        return 0
+    if args.types and not args.plot:
+        raise ConfigError("--types needs --plot FILE (it chooses the curves of the figure)")
     name = args.type.lower()
     spec = SHAPERS.get(name)
     if spec is not None and args.order is not None and not spec.uses_order:
@@ -69,7 +83,10 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
         )
     tolerance = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
     order = DEFAULT_ORDER if args.order is None and name == "zvdn" else args.order
-    shaper = design_shaper(name, args.wn, args.zeta, tolerance=tolerance, order=order)
+    shaper = design_shaper(
+        name, args.wn, args.zeta, tolerance=tolerance, order=order,
+        si_width=args.si_width, si_zeta_spread=args.si_zeta_spread,
+    )  # fmt: skip
     level = args.band_tolerance
     if level is None:
         level = tolerance if spec is not None and spec.uses_tolerance else DEFAULT_TOLERANCE
@@ -84,6 +101,7 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
             "amplitudes": discrete.amplitudes.tolist(),
             "delays": discrete.delays.tolist(),
         }
+    plot = None if args.plot is None else _shaper_plot(args, shaper, level)
     if args.json:
         print(json_text(out, indent=None))
         return 0
@@ -101,7 +119,41 @@ def _cmd_shaper(args: argparse.Namespace) -> int:
         d = out["discrete"]
         pairs = ", ".join(f"{a:.4f}@{n}" for a, n in zip(d["amplitudes"], d["delays"], strict=True))
         print(f"at dt = {args.dt:g} s: {pairs} (amplitude@sample delay)")
+    if plot is not None:
+        print(f"plot: {plot}")
     return 0
+
+
+def _shaper_plot(args: argparse.Namespace, first: Shaper | None, level: float) -> Path:
+    """Overlay the sensitivity curves of the shaper and of --types, written to --plot."""
+    from shaped_control.core.shapers import SHAPERS, design_shaper
+    from shaped_control.sensitivity_figures import plot_sensitivity_overlay
+
+    names = [name.strip().lower() for name in (args.types or "").split(",") if name.strip()]
+    unknown = [name for name in names if name not in SHAPERS]
+    if unknown:
+        raise ConfigError(
+            f"--types {args.types!r}: {', '.join(unknown)} is not a shaper type: expected "
+            "names among " + ", ".join(SHAPERS)
+        )
+    shapers = [] if first is None else [first]
+    for name in names:
+        if first is not None and name == first.name:
+            continue
+        order = args.order if args.order is not None else DEFAULT_ORDER
+        tolerance = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+        shapers.append(design_shaper(
+            name, args.wn, args.zeta, tolerance=tolerance, order=order,
+            si_width=args.si_width, si_zeta_spread=args.si_zeta_spread,
+        ))  # fmt: skip
+    path = figure_path("--plot", Path(args.plot), "sensitivity")
+    return plot_sensitivity_overlay(shapers, level, path)
+
+
+def _cmd_recommend(args: argparse.Namespace) -> int:
+    from shaped_control.recommend_cli import run
+
+    return run(args)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -365,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="design a shaper and print its impulses",
         description="Design an input shaper for one mode and print its impulse sequence.",
     )
-    shp.add_argument("type", help="zv, zvd, zvdd, zvdn, mzv, ei, ei2, ei3 or none")
+    shp.add_argument("type", nargs="?", help="zv, zvd, zvdd, zvdn, mzv, ei, ei2, ei3, si or none")
     shp.add_argument("--wn", type=float, required=True, help="natural frequency [rad/s]")
     shp.add_argument("--zeta", type=float, required=True, help="damping ratio")
     shp.add_argument(
@@ -384,9 +436,40 @@ def build_parser() -> argparse.ArgumentParser:
         help="V level of the insensitivity band (default: the EI tolerance, else 0.05)",
     )  # fmt: skip
     shp.add_argument(
+        "--si-width", type=float, default=DEFAULT_SI_WIDTH, metavar="W",
+        help=f"si: the band wn (1 +- W/2) where V <= tolerance (default {DEFAULT_SI_WIDTH})",
+    )  # fmt: skip
+    shp.add_argument(
+        "--si-zeta-spread", type=float, default=0.0, metavar="S",
+        help="si: the band of damping zeta +- S (default 0)",
+    )  # fmt: skip
+    shp.add_argument(
+        "--plot", metavar="FILE",
+        help="write a figure overlaying the sensitivity curves (V against wn / design wn) of "
+        "the shaper and of --types, with their durations and insensitivity bands",
+    )  # fmt: skip
+    shp.add_argument(
+        "--types", metavar="T1,T2,...",
+        help="with --plot: more shaper types to overlay, e.g. zv,zvd,ei,si (same wn, zeta)",
+    )  # fmt: skip
+    shp.add_argument(
         "--json", action="store_true", help='print {"amplitudes": [...], "times": [...]}'
     )
     shp.set_defaults(handler=_cmd_shaper)
+
+    rec = sub.add_parser(
+        "recommend",
+        help="the shortest shaper that keeps V under a tolerance over an uncertainty band",
+        description=(
+            "Search every shaper type (zv, zvd, zvdd, zvdn, mzv, ei, ei2, ei3 and numerically "
+            "designed Specified-Insensitivity shapers, si) over a design space of its own, "
+            "measure each design's worst residual vibration over the band of wn and zeta, and "
+            "recommend the shortest that keeps it within --tolerance. Writes a run folder "
+            "(report.md, sensitivity.png, recommendation.json) and, with --write, a params file."
+        ),
+    )
+    add_recommend_arguments(rec)
+    rec.set_defaults(handler=_cmd_recommend)
 
     ana = sub.add_parser(
         "analyze",

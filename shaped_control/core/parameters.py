@@ -275,6 +275,22 @@ _SHAPER = (
         low=int(_ORDER.low),
         high=int(_ORDER.high),
     ),
+    _p(
+        "shaper",
+        "si_width",
+        0.4,
+        "Band of the si shaper: V <= tolerance for wn_rad_s (1 +- si_width/2).",
+        low=SHAPERS["si"].width_range.low,
+        high=SHAPERS["si"].width_range.high,
+    ),
+    _p(
+        "shaper",
+        "si_zeta_spread",
+        0.0,
+        "Band of the si shaper in damping: V <= tolerance for zeta +- si_zeta_spread (>= 0).",
+        low=SHAPERS["si"].spread_range.low,
+        high=SHAPERS["si"].spread_range.high,
+    ),
 )
 
 _CONTROLLER = (

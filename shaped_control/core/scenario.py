@@ -170,7 +170,13 @@ def build_shaper(values: NodeValues) -> Shaper:
     name = str(values["type"])
     order = int(values["order"]) if name == "zvdn" else None
     shaper = design_shaper(
-        name, values["wn_rad_s"], values["zeta"], tolerance=values["tolerance"], order=order
+        name,
+        values["wn_rad_s"],
+        values["zeta"],
+        tolerance=values["tolerance"],
+        order=order,
+        si_width=values["si_width"],
+        si_zeta_spread=values["si_zeta_spread"],
     )
     require_shaper_samples(shaper, values["control_period_s"])
     return shaper

@@ -29,6 +29,7 @@ from shaped_control.core.errors import (
     require_positive,
     require_range,
 )
+from shaped_control.core.si_shapers import SI_SPREAD_RANGE, SI_WIDTH_RANGE, solve_si
 
 #: Impulses closer in time than this (s) are merged into one.
 MERGE_TIME_S = 1e-12
@@ -101,10 +102,20 @@ class DesignResidual(enum.Enum):
     ZERO = "zero"
     TOLERANCE = "tolerance"
     UNSHAPED = "unshaped"
+    BOUNDED = "bounded"  # at most the tolerance (SI: V <= Vtol over its whole band)
 
     def expected(self, tolerance: float) -> float:
-        """Return the expected V at the design point for this ``tolerance``."""
-        return {"zero": 0.0, "tolerance": tolerance, "unshaped": 1.0}[self.value]
+        """Return the expected V at the design point (for BOUNDED: its upper bound)."""
+        return {"zero": 0.0, "tolerance": tolerance, "unshaped": 1.0, "bounded": tolerance}[
+            self.value
+        ]
+
+    def holds(self, level: float, tolerance: float, slack: float = 1e-9) -> bool:
+        """Whether V = ``level`` at the design point is what this row promises."""
+        bound = self.expected(tolerance)
+        if self is DesignResidual.BOUNDED:
+            return level <= bound + slack
+        return abs(level - bound) <= slack
 
 
 @dataclass(frozen=True)
@@ -129,8 +140,9 @@ class Interval:
         )
 
 
-#: builder(mode, tolerance, order) -> (amplitudes, times_s); inputs already validated.
-Builder = Callable[[Mode, float, int], tuple[np.ndarray, np.ndarray]]
+#: builder(mode, tolerance, order, band) -> (amplitudes, times_s); inputs already validated.
+#: ``band`` is (si_width, si_zeta_spread), used by the SI row only.
+Builder = Callable[[Mode, float, int, tuple[float, float]], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -145,6 +157,8 @@ class ShaperSpec:
     design_residual: DesignResidual
     tolerance_range: Interval | None = None  # None: the shaper takes no tolerance
     order_range: Interval | None = None  # None: the shaper takes no order
+    width_range: Interval | None = None  # None: the shaper takes no band (si_width)
+    spread_range: Interval | None = None  # None: the shaper takes no si_zeta_spread
 
     @property
     def uses_tolerance(self) -> bool:
@@ -156,18 +170,27 @@ class ShaperSpec:
         """Whether ``order`` is an input of this shaper."""
         return self.order_range is not None
 
+    @property
+    def uses_band(self) -> bool:
+        """Whether ``si_width`` and ``si_zeta_spread`` are inputs of this shaper."""
+        return self.width_range is not None
+
 
 def _decay(mode: Mode, fraction: float) -> float:
     """Return exp(-zeta wn t) at t = fraction of the damped period."""
     return math.exp(-mode.zeta * mode.wn_rad_s * fraction * mode.damped_period_s)
 
 
-def _none(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+def _none(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """Identity: one impulse of 1 at 0 s."""
     return np.ones(1), np.zeros(1)
 
 
-def _zvdn(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+def _zvdn(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """ZV-D^n: amplitudes binomial(n+1, i) K^i normalised, at times i Td/2."""
     k = _decay(mode, 0.5)
     index = np.arange(order + 2)
@@ -176,22 +199,30 @@ def _zvdn(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndar
     return weights[kept] / weights[kept].sum(), index[kept] * mode.damped_period_s / 2.0
 
 
-def _zv(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+def _zv(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """ZV (eq. 1): A = [1, K] / (1 + K), t = [0, Td/2]."""
     return _zvdn(mode, tolerance, 0)
 
 
-def _zvd(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+def _zvd(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """ZVD (eq. 2): A = [1, 2K, K^2] / (1 + K)^2, t = [0, Td/2, Td]."""
     return _zvdn(mode, tolerance, 1)
 
 
-def _zvdd(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+def _zvdd(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """ZVDD: A = [1, 3K, 3K^2, K^3] / (1 + K)^3 at i Td/2."""
     return _zvdn(mode, tolerance, 2)
 
 
-def _mzv(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+def _mzv(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """MZV: three impulses at 0, 3/8 and 3/4 of the damped period (V = 0 exactly)."""
     k = _decay(mode, 0.375)
     first = 1.0 - 1.0 / math.sqrt(2.0)
@@ -202,12 +233,22 @@ def _mzv(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarr
 def _ei_builder(humps: int) -> Builder:
     """Return the builder of the exact damped ``humps``-hump EI shaper."""
 
-    def build(mode: Mode, tolerance: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    def build(
+        mode: Mode, tolerance: float, order: int, band: tuple[float, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
         amplitudes, times = solve_ei(humps, mode.zeta, tolerance)
         return np.array(amplitudes), np.array(times) / mode.wn_rad_s
 
     build.__doc__ = f"Exact damped {humps}-hump EI shaper (see ei_shapers)."
     return build
+
+
+def _si(
+    mode: Mode, tolerance: float, order: int, band: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Specified-Insensitivity shaper for wn (1 +- si_width/2), zeta +- spread (si_shapers)."""
+    amplitudes, times = solve_si(band[0], mode.zeta, band[1], tolerance)
+    return np.array(amplitudes), np.array(times) / mode.wn_rad_s
 
 
 _ANY_ZETA = Interval(0.0, 1.0, high_open=True)
@@ -278,6 +319,18 @@ _ROWS = (
         DesignResidual.TOLERANCE,
         tolerance_range=Interval(0.001, 0.15),
     ),
+    ShaperSpec(
+        "si",
+        "SI",
+        _si,
+        Interval(0.0, 0.5),
+        "specified insensitivity: the shortest found with V <= Vtol over wn (1 +- si_width/2) "
+        "and zeta +- si_zeta_spread, designed numerically",
+        DesignResidual.BOUNDED,
+        tolerance_range=Interval(0.001, 0.2),
+        width_range=Interval(SI_WIDTH_RANGE[0], SI_WIDTH_RANGE[1]),
+        spread_range=Interval(SI_SPREAD_RANGE[0], SI_SPREAD_RANGE[1]),
+    ),
 )
 #: The one shaper registry: name -> spec. CLI choices, node checks and tests read it.
 SHAPERS: Mapping[str, ShaperSpec] = MappingProxyType({row.name: row for row in _ROWS})
@@ -301,13 +354,17 @@ def design_shaper(
     *,
     tolerance: float = 0.05,
     order: int | None = None,
+    si_width: float = 0.4,
+    si_zeta_spread: float = 0.0,
 ) -> Shaper:
     """Design the registry shaper ``name`` for the mode (wn_rad_s in rad/s, zeta).
 
-    ``tolerance`` (fraction, e.g. 0.05 = 5 %) is used by the EI family only, ``order`` (the
-    number of derivative constraints) by "zvdn" only, where it is required; each is
-    ignored by the shapers that do not use it. Raises ConfigError naming the input and its
-    valid range (the ranges are the registry row's).
+    ``tolerance`` (fraction, e.g. 0.05 = 5 %) is used by the EI family and SI only,
+    ``order`` (the number of derivative constraints) by "zvdn" only, where it is required;
+    ``si_width`` (the band wn (1 +- si_width/2)) and ``si_zeta_spread`` (the band of
+    damping zeta +- spread) by "si" only; each is ignored by the shapers that do not use
+    it. Raises ConfigError naming the input and its valid range (the ranges are the
+    registry row's).
     """
     require_choice("name", name, SHAPERS, "a shaper")
     spec = SHAPERS[name]
@@ -318,7 +375,13 @@ def design_shaper(
     if spec.tolerance_range is not None:
         level = spec.tolerance_range.check("tolerance", tolerance, spec.label)
     degree = _require_order(order, spec) if spec.uses_order else 0
-    amplitudes, times = spec.builder(mode, level, degree)
+    band = (0.0, 0.0)
+    if spec.width_range is not None and spec.spread_range is not None:
+        band = (
+            spec.width_range.check("si_width", si_width, spec.label),
+            spec.spread_range.check("si_zeta_spread", si_zeta_spread, spec.label),
+        )
+    amplitudes, times = spec.builder(mode, level, degree, band)
     return Shaper(name, _floats(amplitudes), _floats(times), (mode,))
 
 

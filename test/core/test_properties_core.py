@@ -91,9 +91,8 @@ def test_every_design_has_unit_gain_and_sorted_times_from_zero(design):
     assert times[0] == 0.0
     assert np.all(np.diff(times) > 0.0)
     assert np.all(amplitudes >= 0.0)
-    expected = SHAPERS[name].design_residual.expected(tolerance)
     level = residual_vibration(amplitudes, times, wn, zeta)
-    assert float(level) == pytest.approx(expected, abs=1e-9)
+    assert SHAPERS[name].design_residual.holds(float(level), tolerance), level
 
 
 @FAST

@@ -60,7 +60,7 @@ def test_registry_invariants(name, zeta, tolerance):
     assert shaper.times_s[0] == 0.0
     assert np.all(np.diff(shaper.times_s) > 0)
     level = residual_vibration(shaper.amplitudes, shaper.times_s, WN, zeta)
-    assert level == pytest.approx(spec.design_residual.expected(tolerance), abs=1e-9)
+    assert spec.design_residual.holds(float(level), tolerance), level
 
 
 @pytest.mark.parametrize("order", [0, 1, 2, 5])

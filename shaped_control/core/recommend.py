@@ -17,12 +17,16 @@ What each type searches:
   tolerance; skipped when the band is wider than an SI design takes;
 - none: the identity (V = 1).
 
-Worst V over the band: the maximum of V over FREQUENCY_POINTS_MIN or more frequencies (at
-most a phase step of _PHASE_STEP rad apart over the shaper's duration) and ZETA_POINTS
-dampings across the band, the largest point of each damping refined on a finer grid
-around it. With ``dt_s`` the shaper is judged as the node runs it: realised at that
-control period by ``discrete.discretize`` (V of the discrete impulse train); a design that
-cannot be realised there (too coarse a period, too many samples) is left out.
+Worst V over the band: the maximum of V over FREQUENCY_POINTS_MIN to FREQUENCY_POINTS_MAX
+frequencies (a phase step of _PHASE_STEP rad apart over the shaper's duration, where the
+bound allows) and ZETA_POINTS dampings across the band, the largest point of each damping
+refined on a finer grid around it. A design is first screened on _SCREEN_POINTS
+frequencies: V above the tolerance there rules it out without the full measure (the worst
+V reported for a type that misses is measured in full).
+
+With ``dt_s`` the shaper is judged as the node runs it: realised at that control period by
+``discrete.discretize`` (V of the discrete impulse train); a design that cannot be realised
+there (too coarse a period, too many samples) is left out.
 
 Plain numpy/scipy: no ROS import.
 """
@@ -50,8 +54,11 @@ EI_TOLERANCE_FACTORS = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
 SI_TOLERANCE_FACTORS = (1.0, 0.98, 0.95, 0.9, 0.8)
 #: Orders of zvdn searched (below 3 they are zv, zvd, zvdd).
 ZVDN_ORDERS = range(3, 21)
-#: Least number of frequencies and number of dampings at which V is measured over a band.
+#: Least and most frequencies, and the dampings, at which V is measured over a band.
 FREQUENCY_POINTS_MIN = 401
+FREQUENCY_POINTS_MAX = 20001
+#: Frequencies of the first screen of a design: V above the tolerance there rules it out.
+_SCREEN_POINTS = 101
 ZETA_POINTS = 5
 #: Phase step (rad) between measured frequencies: frequency step * shaper duration.
 _PHASE_STEP = 0.01
@@ -308,21 +315,35 @@ def band_curve(
     )
 
 
-def worst_vibration(shaper: Shaper, band: Band, dt_s: float | None = None) -> float:
-    """The largest V over the whole band (see the module docstring for the grid)."""
-    amplitudes, times = _realised(shaper, dt_s)
+def _worst_on_grid(
+    amplitudes: np.ndarray, times: np.ndarray, band: Band, count: int, refine: bool
+) -> float:
+    """The largest V over ``count`` frequencies and the band's dampings (refined on request)."""
     low, high = band.wn_low_rad_s, band.wn_high_rad_s
-    count = max(FREQUENCY_POINTS_MIN, math.ceil((high - low) * times[-1] / _PHASE_STEP) + 1)
     frequencies = np.linspace(low, high, count)
-    step = (high - low) / (count - 1)
+    step = (high - low) / max(count - 1, 1)
     worst = 0.0
     for zeta in band.measured_zetas():
         levels = residual_vibration(amplitudes, times, frequencies, zeta)
-        top = frequencies[int(np.argmax(levels))]
-        around = np.linspace(max(low, top - step), min(high, top + step), _REFINE_POINTS)
-        finer = residual_vibration(amplitudes, times, around, zeta)
-        worst = max(worst, float(levels.max()), float(finer.max()))
+        worst = max(worst, float(levels.max()))
+        if refine:
+            top = frequencies[int(np.argmax(levels))]
+            around = np.linspace(max(low, top - step), min(high, top + step), _REFINE_POINTS)
+            worst = max(worst, float(residual_vibration(amplitudes, times, around, zeta).max()))
     return worst
+
+
+def _frequency_count(band: Band, duration_s: float) -> int:
+    """Frequencies measured for a shaper of ``duration_s``: a phase step apart, bounded."""
+    span = (band.wn_high_rad_s - band.wn_low_rad_s) * duration_s
+    return min(FREQUENCY_POINTS_MAX, max(FREQUENCY_POINTS_MIN, math.ceil(span / _PHASE_STEP) + 1))
+
+
+def worst_vibration(shaper: Shaper, band: Band, dt_s: float | None = None) -> float:
+    """The largest V over the whole band (see the module docstring for the grid)."""
+    amplitudes, times = _realised(shaper, dt_s)
+    count = _frequency_count(band, float(times[-1]))
+    return _worst_on_grid(amplitudes, times, band, count, refine=True)
 
 
 @dataclass(frozen=True)
@@ -341,8 +362,11 @@ def _judge(design: Design, band: Band, tolerance: float, dt_s: float | None) -> 
         _, times = _realised(shaper, dt_s)
     except ConfigError:
         return None
-    worst = worst_vibration(shaper, band, dt_s)
     duration = float(times[-1])
+    screen = _worst_on_grid(*_realised(shaper, dt_s), band, _SCREEN_POINTS, refine=False)
+    if screen > tolerance + MEET_SLACK:  # V on any grid is at most the worst: it misses
+        return _Judged(design, shaper, duration, screen, False)
+    worst = worst_vibration(shaper, band, dt_s)
     return _Judged(design, shaper, duration, worst, worst <= tolerance + MEET_SLACK)
 
 
@@ -376,6 +400,9 @@ def _best_of_type(
             break
         if best is None or judged.worst < best.worst:
             best = judged
+    if best is not None and not best.meets:  # its screened V, measured in full
+        worst = worst_vibration(best.shaper, band, dt_s)
+        best = _Judged(best.design, best.shaper, best.duration_s, worst, False)
     if best is None:
         note = "not searched: the band is outside what this type can be designed for"
         if name == "si" and not designs:

@@ -251,6 +251,9 @@ def run(args: argparse.Namespace) -> int:
     from shaped_control.sensitivity_figures import plot_recommendation
 
     band = band_from(args)
+    tolerance = require_range(
+        "--tolerance", args.tolerance, 0.0, 1.0, low_open=True, high_open=True
+    )
     scenario = scenario_path(args.params_file) if args.params_file else None
     scenario_dt = resolve_run([scenario]).scenario.dt_s if scenario is not None else None
     dt_s = _period(args, scenario_dt)
@@ -261,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
-    recommendation = recommend_shaper(band, args.tolerance, dt_s, progress=say)
+    recommendation = recommend_shaper(band, tolerance, dt_s, progress=say)
     written = None
     if args.write:
         written = Path(args.write)

@@ -1,0 +1,35 @@
+"""A recommended SI shaper, from its params file, over the real graph: equal to offline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from node_helpers import SHORT_TRAJECTORY, offline
+
+from shaped_control.core.discrete import discretize, shape_signal
+from shaped_control.core.recommend import Band, recommend_shaper
+from shaped_control.nodes.graph import run_graph
+from shaped_control.recommend_cli import params_text
+
+pytestmark = pytest.mark.ros
+
+
+def test_the_recommended_si_shaper_runs_in_the_graph_as_offline(config_dir, tmp_path, capfd):
+    rec = recommend_shaper(Band.around(10.0, 0.05, 0.3), 0.05, 1e-3)
+    assert rec.type == "si"
+    written = tmp_path / "pid_si.yaml"
+    written.write_text(params_text(rec, config_dir / "pid_zv.yaml"))
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.5}}
+    expected = offline(written, values)
+
+    result = run_graph(written, values=values, wall_timeout_s=50.0)
+
+    assert result.finished
+    assert len(result.t_s) == len(expected.t_s) == 2500
+    np.testing.assert_allclose(result.x2, expected.x2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.effort_n, expected.effort_n, rtol=0, atol=1e-9)
+    # the shaper node shaped the reference with the recommended SI shaper, realised at 1 ms
+    grid = discretize(rec.shaper, 1e-3)
+    shaped = shape_signal(grid, np.asarray(result.raw_pos)[:, None])[:, 0]
+    np.testing.assert_allclose(result.shaped_pos, shaped, rtol=0, atol=1e-12)
+    assert np.abs(result.shaped_pos - result.raw_pos).max() > 0.05  # it did shape

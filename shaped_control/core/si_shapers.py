@@ -45,11 +45,11 @@ REFINE = 4
 #: Longest shaper searched, in damped periods.
 MAX_PERIODS = 8
 #: Directions of the first cuts that bound |vibration vector| in the linear programme.
-POLYGON_SIDES = 8
+POLYGON_SIDES = 4
 #: Relative margin below Vtol that the design aims at.
 DESIGN_MARGIN = 1e-4
 #: Phase step (rad) between sample frequencies of the programme: ratio step * duration.
-_SAMPLE_PHASE = 0.25
+_SAMPLE_PHASE = 0.5
 #: Phase step (rad) of the dense check.
 _CHECK_PHASE = 0.01
 #: Amplitudes below this (after the programme) are dropped.

@@ -66,6 +66,10 @@ ZETA_HIGH = next(s.high for s in node_parameters("shaper") if s.name == "zeta")
 WN_FLOOR = 1e-3
 
 
+#: The (zeta, tolerance) of the SI designs drawn: the ends and the middle of their ranges.
+SI_POINTS = st.sampled_from([(z, v) for z in (0.0, 0.05, 0.5) for v in (0.001, 0.05, 0.2)])
+
+
 @st.composite
 def designs(draw: st.DrawFn) -> tuple[str, float, float, float, int | None]:
     """(name, wn, zeta, tolerance, order): a valid input of design_shaper for any row."""
@@ -74,6 +78,8 @@ def designs(draw: st.DrawFn) -> tuple[str, float, float, float, int | None]:
     wn = draw(table("shaper", "wn_rad_s", low=WN_FLOOR))
     zeta = draw(within(spec.zeta_range, high=ZETA_HIGH))
     tolerance = draw(within(spec.tolerance_range)) if spec.tolerance_range else 0.05
+    if spec.uses_band:  # an SI design is a linear programme (~0.5 s): a few, cached
+        zeta, tolerance = draw(SI_POINTS)
     order = None
     if spec.order_range:
         order = draw(st.integers(int(spec.order_range.low), int(spec.order_range.high)))
@@ -128,8 +134,10 @@ def discrete_shapers(draw: st.DrawFn):
     dt = draw(table("plant", "control_period_s", low=1e-4, high=1e-2))
     samples_per_period = draw(st.floats(2.5, 200.0))
     zeta = draw(within(spec.zeta_range, high=min(ZETA_HIGH, 0.9)))
-    wn = 2.0 * math.pi / (samples_per_period * dt) / math.sqrt(1.0 - zeta**2)
     tolerance = draw(within(spec.tolerance_range)) if spec.tolerance_range else 0.05
+    if spec.uses_band:
+        zeta, tolerance = draw(SI_POINTS)
+    wn = 2.0 * math.pi / (samples_per_period * dt) / math.sqrt(1.0 - zeta**2)
     order = draw(st.integers(0, 6)) if spec.order_range else None
     return discretize(design_shaper(name, wn, zeta, tolerance=tolerance, order=order), dt)
 

@@ -115,8 +115,7 @@ def _period(args: argparse.Namespace, scenario_dt_s: float | None) -> float | No
 
 def shaper_section(recommendation: Recommendation) -> dict[str, Any]:
     """The params-file section of the shaper node that realises the recommendation."""
-    values = {key: value for key, value in recommendation.params.items()}
-    return {"shaper": {ROS_PARAMETERS: values}}
+    return {"shaper": {ROS_PARAMETERS: dict(recommendation.params)}}
 
 
 def params_text(recommendation: Recommendation, scenario: Path | None) -> str:

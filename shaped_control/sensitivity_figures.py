@@ -21,7 +21,8 @@ from shaped_control.core.shapers import Shaper, insensitivity_band, sensitivity_
 OVERLAY_RATIOS = np.linspace(0.02, 2.0, 1981)
 
 
-def _pyplot():
+def _pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend, imported only when a figure is drawn."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -76,6 +76,7 @@ def test_rcl_reads_the_written_file(shaper_only):
     check_ros_arguments(["shaper", "--ros-args", "--params-file", str(written)])
 
 
+@pytest.mark.ros
 def test_with_a_scenario_it_writes_the_whole_scenario(tmp_path):
     written = tmp_path / "smc_robust.yaml"
     done = cli(
@@ -91,6 +92,9 @@ def test_with_a_scenario_it_writes_the_whole_scenario(tmp_path):
         assert mine.values[node] == base.values[node], node
     assert mine.values["shaper"] != base.values["shaper"]
     assert "# the scenario" in written.read_text()
+    from shaped_control.nodes.spin import check_ros_arguments
+
+    check_ros_arguments(["graph", "--ros-args", "--params-file", str(written)])
 
 
 @pytest.mark.parametrize(

@@ -42,7 +42,7 @@ import numpy as np
 
 from shaped_control.core.discrete import discretize
 from shaped_control.core.errors import ConfigError, require_finite, require_positive, require_range
-from shaped_control.core.scenario import require_shaper_samples
+from shaped_control.core.scenario import MAX_SHAPER_SAMPLES, require_shaper_samples
 from shaped_control.core.shapers import SHAPERS, Shaper, design_shaper, residual_vibration
 
 #: Design frequencies per type, evenly across the band (ends included).
@@ -183,6 +183,7 @@ class Candidate:
     meets: bool
     designs_searched: int
     note: str = ""
+    unrealisable: bool = False  # it has designs, none of which can be realised at dt_s
 
     def to_dict(self) -> dict[str, Any]:
         """The candidate as plain data (JSON)."""
@@ -194,6 +195,7 @@ class Candidate:
             "meets": self.meets,
             "designs_searched": self.designs_searched,
             "note": self.note,
+            "unrealisable": self.unrealisable,
         }
 
 
@@ -405,9 +407,12 @@ def _best_of_type(
         best = _Judged(best.design, best.shaper, best.duration_s, worst, False)
     if best is None:
         note = "not searched: the band is outside what this type can be designed for"
+        unrealisable = bool(designs) and dt_s is not None
+        if unrealisable:
+            note = f"none of its {len(designs)} designs can be realised at dt_s={dt_s:g}"
         if name == "si" and not designs:
             note = "not searched: band wider than an SI design takes (si_width, si_zeta_spread)"
-        return Candidate(name, {}, math.inf, math.inf, False, 0, note), None
+        return Candidate(name, {}, math.inf, math.inf, False, 0, note, unrealisable), None
     candidate = Candidate(
         name, dict(best.design.params), best.duration_s, best.worst, best.meets, searched
     )
@@ -443,13 +448,27 @@ def recommend_shaper(
         candidates.append(candidate)
         if judged is not None and judged.meets:
             winners.append((judged.duration_s, judged.worst, index, judged))
+    if (
+        not winners
+        and dt_s is not None
+        and not any(c.designs_searched for c in candidates if c.type != "none")
+    ):
+        raise ConfigError(
+            f"no shaper for wn {band.wn_low_rad_s:g} to {band.wn_high_rad_s:g} rad/s can be "
+            f"realised at dt_s={dt_s:g} (a period must be shorter than half the mode's, and a "
+            f"shaper at most {MAX_SHAPER_SAMPLES:,} samples long): change the control period"
+        )
     if not winners:
         closest = min(candidates, key=lambda c: c.worst_vibration)
+        unrealised = [c.type for c in candidates if c.unrealisable]
+        left_out = (
+            f" ({', '.join(unrealised)}: not realisable at dt_s={dt_s:g})" if unrealised else ""
+        )
         raise ConfigError(
             f"no covered shaper keeps V <= {level:g} over wn {band.wn_low_rad_s:g} to "
             f"{band.wn_high_rad_s:g} rad/s, zeta {band.zeta_low:g} to {band.zeta_high:g}: the "
             f"closest is {closest.type} with V = {closest.worst_vibration:.4g}; raise the "
-            "tolerance or narrow the band"
+            "tolerance or narrow the band" + left_out
         )
     duration, worst, _, chosen = min(winners, key=lambda item: item[:3])
     return Recommendation(

@@ -132,3 +132,15 @@ def test_an_impossible_tolerance_names_the_closest():
 def test_bad_bands_and_inputs_are_refused_by_name(make, message):
     with pytest.raises(ConfigError, match=message.replace(".", r"\.")):
         make()
+
+
+def test_a_mode_too_fast_for_the_control_period_is_named():
+    # wd * dt = 5 > pi at 1 ms: no shaper can be put on that grid
+    with pytest.raises(ConfigError, match=r"can be realised at dt_s=0\.001 .* change the control"):
+        recommend_shaper(Band.around(5000.0, 0.05, 0.1), 0.05, 1e-3)
+
+
+def test_shapers_too_long_for_the_control_period_are_left_out_and_named():
+    # a 0.05 rad/s mode: ZVD lasts 126 s, more than 100,000 samples at 1 ms; MZV fits
+    with pytest.raises(ConfigError, match=r"closest is mzv .* \(zvd, zvdd, .*: not realisable"):
+        recommend_shaper(Band.around(0.05, 0.05, 0.1), 0.05, 1e-3)

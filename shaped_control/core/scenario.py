@@ -176,7 +176,15 @@ def build_shaper(values: NodeValues) -> Shaper:
     order = int(values["order"]) if name == "zvdn" else None
 
     def design(wn_rad_s: float, zeta: float) -> Shaper:
-        return design_shaper(name, wn_rad_s, zeta, tolerance=values["tolerance"], order=order)
+        return design_shaper(
+            name,
+            wn_rad_s,
+            zeta,
+            tolerance=values["tolerance"],
+            order=order,
+            si_width=values["si_width"],
+            si_zeta_spread=values["si_zeta_spread"],
+        )
 
     shaper = design(values["wn_rad_s"], values["zeta"])
     extras = _extra_modes(values)

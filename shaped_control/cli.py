@@ -33,6 +33,7 @@ from shaped_control.core.parameters import PARAMETERS
 from shaped_control.nodes.usage import report
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
+from shaped_control.tune_cli import add_arguments as add_tune_arguments
 
 DEFAULT_TOLERANCE = next(
     p.default for p in PARAMETERS if p.node == "shaper" and p.name == "tolerance"
@@ -286,6 +287,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return run_main_job(args)
 
 
+def _cmd_tune_pid(args: argparse.Namespace) -> int:
+    from shaped_control.tune_cli import run_tune_pid
+
+    return run_tune_pid(args)
+
+
 def _add_settle_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--settle-s",
@@ -425,6 +432,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
+
+    tune = sub.add_parser(
+        "tune-pid",
+        help="optimal PID gains (the paper's eq. 7) within the force limit, compared honestly",
+        description=(
+            "Minimise the integral of (x1 - xd)^2 on the reduced-order model (mass 1 alone) or "
+            "the full plant, subject to max |F| <= umax, with a global sample and SLSQP from "
+            "several starting points; compare the optimum with the scenario's gains (the "
+            "paper's P=238, I=186, D=28) on the full plant with its shaper; write a params "
+            "file, a Markdown report, a figure and JSON into a new run folder."
+        ),
+    )
+    add_tune_arguments(tune)
+    tune.set_defaults(handler=_cmd_tune_pid)
 
     prm = sub.add_parser(
         "params",

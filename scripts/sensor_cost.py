@@ -27,7 +27,7 @@ from shaped_control.core.errors import ShapedControlError, require_non_negative
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.sensor_cost import SensorCost, sensor_cost
 from shaped_control.core.shapers import design_shaper
-from shaped_control.main_job import new_run_folder
+from shaped_control.main_job import new_run_folder, unique_names
 from shaped_control.nodes.usage import report
 from shaped_control.report import json_text
 
@@ -152,7 +152,11 @@ def plot(costs: dict[str, SensorCost], path: Path) -> Path:
 def run(args: argparse.Namespace) -> tuple[Path, list[dict[str, Any]]]:
     """Every scenario measured; the run folder written. Returns it and the rows."""
     require_non_negative("--settle-s", args.settle_s)
-    scenarios = {name: resolve_run([scenario_path(name)]).scenario for name in args.scenarios}
+    paths = [scenario_path(name) for name in args.scenarios]
+    scenarios = {
+        stem: resolve_run([path]).scenario
+        for stem, path in zip(unique_names(paths), paths, strict=True)
+    }
     costs, rows = {}, []
     for index, (name, scenario) in enumerate(scenarios.items(), start=1):
         print(f"[{index}/{len(scenarios)}] {name}: with and without its sensor's errors, "

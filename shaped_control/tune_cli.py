@@ -78,6 +78,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--samples", type=int, default=256, metavar="N",
         help="gains of the global (Sobol) sample, simulated in one batch (default 256)",
     )  # fmt: skip
+    parser.add_argument(
+        "--max-iterations", type=int, default=60, metavar="N",
+        help="SLSQP iterations per local search at most (default 60)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="seed of the global sample")
     parser.add_argument(
         "--settle-s", type=float, default=DEFAULT_SETTLE_S, metavar="S",
@@ -105,6 +109,8 @@ def _runs(args: argparse.Namespace) -> tuple[RunConfig, RunConfig]:
 def _check_options(args: argparse.Namespace) -> None:
     if args.starts < 1:
         raise ConfigError(f"--starts {args.starts}: expected at least 1 local search")
+    if args.max_iterations < 1:
+        raise ConfigError(f"--max-iterations {args.max_iterations}: expected at least 1")
     if args.samples < 1:
         raise ConfigError(f"--samples {args.samples}: expected at least 1 sample")
     require_non_negative("--settle-s", args.settle_s)
@@ -315,7 +321,7 @@ def run_tune_pid(args: argparse.Namespace) -> int:
     problem = TuningProblem(tuning_run.scenario, TuningModel(args.plant))
     result = tune_pid(
         problem, baseline, starts=args.starts, samples=args.samples, seed=args.seed,
-        progress=_say,
+        max_iterations=args.max_iterations, progress=_say,
     )  # fmt: skip
     shaper = str(file_run.values["shaper"]["type"])
     _say(f"comparing both gain sets on the full plant with the {shaper} shaper")

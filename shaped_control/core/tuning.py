@@ -41,6 +41,8 @@ _STEP = 1e-4
 #: The constraint keeps this relative margin below umax, so that SLSQP's tolerance cannot
 #: leave the optimum a hair above the limit (75 N: 75 uN).
 _MARGIN = 1e-6
+#: A local search stops when J changes by less than this fraction over 3 iterations.
+STALL = 1e-5
 #: The limit counts as active when the peak force is within this fraction of umax.
 ACTIVE_FRACTION = 1e-3
 
@@ -187,29 +189,50 @@ class _LocalSearch:
 
     def __init__(self, problem: TuningProblem) -> None:
         self.problem = problem
-        self._key: tuple[float, ...] | None = None
-        self._values = (0.0, np.zeros(3), 0.0, np.zeros(3))
+        self._seen: dict[tuple[float, ...], tuple[float, np.ndarray, float, np.ndarray]] = {}
         self.history: list[float] = []
+        self.best: tuple[float, np.ndarray] | None = None  # (J, z) of the best feasible point
 
     def _at(self, z: np.ndarray) -> tuple[float, np.ndarray, float, np.ndarray]:
         key = tuple(z)
-        if key != self._key:
+        if key not in self._seen:
+            if len(self._seen) >= 16:  # SLSQP asks again for recent points only
+                self._seen.clear()
             steps = _STEP * np.eye(3)
             points = np.vstack([z, z + steps, z - steps])
             done = self.problem.evaluate(10.0**points)
             f = np.log(np.clip(done.cost, 1e-300, 1e300))
             g = 1.0 - _MARGIN - np.minimum(done.peak_n, 1e300) / self.problem.umax_n
             f_slope, g_slope = (f[1:4] - f[4:7]) / (2 * _STEP), (g[1:4] - g[4:7]) / (2 * _STEP)
-            self._values = (float(f[0]), f_slope, float(g[0]), g_slope)
-            self._key = key
-        return self._values
+            self._seen[key] = (float(f[0]), f_slope, float(g[0]), g_slope)
+            feasible = g[0] >= -_MARGIN  # peak <= umax
+            if feasible and (self.best is None or done.cost[0] < self.best[0]):
+                self.best = (float(done.cost[0]), np.array(z))
+        return self._seen[key]
 
-    def run(self, start: Sequence[float], max_iterations: int) -> scipy.optimize.OptimizeResult:
-        """SLSQP from ``start`` (kp, ki, kd) within GAIN_BOUNDS, in log10 space."""
+    def run(self, start: Sequence[float], max_iterations: int) -> tuple[np.ndarray, int, str]:
+        """SLSQP from ``start`` (kp, ki, kd) within GAIN_BOUNDS, in log10 space.
+
+        Returns the best feasible point it evaluated (log10 gains; its end point if none
+        was feasible), the iterations and why it stopped. It stops
+        early when J has changed by less than STALL of itself over the last 3 iterations at
+        a feasible point: on the constraint the flat directions make SLSQP creep for tens
+        of iterations at the 1e-6 level.
+        """
         bounds = [(np.log10(low), np.log10(high)) for low, high in GAIN_BOUNDS]
         z0 = _to_log(start)
+        self.best = None
         self.history = [float(np.exp(self._at(z0)[0]))]
-        return scipy.optimize.minimize(
+
+        def step(z: np.ndarray) -> None:
+            value, _, feasible, _ = self._at(z)
+            self.history.append(float(np.exp(value)))
+            recent = self.history[-4:]
+            stalled = len(recent) == 4 and max(recent) - min(recent) <= STALL * recent[-1]
+            if stalled and feasible >= -_MARGIN:  # feasible: peak <= umax
+                raise StopIteration
+
+        outcome = scipy.optimize.minimize(
             lambda z: self._at(z)[0],
             z0,
             jac=lambda z: self._at(z)[1],
@@ -218,9 +241,15 @@ class _LocalSearch:
             constraints=[
                 {"type": "ineq", "fun": lambda z: self._at(z)[2], "jac": lambda z: self._at(z)[3]}
             ],
-            callback=lambda z: self.history.append(float(np.exp(self._at(z)[0]))),
+            callback=step,
             options={"maxiter": max_iterations, "ftol": 1e-10},
         )
+        iterations = len(self.history) - 1
+        message = str(outcome.message)
+        if "StopIteration" in message:
+            message = f"J changed < {STALL:g} over 3 iterations"
+        end = self.best[1] if self.best is not None else np.asarray(outcome.x)
+        return end, iterations, message
 
 
 def _starting_points(
@@ -229,6 +258,8 @@ def _starting_points(
     """The ``count`` best feasible samples, each at least half a decade from the others."""
     feasible = np.flatnonzero((done.peak_n <= umax_n) & np.isfinite(done.cost))
     chosen: list[np.ndarray] = []
+    if count < 1:
+        return chosen
     for index in feasible[np.argsort(done.cost[feasible])]:
         z = _to_log(samples[index])
         if all(np.linalg.norm(z - _to_log(other)) >= 0.5 for other in chosen):
@@ -245,7 +276,7 @@ def tune_pid(
     starts: int = 4,
     samples: int = 256,
     seed: int = 0,
-    max_iterations: int = 100,
+    max_iterations: int = 60,
     progress: Callable[[str], None] | None = None,
 ) -> TuningResult:
     """Solve eq. 7 for ``problem``: the global sample, then SLSQP from ``starts`` points.
@@ -259,8 +290,9 @@ def tune_pid(
     say = progress or (lambda _text: None)
     if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
         raise ConfigError(f"starts={starts!r} is out of range: expected an integer >= 1")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ConfigError(f"samples={samples!r} is out of range: expected an integer >= 1")
+    for name, value in (("samples", samples), ("max_iterations", max_iterations)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ConfigError(f"{name}={value!r} is out of range: expected an integer >= 1")
     names = ("kp", "ki", "kd")
     base = tuple(
         require_non_negative(name, value, "the baseline gains")
@@ -278,15 +310,15 @@ def tune_pid(
     search = _LocalSearch(problem)
     found: list[Start] = []
     for index, point in enumerate(points, start=1):
-        outcome = search.run(point, max_iterations)
-        end = tuple(float(g) for g in 10.0**outcome.x)
+        z, iterations, message = search.run(point, max_iterations)
+        end = tuple(float(g) for g in 10.0**z)
         start = tuple(float(g) for g in point)
         history = list(search.history)  # cost and peak of the end are checked below
-        found.append(Start(start, end, 0.0, 0.0, int(outcome.nit), str(outcome.message), history))
+        found.append(Start(start, end, 0.0, 0.0, iterations, message, history))
         say(
             f"start {index}/{len(points)}: kp={point[0]:.4g} ki={point[1]:.4g} kd={point[2]:.4g} "
             f"-> kp={end[0]:.4g} ki={end[1]:.4g} kd={end[2]:.4g}, J={history[-1]:.4g} "
-            f"in {outcome.nit} iterations ({outcome.message})"
+            f"in {iterations} iterations ({message})"
         )
     # every end point is simulated once more, alone, and only a feasible one can win
     check = problem.evaluate(np.array([s.end for s in found]))

@@ -24,6 +24,11 @@ SHAPED = {
     "smc_zvd_m1_8kg": "smc_unshaped",
     "smc_zvd_k1_1": "smc_unshaped",
     "smc_zvd_k1_10": "smc_unshaped",
+    # sensors that hide the mode: noise and coarse resolution on mass 1
+    "pid_zv_noise": "pid_unshaped",
+    "pid_zv_resolution": "pid_unshaped",
+    "smc_zvd_noise": "smc_unshaped",
+    "smc_zvd_resolution": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
 

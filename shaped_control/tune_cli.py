@@ -131,7 +131,7 @@ def params_text(run: RunConfig, gains: tuple[float, float, float], header: str) 
     shaper = sections.setdefault("shaper", {ROS_PARAMETERS: {}})[ROS_PARAMETERS]
     shaper["type"] = run.values["shaper"]["type"]
     comment = "".join(f"# {line}\n" for line in header.splitlines())
-    return comment + yaml.safe_dump(sections, sort_keys=False, default_flow_style=None)
+    return comment + yaml.safe_dump(sections, sort_keys=False, default_flow_style=False)
 
 
 def _check_params_file(path: Path) -> str:
@@ -226,7 +226,7 @@ def _plot(problem: TuningProblem, result: TuningResult, path: Path) -> Path:
         ax_c.semilogy(start.history, marker=".", label=_gains_text(start.start))
     ax_c.set_xlabel("SLSQP iteration")
     ax_c.set_ylabel("cost J [m^2 s]")
-    ax_c.set_title("Convergence from each starting point")
+    ax_c.set_title("J at each SLSQP iterate (below the optimum: the limit broken)")
     ax_c.legend(fontsize="x-small")
     feasible = result.sample_peak_n <= result.umax_n
     cost = np.log10(np.clip(result.sample_cost, 1e-300, 1e300))
@@ -264,7 +264,13 @@ def _markdown(
     checked: str,
 ) -> str:
     """The run folder's report: the problem, the table, the sentences, the searches."""
-    reference = f"the reference shaped by {args.shaped}" if args.shaped else "the unshaped one"
+    reference = "the unshaped reference"
+    if args.shaped:
+        reference = f"the reference shaped by {args.shaped}"
+    model = {
+        TuningModel.REDUCED: "the reduced-order model (mass 1 alone, eq. 6)",
+        TuningModel.FULL: "the full two-mass plant",
+    }[problem.model]
     starts = [
         "| start (kp, ki, kd) | end (kp, ki, kd) | J [mm^2 s] | peak [N] | iterations | SLSQP |",
         "|---|---|---|---|---|---|",
@@ -279,7 +285,7 @@ def _markdown(
         f"Scenario `{args.params_file}`{''.join(f' `-p {p}`' for p in args.param)}. "
         f"Minimised J = dt * sum_k (x1(t_k) - xd(t_k))^2 over the {len(problem.t_s)} samples "
         f"of {reference} (0 to {problem.t_s[-1] + problem.dt_s:.3f} s, dt = {problem.dt_s:g} s), "
-        f"on the {problem.model.value} plant model, simulated exactly (zero-order hold) with "
+        f"on {model}, simulated exactly (zero-order hold) with "
         f"the graph's discrete PID, subject to max |F| <= {result.umax_n:g} N (the command "
         "before any clamp). Global stage: "
         f"{len(result.samples)} Sobol samples of kp, ki, kd in log space; then SLSQP from "

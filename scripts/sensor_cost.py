@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's 
 
 from shaped_control.config import resolve_run, scenario_path
 from shaped_control.core.errors import ShapedControlError, require_non_negative
-from shaped_control.core.metrics import DEFAULT_SETTLE_S
+from shaped_control.core.metrics import DEFAULT_SETTLE_S, compare_metrics
 from shaped_control.core.sensor_cost import SensorCost, sensor_cost
 from shaped_control.core.shapers import design_shaper
 from shaped_control.main_job import new_run_folder, unique_names
@@ -77,8 +77,13 @@ def _sensor_text(cost: SensorCost) -> str:
     return ", ".join(p for p in parts if p) or "ideal"
 
 
-def _row(name: str, shaped: SensorCost, unshaped: SensorCost) -> dict[str, Any]:
-    """One scenario's numbers: the effort's cost and the residual vibration (mm, N)."""
+def _row(name: str, shaped: SensorCost, unshaped: SensorCost, settle_s: float) -> dict[str, Any]:
+    """One scenario's numbers: the effort's cost and the residual vibration (mm, N).
+
+    The unshaped run's residual is measured in the shaped run's window (one footing).
+    """
+    runs = {"shaped": shaped.run.signals(), "unshaped": unshaped.run.signals()}
+    unshaped_residual = compare_metrics(runs, settle_s)["unshaped"].residual.residual_vibration
     return {
         "scenario": name,
         "sensor": _sensor_text(shaped),
@@ -90,7 +95,7 @@ def _row(name: str, shaped: SensorCost, unshaped: SensorCost) -> dict[str, Any]:
         "ideal_saturated_pct": 100.0 * shaped.ideal_metrics.effort.saturated_fraction,
         "residual_mm": 1e3 * shaped.metrics.residual.residual_vibration,
         "ideal_residual_mm": 1e3 * shaped.ideal_metrics.residual.residual_vibration,
-        "unshaped_residual_mm": 1e3 * unshaped.metrics.residual.residual_vibration,
+        "unshaped_residual_mm": 1e3 * unshaped_residual,
         "m1_rms_shaped_mm": 1e3 * shaped.metrics.m1.rms_error_shaped,
         "ideal_m1_rms_shaped_mm": 1e3 * shaped.ideal_metrics.m1.rms_error_shaped,
     }
@@ -107,7 +112,7 @@ _COLUMNS = (
     ("saturated_pct", "saturated with sensor [%]", "{:.2f}"),
     ("ideal_residual_mm", "residual ideal [mm]", "{:.2f}"),
     ("residual_mm", "residual with sensor [mm]", "{:.2f}"),
-    ("unshaped_residual_mm", "residual unshaped, with sensor [mm]", "{:.1f}"),
+    ("unshaped_residual_mm", "residual unshaped, with sensor, same window [mm]", "{:.1f}"),
 )
 
 
@@ -163,7 +168,7 @@ def run(args: argparse.Namespace) -> tuple[Path, list[dict[str, Any]]]:
               "shaped and unshaped ...", file=sys.stderr, flush=True)  # fmt: skip
         costs[name] = sensor_cost(scenario, args.settle_s)
         unshaped = replace(scenario, shaper=design_shaper("none", 1.0, 0.0))
-        rows.append(_row(name, costs[name], sensor_cost(unshaped, args.settle_s)))
+        rows.append(_row(name, costs[name], sensor_cost(unshaped, args.settle_s), args.settle_s))
     folder = new_run_folder(Path(args.out), "sensor-cost")
     figure = plot(costs, folder / "sensor_cost.png")
     (folder / "result.json").write_text(json_text({"settle_s": args.settle_s, "rows": rows}) + "\n")

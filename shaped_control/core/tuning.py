@@ -214,10 +214,10 @@ class _LocalSearch:
         """SLSQP from ``start`` (kp, ki, kd) within GAIN_BOUNDS, in log10 space.
 
         Returns the best feasible point it evaluated (log10 gains; its end point if none
-        was feasible), the iterations and why it stopped. It stops
-        early when J has changed by less than STALL of itself over the last 3 iterations at
-        a feasible point: on the constraint the flat directions make SLSQP creep for tens
-        of iterations at the 1e-6 level.
+        was feasible), the iterations and why it stopped. It stops early when J has changed
+        by less than STALL of itself over the last 3 iterations at a feasible point: on the
+        constraint the flat directions make SLSQP creep for tens of iterations at the 1e-6
+        level.
         """
         bounds = [(np.log10(low), np.log10(high)) for low, high in GAIN_BOUNDS]
         z0 = _to_log(start)

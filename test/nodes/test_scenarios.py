@@ -31,6 +31,11 @@ SHAPED = {
     "smc_zv": "smc_unshaped",
     "smc_zvd_b1_0_5": "smc_unshaped",
     "smc_zvd_b1_1_3": "smc_unshaped",
+    # sensors that hide the mode: noise and coarse resolution on mass 1
+    "pid_zv_noise": "pid_unshaped",
+    "pid_zv_resolution": "pid_unshaped",
+    "smc_zvd_noise": "smc_unshaped",
+    "smc_zvd_resolution": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
 

@@ -11,6 +11,7 @@ import pytest
 from shaped_control.cli import main
 from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.metrics import compare_metrics, compute_metrics
+from shaped_control.core.shapers import SHAPERS
 from shaped_control.core.simulation import simulate
 from shaped_control.core.sweep import flat_metrics, grid_rows, parse_axis
 from shaped_control.sweep_figures import mismatch_figure
@@ -23,6 +24,9 @@ QUICK = [
     "-p", "trajectory.return_s=0.5", "-p", "plant.duration_s=3.5",
 ]  # fmt: skip
 QUICK_AXES = [QUICK[i + 1] for i in range(0, len(QUICK), 2)]
+
+#: The shaper types of the mismatch study: every one the core has, less none.
+SHAPED_TYPES = len(SHAPERS) - 1
 
 
 def test_a_sweeps_rows_equal_individual_simulate_runs_exactly():
@@ -166,7 +170,7 @@ def test_the_studies_cover_their_boxes():
     assert corners == {(m, k, b) for m in (2.0, 8.0) for k in (1.0, 10.0) for b in (0.5, 1.3)}
     assert list(TABLE2_BOX) == smc.keys
     (arm,) = mismatch(3, None)
-    assert len(arm.rows) == 3 * 3 * 8  # every shaper type but none, on a 3 x 3 k2 x m2 grid
+    assert len(arm.rows) == 3 * 3 * SHAPED_TYPES  # every type but none, on a 3 x 3 k2 x m2 grid
     k2 = sorted({float(r[0].partition("=")[2]) for r in arm.rows})
     m2 = sorted({float(r[1].partition("=")[2]) for r in arm.rows})
     assert k2 == [5.0, 10.0, 15.0] and m2 == pytest.approx([0.05, 0.1, 0.15])
@@ -184,12 +188,12 @@ def test_the_mismatch_study_on_a_short_base(tmp_path, capsys):
     doc = _sweep(tmp_path, capsys, "--study", "mismatch", "--points", "2", "--params-file",
                  str(base), "-j", "1", "--no-plots")  # fmt: skip
     rows = doc["arms"]["mismatch_short"]["rows"]
-    assert len(rows) == 2 * 2 * 8
+    assert len(rows) == 2 * 2 * SHAPED_TYPES
     assert {r["shaper.order"] for r in rows} == {3}
     folder = next(p for p in tmp_path.iterdir() if p.name.endswith("-sweep-mismatch"))
     summary = (folder / "summary.md").read_text()
     assert "## Closed loop against the sensitivity curve" in summary
-    assert summary.count(" of 4 |") == 8  # a line per shaper, 4 plants each
+    assert summary.count(" of 4 |") == SHAPED_TYPES  # a line per shaper, 4 plants each
     # far off the design mode the robust shaper leaves less, in theory and in the closed loop
     far = [r for r in rows if abs(r["frequency_ratio"] - 1.0) > 0.3]
     assert far

@@ -137,7 +137,8 @@ def test_a_full_disk_stops_the_recording_not_the_run(tmp_path):
     assert int(record["not_written"]) > 0
     stamps = stamps_by_topic(bag)
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
-    assert counts == {topic: len(s) for topic, s in stamps.items()}
+    assert counts == {topic: len(stamps.get(topic, ())) for topic in counts}  # empty ones too
+    assert set(stamps) <= set(counts)
     assert info["message_count"] == sum(counts.values())
     truth = stamps["/plant/truth"]
     # a prefix of the run, every step of it: the chunks that reached the disk

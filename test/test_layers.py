@@ -14,7 +14,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
-    "controllers", "discrete", "ei_shapers", "errors", "freshness", "metrics", "parameters",
+    "compiled_loop", "controllers", "discrete", "ei_shapers", "errors", "freshness", "metrics", "parameters",
     "plant",
     "scenario", "shapers", "simulation", "trajectory",
 ]  # fmt: skip

@@ -319,6 +319,7 @@ class PIDController:
             self._started = self._started or bool(np.any(keep))
             command = kp * error + ki * self._integral + kd * self._derivative
             command = np.where(keep, command, 0.0)
+        self.command = command  # the law's output before any clamp
         effort, self.saturated = _limit(command, self._umax_n)
         return effort
 
@@ -393,6 +394,7 @@ class SMCController:
         command = nominal - (bound + self._eta) * switch
         if not sane.all():
             command = np.where(sane, command, 0.0)
+        self.command = command  # the law's output before any clamp
         effort, self.saturated = _limit(command, self._umax_n)
         return effort
 

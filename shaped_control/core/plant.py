@@ -57,25 +57,31 @@ class TwoMassParams:
 
 
 def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential)."""
-    n = a.shape[0]
-    block = np.zeros((n + 1, n + 1))
-    block[:n, :n] = a
-    block[:n, n] = b
-    expm = scipy.linalg.expm(block * dt_s)
-    return expm[:n, :n], expm[:n, n]
+    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential).
 
-
-def _exact_step(params: TwoMassParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The exact (zero-order hold) step of ``params``; ConfigError if it is not computable.
-
-    Extreme values inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would
-    step a state at rest to NaN; they are refused here, by name, instead.
+    A stack of systems, (..., n, n) and (..., n), is discretised in one call.
     """
+    n = a.shape[-1]
+    block = np.zeros((*a.shape[:-2], n + 1, n + 1))
+    block[..., :n, :n] = a
+    block[..., :n, n] = b
+    expm = scipy.linalg.expm(block * dt_s)
+    return expm[..., :n, :n], expm[..., :n, n]
+
+
+def _exact_steps(batch: Sequence[TwoMassParams], dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact (zero-order hold) steps of ``batch``: (B, 4, 4) and (B, 4).
+
+    One batched matrix exponential for the whole batch (a sweep of 1,000 plants took 2.5 s
+    one by one). Extreme values inside the table (a mass of 1e-70 kg: a mode of 1e35
+    rad/s) would step a state at rest to NaN; they are refused here, by name, instead.
+    """
+    pairs = [p.state_matrices() for p in batch]
     with np.errstate(all="ignore"):
-        ad, bd = zoh(*params.state_matrices(), dt_s)
-        finite = bool(np.all(np.isfinite(ad)) and np.all(np.isfinite(bd)))
-    if not finite:
+        ad, bd = zoh(np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs]), dt_s)
+        finite = np.isfinite(ad).all(axis=(1, 2)) & np.isfinite(bd).all(axis=1)
+    if not finite.all():
+        params = batch[int(np.flatnonzero(~finite)[0])]
         raise ConfigError(
             f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
             f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
@@ -105,11 +111,14 @@ class TwoMassPlant:
         self.dt_s = float(dt_s)
         self.substeps = substeps
         batch = [params] if isinstance(params, TwoMassParams) else list(params)
-        pairs = [_exact_step(p, self.dt_s / substeps) for p in batch]
-        self._ad = np.stack([ad for ad, _ in pairs])
-        self._bd = np.stack([bd for _, bd in pairs])
+        self._ad, self._bd = _exact_steps(batch, self.dt_s / substeps)
         if isinstance(params, TwoMassParams):
             self._ad, self._bd = self._ad[0], self._bd[0]
+
+    @property
+    def substep_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The exact sub-step x' = Ad x + Bd u: Ad (4, 4) and Bd (4,), or (B, 4, 4), (B, 4)."""
+        return self._ad, self._bd
 
     def initial_state(self, x1_m: float = 0.0) -> np.ndarray:
         """State at rest with both masses at ``x1_m`` (batched when built with a batch)."""
@@ -158,6 +167,12 @@ class SensorModel:
             require_non_negative(name, getattr(self, name), "the sensor")
 
 
+def quantise(reading: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """``reading`` rounded to multiples of ``step`` where the step is positive (half to even)."""
+    safe = np.where(step > 0.0, step, 1.0)
+    return np.where(step > 0.0, np.round(reading / safe) * safe, reading)
+
+
 class Sensor:
     """Measures x1 and v1 from a state: noise first (seeded, reproducible), then quantisation."""
 
@@ -173,6 +188,31 @@ class Sensor:
         if self._std.any():
             reading = reading + self._std * self._rng.standard_normal(reading.shape)
         if self._step.any():
-            safe = np.where(self._step > 0.0, self._step, 1.0)
-            reading = np.where(self._step > 0.0, np.round(reading / safe) * safe, reading)
+            reading = quantise(reading, self._step)
         return reading
+
+
+class SensorBatch:
+    """The sensors of a batch of runs, measured in one call (the offline simulator).
+
+    Each sensor keeps its own seeded stream: ``normals`` draws the next pairs of each noisy
+    one at once, the very numbers that ``Sensor.measure`` draws one pair per step (a
+    generator's draws do not depend on how they are split), zeros for a quiet one.
+    """
+
+    def __init__(self, models: Sequence[SensorModel]) -> None:
+        self.std = np.array([[m.noise_pos_m, m.noise_vel_m_s] for m in models], dtype=float)
+        self.step = np.array([[m.resolution_m, m.resolution_m_s] for m in models], dtype=float)
+        noisy = self.std.any(axis=1)
+        self._rngs = [(b, np.random.default_rng(models[b].seed)) for b in np.flatnonzero(noisy)]
+
+    def normals(self, n_steps: int) -> np.ndarray:
+        """Standard normals (B, n_steps, 2) for the next ``n_steps`` measurements."""
+        out = np.zeros((len(self.std), n_steps, 2))
+        for b, rng in self._rngs:
+            out[b] = rng.standard_normal((n_steps, 2))
+        return out
+
+    def measure(self, state: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """(x1, v1) of each state (B, 4) as its sensor reports them, given its normals (B, 2)."""
+        return quantise(state[:, :2] + self.std * normals, self.step)

@@ -11,17 +11,30 @@ the control period and the kind of controller, and may differ in everything else
 
 from __future__ import annotations
 
+import importlib.util
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from shaped_control.core.controllers import make_controller
+from shaped_control.core.controllers import (
+    DerivativeOn,
+    PIDGains,
+    Switching,
+    make_controller,
+)
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals
-from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
-from shaped_control.core.scenario import MAX_SETTLE_S, Scenario, run_complete, steps_for
+from shaped_control.core.plant import SensorBatch, TwoMassPlant, actuate
+from shaped_control.core.scenario import (
+    MAX_SETTLE_S,
+    Scenario,
+    is_settled,
+    run_complete,
+    steps_for,
+)
 from shaped_control.wire import NS_PER_S
 
 
@@ -53,6 +66,7 @@ class SimResult(StateHistory):
     effort_n: np.ndarray  # (n,) the effort applied (the command clamped by the plant)
     saturated: np.ndarray  # (n,) bool: the command was clipped (controller or plant)
     umax_n: float  # the effective limit: the tighter of controller's and plant's
+    command_n: np.ndarray  # (n,) the controller's law before any clamp
 
     def signals(self) -> RunSignals:
         """What the metrics need from this run."""
@@ -72,16 +86,31 @@ def sample_times_ns(n_steps: int, period_ns: int) -> np.ndarray:
     return np.arange(n_steps, dtype=np.int64) * period_ns
 
 
-def simulate(scenario: Scenario, n_steps: int | None = None) -> SimResult:
+def simulate(
+    scenario: Scenario, n_steps: int | None = None, *, compiled: bool | None = None
+) -> SimResult:
     """Run one scenario offline; ``n_steps`` fixes the length (default: the end rule)."""
-    return simulate_batch([scenario], n_steps)[0]
+    return simulate_batch([scenario], n_steps, compiled=compiled)[0]
 
 
-def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) -> list[SimResult]:
+#: Steps run between two looks at the end rule (and per draw of the sensors' normals).
+CHUNK_STEPS = 1024
+
+
+def compiled_available() -> bool:
+    """Whether the compiled loop (numba) can be used here."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def simulate_batch(
+    scenarios: Sequence[Scenario], n_steps: int | None = None, *, compiled: bool | None = None
+) -> list[SimResult]:
     """Run several scenarios in one vectorised loop over time; one SimResult each.
 
     Without ``n_steps`` the batch runs to the end rule of ``run_complete`` for all of them
     (the longest scenario, then until every plant has settled when none fixes a duration).
+    ``compiled``: run the compiled loop (``compiled_loop``, numba) or the numpy loop; None
+    takes the compiled one when numba is installed. Both give the same numbers.
     """
     if not scenarios:
         raise ConfigError("scenarios is empty: expected at least one scenario")
@@ -89,55 +118,162 @@ def simulate_batch(scenarios: Sequence[Scenario], n_steps: int | None = None) ->
     _require_same(scenarios, "control_period_s", lambda s: s.period_ns)
     _require_same(scenarios, "substeps", lambda s: s.substeps)
     _require_same(scenarios, "the kind of controller", lambda s: type(s.controller))
-    batch = len(scenarios)
     dt = first.dt_s
     min_steps = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
     until_settled = n_steps is None and all(s.until_settled for s in scenarios)
     capacity = min_steps + (steps_for(MAX_SETTLE_S, dt) if until_settled else 0)
     t_s = sample_times_ns(capacity, first.period_ns) / NS_PER_S
-
-    reference = np.stack([s.trajectory.sample(t_s) for s in scenarios])  # (B, n, 3)
-    shaped = np.stack(
-        [
-            shape_signal(discretize(s.shaper, dt), r)
-            for s, r in zip(scenarios, reference, strict=True)
-        ]
+    loop = _Loop(scenarios, t_s)
+    use_compiled = compiled_available() if compiled is None else compiled
+    k = (
+        loop.run_compiled(min_steps, until_settled)
+        if use_compiled
+        else loop.run_numpy(min_steps, until_settled)
     )
-    plant = TwoMassPlant([s.plant for s in scenarios], dt, first.substeps)
-    sensors = [Sensor(s.sensor) for s in scenarios]
-    controller = make_controller([s.controller for s in scenarios], dt)
-    limit = np.array([s.actuator_limit_n for s in scenarios])
-
-    state = np.zeros((batch, 4))
-    state[:, [0, 2]] = np.array([s.initial_position_m for s in scenarios])[:, None]
-    states = np.empty((batch, capacity, 4))
-    measured = np.empty((batch, capacity, 2))
-    effort = np.empty((batch, capacity))
-    saturated = np.empty((batch, capacity), dtype=bool)
-    k = 0
-    while not run_complete(k, min_steps, state, until_settled=until_settled, dt_s=dt):
-        states[:, k] = state
-        y = np.stack([sensor.measure(state[b]) for b, sensor in enumerate(sensors)])
-        measured[:, k] = y
-        command = controller.step(shaped[:, k], y)
-        u, clamped = actuate(command, limit)
-        effort[:, k] = u
-        saturated[:, k] = controller.saturated | clamped
-        state = plant.step(state, u)
-        k += 1
     return [
         SimResult(
             t_s=t_s[:k],
-            reference=reference[b, :k],
-            shaped=shaped[b, :k],
-            state=states[b, :k],
-            measured=measured[b, :k],
-            effort_n=effort[b, :k],
-            saturated=saturated[b, :k],
+            reference=loop.reference[b, :k],
+            shaped=loop.shaped[b, :k],
+            state=loop.states[b, :k],
+            measured=loop.measured[b, :k],
+            effort_n=loop.effort[b, :k],
+            saturated=loop.saturated[b, :k],
             umax_n=scenarios[b].umax_n,
+            command_n=loop.command[b, :k],
         )
-        for b in range(batch)
+        for b in range(len(scenarios))
     ]
+
+
+class _Loop:
+    """One batch's inputs (references, plant, sensors, controller) and its output arrays."""
+
+    def __init__(self, scenarios: Sequence[Scenario], t_s: np.ndarray) -> None:
+        first = scenarios[0]
+        batch, capacity, dt = len(scenarios), len(t_s), first.dt_s
+        self.scenarios = scenarios
+        self.reference = np.empty((batch, capacity, 3))
+        self.shaped = np.empty((batch, capacity, 3))
+        for b, s in enumerate(scenarios):
+            self.reference[b] = s.trajectory.sample(t_s)
+            self.shaped[b] = shape_signal(discretize(s.shaper, dt), self.reference[b])
+        self.plant = TwoMassPlant([s.plant for s in scenarios], dt, first.substeps)
+        self.sensors = SensorBatch([s.sensor for s in scenarios])
+        self.limit = np.array([s.actuator_limit_n for s in scenarios], dtype=float)
+        self.state = np.zeros((batch, 4))
+        self.state[:, [0, 2]] = np.array([s.initial_position_m for s in scenarios])[:, None]
+        self.states = np.empty((batch, capacity, 4))
+        self.measured = np.empty((batch, capacity, 2))
+        self.effort = np.empty((batch, capacity))
+        self.command = np.empty((batch, capacity))
+        self.saturated = np.empty((batch, capacity), dtype=bool)
+
+    @property
+    def capacity(self) -> int:
+        """Steps the output arrays hold: the most the run can take."""
+        return self.states.shape[1]
+
+    def run_numpy(self, min_steps: int, until_settled: bool) -> int:
+        """The loop in numpy, one step at a time, with the core's controller; steps done."""
+        dt = self.scenarios[0].dt_s
+        controller = make_controller([s.controller for s in self.scenarios], dt)
+        normals = np.empty((len(self.scenarios), 0, 2))
+        k = 0
+        while not run_complete(k, min_steps, self.state, until_settled=until_settled, dt_s=dt):
+            if k % CHUNK_STEPS == 0:
+                normals = self.sensors.normals(min(CHUNK_STEPS, self.capacity - k))
+            self.states[:, k] = self.state
+            y = self.sensors.measure(self.state, normals[:, k % CHUNK_STEPS])
+            self.measured[:, k] = y
+            command = controller.step(self.shaped[:, k], y)
+            self.command[:, k] = controller.command
+            u, clamped = actuate(command, self.limit)
+            self.effort[:, k] = u
+            self.saturated[:, k] = controller.saturated | clamped
+            self.state = self.plant.step(self.state, u)
+            k += 1
+        return k
+
+    def run_compiled(self, min_steps: int, until_settled: bool) -> int:
+        """The loop compiled (``compiled_loop``), a chunk of steps per call; steps done.
+
+        The end rule is looked at after each chunk, on the states the chunk stored: the run
+        ends at the first step where ``run_complete`` holds (later steps are dropped).
+        """
+        steps = self._kernel()
+        dt = self.scenarios[0].dt_s
+        k = 0
+        while not run_complete(k, min_steps, self.state, until_settled=until_settled, dt_s=dt):
+            end = min(k + CHUNK_STEPS, self.capacity if until_settled else min_steps)
+            steps(k, end, self.sensors.normals(end - k))
+            done = self._first_complete(max(k, min_steps), end, until_settled)
+            if done is not None:
+                return done
+            k = end
+        return k
+
+    def _first_complete(self, low: int, end: int, until_settled: bool) -> int | None:
+        """The first k in [low, end) where every plant has settled (the stored states)."""
+        if not until_settled or end <= low:
+            return None
+        hits = np.flatnonzero(is_settled(self.states[:, low:end]).all(axis=0))
+        return low + int(hits[0]) if hits.size else None
+
+    def _kernel(self) -> Callable[[int, int, np.ndarray], None]:
+        """The compiled steps of this batch's controller, bound to its arrays."""
+        from shaped_control.core import compiled_loop
+
+        ad, bd = self.plant.substep_matrices
+        fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
+        out = (self.state, self.states, self.measured, self.effort, self.command, self.saturated)
+        configs = [s.controller for s in self.scenarios]
+        dt = self.scenarios[0].dt_s
+        make_controller(configs, dt)  # refuses a batch the numpy loop would refuse
+        if isinstance(configs[0], PIDGains):
+            gains = np.array(
+                [
+                    [
+                        c.kp,
+                        c.ki,
+                        c.kd,
+                        c.derivative_filter_s,
+                        c.integral_limit_n / c.ki if c.ki > 0.0 else math.inf,
+                        c.umax_n,
+                    ]
+                    for c in configs
+                ]
+            ).T.copy()
+            on_error = configs[0].derivative_on is DerivativeOn.ERROR
+            integral, derivative = np.zeros(len(configs)), np.zeros(len(configs))
+            started = np.zeros(1, dtype=np.bool_)
+
+            def pid(k0: int, k1: int, normals: np.ndarray) -> None:
+                compiled_loop.pid_steps(
+                    k0, k1, self.shaped, normals, *fixed,
+                    gains, on_error, dt, integral, derivative, started, *out,
+                )  # fmt: skip
+
+            return pid
+        first = configs[0]
+        gains = np.array(
+            [[c.smc_lambda, c.eta, c.boundary_layer, c.umax_n] for c in configs]
+        ).T.copy()
+        bounds = np.array(
+            [
+                first.m1_kg.nominal, first.m1_kg.half_width,
+                first.k1_n_m.nominal, first.k1_n_m.half_width,
+                first.b1_n_s_m.nominal, first.b1_n_s_m.half_width,
+            ]
+        )  # fmt: skip
+        saturating = first.switching is Switching.SAT
+
+        def smc(k0: int, k1: int, normals: np.ndarray) -> None:
+            compiled_loop.smc_steps(
+                k0, k1, self.shaped, normals, *fixed, gains, bounds, saturating, *out
+            )
+
+        return smc
 
 
 def _require_same(

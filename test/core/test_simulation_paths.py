@@ -1,0 +1,172 @@
+"""The offline simulator's two loops (compiled and numpy) against each other and the past.
+
+``data/simulation_before.json`` holds the results of the simulator as it was before the
+performance work (one Sensor call per batch element and step, einsum plant, numpy
+controllers), written by ``data/record_simulation_before.py`` run on that code: every 97th
+row of the state, the measurement and the effort, the saturated count and whole-run sums,
+for the paper's four scenarios, a noisy and quantised sensor, and a mixed batch.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shaped_control.config import resolve_run
+from shaped_control.core import simulation
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.plant import Sensor, SensorBatch, SensorModel
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import simulate, simulate_batch
+
+ROOT = Path(__file__).resolve().parents[2]
+BEFORE = json.loads((Path(__file__).parent / "data" / "simulation_before.json").read_text())
+STRIDE = 97
+NOISY = {
+    "noise_pos_m": 1e-4, "noise_vel_m_s": 2e-3, "resolution_m": 1e-5, "resolution_m_s": 1e-4,
+    "seed": 7,
+}  # fmt: skip
+
+
+def _scenario(name, **plant):
+    return resolve_run(
+        [ROOT / "config" / f"{name}.yaml"], values={"plant": plant} if plant else None
+    ).scenario
+
+
+def _assert_as_before(result, before):
+    assert len(result.t_s) == before["n"]
+    rows = slice(None, None, STRIDE)
+    for name, values in (
+        ("state", result.state),
+        ("measured", result.measured),
+        ("effort_n", result.effort_n),
+    ):
+        np.testing.assert_allclose(
+            values[rows], np.array(before[name]), rtol=0, atol=1e-12, err_msg=name
+        )
+    assert int(result.saturated.sum()) == before["saturated"]
+    assert np.abs(result.state).sum() == pytest.approx(before["abs_sum_state"], rel=1e-12)
+    assert np.abs(result.measured).sum() == pytest.approx(before["abs_sum_measured"], rel=1e-12)
+    assert np.abs(result.effort_n).sum() == pytest.approx(before["abs_sum_effort"], rel=1e-12)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize(
+    "name", ["pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd", "pid_zv_noisy"]
+)
+def test_each_loop_gives_the_results_of_before(name, compiled):
+    scenario = _scenario(name.removesuffix("_noisy"), **(NOISY if name.endswith("_noisy") else {}))
+    _assert_as_before(simulate(scenario, compiled=compiled), BEFORE[name])
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_mixed_batch_gives_the_results_of_before(compiled):
+    """Per-element sensor streams (two seeds, a quiet one, one only quantised) and plants."""
+    batch = [
+        _scenario("smc_zvd", **NOISY),
+        _scenario("smc_zvd", m1_kg=2.0),
+        _scenario("smc_zvd", noise_pos_m=3e-4, seed=3, m1_kg=8.0),
+        _scenario("smc_zvd", resolution_m=2e-4, k1_n_m=1.0),
+    ]
+    for result, before in zip(
+        simulate_batch(batch, compiled=compiled), BEFORE["smc_zvd_batch"], strict=True
+    ):
+        _assert_as_before(result, before)
+
+
+def _values(controller=None, plant=None, shaper="zv"):
+    return Scenario.from_params(
+        {
+            "controller": {"ros__parameters": controller or {}},
+            "shaper": {"ros__parameters": {"type": shaper}},
+            "plant": {"ros__parameters": plant or {}},
+        }
+    )
+
+
+CASES = {
+    "pid measurement, filter, tight limits, substeps": [
+        _values(
+            {"derivative_on": "measurement", "derivative_filter_s": 0.01, "umax_n": 20.0},
+            {"substeps": 3},
+        ),
+        _values(
+            {"derivative_on": "measurement", "integral_limit_n": 2.0, "ki": 900.0},
+            {"umax_n": 12.0, "substeps": 3, "noise_pos_m": 1e-3, "seed": 4},
+        ),
+    ],
+    "smc sign switching, quantised": [
+        _values({"type": "smc", "smc_switching": "sign"}, {"resolution_m_s": 1e-3}, "zvd"),
+        _values(
+            {"type": "smc", "smc_switching": "sign", "smc_lambda": 50.0}, {"m1_kg": 7.0}, "zvd"
+        ),
+    ],
+    "smc boundary layer, fixed duration": [
+        _values(
+            {"type": "smc", "smc_boundary_layer": 0.5, "umax_n": 30.0},
+            {"duration_s": 3.0, "noise_vel_m_s": 0.01},
+        ),
+    ],
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_compiled_loop_equals_the_numpy_loop(case):
+    """The compiled loop is the numpy loop's twin: same numbers, same end, same flags."""
+    numpy_runs = simulate_batch(CASES[case], compiled=False)
+    compiled_runs = simulate_batch(CASES[case], compiled=True)
+    for a, b in zip(numpy_runs, compiled_runs, strict=True):
+        assert len(a.t_s) == len(b.t_s)
+        for name in ("state", "measured", "effort_n", "command_n"):
+            np.testing.assert_allclose(
+                getattr(b, name), getattr(a, name), rtol=1e-12, atol=1e-12, err_msg=name
+            )
+        np.testing.assert_array_equal(a.saturated, b.saturated)
+    assert any(run.saturated.any() for run in numpy_runs)  # the limits were exercised
+
+
+def test_a_batch_of_mixed_options_is_refused_by_both_loops():
+    runs = [_values(), _values({"derivative_on": "measurement"})]
+    for compiled in (True, False):
+        with pytest.raises(ConfigError, match=r"derivative_on=.* differs"):
+            simulate_batch(runs, compiled=compiled)
+
+
+@pytest.mark.parametrize("controller", ["pid", "smc"])
+def test_insane_references_are_refused_alike_by_both_loops(controller, monkeypatch):
+    """NaN and out-of-range inputs give zero effort and keep the state, in both loops."""
+    original = simulation._Loop.__init__
+
+    def poisoned(self, scenarios, t_s):
+        original(self, scenarios, t_s)
+        self.shaped[:, 100:105] = np.nan
+        self.shaped[1, 600:603, 1] = 1e7
+
+    monkeypatch.setattr(simulation._Loop, "__init__", poisoned)
+    runs = [_values({"type": controller}, {"duration_s": 1.0}) for _ in range(2)]
+    numpy_runs = simulate_batch(runs, compiled=False)
+    compiled_runs = simulate_batch(runs, compiled=True)
+    for a, b in zip(numpy_runs, compiled_runs, strict=True):
+        for name in ("state", "measured", "effort_n", "command_n"):
+            np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-12, atol=1e-12)
+        assert (b.command_n[100:105] == 0.0).all()
+    assert (compiled_runs[1].command_n[600:603] == 0.0).all()
+    assert (compiled_runs[0].command_n[600:603] != 0.0).all()
+
+
+def test_the_sensor_batch_draws_what_each_sensor_draws_step_by_step():
+    models = [
+        SensorModel(noise_pos_m=1e-3, noise_vel_m_s=1e-2, seed=11),
+        SensorModel(),
+        SensorModel(noise_vel_m_s=0.1, resolution_m=1e-3, seed=2),
+    ]
+    rng = np.random.default_rng(0)
+    states = rng.standard_normal((50, 3, 4))
+    batch = SensorBatch(models)
+    normals = np.concatenate([batch.normals(7), batch.normals(43)], axis=1)  # split draws
+    sensors = [Sensor(m) for m in models]
+    for k in range(50):
+        expected = np.array([sensor.measure(states[k, b]) for b, sensor in enumerate(sensors)])
+        np.testing.assert_array_equal(batch.measure(states[k], normals[:, k]), expected)

@@ -24,15 +24,12 @@ _CACHE = True  # compiled once per machine (numba's cache next to this file, or 
 
 
 @njit(cache=_CACHE, inline="always")
-def _measure(  # noqa: PLR0917
-    state: Array, std: Array, step: Array, normals: Array, b: int, j: int, out: Array
-) -> None:
-    """x1, v1 of element ``b`` as its sensor reports them (noise, then quantisation)."""
-    for i in range(2):
-        value = state[b, i] + std[b, i] * normals[b, j, i]
-        if step[b, i] > 0.0:
-            value = np.rint(value / step[b, i]) * step[b, i]
-        out[i] = value
+def _sensed(value: float, std: float, normal: float, step: float) -> float:
+    """One channel as the sensor reports it: noise, then quantisation (half to even)."""
+    value = value + std * normal
+    if step > 0.0:
+        value = np.rint(value / step) * step
+    return value
 
 
 @njit(cache=_CACHE, inline="always")
@@ -48,81 +45,127 @@ def _sane(r0: float, r1: float, r2: float, y0: float, y1: float) -> bool:
 
 
 @njit(cache=_CACHE, inline="always")
-def _apply(  # noqa: PLR0917
-    state: Array, ad: Array, bd: Array, substeps: int, b: int, command: float, umax: float,
-    limit: float, k: int, effort: Array, commands: Array, saturated: Array,
-) -> None:  # fmt: skip
-    """Limit the law's ``command`` (controller, then actuator), record it and step the plant."""
+def _limited(command: float, umax: float, limit: float) -> tuple[float, bool]:
+    """The effort applied for the law's ``command``, and whether a limit clamped it."""
     finite = command if math.isfinite(command) else 0.0
     limited = min(max(finite, -umax), umax)
     applied = min(max(limited, -limit), limit)
-    commands[b, k] = command
-    effort[b, k] = applied
-    saturated[b, k] = abs(finite) >= umax or applied != limited
+    return applied, abs(finite) >= umax or applied != limited
+
+
+@njit(cache=_CACHE, inline="always")
+def _stepped(  # noqa: PLR0917
+    ad: Array, bd: Array, b: int, substeps: int, u: float,
+    x0: float, x1: float, x2: float, x3: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """The plant's state one period later, as ``TwoMassPlant.step`` computes it.
+
+    The four products are paired as numpy's einsum pairs them: bit for bit the same sums.
+    """
     for _ in range(substeps):
-        x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-        for i in range(4):
-            state[b, i] = (  # paired as numpy's einsum sums four terms: bit for bit here
-                (ad[b, i, 0] * x0 + ad[b, i, 2] * x2) + (ad[b, i, 1] * x1 + ad[b, i, 3] * x3)
-            ) + applied * bd[b, i]
+        y0 = (
+            (ad[b, 0, 0] * x0 + ad[b, 0, 2] * x2) + (ad[b, 0, 1] * x1 + ad[b, 0, 3] * x3)
+        ) + u * bd[b, 0]
+        y1 = (
+            (ad[b, 1, 0] * x0 + ad[b, 1, 2] * x2) + (ad[b, 1, 1] * x1 + ad[b, 1, 3] * x3)
+        ) + u * bd[b, 1]
+        y2 = (
+            (ad[b, 2, 0] * x0 + ad[b, 2, 2] * x2) + (ad[b, 2, 1] * x1 + ad[b, 2, 3] * x3)
+        ) + u * bd[b, 2]
+        y3 = (
+            (ad[b, 3, 0] * x0 + ad[b, 3, 2] * x2) + (ad[b, 3, 1] * x1 + ad[b, 3, 3] * x3)
+        ) + u * bd[b, 3]
+        x0, x1, x2, x3 = y0, y1, y2, y3
+    return x0, x1, x2, x3
+
+
+@njit(cache=_CACHE)
+def _pid_element(  # noqa: PLR0917
+    b: int, k_from: int, k_to: int, k0: int, started: bool, shaped: Array, rows: Array,
+    normals: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int,
+    limit: Array, gains: Array, on_error: bool, dt: float, integral: Array,
+    derivative: Array, state: Array, states: Array, measured: Array, effort: Array,
+    commands: Array, saturated: Array,
+) -> bool:  # fmt: skip
+    """Steps k_from..k_to-1 of element b, in local variables; whether it took a sample."""
+    kp, ki, kd, filter_s, bound, umax = (
+        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b],
+    )  # fmt: skip
+    alpha = dt / (filter_s + dt)
+    x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+    held_integral, held_derivative = integral[b], derivative[b]
+    row, cap = rows[b], limit[b]
+    kept = False
+    for k in range(k_from, k_to):
+        states[b, k, 0], states[b, k, 1], states[b, k, 2], states[b, k, 3] = x0, x1, x2, x3
+        y0 = _sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
+        y1 = _sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
+        measured[b, k, 0], measured[b, k, 1] = y0, y1
+        r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
+        sane = _sane(r0, r1, r2, y0, y1)
+        if not sane:
+            r0, r1, r2, y0, y1 = 0.0, 0.0, 0.0, 0.0, 0.0
+        error = r0 - y0
+        rate = r1 - y1 if on_error else -y1
+        new_derivative = held_derivative + alpha * (rate - held_derivative) if started else rate
+        new_integral = min(max(held_integral + error * dt, -bound), bound)
+        trial = kp * error + ki * new_integral + kd * new_derivative
+        if abs(trial) > umax and np.sign(trial) == np.sign(error):
+            new_integral = held_integral
+        command = 0.0
+        if sane and math.isfinite(new_derivative) and math.isfinite(new_integral):
+            kept = True
+            held_derivative, held_integral = new_derivative, new_integral
+            command = kp * error + ki * new_integral + kd * new_derivative
+        applied, clamped = _limited(command, umax, cap)
+        commands[b, k], effort[b, k], saturated[b, k] = command, applied, clamped
+        x0, x1, x2, x3 = _stepped(ad, bd, b, substeps, applied, x0, x1, x2, x3)
+    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
+    integral[b], derivative[b] = held_integral, held_derivative
+    return kept
 
 
 @njit(cache=_CACHE)
 def pid_steps(  # noqa: PLR0917
-    k0: int, k1: int, shaped: Array, normals: Array, std: Array, step: Array, ad: Array,
-    bd: Array, substeps: int, limit: Array,
+    k0: int, k1: int, shaped: Array, rows: Array, normals: Array, std: Array, step: Array,
+    ad: Array, bd: Array, substeps: int, limit: Array,
     gains: Array, on_error: bool, dt: float, integral: Array, derivative: Array, started: Array,
     state: Array, states: Array, measured: Array, effort: Array, commands: Array,
     saturated: Array,
 ) -> None:  # fmt: skip
     """Steps k0..k1-1 of a PID batch; ``gains`` rows: kp, ki, kd, filter_s, bound, umax.
 
-    ``integral``, ``derivative`` (B,) and ``started`` (1,) are the controller's state,
-    ``state`` (B, 4) the plant's; ``normals`` (B, k1 - k0, 2) the sensors' draws.
+    Element b follows the shaped reference ``shaped[rows[b]]``; ``integral``,
+    ``derivative`` (B,) and ``started`` (1,) are the controller's state, ``state`` (B, 4)
+    the plant's; ``normals`` (B, k1 - k0, 2) the sensors' draws. The batch shares one
+    ``started`` (the first sample taken by any element starts the derivative filter of
+    all, as in PIDController): steps run across the batch until it is set, then element
+    by element, each over the whole chunk.
     """
     batch = state.shape[0]
-    y = np.empty(2)
-    for k in range(k0, k1):
-        any_kept = False
+    k = k0
+    while k < k1 and not started[0]:
+        kept = False
         for b in range(batch):
-            for i in range(4):
-                states[b, k, i] = state[b, i]
-            _measure(state, std, step, normals, b, k - k0, y)
-            measured[b, k, 0], measured[b, k, 1] = y[0], y[1]
-            r0, r1, r2, y0, y1 = shaped[b, k, 0], shaped[b, k, 1], shaped[b, k, 2], y[0], y[1]
-            sane = _sane(r0, r1, r2, y0, y1)
-            if not sane:
-                r0, r1, r2, y0, y1 = 0.0, 0.0, 0.0, 0.0, 0.0
-            kp, ki, kd, filter_s, bound, umax = (
-                gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b],
+            kept |= _pid_element(
+                b, k, k + 1, k0, False, shaped, rows, normals, std, step, ad, bd, substeps,
+                limit, gains, on_error, dt, integral, derivative,
+                state, states, measured, effort, commands, saturated,
             )  # fmt: skip
-            error = r0 - y0
-            rate = r1 - y1 if on_error else -y1
-            if started[0]:
-                alpha = dt / (filter_s + dt)
-                new_derivative = derivative[b] + alpha * (rate - derivative[b])
-            else:
-                new_derivative = rate
-            new_integral = min(max(integral[b] + error * dt, -bound), bound)
-            trial = kp * error + ki * new_integral + kd * new_derivative
-            if abs(trial) > umax and np.sign(trial) == np.sign(error):
-                new_integral = integral[b]
-            keep = sane and math.isfinite(new_derivative) and math.isfinite(new_integral)
-            command = 0.0
-            if keep:
-                any_kept = True
-                derivative[b], integral[b] = new_derivative, new_integral
-                command = kp * error + ki * new_integral + kd * new_derivative
-            _apply(
-                state, ad, bd, substeps, b, command, umax, limit[b], k, effort, commands, saturated
-            )
-        started[0] = started[0] or any_kept
+        started[0] = kept
+        k += 1
+    for b in range(batch):
+        _pid_element(
+            b, k, k1, k0, True, shaped, rows, normals, std, step, ad, bd, substeps,
+            limit, gains, on_error, dt, integral, derivative,
+            state, states, measured, effort, commands, saturated,
+        )  # fmt: skip
 
 
 @njit(cache=_CACHE)
 def smc_steps(  # noqa: PLR0917
-    k0: int, k1: int, shaped: Array, normals: Array, std: Array, step: Array, ad: Array,
-    bd: Array, substeps: int, limit: Array,
+    k0: int, k1: int, shaped: Array, rows: Array, normals: Array, std: Array, step: Array,
+    ad: Array, bd: Array, substeps: int, limit: Array,
     gains: Array, bounds: Array, saturating: bool,
     state: Array, states: Array, measured: Array, effort: Array, commands: Array,
     saturated: Array,
@@ -130,29 +173,31 @@ def smc_steps(  # noqa: PLR0917
     """Steps k0..k1-1 of an SMC batch; ``gains`` rows: lambda, eta, Phi, umax (per element).
 
     ``bounds``: m1, k1, b1 nominal and half-width (shared by the batch); ``saturating``:
-    the boundary-layer saturation (else the sign).
+    the boundary-layer saturation (else the sign). The elements are independent: each
+    runs the whole chunk in turn, in local variables.
     """
-    batch = state.shape[0]
     m1n, m1h, k1n, k1h, b1n, b1h = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
-    y = np.empty(2)
-    for k in range(k0, k1):
-        for b in range(batch):
-            for i in range(4):
-                states[b, k, i] = state[b, i]
-            _measure(state, std, step, normals, b, k - k0, y)
-            measured[b, k, 0], measured[b, k, 1] = y[0], y[1]
-            r0, r1, r2, x1, v1 = shaped[b, k, 0], shaped[b, k, 1], shaped[b, k, 2], y[0], y[1]
-            sane = _sane(r0, r1, r2, x1, v1)
+    for b in range(state.shape[0]):
+        lam, eta, phi, umax = gains[0, b], gains[1, b], gains[2, b], gains[3, b]
+        x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+        row, cap = rows[b], limit[b]
+        for k in range(k0, k1):
+            states[b, k, 0], states[b, k, 1], states[b, k, 2], states[b, k, 3] = x0, x1, x2, x3
+            y0 = _sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
+            y1 = _sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
+            measured[b, k, 0], measured[b, k, 1] = y0, y1
+            r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
+            sane = _sane(r0, r1, r2, y0, y1)
             if not sane:
-                r0, r1, r2, x1, v1 = 0.0, 0.0, 0.0, 0.0, 0.0
-            lam, eta, phi, umax = gains[0, b], gains[1, b], gains[2, b], gains[3, b]
-            err = x1 - r0
-            err_rate = v1 - r1
+                r0, r1, r2, y0, y1 = 0.0, 0.0, 0.0, 0.0, 0.0
+            err = y0 - r0
+            err_rate = y1 - r1
             surface = err_rate + lam * err
-            nominal = k1n * x1 + b1n * v1 + m1n * r2 - m1n * lam * err_rate
-            bound = k1h * abs(x1) + b1h * abs(v1) + m1h * abs(r2) + m1h * lam * abs(err_rate)
+            nominal = k1n * y0 + b1n * y1 + m1n * r2 - m1n * lam * err_rate
+            bound = k1h * abs(y0) + b1h * abs(y1) + m1h * abs(r2) + m1h * lam * abs(err_rate)
             switch = min(max(surface / phi, -1.0), 1.0) if saturating else np.sign(surface)
             command = nominal - (bound + eta) * switch if sane else 0.0
-            _apply(
-                state, ad, bd, substeps, b, command, umax, limit[b], k, effort, commands, saturated
-            )
+            applied, clamped = _limited(command, umax, cap)
+            commands[b, k], effort[b, k], saturated[b, k] = command, applied, clamped
+            x0, x1, x2, x3 = _stepped(ad, bd, b, substeps, applied, x0, x1, x2, x3)
+        state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3

@@ -57,38 +57,39 @@ class TwoMassParams:
 
 
 def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential).
-
-    A stack of systems, (..., n, n) and (..., n), is discretised in one call.
-    """
-    n = a.shape[-1]
-    block = np.zeros((*a.shape[:-2], n + 1, n + 1))
-    block[..., :n, :n] = a
-    block[..., :n, n] = b
+    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential)."""
+    n = a.shape[0]
+    block = np.zeros((n + 1, n + 1))
+    block[:n, :n] = a
+    block[:n, n] = b
     expm = scipy.linalg.expm(block * dt_s)
-    return expm[..., :n, :n], expm[..., :n, n]
+    return expm[:n, :n], expm[:n, n]
 
 
 def _exact_steps(batch: Sequence[TwoMassParams], dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The exact (zero-order hold) steps of ``batch``: (B, 4, 4) and (B, 4).
 
-    One batched matrix exponential for the whole batch (a sweep of 1,000 plants took 2.5 s
-    one by one). Extreme values inside the table (a mass of 1e-70 kg: a mode of 1e35
-    rad/s) would step a state at rest to NaN; they are refused here, by name, instead.
+    One matrix exponential per distinct parameter set (a sweep over gains shares one
+    plant; scipy's batched expm is slower than a loop over small matrices). Extreme values
+    inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would step a state at rest
+    to NaN; they are refused here, by name, instead.
     """
-    pairs = [p.state_matrices() for p in batch]
-    with np.errstate(all="ignore"):
-        ad, bd = zoh(np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs]), dt_s)
-        finite = np.isfinite(ad).all(axis=(1, 2)) & np.isfinite(bd).all(axis=1)
-    if not finite.all():
-        params = batch[int(np.flatnonzero(~finite)[0])]
-        raise ConfigError(
-            f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
-            f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
-            f"at {dt_s:g} s (its exact step is not finite): use masses and "
-            "stiffnesses of a physical scale"
-        )
-    return ad, bd
+    steps: dict[TwoMassParams, tuple[np.ndarray, np.ndarray]] = {}
+    for params in batch:
+        if params in steps:
+            continue
+        with np.errstate(all="ignore"):
+            ad, bd = zoh(*params.state_matrices(), dt_s)
+            finite = bool(np.all(np.isfinite(ad)) and np.all(np.isfinite(bd)))
+        if not finite:
+            raise ConfigError(
+                f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
+                f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
+                f"at {dt_s:g} s (its exact step is not finite): use masses and "
+                "stiffnesses of a physical scale"
+            )
+        steps[params] = ad, bd
+    return np.stack([steps[p][0] for p in batch]), np.stack([steps[p][1] for p in batch])
 
 
 class TwoMassPlant:

@@ -133,8 +133,8 @@ def simulate_batch(
     return [
         SimResult(
             t_s=t_s[:k],
-            reference=loop.reference[b, :k],
-            shaped=loop.shaped[b, :k],
+            reference=loop.reference[loop.rows[b], :k],
+            shaped=loop.shaped[loop.rows[b], :k],
             state=loop.states[b, :k],
             measured=loop.measured[b, :k],
             effort_n=loop.effort[b, :k],
@@ -153,11 +153,17 @@ class _Loop:
         first = scenarios[0]
         batch, capacity, dt = len(scenarios), len(t_s), first.dt_s
         self.scenarios = scenarios
-        self.reference = np.empty((batch, capacity, 3))
-        self.shaped = np.empty((batch, capacity, 3))
-        for b, s in enumerate(scenarios):
-            self.reference[b] = s.trajectory.sample(t_s)
-            self.shaped[b] = shape_signal(discretize(s.shaper, dt), self.reference[b])
+        # a sweep shares its references: each distinct one is computed and kept once
+        keys = [(s.trajectory, s.shaper) for s in scenarios]
+        distinct = list(dict.fromkeys(keys))
+        self.rows = np.array([distinct.index(key) for key in keys], dtype=np.int64)  # (B,)
+        self.reference = np.stack([trajectory.sample(t_s) for trajectory, _ in distinct])
+        self.shaped = np.stack(
+            [
+                shape_signal(discretize(shaper, dt), reference)
+                for (_, shaper), reference in zip(distinct, self.reference, strict=True)
+            ]
+        )  # (distinct, capacity, 3), the row of element b is rows[b]
         self.plant = TwoMassPlant([s.plant for s in scenarios], dt, first.substeps)
         self.sensors = SensorBatch([s.sensor for s in scenarios])
         self.limit = np.array([s.actuator_limit_n for s in scenarios], dtype=float)
@@ -186,7 +192,7 @@ class _Loop:
             self.states[:, k] = self.state
             y = self.sensors.measure(self.state, normals[:, k % CHUNK_STEPS])
             self.measured[:, k] = y
-            command = controller.step(self.shaped[:, k], y)
+            command = controller.step(self.shaped[self.rows, k], y)
             self.command[:, k] = controller.command
             u, clamped = actuate(command, self.limit)
             self.effort[:, k] = u
@@ -250,7 +256,7 @@ class _Loop:
 
             def pid(k0: int, k1: int, normals: np.ndarray) -> None:
                 compiled_loop.pid_steps(
-                    k0, k1, self.shaped, normals, *fixed,
+                    k0, k1, self.shaped, self.rows, normals, *fixed,
                     gains, on_error, dt, integral, derivative, started, *out,
                 )  # fmt: skip
 
@@ -270,7 +276,7 @@ class _Loop:
 
         def smc(k0: int, k1: int, normals: np.ndarray) -> None:
             compiled_loop.smc_steps(
-                k0, k1, self.shaped, normals, *fixed, gains, bounds, saturating, *out
+                k0, k1, self.shaped, self.rows, normals, *fixed, gains, bounds, saturating, *out
             )
 
         return smc

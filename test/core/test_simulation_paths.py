@@ -141,6 +141,8 @@ def test_insane_references_are_refused_alike_by_both_loops(controller, monkeypat
 
     def poisoned(self, scenarios, t_s):
         original(self, scenarios, t_s)
+        self.shaped, self.rows = np.stack([self.shaped[0], self.shaped[0]]), np.arange(2)
+        self.reference = np.stack([self.reference[0], self.reference[0]])
         self.shaped[:, 100:105] = np.nan
         self.shaped[1, 600:603, 1] = 1e7
 

@@ -149,6 +149,32 @@ class _FileInfo(NamedTuple):
         }
 
 
+class _Sink:
+    """The file as the mcap writer sees it: appends, and counts what it was given.
+
+    mcap writes to its stream only when it finishes a chunk (and for the header and the
+    summary), so comparing ``offset`` with the handed-over size tells, per message and
+    without a system call, whether a chunk was finished.
+    """
+
+    def __init__(self, stream: BinaryIO) -> None:
+        self.stream = stream
+        self.offset = 0
+
+    def write(self, data: bytes) -> int:
+        """Append ``data`` to the file."""
+        self.offset += len(data)
+        return self.stream.write(data)
+
+    def tell(self) -> int:
+        """The size of the file so far."""
+        return self.offset
+
+    def flush(self) -> None:
+        """Hand the buffered bytes to the OS."""
+        self.stream.flush()
+
+
 class _File:
     """One open MCAP file of the bag.
 
@@ -160,8 +186,11 @@ class _File:
     def __init__(self, path: Path, compression: Compression, chunk_size_bytes: int) -> None:
         self.path = path
         self.stream: BinaryIO = path.open("xb")
+        self.sink = _Sink(self.stream)
         self.mcap: Writer | None = Writer(
-            self.stream, chunk_size=chunk_size_bytes, compression=_MCAP_COMPRESSION[compression]
+            self.sink,  # type: ignore[arg-type]  # what mcap uses of a stream
+            chunk_size=chunk_size_bytes,
+            compression=_MCAP_COMPRESSION[compression],
         )
         self.mcap.start(profile="ros2", library=LIBRARY)
         self.schema_ids: dict[str, int] = {}
@@ -205,15 +234,17 @@ class _File:
         self._hand_over()
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        if self.count == 0:
+        mcap = self.mcap
+        if mcap is None:
+            raise BagError(f"{self.path} takes no more messages: a write to it failed")
+        count = self.count + 1
+        if count == 1 or log_time_ns < self.start_ns:
             self.start_ns = log_time_ns
-        self.start_ns = min(self.start_ns, log_time_ns)
-        self.end_ns = max(self.end_ns, log_time_ns)
-        self.count += 1
-        self._writer().add_message(
-            self.channel_ids[topic], log_time_ns, data, publish_time_ns, sequence=self.count
-        )
-        if self.stream.tell() != self.good:  # a chunk was finished: to the OS now (SIGKILL)
+        if log_time_ns > self.end_ns:  # noqa: PLR1730 (a max() call costs more, per message)
+            self.end_ns = log_time_ns
+        self.count = count
+        mcap.add_message(self.channel_ids[topic], log_time_ns, data, publish_time_ns, count)
+        if self.sink.offset != self.good:  # a chunk was finished: to the OS now (SIGKILL)
             self._hand_over()
 
     def flush(self) -> None:
@@ -324,6 +355,7 @@ class BagWriter:
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         self._split_size = split_size_bytes
         self._split_duration = split_duration_ns
+        self._splitting = bool(split_size_bytes or split_duration_ns)
         # Splits happen at chunk boundaries: keep chunks well below the split size.
         self._chunk_size = (
             min(chunk_size_bytes, max(split_size_bytes // 4, 4096))
@@ -410,23 +442,37 @@ class BagWriter:
         Raises BagWriteError if the file system refuses the write (a full disk, a file size
         limit), and on every later call: the bag keeps what it held until then (``failure``
         says why) and is finished by ``close`` as usual.
+
+        This is the recorder's hot path, once per message: the lock and the busy mark are
+        taken inline (no context manager), and everything but the mcap call is a few
+        attribute reads in the usual case.
         """
-        with self._operation():
-            if self.failure is not None:
-                raise BagWriteError(self.failure)
-            current = self._require_open()
-            if topic not in self._topics:
-                raise BagError(f"topic {topic} is not registered: call add_topic first")
-            stamp_ns = log_time_ns if publish_time_ns is None else publish_time_ns
+        with self._lock:
+            if self._busy:
+                raise BagError(f"bag {self.bag_dir} is busy: a write re-entered the writer")
+            self._busy = True
             try:
-                if self._should_split(current, log_time_ns):
-                    current = self._rotate()
-                    if self.failure is not None:  # the finished file could not be finished
-                        raise BagWriteError(self.failure)
-                current.write(topic, data, log_time_ns, stamp_ns)
-            except OSError as error:
-                self._fail(error)
-            self._counts[topic] += 1
+                current = self._file
+                if self.failure is not None:
+                    raise BagWriteError(self.failure)
+                if current is None:
+                    raise BagError(f"bag {self.bag_dir} is already closed")
+                if topic not in self._counts:
+                    raise BagError(f"topic {topic} is not registered: call add_topic first")
+                stamp_ns = log_time_ns if publish_time_ns is None else publish_time_ns
+                try:
+                    if self._splitting and self._should_split(current, log_time_ns):
+                        current = self._rotate()
+                        if self.failure is not None:  # the finished file could not be finished
+                            raise BagWriteError(self.failure)
+                    current.write(topic, data, log_time_ns, stamp_ns)
+                except OSError as error:
+                    self._fail(error)
+                self._counts[topic] += 1
+            finally:
+                self._busy = False
+            if self._close_requested:
+                self.close()
 
     def flush(self) -> None:
         """Finish the chunk in progress and hand it to the OS (bounds the loss on a kill)."""
@@ -513,7 +559,7 @@ class BagWriter:
         if current.count == 0:
             return False
         by_time = self._split_duration and log_time_ns - current.start_ns >= self._split_duration
-        by_size = self._split_size and current.stream.tell() >= self._split_size
+        by_size = self._split_size and current.sink.offset >= self._split_size
         return bool(by_time or by_size)
 
     def _rotate(self) -> _File:

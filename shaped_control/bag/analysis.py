@@ -16,25 +16,31 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from shaped_control import __version__, wire
-from shaped_control.bag.cdr import StampedJoints, decode_joint_state, decode_joint_trajectory_point
+from shaped_control.bag.columns import Columns, Wanted, decode_block, joined
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.core.errors import BagError, ShapedControlError, require_positive
 from shaped_control.core.metrics import RunSignals
 from shaped_control.core.parameters import TimeModel
 from shaped_control.core.scenario import Scenario, missing_nodes
 
-#: The topics the analysis needs and how to decode them.
-_TOPICS: dict[str, Callable[[bytes], StampedJoints]] = {
-    wire.REFERENCE_RAW: decode_joint_trajectory_point,
-    wire.REFERENCE_SHAPED: decode_joint_trajectory_point,
-    wire.TRUTH: decode_joint_state,  # both masses, and the effort the actuator applied
+#: The topics the analysis needs and the values it takes from each.
+_TOPICS: dict[str, tuple[Wanted, ...]] = {
+    wire.REFERENCE_RAW: (Wanted("position", wire.M1),),
+    wire.REFERENCE_SHAPED: (Wanted("position", wire.M1),),
+    # both masses, and the effort the actuator applied
+    wire.TRUTH: (
+        Wanted("position", wire.M1),
+        Wanted("position", wire.M2),
+        Wanted("effort", wire.M1),
+    ),
 }
 
 
@@ -120,21 +126,48 @@ def scenario_from(info: dict[str, object], path: str | Path) -> tuple[Scenario |
         raise BagError(f"bag {path}: its run information is not a valid run: {error}") from None
 
 
-def _series(reader: BagReader, topic: str) -> dict[int, StampedJoints]:
-    decode = _TOPICS[topic]
-    by_stamp: dict[int, StampedJoints] = {}
-    for raw in reader.messages([topic]):
+class _Series(NamedTuple):
+    """One topic's samples by stamp: sorted unique stamps, a repeated one's last values."""
+
+    stamp_ns: np.ndarray  # (n,) int64, increasing
+    values: np.ndarray  # (n, wanted)
+    missing: np.ndarray  # (n, wanted) bool
+
+    def at(self, stamps: np.ndarray, topic: str) -> np.ndarray:
+        """The values at ``stamps`` (each one of ours); BagError if one lacks a value."""
+        index = np.searchsorted(self.stamp_ns, stamps)
+        lacking = self.missing[index].any(axis=1)
+        if lacking.any():
+            k = int(np.flatnonzero(lacking)[0])
+            field, joint = _TOPICS[topic][int(np.flatnonzero(self.missing[index[k]])[0])]
+            raise BagError(f"{topic} at stamp {int(stamps[k])} ns has no {field} for joint {joint}")
+        return self.values[index]
+
+
+def _read_series(reader: BagReader) -> dict[str, _Series]:
+    """Every needed topic, in one pass over the bag, block by block.
+
+    The memory is one chunk's and the columns' (a few numbers per step), whatever the
+    bag's length.
+    """
+    parts: dict[str, list[Columns]] = {topic: [] for topic in _TOPICS}
+    for block in reader.blocks(_TOPICS):
         try:
-            sample = decode(raw.data)
+            parts[block.topic].append(decode_block(block, _TOPICS[block.topic]))
         except BagError as error:
-            raise BagError(
-                f"bag {reader.path}: {topic} at log time {raw.log_time_ns} ns: {error}"
-            ) from None
-        by_stamp[sample.stamp_ns] = sample  # a repeated stamp (a looped replay): the last wins
-    return by_stamp
+            raise BagError(f"bag {reader.path}: {error}") from None
+    return {topic: _by_stamp(joined(parts[topic], len(_TOPICS[topic]))) for topic in _TOPICS}
 
 
-def _require_finite(path: str | Path, stamps: list[int], **series: np.ndarray) -> None:
+def _by_stamp(columns: Columns) -> _Series:
+    """The samples by stamp; of a repeated stamp (a looped replay) the last read wins."""
+    reversed_stamps = columns.stamp_ns[::-1]
+    unique, first = np.unique(reversed_stamps, return_index=True)
+    keep = len(reversed_stamps) - 1 - first
+    return _Series(unique, columns.values[keep], columns.missing[keep])
+
+
+def _require_finite(path: str | Path, stamps: np.ndarray, **series: np.ndarray) -> None:
     """Refuse a bag whose signals hold NaN or infinity: the graph never lets one through."""
     for name, values in series.items():
         bad = np.flatnonzero(~np.isfinite(values))
@@ -146,26 +179,13 @@ def _require_finite(path: str | Path, stamps: list[int], **series: np.ndarray) -
             )
 
 
-def _joint(sample: StampedJoints, name: str, field: str, topic: str) -> float:
-    try:
-        index = sample.names.index(name)
-        return float(getattr(sample, field)[index])
-    except (ValueError, IndexError):
-        raise BagError(
-            f"{topic} at stamp {sample.stamp_ns} ns has no {field} for joint {name}"
-        ) from None
-
-
-def _positions(series: dict[int, StampedJoints], stamps: list[int], topic: str) -> np.ndarray:
-    return np.array([_joint(series[s], wire.M1, "position", topic) for s in stamps])
-
-
-def _latest(series: dict[int, StampedJoints], at_ns: np.ndarray, topic: str) -> np.ndarray:
+def _latest(series: _Series, at_ns: np.ndarray, topic: str) -> np.ndarray:
     """Position of m1 in the latest sample stamped at or before each time (NaN before any)."""
-    stamps = np.array(sorted(series), dtype=np.int64)
-    values = _positions(series, list(stamps), topic)
-    index = np.searchsorted(stamps, at_ns, side="right") - 1
-    return np.where(index >= 0, values[np.clip(index, 0, None)], np.nan)
+    index = np.searchsorted(series.stamp_ns, at_ns, side="right") - 1
+    known = index >= 0
+    values = np.full(len(at_ns), np.nan)
+    values[known] = series.at(series.stamp_ns[index[known]], topic)[:, 0]
+    return values
 
 
 def _open(path: str | Path) -> tuple[BagReader, bool]:
@@ -187,15 +207,14 @@ def _open(path: str | Path) -> tuple[BagReader, bool]:
     return reader, truncated
 
 
-def _time_model_from_stamps(
-    raw: dict[int, StampedJoints], shaped: dict[int, StampedJoints], truth: dict[int, StampedJoints]
-) -> tuple[TimeModel, str]:
+def _time_model_from_stamps(raw: _Series, shaped: _Series, truth: _Series) -> tuple[TimeModel, str]:
     """Lockstep if most truth stamps have both references at the same stamp; and why."""
-    joined = len(set(truth) & set(raw) & set(shaped))
-    model = TimeModel.LOCKSTEP if 2 * joined >= len(truth) else TimeModel.REALTIME
+    joined_stamps = np.intersect1d(np.intersect1d(truth.stamp_ns, raw.stamp_ns), shaped.stamp_ns)
+    joined_count, total = len(joined_stamps), len(truth.stamp_ns)
+    model = TimeModel.LOCKSTEP if 2 * joined_count >= total else TimeModel.REALTIME
     return model, (
-        f"the time model ({model.value}) is read from the stamps: {joined} of "
-        f"{len(truth)} truth samples have both references at their stamp"
+        f"the time model ({model.value}) is read from the stamps: {joined_count} of "
+        f"{total} truth samples have both references at their stamp"
     )
 
 
@@ -208,7 +227,7 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
     reader, truncated = _open(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedBagWarning)
-        series = {topic: _series(reader, topic) for topic in _TOPICS}
+        series = _read_series(reader)
     raw, shaped, truth = (series[t] for t in _TOPICS)
     info = run_info(reader)
     scenario, lacking = scenario_from(info, path)
@@ -219,19 +238,18 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         time_model, note = _time_model_from_stamps(raw, shaped, truth)
         notes.append(f"{lacking}: {note}")
     if time_model is TimeModel.LOCKSTEP:
-        stamps = sorted(set(raw) & set(shaped) & set(truth))
-        last = max(truth, default=0)
-        dropped = len({s for s in set(raw) | set(shaped) | set(truth) if s <= last}) - len(stamps)
-        raw_pos = _positions(raw, stamps, wire.REFERENCE_RAW)
-        shaped_pos = _positions(shaped, stamps, wire.REFERENCE_SHAPED)
+        stamps = np.intersect1d(np.intersect1d(raw.stamp_ns, shaped.stamp_ns), truth.stamp_ns)
+        last = int(truth.stamp_ns[-1]) if len(truth.stamp_ns) else 0
+        seen = np.union1d(np.union1d(raw.stamp_ns, shaped.stamp_ns), truth.stamp_ns)
+        dropped = int((seen <= last).sum()) - len(stamps)
+        raw_pos = raw.at(stamps, wire.REFERENCE_RAW)[:, 0]
+        shaped_pos = shaped.at(stamps, wire.REFERENCE_SHAPED)[:, 0]
     else:
-        stamps, dropped = sorted(truth), 0
-        at_ns = np.array(stamps, dtype=np.int64)
-        raw_pos = _latest(raw, at_ns, wire.REFERENCE_RAW)
-        shaped_pos = _latest(shaped, at_ns, wire.REFERENCE_SHAPED)
+        stamps, dropped = truth.stamp_ns, 0
+        raw_pos = _latest(raw, stamps, wire.REFERENCE_RAW)
+        shaped_pos = _latest(shaped, stamps, wire.REFERENCE_SHAPED)
         known = ~(np.isnan(raw_pos) | np.isnan(shaped_pos))
-        stamps = [s for s, ok in zip(stamps, known, strict=True) if ok]
-        raw_pos, shaped_pos = raw_pos[known], shaped_pos[known]
+        stamps, raw_pos, shaped_pos = stamps[known], raw_pos[known], shaped_pos[known]
     if len(stamps) < 2:
         raise BagError(
             f"bag {path} holds {len(stamps)} sample(s) with the reference, the shaped reference "
@@ -243,10 +261,8 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         limit = scenario.umax_n
     else:
         raise MissingLimitError(f"bag {path} does not say the actuator limit ({lacking})")
-    origin = stamps[0]
-    x1 = np.array([_joint(truth[s], wire.M1, "position", wire.TRUTH) for s in stamps])
-    x2 = np.array([_joint(truth[s], wire.M2, "position", wire.TRUTH) for s in stamps])
-    effort = np.array([_joint(truth[s], wire.M1, "effort", wire.TRUTH) for s in stamps])
+    origin = int(stamps[0])
+    x1, x2, effort = truth.at(stamps, wire.TRUTH).T
     _require_finite(
         path, stamps, **{
             f"{wire.REFERENCE_RAW} position of {wire.M1}": raw_pos,
@@ -257,7 +273,7 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         },
     )  # fmt: skip
     signals = RunSignals(
-        t_s=(np.array(stamps, dtype=np.int64) - origin) / wire.NS_PER_S,
+        t_s=(stamps - origin) / wire.NS_PER_S,
         raw_pos=raw_pos,
         shaped_pos=shaped_pos,
         x1=x1,

@@ -14,17 +14,20 @@ from __future__ import annotations
 import re
 import struct
 import warnings
+import zlib
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
+import lz4.frame
+import numpy as np
 import yaml
 import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Header, Message, Metadata, Schema
+from mcap.records import Channel, ChunkIndex, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from shaped_control.bag import schemas
@@ -36,13 +39,24 @@ from shaped_control.bag.writer import (
 )
 from shaped_control.core.errors import BagError
 
-__all__ = ["BagReader", "RawMessage", "TopicInfo", "TruncatedBagWarning", "open_bag"]
+__all__ = [
+    "BagReader",
+    "MessageBlock",
+    "RawMessage",
+    "TopicInfo",
+    "TruncatedBagWarning",
+    "open_bag",
+]
 
 _READ_ERRORS = (
     McapError, struct.error, EOFError, ValueError, KeyError, IndexError, RuntimeError,
     zstandard.ZstdError,
 )  # fmt: skip
 _FILE_INDEX = re.compile(r"_(\d+)\.mcap$")
+_CHUNK, _MESSAGE, _MESSAGE_INDEX = 0x06, 0x05, 0x07  # MCAP opcodes
+_MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log, publish
+#: Messages per block when a file is read message by message (no summary, no index).
+_BLOCK_MESSAGES = 8192
 _LEGACY_DISTRO = "ROS_DISTRO"  # the rosbag2 record's only key before rosbag2 0.25 (Humble)
 
 
@@ -58,6 +72,26 @@ class TopicInfo(NamedTuple):
     offered_qos: tuple[OfferedQos, ...]
     type_hash: str  # RIHS01_...
     definition: str  # complete ros2msg text
+
+
+class MessageBlock(NamedTuple):
+    """Messages of one topic, in log-time order, as slices of one buffer (no copy each).
+
+    Message i is ``buffer[start[i] : start[i] + length[i]]``: its CDR bytes. Reading a bag
+    block by block (a chunk at a time) keeps the memory of one chunk, whatever the bag's
+    length, and lets a caller decode fixed-layout fields of all its messages at once.
+    """
+
+    topic: str
+    type_name: str
+    buffer: np.ndarray  # uint8: a chunk's records, or the messages' bytes joined
+    log_time_ns: np.ndarray  # (n,) int64
+    start: np.ndarray  # (n,) int64
+    length: np.ndarray  # (n,) int64
+
+    def data(self, i: int) -> bytes:
+        """The CDR bytes of message ``i``."""
+        return self.buffer[self.start[i] : self.start[i] + self.length[i]].tobytes()
 
 
 class RawMessage(NamedTuple):
@@ -82,6 +116,7 @@ class _FileIndex:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     start_ns: int = 0
     end_ns: int = 0
+    chunks: list[ChunkIndex] = field(default_factory=list)  # from the summary
 
 
 @contextmanager
@@ -136,6 +171,9 @@ def _summary_index(path: Path) -> _FileIndex | None:
         metadata=metadata,
         start_ns=stats.message_start_time,
         end_ns=stats.message_end_time,
+        chunks=sorted(
+            summary.chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset)
+        ),
     )
 
 
@@ -336,6 +374,46 @@ class BagReader:
         for raw in self.messages([topic]):
             yield raw.log_time_ns, deserialize_message(raw.data, message_class)
 
+    def blocks(self, topics: Iterable[str]) -> Iterator[MessageBlock]:
+        """Yield the messages of ``topics`` block by block: a chunk's worth at a time.
+
+        A finished file is read through its summary: only the chunks that hold a wanted
+        topic, their messages located by the chunk's message index, never parsed one by
+        one. An unfinished file (or a chunk without an index) is read message by message
+        and handed out in blocks of the same form.
+        """
+        wanted = set(topics)
+        if unknown := wanted - self.topics().keys():
+            raise BagError(f"topics {sorted(unknown)} are not in bag {self.path}")
+        for index in self._indexes:
+            with _translated(index.path, "reading messages"):
+                yield from self._file_blocks(index, wanted)
+
+    def _file_blocks(self, index: _FileIndex, wanted: set[str]) -> Iterator[MessageBlock]:
+        channels = {
+            cid: (ch.topic, index.schemas[ch.schema_id].name)
+            for cid, ch in index.channels.items()
+            if ch.topic in wanted
+        }
+        if not channels:
+            return
+        if index.truncated or not index.chunks:
+            yield from _joined_blocks(self._file_messages(index, wanted))
+            return
+        with index.path.open("rb") as stream:
+            for chunk in index.chunks:
+                present = [cid for cid in chunk.message_index_offsets if cid in channels]
+                if not present:
+                    continue
+                if not chunk.message_index_length:
+                    yield from _joined_blocks(_chunk_messages(stream, chunk, channels))
+                    continue
+                records = _chunk_records(stream, chunk)
+                entries = _message_indexes(stream, chunk)
+                for cid in present:
+                    topic, type_name = channels[cid]
+                    yield _block(topic, type_name, records, entries.get(cid), cid)
+
     def _bag_information(self) -> dict[str, Any]:
         """metadata.yaml's bag metadata, else the last ``rosbag2`` record's; {} if neither.
 
@@ -366,9 +444,7 @@ class BagReader:
         if not channels:
             return
         if index.truncated:
-            messages: Iterable[Message] = (
-                r for r in _scan(index.path) if isinstance(r, Message)
-            )
+            messages: Iterable[Message] = (r for r in _scan(index.path) if isinstance(r, Message))
             for message in messages:
                 if message.channel_id in channels:
                     yield _raw(channels[message.channel_id], message)
@@ -387,6 +463,111 @@ def _raw(channel: tuple[str, str], message: Message) -> RawMessage:
         data=message.data,
         log_time_ns=message.log_time,
         publish_time_ns=message.publish_time,
+    )
+
+
+def _chunk_records(stream: BinaryIO, chunk: ChunkIndex) -> np.ndarray:
+    """The uncompressed records of a chunk (CRC checked), as uint8."""
+    stream.seek(chunk.chunk_start_offset)
+    raw = stream.read(chunk.chunk_length)
+    if len(raw) != chunk.chunk_length or raw[0] != _CHUNK:
+        raise EOFError(f"no chunk record at offset {chunk.chunk_start_offset}")
+    _, crc, name_length = struct.unpack_from("<QIi", raw, 1 + 8 + 16)
+    body = 1 + 8 + 16 + 8 + 4 + 4 + name_length
+    (size,) = struct.unpack_from("<Q", raw, body)
+    data = memoryview(raw)[body + 8 : body + 8 + size]
+    compression = raw[1 + 8 + 16 + 8 + 4 + 4 : body].decode()
+    if compression == "zstd":
+        records = zstandard.ZstdDecompressor().decompress(
+            data, max_output_size=chunk.uncompressed_size
+        )
+    elif compression == "lz4":
+        records = lz4.frame.decompress(data)
+    elif not compression:
+        records = bytes(data)
+    else:
+        raise ValueError(f"unknown chunk compression {compression!r}")
+    if crc and zlib.crc32(records) != crc:
+        raise ValueError(f"chunk at offset {chunk.chunk_start_offset} fails its CRC")
+    return np.frombuffer(records, dtype=np.uint8)
+
+
+def _message_indexes(stream: BinaryIO, chunk: ChunkIndex) -> dict[int, np.ndarray]:
+    """The message index of a chunk: per channel, (n, 2) uint64 rows of log time, offset."""
+    stream.seek(chunk.chunk_start_offset + chunk.chunk_length)
+    raw = stream.read(chunk.message_index_length)
+    found: dict[int, np.ndarray] = {}
+    at = 0
+    while at < len(raw):
+        opcode, length = struct.unpack_from("<BQ", raw, at)
+        if opcode == _MESSAGE_INDEX:
+            channel, size = struct.unpack_from("<HI", raw, at + 9)
+            found[channel] = np.frombuffer(
+                raw, dtype="<u8", count=size // 8, offset=at + 15
+            ).reshape(-1, 2)
+        at += 9 + length
+    return found
+
+
+def _block(
+    topic: str, type_name: str, records: np.ndarray, entries: np.ndarray | None, channel: int
+) -> MessageBlock:
+    """The block of ``channel``'s messages in ``records``, located by its index entries."""
+    if entries is None:
+        entries = np.empty((0, 2), dtype=np.uint64)
+    order = np.lexsort((entries[:, 1], entries[:, 0]))  # by log time, then position
+    log_time = entries[order, 0].astype(np.int64)
+    offset = entries[order, 1].astype(np.int64)
+    if offset.size and (offset.max() + _MESSAGE_HEADER > records.size):
+        raise ValueError("a message index points past its chunk")
+    head = records[offset[:, None] + np.arange(_MESSAGE_HEADER)]
+    length = head[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64) - (_MESSAGE_HEADER - 9)
+    channels = head[:, 9:11].copy().view("<u2")[:, 0]
+    if (head[:, 0] != _MESSAGE).any() or (channels != channel).any():
+        raise ValueError("a message index does not point at a message of its channel")
+    start = offset + _MESSAGE_HEADER
+    if start.size and (start + length).max() > records.size:
+        raise ValueError("a message runs past its chunk")
+    return MessageBlock(topic, type_name, records, log_time, start, length)
+
+
+def _chunk_messages(
+    stream: BinaryIO, chunk: ChunkIndex, channels: dict[int, tuple[str, str]]
+) -> Iterator[RawMessage]:
+    """The wanted messages of a chunk without a message index, parsed one by one."""
+    records = _chunk_records(stream, chunk).tobytes()
+    at = 0
+    while at < len(records):
+        opcode, length = struct.unpack_from("<BQ", records, at)
+        if opcode == _MESSAGE:
+            cid, _, log_time, publish_time = struct.unpack_from("<HIQQ", records, at + 9)
+            if cid in channels:
+                data = records[at + _MESSAGE_HEADER : at + 9 + length]
+                yield RawMessage(*channels[cid], data, log_time, publish_time)
+        at += 9 + length
+
+
+def _joined_blocks(messages: Iterable[RawMessage]) -> Iterator[MessageBlock]:
+    """Blocks of up to _BLOCK_MESSAGES messages per topic, from messages read one by one."""
+    pending: dict[str, list[RawMessage]] = {}
+    for message in messages:
+        batch = pending.setdefault(message.topic, [])
+        batch.append(message)
+        if len(batch) >= _BLOCK_MESSAGES:
+            yield _joined(pending.pop(message.topic))
+    for batch in pending.values():
+        yield _joined(batch)
+
+
+def _joined(batch: list[RawMessage]) -> MessageBlock:
+    length = np.array([len(m.data) for m in batch], dtype=np.int64)
+    start = np.concatenate([[0], np.cumsum(length)[:-1]]).astype(np.int64)
+    buffer = np.frombuffer(b"".join(m.data for m in batch), dtype=np.uint8)
+    log_time = np.array([m.log_time_ns for m in batch], dtype=np.int64)
+    order = np.argsort(log_time, kind="stable")
+    first = batch[0]
+    return MessageBlock(
+        first.topic, first.type_name, buffer, log_time[order], start[order], length[order]
     )
 
 

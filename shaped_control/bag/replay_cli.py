@@ -26,7 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--loop", action="store_true", help="play again at the end")
     parser.add_argument("--topics", nargs="+", default=[], help="topics to replay (default all)")
     parser.add_argument(
-        "--start-offset", type=float, default=0.0, metavar="S",
+        "--start-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
         help="skip S seconds of bag time (less than the bag's length)",
     )
     parser.add_argument(

@@ -40,7 +40,27 @@ def step_messages() -> list[tuple[str, bytes]]:
         wire.TRUTH: messages.TruthWriter().fill(1, state, 3.0),
         wire.EFFORT: messages.EffortWriter().fill(1, 3.0),
     }
-    return [(topic, bytes(serialize_message(msg))) for topic, msg in filled.items()]
+    return [
+        (topic, _trimmed(bytes(serialize_message(msg)), topic)) for topic, msg in filled.items()
+    ]
+
+
+def _trimmed(data: bytes, topic: str) -> bytes:
+    """``data`` without the padding rclpy's serialiser may append (DDS sends none)."""
+    from shaped_control.bag.cdr import decode_joint_state, decode_joint_trajectory_point
+    from shaped_control.bag.columns import JOINT_TRAJECTORY, layout
+
+    type_name = wire.TOPIC_TYPES[topic]
+    if type_name == "rosgraph_msgs/msg/Clock":
+        return data[:12]
+    trajectory = type_name == JOINT_TRAJECTORY
+    decode = decode_joint_trajectory_point if trajectory else decode_joint_state
+    end = max(
+        offset + 8 * count for offset, count in layout(data, decode(data), type_name).values()
+    )
+    if trajectory:  # the point's time_from_start: int32 and uint32, aligned to 4
+        end += -(end - 4) % 4 + 8
+    return data[:end]
 
 
 def stamped(data: bytes, time_ns: int) -> bytes:

@@ -1,8 +1,8 @@
 """Analysis of a long bag: ``load_run`` + metrics against rosbags reading and decoding.
 
 The bag is made, not recorded (a ten-minute recording takes longer than ten minutes
-here): an offline run of pid_zv stretched to the bag's length (the move out over a fifth
-of it, the wait, the move back, then rest) gives every step's values, and each of the
+here): an offline run of pid_zv over the bag's length (the move out over a sixth of it,
+the wait, the move back, then rest) gives every step's values, and each of the
 graph's six loop topics is written at every step, 1 kHz, as the graph writes it: real
 CDR (the nodes' message writers, serialised by rclpy once), with each step's stamp and
 values put at their fixed offsets, through BagWriter, with the run information. Each side
@@ -28,14 +28,14 @@ TOPICS = (wire.REFERENCE_RAW, wire.REFERENCE_SHAPED, wire.TRUTH)
 
 
 def _run_values(seconds: float) -> tuple[dict, object]:
-    """The run's parameters and its offline result, stretched over ``seconds``."""
+    """The run's parameters and its offline result, over ``seconds``."""
     from shaped_control.config import resolve_run
     from shaped_control.core.simulation import simulate
 
-    move = seconds / 5
+    move = seconds / 6  # the trajectory may last 500 s at most: the plant rests after it
     values = {
         "trajectory": {"start_delay_s": 0.5, "ramp_s": move, "wait_s": 2 * move, "return_s": move,
-                       "hold_s": max(0.0, seconds - 0.5 - 4 * move - 1.0)},
+                       "hold_s": 1.0},
         "plant": {"duration_s": seconds},
     }  # fmt: skip
     run = resolve_run([ROOT / "config" / "pid_zv.yaml"], values=values)

@@ -32,6 +32,7 @@ class Comparison:
     higher_is_better: bool = True
     target: str = ""  # what the issue asks, in words
     target_ratio: float | None = None  # ratio to the first reference that meets it
+    target_value: float | None = None  # and the least median of ours, if the target has one
     notes: str = ""
 
 
@@ -58,10 +59,11 @@ class Outcome:
     @property
     def met(self) -> bool | None:
         """Whether the target ratio is met against the first reference (None: no target)."""
-        target = self.comparison.target_ratio
-        if target is None:
+        c = self.comparison
+        if c.target_ratio is None:
             return None
-        return self.ratio(next(iter(self.comparison.references))) >= target
+        value_met = c.target_value is None or self.median("ours") >= c.target_value
+        return value_met and self.ratio(next(iter(c.references))) >= c.target_ratio
 
     def to_dict(self) -> dict[str, object]:
         """Everything measured, for the JSON output."""
@@ -79,6 +81,7 @@ class Outcome:
             "higher_is_better": c.higher_is_better,
             "target": c.target,
             "target_ratio": c.target_ratio,
+            "target_value": c.target_value,
             "met": self.met,
             "notes": c.notes,
             "median": {who: self.median(who) for who in ["ours", *c.references]},

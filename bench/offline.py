@@ -59,7 +59,12 @@ class _Inputs:
         self.n_steps = n_steps
 
 
-def numpy_loop(inputs: _Inputs) -> float:
+def _rates(steps: int, wall: float, cpu: float) -> tuple[float, dict[str, float]]:
+    """Plant steps per wall second, and per CPU second of this process (the load aside)."""
+    return steps / wall, {"plant_steps_per_cpu_s": steps / cpu if cpu > 0 else 0.0}
+
+
+def numpy_loop(inputs: _Inputs) -> tuple[float, dict[str, float]]:
     """The plain vectorised numpy loop; plant steps per second."""
     p = inputs
     batch = p.ad.shape[0]
@@ -67,7 +72,7 @@ def numpy_loop(inputs: _Inputs) -> float:
     effort = np.empty((batch, p.n_steps))
     x = np.zeros((batch, 4))
     integral = np.zeros(batch)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     for k in range(p.n_steps):
         states[:, k] = x
         r = p.shaped[:, k]
@@ -80,10 +85,10 @@ def numpy_loop(inputs: _Inputs) -> float:
         u = np.clip(p.kp * error + p.ki * integral + p.kd * rate, -p.umax, p.umax)
         effort[:, k] = u
         x = np.einsum("bij,bj->bi", p.ad, x) + u[:, None] * p.bd
-    return batch * p.n_steps / (time.perf_counter() - started)
+    return _rates(batch * p.n_steps, time.perf_counter() - started, time.process_time() - cpu)
 
 
-def scalar_loop(inputs: _Inputs) -> float:
+def scalar_loop(inputs: _Inputs) -> tuple[float, dict[str, float]]:
     """The same maths for one run in plain Python floats; plant steps per second."""
     p = inputs
     ad = p.ad[0].tolist()
@@ -93,7 +98,7 @@ def scalar_loop(inputs: _Inputs) -> float:
     states, effort = [], []
     x0 = x1 = x2 = x3 = 0.0
     integral = 0.0
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     for r0, r1, _ in shaped:
         states.append((x0, x1, x2, x3))
         error, rate = r0 - x0, r1 - x1
@@ -110,14 +115,18 @@ def scalar_loop(inputs: _Inputs) -> float:
             a2[0] * x0 + a2[1] * x1 + a2[2] * x2 + a2[3] * x3 + u * bd[2],
             a3[0] * x0 + a3[1] * x1 + a3[2] * x2 + a3[3] * x3 + u * bd[3],
         )
-    return p.n_steps / (time.perf_counter() - started)
+    return _rates(p.n_steps, time.perf_counter() - started, time.process_time() - cpu)
 
 
-def ours(scenarios: list[Scenario], n_steps: int, *, compiled: bool) -> float:
+def ours(
+    scenarios: list[Scenario], n_steps: int, *, compiled: bool
+) -> tuple[float, dict[str, float]]:
     """``simulate_batch`` as a user calls it; plant steps per second."""
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     simulate_batch(scenarios, n_steps, compiled=compiled)
-    return len(scenarios) * n_steps / (time.perf_counter() - started)
+    return _rates(
+        len(scenarios) * n_steps, time.perf_counter() - started, time.process_time() - cpu
+    )
 
 
 def comparisons(batches: list[int], plant_steps: int) -> list[Comparison]:
@@ -142,6 +151,7 @@ def comparisons(batches: list[int], plant_steps: int) -> list[Comparison]:
                 if batch == 1
                 else ">= 0.5 x plain numpy" + (", >= 1e7 steps/s" if batch >= 1000 else ""),
                 target_ratio=1.0 if batch == 1 else 0.5,
+                target_value=1e7 if batch >= 1000 else None,
                 notes=f"{n_steps} steps of pid_zv, m1 swept over 4-6 kg; ours includes its setup",
             )
         )

@@ -74,22 +74,24 @@ def _exact_steps(batch: Sequence[TwoMassParams], dt_s: float) -> tuple[np.ndarra
     inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would step a state at rest
     to NaN; they are refused here, by name, instead.
     """
-    steps: dict[TwoMassParams, tuple[np.ndarray, np.ndarray]] = {}
-    for params in batch:
-        if params in steps:
-            continue
-        with np.errstate(all="ignore"):
-            ad, bd = zoh(*params.state_matrices(), dt_s)
-            finite = bool(np.all(np.isfinite(ad)) and np.all(np.isfinite(bd)))
-        if not finite:
-            raise ConfigError(
-                f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
-                f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
-                f"at {dt_s:g} s (its exact step is not finite): use masses and "
-                "stiffnesses of a physical scale"
-            )
-        steps[params] = ad, bd
-    return np.stack([steps[p][0] for p in batch]), np.stack([steps[p][1] for p in batch])
+    distinct = list(dict.fromkeys(batch))
+    with np.errstate(all="ignore"):
+        pairs = [zoh(*params.state_matrices(), dt_s) for params in distinct]
+        ad, bd = np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
+        finite = np.isfinite(ad).all(axis=(1, 2)) & np.isfinite(bd).all(axis=1)
+    if not finite.all():
+        params = distinct[int(np.flatnonzero(~finite)[0])]
+        raise ConfigError(
+            f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
+            f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
+            f"at {dt_s:g} s (its exact step is not finite): use masses and "
+            "stiffnesses of a physical scale"
+        )
+    if len(distinct) == len(batch):
+        return ad, bd
+    rows = {params: row for row, params in enumerate(distinct)}
+    which = np.array([rows[params] for params in batch])
+    return ad[which], bd[which]
 
 
 class TwoMassPlant:

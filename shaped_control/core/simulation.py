@@ -235,7 +235,7 @@ class _Loop:
         out = (self.state, self.states, self.measured, self.effort, self.command, self.saturated)
         configs = [s.controller for s in self.scenarios]
         dt = self.scenarios[0].dt_s
-        make_controller(configs, dt)  # refuses a batch the numpy loop would refuse
+        make_controller(list(dict.fromkeys(configs)), dt)  # refuses what the numpy loop refuses
         if isinstance(configs[0], PIDGains):
             gains = np.array(
                 [

@@ -1,0 +1,168 @@
+"""``bench/run``: choose the comparisons and sizes, run them, print and write the results."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+from bench import harness
+
+ROOT = Path(__file__).resolve().parents[1]
+#: What each size measures: offline batches and plant steps a run, writer steps, analysis
+#: bag seconds, graph steps.
+SIZES = {
+    "tiny": {"batches": [1, 10], "plant_steps": 2_000, "writer_steps": 200, "bag_s": 12.0,
+             "graph_steps": 200},
+    "full": {"batches": [1, 100, 1000, 10000], "plant_steps": 10_000_000, "writer_steps": 30_000,
+             "bag_s": 600.0, "graph_steps": 5_000},
+}  # fmt: skip
+PATHS = ("offline", "writer", "analysis", "graph")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bench/run",
+        description=(
+            "Measure shaped_control's hot paths side by side with references on this machine: "
+            "the offline simulator (against a plain numpy loop and a scalar loop), the "
+            "recorder's writer (against the mcap Writer on the same bytes), the analysis of a "
+            "long bag (against rosbags), the composed lockstep graph with and without its "
+            "recorder (against a bare rclpy ring). Each round runs ours and the references "
+            "once, in alternating order; medians and ratios at the end (ratio > 1: ours is "
+            "better). Needs the project's environment (source scripts/env.sh)."
+        ),
+    )
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        choices=PATHS,
+        default=list(PATHS),
+        help="paths to measure (default: all)",
+    )
+    parser.add_argument(
+        "--size",
+        choices=sorted(SIZES),
+        default="full",
+        help="workload size (tiny: a smoke run of a few seconds)",
+    )
+    parser.add_argument(
+        "--rounds", type=int, default=5, help="rounds per comparison, at least 1 (default 5)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="run folder (default runs/bench-<UTC time>)"
+    )
+    parser.add_argument(
+        "--bag",
+        type=Path,
+        default=None,
+        help="analysis: the synthetic bag to use, made there if missing (default: in the run "
+        "folder)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the results as JSON instead of the table"
+    )
+    return parser
+
+
+class UsageError(Exception):
+    """A bad argument: reported in one line, exit status 2."""
+
+
+def _comparisons(
+    paths: list[str], size: dict, out: Path, bag: Path | None
+) -> list[harness.Comparison]:
+    found: list[harness.Comparison] = []
+    if "offline" in paths:
+        from bench import offline
+
+        found += offline.comparisons(size["batches"], size["plant_steps"])
+    if "writer" in paths:
+        from bench import writer
+
+        found += writer.comparisons(size["writer_steps"])
+    if "analysis" in paths:
+        from bench import analysis
+
+        found += analysis.comparisons(bag or out / "bag", size["bag_s"])
+    if "graph" in paths:
+        from bench import graph
+
+        found += graph.comparisons(size["graph_steps"])
+    return found
+
+
+def _figure(outcomes: list[harness.Outcome], path: Path) -> None:
+    """A bar per comparison and reference: the ratio, with the target marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    labels, ratios, targets = [], [], []
+    for outcome in outcomes:
+        for i, ref in enumerate(outcome.comparison.references):
+            labels.append(f"{outcome.comparison.name}\nvs {ref}")
+            ratios.append(outcome.ratio(ref))
+            targets.append(outcome.comparison.target_ratio if i == 0 else None)
+    figure = Figure(figsize=(10, 0.55 * len(labels) + 1.5))
+    axes = figure.subplots()
+    rows = range(len(labels))
+    axes.barh(rows, ratios, color=["tab:green" if r >= 1 else "tab:orange" for r in ratios])
+    for row, target in zip(rows, targets, strict=True):
+        if target is not None:
+            axes.plot([target, target], [row - 0.4, row + 0.4], color="black", linewidth=2)
+    axes.set_yticks(list(rows), labels, fontsize=7)
+    axes.invert_yaxis()
+    axes.set_xscale("log")
+    axes.axvline(1.0, color="grey", linewidth=0.8)
+    axes.set_xlabel("ratio, ours against the reference (> 1: ours is better; black: target)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+
+
+def main(argv: list[str]) -> int:
+    """Run the benchmarks: 0 when done (the targets met or not are in the output); 2: bad usage."""
+    options = _parser().parse_args(argv)
+    try:
+        if options.rounds < 1:
+            raise UsageError(f"--rounds={options.rounds} is out of range: expected at least 1")
+        if not os.environ.get("AMENT_PREFIX_PATH"):
+            raise UsageError(
+                "AMENT_PREFIX_PATH is not set: run `source scripts/env.sh` first (the bench "
+                "needs the ROS 2 environment)"
+            )
+    except UsageError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    from shaped_control.report import json_text
+
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    out = options.out or ROOT / "runs" / f"bench-{stamp}"
+    out.mkdir(parents=True, exist_ok=True)
+    size = SIZES[options.size]
+    comparisons = _comparisons(options.only, size, out, options.bag)
+    outcomes = []
+    for comparison in comparisons:
+        harness.progress(f"{comparison.name}: {options.rounds} rounds")
+        outcomes.append(harness.run(comparison, options.rounds))
+    result = {
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                    "python": platform.python_version(),
+                    "processor": platform.processor() or platform.machine()},
+        "size": options.size,
+        "rounds": options.rounds,
+        "started_utc": stamp,
+        "comparisons": [o.to_dict() for o in outcomes],
+    }  # fmt: skip
+    (out / "bench.json").write_text(json_text(result) + "\n", encoding="utf-8")
+    _figure(outcomes, out / "ratios.png")
+    if options.json:
+        print(json_text(result))
+    else:
+        print(harness.table(outcomes))
+        print(f"\nresults: {out / 'bench.json'}, figure: {out / 'ratios.png'}")
+    return 0

@@ -1,0 +1,258 @@
+"""The lockstep graph composed in one process, against a bare rclpy ring.
+
+The ring has the graph's four roles as four nodes, its topics, message types and QoS, on
+one context and one EventsExecutor driven by ``spin_once``, and no maths: the plant
+publishes the state, the truth and ``/clock`` of step k; the trajectory answers ``/clock``
+with the raw reference, the shaper answers that with the shaped one, the controller
+answers the shaped reference and the state of step k with the effort, and the effort
+starts step k + 1. Its recording variant adds a node that subscribes to the six topics
+raw and writes the bytes with the ``mcap`` Writer. Each run is a process of its own
+(a fresh context, a DDS domain of its own), timed from the first step to the last.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bench.harness import Comparison
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The six topics of a step (``/diagnostics`` is once a second, not per step).
+LOOP_TOPICS = (
+    "/clock", "/reference/raw", "/reference/shaped", "/plant/measured", "/plant/truth",
+    "/plant/effort",
+)  # fmt: skip
+
+
+def _child(args: list[str]) -> dict[str, float]:
+    """Run ``python -m bench.graph ARGS`` in a DDS domain of its own; its JSON result."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 40 + len(args)))
+    done = subprocess.run(
+        [sys.executable, "-m", "bench.graph", *args],
+        cwd=ROOT, env=env, capture_output=True, text=True, check=False, timeout=900,
+    )  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"graph bench {args} failed: {done.stderr.strip()[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _rate(args: list[str]) -> tuple[float, dict[str, float]]:
+    result = _child(args)
+    return result["steps_per_s"], {k: v for k, v in result.items() if k != "steps_per_s"}
+
+
+def comparisons(steps: int) -> list[Comparison]:
+    """Ours against the ring over ``steps`` lockstep steps, without and with recording."""
+    n = str(steps)
+    return [
+        Comparison(
+            name="lockstep graph, composed",
+            unit="steps/s",
+            ours=lambda: _rate(["ours", n]),
+            references={
+                "bare rclpy ring": lambda: _rate(["ring", n]),
+                "ring, use_sim_time": lambda: _rate(["ring", n, "sim_time"]),
+            },
+            target=">= 0.7 x bare ring",
+            target_ratio=0.7,
+            notes=f"{steps} steps of pid_zv (plant.duration_s fixed)",
+        ),
+        Comparison(
+            name="lockstep graph, composed, recorded",
+            unit="steps/s",
+            ours=lambda: _rate(["ours", n, "record"]),
+            references={"ring + raw mcap subscriber": lambda: _rate(["ring", n, "record"])},
+            target=">= 0.7 x ring + mcap, RTF >= 3 at 1 kHz",
+            target_ratio=0.7,
+            notes="ours: the graph's recorder node; ring: a raw subscriber writing mcap",
+        ),
+    ]
+
+
+def _ours(steps: int, record: bool) -> dict[str, float]:
+    from shaped_control.bag.reader import open_bag
+    from shaped_control.nodes.graph import Graph
+
+    with tempfile.TemporaryDirectory(prefix="bench-graph-") as folder:
+        recorder = {"output_dir": folder, "run_name": "run"} if record else None
+        values = {"plant": {"duration_s": steps / 1000.0}}
+        with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
+            result = graph.run()
+        done = result.steps_and_run_s[0]
+        out = {"steps_per_s": done / result.wall_s, "steps": done}
+        if record:
+            counts = {
+                topic: info.count for topic, info in open_bag(Path(folder) / "run").topics().items()
+            }
+            out["recorded_min_per_topic"] = min(counts[t] for t in LOOP_TOPICS)
+    return out
+
+
+def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from shaped_control import wire
+    from shaped_control.bag import schemas
+    from shaped_control.nodes import messages
+    from shaped_control.nodes.qos import CHAIN_QOS
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    overrides = [Parameter("use_sim_time", value=True)] if sim_time else []
+    msg = schemas.message_class
+
+    def node(name: str) -> Node:
+        return Node(name, context=context, parameter_overrides=overrides)
+
+    plant, trajectory, shaper, controller = (
+        node(n) for n in ("plant", "trajectory", "shaper", "controller")
+    )
+    clock = messages.ClockWriter()
+    measured, truth, effort = (
+        messages.MeasuredWriter(),
+        messages.TruthWriter(),
+        messages.EffortWriter(),
+    )
+    raw_writer, shaped_writer = messages.ReferenceWriter(), messages.ReferenceWriter()
+    publishers = {
+        wire.CLOCK: plant,
+        wire.MEASURED: plant,
+        wire.TRUTH: plant,
+        wire.REFERENCE_RAW: trajectory,
+        wire.REFERENCE_SHAPED: shaper,
+        wire.EFFORT: controller,
+    }
+    pub = {
+        topic: owner.create_publisher(msg(wire.TOPIC_TYPES[topic]), topic, CHAIN_QOS)
+        for topic, owner in publishers.items()
+    }
+
+    def subscribe(owner: Node, topic: str, callback: object) -> object:
+        return owner.create_subscription(msg(wire.TOPIC_TYPES[topic]), topic, callback, CHAIN_QOS)
+
+    zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
+    step = {"k": 0, "shaped": -1, "measured": -1}
+
+    def publish_step() -> None:
+        t = step["k"] * 1_000_000
+        pub[wire.MEASURED].publish(measured.fill(t, zero3))
+        pub[wire.TRUTH].publish(truth.fill(t, zero4, 0.0))
+        pub[wire.CLOCK].publish(clock.fill(t))
+
+    def on_clock(m: object) -> None:
+        pub[wire.REFERENCE_RAW].publish(raw_writer.fill(messages.stamp_ns(m.clock), zero3))
+
+    def on_raw(m: object) -> None:
+        pub[wire.REFERENCE_SHAPED].publish(
+            shaped_writer.fill(messages.stamp_ns(m.header.stamp), zero3)
+        )
+
+    def answer(key: str, m: object) -> None:
+        step[key] = messages.stamp_ns(m.header.stamp)
+        if step["shaped"] == step["measured"]:
+            pub[wire.EFFORT].publish(effort.fill(step["shaped"], 0.0))
+
+    def on_effort(_: object) -> None:
+        step["k"] += 1
+        if step["k"] < steps:
+            publish_step()
+
+    subscriptions = [
+        subscribe(trajectory, wire.CLOCK, on_clock),
+        subscribe(shaper, wire.REFERENCE_RAW, on_raw),
+        subscribe(controller, wire.REFERENCE_SHAPED, lambda m: answer("shaped", m)),
+        subscribe(controller, wire.MEASURED, lambda m: answer("measured", m)),
+        subscribe(plant, wire.EFFORT, on_effort),
+    ]
+    nodes = [plant, trajectory, shaper, controller]
+    folder = tempfile.mkdtemp(prefix="bench-ring-")
+    stream = None
+    if record:
+        from mcap.writer import Writer
+
+        recorder = Node("recorder", context=context)
+        nodes.append(recorder)
+        stream = open(Path(folder) / "ring.mcap", "wb")  # noqa: SIM115 (closed below)
+        writer = Writer(stream, chunk_size=1 << 20)
+        writer.start(profile="ros2", library="bench")
+        counts: dict[str, int] = {}
+        for topic, type_name in wire.TOPIC_TYPES.items():
+            if topic == wire.DIAGNOSTICS:
+                continue
+            schema = writer.register_schema(
+                type_name, "ros2msg", schemas.message_definition(type_name).encode()
+            )
+            channel = writer.register_channel(topic, "cdr", schema)
+            counts[topic] = 0
+
+            def on_raw_message(data: bytes, channel: int = channel, topic: str = topic) -> None:
+                now = time.time_ns()
+                counts[topic] += 1
+                writer.add_message(channel, now, data, now)
+
+            subscriptions.append(
+                recorder.create_subscription(
+                    msg(type_name), topic, on_raw_message, CHAIN_QOS, raw=True
+                )
+            )
+    executor = EventsExecutor(context=context)
+    for n in nodes:
+        executor.add_node(n)
+    deadline = time.monotonic() + 10.0
+    expected = {
+        wire.CLOCK: 1,
+        wire.MEASURED: 1,
+        wire.REFERENCE_RAW: 1,
+        wire.REFERENCE_SHAPED: 1,
+        wire.EFFORT: 1,
+    }
+    if record:
+        expected = {topic: count + 1 for topic, count in expected.items()} | {wire.TRUTH: 1}
+    while time.monotonic() < deadline and any(
+        publisher.get_subscription_count() < expected.get(topic, 0)
+        for topic, publisher in pub.items()
+    ):
+        executor.spin_once(timeout_sec=0.05)
+    started = time.monotonic()
+    publish_step()
+    while step["k"] < steps and time.monotonic() - started < 600:
+        executor.spin_once(timeout_sec=0.1)
+    wall = time.monotonic() - started
+    out: dict[str, float] = {"steps_per_s": step["k"] / wall, "steps": step["k"]}
+    if record:
+        drain = time.monotonic() + 5.0  # until every message of the last step is written
+        while time.monotonic() < drain and min(counts[t] for t in LOOP_TOPICS) < steps - 1:
+            executor.spin_once(timeout_sec=0.01)
+        while time.monotonic() < drain and counts[wire.REFERENCE_RAW] < steps:
+            executor.spin_once(timeout_sec=0.01)
+        writer.finish()
+        stream.close()
+        out["recorded_min_per_topic"] = min(counts[t] for t in LOOP_TOPICS)
+    executor.shutdown()
+    for n in nodes:
+        n.destroy_node()
+    rclpy.shutdown(context=context)
+    return out
+
+
+def main(argv: list[str]) -> None:
+    """Child process: ``ours|ring STEPS [record] [sim_time]``; prints its JSON result."""
+    side, steps, flags = argv[0], int(argv[1]), set(argv[2:])
+    if side == "ours":
+        result = _ours(steps, "record" in flags)
+    else:
+        result = _ring(steps, "record" in flags, "sim_time" in flags)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

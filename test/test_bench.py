@@ -1,0 +1,58 @@
+"""bench/run at its tiny size: every comparison runs, and the output says what it measured.
+
+Not a timed test: it checks that the harness, each comparison and its references still
+run and report (medians, ratios, load, the figure), so that the benchmarks cannot rot.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "bench" / "run"
+
+
+@pytest.mark.ros
+def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(BENCH), "--size", "tiny", "--rounds", "2", "--json", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout)
+    assert result == json.loads((tmp_path / "bench.json").read_text())
+    assert (tmp_path / "ratios.png").stat().st_size > 10_000
+    names = [c["name"] for c in result["comparisons"]]
+    for expected in ("offline simulate_batch, batch 1", "offline simulate_batch, batch 10",
+                     "recorder's BagWriter on real CDR", "lockstep graph, composed",
+                     "lockstep graph, composed, recorded"):  # fmt: skip
+        assert expected in names
+    assert any(name.startswith("analyze a ") for name in names)
+    for comparison in result["comparisons"]:
+        assert len(comparison["rounds"]) == 2 and len(comparison["load_1min"]) == 2
+        for who, value in comparison["median"].items():
+            assert value > 0, (comparison["name"], who)
+        for reference, ratio in comparison["ratio"].items():
+            ours, theirs = comparison["median"]["ours"], comparison["median"][reference]
+            expected = ours / theirs if comparison["higher_is_better"] else theirs / ours
+            assert ratio == pytest.approx(expected)
+    recorded = next(c for c in result["comparisons"] if c["name"] == "lockstep graph, composed, recorded")
+    for who in ("ours", "ring + raw mcap subscriber"):  # every step of every loop topic in the bag
+        assert recorded["median_extras"][who]["recorded_min_per_topic"] == 200
+    analysis = next(c for c in result["comparisons"] if c["name"].startswith("analyze a "))
+    assert analysis["median_extras"]["ours"]["samples"] == analysis["median_extras"]["rosbags read + decode"]["samples"]
+    assert "offline simulate_batch, batch 1" in done.stderr  # progress on stderr
+
+
+def test_bad_arguments_are_refused_in_one_line(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(BENCH), "--rounds", "0", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == "error: --rounds=0 is out of range: expected at least 1"
+    helped = subprocess.run([sys.executable, str(BENCH), "--help"], capture_output=True, text=True, check=True)
+    assert "side by side" in helped.stdout and "--size" in helped.stdout

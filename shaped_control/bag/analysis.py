@@ -209,7 +209,11 @@ def _open(path: str | Path) -> tuple[BagReader, bool]:
 
 def _time_model_from_stamps(raw: _Series, shaped: _Series, truth: _Series) -> tuple[TimeModel, str]:
     """Lockstep if most truth stamps have both references at the same stamp; and why."""
-    joined_stamps = np.intersect1d(np.intersect1d(truth.stamp_ns, raw.stamp_ns), shaped.stamp_ns)
+    joined_stamps = np.intersect1d(
+        np.intersect1d(truth.stamp_ns, raw.stamp_ns, assume_unique=True),
+        shaped.stamp_ns,
+        assume_unique=True,
+    )
     joined_count, total = len(joined_stamps), len(truth.stamp_ns)
     model = TimeModel.LOCKSTEP if 2 * joined_count >= total else TimeModel.REALTIME
     return model, (
@@ -238,7 +242,11 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         time_model, note = _time_model_from_stamps(raw, shaped, truth)
         notes.append(f"{lacking}: {note}")
     if time_model is TimeModel.LOCKSTEP:
-        stamps = np.intersect1d(np.intersect1d(raw.stamp_ns, shaped.stamp_ns), truth.stamp_ns)
+        stamps = np.intersect1d(
+            np.intersect1d(raw.stamp_ns, shaped.stamp_ns, assume_unique=True),
+            truth.stamp_ns,
+            assume_unique=True,
+        )
         last = int(truth.stamp_ns[-1]) if len(truth.stamp_ns) else 0
         seen = np.union1d(np.union1d(raw.stamp_ns, shaped.stamp_ns), truth.stamp_ns)
         dropped = int((seen <= last).sum()) - len(stamps)

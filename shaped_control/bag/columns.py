@@ -3,7 +3,7 @@
 The graph publishes every message of a topic with the same layout (the same joint names,
 the same array lengths), so in a block of such messages the stamp and each value sit at
 the same offsets: one gather reads a field of every message. The layout is taken from
-the block's first message (``cdr``'s decoder says its names and lengths, ``_layout``
+the block's first message (``cdr``'s decoder says its names and lengths, ``layout``
 where the fields sit) and checked against every other message byte for byte, all but the
 stamp and the values; a block that does not match is decoded message by message with
 ``cdr``'s decoders instead, which also name what is wrong with a bad message.
@@ -63,7 +63,7 @@ def _strings_end(data: bytes, at: int, order: str, count: int) -> int:
     return at
 
 
-def _layout(data: bytes, sample: StampedJoints, type_name: str) -> dict[str, tuple[int, int]]:
+def layout(data: bytes, sample: StampedJoints, type_name: str) -> dict[str, tuple[int, int]]:
     """Where each double array of a message sits: ``{field: (offset, count)}``.
 
     ``sample`` is the message decoded by ``cdr`` (its names and array lengths).
@@ -92,14 +92,14 @@ def _matrix(block: MessageBlock, length: int) -> np.ndarray:
     return block.buffer[block.start[:, None] + np.arange(length)]
 
 
-def _skeleton(length: int, layout: dict[str, tuple[int, int]], type_name: str) -> np.ndarray:
+def _skeleton(length: int, fields: dict[str, tuple[int, int]], type_name: str) -> np.ndarray:
     """The bytes that must be equal in every message of one layout: all but the values."""
     mask = np.ones(length, dtype=bool)
     mask[_STAMP] = False
-    for offset, count in layout.values():
+    for offset, count in fields.values():
         mask[offset : offset + 8 * count] = False
     if type_name == JOINT_TRAJECTORY:  # the point's time_from_start, after its arrays
-        mask[max(offset + 8 * count for offset, count in layout.values()) :] = False
+        mask[max(offset + 8 * count for offset, count in fields.values()) :] = False
     return mask
 
 
@@ -115,18 +115,18 @@ def decode_block(block: MessageBlock, wanted: Sequence[Wanted]) -> Columns:
     first = _decoded(decode, first_data, block, 0)
     length = len(first_data)
     if (block.length == length).all():
-        layout = _layout(first_data, first, block.type_name)
+        fields = layout(first_data, first, block.type_name)
         rows = _matrix(block, length)
-        mask = _skeleton(length, layout, block.type_name)
+        mask = _skeleton(length, fields, block.type_name)
         if (rows[:, mask] == rows[0, mask]).all():
-            return _gathered(rows, first, layout, wanted)
+            return _gathered(rows, first, fields, wanted)
     return _one_by_one(block, decode, wanted)
 
 
 def _gathered(
     rows: np.ndarray,
     first: StampedJoints,
-    layout: dict[str, tuple[int, int]],
+    fields: dict[str, tuple[int, int]],
     wanted: Sequence[Wanted],
 ) -> Columns:
     """Columns read straight from the rows of messages of one layout."""
@@ -136,7 +136,7 @@ def _gathered(
     values = np.full((len(rows), len(wanted)), np.nan)
     missing = np.ones((len(rows), len(wanted)), dtype=bool)
     for j, (field, joint) in enumerate(wanted):
-        offset, count = layout[field]
+        offset, count = fields[field]
         if joint not in first.names or first.names.index(joint) >= count:
             continue
         at = offset + 8 * first.names.index(joint)

@@ -44,6 +44,12 @@ _TOPICS: dict[str, tuple[Wanted, ...]] = {
 }
 
 
+#: Optional topics that give the controller's command before any clamp: every effort it
+#: sent, and the law's own output at the steps where it clamped.
+_COMMAND_TOPICS = (wire.EFFORT, wire.SATURATION)
+_WANTED = {**_TOPICS, **dict.fromkeys(_COMMAND_TOPICS, (Wanted("effort", wire.M1),))}
+
+
 class MissingLimitError(BagError):
     """The bag does not say the actuator limit, and none was given."""
 
@@ -139,24 +145,30 @@ class _Series(NamedTuple):
         lacking = self.missing[index].any(axis=1)
         if lacking.any():
             k = int(np.flatnonzero(lacking)[0])
-            field, joint = _TOPICS[topic][int(np.flatnonzero(self.missing[index[k]])[0])]
+            field, joint = _WANTED[topic][int(np.flatnonzero(self.missing[index[k]])[0])]
             raise BagError(f"{topic} at stamp {int(stamps[k])} ns has no {field} for joint {joint}")
         return self.values[index]
 
 
 def _read_series(reader: BagReader) -> dict[str, _Series]:
-    """Every needed topic, in one pass over the bag, block by block.
+    """Every needed topic (and the command topics the bag has), in one pass, block by block.
 
     The memory is one chunk's and the columns' (a few numbers per step), whatever the
-    bag's length.
+    bag's length. The command before any clamp is ``/plant/effort``'s, overridden by the
+    law's own output (``/controller/saturation``) at the steps where it clamped.
     """
-    parts: dict[str, list[Columns]] = {topic: [] for topic in _TOPICS}
-    for block in reader.blocks(_TOPICS):
+    present = [topic for topic in _COMMAND_TOPICS if topic in reader.topics()]
+    parts: dict[str, list[Columns]] = {topic: [] for topic in (*_TOPICS, *present)}
+    for block in reader.blocks(parts):
         try:
-            parts[block.topic].append(decode_block(block, _TOPICS[block.topic]))
+            parts[block.topic].append(decode_block(block, _WANTED[block.topic]))
         except BagError as error:
             raise BagError(f"bag {reader.path}: {error}") from None
-    return {topic: _by_stamp(joined(parts[topic], len(_TOPICS[topic]))) for topic in _TOPICS}
+    series = {topic: _by_stamp(joined(parts[topic], len(_WANTED[topic]))) for topic in _TOPICS}
+    if wire.EFFORT in parts:  # the saturation's samples after the effort's: they win
+        commands = parts[wire.EFFORT] + parts.get(wire.SATURATION, [])
+        series[wire.EFFORT] = _by_stamp(joined(commands, 1))
+    return series
 
 
 def _by_stamp(columns: Columns) -> _Series:
@@ -186,6 +198,30 @@ def _latest(series: _Series, at_ns: np.ndarray, topic: str) -> np.ndarray:
     values = np.full(len(at_ns), np.nan)
     values[known] = series.at(series.stamp_ns[index[known]], topic)[:, 0]
     return values
+
+
+def _commands(
+    series: dict[str, _Series], stamps: np.ndarray, lockstep: bool
+) -> tuple[np.ndarray | None, str]:
+    """The command before any clamp at each stamp, or None and why it is not known."""
+    commanded = series.get(wire.EFFORT)
+    if commanded is None:
+        return None, f"no {wire.EFFORT} in the bag: the command before the clamp is unknown"
+    if not len(commanded.stamp_ns):
+        return None, f"{wire.EFFORT} is empty: the command before the clamp is unknown"
+    known = commanded.stamp_ns
+    if lockstep:  # the command that answers each state, at its stamp
+        index = np.minimum(np.searchsorted(known, stamps), len(known) - 1)
+        present = known[index] == stamps
+    else:  # the latest command sent at or before each truth sample
+        index = np.searchsorted(known, stamps, side="right") - 1
+        present = index >= 0
+    missing = int((~present).sum())
+    if missing:
+        return None, (
+            f"{missing} samples have no {wire.EFFORT}: the command before the clamp is unknown"
+        )
+    return commanded.at(known[index], wire.EFFORT)[:, 0], ""
 
 
 def _open(path: str | Path) -> tuple[BagReader, bool]:
@@ -280,6 +316,11 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
             f"{wire.TRUTH} effort of {wire.M1}": effort,
         },
     )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedBagWarning)
+        command, unknown = _commands(series, stamps, time_model is TimeModel.LOCKSTEP)
+    if unknown:
+        notes.append(unknown)
     signals = RunSignals(
         t_s=(stamps - origin) / wire.NS_PER_S,
         raw_pos=raw_pos,
@@ -288,6 +329,7 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         x2=x2,
         effort_n=effort,
         umax_n=limit,
+        command_n=command,
     )
     return RecordedRun(
         path=Path(path),

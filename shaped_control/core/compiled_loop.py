@@ -45,12 +45,12 @@ def _sane(r0: float, r1: float, r2: float, y0: float, y1: float) -> bool:
 
 
 @njit(cache=_CACHE, inline="always")
-def _limited(command: float, umax: float, limit: float) -> tuple[float, bool]:
-    """The effort applied for the law's ``command``, and whether a limit clamped it."""
+def _limited(command: float, umax: float, limit: float) -> tuple[float, float, bool]:
+    """The law's ``command`` made finite, the effort applied for it, and whether it clamped."""
     finite = command if math.isfinite(command) else 0.0
     limited = min(max(finite, -umax), umax)
     applied = min(max(limited, -limit), limit)
-    return applied, abs(finite) >= umax or applied != limited
+    return finite, applied, abs(finite) >= umax or applied != limited
 
 
 @njit(cache=_CACHE, inline="always")
@@ -117,8 +117,8 @@ def _pid_element(  # noqa: PLR0917
             kept = True
             held_derivative, held_integral = new_derivative, new_integral
             command = kp * error + ki * new_integral + kd * new_derivative
-        applied, clamped = _limited(command, umax, cap)
-        commands[b, k], effort[b, k], saturated[b, k] = command, applied, clamped
+        finite, applied, clamped = _limited(command, umax, cap)
+        commands[b, k], effort[b, k], saturated[b, k] = finite, applied, clamped
         x0, x1, x2, x3 = _stepped(ad, bd, b, substeps, applied, x0, x1, x2, x3)
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
     integral[b], derivative[b] = held_integral, held_derivative
@@ -197,7 +197,7 @@ def smc_steps(  # noqa: PLR0917
             bound = k1h * abs(y0) + b1h * abs(y1) + m1h * abs(r2) + m1h * lam * abs(err_rate)
             switch = min(max(surface / phi, -1.0), 1.0) if saturating else np.sign(surface)
             command = nominal - (bound + eta) * switch if sane else 0.0
-            applied, clamped = _limited(command, umax, cap)
-            commands[b, k], effort[b, k], saturated[b, k] = command, applied, clamped
+            finite, applied, clamped = _limited(command, umax, cap)
+            commands[b, k], effort[b, k], saturated[b, k] = finite, applied, clamped
             x0, x1, x2, x3 = _stepped(ad, bd, b, substeps, applied, x0, x1, x2, x3)
         state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3

@@ -72,19 +72,23 @@ def _exact_steps(batch: Sequence[TwoMassParams], dt_s: float) -> tuple[np.ndarra
     One matrix exponential per distinct parameter set (a sweep over gains shares one
     plant; scipy's batched expm is slower than a loop over small matrices). Extreme values
     inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would step a state at rest
-    to NaN; they are refused here, by name, instead.
+    to NaN, or make an exact step grow (eigenvalues beyond 1: the matrix exponential lost
+    to round-off); they are refused here, by name, instead.
     """
     distinct = list(dict.fromkeys(batch))
     with np.errstate(all="ignore"):
         pairs = [zoh(*params.state_matrices(), dt_s) for params in distinct]
         ad, bd = np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
         finite = np.isfinite(ad).all(axis=(1, 2)) & np.isfinite(bd).all(axis=1)
-    if not finite.all():
-        params = distinct[int(np.flatnonzero(~finite)[0])]
+        # a passive plant never grows at rest: a step that does is round-off, not physics
+        passive = finite.copy()
+        passive[finite] = np.abs(np.linalg.eigvals(ad[finite])).max(axis=1) <= 1.0 + 1e-6
+    if not passive.all():
+        params = distinct[int(np.flatnonzero(~passive)[0])]
         raise ConfigError(
             f"the plant m1_kg={params.m1_kg:g}, m2_kg={params.m2_kg:g}, "
             f"k1_n_m={params.k1_n_m:g}, k2_n_m={params.k2_n_m:g} cannot be stepped exactly "
-            f"at {dt_s:g} s (its exact step is not finite): use masses and "
+            f"at {dt_s:g} s (its exact step is not finite, or grows): use masses and "
             "stiffnesses of a physical scale"
         )
     if len(distinct) == len(batch):

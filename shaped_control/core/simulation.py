@@ -64,9 +64,9 @@ class SimResult(StateHistory):
     state: np.ndarray  # (n, 4): x1, v1, x2, v2 at t_k (before u_k acts)
     measured: np.ndarray  # (n, 2): x1, v1 as the sensor reported them
     effort_n: np.ndarray  # (n,) the effort applied (the command clamped by the plant)
+    command_n: np.ndarray  # (n,) the controller's command before any clamp
     saturated: np.ndarray  # (n,) bool: the command was clipped (controller or plant)
     umax_n: float  # the effective limit: the tighter of controller's and plant's
-    command_n: np.ndarray  # (n,) the controller's law before any clamp
 
     def signals(self) -> RunSignals:
         """What the metrics need from this run."""
@@ -78,6 +78,7 @@ class SimResult(StateHistory):
             x2=self.x2,
             effort_n=self.effort_n,
             umax_n=self.umax_n,
+            command_n=self.command_n,
         )
 
 
@@ -138,9 +139,9 @@ def simulate_batch(
             state=loop.states[b, :k],
             measured=loop.measured[b, :k],
             effort_n=loop.effort[b, :k],
+            command_n=loop.command[b, :k],
             saturated=loop.saturated[b, :k],
             umax_n=scenarios[b].umax_n,
-            command_n=loop.command[b, :k],
         )
         for b in range(len(scenarios))
     ]

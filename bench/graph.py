@@ -230,9 +230,7 @@ def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
     out: dict[str, float] = {"steps_per_s": step["k"] / wall, "steps": step["k"]}
     if record:
         drain = time.monotonic() + 5.0  # until every message of the last step is written
-        while time.monotonic() < drain and min(counts[t] for t in LOOP_TOPICS) < steps - 1:
-            executor.spin_once(timeout_sec=0.01)
-        while time.monotonic() < drain and counts[wire.REFERENCE_RAW] < steps:
+        while time.monotonic() < drain and min(counts[t] for t in LOOP_TOPICS) < steps:
             executor.spin_once(timeout_sec=0.01)
         writer.finish()
         stream.close()

@@ -17,11 +17,11 @@ import shutil
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import ExitStack
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from shaped_control import __version__
 from shaped_control.config import resolve_run, scenario_path
@@ -86,10 +86,16 @@ def _check_out(out: Path) -> None:
         raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
 
 
-def _signals_graph(scenario_file: Path, folder: Path, live: LiveServer | None) -> RunSignals:
+def _signals_graph(
+    scenario_file: Path,
+    folder: Path,
+    live: LiveServer | None,
+    values: Mapping[str, Mapping[str, Any]] | None = None,
+) -> RunSignals:
     """Run the scenario over the composed graph, recorded; the signals come from the bag.
 
     ``live``: a live server the graph's topics are forwarded to (a new session per run).
+    ``values``: ``{node: {name: value}}`` on top of the file (as ``Graph`` takes them).
 
     SIGINT and SIGTERM stop the graph cleanly (its bag finished) and then raise
     KeyboardInterrupt; the previous handlers are back afterwards.
@@ -106,7 +112,9 @@ def _signals_graph(scenario_file: Path, folder: Path, live: LiveServer | None) -
     try:
         if live is not None:
             live.new_session()
-        with Graph(scenario_file, args=quiet, recorder=recorder, stop=stop, live=live) as graph:
+        with Graph(
+            scenario_file, values=values, args=quiet, recorder=recorder, stop=stop, live=live
+        ) as graph:
             result = graph.run()
     finally:
         for signum, handler in previous.items():
@@ -275,3 +283,34 @@ def _run_scenarios(
         print(report.split("\n", 2)[2].rstrip())
         print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
     return 0
+
+
+# -- for other jobs that run scenarios into a run folder (`paper`) --------------------------
+
+
+def check_graph_files(paths: Sequence[Path]) -> None:
+    """Have rcl read every scenario file as the graph will (see ``_check_graph_files``)."""
+    _check_graph_files(paths)
+
+
+def check_out(out: Path) -> None:
+    """Refuse a parent folder for run folders that is, or lies under, a file."""
+    _check_out(out)
+
+
+def graph_signals(
+    scenario_file: Path, folder: Path, values: Mapping[str, Mapping[str, Any]] | None = None
+) -> RunSignals:
+    """One scenario over the recorded graph into ``folder`` (see ``_signals_graph``)."""
+    return _signals_graph(scenario_file, folder, None, values)
+
+
+def abandon_run(
+    folder: Path,
+    failed: str,
+    finished: dict[str, RunSignals],
+    settle_s: float,
+    error: BaseException,
+) -> None:
+    """Clean up after a run that stopped (see ``_abandon``)."""
+    _abandon(folder, failed, finished, settle_s, error)

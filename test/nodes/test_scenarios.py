@@ -19,11 +19,23 @@ CONFIG = Path(__file__).resolve().parents[2] / "config"
 #: Each shaped scenario and the unshaped run it improves on.
 SHAPED = {
     "pid_zv": "pid_unshaped",
+    "pid_multimode": "pid_unshaped",
     "smc_zvd": "smc_unshaped",
     "smc_zvd_m1_2kg": "smc_unshaped",
     "smc_zvd_m1_8kg": "smc_unshaped",
     "smc_zvd_k1_1": "smc_unshaped",
     "smc_zvd_k1_10": "smc_unshaped",
+    # the paper's matrix (`shaped-control paper`): each controller with the other's shaper,
+    # and the ends of Table II for b1
+    "pid_zvd": "pid_unshaped",
+    "smc_zv": "smc_unshaped",
+    "smc_zvd_b1_0_5": "smc_unshaped",
+    "smc_zvd_b1_1_3": "smc_unshaped",
+    # sensors that hide the mode: noise and coarse resolution on mass 1
+    "pid_zv_noise": "pid_unshaped",
+    "pid_zv_resolution": "pid_unshaped",
+    "smc_zvd_noise": "smc_unshaped",
+    "smc_zvd_resolution": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
 

@@ -16,11 +16,12 @@ ROOT = Path(__file__).resolve().parents[1]
 #: bag seconds, graph steps.
 SIZES = {
     "tiny": {"batches": [1, 10], "plant_steps": 2_000, "writer_steps": 200, "bag_s": 12.0,
-             "graph_steps": 200},
+             "graph_steps": 200, "rates_hz": [100.0], "warmup_s": 0.5, "window_s": 1.0},
     "full": {"batches": [1, 100, 1000, 10000], "plant_steps": 10_000_000, "writer_steps": 30_000,
-             "bag_s": 600.0, "graph_steps": 5_000},
+             "bag_s": 600.0, "graph_steps": 5_000, "rates_hz": [200.0, 500.0, 1000.0],
+             "warmup_s": 3.0, "window_s": 5.0},
 }  # fmt: skip
-PATHS = ("offline", "writer", "analysis", "graph")
+PATHS = ("offline", "writer", "analysis", "graph", "realtime")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -31,9 +32,10 @@ def _parser() -> argparse.ArgumentParser:
             "the offline simulator (against a plain numpy loop and a scalar loop), the "
             "recorder's writer (against the mcap Writer on the same bytes), the analysis of a "
             "long bag (against rosbags), the composed lockstep graph with and without its "
-            "recorder (against a bare rclpy ring). Each round runs ours and the references "
-            "once, in alternating order; medians and ratios at the end (ratio > 1: ours is "
-            "better). Needs the project's environment (source scripts/env.sh)."
+            "recorder (against a bare rclpy ring), the share of control periods separate "
+            "processes serve in realtime (against a bare ring). Each round runs ours and the "
+            "references once, in alternating order; medians and ratios at the end (ratio > 1: "
+            "ours is better). Needs the project's environment (source scripts/env.sh)."
         ),
     )
     parser.add_argument(
@@ -92,6 +94,10 @@ def _comparisons(
         from bench import graph
 
         found += graph.comparisons(size["graph_steps"])
+    if "realtime" in paths:
+        from bench import realtime
+
+        found += realtime.comparisons(size["rates_hz"], size["warmup_s"], size["window_s"])
     return found
 
 

@@ -44,6 +44,9 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
         assert recorded["median_extras"][who]["recorded_min_per_topic"] == 200
     analysis = next(c for c in result["comparisons"] if c["name"].startswith("analyze a "))
     assert analysis["median_extras"]["ours"]["samples"] == analysis["median_extras"]["rosbags read + decode"]["samples"]
+    served = next(c for c in result["comparisons"] if c["name"].startswith("realtime, separate"))
+    for value in served["median"].values():  # a share of the periods at 100 Hz
+        assert 0.0 < value <= 1.0
     assert "offline simulate_batch, batch 1" in done.stderr  # progress on stderr
 
 

@@ -1,0 +1,166 @@
+"""Realtime: the share of control periods served by separate processes, ours and a bare ring.
+
+Ours: the four node executables, each a process of its own, in realtime mode at the
+control rate (pid_zv's parameters). The ring: a plant process whose wall-clock timer
+publishes the measured state every period and a controller process whose timer publishes
+the effort every period, no maths. Either way a counting process subscribes to
+``/plant/effort`` and counts, after a warm-up, how many efforts came in a window: served
+= count / (window x rate). Each run has a DDS domain of its own.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from bench.harness import Comparison
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: float) -> float:
+    """One run: start ``side``'s processes, count efforts, stop them; the share served."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    period = f"{1.0 / rate_hz:.9f}"
+    bin_dir = Path(sys.executable).parent
+    if side == "ours":
+        args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
+                "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
+        commands = [
+            [str(bin_dir / name), *args] for name in ("plant", "controller", "shaper", "trajectory")
+        ]
+    else:
+        commands = [
+            [sys.executable, "-m", "bench.realtime", role, period]
+            for role in ("ring-plant", "ring-controller")
+        ]
+    processes = [
+        subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        for c in commands
+    ]
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "bench.realtime", "count", str(warmup_s), str(window_s)],
+            cwd=ROOT, env=env,
+            capture_output=True, text=True, timeout=120, check=True,
+        )  # fmt: skip
+        count = json.loads(done.stdout.strip().splitlines()[-1])["count"]
+    finally:
+        for process in processes:
+            process.send_signal(signal.SIGINT)
+        for process in processes:
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+    return min(1.0, count / (window_s * rate_hz))
+
+
+def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list[Comparison]:
+    """One comparison per control rate: ours as separate processes against the ring."""
+    found = []
+    for index, rate in enumerate(rates_hz):
+        domain = 190 + index * 2
+        found.append(
+            Comparison(
+                name=f"realtime, separate processes, {rate:g} Hz",
+                unit="share of periods",
+                ours=lambda r=rate, d=domain: _served("ours", r, d, warmup_s, window_s),
+                references={
+                    "bare ring, 2 processes": lambda r=rate, d=domain + 1: _served(
+                        "ring", r, d, warmup_s, window_s
+                    )
+                },
+                target=">= 0.99 of periods",
+                target_ratio=0.0,
+                target_value=0.99,
+                notes=f"efforts counted on /plant/effort over {window_s:g} s after {warmup_s:g} s",
+            )
+        )
+    return found
+
+
+def _node(name: str):  # rclpy's types, imported here only
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node(name, context=context)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    return context, node, executor
+
+
+def _ring(role: str, period_s: float) -> None:
+    from shaped_control import wire
+    from shaped_control.bag import schemas
+    from shaped_control.nodes import messages
+    from shaped_control.nodes.qos import CHAIN_QOS
+
+    context, node, executor = _node(role.replace("-", "_"))
+    state = messages.MeasuredWriter()
+    effort = messages.EffortWriter()
+    if role == "ring-plant":
+        publisher = node.create_publisher(
+            schemas.message_class(wire.TOPIC_TYPES[wire.MEASURED]), wire.MEASURED, CHAIN_QOS
+        )
+        node.create_timer(
+            period_s, lambda: publisher.publish(state.fill(time.time_ns(), (0.0, 0.0)))
+        )
+    else:
+        publisher = node.create_publisher(
+            schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT, CHAIN_QOS
+        )
+        latest = {"stamp": 0}
+        node.create_subscription(
+            schemas.message_class(wire.TOPIC_TYPES[wire.MEASURED]), wire.MEASURED,
+            lambda m: latest.update(stamp=messages.stamp_ns(m.header.stamp)), CHAIN_QOS,
+        )  # fmt: skip
+        node.create_timer(period_s, lambda: publisher.publish(effort.fill(latest["stamp"], 0.0)))
+    try:
+        while context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+
+
+def _count(warmup_s: float, window_s: float) -> None:
+    from shaped_control import wire
+    from shaped_control.bag import schemas
+    from shaped_control.nodes.qos import CHAIN_QOS
+
+    _, node, executor = _node("bench_counter")
+    seen = {"n": 0}
+    node.create_subscription(
+        schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT,
+        lambda _: seen.update(n=seen["n"] + 1), CHAIN_QOS,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60.0
+    while seen["n"] == 0 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    for window, key in ((warmup_s, None), (window_s, "count")):
+        seen["n"] = 0
+        end = time.monotonic() + window
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        if key:
+            print(json.dumps({"count": seen["n"]}))
+
+
+def main(argv: list[str]) -> None:
+    """Child process: ``count WARMUP_S WINDOW_S`` or ``ring-plant|ring-controller PERIOD_S``."""
+    if argv[0] == "count":
+        _count(float(argv[1]), float(argv[2]))
+    else:
+        _ring(argv[0], float(argv[1]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -47,4 +47,7 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 export MPLBACKEND=Agg
+# The package's matrices are 4x4 to 6x6: BLAS threads only contend for the cores (on a
+# loaded machine they made the set-up of a 1,000-plant sweep 60 times slower).
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 export PATH="$SC_VENV/bin:$PATH"

@@ -20,6 +20,8 @@ REFERENCE_SHAPED = "/reference/shaped"
 MEASURED = "/plant/measured"
 TRUTH = "/plant/truth"
 EFFORT = "/plant/effort"
+#: The accelerometer on the tool (plant.imu_enabled): mass 2's acceleration along x.
+IMU = "/plant/imu"
 DIAGNOSTICS = "/diagnostics"
 
 #: Every topic of the graph and its message type (``pkg/msg/Type``).
@@ -30,6 +32,7 @@ TOPIC_TYPES: dict[str, str] = {
     MEASURED: "sensor_msgs/msg/JointState",
     TRUTH: "sensor_msgs/msg/JointState",
     EFFORT: "sensor_msgs/msg/JointState",
+    IMU: "sensor_msgs/msg/Imu",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 

@@ -14,7 +14,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
-    "controllers", "discrete", "ei_shapers", "errors", "freshness", "metrics", "parameters",
+    "controllers", "discrete", "ei_shapers", "errors", "freshness", "identify", "imu", "metrics",
+    "parameters",
     "plant",
     "scenario", "shapers", "simulation", "trajectory",
 ]  # fmt: skip

@@ -90,6 +90,16 @@ class _Cursor:
         self.offset = end
         return values.astype(float)
 
+    def fixed_float64s(self, count: int) -> np.ndarray:
+        """A fixed-size float64 array (no length prefix), as a Quaternion or a covariance."""
+        self._align(8)
+        end = self.offset + 8 * count
+        if end > len(self.data):
+            raise BagError("message is truncated or not CDR: array runs past the end")
+        values = np.frombuffer(self.data, dtype=self.order + "f8", count=count, offset=self.offset)
+        self.offset = end
+        return values.astype(float)
+
     def stamp_ns(self) -> int:
         seconds = self.int32()
         return seconds * NS_PER_S + self.uint32()
@@ -122,3 +132,27 @@ def decode_joint_trajectory_point(data: bytes) -> StampedJoints:
     except struct.error:
         raise BagError("JointTrajectory message is truncated") from None
     return StampedJoints(stamp, names, position, velocity, acceleration, effort)
+
+
+class StampedAcceleration(NamedTuple):
+    """What identification takes from a sensor_msgs/Imu: its stamp and linear acceleration."""
+
+    stamp_ns: int
+    linear_acceleration: np.ndarray  # (3,) x, y, z in m/s^2
+
+
+def decode_imu(data: bytes) -> StampedAcceleration:
+    """sensor_msgs/msg/Imu: its stamp and linear acceleration.
+
+    Layout: header, orientation (4), its covariance (9), angular velocity (3), its
+    covariance (9), linear acceleration (3), its covariance (9).
+    """
+    try:
+        cursor = _Cursor(data)
+        stamp = cursor.stamp_ns()
+        cursor.string()  # frame_id
+        cursor.fixed_float64s(4 + 9 + 3 + 9)
+        acceleration = cursor.fixed_float64s(3)
+    except struct.error:
+        raise BagError("Imu message is truncated") from None
+    return StampedAcceleration(stamp, acceleration)

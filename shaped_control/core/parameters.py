@@ -537,6 +537,23 @@ _PLANT = (
     _p("plant", "seed", 0, "Seed of the sensor noise.", low=0, high=2**31 - 1, read_only=True),
     _p(
         "plant",
+        "imu_enabled",
+        False,
+        "Publish an accelerometer on the tool (mass 2) on /plant/imu (commissioning).",
+        read_only=True,
+    ),
+    _p(
+        "plant",
+        "imu_noise_m_s2",
+        0.0,
+        "Std of Gaussian noise on the tool's measured acceleration.",
+        unit="m/s^2",
+        low=0.0,
+        high=1e3,
+        read_only=True,
+    ),
+    _p(
+        "plant",
         "duration_s",
         0.0,
         "Lockstep: stop after this much sim time (0: when the "

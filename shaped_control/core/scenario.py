@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar
 
 import numpy as np
@@ -26,6 +26,7 @@ from shaped_control.core.controllers import (
 )
 from shaped_control.core.discrete import DiscreteShaper, discretize
 from shaped_control.core.errors import ConfigError
+from shaped_control.core.imu import ImuModel
 from shaped_control.core.parameters import NODES, NodeValues, TimeModel, resolve
 from shaped_control.core.plant import SensorModel, TwoMassParams
 from shaped_control.core.shapers import Shaper, design_shaper
@@ -215,6 +216,11 @@ def build_sensor(values: NodeValues) -> SensorModel:
     return _from_values(SensorModel, values)
 
 
+def build_imu(values: NodeValues) -> ImuModel:
+    """The accelerometer on the tool of the plant node's section (off by default)."""
+    return _from_values(ImuModel, values)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One run: reference, shaper, feedback, plant, sensor and timing."""
@@ -230,6 +236,7 @@ class Scenario:
     actuator_limit_n: float = 75.0  # the plant clamps any effort to this
     initial_position_m: float = 0.0  # both masses at rest here at t = 0
     time_model: TimeModel = TimeModel.LOCKSTEP
+    imu: ImuModel = field(default_factory=ImuModel)  # an accelerometer on the tool
 
     @classmethod
     def from_values(cls, values: Mapping[str, NodeValues]) -> Scenario:
@@ -247,6 +254,7 @@ class Scenario:
             actuator_limit_n=plant["umax_n"],
             initial_position_m=plant["initial_position_m"],
             time_model=TimeModel(plant["mode"]),
+            imu=build_imu(plant),
         )
 
     @classmethod

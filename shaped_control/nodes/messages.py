@@ -18,15 +18,17 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from shaped_control.core.controllers import SIGNAL_LIMIT
 from shaped_control.core.freshness import Verdict
+from shaped_control.core.imu import GRAVITY_M_S2
 from shaped_control.wire import (
     CLOCK,
     DIAGNOSTICS,
     EFFORT,
+    IMU,
     M1,
     M2,
     MEASURED,
@@ -38,13 +40,13 @@ from shaped_control.wire import (
 )
 
 __all__ = [  # the wire contract's names too, so that nodes need one import
-    "CLOCK", "DIAGNOSTICS", "EFFORT", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
-    "REFERENCE_SHAPED", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "MeasuredWriter",
-    "ReferenceWriter", "Rejected", "TruthWriter", "read_effort", "read_measured",
+    "CLOCK", "DIAGNOSTICS", "EFFORT", "IMU", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
+    "REFERENCE_SHAPED", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "ImuWriter",
+    "MeasuredWriter", "ReferenceWriter", "Rejected", "TruthWriter", "read_effort", "read_measured",
     "read_reference", "set_stamp", "stamp_ns",
 ]  # fmt: skip
 
-_CLASSES = {cls.__name__: cls for cls in (Clock, JointTrajectory, JointState, DiagnosticArray)}
+_CLASSES = {cls.__name__: cls for cls in (Clock, JointTrajectory, JointState, DiagnosticArray, Imu)}
 #: Every topic of the graph and its message class, by the wire contract's type names.
 TOPICS: dict[str, type] = {
     topic: _CLASSES[type_name.rsplit("/", 1)[1]] for topic, type_name in TOPIC_TYPES.items()
@@ -169,6 +171,31 @@ class EffortWriter:
         """The message for ``effort_n`` answering the state sampled at ``time_ns``."""
         set_stamp(self.msg.header.stamp, time_ns)
         self.msg.effort[0] = float(effort_n)
+        return self.msg
+
+
+class ImuWriter:
+    """``sensor_msgs/Imu`` of the accelerometer on the tool (frame ``m2``).
+
+    linear_acceleration.x is the tool's acceleration along the motion, z reads gravity;
+    orientation and angular velocity are not measured (covariance[0] = -1, as the
+    message says), the acceleration's covariance is the noise variance.
+    """
+
+    def __init__(self, noise_m_s2: float) -> None:
+        self.msg = Imu()
+        self.msg.header.frame_id = M2
+        self.msg.orientation_covariance[0] = -1.0
+        self.msg.angular_velocity_covariance[0] = -1.0
+        variance = noise_m_s2 * noise_m_s2
+        for index in (0, 4, 8):
+            self.msg.linear_acceleration_covariance[index] = variance
+        self.msg.linear_acceleration.z = GRAVITY_M_S2
+
+    def fill(self, time_ns: int, acceleration_m_s2: float) -> Imu:
+        """The message for the tool's acceleration at ``time_ns``."""
+        set_stamp(self.msg.header.stamp, time_ns)
+        self.msg.linear_acceleration.x = float(acceleration_m_s2)
         return self.msg
 
 

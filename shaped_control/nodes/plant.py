@@ -29,12 +29,14 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 
 from shaped_control.core.freshness import Verdict, Window
+from shaped_control.core.imu import Accelerometer
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
 from shaped_control.core.scenario import (
+    build_imu,
     build_plant,
     build_sensor,
     fixed_steps,
@@ -111,6 +113,15 @@ class PlantNode(Node):
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
+        imu = build_imu(values)
+        #: The accelerometer on the tool and its publisher (None: no accelerometer).
+        self._imu: tuple[Accelerometer, messages.ImuWriter, Any] | None = None
+        if imu.imu_enabled:
+            self._imu = (
+                Accelerometer(imu, build_plant(values)),
+                messages.ImuWriter(imu.imu_noise_m_s2),
+                self.create_publisher(Imu, messages.IMU, CHAIN_QOS),
+            )
         self._effort_sub = self.create_subscription(
             JointState, messages.EFFORT, self._on_effort, CHAIN_QOS
         )
@@ -175,8 +186,16 @@ class PlantNode(Node):
     def _publish_state(self) -> None:
         """Lockstep: measure X_k, publish it and t_k, and wait for the effort."""
         self._measured = self.sensor.measure(self.state)
+        if self._imu is not None:
+            self._publish_imu(self.time_ns)
         self._waiting_since = time.monotonic()
         self._send_state()
+
+    def _publish_imu(self, time_ns: int) -> None:
+        """Publish the accelerometer's reading of the current state at ``time_ns``."""
+        assert self._imu is not None
+        accelerometer, writer, publisher = self._imu
+        publisher.publish(writer.fill(time_ns, float(accelerometer.measure(self.state))))
 
     def _send_state(self) -> None:
         time_ns = self.time_ns
@@ -290,6 +309,8 @@ class PlantNode(Node):
         self.step_timeouts += not fresh and self.step_index > 0
         measured = self.sensor.measure(self.state)
         self._measured_pub.publish(self._measured_writer.fill(now_ns, measured))
+        if self._imu is not None:
+            self._publish_imu(now_ns)
         self._advance(now_ns, effort, periods)
 
     def publish_diagnostics(self) -> None:
@@ -338,6 +359,7 @@ USAGE = node_usage(
         topic(messages.MEASURED, "m1 as the sensor reports it"),
         topic(messages.TRUTH, "m1 and m2, exact (analysis only)"),
         topic(messages.CLOCK, "lockstep: sim time"),
+        topic(messages.IMU, "with imu_enabled: the tool's acceleration (commissioning)"),
         topic(messages.DIAGNOSTICS),
     ],
     subscribes=[topic(messages.EFFORT)],

@@ -30,6 +30,7 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
+from shaped_control.identify_cli import add_arguments as add_identify_arguments
 from shaped_control.nodes.usage import report
 from shaped_control.report import figure_path, json_text
 from shaped_control.startup import EXIT_INTERRUPTED
@@ -286,6 +287,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return run_main_job(args)
 
 
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from shaped_control.identify_cli import run
+
+    return run(args)
+
+
 def _add_settle_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--settle-s",
@@ -425,6 +432,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
+
+    idf = sub.add_parser(
+        "identify",
+        help="identify the lightly damped modes of recorded runs (commissioning)",
+        description=(
+            "Estimate the lightly damped modes of each recorded run from its free responses "
+            "(the quiet waits after moves): frequency, damping ratio and their uncertainty, "
+            "from the controller's effort and the measured x1 (and the accelerometer on the "
+            "tool, if recorded). Each mode is classified structural (the model of mass 1 "
+            "cannot explain it: what a shaper must cancel) or loop (the feedback's own), "
+            "with the signals that saw it; what no signal could show is said, with the "
+            "noise floor. Record a run of the commissioning scenario to identify."
+        ),
+    )
+    add_identify_arguments(idf)
+    idf.set_defaults(handler=_cmd_identify)
 
     prm = sub.add_parser(
         "params",

@@ -14,6 +14,7 @@ from typing import Any, NoReturn
 
 from shaped_control.bag.analysis import MissingLimitError, RecordedRun
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
+from shaped_control.commission import add_arguments as add_commission_arguments
 from shaped_control.config import (
     RunConfig,
     cli_override,
@@ -293,6 +294,12 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def _cmd_commission(args: argparse.Namespace) -> int:
+    from shaped_control.commission import run
+
+    return run(args)
+
+
 def _add_settle_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--settle-s",
@@ -448,6 +455,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_identify_arguments(idf)
     idf.set_defaults(handler=_cmd_identify)
+
+    com = sub.add_parser(
+        "commission",
+        help="excite, identify the hidden mode, recommend a shaper, verify it (run folder)",
+        description=(
+            "The commissioning chain: 1. run the commissioning scenario (short moves and "
+            "quiet waits) over the ROS 2 graph, recorded; 2. identify its modes; 3. recommend "
+            "a shaper for the structural mode's band; 4. run the paper's move with it on the "
+            "same machine; 5. compare with the unshaped run and with the shaper designed for "
+            "the nominal values. Writes report.md, commissioned_shaper.yaml (a params file), "
+            "figures and summary.json into a new run folder."
+        ),
+    )
+    add_commission_arguments(com)
+    com.set_defaults(handler=_cmd_commission)
 
     prm = sub.add_parser(
         "params",

@@ -33,6 +33,9 @@ import scipy.optimize
 import scipy.signal
 
 from shaped_control.core.errors import ConfigError, require_positive
+from shaped_control.core.imu import Accelerometer
+from shaped_control.core.scenario import Scenario
+from shaped_control.core.simulation import SimResult
 
 #: A mode is detected in a signal when its amplitude is this many standard errors.
 DETECTABILITY_THRESHOLD = 10.0
@@ -100,6 +103,27 @@ class IdentificationSignals:
     umax_n: float
     mass: MassModel
     imu: np.ndarray | None = None
+
+    @classmethod
+    def of_simulation(cls, result: SimResult, scenario: Scenario) -> IdentificationSignals:
+        """The signals of an offline run, as the graph would record them.
+
+        The accelerometer (if the scenario's plant has one) reads the simulated states with
+        the plant node's model and noise stream.
+        """
+        plant = scenario.plant
+        imu = None
+        if scenario.imu.imu_enabled:
+            imu = Accelerometer(scenario.imu, plant).measure(result.state)
+        return cls(
+            t_s=result.t_s,
+            shaped_pos=result.shaped[:, 0],
+            effort=result.effort_n,
+            x1=result.measured[:, 0],
+            umax_n=scenario.umax_n,
+            mass=MassModel(plant.m1_kg, plant.k1_n_m, plant.b1_n_s_m),
+            imu=imu,
+        )
 
     def channels(self) -> dict[str, np.ndarray]:
         """Every signal present, by name."""

@@ -1,0 +1,152 @@
+"""``shaped-control identify`` on bags: the table, JSON, the figure and one-line refusals.
+
+The bags are written here from offline runs of the commissioning scenario (equal to the
+lockstep graph), as the recorder writes them: the topics a machine has, the accelerometer,
+and the run information; the graph's own bags are identified in test/nodes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import Imu, JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from shaped_control import wire
+from shaped_control.bag.analysis import run_info_record
+from shaped_control.bag.writer import BagWriter
+from shaped_control.cli import main
+from shaped_control.config import resolve_run
+from shaped_control.core.identify import IdentificationSignals
+from shaped_control.core.simulation import simulate
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+def write_run_bag(bag: Path, values: dict | None = None, imu: bool = True) -> None:
+    """A bag of the commissioning scenario run offline: shaped reference, measured, effort."""
+    config = resolve_run([CONFIG / "commissioning.yaml"], values=values)
+    scenario = config.scenario
+    result = simulate(scenario)
+    signals = IdentificationSignals.of_simulation(result, scenario)
+    stamp = lambda msg, ns: divmod(ns, wire.NS_PER_S)  # noqa: E731
+    with BagWriter(bag) as writer:
+        for topic in (wire.REFERENCE_SHAPED, wire.MEASURED, wire.EFFORT) + ((wire.IMU,) * imu):
+            writer.add_topic(topic, wire.TOPIC_TYPES[topic])
+        writer.add_metadata(wire.RUN_INFO, run_info_record(config.values))
+        for k, t in enumerate(result.t_s):
+            ns = round(t * wire.NS_PER_S)
+            sec, nanosec = stamp(None, ns)
+            ref = JointTrajectory(joint_names=[wire.M1])
+            ref.header.stamp.sec, ref.header.stamp.nanosec = sec, nanosec
+            ref.points = [
+                JointTrajectoryPoint(
+                    positions=[result.shaped[k, 0]],
+                    velocities=[result.shaped[k, 1]],
+                    accelerations=[result.shaped[k, 2]],
+                    effort=[0.0],
+                )
+            ]
+            measured = JointState(
+                name=[wire.M1],
+                position=[result.measured[k, 0]],
+                velocity=[result.measured[k, 1]],
+                effort=[0.0],
+            )
+            effort = JointState(
+                name=[wire.M1], position=[0.0], velocity=[0.0], effort=[result.effort_n[k]]
+            )
+            for msg in (measured, effort):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            writer.write(wire.REFERENCE_SHAPED, serialize_message(ref), ns, ns)
+            writer.write(wire.MEASURED, serialize_message(measured), ns, ns)
+            writer.write(wire.EFFORT, serialize_message(effort), ns, ns)
+            if imu:
+                reading = Imu()
+                reading.header.stamp.sec, reading.header.stamp.nanosec = sec, nanosec
+                reading.header.frame_id = wire.M2
+                reading.linear_acceleration.x = float(signals.imu[k])
+                writer.write(wire.IMU, serialize_message(reading), ns, ns)
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("identify") / "commissioning_bag"
+    write_run_bag(path)
+    return path
+
+
+def test_json_names_the_modes_their_kind_and_the_signals_that_saw_them(bag, tmp_path, capsys):
+    code = main(["identify", str(bag), "--json", "--plots", str(tmp_path)])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    result = json.loads(out.out)[str(bag)]
+    (structural,) = result["structural"]
+    assert structural["wn_rad_s"] == pytest.approx(10.1004, rel=0.01)  # the closed loop's
+    assert structural["zeta"] == pytest.approx(0.0604, rel=0.15)
+    assert set(structural["seen_in"]) == {"effort", "x1", "imu"}
+    assert structural["wn_std_rad_s"] >= 0 and structural["zeta_std"] >= 0
+    kinds = sorted(m["kind"] for m in result["modes"])
+    assert kinds == ["loop", "structural"]
+    png = tmp_path / "commissioning_identify.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "identifying" in out.err  # progress on stderr
+
+
+def test_table_and_statements(bag, capsys):
+    code = main(["identify", str(bag), "--no-plots", "--signals", "effort,x1"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "structural" in out and "loop" in out
+    assert "seen in effort, x1" in out and "imu" not in out
+
+
+def test_imu_alone_sees_the_mode_but_cannot_classify_it(bag, capsys):
+    code = main(["identify", str(bag), "--no-plots", "--signals", "imu", "--json"])
+    modes = json.loads(capsys.readouterr().out)[str(bag)]["modes"]
+    assert code == 0
+    tool = max(modes, key=lambda m: m["signals"]["imu"]["detectability"])
+    assert tool["wn_rad_s"] == pytest.approx(10.1004, rel=0.01)
+    assert tool["kind"] == "unclassified"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--signals", "effort,speed"], "speed is not a signal"),
+        (["--max-wn", "-3"], "--max-wn"),
+    ],
+)
+def test_bad_options_are_one_line_errors(bag, capsys, argv, message):
+    code = main(["identify", str(bag), "--no-plots", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_too_short_and_imu_less_bags_are_refused_with_why(tmp_path):
+    short = tmp_path / "short_bag"
+    write_run_bag(
+        short,
+        {"trajectory": {"wait_s": 0.4, "hold_s": 0.4}, "plant": {"duration_s": 1.5}},
+        imu=False,
+    )
+    for argv, why in (
+        ([str(short)], "too short for identification"),
+        ([str(short), "--signals", "imu"], "has no /plant/imu"),
+        ([str(tmp_path / "nowhere")], "nowhere"),
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "shaped_control", "identify", "--no-plots", *argv],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 2, done.stderr
+        lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+        assert len(lines) == 1 and why in lines[0], done.stderr
+        assert "Traceback" not in done.stderr

@@ -34,14 +34,13 @@ def write_run_bag(bag: Path, values: dict | None = None, imu: bool = True) -> No
     scenario = config.scenario
     result = simulate(scenario)
     signals = IdentificationSignals.of_simulation(result, scenario)
-    stamp = lambda msg, ns: divmod(ns, wire.NS_PER_S)  # noqa: E731
     with BagWriter(bag) as writer:
         for topic in (wire.REFERENCE_SHAPED, wire.MEASURED, wire.EFFORT) + ((wire.IMU,) * imu):
             writer.add_topic(topic, wire.TOPIC_TYPES[topic])
         writer.add_metadata(wire.RUN_INFO, run_info_record(config.values))
         for k, t in enumerate(result.t_s):
             ns = round(t * wire.NS_PER_S)
-            sec, nanosec = stamp(None, ns)
+            sec, nanosec = divmod(ns, wire.NS_PER_S)
             ref = JointTrajectory(joint_names=[wire.M1])
             ref.header.stamp.sec, ref.header.stamp.nanosec = sec, nanosec
             ref.points = [
@@ -145,6 +144,7 @@ def test_too_short_and_imu_less_bags_are_refused_with_why(tmp_path):
             capture_output=True,
             text=True,
             timeout=120,
+            check=False,
         )
         assert done.returncode == 2, done.stderr
         lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]

@@ -121,7 +121,7 @@ class _Runner:
             return IdentificationSignals.of_simulation(
                 simulate(config.scenario), config.scenario
             ), "offline simulation"
-        from shaped_control.bag.analysis import load_identification
+        from shaped_control.bag.identification import load_identification
 
         bag = self.bag("excitation", None)
         return load_identification(bag)[0], str(bag)

@@ -71,7 +71,7 @@ def identify_bag(
     bag: str | Path, use: Sequence[str] | None, max_wn: float, min_segment_s: float
 ) -> Identification:
     """Identify one bag; every failure is a one-line error that names the bag."""
-    from shaped_control.bag.analysis import load_identification
+    from shaped_control.bag.identification import load_identification
 
     signals, _ = load_identification(bag)
     if use is not None and "imu" in use and signals.imu is None:

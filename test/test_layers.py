@@ -22,7 +22,8 @@ CORE = [
 NO_RCLPY = ["shaped_control.wire", "shaped_control.config", "shaped_control.bag.analysis",
             "shaped_control.bag.cdr", "shaped_control.bag.reader", "shaped_control.bag.writer",
             "shaped_control.report", "shaped_control.cli", "shaped_control.main_job",
-            "shaped_control.bag.replay_cli"]
+            "shaped_control.bag.replay_cli", "shaped_control.bag.identification",
+            "shaped_control.identify_cli", "shaped_control.commission"]
 #: Layer of each module, lowest first: a module may import only from its layer or below.
 LAYERS = {"startup": 0, "wire": 0, "core": 1, "config": 2, "bag": 3, "nodes": 4}  # startup: the
 # package itself imports it, so it is at the bottom (standard library only)

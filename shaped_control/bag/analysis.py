@@ -19,20 +19,13 @@ import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from shaped_control import __version__, wire
-from shaped_control.bag.cdr import (
-    StampedJoints,
-    decode_imu,
-    decode_joint_state,
-    decode_joint_trajectory_point,
-)
+from shaped_control.bag.cdr import StampedJoints, decode_joint_state, decode_joint_trajectory_point
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.core.errors import BagError, ShapedControlError, require_positive
-from shaped_control.core.identify import IdentificationSignals, MassModel
 from shaped_control.core.metrics import RunSignals
 from shaped_control.core.parameters import TimeModel
 from shaped_control.core.scenario import Scenario, missing_nodes
@@ -127,11 +120,9 @@ def scenario_from(info: dict[str, object], path: str | Path) -> tuple[Scenario |
         raise BagError(f"bag {path}: its run information is not a valid run: {error}") from None
 
 
-def _series(
-    reader: BagReader, topic: str, decode: Callable[[bytes], Any] | None = None
-) -> dict[int, Any]:
-    decode = decode or _TOPICS[topic]
-    by_stamp: dict[int, Any] = {}
+def _series(reader: BagReader, topic: str) -> dict[int, StampedJoints]:
+    decode = _TOPICS[topic]
+    by_stamp: dict[int, StampedJoints] = {}
     for raw in reader.messages([topic]):
         try:
             sample = decode(raw.data)
@@ -284,75 +275,3 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         scenario=scenario,
         notes=tuple(notes),
     )
-
-
-#: What identification reads: what a real machine records, and the optional accelerometer.
-_IDENTIFICATION_TOPICS = (wire.REFERENCE_SHAPED, wire.MEASURED, wire.EFFORT)
-
-
-def load_identification(path: str | Path) -> tuple[IdentificationSignals, Scenario]:
-    """The signals identification needs from a bag, on the control period's grid.
-
-    The controller's effort (/plant/effort, stamped with the state it answers) and the
-    measured x1 (/plant/measured) are joined on their stamps; the shaped reference and
-    the accelerometer (/plant/imu, if recorded) take the latest sample at each stamp. A
-    realtime run's stamps are put on a uniform grid by interpolation. The bag's run
-    information gives the actuator limit and the model of mass 1 (m1, k1, b1).
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", TruncatedBagWarning)
-        reader = open_bag(path)
-        missing = [topic for topic in _IDENTIFICATION_TOPICS if topic not in reader.topics()]
-        if missing:
-            raise BagError(
-                f"bag {path} lacks {', '.join(missing)}: identification needs "
-                + ", ".join(_IDENTIFICATION_TOPICS)
-            )
-        shaped = _series(reader, wire.REFERENCE_SHAPED)
-        measured = _series(reader, wire.MEASURED, decode_joint_state)
-        effort = _series(reader, wire.EFFORT, decode_joint_state)
-        imu = _series(reader, wire.IMU, decode_imu) if wire.IMU in reader.topics() else {}
-    scenario, lacking = scenario_from(run_info(reader), path)
-    if scenario is None:
-        raise BagError(
-            f"bag {path} cannot be identified: {lacking} (identification needs the actuator "
-            "limit and the model of mass 1, m1_kg, k1_n_m and b1_n_s_m, that the graph stores)"
-        )
-    stamps = np.array(sorted(set(measured) & set(effort)), dtype=np.int64)
-    if stamps.size < 3:
-        raise BagError(
-            f"bag {path} holds {stamps.size} sample(s) with both the measured state and the "
-            "effort: nothing to identify"
-        )
-    t = (stamps - stamps[0]) / wire.NS_PER_S
-    x1 = np.array([_joint(measured[s], wire.M1, "position", wire.MEASURED) for s in stamps])
-    u = np.array([_joint(effort[s], wire.M1, "effort", wire.EFFORT) for s in stamps])
-    ref = _latest(shaped, stamps, wire.REFERENCE_SHAPED)
-    accel = None
-    if imu:
-        imu_stamps = np.array(sorted(imu), dtype=np.int64)
-        values = np.array([imu[s].linear_acceleration[0] for s in imu_stamps])
-        index = np.clip(np.searchsorted(imu_stamps, stamps, side="right") - 1, 0, None)
-        accel = values[index]
-    known = ~np.isnan(ref)
-    t, x1, u, ref = t[known], x1[known], u[known], ref[known]
-    accel = None if accel is None else accel[known]
-    _require_finite(path, list(stamps[known]), x1=x1, effort=u, reference=ref)
-    dt = scenario.dt_s
-    if t.size and np.any(np.abs(np.diff(t) - dt) > 1e-6 * dt):  # realtime: regrid
-        grid = np.arange(0.0, t[-1] + 0.5 * dt, dt)
-        x1, u = np.interp(grid, t, x1), np.interp(grid, t, u)
-        ref = ref[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, None)]
-        accel = None if accel is None else np.interp(grid, t, accel)
-        t = grid
-    plant = scenario.plant
-    signals = IdentificationSignals(
-        t_s=t,
-        shaped_pos=ref,
-        effort=u,
-        x1=x1,
-        umax_n=scenario.umax_n,
-        mass=MassModel(plant.m1_kg, plant.k1_n_m, plant.b1_n_s_m),
-        imu=accel,
-    )
-    return signals, scenario

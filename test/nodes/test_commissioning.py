@@ -16,7 +16,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from shaped_control import wire
-from shaped_control.bag.analysis import load_identification
+from shaped_control.bag.identification import load_identification
 from shaped_control.config import resolve_run
 from shaped_control.core.identify import IdentificationSignals, identify
 from shaped_control.core.imu import tool_acceleration

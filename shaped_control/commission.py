@@ -214,16 +214,14 @@ def run(args: argparse.Namespace) -> int:
         params_file_text(recommendation.params, mode, source)
     )
     nominal = {**NOMINAL, "type": recommendation.params["type"]}
+    say(f"      {recommendation.params}")
     runs: dict[str, RunSignals] = {}
-    for step, (name, shaper) in enumerate(
-        (
-            ("commissioned", recommendation.params),
-            ("unshaped", {"type": "none"}),
-            ("nominal", nominal),
-        ),
-        start=4,
+    for step, name, shaper in (
+        (4, "commissioned", recommendation.params),
+        (5, "unshaped", {"type": "none"}),
+        (5, "nominal", nominal),
     ):
-        say(f"[{min(step, 5)}/5] verifying: {name} ...")
+        say(f"[{step}/5] {'verifying' if step == 4 else 'comparing'}: {name} run ...")
         runs[name] = runner.verify(name, shaper)
     metrics = compare_metrics(runs)
     base = metrics["unshaped"].residual.residual_vibration

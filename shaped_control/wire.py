@@ -22,6 +22,9 @@ TRUTH = "/plant/truth"
 EFFORT = "/plant/effort"
 #: The accelerometer on the tool (plant.imu_enabled): mass 2's acceleration along x.
 IMU = "/plant/imu"
+#: One message per step at which the controller clamped its command: the command before
+#: the clamp (N), stamped with the state it answers. Empty while nothing saturates.
+SATURATION = "/controller/saturation"
 DIAGNOSTICS = "/diagnostics"
 
 #: Every topic of the graph and its message type (``pkg/msg/Type``).
@@ -33,6 +36,7 @@ TOPIC_TYPES: dict[str, str] = {
     TRUTH: "sensor_msgs/msg/JointState",
     EFFORT: "sensor_msgs/msg/JointState",
     IMU: "sensor_msgs/msg/Imu",
+    SATURATION: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 

@@ -181,7 +181,7 @@ def _strongest(result: Identification) -> IdentifiedMode:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``shaped-control commission``."""
-    from shaped_control.core.metrics import compare_metrics
+    from shaped_control.core.metrics import compare_metrics, reduction
     from shaped_control.core.recommend import recommend_shaper
     from shaped_control.identify_cli import modes_table, plot_identification
     from shaped_control.main_job import new_run_folder
@@ -228,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
     rows = {
         name: {
             "residual_vibration_m": m.residual.residual_vibration,
-            "removed_fraction": 1.0 - m.residual.residual_vibration / base if base > 0 else None,
+            "removed_fraction": reduction(base, m.residual.residual_vibration),
             "peak_effort_n": m.effort.peak,
             "window_s": list(m.residual.window_s),
         }

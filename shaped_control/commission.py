@@ -181,11 +181,7 @@ def _strongest(result: Identification) -> IdentifiedMode:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``shaped-control commission``."""
-    from shaped_control.core.metrics import compare_metrics, reduction
-    from shaped_control.core.recommend import recommend_shaper
-    from shaped_control.identify_cli import modes_table, plot_identification
     from shaped_control.main_job import new_run_folder
-    from shaped_control.report import plot_comparison
 
     require_range("--tolerance", args.tolerance, 0.0, 1.0, low_open=True, high_open=True)
     require_range("--wn-fraction", args.wn_fraction, 0.0, 0.5, high_open=True)
@@ -197,6 +193,21 @@ def run(args: argparse.Namespace) -> int:
 
         _check_graph_files(runner.files)
     runner.folder = folder = new_run_folder(Path(args.out), "commission")
+    try:
+        return _chain(args, runner, folder, dt)
+    except (ShapedControlError, KeyboardInterrupt) as error:
+        why = "interrupted" if isinstance(error, KeyboardInterrupt) else str(error)
+        (folder / "INCOMPLETE.txt").write_text(f"The commissioning stopped: {why}\n")
+        print(f"{folder} keeps what was done; see INCOMPLETE.txt", file=sys.stderr)
+        raise
+
+
+def _chain(args: argparse.Namespace, runner: _Runner, folder: Path, dt: float) -> int:
+    """Steps 1 to 5 into ``folder``; the summary printed."""
+    from shaped_control.core.metrics import compare_metrics, reduction
+    from shaped_control.identify_cli import modes_table, plot_identification
+    from shaped_control.report import plot_comparison
+
     say = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
     started = time.monotonic()
     say(f"run folder: {folder}\n[1/5] exciting ({args.params_file}) ...")
@@ -208,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
     mode = _strongest(result)
     say(f"      {mode.kind} mode {mode.wn_rad_s:.4f} rad/s, zeta {mode.zeta:.4f}")
     say("[3/5] recommending a shaper ...")
+    from shaped_control.core.recommend import recommend_shaper
+
     band = band_of(mode, args.wn_fraction)
     recommendation = recommend_shaper(band, args.tolerance, dt)
     (folder / "commissioned_shaper.yaml").write_text(

@@ -32,6 +32,7 @@ from shaped_control.core.errors import (
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
 from shaped_control.identify_cli import add_arguments as add_identify_arguments
+from shaped_control.modes_cli import register as register_modes
 from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.usage import report
 from shaped_control.report import figure_path, json_text
@@ -480,6 +481,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_commission_arguments(com)
     com.set_defaults(handler=_cmd_commission)
+
+    register_modes(sub)
 
     prm = sub.add_parser(
         "params",

@@ -15,6 +15,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
     "controllers", "discrete", "ei_shapers", "errors", "freshness", "identify", "imu", "metrics",
+    "modes",
     "parameters",
     "plant",
     "scenario", "shapers", "simulation", "trajectory",

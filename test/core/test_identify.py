@@ -1,9 +1,9 @@
 """Identification of the hidden mode on the paper's plant, against its closed-loop eigenvalues.
 
 The runs are offline simulations of the commissioning scenarios (equal to the lockstep
-graph); the reference values are the eigenvalues of the discrete closed loop (plant and
-controller as implemented, SMC linearised inside its boundary layer at the wait's
-operating point), mapped to continuous time.
+graph); the reference values are the modes of the discrete closed loop by core.modes
+(plant and controller as implemented, SMC linearised inside its boundary layer at the
+target), mapped to continuous time.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ from shaped_control.core.identify import (
     identify,
 )
 from shaped_control.core.imu import Accelerometer, ImuModel, tool_acceleration
-from shaped_control.core.plant import TwoMassParams, zoh
+from shaped_control.core.modes import closed_loop_modes
+from shaped_control.core.plant import TwoMassParams
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 
@@ -34,34 +35,10 @@ def run(scenario_file: str, **plant: float) -> tuple[Scenario, IdentificationSig
     return scenario, IdentificationSignals.of_simulation(simulate(scenario), scenario)
 
 
-def pid_closed_loop(scenario: Scenario) -> list[complex]:
-    """Poles of plant + the PID as stepped (integral with the current error, measured v1)."""
-    gains, dt = scenario.controller, scenario.dt_s
-    ad, bd = zoh(*scenario.plant.state_matrices(), dt)
-    k = np.array([-(gains.kp + gains.ki * dt), -gains.kd, 0.0, 0.0, gains.ki])
-    m = np.zeros((5, 5))
-    m[:4, :4] = ad
-    m[:4, :] += np.outer(bd, k)
-    m[4, 4], m[4, 0] = 1.0, -dt
-    return list(np.log(np.linalg.eigvals(m).astype(complex)) / dt)
-
-
-def smc_closed_loop(scenario: Scenario, at_m: float) -> list[complex]:
-    """Poles of plant + the SMC linearised inside its boundary layer about x1 = at_m, v = 0."""
-    p, dt = scenario.controller, scenario.dt_s
-    ad, bd = zoh(*scenario.plant.state_matrices(), dt)
-    gain = (p.k1_n_m.half_width * abs(at_m) + p.eta) / p.boundary_layer
-    lam = p.smc_lambda
-    k = np.array(
-        [p.k1_n_m.nominal - gain * lam, p.b1_n_s_m.nominal - p.m1_kg.nominal * lam - gain, 0, 0]
-    )
-    return list(np.log(np.linalg.eigvals(ad + np.outer(bd, k)).astype(complex)) / dt)
-
-
-def nearest(poles: list[complex], wn: float) -> tuple[float, float]:
-    """(wn, zeta) of the oscillatory pole nearest ``wn``."""
-    pole = min((p for p in poles if p.imag > 0), key=lambda p: abs(abs(p) - wn))
-    return abs(pole), -pole.real / abs(pole)
+def reference(scenario: Scenario, kind: str) -> tuple[float, float]:
+    """(wn, zeta) of the closed loop's mode of ``kind``, by core.modes (discrete loop)."""
+    (mode,) = [m for m in closed_loop_modes(scenario) if m.kind == kind]
+    return mode.wn_rad_s, mode.zeta
 
 
 def structural(result):
@@ -73,11 +50,11 @@ def test_pid_effort_finds_the_hidden_mode_and_the_loops_own():
     scenario, signals = run("commissioning")
     result = identify(signals, use=("effort", "x1"))
     mode = structural(result)
-    wn, zeta = nearest(pid_closed_loop(scenario), mode.wn_rad_s)
+    wn, zeta = reference(scenario, "structural")
     assert abs(mode.wn_rad_s / wn - 1) < 0.01 and abs(mode.zeta / zeta - 1) < 0.15
     assert "effort" in mode.seen_in
     (loop,) = [m for m in result.modes if m.kind == "loop"]
-    loop_wn, loop_zeta = nearest(pid_closed_loop(scenario), 6.6)
+    loop_wn, loop_zeta = reference(scenario, "loop")
     assert abs(loop.wn_rad_s / loop_wn - 1) < 0.01 and abs(loop.zeta / loop_zeta - 1) < 0.15
     assert loop.unexplained < 0.1 < 0.5 < mode.unexplained  # the rule separates them widely
 
@@ -86,9 +63,8 @@ def test_smc_effort_finds_the_hidden_mode_where_x1_is_flat():
     scenario, signals = run("commissioning_smc")
     result = identify(signals, use=("effort", "x1"))
     mode = structural(result)
-    for at_m in (scenario.trajectory.target_m, scenario.trajectory.start_m):  # both waits
-        wn, zeta = nearest(smc_closed_loop(scenario, at_m), mode.wn_rad_s)
-        assert abs(mode.wn_rad_s / wn - 1) < 0.01 and abs(mode.zeta / zeta - 1) < 0.15
+    wn, zeta = reference(scenario, "structural")
+    assert abs(mode.wn_rad_s / wn - 1) < 0.01 and abs(mode.zeta / zeta - 1) < 0.15
     assert mode.unexplained > 0.9  # the stiff loop cancels the push: x1 barely moves
     assert mode.detections["effort"].detectability > mode.detections["x1"].detectability
     assert all(m.kind == "structural" for m in result.modes)  # harmonics are not modes
@@ -102,10 +78,7 @@ def test_sensor_noise_still_within_2_and_25_percent(scenario_file):
     # which of the two happens: the mode is detected (not reported undetectable)
     mode = structural(result)
     assert mode.detections["effort"].detectability >= DETECTABILITY_THRESHOLD
-    if scenario_file == "commissioning":
-        wn, zeta = nearest(pid_closed_loop(scenario), mode.wn_rad_s)
-    else:
-        wn, zeta = nearest(smc_closed_loop(scenario, scenario.trajectory.target_m), 10.0)
+    wn, zeta = reference(scenario, "structural")
     assert abs(mode.wn_rad_s / wn - 1) < 0.02 and abs(mode.zeta / zeta - 1) < 0.25
 
 

@@ -740,7 +740,9 @@ def _modes(
     """The fitted pairs as modes (lightly damped ones), each classified if it can be.
 
     Also the pairs that are no modes: sustained oscillations (a limit cycle, say of a
-    quantised loop, or a disturbance: no free response).
+    quantised loop, or a disturbance: no free response), and, when the effort is fitted,
+    pairs it does not show: the controller acts on x1, so whatever moves the loop is in
+    its effort, and a pair seen in x1 alone is a sensor's or a nonlinearity's artefact.
     """
     detections = _detections(amplitudes, len(model.pairs))
     classify = "effort" in amplitudes and "x1" in amplitudes
@@ -751,6 +753,16 @@ def _modes(
         wn, zeta, wn_std, zeta_std = _wn_zeta(sigma, omega, block)
         wn_std, zeta_std = max(wn_std, spread[i][0]), max(zeta_std, spread[i][1])
         if zeta > MAX_ZETA:
+            continue
+        effort = detections[i].get("effort")
+        if effort is not None and not effort.detected:
+            rejected.append(
+                (
+                    wn,
+                    f"not in the effort (detectability {effort.detectability:.1f} < "
+                    f"{DETECTABILITY_THRESHOLD:g}), which acts on x1: no mode of the loop",
+                )
+            )
             continue
         if wn_std > MAX_RELATIVE_STD * wn:
             rejected.append(

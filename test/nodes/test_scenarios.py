@@ -27,6 +27,8 @@ SHAPED = {
     "smc_zvd_k1_10": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
+#: The excitations of commissioning: run, recorded and identified in test_commissioning.py.
+COMMISSIONING = ["commissioning", "commissioning_smc"]
 
 
 @cache
@@ -44,7 +46,9 @@ def run(name: str) -> tuple[GraphResult, RunSignals]:
 
 
 def test_every_scenario_file_is_tested():
-    assert sorted(p.stem for p in CONFIG.glob("*.yaml")) == sorted([*SHAPED, *UNSHAPED])
+    assert sorted(p.stem for p in CONFIG.glob("*.yaml")) == sorted(
+        [*SHAPED, *UNSHAPED, *COMMISSIONING]
+    )
 
 
 @pytest.mark.parametrize("name", UNSHAPED)

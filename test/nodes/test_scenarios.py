@@ -27,7 +27,8 @@ SHAPED = {
     "smc_zvd_k1_10": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
-#: The excitations of commissioning: run, recorded and identified in test_commissioning.py.
+#: The excitations of commissioning: identified offline in test/core/test_identify.py, and
+#: over the graph, recorded, in test_commissioning.py.
 COMMISSIONING = ["commissioning", "commissioning_smc"]
 
 

@@ -7,9 +7,9 @@
    widened to at least ``--wn-fraction``) with ``core.recommend``.
 4. Verify: run the paper's move (the trajectory's defaults) with the same plant and
    controller and the commissioned shaper.
-5. Compare it with the unshaped run and with the same shaper type designed for the
-   nominal values (the shaper table's defaults, the paper's 10 rad/s and 5 %), all in
-   one residual window (``compare_metrics``).
+5. Compare it with the unshaped run and with the same design for the nominal mode (the
+   shaper table's defaults, the paper's 10 rad/s and 5 %), all in one residual window
+   (``compare_metrics``).
 
 The run folder holds the excitation's bag, the identification (JSON and figure), the
 commissioned params file (``commissioned_shaper.yaml``: a ``shaper:`` section for
@@ -49,8 +49,10 @@ DEFAULT_WN_FRACTION = 0.05
 BAND_SIGMAS = 3.0
 #: The verification's move: the trajectory's defaults (the paper's ramp-wait-return).
 VERIFY_TRAJECTORY = {p.name: p.default for p in PARAMETERS if p.node == "trajectory"}
-#: The nominal shaper's mode: the shaper table's defaults (the paper's 10 rad/s, 5 %).
-NOMINAL = {p.name: p.default for p in PARAMETERS if p.node == "shaper" and p.name != "type"}
+#: The nominal mode: the shaper table's defaults (the paper's 10 rad/s, 5 %).
+NOMINAL = {
+    p.name: p.default for p in PARAMETERS if p.node == "shaper" and p.name in ("wn_rad_s", "zeta")
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -226,7 +228,7 @@ def _chain(args: argparse.Namespace, runner: _Runner, folder: Path, dt: float) -
     (folder / "commissioned_shaper.yaml").write_text(
         params_file_text(recommendation.params, mode, source)
     )
-    nominal = {**NOMINAL, "type": recommendation.params["type"]}
+    nominal = {**recommendation.params, **NOMINAL}  # the same design, for the nominal mode
     say(f"      {recommendation.params}")
     runs: dict[str, RunSignals] = {}
     for step, name, shaper in (

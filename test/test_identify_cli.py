@@ -150,3 +150,34 @@ def test_too_short_and_imu_less_bags_are_refused_with_why(tmp_path):
         lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]
         assert len(lines) == 1 and why in lines[0], done.stderr
         assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("plant", ["plant.k2_n_m=5", "plant.m2_kg=0.15"])  # k2 x 0.5, m2 x 1.5
+def test_commission_removes_90_percent_on_a_mistuned_machine(tmp_path, capsys, plant):
+    argv = ["commission", "--offline", "--params-file", "commissioning_smc", "-p", plant]
+    code = main([*argv, "--out", str(tmp_path), "--json"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    summary = json.loads(out.out)
+    rows = summary["verification"]
+    assert rows["commissioned"]["removed_fraction"] >= 0.9  # of the unshaped, one window
+    # the same design for the nominal mode leaves more
+    assert rows["commissioned"]["residual_vibration_m"] < rows["nominal"]["residual_vibration_m"]
+    assert len({tuple(r["window_s"]) for r in rows.values()}) == 1
+    (folder,) = tmp_path.iterdir()
+    commissioned = resolve_run([CONFIG / "smc_unshaped.yaml", folder / "commissioned_shaper.yaml"])
+    assert commissioned.values["shaper"]["type"] == summary["recommended"]["params"]["type"]
+    assert commissioned.values["shaper"]["wn_rad_s"] == pytest.approx(
+        summary["recommended"]["params"]["wn_rad_s"]
+    )
+    assert {p.name for p in folder.iterdir()} >= {
+        "report.md", "identify.png", "comparison.png", "summary.json", "identification.json"
+    }  # fmt: skip
+    assert "removed" in (folder / "report.md").read_text()
+
+
+def test_commission_says_when_there_is_nothing_to_shape(tmp_path, capsys):
+    argv = ["commission", "--offline", "-p", "plant.m2_kg=0.001", "-p", "plant.k2_n_m=1000"]
+    code = main([*argv, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "nothing to commission: " in err and "no structural mode" in err

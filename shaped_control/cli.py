@@ -38,7 +38,7 @@ from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.usage import report
 from shaped_control.paper import add_arguments as add_paper_arguments
 from shaped_control.recommend_cli import add_arguments as add_recommend_arguments
-from shaped_control.report import figure_path, json_text
+from shaped_control.report import figure_path, file_name, json_text, plot_folder
 from shaped_control.startup import EXIT_INTERRUPTED
 from shaped_control.sweep_cli import register as register_sweep
 from shaped_control.tune_cli import add_arguments as add_tune_arguments
@@ -278,20 +278,6 @@ def _warn_about(run: RecordedRun) -> None:
         _warn(f"{bag}: {note}")
 
 
-def _plot_folder(args: argparse.Namespace) -> Path:
-    folder = Path(args.plots) if args.plots else Path(args.bags[0]).resolve().parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ConfigError(f"--plots {str(folder)!r} cannot be a folder: {error.strerror}") from None
-    return folder
-
-
-def _file_name(label: str) -> str:
-    """A label as a file name: folders and the repeat mark become underscores."""
-    return label.replace("/", "_").replace(" #", "_")
-
-
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from shaped_control.bag.analysis import load_run
     from shaped_control.core.metrics import compare_metrics, compute_metrics
@@ -299,7 +285,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     if args.umax is not None:
         require_positive("--umax", args.umax)
-    folder = None if args.no_plots else _plot_folder(args)
+    folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     signals = {}
     for bag, label in zip(args.bags, labels, strict=True):
@@ -322,7 +308,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     written = []
     if folder is not None:
         for label, run_signals in signals.items():
-            path = folder / f"{_file_name(label)}_analysis.png"
+            path = folder / f"{file_name(label)}_analysis.png"
             written.append(plot_run(run_signals, f"{label} (from the bag)", path))
         if len(signals) > 1:
             written.append(plot_comparison(signals, folder / f"{_COMPARISON}_analysis.png"))

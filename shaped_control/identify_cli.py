@@ -163,12 +163,13 @@ def plot_identification(result: Identification, title: str, path: Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``shaped-control identify``."""
-    from shaped_control.cli import _file_name, _plot_folder, bag_labels
+    from shaped_control.cli import bag_labels
+    from shaped_control.report import file_name, plot_folder
 
     use = parse_signals(args.signals)
     require_positive("--max-wn", args.max_wn)
     require_positive("--min-segment-s", args.min_segment_s)
-    folder = None if args.no_plots else _plot_folder(args)
+    folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     results: dict[str, Identification] = {}
     for index, (bag, label) in enumerate(zip(args.bags, labels, strict=True), start=1):
@@ -177,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
     written = []
     if folder is not None:
         for label, result in results.items():
-            path = folder / f"{_file_name(label)}_identify.png"
+            path = folder / f"{file_name(label)}_identify.png"
             written.append(plot_identification(result, f"{label}: identified modes", path))
     if args.json:
         keyed = dict(zip(args.bags, results.values(), strict=True))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -87,6 +87,24 @@ def figure_path(option: str, path: Path, name: str) -> Path:
             f"{option} {str(path)!r}: its folder cannot be made: {error.strerror}"
         ) from None
     return path
+
+
+def plot_folder(plots: str | None, bags: Sequence[str]) -> Path:
+    """The folder for the figures of a command that reads bags: ``--plots`` or the first's.
+
+    Made if need be; a path that cannot be a folder is refused.
+    """
+    folder = Path(plots) if plots else Path(bags[0]).resolve().parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"--plots {str(folder)!r} cannot be a folder: {error.strerror}") from None
+    return folder
+
+
+def file_name(label: str) -> str:
+    """A label as a file name: folders and the repeat mark become underscores."""
+    return label.replace("/", "_").replace(" #", "_")
 
 
 def summary_table(results: Mapping[str, Metrics]) -> str:

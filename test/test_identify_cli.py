@@ -21,8 +21,9 @@ from shaped_control import wire
 from shaped_control.bag.analysis import run_info_record
 from shaped_control.bag.writer import BagWriter
 from shaped_control.cli import main
-from shaped_control.config import resolve_run
+from shaped_control.config import cli_override, resolve_run
 from shaped_control.core.identify import IdentificationSignals
+from shaped_control.core.modes import closed_loop_modes
 from shaped_control.core.simulation import simulate
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -152,28 +153,74 @@ def test_too_short_and_imu_less_bags_are_refused_with_why(tmp_path):
         assert "Traceback" not in done.stderr
 
 
-@pytest.mark.parametrize("plant", ["plant.k2_n_m=5", "plant.m2_kg=0.15"])  # k2 x 0.5, m2 x 1.5
-def test_commission_removes_90_percent_on_a_mistuned_machine(tmp_path, capsys, plant):
-    argv = ["commission", "--offline", "--params-file", "commissioning_smc", "-p", plant]
-    code = main([*argv, "--out", str(tmp_path), "--json"])
+def commission_json(tmp_path: Path, capsys, argv: list[str]) -> tuple[dict, Path]:
+    """``commission --offline ... --json``: its summary and its run folder."""
+    code = main(["commission", "--offline", *argv, "--out", str(tmp_path), "--json"])
     out = capsys.readouterr()
     assert code == 0, out.err
-    summary = json.loads(out.out)
+    (folder,) = tmp_path.iterdir()
+    return json.loads(out.out), folder
+
+
+MISTUNED = ["plant.k2_n_m=5", "plant.m2_kg=0.15"]  # k2 x 0.5, m2 x 1.5
+
+
+@pytest.mark.parametrize("plant", MISTUNED)
+def test_commission_removes_90_percent_on_a_mistuned_machine_smc(tmp_path, capsys, plant):
+    summary, folder = commission_json(tmp_path, capsys, ["--params-file", "commissioning_smc",
+                                                          "-p", plant])  # fmt: skip
     rows = summary["verification"]
+    assert list(rows) == ["unshaped", "nominal", "commissioned"]  # no loop mode: no multi-mode
+    assert summary["loop_modes"] == [] and summary["multimode"] is None
     assert rows["commissioned"]["removed_fraction"] >= 0.9  # of the unshaped, one window
     # the same design for the nominal mode leaves more
     assert rows["commissioned"]["residual_vibration_m"] < rows["nominal"]["residual_vibration_m"]
     assert len({tuple(r["window_s"]) for r in rows.values()}) == 1
-    (folder,) = tmp_path.iterdir()
     commissioned = resolve_run([CONFIG / "smc_unshaped.yaml", folder / "commissioned_shaper.yaml"])
     assert commissioned.values["shaper"]["type"] == summary["recommended"]["params"]["type"]
     assert commissioned.values["shaper"]["wn_rad_s"] == pytest.approx(
         summary["recommended"]["params"]["wn_rad_s"]
     )
+    assert commissioned.values["shaper"]["extra_modes_wn_rad_s"] == ()
     assert {p.name for p in folder.iterdir()} >= {
         "report.md", "identify.png", "comparison.png", "summary.json", "identification.json"
     }  # fmt: skip
-    assert "removed" in (folder / "report.md").read_text()
+    report = (folder / "report.md").read_text()
+    assert "removed" in report and "No loop mode identified" in report
+
+
+@pytest.mark.parametrize("plant", MISTUNED)
+def test_commission_shapes_the_pid_loop_mode_too(tmp_path, capsys, plant):
+    summary, folder = commission_json(tmp_path, capsys, ["-p", plant])
+    rows = summary["verification"]
+    assert list(rows) == ["unshaped", "nominal", "structural_only", "commissioned"]
+    assert len({tuple(r["window_s"]) for r in rows.values()}) == 1  # one window for all four
+    # the issue's target, in the window all four share (it opens after the longest shaper)
+    assert rows["commissioned"]["removed_fraction"] >= 0.9
+    residual = {name: row["residual_vibration_m"] for name, row in rows.items()}
+    assert residual["commissioned"] < residual["structural_only"] < residual["nominal"]
+    # the extra mode is the loop's own pair of this machine (core.modes, discrete loop)
+    config = resolve_run([CONFIG / "commissioning.yaml"], [cli_override(plant)])
+    (loop,) = [m for m in closed_loop_modes(config.scenario) if m.kind == "loop"]
+    shaper = summary["commissioned"]
+    assert shaper["extra_modes_wn_rad_s"] == [pytest.approx(loop.wn_rad_s, rel=0.01)]
+    assert shaper["extra_modes_zeta"] == [pytest.approx(loop.zeta, rel=0.15)]
+    assert {m["kind"] for m in summary["multimode"]["modes"]} == {"structural", "loop"}
+    assert all(m["worst_vibration"] <= 0.05 for m in summary["multimode"]["modes"])
+    assert "ei" in summary["multimode"]["types_set_apart"]  # EI takes zeta up to 0.3 only
+    # its cost: the multi-mode shaper is longer, so the shared window opens later
+    delay = {name: row["shaper_delay_s"] for name, row in rows.items()}
+    assert delay["commissioned"] > delay["structural_only"] + 0.3
+    without = summary["without_multimode"]
+    assert without["unshaped"]["window_s"][0] < rows["unshaped"]["window_s"][0]
+    assert without["structural_only"]["removed_fraction"] < 0.9  # there the loop mode rings
+    written = resolve_run([CONFIG / "commissioning.yaml", folder / "commissioned_shaper.yaml"])
+    assert written.values["shaper"]["extra_modes_zeta"] == pytest.approx(
+        tuple(shaper["extra_modes_zeta"])
+    )
+    assert written.scenario.shaper.duration_s == pytest.approx(delay["commissioned"], abs=2e-3)
+    report = (folder / "report.md").read_text()
+    assert "Multi-mode shaper" in report and "later" in report and "structural_only" in report
 
 
 def test_commission_says_when_there_is_nothing_to_shape(tmp_path, capsys):

@@ -26,7 +26,7 @@ NO_RCLPY = ["shaped_control.wire", "shaped_control.config", "shaped_control.bag.
             "shaped_control.report", "shaped_control.cli", "shaped_control.main_job",
             "shaped_control.bag.replay_cli", "shaped_control.nodes.live_options",
             "shaped_control.bag.identification", "shaped_control.identify_cli",
-            "shaped_control.commission",
+            "shaped_control.commission", "shaped_control.commission_design",
             "shaped_control.paper", "shaped_control.paper_claims", "shaped_control.paper_figures",
             "shaped_control.sweep_cli", "shaped_control.sweep_runner",
             "shaped_control.recommend_cli", "shaped_control.sensitivity_figures",

@@ -573,9 +573,12 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "The commissioning chain: 1. run the commissioning scenario (short moves and "
             "quiet waits) over the ROS 2 graph, recorded; 2. identify its modes; 3. recommend "
-            "a shaper for the structural mode's band; 4. run the paper's move with it on the "
-            "same machine; 5. compare with the unshaped run and with the shaper designed for "
-            "the nominal values. Writes report.md, commissioned_shaper.yaml (a params file), "
+            "a shaper for the structural mode's band, convolved with one for each identified "
+            "loop mode (the PID's own pair; multi-mode); 4. run the paper's move with it on the "
+            "same machine; 5. compare with the unshaped run, the shaper designed for the "
+            "nominal values and, if multi-mode, the structural design alone, in one window, "
+            "each shaper's delay beside what it removes. Writes report.md, "
+            "commissioned_shaper.yaml (a params file), "
             "figures and summary.json into a new run folder."
         ),
     )

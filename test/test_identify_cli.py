@@ -228,3 +228,26 @@ def test_commission_says_when_there_is_nothing_to_shape(tmp_path, capsys):
     code = main([*argv, "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2 and "nothing to commission: " in err and "no structural mode" in err
+
+
+def test_commission_refuses_bad_input_before_anything_runs(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    out = tmp_path / "runs"
+    for argv, why in (
+        (["--tolerance", "0", "--out", str(out)], "--tolerance"),
+        (["-p", "plant.k2_n_m=-1", "--out", str(out)], "k2_n_m"),
+        (["--out", str(blocker / "runs")], "is a file"),
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "shaped_control", "commission", "--offline", *argv],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+        assert done.returncode == 2, done.stderr
+        lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+        assert len(lines) == 1 and why in lines[0], done.stderr
+        assert "Traceback" not in done.stderr
+    assert not out.exists()  # no run folder for a chain that never started

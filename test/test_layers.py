@@ -14,9 +14,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
-    "controllers", "discrete", "ei_shapers", "errors", "freshness", "identify", "imu", "metrics",
-    "modes",
-    "parameters",
+    "compiled_loop", "controllers", "discrete", "ei_shapers", "errors", "freshness", "identify",
+    "imu", "metrics", "modes", "parameters",
     "plant",
     "scenario", "shapers", "simulation", "sweep", "trajectory",
     "si_shapers", "recommend", "sensor_cost", "tuning",

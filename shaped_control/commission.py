@@ -65,6 +65,9 @@ NOMINAL = {
     p.name: p.default for p in PARAMETERS if p.node == "shaper" and p.name in ("wn_rad_s", "zeta")
 }
 
+#: The verification runs, in the order the tables show them.
+RUN_ORDER = ("unshaped", "nominal", "structural_only", "commissioned")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``commission`` to ``parser``."""
@@ -261,10 +264,6 @@ def _chain(args: argparse.Namespace, runner: _Runner, folder: Path, dt: float) -
         print(verification_table(rows))
         print(f"\nwritten: {folder}/ (report.md, commissioned_shaper.yaml, figures)")
     return 0
-
-
-#: The verification runs, in the order the tables show them.
-RUN_ORDER = ("unshaped", "nominal", "structural_only", "commissioned")
 
 
 def verification_rows(

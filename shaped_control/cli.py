@@ -14,6 +14,7 @@ from typing import Any, NoReturn
 
 from shaped_control.bag.analysis import MissingLimitError, RecordedRun
 from shaped_control.bag.replay_cli import add_arguments as add_replay_arguments
+from shaped_control.commission import add_arguments as add_commission_arguments
 from shaped_control.config import (
     RunConfig,
     cli_override,
@@ -31,12 +32,13 @@ from shaped_control.core.errors import (
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.parameters import PARAMETERS
 from shaped_control.core.shapers import Shaper
+from shaped_control.identify_cli import add_arguments as add_identify_arguments
 from shaped_control.modes_cli import register as register_modes
 from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.usage import report
 from shaped_control.paper import add_arguments as add_paper_arguments
 from shaped_control.recommend_cli import add_arguments as add_recommend_arguments
-from shaped_control.report import figure_path, json_text
+from shaped_control.report import figure_path, file_name, json_text, plot_folder
 from shaped_control.startup import EXIT_INTERRUPTED
 from shaped_control.sweep_cli import register as register_sweep
 from shaped_control.tune_cli import add_arguments as add_tune_arguments
@@ -276,20 +278,6 @@ def _warn_about(run: RecordedRun) -> None:
         _warn(f"{bag}: {note}")
 
 
-def _plot_folder(args: argparse.Namespace) -> Path:
-    folder = Path(args.plots) if args.plots else Path(args.bags[0]).resolve().parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ConfigError(f"--plots {str(folder)!r} cannot be a folder: {error.strerror}") from None
-    return folder
-
-
-def _file_name(label: str) -> str:
-    """A label as a file name: folders and the repeat mark become underscores."""
-    return label.replace("/", "_").replace(" #", "_")
-
-
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from shaped_control.bag.analysis import load_run
     from shaped_control.core.metrics import compare_metrics, compute_metrics
@@ -297,7 +285,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     if args.umax is not None:
         require_positive("--umax", args.umax)
-    folder = None if args.no_plots else _plot_folder(args)
+    folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     signals = {}
     for bag, label in zip(args.bags, labels, strict=True):
@@ -320,7 +308,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     written = []
     if folder is not None:
         for label, run_signals in signals.items():
-            path = folder / f"{_file_name(label)}_analysis.png"
+            path = folder / f"{file_name(label)}_analysis.png"
             written.append(plot_run(run_signals, f"{label} (from the bag)", path))
         if len(signals) > 1:
             written.append(plot_comparison(signals, folder / f"{_COMPARISON}_analysis.png"))
@@ -352,6 +340,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from shaped_control.main_job import run_main_job
 
     return run_main_job(args)
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from shaped_control.identify_cli import run
+
+    return run(args)
+
+
+def _cmd_commission(args: argparse.Namespace) -> int:
+    from shaped_control.commission import run
+
+    return run(args)
 
 
 def _cmd_tune_pid(args: argparse.Namespace) -> int:
@@ -550,6 +550,40 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_replay_arguments(rep)
     rep.set_defaults(handler=_cmd_replay)
+
+    idf = sub.add_parser(
+        "identify",
+        help="identify the lightly damped modes of recorded runs (commissioning)",
+        description=(
+            "Estimate the lightly damped modes of each recorded run from its free responses "
+            "(the quiet waits after moves): frequency, damping ratio and their uncertainty, "
+            "from the controller's effort and the measured x1 (and the accelerometer on the "
+            "tool, if recorded). Each mode is classified structural (the model of mass 1 "
+            "cannot explain it: what a shaper must cancel) or loop (the feedback's own), "
+            "with the signals that saw it; what no signal could show is said, with the "
+            "noise floor. Record a run of the commissioning scenario to identify."
+        ),
+    )
+    add_identify_arguments(idf)
+    idf.set_defaults(handler=_cmd_identify)
+
+    com = sub.add_parser(
+        "commission",
+        help="excite, identify the hidden mode, recommend a shaper, verify it (run folder)",
+        description=(
+            "The commissioning chain: 1. run the commissioning scenario (short moves and "
+            "quiet waits) over the ROS 2 graph, recorded; 2. identify its modes; 3. recommend "
+            "a shaper for the structural mode's band, convolved with one for each identified "
+            "loop mode (the PID's own pair; multi-mode); 4. run the paper's move with it on the "
+            "same machine; 5. compare with the unshaped run, the shaper designed for the "
+            "nominal values and, if multi-mode, the structural design alone, in one window, "
+            "each shaper's delay beside what it removes. Writes report.md, "
+            "commissioned_shaper.yaml (a params file), "
+            "figures and summary.json into a new run folder."
+        ),
+    )
+    add_commission_arguments(com)
+    com.set_defaults(handler=_cmd_commission)
 
     tune = sub.add_parser(
         "tune-pid",

@@ -20,6 +20,8 @@ REFERENCE_SHAPED = "/reference/shaped"
 MEASURED = "/plant/measured"
 TRUTH = "/plant/truth"
 EFFORT = "/plant/effort"
+#: The accelerometer on the tool (plant.imu_enabled): mass 2's acceleration along x.
+IMU = "/plant/imu"
 #: One message per step at which the controller clamped its command: the command before
 #: the clamp (N), stamped with the state it answers. Empty while nothing saturates.
 SATURATION = "/controller/saturation"
@@ -33,6 +35,7 @@ TOPIC_TYPES: dict[str, str] = {
     MEASURED: "sensor_msgs/msg/JointState",
     TRUTH: "sensor_msgs/msg/JointState",
     EFFORT: "sensor_msgs/msg/JointState",
+    IMU: "sensor_msgs/msg/Imu",
     SATURATION: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }

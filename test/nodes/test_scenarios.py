@@ -38,6 +38,9 @@ SHAPED = {
     "smc_zvd_resolution": "smc_unshaped",
 }
 UNSHAPED = sorted(set(SHAPED.values()))
+#: The excitations of commissioning: identified offline in test/core/test_identify.py, and
+#: over the graph, recorded, in test_commissioning.py.
+COMMISSIONING = ["commissioning", "commissioning_smc"]
 
 
 @cache
@@ -55,7 +58,9 @@ def run(name: str) -> tuple[GraphResult, RunSignals]:
 
 
 def test_every_scenario_file_is_tested():
-    assert sorted(p.stem for p in CONFIG.glob("*.yaml")) == sorted([*SHAPED, *UNSHAPED])
+    assert sorted(p.stem for p in CONFIG.glob("*.yaml")) == sorted(
+        [*SHAPED, *UNSHAPED, *COMMISSIONING]
+    )
 
 
 @pytest.mark.parametrize("name", UNSHAPED)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -239,6 +240,7 @@ def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
     for n in nodes:
         n.destroy_node()
     rclpy.shutdown(context=context)
+    shutil.rmtree(folder, ignore_errors=True)  # the ring's bag is measured, not kept
     return out
 
 

@@ -269,6 +269,17 @@ def _starting_points(
     return chosen
 
 
+def _best_sample(samples: np.ndarray, done: Evaluation, umax_n: float) -> list[Start]:
+    """The cheapest sample of the global stage within the limit, as a search of no step."""
+    chosen = _starting_points(samples, done, umax_n, 1)
+    if not chosen:
+        return []
+    index = int(np.flatnonzero(np.all(samples == chosen[0], axis=1))[0])
+    gains = tuple(float(g) for g in chosen[0])
+    message = "the best sample within the limit: every local search ended beyond it"
+    return [Start(gains, gains, float(done.cost[index]), float(done.peak_n[index]), 0, message)]
+
+
 def tune_pid(
     problem: TuningProblem,
     baseline: Sequence[float],
@@ -327,6 +338,8 @@ def tune_pid(
         for s, c, p in zip(found, check.cost, check.peak_n, strict=True)
     ]
     feasible = [s for s in found if s.peak_n <= problem.umax_n and np.isfinite(s.cost)]
+    if not feasible:  # every local search ended beyond the limit: the best sample within it
+        feasible = _best_sample(grid, global_stage, problem.umax_n)
     if not feasible:
         raise ShapedControlError(
             f"no PID gains in the search box keep the peak force within umax_n="

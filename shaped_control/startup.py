@@ -9,10 +9,11 @@ hooks are left alone). Modules already loaded only (no ``__future__``, no pathli
 earlier it is installed, the shorter the start that a Ctrl-C can still catch unguarded.
 """
 
+import _signal
 import contextlib
 import os
 import sys
-from types import TracebackType
+from types import FrameType, TracebackType
 
 #: Exit status of a process stopped by SIGINT (128 + 2), as a shell reports it.
 EXIT_INTERRUPTED = 130
@@ -73,8 +74,22 @@ def ros_import_message(error: ImportError) -> str:
     )
 
 
+#: The signals the guarded SIGINT handler saw: a Ctrl-C came, whatever it turned into.
+_signals_seen: set[int] = set()
+
+
+def _on_sigint(signum: int, frame: FrameType | None) -> None:
+    """Python's own SIGINT handler, remembering that the signal came.
+
+    A Ctrl-C inside a C extension's import (numpy's) can come out as an ImportError
+    instead of a KeyboardInterrupt; the hook still knows it was the user's Ctrl-C.
+    """
+    _signals_seen.add(signum)
+    _signal.default_int_handler(signum, frame)
+
+
 def _hook(kind: type[BaseException], error: BaseException, trace: TracebackType | None) -> None:
-    if isinstance(error, KeyboardInterrupt):
+    if isinstance(error, KeyboardInterrupt) or _signals_seen:
         message, status = "interrupted", EXIT_INTERRUPTED
     elif is_ros_import_error(error):
         message, status = f"error: {ros_import_message(error)}", EXIT_USAGE  # type: ignore[arg-type]
@@ -92,3 +107,5 @@ def guard_executable() -> None:
     """Install the hook if this process is one of the package's executables."""
     if sys.excepthook is sys.__excepthook__ and is_executable(program()):
         sys.excepthook = _hook
+        if _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
+            _signal.signal(_signal.SIGINT, _on_sigint)

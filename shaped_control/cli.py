@@ -7,8 +7,9 @@ in ``main``, and printed as ``error: ...`` with exit status 2.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -155,12 +156,6 @@ def _shaper_plot(args: argparse.Namespace, first: Shaper | None, level: float) -
         ))  # fmt: skip
     path = figure_path("--plot", Path(args.plot), "sensitivity")
     return plot_sensitivity_overlay(shapers, level, path)
-
-
-def _cmd_recommend(args: argparse.Namespace) -> int:
-    from shaped_control.recommend_cli import run
-
-    return run(args)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -324,40 +319,17 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_replay(args: argparse.Namespace) -> int:
-    from shaped_control.nodes.replay import run
+def _deferred(module: str, name: str) -> Callable[[argparse.Namespace], int]:
+    """A handler that imports ``module`` only when its subcommand runs.
 
-    return run(args)
+    The graph, the live view and the studies pull in rclpy, scipy or matplotlib; the
+    other subcommands, and ``--help``, start without them.
+    """
 
+    def handle(args: argparse.Namespace) -> int:
+        return int(getattr(importlib.import_module(module), name)(args))
 
-def _cmd_paper(args: argparse.Namespace) -> int:
-    from shaped_control.paper import run_paper
-
-    return run_paper(args)
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    from shaped_control.main_job import run_main_job
-
-    return run_main_job(args)
-
-
-def _cmd_identify(args: argparse.Namespace) -> int:
-    from shaped_control.identify_cli import run
-
-    return run(args)
-
-
-def _cmd_commission(args: argparse.Namespace) -> int:
-    from shaped_control.commission import run
-
-    return run(args)
-
-
-def _cmd_tune_pid(args: argparse.Namespace) -> int:
-    from shaped_control.tune_cli import run_tune_pid
-
-    return run_tune_pid(args)
+    return handle
 
 
 def _add_settle_option(parser: argparse.ArgumentParser) -> None:
@@ -405,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_live_argument(run)
     _add_settle_option(run)
-    run.set_defaults(handler=_cmd_run)
+    run.set_defaults(handler=_deferred("shaped_control.main_job", "run_main_job"))
 
     pap = sub.add_parser(
         "paper",
@@ -421,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_paper_arguments(pap)
     _add_settle_option(pap)
-    pap.set_defaults(handler=_cmd_paper)
+    pap.set_defaults(handler=_deferred("shaped_control.paper", "run_paper"))
 
     sim = sub.add_parser(
         "simulate",
@@ -509,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_recommend_arguments(rec)
-    rec.set_defaults(handler=_cmd_recommend)
+    rec.set_defaults(handler=_deferred("shaped_control.recommend_cli", "run"))
 
     ana = sub.add_parser(
         "analyze",
@@ -549,7 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_replay_arguments(rep)
-    rep.set_defaults(handler=_cmd_replay)
+    rep.set_defaults(handler=_deferred("shaped_control.nodes.replay", "run"))
 
     idf = sub.add_parser(
         "identify",
@@ -565,7 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_identify_arguments(idf)
-    idf.set_defaults(handler=_cmd_identify)
+    idf.set_defaults(handler=_deferred("shaped_control.identify_cli", "run"))
 
     com = sub.add_parser(
         "commission",
@@ -583,7 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_commission_arguments(com)
-    com.set_defaults(handler=_cmd_commission)
+    com.set_defaults(handler=_deferred("shaped_control.commission", "run"))
 
     tune = sub.add_parser(
         "tune-pid",
@@ -597,7 +569,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_tune_arguments(tune)
-    tune.set_defaults(handler=_cmd_tune_pid)
+    tune.set_defaults(handler=_deferred("shaped_control.tune_cli", "run_tune_pid"))
 
     register_modes(sub)
     register_sweep(sub)

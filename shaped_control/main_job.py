@@ -68,7 +68,7 @@ def unique_names(paths: Sequence[Path]) -> list[str]:
     return names
 
 
-def _check_graph_files(paths: Sequence[Path]) -> None:
+def check_graph_files(paths: Sequence[Path]) -> None:
     """Have rcl read every scenario file as the graph will, before any runs."""
     from shaped_control.nodes.spin import check_ros_arguments, require_ros_environment
 
@@ -80,16 +80,17 @@ def _check_graph_files(paths: Sequence[Path]) -> None:
             raise ConfigError(f"scenario {path}: {error}") from None
 
 
-def _check_out(out: Path) -> None:
+def check_out(out: Path) -> None:
+    """Refuse a parent folder for run folders that is, or lies under, a file."""
     blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
     if blocked is not None:
         raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
 
 
-def _signals_graph(
+def graph_signals(
     scenario_file: Path,
     folder: Path,
-    live: LiveServer | None,
+    live: LiveServer | None = None,
     values: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> RunSignals:
     """Run the scenario over the composed graph, recorded; the signals come from the bag.
@@ -163,7 +164,7 @@ def _measured_graph(path: Path, sub: Path, live: LiveServer | None) -> Measured:
     """Run the scenario over the graph into ``sub``; its signals come from its bag."""
     started = time.monotonic()
     try:
-        run = _signals_graph(path, sub, live)
+        run = graph_signals(path, sub, live)
     except BaseException:
         print(file=sys.stderr)  # end the progress line
         raise
@@ -176,7 +177,7 @@ def _write_metrics(folder: Path, metrics: dict[str, Metrics]) -> None:
         (folder / stem / "metrics.json").write_text(json_text(result.to_dict()) + "\n")
 
 
-def _abandon(
+def abandon_run(
     folder: Path,
     failed: str,
     finished: dict[str, RunSignals],
@@ -207,8 +208,8 @@ def run_main_job(args: argparse.Namespace) -> int:
     paths = [scenario_path(name) for name in names]
     scenarios = [resolve_run([path]).scenario for path in paths]  # refuse bad ones first
     if not args.offline:
-        _check_graph_files(paths)
-    _check_out(Path(args.out))
+        check_graph_files(paths)
+    check_out(Path(args.out))
     with ExitStack() as stack:
         live = None if args.live is None else stack.enter_context(_live_server(args))
         return _run_scenarios(args, names, paths, scenarios, live)
@@ -256,7 +257,7 @@ def _run_scenarios(
             )
             plot_run(run, stem, sub / f"{stem}.png")
         except BaseException as error:
-            _abandon(folder, stem, signals, args.settle_s, error)
+            abandon_run(folder, stem, signals, args.settle_s, error)
             raise
         signals[stem] = run
     metrics = compare_metrics(signals, args.settle_s)
@@ -284,33 +285,3 @@ def _run_scenarios(
         print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
     return 0
 
-
-# -- for other jobs that run scenarios into a run folder (`paper`) --------------------------
-
-
-def check_graph_files(paths: Sequence[Path]) -> None:
-    """Have rcl read every scenario file as the graph will (see ``_check_graph_files``)."""
-    _check_graph_files(paths)
-
-
-def check_out(out: Path) -> None:
-    """Refuse a parent folder for run folders that is, or lies under, a file."""
-    _check_out(out)
-
-
-def graph_signals(
-    scenario_file: Path, folder: Path, values: Mapping[str, Mapping[str, Any]] | None = None
-) -> RunSignals:
-    """One scenario over the recorded graph into ``folder`` (see ``_signals_graph``)."""
-    return _signals_graph(scenario_file, folder, None, values)
-
-
-def abandon_run(
-    folder: Path,
-    failed: str,
-    finished: dict[str, RunSignals],
-    settle_s: float,
-    error: BaseException,
-) -> None:
-    """Clean up after a run that stopped (see ``_abandon``)."""
-    _abandon(folder, failed, finished, settle_s, error)

@@ -416,7 +416,7 @@ def _graph_runs(
         try:
             (folder / name).mkdir()
             print(f"[{index}/{len(runs)}] {name}: running ...", end="", file=sys.stderr, flush=True)
-            signals = graph_signals(run.path, folder / name, run.values)
+            signals = graph_signals(run.path, folder / name, values=run.values)
         except BaseException as error:
             print(file=sys.stderr)  # end the progress line
             abandon_run(folder, name, {n: o.signals for n, o in done.items()}, settle_s, error)

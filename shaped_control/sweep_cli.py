@@ -22,7 +22,7 @@ from shaped_control.config import scenario_path
 from shaped_control.core.errors import ConfigError, require_range
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.sweep import MAX_ROWS, metric_columns, worst_cases
-from shaped_control.main_job import new_run_folder
+from shaped_control.main_job import check_out, new_run_folder
 from shaped_control.report import json_text
 from shaped_control.sweep_runner import (
     MAX_BATCH_ROWS,
@@ -267,17 +267,10 @@ def _summary(
     return "\n".join(lines).rstrip() + "\n"
 
 
-def _check_out(out: Path) -> None:
-    """Refuse an --out under a file before any row is checked or run."""
-    blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
-    if blocked is not None:
-        raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Handler of `shaped-control sweep`."""
     jobs = _check_numbers(args)
-    _check_out(Path(args.out))
+    check_out(Path(args.out))  # before any row is checked or run
     arms = _arms(args)
     total = sum(len(arm.rows) for arm in arms)
     started = time.monotonic()

@@ -80,15 +80,8 @@ class _Cursor:
         return tuple(self.string() for _ in range(self.uint32()))
 
     def float64s(self) -> np.ndarray:
-        count = self.uint32()
-        if count:
-            self._align(8)
-        end = self.offset + 8 * count
-        if end > len(self.data):
-            raise BagError("message is truncated or not CDR: array runs past the end")
-        values = np.frombuffer(self.data, dtype=self.order + "f8", count=count, offset=self.offset)
-        self.offset = end
-        return values.astype(float)
+        count = self.uint32()  # an empty sequence is not aligned: nothing follows its length
+        return self.fixed_float64s(count) if count else np.empty(0)
 
     def fixed_float64s(self, count: int) -> np.ndarray:
         """A fixed-size float64 array (no length prefix), as a Quaternion or a covariance."""

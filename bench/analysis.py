@@ -1,10 +1,10 @@
 """Analysis of a long bag: ``load_run`` + metrics against rosbags reading and decoding.
 
 The bag is made, not recorded (a ten-minute recording takes longer than ten minutes
-here): an offline run of pid_zv over the bag's length (the move out over a sixth of it,
-the wait, the move back, then rest) gives every step's values, and each of the
+here): an offline run of pid_zv over the bag's length (the move out over a sixth of it
+or 100 s, twice that of wait, the move back, then rest) gives every step's values, and each of the
 graph's six loop topics is written at every step, 1 kHz, as the graph writes it: real
-CDR (the nodes' message writers, serialised by rclpy once), with each step's stamp and
+CDR (the bytes the nodes' message writers publish), with each step's stamp and
 values put at their fixed offsets, through BagWriter, with the run information. Each side
 runs in a process of its own, which reports its time and its peak resident memory.
 """
@@ -32,7 +32,7 @@ def _run_values(seconds: float) -> tuple[dict, object]:
     from shaped_control.config import resolve_run
     from shaped_control.core.simulation import simulate
 
-    move = seconds / 6  # the trajectory may last 500 s at most: the plant rests after it
+    move = min(seconds / 6, 100.0)  # a trajectory lasts 500 s at most: then the plant rests
     values = {
         "trajectory": {"start_delay_s": 0.5, "ramp_s": move, "wait_s": 2 * move, "return_s": move,
                        "hold_s": 1.0},

@@ -6,8 +6,12 @@ publishes the state, the truth and ``/clock`` of step k; the trajectory answers 
 with the raw reference, the shaper answers that with the shaped one, the controller
 answers the shaped reference and the state of step k with the effort, and the effort
 starts step k + 1. Its recording variant adds a node that subscribes to the six topics
-raw and writes the bytes with the ``mcap`` Writer. Each run is a process of its own
-(a fresh context, a DDS domain of its own), timed from the first step to the last.
+raw and writes the bytes with the ``mcap`` Writer. The bare ring builds its messages as
+rclpy objects, preallocated and overwritten in place, as rclpy users do; the ring "on CDR
+bytes" publishes and takes serialised bytes from the package's layouts, as the graph's
+nodes do, so it is the floor of what the graph's own messages cost. Each run is a
+process of its own (a fresh context, a DDS domain of its own), timed from the first step
+to the last.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from bench.harness import Comparison
 
@@ -59,6 +65,7 @@ def comparisons(steps: int) -> list[Comparison]:
             references={
                 "bare rclpy ring": lambda: _rate(["ring", n]),
                 "ring, use_sim_time": lambda: _rate(["ring", n, "sim_time"]),
+                "ring on CDR bytes": lambda: _rate(["ring", n, "raw"]),
             },
             target=">= 0.7 x bare ring",
             target_ratio=0.7,
@@ -68,7 +75,10 @@ def comparisons(steps: int) -> list[Comparison]:
             name="lockstep graph, composed, recorded",
             unit="steps/s",
             ours=lambda: _rate(["ours", n, "record"]),
-            references={"ring + raw mcap subscriber": lambda: _rate(["ring", n, "record"])},
+            references={
+                "ring + raw mcap subscriber": lambda: _rate(["ring", n, "record"]),
+                "ring on CDR bytes + mcap": lambda: _rate(["ring", n, "record", "raw"]),
+            },
             target=">= 0.7 x ring + mcap, RTF >= 3 at 1 kHz",
             target_ratio=0.7,
             notes="ours: the graph's recorder node; ring: a raw subscriber writing mcap",
@@ -95,7 +105,101 @@ def _ours(steps: int, record: bool) -> dict[str, float]:
     return out
 
 
-def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
+class _Fill:
+    """How a ring builds its messages and reads a stamp: rclpy objects or CDR bytes."""
+
+    def __init__(self, **parts: Callable[..., Any]) -> None:
+        for name, part in parts.items():
+            setattr(self, name, part)
+
+
+def _rclpy_messages() -> _Fill:
+    """Messages as rclpy objects, preallocated, stamp and values overwritten in place each time."""
+    from array import array
+
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    def set_stamp(stamp: Any, t: int) -> None:
+        stamp.sec, stamp.nanosec = divmod(t, 1_000_000_000)
+
+    measured = JointState(name=["m1"], position=array("d", [0.0]), velocity=array("d", [0.0]))
+    truth = JointState(
+        name=["m1", "m2"], position=array("d", [0.0, 0.0]), velocity=array("d", [0.0, 0.0]),
+        effort=array("d", [0.0, 0.0]),
+    )  # fmt: skip
+    effort = JointState(name=["m1"], effort=array("d", [0.0]))
+
+    def measured_fill(t: int) -> Any:
+        set_stamp(measured.header.stamp, t)
+        measured.position[0] = measured.velocity[0] = 0.0
+        return measured
+
+    def truth_fill(t: int) -> Any:
+        set_stamp(truth.header.stamp, t)
+        truth.position[0] = truth.velocity[0] = truth.position[1] = truth.velocity[1] = 0.0
+        truth.effort[0] = 0.0
+        return truth
+
+    def effort_fill(t: int) -> Any:
+        set_stamp(effort.header.stamp, t)
+        effort.effort[0] = 0.0
+        return effort
+
+    def reference() -> Callable[[int], Any]:
+        point = JointTrajectoryPoint(
+            positions=array("d", [0.0]), velocities=array("d", [0.0]),
+            accelerations=array("d", [0.0]),
+        )  # fmt: skip
+        msg = JointTrajectory(joint_names=["m1"], points=[point])
+
+        def fill(t: int) -> Any:
+            set_stamp(msg.header.stamp, t)
+            point.positions[0] = point.velocities[0] = point.accelerations[0] = 0.0
+            return msg
+
+        return fill
+
+    clock = Clock()
+
+    def clock_fill(t: int) -> Any:
+        set_stamp(clock.clock, t)
+        return clock
+
+    def stamp(m: Any) -> int:
+        return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+    return _Fill(
+        clock=clock_fill,
+        measured=measured_fill,
+        truth=truth_fill,
+        effort=effort_fill,
+        raw=reference(),
+        shaped=reference(),
+        stamp=stamp,
+        clock_stamp=lambda m: m.clock.sec * 1_000_000_000 + m.clock.nanosec,
+    )
+
+
+def _raw_messages() -> _Fill:
+    """The same messages as CDR bytes from the package's fixed layouts (what ours sends)."""
+    from shaped_control.bag.cdr import leading_stamp_ns
+    from shaped_control.nodes import messages
+
+    return _Fill(
+        clock=messages.CLOCK_LAYOUT.pack,
+        measured=lambda t: messages.MEASURED_LAYOUT.pack(t, (0.0, 0.0)),
+        truth=lambda t: messages.TRUTH_LAYOUT.pack(t, (0.0,) * 6),
+        effort=lambda t: messages.EFFORT_LAYOUT.pack(t, (0.0,)),
+        raw=lambda t: messages.REFERENCE_LAYOUT.pack(t, (0.0, 0.0, 0.0)),
+        shaped=lambda t: messages.REFERENCE_LAYOUT.pack(t, (0.0, 0.0, 0.0)),
+        stamp=leading_stamp_ns,
+        clock_stamp=leading_stamp_ns,
+    )
+
+
+def _ring(steps: int, record: bool, sim_time: bool, raw: bool) -> dict[str, float]:
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -103,7 +207,6 @@ def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
 
     from shaped_control import wire
     from shaped_control.bag import schemas
-    from shaped_control.nodes import messages
     from shaped_control.nodes.qos import CHAIN_QOS
 
     context = rclpy.Context()
@@ -117,13 +220,7 @@ def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
     plant, trajectory, shaper, controller = (
         node(n) for n in ("plant", "trajectory", "shaper", "controller")
     )
-    clock = messages.ClockWriter()
-    measured, truth, effort = (
-        messages.MeasuredWriter(),
-        messages.TruthWriter(),
-        messages.EffortWriter(),
-    )
-    raw_writer, shaped_writer = messages.ReferenceWriter(), messages.ReferenceWriter()
+    fill = _raw_messages() if raw else _rclpy_messages()
     publishers = {
         wire.CLOCK: plant,
         wire.MEASURED: plant,
@@ -138,29 +235,28 @@ def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
     }
 
     def subscribe(owner: Node, topic: str, callback: object) -> object:
-        return owner.create_subscription(msg(wire.TOPIC_TYPES[topic]), topic, callback, CHAIN_QOS)
+        return owner.create_subscription(
+            msg(wire.TOPIC_TYPES[topic]), topic, callback, CHAIN_QOS, raw=raw
+        )
 
-    zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
     step = {"k": 0, "shaped": -1, "measured": -1}
 
     def publish_step() -> None:
         t = step["k"] * 1_000_000
-        pub[wire.MEASURED].publish(measured.fill(t, zero3))
-        pub[wire.TRUTH].publish(truth.fill(t, zero4, 0.0))
-        pub[wire.CLOCK].publish(clock.fill(t))
+        pub[wire.MEASURED].publish(fill.measured(t))
+        pub[wire.TRUTH].publish(fill.truth(t))
+        pub[wire.CLOCK].publish(fill.clock(t))
 
     def on_clock(m: object) -> None:
-        pub[wire.REFERENCE_RAW].publish(raw_writer.fill(messages.stamp_ns(m.clock), zero3))
+        pub[wire.REFERENCE_RAW].publish(fill.raw(fill.clock_stamp(m)))
 
     def on_raw(m: object) -> None:
-        pub[wire.REFERENCE_SHAPED].publish(
-            shaped_writer.fill(messages.stamp_ns(m.header.stamp), zero3)
-        )
+        pub[wire.REFERENCE_SHAPED].publish(fill.shaped(fill.stamp(m)))
 
     def answer(key: str, m: object) -> None:
-        step[key] = messages.stamp_ns(m.header.stamp)
+        step[key] = fill.stamp(m)
         if step["shaped"] == step["measured"]:
-            pub[wire.EFFORT].publish(effort.fill(step["shaped"], 0.0))
+            pub[wire.EFFORT].publish(fill.effort(step["shaped"]))
 
     def on_effort(_: object) -> None:
         step["k"] += 1
@@ -245,12 +341,12 @@ def _ring(steps: int, record: bool, sim_time: bool) -> dict[str, float]:
 
 
 def main(argv: list[str]) -> None:
-    """Child process: ``ours|ring STEPS [record] [sim_time]``; prints its JSON result."""
+    """Child process: ``ours|ring STEPS [record] [sim_time] [raw]``; prints its JSON result."""
     side, steps, flags = argv[0], int(argv[1]), set(argv[2:])
     if side == "ours":
         result = _ours(steps, "record" in flags)
     else:
-        result = _ring(steps, "record" in flags, "sim_time" in flags)
+        result = _ring(steps, "record" in flags, "sim_time" in flags, "raw" in flags)
     print(json.dumps(result))
 
 

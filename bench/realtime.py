@@ -1,9 +1,10 @@
-"""Realtime: the share of control periods served by separate processes, ours and a bare ring.
+"""Realtime: the share of control periods served, ours and a bare ring, separate and composed.
 
-Ours: the four node executables, each a process of its own, in realtime mode at the
-control rate (pid_zv's parameters). The ring: a plant process whose wall-clock timer
-publishes the measured state every period and a controller process whose timer publishes
-the effort every period, no maths. Either way a counting process subscribes to
+Ours, separate: the four node executables, each a process of its own, in realtime mode at
+the control rate (pid_zv's parameters); composed: the ``graph`` executable, the four nodes
+in one process. The ring: a plant whose wall-clock timer publishes the measured state
+every period and a controller that answers each state with an effort, no maths; two
+processes, or both nodes in one. Either way a counting process subscribes to
 ``/plant/effort`` and counts, after a warm-up, how many efforts came in a window: served
 = count / (window x rate). Each run has a DDS domain of its own.
 """
@@ -28,17 +29,17 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     period = f"{1.0 / rate_hz:.9f}"
     bin_dir = Path(sys.executable).parent
+    args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
+            "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
     if side == "ours":
-        args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
-                "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
         commands = [
             [str(bin_dir / name), *args] for name in ("plant", "controller", "shaper", "trajectory")
         ]
+    elif side == "ours composed":
+        commands = [[str(bin_dir / "graph"), "--keep-running", *args]]
     else:
-        commands = [
-            [sys.executable, "-m", "bench.realtime", role, period]
-            for role in ("ring-plant", "ring-controller")
-        ]
+        roles = ("ring-plant", "ring-controller") if side == "ring" else ("ring-both",)
+        commands = [[sys.executable, "-m", "bench.realtime", role, period] for role in roles]
     processes = [
         subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         for c in commands
@@ -62,68 +63,76 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
 
 
 def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list[Comparison]:
-    """One comparison per control rate: ours as separate processes against the ring."""
+    """Per control rate: ours as separate processes against the ring, and both composed."""
     found = []
+    sides = (("separate processes", "ours", "bare ring, 2 processes", "ring"),
+             ("composed", "ours composed", "bare ring, 1 process", "ring composed"))  # fmt: skip
     for index, rate in enumerate(rates_hz):
-        domain = 190 + index * 2
-        found.append(
-            Comparison(
-                name=f"realtime, separate processes, {rate:g} Hz",
-                unit="share of periods",
-                ours=lambda r=rate, d=domain: _served("ours", r, d, warmup_s, window_s),
-                references={
-                    "bare ring, 2 processes": lambda r=rate, d=domain + 1: _served(
-                        "ring", r, d, warmup_s, window_s
-                    )
-                },
-                target=">= 0.99 of periods",
-                target_ratio=0.0,
-                target_value=0.99,
-                notes=f"efforts counted on /plant/effort over {window_s:g} s after {warmup_s:g} s",
+        for offset, (label, ours, reference, ring) in enumerate(sides):
+            domain = 150 + index * 4 + offset * 2
+            found.append(
+                Comparison(
+                    name=f"realtime, {label}, {rate:g} Hz",
+                    unit="share of periods",
+                    ours=lambda r=rate, d=domain, s=ours: _served(s, r, d, warmup_s, window_s),
+                    references={
+                        reference: lambda r=rate, d=domain + 1, s=ring: _served(
+                            s, r, d, warmup_s, window_s
+                        )
+                    },
+                    target=">= 0.99 of periods",
+                    target_ratio=0.0,
+                    target_value=0.99,
+                    notes=f"efforts counted on /plant/effort over {window_s:g} s after "
+                    f"{warmup_s:g} s",
+                )
             )
-        )
     return found
 
 
-def _node(name: str):  # rclpy's types, imported here only
+def _node(*names: str):  # rclpy's types, imported here only
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = Node(name, context=context)
+    nodes = [Node(name, context=context) for name in names]
     executor = EventsExecutor(context=context)
-    executor.add_node(node)
-    return context, node, executor
+    for node in nodes:
+        executor.add_node(node)
+    return context, nodes, executor
 
 
 def _ring(role: str, period_s: float) -> None:
+    """The ring's plant (a timer publishes states), controller (answers each) or both."""
+    from sensor_msgs.msg import JointState
+
     from shaped_control import wire
-    from shaped_control.bag import schemas
-    from shaped_control.nodes import messages
     from shaped_control.nodes.qos import CHAIN_QOS
 
-    context, node, executor = _node(role.replace("-", "_"))
-    state = messages.MeasuredWriter()
-    effort = messages.EffortWriter()
-    if role == "ring-plant":
-        publisher = node.create_publisher(
-            schemas.message_class(wire.TOPIC_TYPES[wire.MEASURED]), wire.MEASURED, CHAIN_QOS
-        )
-        node.create_timer(
-            period_s, lambda: publisher.publish(state.fill(time.time_ns(), (0.0, 0.0)))
-        )
-    else:
-        publisher = node.create_publisher(
-            schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT, CHAIN_QOS
-        )
-        latest = {"stamp": 0}
-        node.create_subscription(
-            schemas.message_class(wire.TOPIC_TYPES[wire.MEASURED]), wire.MEASURED,
-            lambda m: latest.update(stamp=messages.stamp_ns(m.header.stamp)), CHAIN_QOS,
-        )  # fmt: skip
-        node.create_timer(period_s, lambda: publisher.publish(effort.fill(latest["stamp"], 0.0)))
+    both = role == "ring-both"
+    names = ["ring_plant", "ring_controller"] if both else [role.replace("-", "_")]
+    context, nodes, executor = _node(*names)
+    if both or role == "ring-plant":
+        publisher = nodes[0].create_publisher(JointState, wire.MEASURED, CHAIN_QOS)
+        state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
+
+        def tick() -> None:
+            state.header.stamp.sec, state.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+            publisher.publish(state)
+
+        nodes[0].create_timer(period_s, tick)
+    if both or role == "ring-controller":
+        node = nodes[-1]
+        effort_pub = node.create_publisher(JointState, wire.EFFORT, CHAIN_QOS)
+        effort = JointState(name=["m1"], effort=[0.0])
+
+        def answer(measured: JointState) -> None:
+            effort.header.stamp = measured.header.stamp
+            effort_pub.publish(effort)
+
+        node.create_subscription(JointState, wire.MEASURED, answer, CHAIN_QOS)
     try:
         while context.ok():
             executor.spin_once(timeout_sec=0.1)
@@ -136,7 +145,7 @@ def _count(warmup_s: float, window_s: float) -> None:
     from shaped_control.bag import schemas
     from shaped_control.nodes.qos import CHAIN_QOS
 
-    _, node, executor = _node("bench_counter")
+    _, (node,), executor = _node("bench_counter")
     seen = {"n": 0}
     node.create_subscription(
         schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT,
@@ -155,7 +164,7 @@ def _count(warmup_s: float, window_s: float) -> None:
 
 
 def main(argv: list[str]) -> None:
-    """Child process: ``count WARMUP_S WINDOW_S`` or ``ring-plant|ring-controller PERIOD_S``."""
+    """Child process: ``count WARMUP_S WINDOW_S`` or ``ring-plant|-controller|-both PERIOD_S``."""
     if argv[0] == "count":
         _count(float(argv[1]), float(argv[2]))
     else:

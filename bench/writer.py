@@ -1,8 +1,8 @@
 """The recorder's writer: ``BagWriter.write`` against the ``mcap`` Writer on the same bytes.
 
-The messages are real CDR: one step of the graph's six loop topics, filled by the nodes'
-own message writers and serialised by rclpy, then stamped per step by patching the
-stamp's bytes (the layout is fixed). Both sides write the same messages with the same
+The messages are real CDR: one step of the graph's six loop topics, as the nodes' own
+message writers make them (the exact bytes they publish), then stamped per step by
+patching the stamp's bytes (the layout is fixed). Both sides write the same messages with the same
 log and publish times, uncompressed, in chunks of the same size (BagWriter's default).
 """
 
@@ -14,8 +14,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from bench.harness import Comparison
 from shaped_control import wire
 from shaped_control.bag import schemas
@@ -26,41 +24,18 @@ CHUNK_SIZE = 1 << 20  # BagWriter's default chunk size
 
 def step_messages() -> list[tuple[str, bytes]]:
     """One step of the loop topics as the graph publishes them: (topic, CDR bytes)."""
-    from rclpy.serialization import serialize_message
-
     from shaped_control.nodes import messages
 
-    sample = np.array([0.25, 0.5, 0.0])
-    state = np.array([0.2, 0.4, 0.21, 0.41])
-    filled = {
-        wire.CLOCK: messages.ClockWriter().fill(1),
-        wire.REFERENCE_RAW: messages.ReferenceWriter().fill(1, sample),
-        wire.REFERENCE_SHAPED: messages.ReferenceWriter().fill(1, sample),
-        wire.MEASURED: messages.MeasuredWriter().fill(1, state[:2]),
-        wire.TRUTH: messages.TruthWriter().fill(1, state, 3.0),
-        wire.EFFORT: messages.EffortWriter().fill(1, 3.0),
-    }
+    sample = (0.25, 0.5, 0.0)
+    state = (0.2, 0.4, 0.21, 0.41)
     return [
-        (topic, _trimmed(bytes(serialize_message(msg)), topic)) for topic, msg in filled.items()
+        (wire.CLOCK, messages.ClockWriter().fill(1)),
+        (wire.REFERENCE_RAW, messages.ReferenceWriter().fill(1, sample)),
+        (wire.REFERENCE_SHAPED, messages.ReferenceWriter().fill(1, sample)),
+        (wire.MEASURED, messages.MeasuredWriter().fill(1, state[:2])),
+        (wire.TRUTH, messages.TruthWriter().fill(1, state, 3.0)),
+        (wire.EFFORT, messages.EffortWriter().fill(1, 3.0)),
     ]
-
-
-def _trimmed(data: bytes, topic: str) -> bytes:
-    """``data`` without the padding rclpy's serialiser may append (DDS sends none)."""
-    from shaped_control.bag.cdr import decode_joint_state, decode_joint_trajectory_point
-    from shaped_control.bag.columns import JOINT_TRAJECTORY, layout
-
-    type_name = wire.TOPIC_TYPES[topic]
-    if type_name == "rosgraph_msgs/msg/Clock":
-        return data[:12]
-    trajectory = type_name == JOINT_TRAJECTORY
-    decode = decode_joint_trajectory_point if trajectory else decode_joint_state
-    end = max(
-        offset + 8 * count for offset, count in layout(data, decode(data), type_name).values()
-    )
-    if trajectory:  # the point's time_from_start: int32 and uint32, aligned to 4
-        end += -(end - 4) % 4 + 8
-    return data[:end]
 
 
 def stamped(data: bytes, time_ns: int) -> bytes:

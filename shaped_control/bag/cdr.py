@@ -37,6 +37,7 @@ class StampedJoints(NamedTuple):
     velocity: np.ndarray
     acceleration: np.ndarray  # JointTrajectory only (empty for JointState)
     effort: np.ndarray
+    points: int = 1  # JointTrajectory: how many points it has (the first one is read)
 
 
 class _Cursor:
@@ -118,13 +119,14 @@ def decode_joint_trajectory_point(data: bytes) -> StampedJoints:
         stamp = cursor.stamp_ns()
         cursor.string()  # frame_id
         names = cursor.strings()
-        if cursor.uint32() < 1:
+        points = cursor.uint32()
+        if points < 1:
             raise BagError("JointTrajectory message has no point")
         position, velocity = cursor.float64s(), cursor.float64s()
         acceleration, effort = cursor.float64s(), cursor.float64s()
     except struct.error:
         raise BagError("JointTrajectory message is truncated") from None
-    return StampedJoints(stamp, names, position, velocity, acceleration, effort)
+    return StampedJoints(stamp, names, position, velocity, acceleration, effort, points)
 
 
 class StampedAcceleration(NamedTuple):

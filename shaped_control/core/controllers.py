@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
@@ -115,16 +116,24 @@ ControllerConfig = PIDGains | SMCParams
 _Config = TypeVar("_Config", PIDGains, SMCParams)
 
 
+#: One sample of a single controller: plain floats or an array, reference (3,), state (2,).
+Sample = Sequence[float] | np.ndarray
+
+
 class Controller(Protocol):
-    """What the simulator and the controller node need from a feedback law."""
+    """What the simulator and the controller node need from a feedback law.
+
+    A single controller (one config) steps on plain floats and returns a float, a batch on
+    arrays; both give the same numbers (the node calls the first once a step).
+    """
 
     umax_n: float | np.ndarray
-    saturated: np.ndarray  # the last step clipped its command
-    command: np.ndarray  # the last step's command before the clip (N)
+    saturated: bool | np.ndarray  # the last step clipped its command
+    command: float | np.ndarray  # the last step's command before the clip (N)
 
     def step(
-        self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
-    ) -> np.ndarray:
+        self, reference: Sample, measured: Sample, dt_s: float | None = None
+    ) -> float | np.ndarray:
         """Effort (N) for one sample of reference (.., 3) and measurement (.., 2).
 
         ``dt_s``: the time (s) since the last step; None is the nominal period.
@@ -232,6 +241,28 @@ def _limit(
     return finite, clipped, np.abs(finite) >= umax_n
 
 
+def _floats(reference: Sample, measured: Sample) -> tuple[bool, tuple[float, ...]]:
+    """One sample as five floats (r, r', r'', x1, x1') and whether it is sane (``_sanitised``).
+
+    An insane sample comes back zeroed, as the batch path zeroes it.
+    """
+    r0, r1, r2 = reference
+    m0, m1 = measured
+    values = (float(r0), float(r1), float(r2), float(m0), float(m1))
+    sane = all(abs(value) <= SIGNAL_LIMIT for value in values)  # NaN: False
+    return sane, values if sane else (0.0,) * 5
+
+
+def _limit_one(command: float, umax_n: float) -> tuple[float, float, bool]:
+    """``_limit`` for one float."""
+    finite = command if math.isfinite(command) else 0.0
+    return finite, min(max(finite, -umax_n), umax_n), abs(finite) >= umax_n
+
+
+def _sign(value: float) -> int:
+    return (value > 0.0) - (value < 0.0)
+
+
 class PIDController:
     """Discrete PID with derivative options, integral clamp and anti-windup.
 
@@ -263,6 +294,8 @@ class PIDController:
         self._integral_bound = np.divide(
             limit, ki, out=np.full(ki.shape, np.inf), where=ki > 0.0
         )  # |integral| <= integral_limit_n / ki; no bound without an integral term
+        if self.batch is None:  # one controller steps on plain floats
+            self._integral_bound = float(self._integral_bound)
 
     @property
     def umax_n(self) -> float | np.ndarray:
@@ -276,25 +309,32 @@ class PIDController:
         new_ki = np.asarray(self._ki, dtype=float)
         ratio = np.divide(old_ki, new_ki, out=np.ones(new_ki.shape), where=new_ki > 0.0)
         self._integral = self._integral * ratio
+        if self.batch is None:
+            self._integral = float(self._integral)
 
     def reset(self) -> None:
         """Zero the integral and the derivative filter."""
-        shape = () if self.batch is None else (self.batch,)
-        self._integral = np.zeros(shape)
-        self._derivative = np.zeros(shape)
+        if self.batch is None:
+            self._integral = self._derivative = self.command = 0.0
+            self.saturated = False
+        else:
+            self._integral = np.zeros(self.batch)
+            self._derivative = np.zeros(self.batch)
+            self.saturated = np.zeros(self.batch, dtype=bool)
+            self.command = np.zeros(self.batch)  # the last law output before the clamp (N)
         self._started = False
-        self.saturated = np.zeros(shape, dtype=bool)
-        self.command = np.zeros(shape)  # the last law output before the clamp (N)
 
     def step(
-        self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
-    ) -> np.ndarray:
+        self, reference: Sample, measured: Sample, dt_s: float | None = None
+    ) -> float | np.ndarray:
         """Effort (N) for this sample; see the class docstring for the discrete law.
 
         ``dt_s`` (> 0): the time since the last step, for the integral and the derivative
         filter; None is the nominal period (lockstep and the simulator).
         """
         dt = self.dt_s if dt_s is None else dt_s
+        if self.batch is None:
+            return self._step_one(reference, measured, dt)
         kp, ki, kd = self._kp, self._ki, self._kd
         sane, reference, measured = _sanitised(reference, measured)
         error = reference[..., 0] - measured[..., 0]
@@ -324,6 +364,30 @@ class PIDController:
             command = kp * error + ki * self._integral + kd * self._derivative
             command = np.where(keep, command, 0.0)
         self.command, effort, self.saturated = _limit(command, self._umax_n)
+        return effort
+
+    def _step_one(self, reference: Sample, measured: Sample, dt: float) -> float:
+        """``step`` of one controller in plain floats: the same operations, in the same order."""
+        kp, ki, kd = self._kp, self._ki, self._kd
+        sane, (r0, r1, _, m0, m1) = _floats(reference, measured)
+        error = r0 - m0
+        rate = r1 - m1 if self._derivative_on is DerivativeOn.ERROR else -m1
+        previous = self._derivative
+        if self._started:
+            derivative = previous + dt / (self._filter_s + dt) * (rate - previous)
+        else:
+            derivative = rate
+        bound = self._integral_bound
+        integral = min(max(self._integral + error * dt, -bound), bound)
+        trial = kp * error + ki * integral + kd * derivative
+        if abs(trial) > self._umax_n and _sign(trial) == _sign(error):
+            integral = self._integral  # conditional integration: hold while winding
+        if sane and math.isfinite(derivative) and math.isfinite(integral):
+            self._derivative, self._integral, self._started = derivative, integral, True
+            command = kp * error + ki * integral + kd * derivative
+        else:  # an insane input (or a state it would make non-finite) keeps the state
+            command = 0.0
+        self.command, effort, self.saturated = _limit_one(command, self._umax_n)
         return effort
 
 
@@ -362,17 +426,21 @@ class SMCController:
 
     def reset(self) -> None:
         """Nothing is integrated; only the saturation flag and the last command are cleared."""
-        shape = () if self.batch is None else (self.batch,)
-        self.saturated = np.zeros(shape, dtype=bool)
-        self.command = np.zeros(shape)  # the last law output before the clamp (N)
+        if self.batch is None:
+            self.saturated, self.command = False, 0.0
+        else:
+            self.saturated = np.zeros(self.batch, dtype=bool)
+            self.command = np.zeros(self.batch)  # the last law output before the clamp (N)
 
     def step(
-        self, reference: np.ndarray, measured: np.ndarray, dt_s: float | None = None
-    ) -> np.ndarray:
+        self, reference: Sample, measured: Sample, dt_s: float | None = None
+    ) -> float | np.ndarray:
         """Effort (N) for this sample; see the class docstring for the law.
 
         ``dt_s`` is taken for the common interface and not used: the law has no memory.
         """
+        if self.batch is None:
+            return self._step_one(reference, measured)
         p = self._first
         lam = self._lambda
         sane, reference, measured = _sanitised(reference, measured)
@@ -399,6 +467,32 @@ class SMCController:
         if not sane.all():
             command = np.where(sane, command, 0.0)
         self.command, effort, self.saturated = _limit(command, self._umax_n)
+        return effort
+
+    def _step_one(self, reference: Sample, measured: Sample) -> float:
+        """``step`` of one controller in plain floats: the same operations, in the same order."""
+        p = self._first
+        lam = self._lambda
+        sane, (r0, r1, xd_acc, x1, v1) = _floats(reference, measured)
+        err = x1 - r0
+        err_rate = v1 - r1
+        surface = err_rate + lam * err
+        m1, k1, b1 = p.m1_kg, p.k1_n_m, p.b1_n_s_m
+        nominal = (
+            k1.nominal * x1 + b1.nominal * v1 + m1.nominal * xd_acc - m1.nominal * lam * err_rate
+        )
+        bound = (
+            k1.half_width * abs(x1)
+            + b1.half_width * abs(v1)
+            + m1.half_width * abs(xd_acc)
+            + m1.half_width * lam * abs(err_rate)
+        )
+        if p.switching is Switching.SAT:
+            switch = min(max(surface / self._boundary_layer, -1.0), 1.0)
+        else:
+            switch = float(_sign(surface))
+        command = nominal - (bound + self._eta) * switch if sane else 0.0
+        self.command, effort, self.saturated = _limit_one(command, self._umax_n)
         return effort
 
 

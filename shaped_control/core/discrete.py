@@ -12,6 +12,7 @@ jump. Plain numpy: no ROS import.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -199,46 +200,62 @@ def shape_signal(shaper: DiscreteShaper, signal: np.ndarray) -> np.ndarray:
 
 
 class _Stage:
-    """One shaper acting on one input stream: a ring buffer and its tap table."""
+    """One shaper acting on one input stream: its history and its taps, in plain floats.
+
+    A sample is a tuple of channels; the history is a ring of the last ``length`` samples,
+    and tap i reads the sample ``delays[i]`` steps back (a negative index of the ring, so
+    no modulo). The output sums the taps in impulse order, as ``shape_signal`` does, so
+    the stream equals the offline shaping bit for bit. Plain floats: the shaper node
+    steps once a sample, where numpy's per-call cost would be most of the work.
+    """
 
     def __init__(self, shaper: DiscreteShaper, channels: int) -> None:
         self.shaper = shaper
-        self.amplitudes = np.ascontiguousarray(shaper.amplitudes)
         self.size = shaper.length
-        self.buffer = np.zeros((self.size, channels))
-        # ring indices of sample k - delays[i] are (head - delays) % size, worked out per
-        # step: a table of them would cost samples x impulses (34 MB for a long ZVD^20)
-        self.delays = np.ascontiguousarray(shaper.delays, dtype=np.int64)
-        self.taps = np.zeros_like(self.delays)
-        self.gathered = np.zeros((shaper.amplitudes.size, channels))
+        self.taps = tuple(zip(shaper.amplitudes.tolist(), shaper.delays.tolist(), strict=True))
+        self.rows: list[tuple[float, ...]] = [(0.0,) * channels] * self.size
         self.head = -1
-        self.frozen: np.ndarray | None = None  # input value held since a retarget
+        self.frozen: tuple[float, ...] | None = None  # input value held since a retarget
         self.frozen_steps = 0
 
-    def fill(self, sample: np.ndarray) -> None:
+    def fill(self, sample: tuple[float, ...]) -> None:
         """Fill the whole history with ``sample`` (rest)."""
-        self.buffer[:] = sample
+        self.rows = [sample] * self.size
 
-    def push(self, sample: np.ndarray, out: np.ndarray) -> None:
+    def add(self, offset: tuple[float, ...]) -> None:
+        """Add ``offset`` to every sample of the history."""
+        self.rows = [_plus(row, offset) for row in self.rows]
+
+    def push(self, sample: tuple[float, ...], out: list[float]) -> None:
         """Push one sample and add this stage's output to ``out``."""
-        self.head = (self.head + 1) % self.size
-        self.buffer[self.head] = sample
-        np.subtract(self.head, self.delays, out=self.taps)
-        np.remainder(self.taps, self.size, out=self.taps)
-        np.take(self.buffer, self.taps, axis=0, out=self.gathered)
-        out += self.amplitudes @ self.gathered
+        head = self.head = (self.head + 1) % self.size
+        rows = self.rows
+        rows[head] = sample
+        channels = range(len(out))
+        for amplitude, delay in self.taps:
+            row = rows[head - delay]  # delay < size: a negative index wraps to the ring's end
+            for c in channels:
+                out[c] += amplitude * row[c]
 
     def settled(self) -> bool:
         """Whether every tap of a frozen stage sees the frozen value."""
         return self.frozen is not None and self.frozen_steps >= self.size
 
 
+def _plus(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(x + y for x, y in zip(a, b, strict=True))
+
+
+def _minus(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(x - y for x, y in zip(a, b, strict=True))
+
+
 class StreamingShaper:
     """Causal sample-by-sample shaper, equal to ``shape_signal`` offline.
 
     ``step`` takes one (channels,) sample (e.g. position, velocity, acceleration) and returns
-    the shaped sample; the first sample fills the history (the system starts at rest). A
-    ring buffer and preallocated work arrays keep a step free of large allocations.
+    the shaped sample as a tuple of floats; the first sample fills the history (the system
+    starts at rest).
 
     Runtime change (``retarget``) uses incremental switching, so the output does not jump.
     A retarget takes effect at the next sample: from there the old shaper acts on the input
@@ -261,12 +278,10 @@ class StreamingShaper:
         if isinstance(channels, bool) or not isinstance(channels, int) or channels < 1:
             raise ConfigError(f"channels={channels!r} is invalid: expected an int >= 1")
         self._channels = channels
-        self._held = np.zeros(channels, dtype=bool)
-        self._held[0] = True
-        self._held[1:] = not rates  # which channels hold their last value at a retarget
-        self._out = np.zeros(channels)
+        #: which channels hold their last value at a retarget (the others freeze at zero)
+        self._held = (True,) + (not rates,) * (channels - 1)
         self._stages = [_Stage(shaper, channels)]
-        self._base = np.zeros(channels)  # value subtracted from the input of the active stage
+        self._base = (0.0,) * channels  # value subtracted from the input of the active stage
         self._started = False
         self._pending: DiscreteShaper | None = None  # a retarget applied at the next sample
 
@@ -280,34 +295,36 @@ class StreamingShaper:
         """Whether an older shaper is still settling after a retarget."""
         return self._pending is not None or len(self._stages) > 1
 
-    def step(self, sample: np.ndarray) -> np.ndarray:
-        """Shape one (channels,) sample and return the shaped (channels,) sample (a copy)."""
-        values = np.asarray(sample, dtype=float)
-        if values.shape != (self._channels,):
-            raise ConfigError(
-                f"sample of shape {values.shape} is invalid: expected ({self._channels},)"
-            )
+    def step(self, sample: Sequence[float] | np.ndarray) -> tuple[float, ...]:
+        """Shape one (channels,) sample and return the shaped sample."""
+        shape = np.shape(sample) if isinstance(sample, np.ndarray) else (len(sample),)
+        if shape != (self._channels,):
+            raise ConfigError(f"sample of shape {shape} is invalid: expected ({self._channels},)")
+        values = tuple(float(value) for value in sample)
         if self._pending is not None:
             self._switch(values)
         active = self._stages[-1]
+        increment = _minus(values, self._base)
         if not self._started:
-            active.fill(values - self._base)
+            active.fill(increment)
             self._started = True
-        self._out[:] = 0.0
+        out = [0.0] * self._channels
         for stage in self._stages[:-1]:
-            stage.push(stage.frozen, self._out)
+            assert stage.frozen is not None  # every stage but the active one is frozen
+            stage.push(stage.frozen, out)
             stage.frozen_steps += 1
-        active.push(values - self._base, self._out)
+        active.push(increment, out)
         self._fold()
-        return self._out.copy()
+        return tuple(out)
 
     def _fold(self) -> None:
         """Fold settled frozen stages into the active stage's history."""
         active = self._stages[-1]
         for stage in [stage for stage in self._stages[:-1] if stage.settled()]:
+            assert stage.frozen is not None
             self._stages.remove(stage)
-            active.buffer += stage.frozen
-            self._base -= stage.frozen
+            active.add(stage.frozen)
+            self._base = _minus(self._base, stage.frozen)
 
     def retarget(self, shaper: DiscreteShaper) -> None:
         """Switch to ``shaper`` without a jump in the output (see the class docstring)."""
@@ -321,11 +338,11 @@ class StreamingShaper:
             return
         self._pending = shaper
 
-    def _switch(self, values: np.ndarray) -> None:
+    def _switch(self, values: tuple[float, ...]) -> None:
         """Apply a pending retarget at this sample: freeze the old stage, start the new one."""
         old = self._stages[-1]
-        held = np.where(self._held, values, 0.0)
-        old.frozen = held - self._base
+        held = tuple(value if hold else 0.0 for value, hold in zip(values, self._held, strict=True))
+        old.frozen = _minus(held, self._base)
         self._base = held
         self._stages.append(_Stage(self._pending, self._channels))
         self._pending = None
@@ -333,6 +350,6 @@ class StreamingShaper:
     def reset(self) -> None:
         """Forget all history (the next sample fills it again), keeping the latest shaper."""
         self._stages = [_Stage(self.shaper, self._channels)]
-        self._base = np.zeros(self._channels)
+        self._base = (0.0,) * self._channels
         self._started = False
         self._pending = None

@@ -445,6 +445,16 @@ _CONTROLLER = (
         low_open=True,
         high=60.0,
     ),
+    _p(
+        "controller",
+        "trigger",
+        "measured",
+        "Realtime mode: step on each fresh measured state (measured: one effort per plant "
+        "tick; the timer then only commands zero on stale inputs, every timeout_s / 2) or "
+        "on the controller's own timer at the control period (timer).",
+        choices=("measured", "timer"),
+        read_only=True,
+    ),
 )
 
 _PLANT = (

@@ -121,11 +121,25 @@ class TwoMassPlant:
         self._ad, self._bd = _exact_steps(batch, self.dt_s / substeps)
         if isinstance(params, TwoMassParams):
             self._ad, self._bd = self._ad[0], self._bd[0]
+            #: ``step_one``'s sub-step as plain floats: each row of Ad with its entry of Bd
+            self._rows = tuple(
+                (*row, b) for row, b in zip(self._ad.tolist(), self._bd.tolist(), strict=True)
+            )
 
     @property
     def substep_matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """The exact sub-step x' = Ad x + Bd u: Ad (4, 4) and Bd (4,), or (B, 4, 4), (B, 4)."""
         return self._ad, self._bd
+
+    def step_one(self, state: Sequence[float], effort_n: float) -> tuple[float, ...]:
+        """``step`` of a single plant in plain floats (the plant node, once a step)."""
+        x0, x1, x2, x3 = state
+        u = float(effort_n)
+        for _ in range(self.substeps):
+            x0, x1, x2, x3 = (
+                a0 * x0 + a1 * x1 + a2 * x2 + a3 * x3 + u * b for a0, a1, a2, a3, b in self._rows
+            )
+        return x0, x1, x2, x3
 
     def initial_state(self, x1_m: float = 0.0) -> np.ndarray:
         """State at rest with both masses at ``x1_m`` (batched when built with a batch)."""
@@ -180,6 +194,13 @@ def quantise(reading: np.ndarray, step: np.ndarray) -> np.ndarray:
     return np.where(step > 0.0, np.round(reading / safe) * safe, reading)
 
 
+def _quantise_one(value: float, step: float) -> float:
+    """``quantise`` of one float (Python's round is half to even too)."""
+    if step > 0.0 and math.isfinite(value):
+        return round(value / step) * step
+    return value
+
+
 class Sensor:
     """Measures x1 and v1 from a state: noise first (seeded, reproducible), then quantisation."""
 
@@ -188,6 +209,15 @@ class Sensor:
         self._rng = np.random.default_rng(model.seed)
         self._std = np.array([model.noise_pos_m, model.noise_vel_m_s])
         self._step = np.array([model.resolution_m, model.resolution_m_s])
+
+    def measure_one(self, state: Sequence[float]) -> tuple[float, float]:
+        """``measure`` of one state in plain floats (the plant node, once a step)."""
+        x1, v1 = float(state[0]), float(state[1])
+        model = self.model
+        if model.noise_pos_m or model.noise_vel_m_s:
+            n1, n2 = self._rng.standard_normal(2).tolist()
+            x1, v1 = x1 + model.noise_pos_m * n1, v1 + model.noise_vel_m_s * n2
+        return _quantise_one(x1, model.resolution_m), _quantise_one(v1, model.resolution_m_s)
 
     def measure(self, state: np.ndarray) -> np.ndarray:
         """(x1, v1) as the sensor reports them: shape (2,) or (B, 2)."""

@@ -10,6 +10,7 @@ on the corner, which keeps the same displacement.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -63,7 +64,7 @@ class RampWaitReturn:
                     "2 * start_delay_s, so that blends do not overlap)"
                 )
 
-    @property
+    @cached_property  # a node samples once a step: the fields are frozen
     def corners_s(self) -> tuple[float, float, float, float]:
         """Times of the four velocity changes: start out, arrive, start back, arrive home."""
         out = self.start_delay_s
@@ -87,7 +88,7 @@ class RampWaitReturn:
         _, arrive, back, _ = self.corners_s
         return arrive, back
 
-    @property
+    @cached_property
     def _velocity_steps(self) -> tuple[float, float, float, float]:
         speed_out = self.amplitude_m / self.ramp_s
         speed_back = -self.amplitude_m / self.return_s
@@ -96,7 +97,7 @@ class RampWaitReturn:
     def sample(self, t_s: float | np.ndarray) -> np.ndarray:
         """Position (m), velocity (m/s) and acceleration (m/s^2) at ``t_s``: shape (..., 3)."""
         if isinstance(t_s, float | int):
-            return np.array(self._sample_scalar(float(t_s)))
+            return np.array(self.sample_one(float(t_s)))
         t = np.asarray(t_s, dtype=float)
         steps = self._velocity_steps
         out = np.zeros((*t.shape, 3))
@@ -110,7 +111,7 @@ class RampWaitReturn:
         np.clip(out[..., 0], *self._span, out=out[..., 0])
         return out
 
-    @property
+    @cached_property
     def _span(self) -> tuple[float, float]:
         """(lowest, highest) position, which a sample never leaves.
 
@@ -119,7 +120,7 @@ class RampWaitReturn:
         """
         return min(self.start_m, self.target_m), max(self.start_m, self.target_m)
 
-    def _sample_scalar(self, t_s: float) -> tuple[float, float, float]:
+    def sample_one(self, t_s: float) -> tuple[float, float, float]:
         """``sample`` for one time, in plain floats (a node calls it at every step)."""
         position, velocity, acceleration = self.start_m, 0.0, 0.0
         half = 0.5 * self.blend_s

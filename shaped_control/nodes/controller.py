@@ -5,10 +5,14 @@ and the measured state of the same t_k have both arrived, it steps once and publ
 the effort stamped t_k; a re-sent state (same stamp) is answered with the same effort.
 States are judged by the step gate (core/freshness): only the next step of the grid or a
 repeat is taken; a reference is kept only for the current or the next step.
-Realtime: a wall-clock timer at the control period steps on the latest values over the
-time that really passed since the last step, and commands zero effort while the state or
-the reference is not fresh: older than ``timeout_s`` or more than one control period
-ahead of the node's clock. A jump of the node's clock resets the inputs and the state.
+Realtime: the controller steps on the latest values over the time that really passed
+since the last step, at each fresh measured state (``trigger: measured``, the default:
+one effort per plant tick, so two timers never drift in phase) or at each tick of its
+own wall-clock timer at the control period (``trigger: timer``). Either way the timer
+commands zero effort while the state or the reference is not fresh: older than
+``timeout_s`` or more than one control period ahead of the node's clock (with the
+measured trigger it ticks every half ``timeout_s`` only, since it only watches). A jump of the
+node's clock resets the inputs and the state.
 Non-finite, out-of-range, mis-named, malformed, stale, early and off-step messages are
 dropped and counted per topic and reason.
 """
@@ -22,12 +26,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -45,6 +47,9 @@ from shaped_control.nodes.usage import node_usage, topic
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall-clock period (s) of the log line that says which inputs have not come yet.
 WAITING_LOG_PERIOD_S = 5.0
+#: Realtime, ``trigger: measured``: the timer that commands zero effort on stale inputs
+#: ticks at this fraction of ``timeout_s`` (or at the control period, if that is longer).
+WATCHDOG_FRACTION = 0.5
 #: Lockstep: references kept while their state has not come (the current and next step).
 PENDING_REFERENCES = 4
 
@@ -63,7 +68,7 @@ class _Input:
     """The latest accepted sample of one input topic and its stamp (ns)."""
 
     def __init__(self) -> None:
-        self.sample: np.ndarray | None = None
+        self.sample: tuple[float, ...] | None = None
         self.stamp_ns = -1
 
 
@@ -85,7 +90,7 @@ class ControllerNode(Node):
         self._reference = _Input()
         self._measured = _Input()
         self._answered_ns = -1
-        self._references: dict[int, np.ndarray] = {}  # lockstep: t_k -> reference
+        self._references: dict[int, tuple[float, ...]] = {}  # lockstep: t_k -> reference
         self._gate = StepGate(period_ns(values["control_period_s"]))
         self._stepped_ns = -1  # realtime: node time of the last control step (-1: none)
         self._effort_n = 0.0
@@ -102,6 +107,8 @@ class ControllerNode(Node):
         self._waiting_logged = -math.inf  # wall time of the last "waiting for" log line
         self._rate = diagnostics.RateMeter()
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
+        #: Realtime: the measured states drive the steps (else the timer does)
+        self._by_measured = values["trigger"] == "measured"
         self._writer = messages.EffortWriter()
         self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
         self._saturation_writer = messages.EffortWriter()
@@ -112,13 +119,16 @@ class ControllerNode(Node):
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
         self.create_subscription(
-            JointTrajectory, messages.REFERENCE_SHAPED, self._on_reference, CHAIN_QOS
+            JointTrajectory, messages.REFERENCE_SHAPED, self._on_reference, CHAIN_QOS, raw=True
         )
-        self.create_subscription(JointState, messages.MEASURED, self._on_measured, CHAIN_QOS)
-        if self._lockstep:
-            self.set_parameters([Parameter("use_sim_time", value=True)])
-        else:
-            self.create_timer(values["control_period_s"], self._on_timer)
+        self.create_subscription(
+            JointState, messages.MEASURED, self._on_measured, CHAIN_QOS, raw=True
+        )
+        if not self._lockstep:  # lockstep: the stamps are the time; the node's clock is unused
+            period_s = values["control_period_s"]
+            if self._by_measured:  # the timer only watches for stale inputs: half a timeout
+                period_s = max(period_s, WATCHDOG_FRACTION * values["timeout_s"])
+            self.create_timer(period_s, self._on_timer)
             self._jump_handle = self.get_clock().create_jump_callback(
                 JumpThreshold(
                     min_forward=Duration(nanoseconds=self.timeout_ns),
@@ -141,26 +151,30 @@ class ControllerNode(Node):
         self.controller.update(build_controller(values))
         self.get_logger().info(f"controller changed: {', '.join(sorted(changed))}")
 
-    def _on_reference(self, msg: JointTrajectory) -> None:
-        sample = messages.read_reference(msg)
-        if isinstance(sample, messages.Rejected):
-            self.drops.drop(messages.REFERENCE_SHAPED, sample)
+    def _on_reference(self, data: bytes) -> None:
+        read = messages.read_reference(data)
+        if isinstance(read, messages.Rejected):
+            self.drops.drop(messages.REFERENCE_SHAPED, read)
             return
-        stamp = messages.stamp_ns(msg.header.stamp)
+        stamp, sample = read
         if self._lockstep:
             self._pend_reference(stamp, sample)
             self._step_if_complete()
         else:
             self._accept_latest(messages.REFERENCE_SHAPED, self._reference, sample, stamp)
 
-    def _on_measured(self, msg: JointState) -> None:
-        sample = messages.read_measured(msg)
-        if isinstance(sample, messages.Rejected):
-            self.drops.drop(messages.MEASURED, sample)
+    def _on_measured(self, data: bytes) -> None:
+        read = messages.read_measured(data)
+        if isinstance(read, messages.Rejected):
+            self.drops.drop(messages.MEASURED, read)
             return
-        stamp = messages.stamp_ns(msg.header.stamp)
+        stamp, sample = read
         if not self._lockstep:
-            self._accept_latest(messages.MEASURED, self._measured, sample, stamp)
+            accepted = self._accept_latest(messages.MEASURED, self._measured, sample, stamp)
+            if accepted and self._by_measured:
+                now_ns = self.get_clock().now().nanoseconds
+                if self._fresh(now_ns):  # else the timer commands zero effort
+                    self._step_realtime(now_ns)
             return
         verdict = self._gate.judge(stamp)
         if verdict is Verdict.REPEAT:
@@ -175,20 +189,23 @@ class ControllerNode(Node):
         self._measured.sample, self._measured.stamp_ns = sample, stamp
         self._step_if_complete()
 
-    def _accept_latest(self, topic: str, target: _Input, sample: np.ndarray, stamp: int) -> None:
-        """Realtime: keep ``sample`` if the window admits it over the one kept."""
+    def _accept_latest(
+        self, topic: str, target: _Input, sample: tuple[float, ...], stamp: int
+    ) -> bool:
+        """Realtime: keep ``sample`` if the window admits it over the one kept (True)."""
         kept = target.stamp_ns if target.sample is not None else None
         verdict = self._window_rule().admit(stamp, kept, self.get_clock().now().nanoseconds)
         if verdict is Verdict.FRESH:
             target.sample, target.stamp_ns = sample, stamp
-        else:
-            self.drops.drop(topic, messages.Rejected.of(verdict))
+            return True
+        self.drops.drop(topic, messages.Rejected.of(verdict))
+        return False
 
     def _window_rule(self) -> Window:
         """Realtime freshness: at most timeout_s old, at most one control period ahead."""
         return Window(self.timeout_ns, period_ns(self.controller.dt_s))
 
-    def _pend_reference(self, stamp: int, sample: np.ndarray) -> None:
+    def _pend_reference(self, stamp: int, sample: tuple[float, ...]) -> None:
         """Lockstep: keep a reference of the current or the next step until its state comes."""
         current = self._gate.current_ns
         if stamp % self._gate.period_ns:
@@ -239,18 +256,26 @@ class ControllerNode(Node):
         self._stepped_ns = -1
         self.controller.reset()
 
-    def _on_timer(self) -> None:
-        """Realtime: step on the latest inputs, or command zero if one is too old."""
-        now_ns = self.get_clock().now().nanoseconds
+    def _fresh(self, now_ns: int) -> bool:
+        """Realtime: whether both inputs are fresh at ``now_ns`` on the node's clock."""
         window = self._window_rule()
-        fresh = all(
+        return all(
             i.sample is not None and window.judge(i.stamp_ns, now_ns) is Verdict.FRESH
             for i in (self._reference, self._measured)
         )
-        if fresh:
-            self._set_timed_out(False)
-            self._control(self._step_dt_s(now_ns))
-            self._publish_effort(self._measured.stamp_ns)
+
+    def _step_realtime(self, now_ns: int) -> None:
+        """Realtime: one control step on the latest (fresh) inputs, its effort published."""
+        self._set_timed_out(False)
+        self._control(self._step_dt_s(now_ns))
+        self._publish_effort(self._measured.stamp_ns)
+
+    def _on_timer(self) -> None:
+        """Realtime: step on the latest inputs (trigger: timer); zero effort if one is stale."""
+        now_ns = self.get_clock().now().nanoseconds
+        if self._fresh(now_ns):
+            if not self._by_measured:
+                self._step_realtime(now_ns)
         else:
             self._set_timed_out(True)
             self._stepped_ns = -1  # the outage is not integrated: the next step is a first
@@ -357,7 +382,8 @@ class ControllerNode(Node):
             **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),
         }
-        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
+        stamp = self._answered_ns if self._lockstep else None
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
         self._window = _Window()
 
 

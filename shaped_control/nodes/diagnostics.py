@@ -12,7 +12,7 @@ from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from shaped_control.nodes.messages import Rejected
+from shaped_control.nodes.messages import NS_PER_S, Rejected
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -103,13 +103,25 @@ def diagnostic_array(stamp: Time, *statuses: DiagnosticStatus) -> DiagnosticArra
 
 
 def publish(
-    node: Node, publisher: Publisher, level: bytes, message: str, values: Mapping[str, object]
+    node: Node,
+    publisher: Publisher,
+    level: bytes,
+    message: str,
+    values: Mapping[str, object],
+    *,
+    stamp_ns: int | None = None,
 ) -> None:
-    """Publish ``node``'s status as a one-status array stamped with the node's clock."""
-    array = diagnostic_array(
-        node.get_clock().now().to_msg(), status(node.get_name(), level, message, values)
-    )
-    publisher.publish(array)
+    """Publish ``node``'s status as a one-status array.
+
+    Stamped ``stamp_ns`` (a lockstep node's sim time: the step it handled last), or with
+    the node's clock when None (realtime).
+    """
+    if stamp_ns is None:
+        stamp = node.get_clock().now().to_msg()
+    else:
+        stamp = Time()
+        stamp.sec, stamp.nanosec = divmod(max(stamp_ns, 0), NS_PER_S)
+    publisher.publish(diagnostic_array(stamp, status(node.get_name(), level, message, values)))
 
 
 def _text(value: object) -> str:

@@ -1,7 +1,8 @@
 """The whole graph composed in one process: trajectory, shaper, controller, plant (+ recorder).
 
-All nodes share one context and one EventsExecutor, driven by a loop of ``spin_once``
-(the fastest executor that works with these wheels; ``spin()`` hangs). One params file
+All nodes share one context and one EventsExecutor (the fastest executor that works with
+these wheels; ``spin()`` hangs), which spins in C++ until the run is over: the plant's
+step callback looks at the end rule, so no Python loop runs between two events. One params file
 (``--ros-args --params-file FILE``, sections per node and ``/**``) configures every node,
 the same file a single node takes. The run ends by itself when the plant reaches
 ``duration_s``, or, with ``duration_s = 0``, when the shaped trajectory is over and the
@@ -28,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.task import Future
 
 from shaped_control import wire
 from shaped_control.bag.analysis import run_info_record
@@ -218,9 +220,15 @@ class Graph:
 
         It says when the run ends and which actuator limit applies.
         """
-        current = tuple(node.parameters.values for node in self.loop_nodes)
+        trajectory, shaper, controller, plant = self.loop_nodes
+        current = (
+            trajectory.parameters.values,
+            shaper.parameters.values,
+            controller.parameters.values,
+            plant.parameters.values,
+        )  # looked at once a step: the same objects until a parameter changes
         cached = self._scenario
-        if cached is None or any(a is not b for a, b in zip(current, cached[0], strict=True)):
+        if cached is None or current != cached[0]:  # a tuple compares identical items first
             scenario = Scenario.from_values(dict(zip(NODES, current, strict=True)))
             self._scenario = cached = (current, scenario)
         return cached[1]
@@ -366,19 +374,34 @@ class Graph:
         self._keep_last_steps(keep_steps)
         self.start(stop, wait_for_recorder)
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
-        finished = False
+        end = Future()
+
+        def over() -> bool:
+            """Whether the run ends now: stopped, past the deadline or finished by the end rule."""
+            return (
+                self._stopped(stop)
+                or (deadline is not None and time.monotonic() > deadline)
+                or (not keep_running and self.finished)
+            )
+
+        def after_step() -> None:
+            if self._first_t_s is None and self.plant.history:
+                self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
+            if over() and not end.done():
+                end.set_result(None)
+
+        # the executor spins in C++ until the run is over (a step ends it, in after_step);
+        # it comes back after SPIN_TIMEOUT_S without events, so that a stalled loop still
+        # sees a stop, the deadline and the context
+        self.plant.on_step = after_step
         try:
-            while self.context.ok() and not self._stopped(stop):
-                if not keep_running and self.finished:
-                    finished = True
-                    break
-                if deadline is not None and time.monotonic() > deadline:
-                    break
-                if self._first_t_s is None and self.plant.history:
-                    self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
-                self.spin_once()
+            while not end.done() and not over() and self.context.ok():
+                self.process.executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        finally:
+            self.plant.on_step = None
+        finished = not keep_running and self.finished
         self.plant.stop()
         self._ended_wall = time.monotonic()
         if self.recorder is not None:

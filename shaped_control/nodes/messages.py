@@ -1,27 +1,37 @@
-"""Topics of the graph and fast conversion between their messages and numpy samples.
+"""Topics of the graph and fast conversion between their serialised messages and samples.
 
 Every message is stamped with the time of the sample it describes, in SI units, with the
-joint names ``m1`` (measured, actuated) and ``m2`` (the unobservable mass). Writers keep
-one preallocated message each and overwrite its fields in place (``publish`` serialises
-at once, so reuse is safe): building messages is a visible part of a lockstep cycle.
-Readers check names, lengths, finiteness and range (``SIGNAL_LIMIT``) and return a
-:class:`Rejected` reason instead of a sample when a message must be dropped.
+joint names ``m1`` (measured, actuated) and ``m2`` (the unobservable mass). The per-step
+messages travel as their CDR bytes (publishers take ``bytes``, subscriptions are
+``raw=True``): writers fill a fixed layout (``bag.cdr_layouts``) and readers read one,
+which skips rclpy's conversion to and from Python objects, the largest cost of a
+lockstep step. A message of another shape (a foreign publisher's frame_id, more joints,
+big-endian CDR) is decoded in general by ``bag.cdr`` and judged the same way. Readers
+check names, lengths, finiteness and range (``SIGNAL_LIMIT``) and return a
+:class:`Rejected` reason instead of ``(stamp_ns, values)`` when a message must be dropped.
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from array import array
+from collections.abc import Callable, Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
+from shaped_control.bag.cdr import (
+    StampedJoints,
+    decode_joint_state,
+    decode_joint_trajectory_point,
+    leading_stamp_ns,
+)
+from shaped_control.bag.cdr_layouts import clock_layout, joint_state_layout, trajectory_point_layout
 from shaped_control.core.controllers import SIGNAL_LIMIT
+from shaped_control.core.errors import BagError
 from shaped_control.core.freshness import Verdict
 from shaped_control.core.imu import GRAVITY_M_S2
 from shaped_control.wire import (
@@ -43,8 +53,8 @@ from shaped_control.wire import (
 __all__ = [  # the wire contract's names too, so that nodes need one import
     "CLOCK", "DIAGNOSTICS", "EFFORT", "IMU", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
     "REFERENCE_SHAPED", "SATURATION", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "ImuWriter",
-    "MeasuredWriter", "ReferenceWriter", "Rejected", "TruthWriter", "read_effort", "read_measured",
-    "read_reference", "set_stamp", "stamp_ns",
+    "MeasuredWriter", "ReferenceWriter", "Rejected", "TruthWriter", "read_clock", "read_effort",
+    "read_measured", "read_reference", "set_stamp", "stamp_ns",
 ]  # fmt: skip
 
 _CLASSES = {cls.__name__: cls for cls in (Clock, JointTrajectory, JointState, DiagnosticArray, Imu)}
@@ -90,89 +100,53 @@ def _fault(*values: float) -> Rejected | None:
     return Rejected.OUT_OF_RANGE
 
 
+#: The exact bytes of each per-step message the graph sends (see ``bag.cdr_layouts``).
+CLOCK_LAYOUT = clock_layout()
+REFERENCE_LAYOUT = trajectory_point_layout((M1,))
+MEASURED_LAYOUT = joint_state_layout((M1,), position=1, velocity=1, effort=0)
+TRUTH_LAYOUT = joint_state_layout((M1, M2), position=2, velocity=2, effort=2)
+EFFORT_LAYOUT = joint_state_layout((M1,), position=0, velocity=0, effort=1)
+
+
 class ClockWriter:
     """``rosgraph_msgs/Clock`` for sim time t_k."""
 
-    def __init__(self) -> None:
-        self.msg = Clock()
-
-    def fill(self, time_ns: int) -> Clock:
+    def fill(self, time_ns: int) -> bytes:
         """The message for ``time_ns``."""
-        set_stamp(self.msg.clock, time_ns)
-        return self.msg
+        return CLOCK_LAYOUT.pack(time_ns)
 
 
 class ReferenceWriter:
     """``trajectory_msgs/JointTrajectory`` with one point: position, velocity, acceleration."""
 
-    def __init__(self) -> None:
-        self.msg = JointTrajectory(joint_names=[M1])
-        self._point = JointTrajectoryPoint(
-            positions=array("d", (0.0,)),
-            velocities=array("d", (0.0,)),
-            accelerations=array("d", (0.0,)),
-        )
-        self.msg.points = [self._point]
-
-    def fill(self, time_ns: int, sample: np.ndarray) -> JointTrajectory:
+    def fill(self, time_ns: int, sample: Sequence[float]) -> bytes:
         """The message for ``sample`` = (m, m/s, m/s^2) at ``time_ns``."""
-        set_stamp(self.msg.header.stamp, time_ns)
-        point = self._point
-        point.positions[0] = float(sample[0])
-        point.velocities[0] = float(sample[1])
-        point.accelerations[0] = float(sample[2])
-        return self.msg
+        return REFERENCE_LAYOUT.pack(time_ns, sample)
 
 
 class MeasuredWriter:
     """``sensor_msgs/JointState`` of m1: the measured position (m) and velocity (m/s)."""
 
-    def __init__(self) -> None:
-        self.msg = JointState(name=[M1], position=array("d", (0.0,)), velocity=array("d", (0.0,)))
-
-    def fill(self, time_ns: int, measured: np.ndarray) -> JointState:
+    def fill(self, time_ns: int, measured: Sequence[float]) -> bytes:
         """The message for ``measured`` = (x1, v1) at ``time_ns``."""
-        msg = self.msg
-        set_stamp(msg.header.stamp, time_ns)
-        msg.position[0] = float(measured[0])
-        msg.velocity[0] = float(measured[1])
-        return msg
+        return MEASURED_LAYOUT.pack(time_ns, measured)
 
 
 class TruthWriter:
     """``sensor_msgs/JointState`` of m1 and m2, exact, with the effort applied from t_k on."""
 
-    def __init__(self) -> None:
-        self.msg = JointState(
-            name=[M1, M2],
-            position=array("d", (0.0, 0.0)),
-            velocity=array("d", (0.0, 0.0)),
-            effort=array("d", (0.0, 0.0)),
-        )
-
-    def fill(self, time_ns: int, state: np.ndarray, effort_n: float) -> JointState:
+    def fill(self, time_ns: int, state: Sequence[float], effort_n: float) -> bytes:
         """The message for ``state`` = (x1, v1, x2, v2) and ``effort_n`` at ``time_ns``."""
-        msg = self.msg
-        set_stamp(msg.header.stamp, time_ns)
-        msg.position[0] = float(state[0])
-        msg.velocity[0] = float(state[1])
-        msg.position[1] = float(state[2])
-        msg.velocity[1] = float(state[3])
-        msg.effort[0] = float(effort_n)
-        return msg
+        x1, v1, x2, v2 = state
+        return TRUTH_LAYOUT.pack(time_ns, (x1, x2, v1, v2, effort_n, 0.0))
 
 
 class EffortWriter:
     """``sensor_msgs/JointState`` of m1 carrying the force (N); the stamp is the state's."""
 
-    def __init__(self) -> None:
-        self.msg = JointState(name=[M1], effort=array("d", (0.0,)))
-
-    def fill(self, time_ns: int, effort_n: float) -> JointState:
+    def fill(self, time_ns: int, effort_n: float) -> bytes:
         """The message for ``effort_n`` answering the state sampled at ``time_ns``."""
-        set_stamp(self.msg.header.stamp, time_ns)
-        self.msg.effort[0] = float(effort_n)
-        return self.msg
+        return EFFORT_LAYOUT.pack(time_ns, (effort_n,))
 
 
 class ImuWriter:
@@ -200,40 +174,72 @@ class ImuWriter:
         return self.msg
 
 
-def read_reference(msg: JointTrajectory) -> np.ndarray | Rejected:
-    """(position, velocity, acceleration) of a one-point reference for m1, or why not."""
-    if msg.joint_names != [M1]:
-        return Rejected.MISNAMED
-    if len(msg.points) != 1:
-        return Rejected.MALFORMED
-    point = msg.points[0]
-    if len(point.positions) != 1 or len(point.velocities) != 1 or len(point.accelerations) != 1:
-        return Rejected.MALFORMED
-    position, velocity, acceleration = (
-        point.positions[0],
-        point.velocities[0],
-        point.accelerations[0],
-    )
-    fault = _fault(position, velocity, acceleration)
-    return fault or np.array((position, velocity, acceleration))
+#: A message read: its stamp (ns) and values, or why it was dropped.
+Read = tuple[int, tuple[float, ...]] | Rejected
 
 
-def read_measured(msg: JointState) -> np.ndarray | Rejected:
-    """(x1, v1) of a measured-state message, or why not."""
-    if msg.name != [M1]:
-        return Rejected.MISNAMED
-    if len(msg.position) != 1 or len(msg.velocity) != 1:
+def _general(data: bytes, decode: Callable[[bytes], StampedJoints]) -> StampedJoints | Rejected:
+    """A message of a shape other than the graph's own, decoded in general (or MALFORMED)."""
+    try:
+        return decode(data)
+    except BagError:
         return Rejected.MALFORMED
-    position, velocity = msg.position[0], msg.velocity[0]
-    fault = _fault(position, velocity)
-    return fault or np.array((position, velocity))
 
 
-def read_effort(msg: JointState) -> float | Rejected:
-    """The force (N) of an effort message, or why not."""
-    if msg.name != [M1]:
-        return Rejected.MISNAMED
-    if len(msg.effort) != 1:
+def read_reference(data: bytes) -> Read:
+    """The stamp and (position, velocity, acceleration) of a one-point reference for m1."""
+    read = REFERENCE_LAYOUT.unpack(data)
+    if read is None:
+        joints = _general(data, decode_joint_trajectory_point)
+        if isinstance(joints, Rejected):
+            return joints
+        if joints.names != (M1,):
+            return Rejected.MISNAMED
+        if not joints.position.size == joints.velocity.size == joints.acceleration.size == 1:
+            return Rejected.MALFORMED
+        if joints.points != 1:
+            return Rejected.MALFORMED
+        values = (joints.position[0], joints.velocity[0], joints.acceleration[0])
+        read = joints.stamp_ns, tuple(float(value) for value in values)
+    return _fault(*read[1]) or read
+
+
+def read_measured(data: bytes) -> Read:
+    """The stamp and (x1, v1) of a measured-state message."""
+    read = MEASURED_LAYOUT.unpack(data)
+    if read is None:
+        joints = _general(data, decode_joint_state)
+        if isinstance(joints, Rejected):
+            return joints
+        if joints.names != (M1,):
+            return Rejected.MISNAMED
+        if joints.position.size != 1 or joints.velocity.size != 1:
+            return Rejected.MALFORMED
+        read = joints.stamp_ns, (float(joints.position[0]), float(joints.velocity[0]))
+    return _fault(*read[1]) or read
+
+
+def read_effort(data: bytes) -> Read:
+    """The stamp and (force,) (N) of an effort message."""
+    read = EFFORT_LAYOUT.unpack(data)
+    if read is None:
+        joints = _general(data, decode_joint_state)
+        if isinstance(joints, Rejected):
+            return joints
+        if joints.names != (M1,):
+            return Rejected.MISNAMED
+        if joints.effort.size != 1:
+            return Rejected.MALFORMED
+        read = joints.stamp_ns, (float(joints.effort[0]),)
+    return _fault(*read[1]) or read
+
+
+def read_clock(data: bytes) -> int | Rejected:
+    """The time (ns) of a ``rosgraph_msgs/Clock``."""
+    read = CLOCK_LAYOUT.unpack(data)
+    if read is not None:
+        return read[0]
+    try:
+        return leading_stamp_ns(data)
+    except BagError:
         return Rejected.MALFORMED
-    effort = msg.effort[0]
-    return _fault(effort) or effort

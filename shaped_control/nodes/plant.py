@@ -18,16 +18,14 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
@@ -85,7 +83,10 @@ class PlantNode(Node):
         self.parameters = NodeParameters(self, "plant", _build, self._apply)
         values = self.parameters.values
         self.model, self.sensor, self.period_ns = _build(values)
-        self.state = self.model.initial_state(values["initial_position_m"])
+        #: The state (x1, v1, x2, v2) in plain floats: the node steps it once a step
+        self.state: tuple[float, ...] = tuple(
+            self.model.initial_state(values["initial_position_m"]).tolist()
+        )
         self.umax_n = values["umax_n"]
         self.step_index = 0
         self.n_steps = fixed_steps(values["duration_s"], values["control_period_s"])
@@ -95,8 +96,10 @@ class PlantNode(Node):
         self.drops = diagnostics.DropCounter(self.get_logger())
         self.clamped_steps = 0
         self.step_timeouts = 0
+        #: Called after every step (the composed graph looks at its end rule there)
+        self.on_step: Callable[[], None] | None = None
         self._autostart = autostart
-        self._measured = np.zeros(2)
+        self._measured = (0.0, 0.0)
         self._waiting_since = 0.0  # wall time the current step's state went out first
         self._sent_wall = 0.0  # ... and last
         self._effort_n = 0.0
@@ -124,11 +127,10 @@ class PlantNode(Node):
                 self.create_publisher(Imu, messages.IMU, CHAIN_QOS),
             )
         self._effort_sub = self.create_subscription(
-            JointState, messages.EFFORT, self._on_effort, CHAIN_QOS
+            JointState, messages.EFFORT, self._on_effort, CHAIN_QOS, raw=True
         )
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
-        if self._lockstep:
-            self.set_parameters([Parameter("use_sim_time", value=True)])
+        if self._lockstep:  # the plant owns sim time: its own clock is not used
             self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
             self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
         else:
@@ -186,7 +188,7 @@ class PlantNode(Node):
 
     def _publish_state(self) -> None:
         """Lockstep: measure X_k, publish it and t_k, and wait for the effort."""
-        self._measured = self.sensor.measure(self.state)
+        self._measured = self.sensor.measure_one(self.state)
         if self._imu is not None:
             self._publish_imu(self.time_ns)
         self._waiting_since = time.monotonic()
@@ -204,12 +206,12 @@ class PlantNode(Node):
         self._clock_pub.publish(self._clock_writer.fill(time_ns))
         self._sent_wall = time.monotonic()
 
-    def _on_effort(self, msg: JointState) -> None:
-        effort = messages.read_effort(msg)
-        if isinstance(effort, messages.Rejected):
-            self.drops.drop(messages.EFFORT, effort)
+    def _on_effort(self, data: bytes) -> None:
+        read = messages.read_effort(data)
+        if isinstance(read, messages.Rejected):
+            self.drops.drop(messages.EFFORT, read)
             return
-        stamp = messages.stamp_ns(msg.header.stamp)
+        stamp, (effort,) = read
         if not self._lockstep:
             verdict = self._window_rule().judge(stamp, self.get_clock().now().nanoseconds)
             if verdict is not Verdict.FRESH:
@@ -256,12 +258,14 @@ class PlantNode(Node):
         if self.history is not None:
             self.history.append((time_ns, *state, applied, effort_n))
         for _ in range(periods):
-            state = self.model.step(state, applied)
+            state = self.model.step_one(state, applied)
         self.state = state
         self.step_index += periods
         self._rate.tick()
         if self.n_steps and self.step_index >= self.n_steps:
             self.done = True
+        if self.on_step is not None:
+            self.on_step()
 
     def _on_watchdog(self) -> None:
         """Lockstep: start when ready; warn and re-send the state when the effort is late."""
@@ -308,7 +312,7 @@ class PlantNode(Node):
         fresh = self._effort_ns >= 0 and window.judge(self._effort_ns, now_ns) is Verdict.FRESH
         effort = self._effort_n if fresh else 0.0
         self.step_timeouts += not fresh and self.step_index > 0
-        measured = self.sensor.measure(self.state)
+        measured = self.sensor.measure_one(self.state)
         self._measured_pub.publish(self._measured_writer.fill(now_ns, measured))
         if self._imu is not None:
             self._publish_imu(now_ns)
@@ -350,7 +354,8 @@ class PlantNode(Node):
             **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),
         }
-        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
+        stamp = self.time_ns if self._lockstep else None
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
 
 
 USAGE = node_usage(

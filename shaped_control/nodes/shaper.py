@@ -23,12 +23,10 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
@@ -71,10 +69,9 @@ class ShaperNode(Node):
         self.drops = DropCounter(self.get_logger())
         self._last_ns = -1
         self.steps = 0
-        self._last_sample = np.zeros(3)
+        self._last_sample: tuple[float, ...] = (0.0, 0.0, 0.0)
+        # lockstep: the stamps are the time; the node's clock is unused
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
-        if self._lockstep:
-            self.set_parameters([Parameter("use_sim_time", value=True)])
         self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
         self._window = Window(
             round(REALTIME_MAX_AGE_S * messages.NS_PER_S), self._gate.period_ns
@@ -99,7 +96,9 @@ class ShaperNode(Node):
             info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for info in offered
         )
         qos = RAW_HISTORY_QOS if latched else CHAIN_QOS
-        self.create_subscription(JointTrajectory, messages.REFERENCE_RAW, self._on_raw, qos)
+        self.create_subscription(
+            JointTrajectory, messages.REFERENCE_RAW, self._on_raw, qos, raw=True
+        )
         self._discovery.cancel()
         self.destroy_timer(self._discovery)
 
@@ -113,12 +112,12 @@ class ShaperNode(Node):
         self.streaming.retarget(self.discrete)
         self.get_logger().info(f"shaper changed ({', '.join(sorted(changed))}), without a jump")
 
-    def _on_raw(self, msg: JointTrajectory) -> None:
-        sample = messages.read_reference(msg)
-        if isinstance(sample, messages.Rejected):
-            self.drops.drop(messages.REFERENCE_RAW, sample)
+    def _on_raw(self, data: bytes) -> None:
+        read = messages.read_reference(data)
+        if isinstance(read, messages.Rejected):
+            self.drops.drop(messages.REFERENCE_RAW, read)
             return
-        time_ns = messages.stamp_ns(msg.header.stamp)
+        time_ns, sample = read
         if self._lockstep:
             verdict = self._gate.judge(time_ns)
         else:
@@ -135,7 +134,7 @@ class ShaperNode(Node):
             shaped = self.streaming.step(sample)
             self._last_ns, self._last_sample = time_ns, shaped
             if self.history is not None:
-                self.history.append((time_ns, float(sample[0]), float(shaped[0])))
+                self.history.append((time_ns, sample[0], shaped[0]))
         self.steps += 1
         self._publisher.publish(self._writer.fill(time_ns, shaped))
 
@@ -165,7 +164,8 @@ class ShaperNode(Node):
             **self.drops.by_reason(),
             **self.drops.by_topic(),
         }
-        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
+        stamp = self._last_ns if self._lockstep else None
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
 
 
 USAGE = node_usage(

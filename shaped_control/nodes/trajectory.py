@@ -21,7 +21,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
@@ -62,9 +61,10 @@ class TrajectoryNode(Node):
             self.publish_diagnostics,
             clock=RosClock(clock_type=ClockType.STEADY_TIME),
         )
-        if self.parameters.mode is TimeModel.LOCKSTEP:
-            self.set_parameters([Parameter("use_sim_time", value=True)])
-            self.create_subscription(Clock, messages.CLOCK, self._on_clock, CHAIN_QOS)
+        self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
+        self._last_ns = -1  # lockstep: the tick answered last (the node's sim time)
+        if self._lockstep:  # driven by /clock's stamps: the node's own clock is unused
+            self.create_subscription(Clock, messages.CLOCK, self._on_clock, CHAIN_QOS, raw=True)
         else:
             self._start_ns: int | None = None
             self.create_timer(self.parameters.values["control_period_s"], self._on_timer)
@@ -78,7 +78,7 @@ class TrajectoryNode(Node):
         self.trajectory = build_trajectory(values)
 
     def _publish(self, time_ns: int, elapsed_ns: int) -> None:
-        sample = self.trajectory.sample(elapsed_ns / messages.NS_PER_S)
+        sample = self.trajectory.sample_one(elapsed_ns / messages.NS_PER_S)
         self._publisher.publish(self._writer.fill(time_ns, sample))
         self.samples += 1
 
@@ -95,10 +95,14 @@ class TrajectoryNode(Node):
             **self.drops.by_reason(),
             **self.drops.by_topic(),
         }
-        diagnostics.publish(self, self._diagnostics_pub, level, message, values)
+        stamp = self._last_ns if self._lockstep else None
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
 
-    def _on_clock(self, msg: Clock) -> None:
-        time_ns = messages.stamp_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        time_ns = messages.read_clock(data)
+        if isinstance(time_ns, messages.Rejected):
+            self.drops.drop(messages.CLOCK, time_ns)
+            return
         verdict = self._gate.judge(time_ns)
         if not verdict.accepted:
             self.drops.drop(messages.CLOCK, messages.Rejected.of(verdict))
@@ -108,6 +112,7 @@ class TrajectoryNode(Node):
                 f"lockstep: the clock moved to t={time_ns / messages.NS_PER_S:.6f} s, away "
                 "from the current step: following it"
             )
+        self._last_ns = time_ns
         self._publish(time_ns, time_ns)
 
     def _on_timer(self) -> None:

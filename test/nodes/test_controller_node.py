@@ -79,7 +79,7 @@ class Driver(Node):
 
 
 def test_realtime_pid_integrates_the_time_that_really_passed(capfd):
-    node, context = controller_node(**INTEGRATOR)
+    node, context = controller_node(**INTEGRATOR, trigger="timer")
     driver = Driver(context)
     executor = make_executor(context)
     try:
@@ -107,6 +107,72 @@ def test_realtime_pid_integrates_the_time_that_really_passed(capfd):
     span_s = efforts[-1][0] - efforts[0][0]
     assert values[-1] - values[0] == pytest.approx(span_s, abs=2 * PERIOD_S)
     assert values[-1] > 1.3 * len(values) * PERIOD_S  # not steps * nominal period
+
+
+class StatePublisher(Node):
+    """Publishes a reference and a state every 5 ms while ``on``; records each effort's stamp."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("states", context=context)
+        self.shaped = self.create_publisher(JointTrajectory, "/reference/shaped", CHAIN_QOS)
+        self.measured = self.create_publisher(JointState, "/plant/measured", CHAIN_QOS)
+        self.sent: list[int] = []
+        self.efforts: list[tuple[int, float]] = []  # (stamp ns, effort)
+        self.on = True
+        self.create_subscription(JointState, "/plant/effort", self._on_effort, CHAIN_QOS)
+        self.create_timer(0.005, self._publish)
+
+    def _publish(self) -> None:
+        if not self.on:
+            return
+        now_ns = self.get_clock().now().nanoseconds
+        reference = JointTrajectory(joint_names=["m1"])
+        reference.points = [
+            JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])
+        ]
+        set_stamp(reference.header.stamp, now_ns)
+        state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
+        set_stamp(state.header.stamp, now_ns)
+        self.shaped.publish(reference)
+        self.measured.publish(state)
+        self.sent.append(now_ns)
+
+    def _on_effort(self, msg: JointState) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.efforts.append((stamp, msg.effort[0]))
+
+
+def test_realtime_controller_answers_each_fresh_state_and_zero_once_they_stop(capfd):
+    # trigger: measured (the default): one effort per state, whatever the timer's phase; the
+    # timer (every 20 ms here, four states) only commands zero once the inputs are stale
+    node, context = controller_node(**{**INTEGRATOR, "timeout_s": 0.1})
+    states = StatePublisher(context)
+    executor = make_executor(context)
+    try:
+        executor.add_node(node)
+        executor.add_node(states)
+        deadline = time.monotonic() + 30.0
+        while len(states.sent) < 100 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        states.on = False
+        answered = len(states.efforts)
+        quiet = time.monotonic() + 0.5  # five timeouts without a state
+        while time.monotonic() < quiet:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        states.destroy_node()
+        rclpy.try_shutdown(context=context)
+    capfd.readouterr()
+
+    stepped = [stamp for stamp, effort in states.efforts[:answered] if effort != 0.0]
+    assert len(stepped) >= 90  # about every one of the 100 states, not one in four
+    assert len(set(stepped)) == len(stepped)  # one effort per state
+    assert set(stepped) <= set(states.sent)  # each answers a state, stamped with it
+    late = [effort for _, effort in states.efforts[answered:]]
+    assert late and late[-1] == 0.0  # stale inputs: the timer commands zero
+    assert node.zero_effort_steps >= 1
 
 
 def test_realtime_dt_is_bounded(capfd):

@@ -18,7 +18,7 @@ SIZES = {
     "tiny": {"batches": [1, 10], "plant_steps": 2_000, "writer_steps": 200, "bag_s": 12.0,
              "graph_steps": 200, "rates_hz": [100.0], "warmup_s": 0.5, "window_s": 1.0},
     "full": {"batches": [1, 100, 1000, 10000], "plant_steps": 10_000_000, "writer_steps": 30_000,
-             "bag_s": 600.0, "graph_steps": 5_000, "rates_hz": [200.0, 500.0, 1000.0],
+             "bag_s": 600.0, "graph_steps": 5_000, "rates_hz": [200.0, 500.0, 700.0, 1000.0],
              "warmup_s": 3.0, "window_s": 5.0},
 }  # fmt: skip
 PATHS = ("offline", "writer", "analysis", "graph", "realtime")
@@ -63,6 +63,14 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="analysis: the synthetic bag to use, made there if missing (default: in the run "
         "folder)",
+    )
+    parser.add_argument(
+        "--bag-seconds",
+        type=float,
+        default=None,
+        metavar="S",
+        help="analysis: the synthetic bag's length, 60 to 36000 s (default: 600, tiny: 12); "
+        "3600 measures the one-hour bag",
     )
     parser.add_argument(
         "--json", action="store_true", help="print the results as JSON instead of the table"
@@ -136,6 +144,10 @@ def main(argv: list[str]) -> int:
     try:
         if options.rounds < 1:
             raise UsageError(f"--rounds={options.rounds} is out of range: expected at least 1")
+        if options.bag_seconds is not None and not 60.0 <= options.bag_seconds <= 36_000.0:
+            raise UsageError(
+                f"--bag-seconds={options.bag_seconds:g} is out of range: expected 60 to 36000"
+            )
         if not os.environ.get("AMENT_PREFIX_PATH"):
             raise UsageError(
                 "AMENT_PREFIX_PATH is not set: run `source scripts/env.sh` first (the bench "
@@ -150,6 +162,8 @@ def main(argv: list[str]) -> int:
     out = options.out or ROOT / "runs" / f"bench-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
     size = SIZES[options.size]
+    if options.bag_seconds is not None:
+        size = {**size, "bag_s": options.bag_seconds}
     comparisons = _comparisons(options.only, size, out, options.bag)
     outcomes = []
     for comparison in comparisons:
@@ -160,6 +174,7 @@ def main(argv: list[str]) -> int:
                     "python": platform.python_version(),
                     "processor": platform.processor() or platform.machine()},
         "size": options.size,
+        "bag_s": size["bag_s"],
         "rounds": options.rounds,
         "started_utc": stamp,
         "comparisons": [o.to_dict() for o in outcomes],

@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -133,11 +134,10 @@ def _ring(role: str, period_s: float) -> None:
             effort_pub.publish(effort)
 
         node.create_subscription(JointState, wire.MEASURED, answer, CHAIN_QOS)
-    try:
-        while context.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
+    stop = threading.Event()  # SIGINT inside a callback of the C++ executor is not raised
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    while context.ok() and not stop.is_set():
+        executor.spin_once(timeout_sec=0.1)
 
 
 def _count(warmup_s: float, window_s: float) -> None:

@@ -284,4 +284,3 @@ def _run_scenarios(
         print(report.split("\n", 2)[2].rstrip())
         print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
     return 0
-

@@ -403,9 +403,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print report.json to stdout")
 
 
-def _graph_runs(
-    runs: Sequence[PlannedRun], folder: Path, settle_s: float
-) -> dict[str, Outcome]:
+def _graph_runs(runs: Sequence[PlannedRun], folder: Path, settle_s: float) -> dict[str, Outcome]:
     """Every run over the recorded graph, into ``folder/<run>/``; a failure keeps what finished."""
     from shaped_control.main_job import abandon_run, graph_signals
 

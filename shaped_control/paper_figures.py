@@ -127,9 +127,7 @@ def table2_figure(runs: Mapping[str, RunSignals], nominal: str, path: Path) -> P
     return _save(fig, path)
 
 
-def lambda_figure(
-    metrics: Mapping[str, Metrics], lambdas: Mapping[str, float], path: Path
-) -> Path:
+def lambda_figure(metrics: Mapping[str, Metrics], lambdas: Mapping[str, float], path: Path) -> Path:
     """The unshaped SMC over lambda: tracking errors and residual deflection.
 
     Beside them, the peaks of the command and of the effort against the limit.

@@ -134,9 +134,7 @@ def window_line(results: Mapping[str, Metrics]) -> str:
     residual = "; ".join(f"{a:.3f} to {b:.3f} s" for a, b in sorted(windows))
     duration = "; ".join(f"{a:.3f} to {b:.3f} s" for a, b in sorted(durations))
     shared = "shared " if len(results) > 1 and len(windows) == 1 else ""
-    return (
-        f"{shared}residual window {residual}; errors, effort and saturation over {duration}"
-    )
+    return f"{shared}residual window {residual}; errors, effort and saturation over {duration}"
 
 
 def shaping_effect(results: Mapping[str, Metrics]) -> list[str]:

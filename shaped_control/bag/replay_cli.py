@@ -83,7 +83,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"that reading never delays a message (default {READ_AHEAD_DEFAULT})",
     )  # fmt: skip
     parser.add_argument(
-        "--start-offset", type=float, default=0.0, metavar="S",
+        "--start-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
         help="skip S seconds of bag time (less than the bag's length)",
     )
     parser.add_argument(

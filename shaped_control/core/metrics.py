@@ -183,9 +183,7 @@ def _arrays(signals: RunSignals) -> list[np.ndarray]:
     return arrays
 
 
-def shared_window(
-    runs: Sequence[RunSignals], settle_s: float = DEFAULT_SETTLE_S
-) -> SharedWindow:
+def shared_window(runs: Sequence[RunSignals], settle_s: float = DEFAULT_SETTLE_S) -> SharedWindow:
     """The window that compared runs share; the same whatever order they come in."""
     if not runs:
         raise ConfigError("no runs to measure: expected at least one")

@@ -112,9 +112,7 @@ class ControllerNode(Node):
         self._writer = messages.EffortWriter()
         self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
         self._saturation_writer = messages.EffortWriter()
-        self._saturation_pub = self.create_publisher(
-            JointState, messages.SATURATION, CHAIN_QOS
-        )
+        self._saturation_pub = self.create_publisher(JointState, messages.SATURATION, CHAIN_QOS)
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )

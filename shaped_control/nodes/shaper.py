@@ -73,9 +73,7 @@ class ShaperNode(Node):
         # lockstep: the stamps are the time; the node's clock is unused
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
-        self._window = Window(
-            round(REALTIME_MAX_AGE_S * messages.NS_PER_S), self._gate.period_ns
-        )
+        self._window = Window(round(REALTIME_MAX_AGE_S * messages.NS_PER_S), self._gate.period_ns)
         self._writer = messages.ReferenceWriter()
         self._publisher = self.create_publisher(
             JointTrajectory, messages.REFERENCE_SHAPED, CHAIN_QOS

@@ -237,9 +237,7 @@ def run_node(factory: Callable[..., Node], usage: Usage, args: Sequence[str] | N
         node = process.add(
             factory(context=process.context, parameter_overrides=values_as_overrides(given))
         )
-        shared = arguments.wildcard_names() & (
-            graph_parameter_names() | set(usage.parameter_names)
-        )
+        shared = arguments.wildcard_names() & (graph_parameter_names() | set(usage.parameter_names))
         refuse_undeclared(node, usage.parameter_names, shared)
         process.spin()
         return 0

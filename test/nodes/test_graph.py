@@ -94,3 +94,36 @@ def test_keep_running_goes_past_the_end_until_stopped():
 
     assert not result.finished
     assert result.t_s[-1] > end_s
+
+
+def test_lockstep_nodes_take_sim_time_from_the_stamps_not_from_clock_subscriptions():
+    """Only the trajectory (driven by it) subscribes to /clock; diagnostics carry sim time."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+
+    from shaped_control.nodes.qos import DIAGNOSTICS_QOS
+
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 0.8}}
+    with Graph(values=values) as graph:
+        listener = Node("listener", context=graph.context)
+        stamps: dict[str, int] = {}
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                stamps[status.name.split(":")[0]] = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+        listener.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, DIAGNOSTICS_QOS)
+        graph.process.add(listener)
+        result = graph.run(wall_timeout_s=30.0)
+        assert result.finished
+        assert graph.plant.count_subscribers("/clock") == 1  # the trajectory's, no TimeSource
+        assert all(not node.get_parameter("use_sim_time").value for node in graph.loop_nodes)
+        for node in graph.loop_nodes:
+            node.publish_diagnostics()
+        deadline = time.monotonic() + 10.0
+        while len(stamps) < 4 and time.monotonic() < deadline:
+            graph.spin_once(0.05)
+    last_ns = round(result.t_s[-1] * 1e9)
+    assert stamps["plant"] == last_ns + 1_000_000  # the plant's time: the state after the last step
+    assert stamps["controller"] == stamps["trajectory"] == last_ns  # the last step they handled
+    assert stamps["shaper"] == last_ns

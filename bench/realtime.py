@@ -5,8 +5,10 @@ the control rate (pid_zv's parameters); composed: the ``graph`` executable, the 
 in one process. The ring: a plant whose wall-clock timer publishes the measured state
 every period and a controller that answers each state with an effort, no maths; two
 processes, or both nodes in one. Either way a counting process subscribes to
-``/plant/effort`` and counts, after a warm-up, how many efforts came in a window: served
-= count / (window x rate). Each run has a DDS domain of its own.
+``/plant/effort`` and counts, after a warm-up, the efforts with distinct stamps that came
+in a window (each answers one state: an effort a controller repeats for a state it
+already answered does not count): served = count / (window x rate). Each run has a DDS
+domain of its own.
 """
 
 from __future__ import annotations
@@ -146,21 +148,22 @@ def _count(warmup_s: float, window_s: float) -> None:
     from shaped_control.nodes.qos import CHAIN_QOS
 
     _, (node,), executor = _node("bench_counter")
-    seen = {"n": 0}
+    stamps: set[int] = set()
     node.create_subscription(
         schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT,
-        lambda _: seen.update(n=seen["n"] + 1), CHAIN_QOS,
+        lambda m: stamps.add(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
+        CHAIN_QOS,
     )  # fmt: skip
     deadline = time.monotonic() + 60.0
-    while seen["n"] == 0 and time.monotonic() < deadline:
+    while not stamps and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     for window, key in ((warmup_s, None), (window_s, "count")):
-        seen["n"] = 0
+        stamps.clear()
         end = time.monotonic() + window
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
         if key:
-            print(json.dumps({"count": seen["n"]}))
+            print(json.dumps({"count": len(stamps)}))
 
 
 def main(argv: list[str]) -> None:

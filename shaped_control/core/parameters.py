@@ -450,8 +450,8 @@ _CONTROLLER = (
         "trigger",
         "measured",
         "Realtime mode: step on each fresh measured state (measured: one effort per plant "
-        "tick; the timer then only commands zero on stale inputs, every timeout_s / 2) or "
-        "on the controller's own timer at the control period (timer).",
+        "tick; the timer steps only when no state came since its last tick) or on the "
+        "controller's own timer at the control period (timer).",
         choices=("measured", "timer"),
         read_only=True,
     ),

@@ -8,10 +8,11 @@ repeat is taken; a reference is kept only for the current or the next step.
 Realtime: the controller steps on the latest values over the time that really passed
 since the last step, at each fresh measured state (``trigger: measured``, the default:
 one effort per plant tick, so two timers never drift in phase) or at each tick of its
-own wall-clock timer at the control period (``trigger: timer``). Either way the timer
-commands zero effort while the state or the reference is not fresh: older than
-``timeout_s`` or more than one control period ahead of the node's clock (with the
-measured trigger it ticks every half ``timeout_s`` only, since it only watches). A jump of the
+own wall-clock timer at the control period (``trigger: timer``); with the measured
+trigger the timer steps only when no state was answered since its last tick, so the plant
+gets an effort every period even when states come late. Either way the timer commands
+zero effort while the state or the reference is not fresh: older than ``timeout_s`` or
+more than one control period ahead of the node's clock. A jump of the
 node's clock resets the inputs and the state.
 Non-finite, out-of-range, mis-named, malformed, stale, early and off-step messages are
 dropped and counted per topic and reason.
@@ -47,9 +48,6 @@ from shaped_control.nodes.usage import node_usage, topic
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall-clock period (s) of the log line that says which inputs have not come yet.
 WAITING_LOG_PERIOD_S = 5.0
-#: Realtime, ``trigger: measured``: the timer that commands zero effort on stale inputs
-#: ticks at this fraction of ``timeout_s`` (or at the control period, if that is longer).
-WATCHDOG_FRACTION = 0.5
 #: Lockstep: references kept while their state has not come (the current and next step).
 PENDING_REFERENCES = 4
 
@@ -109,6 +107,7 @@ class ControllerNode(Node):
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         #: Realtime: the measured states drive the steps (else the timer does)
         self._by_measured = values["trigger"] == "measured"
+        self._answered_since_tick = False  # realtime: a state was answered since the last tick
         self._writer = messages.EffortWriter()
         self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
         self._saturation_writer = messages.EffortWriter()
@@ -123,10 +122,7 @@ class ControllerNode(Node):
             JointState, messages.MEASURED, self._on_measured, CHAIN_QOS, raw=True
         )
         if not self._lockstep:  # lockstep: the stamps are the time; the node's clock is unused
-            period_s = values["control_period_s"]
-            if self._by_measured:  # the timer only watches for stale inputs: half a timeout
-                period_s = max(period_s, WATCHDOG_FRACTION * values["timeout_s"])
-            self.create_timer(period_s, self._on_timer)
+            self.create_timer(values["control_period_s"], self._on_timer)
             self._jump_handle = self.get_clock().create_jump_callback(
                 JumpThreshold(
                     min_forward=Duration(nanoseconds=self.timeout_ns),
@@ -264,16 +260,24 @@ class ControllerNode(Node):
 
     def _step_realtime(self, now_ns: int) -> None:
         """Realtime: one control step on the latest (fresh) inputs, its effort published."""
+        self._answered_since_tick = True
         self._set_timed_out(False)
         self._control(self._step_dt_s(now_ns))
         self._publish_effort(self._measured.stamp_ns)
 
     def _on_timer(self) -> None:
-        """Realtime: step on the latest inputs (trigger: timer); zero effort if one is stale."""
+        """Realtime: step on the latest inputs, or command zero if one is too old.
+
+        With ``trigger: measured`` a tick steps only if no state was answered since the
+        last tick (a late or refused state): the plant then still gets an effort every
+        period, never one held from long ago.
+        """
         now_ns = self.get_clock().now().nanoseconds
+        answered, self._answered_since_tick = self._answered_since_tick, False
         if self._fresh(now_ns):
-            if not self._by_measured:
+            if not (self._by_measured and answered):
                 self._step_realtime(now_ns)
+                self._answered_since_tick = False  # the timer's step answers no new state
         else:
             self._set_timed_out(True)
             self._stepped_ns = -1  # the outage is not integrated: the next step is a first

@@ -404,6 +404,8 @@ class Graph:
         finished = not keep_running and self.finished
         self.plant.stop()
         self._ended_wall = time.monotonic()
+        for node in self.loop_nodes:  # a final status: a run shorter than the diagnostics
+            node.publish_diagnostics()  # period would leave none in its bag
         if self.recorder is not None:
             self._drain()
         return self.result(finished)

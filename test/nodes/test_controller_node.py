@@ -167,8 +167,9 @@ def test_realtime_controller_answers_each_fresh_state_and_zero_once_they_stop(ca
     capfd.readouterr()
 
     stepped = [stamp for stamp, effort in states.efforts[:answered] if effort != 0.0]
-    assert len(stepped) >= 90  # about every one of the 100 states, not one in four
-    assert len(set(stepped)) == len(stepped)  # one effort per state
+    # about every one of the 100 states is answered, not one in four (a tick with no state
+    # since the last one steps on the state kept: a repeated stamp)
+    assert len(set(stepped)) >= 90
     assert set(stepped) <= set(states.sent)  # each answers a state, stamped with it
     late = [effort for _, effort in states.efforts[answered:]]
     assert late and late[-1] == 0.0  # stale inputs: the timer commands zero

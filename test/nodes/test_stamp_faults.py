@@ -397,6 +397,15 @@ def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capf
     assert looping, output
     history = np.array(plant.history)
     assert len(history) > 1500
-    assert np.abs(history[:, 1]).max() < 1.2  # x1 of a 1 m move
+    steps_s = np.diff(history[:, 0]) / 1e9
+    wraps = int((steps_s < 0).sum())
+    assert wraps >= 2  # the clock went back at each loop
+    # no wrap was integrated: the plant steps at most step_timeout_s (1 s) forward
+    assert steps_s.max() <= 1.0
+    # x1 of a 1 m move (it ran to 21.7 m). The paper's SMC has no position term at rest
+    # (K = F + eta, F ~ 0 with every velocity zero): a ramp whose inputs a loaded machine
+    # delivered stale (zero effort) leaves an offset it never corrects, at most the move
+    # per loop; a runaway of the physics goes far beyond
+    assert np.abs(history[:, 1]).max() < 1.2 + 1.0 * wraps
     assert np.abs(history[:, 5]).max() <= 75.0
     assert "the clock jumped by -" in out.err + out.out

@@ -89,7 +89,8 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator(capfd):
         plant_drops = graph.plant.drops.by_reason()
         graph.plant.publish_diagnostics()
         deadline = time.monotonic() + 5.0
-        while len(injector.statuses) < 2 and time.monotonic() < deadline:
+        wanted = {"controller: status", "plant: status"}  # the run's final ones may come too
+        while not wanted <= injector.statuses.keys() and time.monotonic() < deadline:
             graph.spin_once(0.01)
         shaper_drops = graph.shaper.drops.by_reason()
     logged = capfd.readouterr().err

@@ -170,13 +170,25 @@ def _rosbags(bag: Path) -> int:
     return len(columns[wire.TRUTH])
 
 
+def _peak_rss_mb() -> float:
+    """Peak resident memory of the process (MB): VmHWM, which starts again at exec.
+
+    ``getrusage``'s ru_maxrss does not: a child of the process that made the bag (1.4 GB
+    resident) reports at least that, whatever it used itself.
+    """
+    for line in Path("/proc/self/status").read_text(encoding="ascii").splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # not Linux
+
+
 def main(argv: list[str]) -> None:
     """Child process: ``ours|rosbags BAG``; prints its seconds, peak RSS and samples."""
     side, bag = argv[0], Path(argv[1])
     started = time.perf_counter()
     samples = _ours(bag) if side == "ours" else _rosbags(bag)
     seconds = time.perf_counter() - started
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = _peak_rss_mb()
     print(json.dumps({"seconds": seconds, "peak_rss_mb": peak, "samples": samples}))
 
 

@@ -29,7 +29,12 @@ from shaped_control.bag.cdr import (
     decode_joint_trajectory_point,
     leading_stamp_ns,
 )
-from shaped_control.bag.cdr_layouts import clock_layout, joint_state_layout, trajectory_point_layout
+from shaped_control.bag.cdr_layouts import (
+    Layout,
+    clock_layout,
+    joint_state_layout,
+    trajectory_point_layout,
+)
 from shaped_control.core.controllers import SIGNAL_LIMIT
 from shaped_control.core.errors import BagError
 from shaped_control.core.freshness import Verdict
@@ -178,60 +183,43 @@ class ImuWriter:
 Read = tuple[int, tuple[float, ...]] | Rejected
 
 
-def _general(data: bytes, decode: Callable[[bytes], StampedJoints]) -> StampedJoints | Rejected:
-    """A message of a shape other than the graph's own, decoded in general (or MALFORMED)."""
-    try:
-        return decode(data)
-    except BagError:
-        return Rejected.MALFORMED
+def _read(
+    data: bytes, layout: Layout, decode: Callable[[bytes], StampedJoints], fields: tuple[str, ...]
+) -> Read:
+    """The stamp and the first value of each of ``fields`` of a message for m1, or why not.
+
+    The graph's own shape is read with ``layout``; any other is decoded in general, and
+    must name the joint m1 only, with one value in each field (a trajectory: one point).
+    """
+    read = layout.unpack(data)
+    if read is None:
+        try:
+            joints = decode(data)
+        except BagError:
+            return Rejected.MALFORMED
+        if joints.names != (M1,):
+            return Rejected.MISNAMED
+        arrays = [getattr(joints, field) for field in fields]
+        if joints.points != 1 or any(array.size != 1 for array in arrays):
+            return Rejected.MALFORMED
+        read = joints.stamp_ns, tuple(float(array[0]) for array in arrays)
+    return _fault(*read[1]) or read
 
 
 def read_reference(data: bytes) -> Read:
     """The stamp and (position, velocity, acceleration) of a one-point reference for m1."""
-    read = REFERENCE_LAYOUT.unpack(data)
-    if read is None:
-        joints = _general(data, decode_joint_trajectory_point)
-        if isinstance(joints, Rejected):
-            return joints
-        if joints.names != (M1,):
-            return Rejected.MISNAMED
-        if not joints.position.size == joints.velocity.size == joints.acceleration.size == 1:
-            return Rejected.MALFORMED
-        if joints.points != 1:
-            return Rejected.MALFORMED
-        values = (joints.position[0], joints.velocity[0], joints.acceleration[0])
-        read = joints.stamp_ns, tuple(float(value) for value in values)
-    return _fault(*read[1]) or read
+    fields = ("position", "velocity", "acceleration")
+    return _read(data, REFERENCE_LAYOUT, decode_joint_trajectory_point, fields)
 
 
 def read_measured(data: bytes) -> Read:
     """The stamp and (x1, v1) of a measured-state message."""
-    read = MEASURED_LAYOUT.unpack(data)
-    if read is None:
-        joints = _general(data, decode_joint_state)
-        if isinstance(joints, Rejected):
-            return joints
-        if joints.names != (M1,):
-            return Rejected.MISNAMED
-        if joints.position.size != 1 or joints.velocity.size != 1:
-            return Rejected.MALFORMED
-        read = joints.stamp_ns, (float(joints.position[0]), float(joints.velocity[0]))
-    return _fault(*read[1]) or read
+    return _read(data, MEASURED_LAYOUT, decode_joint_state, ("position", "velocity"))
 
 
 def read_effort(data: bytes) -> Read:
     """The stamp and (force,) (N) of an effort message."""
-    read = EFFORT_LAYOUT.unpack(data)
-    if read is None:
-        joints = _general(data, decode_joint_state)
-        if isinstance(joints, Rejected):
-            return joints
-        if joints.names != (M1,):
-            return Rejected.MISNAMED
-        if joints.effort.size != 1:
-            return Rejected.MALFORMED
-        read = joints.stamp_ns, (float(joints.effort[0]),)
-    return _fault(*read[1]) or read
+    return _read(data, EFFORT_LAYOUT, decode_joint_state, ("effort",))
 
 
 def read_clock(data: bytes) -> int | Rejected:

@@ -47,6 +47,17 @@ def controller_node(**values: object) -> tuple[ControllerNode, Context]:
         raise
 
 
+def publish_inputs(node, now_ns: int) -> None:
+    """A reference at 1 m and a state at rest, both stamped ``now_ns``: an error of 1 m."""
+    reference = JointTrajectory(joint_names=["m1"])
+    reference.points = [JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])]
+    set_stamp(reference.header.stamp, now_ns)
+    state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
+    set_stamp(state.header.stamp, now_ns)
+    node.shaped.publish(reference)
+    node.measured.publish(state)
+
+
 class Driver(Node):
     """Feeds a constant error of 1 m, fresh every 5 ms; stalls the executor now and then."""
 
@@ -60,16 +71,7 @@ class Driver(Node):
         self.create_timer(0.25, self._stall)
 
     def _publish(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        reference = JointTrajectory(joint_names=["m1"])
-        reference.points = [
-            JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])
-        ]
-        set_stamp(reference.header.stamp, now_ns)
-        state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
-        set_stamp(state.header.stamp, now_ns)
-        self.shaped.publish(reference)
-        self.measured.publish(state)
+        publish_inputs(self, self.get_clock().now().nanoseconds)
 
     def _stall(self) -> None:
         time.sleep(5 * PERIOD_S)  # a busy executor: the control timer comes late
@@ -126,15 +128,7 @@ class StatePublisher(Node):
         if not self.on:
             return
         now_ns = self.get_clock().now().nanoseconds
-        reference = JointTrajectory(joint_names=["m1"])
-        reference.points = [
-            JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])
-        ]
-        set_stamp(reference.header.stamp, now_ns)
-        state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
-        set_stamp(state.header.stamp, now_ns)
-        self.shaped.publish(reference)
-        self.measured.publish(state)
+        publish_inputs(self, now_ns)
         self.sent.append(now_ns)
 
     def _on_effort(self, msg: JointState) -> None:

@@ -16,7 +16,7 @@ trailing padding, unlike ``rclpy.serialization.serialize_message``).
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from operator import itemgetter
 
 from shaped_control.wire import NS_PER_S
@@ -83,9 +83,7 @@ class Layout:
     def __init__(
         self, template: bytes, values_at: tuple[int, ...], padding: tuple[tuple[int, int], ...]
     ) -> None:
-        self.template = template
         self.size = len(template)
-        self.values_at = values_at
         fields = sorted(
             [(self.STAMP_AT, "iI", 8), *((at, "d", 8) for at in values_at)]
             + [(at, f"{length}x", length) for at, length in padding]
@@ -113,8 +111,12 @@ class Layout:
         self._value_slots = tuple(values)
         self._constant = itemgetter(*consts)
         self._constants = self._constant(args)
-        self._values = itemgetter(*values) if len(values) > 1 else None
-        self._single = values[0] if len(values) == 1 else None
+        #: the values of unpacked fields, a tuple (``itemgetter`` of one item gives the item)
+        self._values: Callable[[tuple], tuple[float, ...]] = (
+            itemgetter(*values)
+            if len(values) > 1
+            else lambda fields: tuple(fields[i] for i in values)
+        )
 
     def pack(self, time_ns: int, values: Sequence[float] = ()) -> bytes:
         """The message stamped ``time_ns`` (integer ns) with ``values`` in wire order."""
@@ -132,11 +134,7 @@ class Layout:
         if self._constant(fields) != self._constants:
             return None
         stamp = fields[self._stamp_slot] * NS_PER_S + fields[self._stamp_slot + 1]
-        if self._values is not None:
-            return stamp, self._values(fields)
-        if self._single is not None:
-            return stamp, (fields[self._single],)
-        return stamp, ()
+        return stamp, self._values(fields)
 
 
 def clock_layout() -> Layout:

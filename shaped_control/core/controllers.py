@@ -213,16 +213,13 @@ def _sanitised(
     """Where the inputs are sane, and the inputs with the insane samples zeroed.
 
     A sample is sane if every input is finite and within +-SIGNAL_LIMIT; zeroing the
-    others keeps the law free of overflow (and of numpy's warnings about it).
+    others keeps the law free of overflow (and of numpy's warnings about it). The batch
+    paths use it; one controller checks its floats in ``_floats``.
     """
     reference, measured = np.asarray(reference, dtype=float), np.asarray(measured, dtype=float)
-    if reference.ndim == 1:  # one sample (the node, once a step): plain floats are faster
-        values = reference.tolist() + measured.tolist()
-        sane = np.bool_(all(abs(value) <= SIGNAL_LIMIT for value in values))  # NaN: False
-    else:
-        with np.errstate(invalid="ignore"):  # NaN compares False: refused too
-            sane = (np.abs(reference) <= SIGNAL_LIMIT).all(axis=-1)
-            sane &= (np.abs(measured) <= SIGNAL_LIMIT).all(axis=-1)
+    with np.errstate(invalid="ignore"):  # NaN compares False: refused too
+        sane = (np.abs(reference) <= SIGNAL_LIMIT).all(axis=-1)
+        sane &= (np.abs(measured) <= SIGNAL_LIMIT).all(axis=-1)
     if sane.all():  # the usual case: nothing to zero
         return sane, reference, measured
     return (

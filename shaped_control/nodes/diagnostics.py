@@ -12,7 +12,7 @@ from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from shaped_control.nodes.messages import NS_PER_S, Rejected
+from shaped_control.nodes.messages import Rejected, set_stamp
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -120,7 +120,7 @@ def publish(
         stamp = node.get_clock().now().to_msg()
     else:
         stamp = Time()
-        stamp.sec, stamp.nanosec = divmod(max(stamp_ns, 0), NS_PER_S)
+        set_stamp(stamp, max(stamp_ns, 0))
     publisher.publish(diagnostic_array(stamp, status(node.get_name(), level, message, values)))
 
 

@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.diagnostics import DROP_LOG_PERIOD_S, DropCounter
-from shaped_control.nodes.messages import Rejected, set_stamp
+from shaped_control.nodes.messages import Rejected, set_stamp, stamp_ns
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.spin import make_executor
 
@@ -132,8 +132,7 @@ class StatePublisher(Node):
         self.sent.append(now_ns)
 
     def _on_effort(self, msg: JointState) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.efforts.append((stamp, msg.effort[0]))
+        self.efforts.append((stamp_ns(msg.header.stamp), msg.effort[0]))
 
 
 def test_realtime_controller_answers_each_fresh_state_and_zero_once_they_stop(capfd):

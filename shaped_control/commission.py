@@ -40,7 +40,6 @@ from shaped_control.commission_design import (
 from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError, ShapedControlError, require_range
 from shaped_control.core.identify import (
-    DEFAULT_MAX_WN_RAD_S,
     Identification,
     IdentificationSignals,
     IdentifiedMode,
@@ -51,6 +50,7 @@ from shaped_control.core.parameters import PARAMETERS
 from shaped_control.core.recommend import recommend_shaper
 from shaped_control.core.shapers import Shaper
 from shaped_control.core.simulation import simulate
+from shaped_control.identify_cli import add_max_wn_argument
 from shaped_control.report import json_text
 
 #: The excitation run by default.
@@ -88,10 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--wn-fraction", type=float, default=DEFAULT_WN_FRACTION, metavar="F",
         help=f"least half-width of the band, a fraction of wn (default {DEFAULT_WN_FRACTION:g})",
     )  # fmt: skip
-    parser.add_argument(
-        "--max-wn", type=float, default=DEFAULT_MAX_WN_RAD_S, metavar="RAD_S",
-        help=f"top of the band searched [rad/s] (default {DEFAULT_MAX_WN_RAD_S:g})",
-    )  # fmt: skip
+    add_max_wn_argument(parser)
     parser.add_argument(
         "--offline", action="store_true", help="use the offline simulator instead of the graph"
     )

@@ -38,10 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--signals", default=None, metavar="LIST",
         help="comma-separated signals to fit: effort, x1, imu (default: every one recorded)",
     )  # fmt: skip
-    parser.add_argument(
-        "--max-wn", type=float, default=DEFAULT_MAX_WN_RAD_S, metavar="RAD_S",
-        help=f"top of the band searched [rad/s] (default {DEFAULT_MAX_WN_RAD_S:g})",
-    )  # fmt: skip
+    add_max_wn_argument(parser)
     parser.add_argument(
         "--min-segment-s", type=float, default=MIN_SEGMENT_S, metavar="S",
         help=f"shortest quiet segment used [s] (default {MIN_SEGMENT_S:g})",
@@ -51,6 +48,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def add_max_wn_argument(parser: argparse.ArgumentParser) -> None:
+    """``--max-wn``: the top of the band identification searches (identify, commission)."""
+    parser.add_argument(
+        "--max-wn", type=float, default=DEFAULT_MAX_WN_RAD_S, metavar="RAD_S",
+        help=f"top of the band searched [rad/s] (default {DEFAULT_MAX_WN_RAD_S:g})",
+    )  # fmt: skip
 
 
 def parse_signals(text: str | None) -> list[str] | None:

@@ -6,14 +6,19 @@ bound, so that no stamp, however wrong, can freeze a node or make it act on old 
 - Realtime (``Window``): a stamp is fresh while ``now - max_age <= stamp <= now + max_lead``
   on the node's clock. Older is stale; further ahead is refused (a stamp from the future
   would otherwise hide every later real sample behind it).
-- Lockstep (``StepGate``): time advances on the grid ``k * period`` one step at a time. A
-  node accepts the next step, a repeat of the current step (a re-send), and nothing else:
-  a stamp off the grid, ahead by more than one step or behind is refused. A stream that
-  really moved (a restarted plant, a looped replay, a lost step) is told from one stray
-  message by persistence: ``RESYNC_AFTER`` refused messages in a row that follow each
-  other (same step or the next) make the gate accept the stream's step as its new one.
+- Lockstep (``classify_step``, ``StepGate``): time advances on the grid ``k * period`` one
+  step at a time. ``classify_step`` places a stamp against a node's current step: off the
+  grid, behind, the current step again (a re-send), the next step, or further ahead. Every
+  lockstep input is judged by it: the step gate accepts the next step and repeats, the
+  plant the effort of the state it sent, the controller a reference up to the next step.
+  A stream that really moved (a restarted plant, a looped replay, a lost step) is told
+  from one stray message by persistence: ``RESYNC_AFTER`` refused messages in a row that
+  follow each other (same step or the next) make the gate accept the stream's step as its
+  new one.
 
 The rules are pure (integers in, verdicts out): the nodes own the clocks and the logging.
+Both rules say what they found in one enum, :class:`StampVerdict`; its refusing verdicts
+are the stamp reasons a node counts its drops by.
 """
 
 from __future__ import annotations
@@ -27,8 +32,8 @@ from shaped_control.core.errors import ConfigError
 RESYNC_AFTER = 3
 
 
-class Verdict(enum.Enum):
-    """What a rule says of one stamp."""
+class StampVerdict(enum.Enum):
+    """What a freshness rule says of one stamp."""
 
     FRESH = "fresh"  # act on it
     REPEAT = "repeat"  # lockstep: the current step again (a re-send): answer it again
@@ -40,7 +45,24 @@ class Verdict(enum.Enum):
     @property
     def accepted(self) -> bool:
         """Whether a node acts on the message (steps, or answers a re-send)."""
-        return self in (Verdict.FRESH, Verdict.REPEAT, Verdict.RESYNC)
+        return self in (StampVerdict.FRESH, StampVerdict.REPEAT, StampVerdict.RESYNC)
+
+
+def classify_step(stamp_ns: int, current_ns: int | None, period_ns: int) -> StampVerdict:
+    """Where ``stamp_ns`` lies on the grid ``k * period_ns`` against the step ``current_ns``.
+
+    OFF_STEP off the grid; FRESH for the next step (for any step on the grid while there
+    is no current step, None); REPEAT for the current step; AHEAD beyond the next step;
+    STALE behind the current one. A ``current_ns`` off the grid (the controller's -1: no
+    step answered yet) has no repeat and no next step: only STALE and AHEAD around it.
+    """
+    if stamp_ns % period_ns:
+        return StampVerdict.OFF_STEP
+    if current_ns is None or stamp_ns == current_ns + period_ns:
+        return StampVerdict.FRESH
+    if stamp_ns == current_ns:
+        return StampVerdict.REPEAT
+    return StampVerdict.AHEAD if stamp_ns > current_ns else StampVerdict.STALE
 
 
 @dataclass(frozen=True)
@@ -57,16 +79,16 @@ class Window:
                 f"max_lead_ns={self.max_lead_ns!r} is invalid: expected age > 0, lead >= 0"
             )
 
-    def judge(self, stamp_ns: int, now_ns: int) -> Verdict:
+    def judge(self, stamp_ns: int, now_ns: int) -> StampVerdict:
         """FRESH, STALE or AHEAD for ``stamp_ns`` on a clock that reads ``now_ns``."""
         age_ns = now_ns - stamp_ns
         if age_ns > self.max_age_ns:
-            return Verdict.STALE
+            return StampVerdict.STALE
         if age_ns < -self.max_lead_ns:
-            return Verdict.AHEAD
-        return Verdict.FRESH
+            return StampVerdict.AHEAD
+        return StampVerdict.FRESH
 
-    def admit(self, stamp_ns: int, kept_ns: int | None, now_ns: int) -> Verdict:
+    def admit(self, stamp_ns: int, kept_ns: int | None, now_ns: int) -> StampVerdict:
         """The verdict on a sample that would replace the one stamped ``kept_ns`` (None: none).
 
         FRESH only if fresh and newer than the kept sample while that is still fresh: a
@@ -74,12 +96,12 @@ class Window:
         """
         verdict = self.judge(stamp_ns, now_ns)
         if (
-            verdict is Verdict.FRESH
+            verdict is StampVerdict.FRESH
             and kept_ns is not None
             and stamp_ns <= kept_ns
-            and self.judge(kept_ns, now_ns) is Verdict.FRESH
+            and self.judge(kept_ns, now_ns) is StampVerdict.FRESH
         ):
-            return Verdict.STALE
+            return StampVerdict.STALE
         return verdict
 
 
@@ -107,28 +129,28 @@ class StepGate:
         self.current_ns = None
         self._refused_ns, self._refused_run = None, 0
 
-    def judge(self, stamp_ns: int) -> Verdict:
+    def judge(self, stamp_ns: int) -> StampVerdict:
         """The verdict on ``stamp_ns``; an accepted stamp becomes the current step."""
-        if stamp_ns % self.period_ns:
-            return Verdict.OFF_STEP
-        current = self.current_ns
-        if current is None or stamp_ns == current + self.period_ns:
-            return self._accept(stamp_ns, Verdict.FRESH)
-        if stamp_ns == current:
+        verdict = classify_step(stamp_ns, self.current_ns, self.period_ns)
+        if verdict is StampVerdict.OFF_STEP:
+            return verdict
+        if verdict is StampVerdict.FRESH:
+            return self._accept(stamp_ns, verdict)
+        if verdict is StampVerdict.REPEAT:
             self._refused_ns, self._refused_run = None, 0
-            return Verdict.REPEAT
+            return verdict
         last = self._refused_ns
         follows = last is not None and 0 <= stamp_ns - last <= self.period_ns
         self._refused_run = self._refused_run + 1 if follows else 1
         self._refused_ns = stamp_ns
         if self._refused_run >= self.resync_after:
-            return self._accept(stamp_ns, Verdict.RESYNC)
-        return Verdict.AHEAD if stamp_ns > current else Verdict.STALE
+            return self._accept(stamp_ns, StampVerdict.RESYNC)
+        return verdict
 
-    def _accept(self, stamp_ns: int, verdict: Verdict) -> Verdict:
+    def _accept(self, stamp_ns: int, verdict: StampVerdict) -> StampVerdict:
         self.current_ns = stamp_ns
         self._refused_ns, self._refused_run = None, 0
         return verdict
 
 
-__all__ = ["RESYNC_AFTER", "StepGate", "Verdict", "Window"]
+__all__ = ["RESYNC_AFTER", "StampVerdict", "StepGate", "Window", "classify_step"]

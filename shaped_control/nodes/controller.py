@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.controllers import make_controller
-from shaped_control.core.freshness import StepGate, Verdict, Window
+from shaped_control.core.freshness import StampVerdict, StepGate, Window, classify_step
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_controller, period_ns
 from shaped_control.nodes import diagnostics, messages
@@ -108,6 +108,10 @@ class ControllerNode(Node):
         #: Realtime: the measured states drive the steps (else the timer does)
         self._by_measured = values["trigger"] == "measured"
         self._answered_since_tick = False  # realtime: a state was answered since the last tick
+        self._create_endpoints(values)
+
+    def _create_endpoints(self, values: NodeValues) -> None:
+        """Publishers, subscriptions, timers and (realtime) the clock-jump callback."""
         self._writer = messages.EffortWriter()
         self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
         self._saturation_writer = messages.EffortWriter()
@@ -147,7 +151,7 @@ class ControllerNode(Node):
 
     def _on_reference(self, data: bytes) -> None:
         read = messages.read_reference(data)
-        if isinstance(read, messages.Rejected):
+        if isinstance(read, messages.MessageFault):
             self.drops.drop(messages.REFERENCE_SHAPED, read)
             return
         stamp, sample = read
@@ -159,7 +163,7 @@ class ControllerNode(Node):
 
     def _on_measured(self, data: bytes) -> None:
         read = messages.read_measured(data)
-        if isinstance(read, messages.Rejected):
+        if isinstance(read, messages.MessageFault):
             self.drops.drop(messages.MEASURED, read)
             return
         stamp, sample = read
@@ -171,14 +175,14 @@ class ControllerNode(Node):
                     self._step_realtime(now_ns)
             return
         verdict = self._gate.judge(stamp)
-        if verdict is Verdict.REPEAT:
+        if verdict is StampVerdict.REPEAT:
             if stamp == self._answered_ns:
                 self._publish_effort(stamp)  # the plant re-sent the state: answer it again
             return
         if not verdict.accepted:
-            self.drops.drop(messages.MEASURED, messages.Rejected.of(verdict))
+            self.drops.drop(messages.MEASURED, verdict)
             return
-        if verdict is Verdict.RESYNC:
+        if verdict is StampVerdict.RESYNC:
             self._resynchronise(stamp)
         self._measured.sample, self._measured.stamp_ns = sample, stamp
         self._step_if_complete()
@@ -189,10 +193,10 @@ class ControllerNode(Node):
         """Realtime: keep ``sample`` if the window admits it over the one kept (True)."""
         kept = target.stamp_ns if target.sample is not None else None
         verdict = self._window_rule().admit(stamp, kept, self.get_clock().now().nanoseconds)
-        if verdict is Verdict.FRESH:
+        if verdict is StampVerdict.FRESH:
             target.sample, target.stamp_ns = sample, stamp
             return True
-        self.drops.drop(topic, messages.Rejected.of(verdict))
+        self.drops.drop(topic, verdict)
         return False
 
     def _window_rule(self) -> Window:
@@ -200,22 +204,23 @@ class ControllerNode(Node):
         return Window(self.timeout_ns, period_ns(self.controller.dt_s))
 
     def _pend_reference(self, stamp: int, sample: tuple[float, ...]) -> None:
-        """Lockstep: keep a reference of the current or the next step until its state comes."""
-        current = self._gate.current_ns
-        if stamp % self._gate.period_ns:
-            reason = messages.Rejected.OFF_STEP
-        elif stamp == self._answered_ns:
+        """Lockstep: keep a reference of a step not answered yet, up to the gate's next step.
+
+        Judged against the step last answered (its repeat is already used, anything behind
+        it is stale), then against the gate's current step (beyond the next is ahead).
+        """
+        period = self._gate.period_ns
+        verdict = classify_step(stamp, self._answered_ns, period)
+        if verdict is StampVerdict.REPEAT:
             return  # the shaper answered a re-sent step: already used
-        elif stamp < self._answered_ns:
-            reason = messages.Rejected.STALE
-        elif current is not None and stamp > current + self._gate.period_ns:
-            reason = messages.Rejected.AHEAD
-        else:
-            self._references[stamp] = sample
-            while len(self._references) > PENDING_REFERENCES:
-                del self._references[min(self._references)]
-            return
-        self.drops.drop(messages.REFERENCE_SHAPED, reason)
+        if verdict is not StampVerdict.OFF_STEP and verdict is not StampVerdict.STALE:
+            verdict = classify_step(stamp, self._gate.current_ns, period)
+            if verdict is not StampVerdict.AHEAD:
+                self._references[stamp] = sample
+                while len(self._references) > PENDING_REFERENCES:
+                    del self._references[min(self._references)]
+                return
+        self.drops.drop(messages.REFERENCE_SHAPED, verdict)
 
     def _resynchronise(self, stamp: int) -> None:
         """Lockstep: the plant's time moved (a restart, a lost step): start afresh there."""
@@ -254,7 +259,7 @@ class ControllerNode(Node):
         """Realtime: whether both inputs are fresh at ``now_ns`` on the node's clock."""
         window = self._window_rule()
         return all(
-            i.sample is not None and window.judge(i.stamp_ns, now_ns) is Verdict.FRESH
+            i.sample is not None and window.judge(i.stamp_ns, now_ns) is StampVerdict.FRESH
             for i in (self._reference, self._measured)
         )
 

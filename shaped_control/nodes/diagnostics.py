@@ -12,7 +12,8 @@ from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from shaped_control.nodes.messages import Rejected, set_stamp
+from shaped_control.core.freshness import StampVerdict
+from shaped_control.nodes.messages import MessageFault, set_stamp
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -22,6 +23,14 @@ HARDWARE_ID = "shaped_control"
 
 #: At most one "dropped a message" warning per node this often (s).
 DROP_LOG_PERIOD_S = 1.0
+
+#: Why a message was dropped: a fault of its content, or a refusing verdict on its stamp.
+DropReason = MessageFault | StampVerdict
+#: Every drop reason, in the order the diagnostics list them.
+DROP_REASONS: tuple[DropReason, ...] = (
+    *MessageFault,
+    *(verdict for verdict in StampVerdict if not verdict.accepted),
+)
 
 
 class DropCounter:
@@ -33,11 +42,11 @@ class DropCounter:
     """
 
     def __init__(self, logger: RcutilsLogger) -> None:
-        self.counts: dict[tuple[str, Rejected], int] = {}
+        self.counts: dict[tuple[str, DropReason], int] = {}
         self._logger = logger
         self._warned = -math.inf  # monotonic time of the last warning
 
-    def drop(self, topic: str, reason: Rejected) -> int:
+    def drop(self, topic: str, reason: DropReason) -> int:
         """Count one drop and warn (throttled); return the count for this topic and reason."""
         key = (topic, reason)
         count = self.counts[key] = self.counts.get(key, 0) + 1
@@ -49,7 +58,7 @@ class DropCounter:
 
     def by_reason(self) -> dict[str, int]:
         """Drops per reason, summed over topics, every reason present (0 if none)."""
-        totals = {f"dropped_{reason.value}": 0 for reason in Rejected}
+        totals = {f"dropped_{reason.value}": 0 for reason in DROP_REASONS}
         for (_, reason), count in self.counts.items():
             totals[f"dropped_{reason.value}"] += count
         return totals
@@ -58,8 +67,14 @@ class DropCounter:
         """Drops per topic and reason, as ``dropped_<reason> <topic>`` (only those seen)."""
         return {
             f"dropped_{reason.value} {topic}": count
-            for (topic, reason), count in sorted(self.counts.items(), key=lambda i: str(i[0]))
+            for (topic, reason), count in sorted(self.counts.items(), key=_by_topic_and_name)
         }
+
+
+def _by_topic_and_name(item: tuple[tuple[str, DropReason], int]) -> tuple[str, str]:
+    """Sort key of a drop count: its topic, then its reason's name."""
+    (topic, reason), _ = item
+    return topic, reason.name
 
 
 class RateMeter:

@@ -8,7 +8,8 @@ which skips rclpy's conversion to and from Python objects, the largest cost of a
 lockstep step. A message of another shape (a foreign publisher's frame_id, more joints,
 big-endian CDR) is decoded in general by ``bag.cdr`` and judged the same way. Readers
 check names, lengths, finiteness and range (``SIGNAL_LIMIT``) and return a
-:class:`Rejected` reason instead of ``(stamp_ns, values)`` when a message must be dropped.
+:class:`MessageFault` instead of ``(stamp_ns, values)`` when a message must be dropped
+(its stamp is judged apart, by ``core.freshness``).
 """
 
 from __future__ import annotations
@@ -37,7 +38,6 @@ from shaped_control.bag.cdr_layouts import (
 )
 from shaped_control.core.controllers import SIGNAL_LIMIT
 from shaped_control.core.errors import BagError
-from shaped_control.core.freshness import Verdict
 from shaped_control.core.imu import GRAVITY_M_S2
 from shaped_control.wire import (
     CLOCK,
@@ -58,8 +58,8 @@ from shaped_control.wire import (
 __all__ = [  # the wire contract's names too, so that nodes need one import
     "CLOCK", "DIAGNOSTICS", "EFFORT", "IMU", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
     "REFERENCE_SHAPED", "SATURATION", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "ImuWriter",
-    "MeasuredWriter", "ReferenceWriter", "Rejected", "TruthWriter", "read_clock", "read_effort",
-    "read_measured", "read_reference", "set_stamp", "stamp_ns",
+    "MeasuredWriter", "MessageFault", "ReferenceWriter", "TruthWriter", "read_clock",
+    "read_effort", "read_measured", "read_reference", "set_stamp", "stamp_ns",
 ]  # fmt: skip
 
 _CLASSES = {cls.__name__: cls for cls in (Clock, JointTrajectory, JointState, DiagnosticArray, Imu)}
@@ -69,21 +69,13 @@ TOPICS: dict[str, type] = {
 }
 
 
-class Rejected(enum.Enum):
-    """Why an incoming message was dropped (each reason is counted in diagnostics)."""
+class MessageFault(enum.Enum):
+    """What is wrong with an incoming message's content (each is counted in diagnostics)."""
 
     NON_FINITE = "non_finite"
     OUT_OF_RANGE = "out_of_range"  # finite but beyond SIGNAL_LIMIT: a fault, not a state
     MISNAMED = "misnamed"
     MALFORMED = "malformed"
-    STALE = "stale"  # older than the freshness rule allows (or behind the current step)
-    AHEAD = "ahead"  # stamped further ahead than the freshness rule allows
-    OFF_STEP = "off_step"  # lockstep: stamped off the step grid
-
-    @classmethod
-    def of(cls, verdict: Verdict) -> Rejected:
-        """The drop reason of a refusing freshness verdict (STALE, AHEAD or OFF_STEP)."""
-        return cls(verdict.value)
 
 
 def stamp_ns(stamp: Time) -> int:
@@ -96,13 +88,13 @@ def set_stamp(stamp: Time, time_ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(time_ns, NS_PER_S)
 
 
-def _fault(*values: float) -> Rejected | None:
+def _fault(*values: float) -> MessageFault | None:
     """NON_FINITE or OUT_OF_RANGE if a value is one, else None."""
     if all(abs(value) <= SIGNAL_LIMIT for value in values):  # the usual case; NaN fails it
         return None
     if not all(math.isfinite(value) for value in values):
-        return Rejected.NON_FINITE
-    return Rejected.OUT_OF_RANGE
+        return MessageFault.NON_FINITE
+    return MessageFault.OUT_OF_RANGE
 
 
 #: The exact bytes of each per-step message the graph sends (see ``bag.cdr_layouts``).
@@ -180,7 +172,7 @@ class ImuWriter:
 
 
 #: A message read: its stamp (ns) and values, or why it was dropped.
-Read = tuple[int, tuple[float, ...]] | Rejected
+Read = tuple[int, tuple[float, ...]] | MessageFault
 
 
 def _read(
@@ -196,12 +188,12 @@ def _read(
         try:
             joints = decode(data)
         except BagError:
-            return Rejected.MALFORMED
+            return MessageFault.MALFORMED
         if joints.names != (M1,):
-            return Rejected.MISNAMED
+            return MessageFault.MISNAMED
         arrays = [getattr(joints, field) for field in fields]
         if joints.points != 1 or any(array.size != 1 for array in arrays):
-            return Rejected.MALFORMED
+            return MessageFault.MALFORMED
         read = joints.stamp_ns, tuple(float(array[0]) for array in arrays)
     return _fault(*read[1]) or read
 
@@ -222,7 +214,7 @@ def read_effort(data: bytes) -> Read:
     return _read(data, EFFORT_LAYOUT, decode_joint_state, ("effort",))
 
 
-def read_clock(data: bytes) -> int | Rejected:
+def read_clock(data: bytes) -> int | MessageFault:
     """The time (ns) of a ``rosgraph_msgs/Clock``."""
     read = CLOCK_LAYOUT.unpack(data)
     if read is not None:
@@ -230,4 +222,4 @@ def read_clock(data: bytes) -> int | Rejected:
     try:
         return leading_stamp_ns(data)
     except BagError:
-        return Rejected.MALFORMED
+        return MessageFault.MALFORMED

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
-from shaped_control.core.freshness import Verdict, Window
+from shaped_control.core.freshness import StampVerdict, Window, classify_step
 from shaped_control.core.imu import Accelerometer
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
@@ -112,6 +112,10 @@ class PlantNode(Node):
         self._measured_writer = messages.MeasuredWriter()
         self._truth_writer = messages.TruthWriter()
         self._clock_writer = messages.ClockWriter()
+        self._create_endpoints(values)
+
+    def _create_endpoints(self, values: NodeValues) -> None:
+        """Publishers, the effort's subscription and the timers (lockstep or realtime)."""
         self._measured_pub = self.create_publisher(JointState, messages.MEASURED, CHAIN_QOS)
         self._truth_pub = self.create_publisher(JointState, messages.TRUTH, CHAIN_QOS)
         self._diagnostics_pub = self.create_publisher(
@@ -208,32 +212,39 @@ class PlantNode(Node):
 
     def _on_effort(self, data: bytes) -> None:
         read = messages.read_effort(data)
-        if isinstance(read, messages.Rejected):
+        if isinstance(read, messages.MessageFault):
             self.drops.drop(messages.EFFORT, read)
             return
         stamp, (effort,) = read
         if not self._lockstep:
             verdict = self._window_rule().judge(stamp, self.get_clock().now().nanoseconds)
-            if verdict is not Verdict.FRESH:
-                self.drops.drop(messages.EFFORT, messages.Rejected.of(verdict))
+            if verdict is not StampVerdict.FRESH:
+                self.drops.drop(messages.EFFORT, verdict)
             elif stamp >= self._effort_ns:
                 self._effort_n, self._effort_ns = effort, stamp
                 self._effort_wall = time.monotonic()
             return
         if self.done:
             return  # the run is over: an answer still in flight is no fault
-        if not self.started or stamp != self.time_ns:
-            self.drops.drop(messages.EFFORT, messages.Rejected.of(self._step_verdict(stamp)))
+        verdict = self._effort_verdict(stamp)
+        if verdict is not StampVerdict.FRESH:
+            self.drops.drop(messages.EFFORT, verdict)
             return
         self._advance(self.time_ns, effort)
         if not self.done:
             self._publish_state()
 
-    def _step_verdict(self, stamp: int) -> Verdict:
-        """Lockstep: why an effort not stamped with the current step is refused."""
-        if stamp % self.period_ns:
-            return Verdict.OFF_STEP
-        return Verdict.AHEAD if stamp > self.time_ns else Verdict.STALE
+    def _effort_verdict(self, stamp: int) -> StampVerdict:
+        """Lockstep: FRESH for the effort of the state that is out, else why it is refused.
+
+        The plant's current step is the one whose effort it applied last; the effort it
+        takes is the next step's. Another effort of the applied step (a repeat), and any
+        effort before the first state went out, is STALE.
+        """
+        verdict = classify_step(stamp, self.time_ns - self.period_ns, self.period_ns)
+        if verdict is StampVerdict.REPEAT or (verdict is StampVerdict.FRESH and not self.started):
+            return StampVerdict.STALE
+        return verdict
 
     def _window_rule(self) -> Window:
         """Realtime freshness of an effort: at most step_timeout_s old, one period ahead."""
@@ -309,7 +320,7 @@ class PlantNode(Node):
             if periods < 1:
                 return  # the timer fired again too soon: no time to integrate
             self._tick_ns += periods * self.period_ns
-        fresh = self._effort_ns >= 0 and window.judge(self._effort_ns, now_ns) is Verdict.FRESH
+        fresh = self._effort_ns >= 0 and window.judge(self._effort_ns, now_ns) is StampVerdict.FRESH
         effort = self._effort_n if fresh else 0.0
         self.step_timeouts += not fresh and self.step_index > 0
         measured = self.sensor.measure_one(self.state)

@@ -31,7 +31,7 @@ from rclpy.qos import DurabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.discrete import StreamingShaper
-from shaped_control.core.freshness import StepGate, Verdict, Window
+from shaped_control.core.freshness import StampVerdict, StepGate, Window
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_discrete_shaper, period_ns
 from shaped_control.nodes import diagnostics, messages
@@ -112,7 +112,7 @@ class ShaperNode(Node):
 
     def _on_raw(self, data: bytes) -> None:
         read = messages.read_reference(data)
-        if isinstance(read, messages.Rejected):
+        if isinstance(read, messages.MessageFault):
             self.drops.drop(messages.REFERENCE_RAW, read)
             return
         time_ns, sample = read
@@ -122,12 +122,12 @@ class ShaperNode(Node):
             kept = self._last_ns if self._last_ns >= 0 else None
             verdict = self._window.admit(time_ns, kept, self.get_clock().now().nanoseconds)
         if not verdict.accepted:
-            self.drops.drop(messages.REFERENCE_RAW, messages.Rejected.of(verdict))
+            self.drops.drop(messages.REFERENCE_RAW, verdict)
             return
-        if verdict is Verdict.REPEAT:
+        if verdict is StampVerdict.REPEAT:
             shaped = self._last_sample  # a re-sent step: answer it again, do not step
         else:
-            if verdict is Verdict.RESYNC:
+            if verdict is StampVerdict.RESYNC:
                 self._resynchronise(time_ns)
             shaped = self.streaming.step(sample)
             self._last_ns, self._last_sample = time_ns, shaped

@@ -24,7 +24,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
-from shaped_control.core.freshness import StepGate, Verdict
+from shaped_control.core.freshness import StampVerdict, StepGate
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_trajectory, period_ns
 from shaped_control.core.trajectory import RampWaitReturn
@@ -100,14 +100,14 @@ class TrajectoryNode(Node):
 
     def _on_clock(self, data: bytes) -> None:
         time_ns = messages.read_clock(data)
-        if isinstance(time_ns, messages.Rejected):
+        if isinstance(time_ns, messages.MessageFault):
             self.drops.drop(messages.CLOCK, time_ns)
             return
         verdict = self._gate.judge(time_ns)
         if not verdict.accepted:
-            self.drops.drop(messages.CLOCK, messages.Rejected.of(verdict))
+            self.drops.drop(messages.CLOCK, verdict)
             return
-        if verdict is Verdict.RESYNC:
+        if verdict is StampVerdict.RESYNC:
             self.get_logger().warn(
                 f"lockstep: the clock moved to t={time_ns / messages.NS_PER_S:.6f} s, away "
                 "from the current step: following it"

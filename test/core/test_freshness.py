@@ -1,4 +1,4 @@
-"""The freshness rule: the realtime window and the lockstep step gate, example and property."""
+"""The freshness rule: the realtime window, the step classifier and the gate, example and property."""
 
 from __future__ import annotations
 
@@ -15,7 +15,13 @@ from shaped_control.core.controllers import (
     SMCParams,
 )
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.freshness import RESYNC_AFTER, StepGate, Verdict, Window
+from shaped_control.core.freshness import (
+    RESYNC_AFTER,
+    StampVerdict,
+    StepGate,
+    Window,
+    classify_step,
+)
 
 MS = 1_000_000
 stamps = st.integers(min_value=0, max_value=2**62)
@@ -27,9 +33,9 @@ ages = st.integers(min_value=1, max_value=10**12)
 def test_window_accepts_exactly_the_stamps_inside_it(stamp, now, age, lead):
     verdict = Window(age, lead).judge(stamp, now)
     inside = now - age <= stamp <= now + lead
-    assert (verdict is Verdict.FRESH) == inside
+    assert (verdict is StampVerdict.FRESH) == inside
     if not inside:
-        assert verdict is (Verdict.STALE if stamp < now - age else Verdict.AHEAD)
+        assert verdict is (StampVerdict.STALE if stamp < now - age else StampVerdict.AHEAD)
 
 
 @settings(max_examples=300, deadline=None)
@@ -37,15 +43,15 @@ def test_window_accepts_exactly_the_stamps_inside_it(stamp, now, age, lead):
 def test_window_admits_only_newer_samples_over_a_fresh_one(kept, stamp, now):
     window = Window(100 * MS, MS)
     verdict = window.admit(stamp, kept, now)
-    if verdict is Verdict.FRESH:
-        assert window.judge(stamp, now) is Verdict.FRESH
-        assert stamp > kept or window.judge(kept, now) is not Verdict.FRESH
+    if verdict is StampVerdict.FRESH:
+        assert window.judge(stamp, now) is StampVerdict.FRESH
+        assert stamp > kept or window.judge(kept, now) is not StampVerdict.FRESH
 
 
 def test_a_future_sample_kept_by_mistake_no_longer_blocks_once_out_of_the_window():
     window = Window(100 * MS, MS)
-    assert window.admit(5 * MS, kept_ns=10**15, now_ns=5 * MS) is Verdict.FRESH
-    assert window.admit(5 * MS, kept_ns=6 * MS, now_ns=6 * MS) is Verdict.STALE
+    assert window.admit(5 * MS, kept_ns=10**15, now_ns=5 * MS) is StampVerdict.FRESH
+    assert window.admit(5 * MS, kept_ns=6 * MS, now_ns=6 * MS) is StampVerdict.STALE
 
 
 def test_window_and_gate_refuse_invalid_bounds():
@@ -55,15 +61,71 @@ def test_window_and_gate_refuse_invalid_bounds():
         StepGate(0)
 
 
+@pytest.mark.parametrize(
+    ("stamp", "current", "verdict"),
+    [
+        (7 * MS, None, StampVerdict.FRESH),  # no current step: any step on the grid
+        (-3 * MS, None, StampVerdict.FRESH),
+        (7 * MS + 1, None, StampVerdict.OFF_STEP),
+        (8 * MS, 7 * MS, StampVerdict.FRESH),  # the next step
+        (7 * MS, 7 * MS, StampVerdict.REPEAT),  # the current step again
+        (9 * MS, 7 * MS, StampVerdict.AHEAD),  # two steps ahead
+        (6 * MS, 7 * MS, StampVerdict.STALE),
+        (8 * MS - 1, 7 * MS, StampVerdict.OFF_STEP),  # off the grid beats every other verdict
+        (0, -1, StampVerdict.AHEAD),  # -1 (the controller's "none answered"): no repeat
+        (-MS, -1, StampVerdict.STALE),
+    ],
+)
+def test_classify_step_places_a_stamp_against_the_current_step(stamp, current, verdict):
+    assert classify_step(stamp, current, MS) is verdict
+
+
+@settings(max_examples=500, deadline=None)
+@given(
+    period=st.integers(min_value=1, max_value=10**9),
+    k=st.integers(min_value=-(10**6), max_value=10**6),
+    offset=st.integers(min_value=-(10**9), max_value=10**9),
+    current=st.none() | st.integers(min_value=-(10**6), max_value=10**6),
+)
+def test_classify_step_agrees_with_step_indices(period, k, offset, current):
+    """On the grid the verdict is the step difference: 0 repeat, 1 next, > 1 ahead, < 0 stale."""
+    stamp = k * period + offset
+    verdict = classify_step(stamp, None if current is None else current * period, period)
+    if offset % period:
+        assert verdict is StampVerdict.OFF_STEP
+        return
+    if current is None:
+        assert verdict is StampVerdict.FRESH
+        return
+    steps = stamp // period - current
+    expected = {0: StampVerdict.REPEAT, 1: StampVerdict.FRESH}.get(steps)
+    assert verdict is (expected or (StampVerdict.AHEAD if steps > 1 else StampVerdict.STALE))
+
+
+@settings(max_examples=300, deadline=None)
+@given(stamps=st.lists(st.integers(min_value=0, max_value=20).map(lambda k: k * MS), max_size=30))
+def test_the_gate_says_what_the_classifier_says_until_it_resynchronises(stamps):
+    """The gate adds only memory: the current step it keeps, and RESYNC after a refused run."""
+    gate = StepGate(MS)
+    for stamp in stamps:
+        before = gate.current_ns
+        verdict = gate.judge(stamp)
+        if verdict is not StampVerdict.RESYNC:
+            assert verdict is classify_step(stamp, before, MS)
+        assert gate.current_ns == (
+            stamp if verdict in (StampVerdict.FRESH, StampVerdict.RESYNC) else before
+        )
+
+
 def test_step_gate_takes_the_next_step_and_repeats_only():
     gate = StepGate(MS)
-    assert gate.judge(7 * MS) is Verdict.FRESH  # the first step on the grid
-    assert gate.judge(7 * MS) is Verdict.REPEAT
-    assert gate.judge(8 * MS) is Verdict.FRESH
-    assert gate.judge(8 * MS + 1) is Verdict.OFF_STEP
-    assert gate.judge(10 * MS) is Verdict.AHEAD
-    assert gate.judge(2 * MS) is Verdict.STALE
-    assert gate.judge(9 * MS) is Verdict.FRESH  # the stray messages changed nothing
+    assert gate.judge(7 * MS) is StampVerdict.FRESH  # the first step on the grid
+    assert gate.judge(7 * MS) is StampVerdict.REPEAT
+    assert gate.judge(8 * MS) is StampVerdict.FRESH
+    assert gate.judge(8 * MS + 1) is StampVerdict.OFF_STEP
+    assert gate.judge(10 * MS) is StampVerdict.AHEAD
+    assert gate.judge(2 * MS) is StampVerdict.STALE
+    assert gate.judge(9 * MS) is StampVerdict.FRESH  # the stray messages changed nothing
     assert gate.current_ns == 9 * MS
 
 
@@ -73,9 +135,9 @@ def test_step_gate_follows_a_stream_that_really_moved():
     for k in range(50):
         gate.judge(k * MS)
     verdicts = [gate.judge(0) for _ in range(RESYNC_AFTER)]
-    assert verdicts[:-1] == [Verdict.STALE] * (RESYNC_AFTER - 1)
-    assert verdicts[-1] is Verdict.RESYNC
-    assert gate.judge(MS) is Verdict.FRESH
+    assert verdicts[:-1] == [StampVerdict.STALE] * (RESYNC_AFTER - 1)
+    assert verdicts[-1] is StampVerdict.RESYNC
+    assert gate.judge(MS) is StampVerdict.FRESH
 
 
 @settings(max_examples=300, deadline=None)
@@ -91,7 +153,7 @@ def test_fewer_stray_stamps_than_the_resync_count_never_move_the_gate(current, s
     gate.judge(current * MS)
     for stray in strays:
         assert not gate.judge(max(0, current * MS + stray)).accepted or stray < -current * MS
-    assert gate.judge(current * MS + MS) is Verdict.FRESH
+    assert gate.judge(current * MS + MS) is StampVerdict.FRESH
 
 
 HOSTILE = [np.nan, np.inf, -np.inf, 1.7e308, -1.7e308, 2 * SIGNAL_LIMIT]

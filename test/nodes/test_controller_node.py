@@ -12,9 +12,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from shaped_control.core.freshness import StampVerdict
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.diagnostics import DROP_LOG_PERIOD_S, DropCounter
-from shaped_control.nodes.messages import Rejected, set_stamp, stamp_ns
+from shaped_control.nodes.messages import MessageFault, set_stamp, stamp_ns
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.spin import make_executor
 
@@ -197,9 +198,9 @@ class Logger:
 def test_drop_counter_counts_every_drop_and_warns_at_most_once_a_second():
     logger = Logger()
     drops = DropCounter(logger)
-    assert drops.drop("/plant/effort", Rejected.NON_FINITE) == 1
-    assert drops.drop("/plant/effort", Rejected.NON_FINITE) == 2
-    assert drops.drop("/plant/measured", Rejected.STALE) == 1
+    assert drops.drop("/plant/effort", MessageFault.NON_FINITE) == 1
+    assert drops.drop("/plant/effort", MessageFault.NON_FINITE) == 2
+    assert drops.drop("/plant/measured", StampVerdict.STALE) == 1
     assert drops.by_reason()["dropped_non_finite"] == 2
     assert drops.by_topic() == {
         "dropped_non_finite /plant/effort": 2,
@@ -207,7 +208,7 @@ def test_drop_counter_counts_every_drop_and_warns_at_most_once_a_second():
     }
     assert logger.warnings == [("dropped a non_finite message on /plant/effort (1 so far)", {})]
     drops._warned -= DROP_LOG_PERIOD_S  # a second later
-    drops.drop("/plant/measured", Rejected.STALE)
+    drops.drop("/plant/measured", StampVerdict.STALE)
     assert logger.warnings[-1][0] == "dropped a stale message on /plant/measured (2 so far)"
 
 
@@ -216,5 +217,5 @@ def test_a_dropped_message_is_cheap():
     drops = DropCounter(Logger())
     start = time.perf_counter()
     for _ in range(10_000):
-        drops.drop("/plant/measured", Rejected.NON_FINITE)
+        drops.drop("/plant/measured", MessageFault.NON_FINITE)
     assert (time.perf_counter() - start) / 10_000 < 50e-6

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from shaped_control.nodes import messages
-from shaped_control.nodes.messages import Rejected
+from shaped_control.nodes.messages import MessageFault
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 STAMP = 1_234_567_891_234  # 1234 s and 567,891,234 ns
@@ -124,14 +124,14 @@ def test_big_endian_cdr_is_read_in_general():
 @pytest.mark.parametrize(
     ("msg", "reader", "reason"),
     [
-        (JointState(name=["m2"], position=[0.0], velocity=[0.0]), "measured", Rejected.MISNAMED),
-        (JointState(name=["m1"], position=[0.0]), "measured", Rejected.MALFORMED),
-        (JointState(name=["m1"], position=[math.nan], velocity=[0.0]), "measured", Rejected.NON_FINITE),
-        (JointState(name=["m1"], position=[1e7], velocity=[0.0]), "measured", Rejected.OUT_OF_RANGE),
-        (JointState(name=["m1", "m2"], effort=[1.0, 2.0]), "effort", Rejected.MISNAMED),
-        (JointState(name=["m1"], effort=[1.0, 2.0]), "effort", Rejected.MALFORMED),
-        (JointState(name=["m1"], effort=[math.inf]), "effort", Rejected.NON_FINITE),
-        (JointTrajectory(joint_names=["m1"]), "reference", Rejected.MALFORMED),  # no point
+        (JointState(name=["m2"], position=[0.0], velocity=[0.0]), "measured", MessageFault.MISNAMED),
+        (JointState(name=["m1"], position=[0.0]), "measured", MessageFault.MALFORMED),
+        (JointState(name=["m1"], position=[math.nan], velocity=[0.0]), "measured", MessageFault.NON_FINITE),
+        (JointState(name=["m1"], position=[1e7], velocity=[0.0]), "measured", MessageFault.OUT_OF_RANGE),
+        (JointState(name=["m1", "m2"], effort=[1.0, 2.0]), "effort", MessageFault.MISNAMED),
+        (JointState(name=["m1"], effort=[1.0, 2.0]), "effort", MessageFault.MALFORMED),
+        (JointState(name=["m1"], effort=[math.inf]), "effort", MessageFault.NON_FINITE),
+        (JointTrajectory(joint_names=["m1"]), "reference", MessageFault.MALFORMED),  # no point
         (
             JointTrajectory(
                 joint_names=["m1"],
@@ -139,7 +139,7 @@ def test_big_endian_cdr_is_read_in_general():
                 * 2,
             ),
             "reference",
-            Rejected.MALFORMED,
+            MessageFault.MALFORMED,
         ),
         (
             JointTrajectory(
@@ -147,7 +147,7 @@ def test_big_endian_cdr_is_read_in_general():
                 points=[JointTrajectoryPoint(positions=[0.0], velocities=[-math.inf], accelerations=[0.0])],
             ),
             "reference",
-            Rejected.NON_FINITE,
+            MessageFault.NON_FINITE,
         ),
     ],
 )
@@ -159,11 +159,11 @@ def test_bad_messages_are_refused_with_their_reason(msg, reader, reason):
 def test_bytes_that_are_not_cdr_are_malformed():
     good = messages.MeasuredWriter().fill(STAMP, (0.5, -0.25))
     for data in (b"", b"\x07\x07", good[:40], b"\x00\x05" + good[2:]):
-        assert messages.read_measured(data) is Rejected.MALFORMED
-    assert messages.read_clock(b"\x00\x01\x00\x00\x01") is Rejected.MALFORMED
+        assert messages.read_measured(data) is MessageFault.MALFORMED
+    assert messages.read_clock(b"\x00\x01\x00\x00\x01") is MessageFault.MALFORMED
 
 
 def test_a_fault_in_the_graphs_own_shape_is_refused_too():
-    assert messages.read_effort(messages.EffortWriter().fill(1, math.nan)) is Rejected.NON_FINITE
+    assert messages.read_effort(messages.EffortWriter().fill(1, math.nan)) is MessageFault.NON_FINITE
     bad = messages.ReferenceWriter().fill(1, (0.0, 2e6, 0.0))
-    assert messages.read_reference(bad) is Rejected.OUT_OF_RANGE
+    assert messages.read_reference(bad) is MessageFault.OUT_OF_RANGE

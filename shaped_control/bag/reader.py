@@ -31,7 +31,7 @@ from mcap.records import Channel, ChunkIndex, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from shaped_control.bag import schemas
-from shaped_control.bag.writer import (
+from shaped_control.bag.rosbag2 import (
     ROSBAG2_RECORD,
     SERIALIZED_METADATA,
     OfferedQos,
@@ -365,7 +365,7 @@ class BagReader:
 
     def decoded(self, topic: str) -> Iterator[tuple[int, Any]]:
         """Yield ``(log_time_ns, message)`` for ``topic``, deserialised to the rclpy class."""
-        from rclpy.serialization import deserialize_message
+        from rclpy.serialization import deserialize_message  # noqa: PLC0415, RUF100  (bag/ stays ROS-free)
 
         info = self.topics().get(topic)
         if info is None:

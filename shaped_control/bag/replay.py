@@ -1,10 +1,10 @@
-"""Replay a recorded run: publish its CDR bytes again with the original timing.
+"""Replay a recorded run, without ROS: which topics, under which names, each due when.
 
-Each topic gets a publisher with the recorded type and the reliability and durability
-its original publishers offered (under a new name if remapped). Messages go out at their
-log (receive) times, scaled by ``rate``; optionally ``/clock`` carries the bag time, as
-``ros2 bag play --clock`` does. A thread reads the bag up to ``read_ahead_queue_size``
-messages ahead, so that reading and decompressing a chunk never delays a message.
+``Playback`` checks the options against the bag, reads it up to ``read_ahead_queue_size``
+messages ahead in a thread of its own (so that reading and decompressing a chunk never
+delays a message) and hands each message on at its log (receive) time, scaled by
+``rate``; with ``clock_hz`` it hands on the bag time at that rate too, as
+``ros2 bag play --clock`` does. What it hands on to is given: ``nodes.replay`` publishes.
 """
 
 from __future__ import annotations
@@ -12,17 +12,11 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
-from rclpy.duration import Duration
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-
-from shaped_control.bag import schemas
-from shaped_control.bag.qos import subscription_qos
-from shaped_control.bag.reader import BagReader, RawMessage
+from shaped_control.bag.reader import BagReader, RawMessage, TopicInfo
 from shaped_control.bag.replay_cli import (
     CLOCK_HZ_MAX,
     RATE_MAX,
@@ -39,7 +33,7 @@ from shaped_control.core.errors import (
 )
 from shaped_control.wire import CLOCK, NS_PER_S
 
-__all__ = ["ReplayOptions", "Replayer"]
+__all__ = ["ClockTicker", "Playback", "ReplayOptions"]
 
 #: The longest single wait of the replay loop (s): a stop is seen, no timeout overflows.
 _MAX_WAIT_S = 1.0
@@ -80,20 +74,18 @@ class ReplayOptions:
             raise ConfigError(f"--remap gives several topics the name {doubles[0]}")
 
 
-@dataclass
-class _Clock:
-    """Publishes the bag time at a fixed wall-clock period."""
+class ClockTicker:
+    """Hands on the bag time at a fixed wall-clock period (``publish`` sends it)."""
 
-    publisher: Any
-    period_s: float
-    next_s: float = field(default=0.0)
+    def __init__(self, publish: Callable[[int], None], period_s: float) -> None:
+        self.publish = publish
+        self.period_s = period_s
+        self.next_s = 0.0  # the wall time (monotonic) of the next tick
 
     def tick(self, now_s: float, bag_time_ns: int) -> None:
+        """Publish ``bag_time_ns`` if the tick is due at ``now_s``."""
         if now_s >= self.next_s:
-            sec, nanosec = divmod(bag_time_ns, NS_PER_S)
-            message = Clock()
-            message.clock.sec, message.clock.nanosec = sec, nanosec
-            self.publisher.publish(message)
+            self.publish(bag_time_ns)
             self.next_s = max(self.next_s + self.period_s, now_s)
 
 
@@ -108,88 +100,65 @@ def _require_start_in(bag: BagReader, start_offset_s: float) -> None:
         )
 
 
-class Replayer(Node):
-    """A node that republishes a bag's raw messages; call :meth:`play`."""
+def _published_names(options: ReplayOptions, chosen: tuple[str, ...]) -> dict[str, str]:
+    """The name each chosen topic is published as: its own, or its ``remap`` target."""
+    remap = dict(options.remap)
+    for old, new in remap.items():
+        if old not in chosen:
+            raise BagError(
+                f"--remap {old}:={new}: {old} is not among the replayed topics {list(chosen)}"
+            )
+    if clash := sorted((set(chosen) - remap.keys()) & set(remap.values())):
+        raise BagError(f"--remap publishes onto {clash[0]}, which is replayed too")
+    return {topic: remap.get(topic, topic) for topic in chosen}
+
+
+class Playback:
+    """The messages of a bag to replay, each handed on at its time; call :meth:`run`.
+
+    ``stop``: an event that ends ``run`` when set (e.g. by a signal handler). Raises
+    BagError for options the bag cannot meet (a topic it lacks, a start past its end).
+    """
 
     def __init__(
-        self,
-        bag: BagReader,
-        options: ReplayOptions | None = None,
-        node_name: str = "replay",
-        *,
-        stop: threading.Event | None = None,
-        **node_options: Any,
+        self, bag: BagReader, options: ReplayOptions, stop: threading.Event | None = None
     ) -> None:
-        """``stop``: an event that ends ``play`` when set (e.g. by a signal handler)."""
-        options = options or ReplayOptions()
         _require_start_in(bag, options.start_offset_s)
-        super().__init__(node_name, **node_options)
         self.bag = bag
         self.options = options
         recorded = bag.topics()
-        given = {*self.options.topics, *self.options.exclude_topics}
+        given = {*options.topics, *options.exclude_topics}
         if unknown := given - recorded.keys():
             raise BagError(f"topics {sorted(unknown)} are not in bag {bag.path}")
-        chosen = tuple(
-            t for t in self.options.topics or recorded if t not in self.options.exclude_topics
-        )
-        if self.options.clock_hz and CLOCK in chosen:
-            self.get_logger().warning("publishing /clock: the recorded /clock is not replayed")
+        chosen = tuple(t for t in options.topics or recorded if t not in options.exclude_topics)
+        #: Whether a recorded /clock is left out because the bag time is published instead.
+        self.skips_recorded_clock = bool(options.clock_hz) and CLOCK in chosen
+        if self.skips_recorded_clock:
             chosen = tuple(t for t in chosen if t != CLOCK)
-        names = self._published_names(chosen)
-        self._outputs = {
-            topic: self.create_publisher(
-                schemas.message_class(recorded[topic].type_name),
-                names[topic],
-                subscription_qos(recorded[topic].offered_qos, self.options.queue_depth),
-            )
-            for topic in chosen
-        }
-        self._ticker = (
-            _Clock(self.create_publisher(Clock, CLOCK, 10), 1.0 / self.options.clock_hz)
-            if self.options.clock_hz
-            else None
-        )
-        self._stop = stop if stop is not None else threading.Event()
-
-    def _published_names(self, chosen: tuple[str, ...]) -> dict[str, str]:
-        """The name each chosen topic is published as: its own, or its ``remap`` target."""
-        remap = dict(self.options.remap)
-        for old, new in remap.items():
-            if old not in chosen:
-                raise BagError(
-                    f"--remap {old}:={new}: {old} is not among the replayed topics {list(chosen)}"
-                )
-        if clash := sorted((set(chosen) - remap.keys()) & set(remap.values())):
-            raise BagError(f"--remap publishes onto {clash[0]}, which is replayed too")
-        return {topic: remap.get(topic, topic) for topic in chosen}
-
-    @property
-    def topics(self) -> list[str]:
-        """The recorded topics this replay publishes (not counting a generated /clock)."""
-        return list(self._outputs)
-
-    @property
-    def published(self) -> dict[str, str]:
-        """Each replayed topic and the name it is published as (another if remapped)."""
-        return {topic: publisher.topic_name for topic, publisher in self._outputs.items()}
+        #: Each replayed topic and the name it is published as (another if remapped).
+        self.names = _published_names(options, chosen)
+        #: Each replayed topic as recorded (type, offered QoS, ...).
+        self.recorded: dict[str, TopicInfo] = {topic: recorded[topic] for topic in chosen}
+        self.stop_event = stop if stop is not None else threading.Event()
 
     def stop(self) -> None:
-        """Make :meth:`play` return soon; safe from a signal handler or another thread."""
-        self._stop.set()
+        """Make :meth:`run` return soon; safe from a signal handler or another thread."""
+        self.stop_event.set()
 
-    def play(self) -> dict[str, int]:
-        """Publish the bag (again and again with ``loop``) and return the counts per topic."""
-        counts = dict.fromkeys(self._outputs, 0)
-        self._wait_for_subscribers()
-        while not self._stop.is_set():
-            for message in self._timed(self._messages()):
-                self._outputs[message.topic].publish(message.data)
+    def run(
+        self, publish: Callable[[str, bytes], None], ticker: ClockTicker | None = None
+    ) -> dict[str, int]:
+        """Hand each message to ``publish`` at its time (again and again with ``loop``).
+
+        ``ticker`` gets the bag time while messages wait. Returns the counts per topic.
+        """
+        counts = dict.fromkeys(self.names, 0)
+        while not self.stop_event.is_set():
+            for message in self._timed(self._messages(), ticker):
+                publish(message.topic, message.data)
                 counts[message.topic] += 1
             if not self.options.loop:
                 break
-        for publisher in self._outputs.values():
-            publisher.wait_for_all_acked(Duration(seconds=2))
         return counts
 
     def _messages(self) -> Iterator[RawMessage]:
@@ -219,7 +188,7 @@ class Replayer(Node):
         start_ns = self.bag.time_range_ns[0] + int(self.options.start_offset_s * NS_PER_S)
         item: Any = _END
         try:
-            for message in self.bag.messages(self._outputs):
+            for message in self.bag.messages(self.names):
                 if message.log_time_ns >= start_ns and not self._put(ahead, message, done):
                     return
         except Exception as error:  # a damaged file, or any other failure: the player raises it
@@ -236,30 +205,26 @@ class Replayer(Node):
                 continue
         return False
 
-    def _timed(self, messages: Iterator[RawMessage]) -> Iterator[RawMessage]:
-        """Yield each message at its scaled log time, ticking /clock while waiting."""
+    def _timed(
+        self, messages: Iterator[RawMessage], ticker: ClockTicker | None
+    ) -> Iterator[RawMessage]:
+        """Yield each message at its scaled log time, ticking the bag time while waiting."""
         origin_ns: int | None = None
         wall_start = time.monotonic()
+        rate, stop = self.options.rate, self.stop_event
         for message in messages:
             if origin_ns is None:
                 origin_ns = message.log_time_ns
-            due = wall_start + (message.log_time_ns - origin_ns) / NS_PER_S / self.options.rate
-            while not self._stop.is_set():
+            due = wall_start + (message.log_time_ns - origin_ns) / NS_PER_S / rate
+            while not stop.is_set():
                 now = time.monotonic()
-                if self._ticker is not None:
-                    bag_now = origin_ns + int((now - wall_start) * self.options.rate * NS_PER_S)
-                    self._ticker.tick(now, min(bag_now, message.log_time_ns))
+                if ticker is not None:
+                    bag_now = origin_ns + int((now - wall_start) * rate * NS_PER_S)
+                    ticker.tick(now, min(bag_now, message.log_time_ns))
                 if now >= due:
                     break
-                wake = due if self._ticker is None else min(due, self._ticker.next_s)
-                self._stop.wait(min(max(wake - now, 0.0), _MAX_WAIT_S))
-            if self._stop.is_set():
+                wake = due if ticker is None else min(due, ticker.next_s)
+                stop.wait(min(max(wake - now, 0.0), _MAX_WAIT_S))
+            if stop.is_set():
                 return
             yield message
-
-    def _wait_for_subscribers(self) -> None:
-        deadline = time.monotonic() + self.options.wait_for_subscribers_s
-        while time.monotonic() < deadline and not self._stop.is_set():
-            if all(p.get_subscription_count() > 0 for p in self._outputs.values()):
-                return
-            self._stop.wait(0.01)

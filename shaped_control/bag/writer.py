@@ -20,7 +20,7 @@ import os
 import threading
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO, NamedTuple, NoReturn
@@ -31,25 +31,13 @@ from mcap.writer import CompressionType, Writer
 
 from shaped_control import __version__
 from shaped_control.bag import salvage, schemas
+from shaped_control.bag.rosbag2 import ROSBAG2_RECORD, SERIALIZED_METADATA, OfferedQos, qos_to_yaml
 from shaped_control.core.errors import BagError, require_choice, require_non_negative
-from shaped_control.wire import NS_PER_S
 
-__all__ = [
-    "ROSBAG2_RECORD",
-    "SERIALIZED_METADATA",
-    "BagWriteError",
-    "BagWriter",
-    "Compression",
-    "OfferedQos",
-    "qos_from_yaml",
-    "qos_to_yaml",
-]
+__all__ = ["BagWriteError", "BagWriter", "Compression"]
 
-INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE
 METADATA_VERSION = 9  # rosbag2 metadata.yaml version written by Jazzy
 ROS_DISTRO = "jazzy"
-ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record rosbag2's MCAP plugin owns
-SERIALIZED_METADATA = "serialized_metadata"  # its one key: the bag metadata as YAML
 LIBRARY = f"shaped_control/{__version__}"
 
 
@@ -70,59 +58,6 @@ _MCAP_COMPRESSION = {
     Compression.ZSTD: CompressionType.ZSTD,
     Compression.LZ4: CompressionType.LZ4,
 }
-
-
-@dataclass(frozen=True)
-class OfferedQos:
-    """One publisher's offered QoS as rosbag2 records it; policy names in lower case."""
-
-    history: str = "unknown"
-    depth: int = 0
-    reliability: str = "reliable"
-    durability: str = "volatile"
-    deadline_ns: int = INFINITE_NS
-    lifespan_ns: int = INFINITE_NS
-    liveliness: str = "automatic"
-    liveliness_lease_duration_ns: int = INFINITE_NS
-    avoid_ros_namespace_conventions: bool = False
-
-    def to_dict(self) -> dict[str, object]:
-        """Return the rosbag2 (version 9) mapping, durations as ``{sec, nsec}``."""
-        out: dict[str, object] = {}
-        for key, value in asdict(self).items():
-            if key.endswith("_ns"):
-                sec, nsec = divmod(int(value), NS_PER_S)
-                out[key[:-3]] = {"sec": sec, "nsec": nsec}
-            else:
-                out[key] = value
-        return out
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, object]) -> OfferedQos:
-        """Build from a rosbag2 version 9 mapping; missing keys take the defaults."""
-        values: dict[str, object] = {}
-        for key, default in asdict(cls()).items():
-            raw = data.get(key.removesuffix("_ns"), default)
-            if isinstance(raw, Mapping):
-                raw = int(raw["sec"]) * NS_PER_S + int(raw["nsec"])
-            values[key] = str(raw).lower() if isinstance(default, str) else type(default)(raw)
-        return cls(**values)  # type: ignore[arg-type]
-
-
-def qos_to_yaml(profiles: Sequence[OfferedQos]) -> str:
-    """Return the ``offered_qos_profiles`` YAML text that rosbag2 stores per channel."""
-    if not profiles:
-        return "[]"
-    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False).strip()
-
-
-def qos_from_yaml(text: str) -> tuple[OfferedQos, ...]:
-    """Parse ``offered_qos_profiles`` YAML text; an empty text gives no profiles."""
-    try:
-        items = yaml.safe_load(text) if text.strip() else []
-        return tuple(OfferedQos.from_dict(item) for item in items or [])
-    except (yaml.YAMLError, TypeError, ValueError, AttributeError) as exc:
-        raise BagError(f"offered_qos_profiles is not valid rosbag2 QoS YAML: {exc}") from None
 
 
 @dataclass(frozen=True)

@@ -1,16 +1,21 @@
-"""QoS profiles of the graph's topics.
+"""QoS profiles: the graph's topics, and the rclpy form of the bag's QoS rule.
 
 The lockstep chain must not lose a sample, so every data topic is reliable with room for
 a burst (depth 100). Volatile durability: a late joiner starts from the next sample, so a
 recorder subscribes to ``TOPIC_QOS`` before the graph starts (and the graph waits for it);
 /reference/raw alone keeps a history, for a restarted shaper (and a late recorder).
+The recorder and replay meet recorded or discovered publishers with
+``bag.rosbag2.matching_qos`` (plain data), made an rclpy profile here.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from shaped_control import wire
+from shaped_control.bag.rosbag2 import EndpointQos, OfferedQos, matching_qos
 
 #: /clock, references, measured state, truth and effort.
 CHAIN_QOS = QoSProfile(
@@ -47,3 +52,23 @@ DIAGNOSTICS_QOS = QoSProfile(
 TOPIC_QOS: dict[str, QoSProfile] = {
     topic: DIAGNOSTICS_QOS if topic == wire.DIAGNOSTICS else CHAIN_QOS for topic in wire.TOPIC_TYPES
 }
+
+
+def profile(qos: EndpointQos) -> QoSProfile:
+    """The rclpy profile of a plain-data ``qos``."""
+    return QoSProfile(
+        history=HistoryPolicy.get_from_short_key(qos.history),
+        depth=qos.depth,
+        reliability=ReliabilityPolicy.get_from_short_key(qos.reliability),
+        durability=DurabilityPolicy.get_from_short_key(qos.durability),
+    )
+
+
+def replay_qos(offered: Sequence[OfferedQos], depth: int) -> QoSProfile:
+    """A replay publisher's profile: it stands in for the publishers that offered ``offered``."""
+    return profile(matching_qos(offered, depth))
+
+
+def recording_qos(offered: Sequence[OfferedQos], depth: int) -> QoSProfile:
+    """The recorder's subscription to publishers that offer ``offered``: keep-all if reliable."""
+    return profile(matching_qos(offered, depth, keep_all_if_reliable=True))

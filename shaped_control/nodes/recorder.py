@@ -46,8 +46,8 @@ from shaped_control import __version__, wire
 from shaped_control.bag import schemas
 from shaped_control.bag.analysis import run_info_record
 from shaped_control.bag.cdr import leading_stamp_ns
-from shaped_control.bag.qos import recording_qos
-from shaped_control.bag.writer import BagWriteError, BagWriter, OfferedQos
+from shaped_control.bag.rosbag2 import OfferedQos
+from shaped_control.bag.writer import BagWriteError, BagWriter
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import (
     BagError,
@@ -58,7 +58,7 @@ from shaped_control.core.errors import (
 )
 from shaped_control.core.parameters import NODES, node_parameters
 from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
-from shaped_control.nodes.qos import TOPIC_QOS
+from shaped_control.nodes.qos import TOPIC_QOS, recording_qos
 from shaped_control.nodes.spin import RosProcess, run_executable
 from shaped_control.nodes.usage import Topic, Usage, graph_parameter_names
 

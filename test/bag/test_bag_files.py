@@ -17,7 +17,8 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 from shaped_control.bag.reader import TruncatedBagWarning, open_bag
-from shaped_control.bag.writer import BagWriter, OfferedQos
+from shaped_control.bag.rosbag2 import OfferedQos
+from shaped_control.bag.writer import BagWriter
 from shaped_control.core.errors import BagError, ConfigError
 
 JS = "sensor_msgs/msg/JointState"

@@ -20,9 +20,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from shaped_control.bag.reader import open_bag
-from shaped_control.bag.replay import Replayer, ReplayOptions
+from shaped_control.bag.replay import ReplayOptions
 from shaped_control.bag.writer import BagWriter
 from shaped_control.core.errors import BagError, ConfigError
+from shaped_control.nodes.replay import Replayer
 
 pytestmark = pytest.mark.ros
 

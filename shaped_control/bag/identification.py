@@ -9,7 +9,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -65,17 +65,27 @@ def _require_finite(path: str | Path, **series: np.ndarray) -> None:
 
 #: The topics identification needs (what a real machine records).
 TOPICS = (wire.REFERENCE_SHAPED, wire.MEASURED, wire.EFFORT)
+#: How each topic identification reads is decoded (/plant/imu only if recorded).
+_DECODERS: dict[str, Callable[[bytes], Any]] = {
+    wire.REFERENCE_SHAPED: decode_joint_trajectory_point,
+    wire.MEASURED: decode_joint_state,
+    wire.EFFORT: decode_joint_state,
+    wire.IMU: decode_imu,
+}
 
 
-def load_identification(path: str | Path) -> tuple[IdentificationSignals, Scenario]:
-    """The signals identification needs from a bag, on the control period's grid.
+class _Signals(NamedTuple):
+    """Time (s from the first stamp), x1, effort, shaped reference and accelerometer."""
 
-    The controller's effort (/plant/effort, stamped with the state it answers) and the
-    measured x1 (/plant/measured) are joined on their stamps; the shaped reference and
-    the accelerometer (/plant/imu, if recorded) take the latest sample at each stamp. A
-    realtime run's stamps are put on a uniform grid by interpolation. The bag's run
-    information gives the actuator limit and the model of mass 1 (m1, k1, b1).
-    """
+    t: np.ndarray
+    x1: np.ndarray
+    u: np.ndarray
+    ref: np.ndarray
+    accel: np.ndarray | None
+
+
+def _read(path: str | Path) -> tuple[BagReader, dict[str, dict[int, Any]]]:
+    """The bag and each topic identification reads, decoded by stamp (no /plant/imu: empty)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedBagWarning)
         reader = open_bag(path)
@@ -84,16 +94,21 @@ def load_identification(path: str | Path) -> tuple[IdentificationSignals, Scenar
             raise BagError(
                 f"bag {path} lacks {', '.join(missing)}: identification needs " + ", ".join(TOPICS)
             )
-        shaped = _series(reader, wire.REFERENCE_SHAPED, decode_joint_trajectory_point)
-        measured = _series(reader, wire.MEASURED, decode_joint_state)
-        effort = _series(reader, wire.EFFORT, decode_joint_state)
-        imu = _series(reader, wire.IMU, decode_imu) if wire.IMU in reader.topics() else {}
-    scenario, lacking = scenario_from(run_info(reader), path)
-    if scenario is None:
-        raise BagError(
-            f"bag {path} cannot be identified: {lacking} (identification needs the actuator "
-            "limit and the model of mass 1, m1_kg, k1_n_m and b1_n_s_m, that the graph stores)"
-        )
+        recorded = reader.topics()
+        series = {
+            topic: _series(reader, topic, decode) if topic in recorded else {}
+            for topic, decode in _DECODERS.items()
+        }
+    return reader, series
+
+
+def _joined(path: str | Path, series: dict[str, dict[int, Any]]) -> _Signals:
+    """The signals at the stamps of both a measured state and an effort, where all are known."""
+    measured, effort, shaped = (
+        series[wire.MEASURED],
+        series[wire.EFFORT],
+        series[wire.REFERENCE_SHAPED],
+    )
     stamps = np.array(sorted(set(measured) & set(effort)), dtype=np.int64)
     if stamps.size < 3:
         raise BagError(
@@ -110,21 +125,50 @@ def load_identification(path: str | Path) -> tuple[IdentificationSignals, Scenar
         stamps,
     )
     accel = None
-    if imu:
+    if imu := series[wire.IMU]:
         imu_stamps = np.array(sorted(imu), dtype=np.int64)
         values = np.array([imu[s].linear_acceleration[0] for s in imu_stamps])
         accel = _latest(imu_stamps, values, stamps)
     known = ~np.isnan(ref) & (np.ones_like(ref, bool) if accel is None else ~np.isnan(accel))
-    t, x1, u, ref = t[known], x1[known], u[known], ref[known]
-    accel = None if accel is None else accel[known]
-    _require_finite(path, x1=x1, effort=u, reference=ref)
-    dt = scenario.dt_s
-    if t.size and np.any(np.abs(np.diff(t) - dt) > 1e-6 * dt):  # realtime: regrid
-        grid = t[0] + np.arange(0.0, t[-1] - t[0] + 0.5 * dt, dt)
-        x1, u = np.interp(grid, t, x1), np.interp(grid, t, u)
-        ref = ref[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, None)]
-        accel = None if accel is None else np.interp(grid, t, accel)
-        t = grid
+    return _Signals(
+        t[known], x1[known], u[known], ref[known], None if accel is None else accel[known]
+    )
+
+
+def _on_grid(signals: _Signals, dt: float) -> _Signals:
+    """The signals on a uniform grid of ``dt``: a realtime run's by interpolation."""
+    t, x1, u, ref, accel = signals
+    if not (t.size and np.any(np.abs(np.diff(t) - dt) > 1e-6 * dt)):
+        return signals  # lockstep: already on the grid
+    grid = t[0] + np.arange(0.0, t[-1] - t[0] + 0.5 * dt, dt)
+    return _Signals(
+        grid,
+        np.interp(grid, t, x1),
+        np.interp(grid, t, u),
+        ref[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, None)],
+        None if accel is None else np.interp(grid, t, accel),
+    )
+
+
+def load_identification(path: str | Path) -> tuple[IdentificationSignals, Scenario]:
+    """The signals identification needs from a bag, on the control period's grid.
+
+    The controller's effort (/plant/effort, stamped with the state it answers) and the
+    measured x1 (/plant/measured) are joined on their stamps; the shaped reference and
+    the accelerometer (/plant/imu, if recorded) take the latest sample at each stamp. A
+    realtime run's stamps are put on a uniform grid by interpolation. The bag's run
+    information gives the actuator limit and the model of mass 1 (m1, k1, b1).
+    """
+    reader, series = _read(path)
+    scenario, lacking = scenario_from(run_info(reader), path)
+    if scenario is None:
+        raise BagError(
+            f"bag {path} cannot be identified: {lacking} (identification needs the actuator "
+            "limit and the model of mass 1, m1_kg, k1_n_m and b1_n_s_m, that the graph stores)"
+        )
+    joined = _joined(path, series)
+    _require_finite(path, x1=joined.x1, effort=joined.u, reference=joined.ref)
+    t, x1, u, ref, accel = _on_grid(joined, scenario.dt_s)
     plant = scenario.plant
     signals = IdentificationSignals(
         t_s=t,

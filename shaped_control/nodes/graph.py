@@ -15,16 +15,17 @@ From Python: ``run_graph("config/pid_zv.yaml")`` returns the recorded x1, x2 and
 
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from rclpy.executors import ExternalShutdownException
@@ -41,9 +42,11 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import StateHistory
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
+from shaped_control.nodes.live import LiveBridge, LiveServer
 from shaped_control.nodes.live_options import add_live_argument
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
+from shaped_control.nodes.recorder import Recorder
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.spin import SPIN_TIMEOUT_S, RosProcess, SignalStop, stop_on_signals
 from shaped_control.nodes.trajectory import TrajectoryNode
@@ -56,9 +59,6 @@ from shaped_control.nodes.usage import (
     report,
     topic,
 )
-
-if TYPE_CHECKING:
-    from shaped_control.nodes.live import LiveServer
 
 #: Topics of the control loop: each needs a matched subscriber before the first step.
 LOOP_TOPICS = frozenset(
@@ -198,8 +198,6 @@ class Graph:
         return self.process.add(kind(context=self.context, parameter_overrides=overrides, **kwargs))
 
     def _add_recorder(self, parameters: Mapping[str, Any]) -> Node:
-        from shaped_control.nodes.recorder import Recorder
-
         given = {**self.config.node_values("recorder"), **parameters}
         return self.process.add(
             Recorder(
@@ -210,8 +208,6 @@ class Graph:
         )
 
     def _add_live(self, server: LiveServer) -> Node:
-        from shaped_control.nodes.live import LiveBridge
-
         return self.process.add(LiveBridge(server, context=self.context))
 
     @property
@@ -374,7 +370,6 @@ class Graph:
         self._keep_last_steps(keep_steps)
         self.start(stop, wait_for_recorder)
         deadline = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
-        end = Future()
 
         def over() -> bool:
             """Whether the run ends now: stopped, past the deadline or finished by the end rule."""
@@ -384,23 +379,7 @@ class Graph:
                 or (not keep_running and self.finished)
             )
 
-        def after_step() -> None:
-            if self._first_t_s is None and self.plant.history:
-                self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
-            if over() and not end.done():
-                end.set_result(None)
-
-        # the executor spins in C++ until the run is over (a step ends it, in after_step);
-        # it comes back after SPIN_TIMEOUT_S without events, so that a stalled loop still
-        # sees a stop, the deadline and the context
-        self.plant.on_step = after_step
-        try:
-            while not end.done() and not over() and self.context.ok():
-                self.process.executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        finally:
-            self.plant.on_step = None
+        self._spin_until(over)
         finished = not keep_running and self.finished
         self.plant.stop()
         self._ended_wall = time.monotonic()
@@ -409,6 +388,30 @@ class Graph:
         if self.recorder is not None:
             self._drain()
         return self.result(finished)
+
+    def _spin_until(self, over: Callable[[], bool]) -> None:
+        """Spin the executor until ``over()`` (or the context ends, or Ctrl-C).
+
+        The executor spins in C++ until the run is over (a step ends it, in the plant's
+        step callback); it comes back after SPIN_TIMEOUT_S without events, so that a
+        stalled loop still sees a stop, the deadline and the context.
+        """
+        end = Future()
+
+        def after_step() -> None:
+            if self._first_t_s is None and self.plant.history:
+                self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
+            if over() and not end.done():
+                end.set_result(None)
+
+        self.plant.on_step = after_step
+        try:
+            while not end.done() and not over() and self.context.ok():
+                self.process.executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            self.plant.on_step = None
 
     def _keep_last_steps(self, steps: int) -> None:
         """Bound the plant's and the shaper's histories to ``steps``."""
@@ -535,16 +538,8 @@ def _usage() -> Usage:
     return Usage("graph", __doc__ or "", publishes=topics, parameters="\n".join(parts))
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """The ``graph`` executable: ``graph [--keep-running] [--record DIR] --ros-args ...``.
-
-    Exit status: 0 at the end of the run, 2 for a configuration error, 130 on SIGINT and
-    143 on SIGTERM (the bag, if any, is finished cleanly), 1 if it stopped otherwise.
-    """
-    from shaped_control.nodes.live import LiveServer
-
-    argv = list(sys.argv if argv is None else argv)
-    usage = _usage()
+def _parser(usage: Usage) -> argparse.ArgumentParser:
+    """The ``graph`` executable's options beside ``--ros-args``."""
     parser = make_parser(usage)
     parser.add_argument(
         "--keep-running", action="store_true", help="do not stop at the end of the run"
@@ -557,8 +552,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"before the first step, wait up to {RECORDER_WAIT_S:g} s for a recorder of "
         "another process, so that its bag starts at step 0",
     )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``graph`` executable: ``graph [--keep-running] [--record DIR] --ros-args ...``.
+
+    Exit status: 0 at the end of the run, 2 for a configuration error, 130 on SIGINT and
+    143 on SIGTERM (the bag, if any, is finished cleanly), 1 if it stopped otherwise.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    usage = _usage()
     try:
-        options, _ = parse_command_line(argv, usage, parser)
+        options, _ = parse_command_line(argv, usage, _parser(usage))
     except SystemExit as done:  # --help (0) or an unknown argument (2)
         return int(done.code or 0)
     recorder = None if options.record is None else {"output_dir": options.record}

@@ -54,7 +54,7 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 def _sdk() -> ModuleType:
     """The foxglove-sdk package; ConfigError if it is not installed (a colcon install)."""
     try:
-        import foxglove
+        import foxglove  # noqa: PLC0415, RUF100  (optional: a clear error if missing)
     except ImportError as error:
         raise ConfigError(
             f"the live view needs the foxglove-sdk package ({error}): pip install foxglove-sdk"

@@ -63,9 +63,7 @@ def _assert_as_before(result, before):
         )
     assert int(result.saturated.sum()) == before["saturated"]
     assert np.abs(result.state).sum() == pytest.approx(before["abs_sum_state"], rel=TOLERANCE)
-    assert np.abs(result.measured).sum() == pytest.approx(
-        before["abs_sum_measured"], rel=TOLERANCE
-    )
+    assert np.abs(result.measured).sum() == pytest.approx(before["abs_sum_measured"], rel=TOLERANCE)
     assert np.abs(result.effort_n).sum() == pytest.approx(before["abs_sum_effort"], rel=TOLERANCE)
 
 

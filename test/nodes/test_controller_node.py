@@ -12,6 +12,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from shaped_control.nodes import diagnostics
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.diagnostics import DROP_LOG_PERIOD_S, DropCounter
 from shaped_control.nodes.messages import Rejected, set_stamp, stamp_ns
@@ -21,6 +22,8 @@ from shaped_control.nodes.spin import make_executor
 pytestmark = pytest.mark.ros
 
 PERIOD_S = 0.02
+#: How long a test waits for its events before it fails: it bounds a hang, not a speed.
+WAIT_S = 120.0
 #: A pure integrator far from every limit: the effort is the integral of e dt, e = 1 m.
 INTEGRATOR = {
     "mode": "realtime",
@@ -50,7 +53,9 @@ def controller_node(**values: object) -> tuple[ControllerNode, Context]:
 def publish_inputs(node, now_ns: int) -> None:
     """A reference at 1 m and a state at rest, both stamped ``now_ns``: an error of 1 m."""
     reference = JointTrajectory(joint_names=["m1"])
-    reference.points = [JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])]
+    reference.points = [
+        JointTrajectoryPoint(positions=[1.0], velocities=[0.0], accelerations=[0.0])
+    ]
     set_stamp(reference.header.stamp, now_ns)
     state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
     set_stamp(state.header.stamp, now_ns)
@@ -81,16 +86,33 @@ class Driver(Node):
 
 
 def test_realtime_pid_integrates_the_time_that_really_passed(capfd):
+    """The integral is the sum of the dt the node measured on its clock, not steps * period.
+
+    Asserted on what the node measured (each step's clock reading and dt), not on a wall
+    clock seen from outside: a loaded machine makes the steps later, never the sum wrong.
+    """
     node, context = controller_node(**INTEGRATOR, trigger="timer")
+    #: (the step before, this step: the node's clock, ns; the dt it used); -1: none before
+    measured: list[tuple[int, int, float]] = []
+    step_dt_s = node._step_dt_s
+
+    def recorded_dt_s(now_ns: int) -> float:
+        before_ns = node._stepped_ns
+        dt_s = step_dt_s(now_ns)
+        measured.append((before_ns, now_ns, dt_s))
+        return dt_s
+
+    node._step_dt_s = recorded_dt_s
     driver = Driver(context)
     executor = make_executor(context)
     try:
         executor.add_node(node)
         executor.add_node(driver)
-        deadline = time.monotonic() + 30.0
-        while node.steps < 60 and time.monotonic() < deadline:
+        deadline = time.monotonic() + WAIT_S
+        while len(measured) < 60 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
-        efforts = [(t, u) for t, u in driver.efforts if u != 0.0]  # zero: inputs not in yet
+        integral = node._effort_n
+        received = [u for _, u in driver.efforts if u != 0.0]  # zero: inputs not in yet
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -98,17 +120,25 @@ def test_realtime_pid_integrates_the_time_that_really_passed(capfd):
         rclpy.try_shutdown(context=context)
     capfd.readouterr()
 
-    assert len(efforts) >= 40
-    values = [u for _, u in efforts]
-    increments = [b - a for a, b in itertools.pairwise(values)]
-    assert values[0] == pytest.approx(PERIOD_S, rel=1e-9)  # the first step: the nominal dt
-    assert min(increments) > 0.0
+    assert len(measured) >= 60
+    dts = [dt for _, _, dt in measured]
+    assert measured[0][0] < 0 and dts[0] == PERIOD_S  # the first step: the nominal dt
+    for (_, previous_ns, _), (before_ns, now_ns, dt) in itertools.pairwise(measured):
+        if before_ns < 0:  # inputs timed out in between (a very loaded machine): a first step
+            assert dt == PERIOD_S
+            continue
+        # else the time since the step before on the node's clock (at most timeout_s): the
+        # time that passed, however late the timer came
+        assert before_ns == previous_ns
+        assert dt == min((now_ns - before_ns) / 1e9, 1.0)
+    # the effort is e * the sum of those dt (an integrator, e = 1 m): the time that passed
+    assert integral == pytest.approx(sum(dts), rel=1e-12)
     # the stalls made some steps late: those integrate the whole time since the last step
-    assert max(increments) >= 3 * PERIOD_S, increments
-    # in all, the integral holds e * the time that passed between the steps (here received)
-    span_s = efforts[-1][0] - efforts[0][0]
-    assert values[-1] - values[0] == pytest.approx(span_s, abs=2 * PERIOD_S)
-    assert values[-1] > 1.3 * len(values) * PERIOD_S  # not steps * nominal period
+    assert max(dts) >= 3 * PERIOD_S, dts
+    assert integral > 1.3 * len(dts) * PERIOD_S  # not steps * nominal period
+    # what the driver received rises step by step and never passes the node's integral
+    assert received and min(b - a for a, b in itertools.pairwise(received)) > 0.0
+    assert received[0] == pytest.approx(PERIOD_S, rel=1e-9) and received[-1] <= integral
 
 
 class StatePublisher(Node):
@@ -144,14 +174,16 @@ def test_realtime_controller_answers_each_fresh_state_and_zero_once_they_stop(ca
     try:
         executor.add_node(node)
         executor.add_node(states)
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + WAIT_S
         while len(states.sent) < 100 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         states.on = False
         answered = len(states.efforts)
-        quiet = time.monotonic() + 0.5  # five timeouts without a state
-        while time.monotonic() < quiet:
+        # no state comes any more: wait (by events) until the timer commanded zero
+        while not (states.efforts[answered:] and states.efforts[-1][1] == 0.0):
+            assert time.monotonic() < deadline, "no zero effort after the states stopped"
             executor.spin_once(timeout_sec=0.01)
+        dropped = sum(node.drops.by_reason().values())
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -162,7 +194,8 @@ def test_realtime_controller_answers_each_fresh_state_and_zero_once_they_stop(ca
     stepped = [stamp for stamp, effort in states.efforts[:answered] if effort != 0.0]
     # about every one of the 100 states is answered, not one in four (a tick with no state
     # since the last one steps on the state kept: a repeated stamp)
-    assert len(set(stepped)) >= 90
+    # (a state that came older than timeout_s, on a loaded machine, is dropped, not answered)
+    assert len(set(stepped)) >= 90 - dropped
     assert set(stepped) <= set(states.sent)  # each answers a state, stamped with it
     late = [effort for _, effort in states.efforts[answered:]]
     assert late and late[-1] == 0.0  # stale inputs: the timer commands zero
@@ -211,10 +244,16 @@ def test_drop_counter_counts_every_drop_and_warns_at_most_once_a_second():
     assert logger.warnings[-1][0] == "dropped a stale message on /plant/measured (2 so far)"
 
 
-def test_a_dropped_message_is_cheap():
-    """A flood of bad messages must not starve the loop: rclpy's throttle cost 0.4 ms each."""
-    drops = DropCounter(Logger())
-    start = time.perf_counter()
+def test_a_dropped_message_is_cheap(monkeypatch):
+    """A flood of bad messages must not starve the loop: rclpy's throttle cost 0.4 ms each.
+
+    Counted, not timed: a burst of 10,000 drops (within one second of the node's clock)
+    calls the logger once and never asks it to throttle, so no drop pays the logger's cost.
+    """
+    monkeypatch.setattr(diagnostics.time, "monotonic", lambda: 1000.0)  # one instant
+    logger = Logger()
+    drops = DropCounter(logger)
     for _ in range(10_000):
         drops.drop("/plant/measured", Rejected.NON_FINITE)
-    assert (time.perf_counter() - start) / 10_000 < 50e-6
+    assert drops.by_reason()["dropped_non_finite"] == 10_000
+    assert logger.warnings == [("dropped a non_finite message on /plant/measured (1 so far)", {})]

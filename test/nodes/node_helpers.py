@@ -5,7 +5,9 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-from collections.abc import Mapping
+import threading
+import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +16,10 @@ import yaml
 from shaped_control.config import load_params_file
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import SimResult, simulate
+
+#: How long a test waits for a run or an event before it fails. It bounds a hang, not a
+#: speed: a loaded machine is only slower, so it is generous (a test asserts on counts).
+WAIT_S = 300.0
 
 #: A short ramp-wait-return (2.6 s plus the shaper), for tests that need no full run.
 SHORT_TRAJECTORY = {
@@ -74,3 +80,16 @@ def write_params(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
     data = {node: {"ros__parameters": dict(values)} for node, values in sections.items()}
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
     return path
+
+
+def stop_when(done: Callable[[], bool]) -> threading.Event:
+    """An Event set once ``done()`` holds (a thread polls it): an end by steps, not wall time."""
+    stop = threading.Event()
+
+    def watch() -> None:
+        while not stop.is_set() and not done():
+            time.sleep(0.01)
+        stop.set()
+
+    threading.Thread(target=watch, daemon=True).start()
+    return stop

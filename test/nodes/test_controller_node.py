@@ -7,6 +7,7 @@ import time
 
 import pytest
 import rclpy
+from node_helpers import WAIT_S
 from rclpy.context import Context
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -22,8 +23,6 @@ from shaped_control.nodes.spin import make_executor
 pytestmark = pytest.mark.ros
 
 PERIOD_S = 0.02
-#: How long a test waits for its events before it fails: it bounds a hang, not a speed.
-WAIT_S = 120.0
 #: A pure integrator far from every limit: the effort is the integral of e dt, e = 1 m.
 INTEGRATOR = {
     "mode": "realtime",

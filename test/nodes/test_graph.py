@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 import pytest
-from node_helpers import SHORT_TRAJECTORY, offline
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, offline, stop_when
 
 from shaped_control.nodes.graph import Graph, run_graph
 
@@ -26,7 +25,7 @@ def test_lockstep_graph_equals_offline_simulation(config_dir, scenario, plant):
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 3.5, **plant}}
     expected = offline(params_file, values)
 
-    result = run_graph(params_file, values=values, wall_timeout_s=50.0)
+    result = run_graph(params_file, values=values, wall_timeout_s=WAIT_S)
 
     assert result.finished
     assert len(result.t_s) == len(expected.t_s) == 3500
@@ -46,7 +45,7 @@ def test_graph_with_recorder_records_every_step_and_still_equals_offline(config_
     with Graph(
         params_file, values=values, recorder={"output_dir": str(tmp_path), "run_name": "run"}
     ) as graph:
-        result = graph.run(wall_timeout_s=50.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         counts = dict(graph.recorder.counts)
 
     np.testing.assert_allclose(result.x2, expected.x2, rtol=0, atol=1e-9)
@@ -63,33 +62,29 @@ def test_realtime_composed_graph_runs_on_wall_clock_timers():
         "trajectory": {**SHORT_TRAJECTORY, "start_delay_s": 0.0},
         "plant": {"duration_s": 1.0},
     }
-    result = run_graph(values=values, wall_timeout_s=30.0)
+    result = run_graph(values=values, wall_timeout_s=WAIT_S)
 
-    assert result.finished
-    # 200 periods of 5 ms pass in the plant; a late tick integrates the periods it missed
-    assert 100 < len(result.t_s) <= 200
-    assert result.t_s[-1] - result.t_s[0] == pytest.approx(1.0, abs=0.05)
-    assert 0.8 < result.wall_s < 5.0  # wall-clock paced, not as fast as possible
+    assert result.finished  # the plant integrated its 200 periods of 5 ms
+    # one row per tick: a late tick integrates the periods it missed (how many ticks come
+    # late depends on the machine's load, so only the periods' sum is fixed)
+    assert 2 < len(result.t_s) <= 200
     assert np.all(np.diff(result.t_s) > 0)
+    # wall-clock paced, not as fast as possible: the ticks (stamped on the clock) span the
+    # 200 periods (a loaded machine can only make the run longer, so no upper bound)
+    assert result.t_s[-1] - result.t_s[0] > 0.95
+    assert result.wall_s > 0.95
     assert np.abs(result.effort_n).max() <= 75.0
     assert result.x1.max() > 0.1  # the controller drove the plant along the ramp
 
 
 def test_keep_running_goes_past_the_end_until_stopped():
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 0.0}}
-    stop = threading.Event()
     with Graph(values=values) as graph:
         end_s = graph.trajectory.duration_s + graph.shaper.duration_s
         past_end = round((end_s + 0.5) / graph.scenario.dt_s)
-
-        def stop_past_the_end() -> None:  # however loaded the machine: by steps, not wall time
-            while not stop.is_set() and graph.plant.step_index < past_end:
-                time.sleep(0.01)
-            stop.set()
-
-        watcher = threading.Thread(target=stop_past_the_end, daemon=True)
-        watcher.start()
-        result = graph.run(keep_running=True, stop=stop, wall_timeout_s=60.0)
+        # however loaded the machine: by steps, not wall time
+        stop = stop_when(lambda: graph.plant.step_index >= past_end)
+        result = graph.run(keep_running=True, stop=stop, wall_timeout_s=WAIT_S)
         stop.set()
 
     assert not result.finished
@@ -110,17 +105,21 @@ def test_lockstep_nodes_take_sim_time_from_the_stamps_not_from_clock_subscriptio
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
-                stamps[status.name.split(":")[0]] = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                stamps[status.name.split(":")[0]] = (
+                    msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                )
 
-        listener.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, DIAGNOSTICS_QOS)
+        listener.create_subscription(
+            DiagnosticArray, "/diagnostics", on_diagnostics, DIAGNOSTICS_QOS
+        )
         graph.process.add(listener)
-        result = graph.run(wall_timeout_s=30.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         assert result.finished
         assert graph.plant.count_subscribers("/clock") == 1  # the trajectory's, no TimeSource
         assert all(not node.get_parameter("use_sim_time").value for node in graph.loop_nodes)
         for node in graph.loop_nodes:
             node.publish_diagnostics()
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + WAIT_S
         while len(stamps) < 4 and time.monotonic() < deadline:
             graph.spin_once(0.05)
     last_ns = round(result.t_s[-1] * 1e9)

@@ -19,6 +19,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from shaped_control.bag import replay as replay_module
 from shaped_control.bag.reader import open_bag
 from shaped_control.bag.replay import Replayer, ReplayOptions
 from shaped_control.bag.writer import BagWriter
@@ -29,6 +30,9 @@ pytestmark = pytest.mark.ros
 STEPS = 100
 PERIOD_NS = 10_000_000  # the bag spans 0.99 s
 START_NS = 1_700_000_000 * 10**9
+#: How long a test waits for an event (subscribers, messages) before it fails: it bounds a
+#: hang, not a speed, so it is generous (a loaded machine is only slower).
+WAIT_S = 120.0
 
 
 @pytest.fixture(scope="module")
@@ -58,10 +62,6 @@ class Listener:
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         return lambda data: self.received[topic].append((time.monotonic(), data))
 
-    def span_s(self, topic: str) -> float:
-        times = [t for t, _ in self.received[topic]]
-        return times[-1] - times[0]
-
 
 def replay(
     bag_dir: Path, options: ReplayOptions, topics: dict[str, type], expect: dict[str, int]
@@ -79,32 +79,75 @@ def replay(
         done = spin_until(
             executor,
             lambda: all(len(listener.received[t]) >= n for t, n in expect.items()),
-            15.0,
+            WAIT_S,
         )
         replayer.stop()
-        worker.join(10)
+        worker.join(WAIT_S)
         executor.shutdown()
         assert done, {t: len(r) for t, r in listener.received.items()}
     return listener, counts
 
 
-def test_rate_two_takes_half_the_time_and_sends_every_message_unchanged(bag_dir: Path) -> None:
+def test_rate_two_sends_every_message_unchanged(bag_dir: Path) -> None:
     topics = {"/plant/measured": JointState, "/clock": Clock}
-    spans = {}
     for rate in (1.0, 2.0):
-        options = ReplayOptions(rate=rate, wait_for_subscribers_s=10.0)
+        options = ReplayOptions(rate=rate, wait_for_subscribers_s=WAIT_S)
         listener, counts = replay(bag_dir, options, topics, dict.fromkeys(topics, STEPS))
         assert counts == dict.fromkeys(topics, STEPS)
         for topic in topics:
             sent = [m.data for m in open_bag(bag_dir).messages([topic])]
             assert [data for _, data in listener.received[topic]] == sent
-        spans[rate] = listener.span_s("/plant/measured")
-    assert 0.9 < spans[1.0] < 1.3
-    assert 0.4 < spans[2.0] / spans[1.0] < 0.6
+
+
+class StillClock:
+    """A monotonic clock that moves only while the replayer waits: timing by its own count.
+
+    Stands for both ``time.monotonic`` and the replayer's stop event (never set), so each
+    message's release time is what the replayer scheduled, whatever the machine's load.
+    """
+
+    def __init__(self) -> None:
+        self.now_s = 1000.0
+        self.waits = 0
+
+    def monotonic(self) -> float:
+        return self.now_s
+
+    def is_set(self) -> bool:
+        return False
+
+    def wait(self, timeout_s: float) -> bool:
+        self.now_s += timeout_s
+        self.waits += 1
+        return False
+
+
+@pytest.mark.parametrize(("rate", "queue"), [(1.0, None), (2.0, None), (0.5, None), (2.0, 1)])
+def test_each_message_leaves_at_its_log_time_over_the_rate(bag_dir, rate, queue, monkeypatch):
+    """Rate two takes half the time: the replayer releases message k at log_k / rate.
+
+    Also with a read-ahead queue of one message: the reading thread keeps the timing.
+    """
+    clock = StillClock()
+    monkeypatch.setattr(replay_module, "time", clock)
+    sized = {} if queue is None else {"read_ahead_queue_size": queue}
+    options = ReplayOptions(rate=rate, topics=("/plant/measured",), **sized)
+    with ros_context() as ctx:
+        replayer = Replayer(open_bag(bag_dir), options, context=ctx)
+        replayer._stop = clock
+        released = [
+            (message.log_time_ns, clock.now_s - 1000.0)
+            for message in replayer._timed(replayer._messages())
+        ]
+        replayer.destroy_node()
+    assert len(released) == STEPS
+    for log_ns, at_s in released:
+        assert at_s == pytest.approx((log_ns - START_NS) / 1e9 / rate, abs=1e-9)
+    assert clock.waits >= STEPS - 1  # it waited for each message after the first
 
 
 def test_replay_publishes_the_bag_time_on_clock(bag_dir: Path) -> None:
-    options = ReplayOptions(rate=2.0, clock_hz=100.0, wait_for_subscribers_s=10.0)
+    options = ReplayOptions(rate=2.0, clock_hz=100.0, wait_for_subscribers_s=WAIT_S)
     topics = {"/plant/measured": JointState, "/clock": Clock}
     listener, counts = replay(bag_dir, options, topics, {"/plant/measured": STEPS, "/clock": 20})
     assert counts == {"/plant/measured": STEPS}
@@ -118,9 +161,11 @@ def test_replay_publishes_the_bag_time_on_clock(bag_dir: Path) -> None:
 def test_loop_start_offset_and_topic_choice(bag_dir: Path) -> None:
     options = ReplayOptions(
         rate=20.0, loop=True, topics=("/plant/measured",), start_offset_s=0.5,
-        wait_for_subscribers_s=10.0,
+        wait_for_subscribers_s=WAIT_S,
     )  # fmt: skip
-    listener, _ = replay(bag_dir, options, {"/plant/measured": JointState}, {"/plant/measured": 120})
+    listener, _ = replay(
+        bag_dir, options, {"/plant/measured": JointState}, {"/plant/measured": 120}
+    )
     first = [d for _, d in listener.received["/plant/measured"][:50]]
     assert first == [m.data for m in open_bag(bag_dir).messages(["/plant/measured"])][50:]
 
@@ -137,7 +182,10 @@ def test_bad_options_are_refused() -> None:
 
 
 def test_a_start_offset_past_the_end_is_refused(bag_dir: Path) -> None:
-    with ros_context() as ctx, pytest.raises(BagError, match=r"start_offset_s=1e\+300 is past the end of bag .*0\.990 s"):
+    with (
+        ros_context() as ctx,
+        pytest.raises(BagError, match=r"start_offset_s=1e\+300 is past the end of bag .*0\.990 s"),
+    ):
         Replayer(open_bag(bag_dir), ReplayOptions(start_offset_s=1e300), context=ctx)
 
 
@@ -149,13 +197,11 @@ def test_replay_executable(bag_dir: Path) -> None:
         executor.add_node(node)
         command = [
             sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir),
-            "--rate", "4", "--topics", "/plant/measured", "--wait-for-subscribers", "10",
+            "--rate", "4", "--topics", "/plant/measured", "--wait-for-subscribers", "120",
         ]  # fmt: skip
-        process = subprocess.Popen(
-            command, env=dict(os.environ), stdout=subprocess.PIPE, text=True
-        )
-        spin_until(executor, lambda: len(listener.received["/plant/measured"]) >= STEPS, 15.0)
-        output, _ = process.communicate(timeout=10)
+        process = subprocess.Popen(command, env=dict(os.environ), stdout=subprocess.PIPE, text=True)
+        spin_until(executor, lambda: len(listener.received["/plant/measured"]) >= STEPS, WAIT_S)
+        output, _ = process.communicate(timeout=WAIT_S)
         executor.shutdown()
     assert process.returncode == 0
     assert "replayed 100 messages: /plant/measured=100" in output
@@ -179,7 +225,7 @@ def test_replay_executable_reports_a_missing_bag(tmp_path: Path) -> None:
 def test_exclude_topics_and_remap_publish_what_was_asked_under_the_new_name(bag_dir: Path) -> None:
     options = ReplayOptions(
         rate=4.0, exclude_topics=("/clock",), remap=(("/plant/measured", "/replayed/measured"),),
-        wait_for_subscribers_s=10.0,
+        wait_for_subscribers_s=WAIT_S,
     )  # fmt: skip
     topics = {"/replayed/measured": JointState, "/plant/measured": JointState, "/clock": Clock}
     listener, counts = replay(bag_dir, options, topics, {"/replayed/measured": STEPS})
@@ -190,13 +236,13 @@ def test_exclude_topics_and_remap_publish_what_was_asked_under_the_new_name(bag_
 
 
 def test_a_read_ahead_queue_of_one_keeps_every_message_and_the_timing(bag_dir: Path) -> None:
-    options = ReplayOptions(rate=2.0, read_ahead_queue_size=1, wait_for_subscribers_s=10.0)
+    options = ReplayOptions(rate=2.0, read_ahead_queue_size=1, wait_for_subscribers_s=WAIT_S)
     topics = {"/plant/measured": JointState, "/clock": Clock}
     listener, counts = replay(bag_dir, options, topics, dict.fromkeys(topics, STEPS))
     assert counts == dict.fromkeys(topics, STEPS)
     sent = [m.data for m in open_bag(bag_dir).messages(["/plant/measured"])]
     assert [data for _, data in listener.received["/plant/measured"]] == sent
-    assert 0.4 < listener.span_s("/plant/measured") < 0.7
+    # its timing: test_each_message_leaves_at_its_log_time_over_the_rate[2.0-1]
 
 
 def test_bad_ros2_bag_play_options_are_refused(bag_dir: Path) -> None:
@@ -223,7 +269,10 @@ def test_bad_ros2_bag_play_options_are_refused(bag_dir: Path) -> None:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--remap", "/plant/measured"], "error: --remap '/plant/measured' is not a remapping: expected OLD:=NEW"),
+        (
+            ["--remap", "/plant/measured"],
+            "error: --remap '/plant/measured' is not a remapping: expected OLD:=NEW",
+        ),
         (["-m", "/plant/measured:=bad name"], "error: --remap 'bad name' is not a topic name"),
         (["--read-ahead-queue-size", "0"], "error: read_ahead_queue_size=0 is out of range"),
         (["--exclude-topics", "/nope"], "error: topics ['/nope'] are not in bag"),
@@ -245,11 +294,11 @@ def test_the_executable_takes_ros2_bag_play_spellings(bag_dir: Path) -> None:
         command = [
             sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir), "-r", "4",
             "-m", "/plant/measured:=/other", "--exclude-topics", "/clock",
-            "--read-ahead-queue-size", "10", "--wait-for-subscribers", "10",
+            "--read-ahead-queue-size", "10", "--wait-for-subscribers", "120",
         ]  # fmt: skip
         process = subprocess.Popen(command, env=dict(os.environ), stdout=subprocess.PIPE, text=True)
-        spin_until(executor, lambda: len(listener.received["/other"]) >= STEPS, 15.0)
-        output, _ = process.communicate(timeout=10)
+        spin_until(executor, lambda: len(listener.received["/other"]) >= STEPS, WAIT_S)
+        output, _ = process.communicate(timeout=WAIT_S)
         executor.shutdown()
     assert process.returncode == 0
     assert "replayed 100 messages: /plant/measured (as /other)=100" in output

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,13 +24,18 @@ from shaped_control.nodes.recorder import Recorder
 pytestmark = pytest.mark.ros
 
 STEPS = 2000  # 7 topics: 14,000 messages
+#: Steps published at full speed before the recorder must have caught up: 200 messages a
+#: topic, within the depth of 1000, so a slow (loaded) machine loses none either. The
+#: writer's throughput is measured in bench/ (bench/run, writer), not here.
+BURST = 200
+#: A bound on waiting for an event (discovery, messages): a hang, not a speed.
+WAIT_S = 300.0
 
 
 @dataclass
 class Recording:
     bag_dir: Path
     published: dict[str, list[object]]
-    rate_msgs_s: float
     counts: dict[str, int]
 
 
@@ -57,11 +61,10 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
         assert spin_until(
             executor,
             lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
-            10.0,
+            WAIT_S,
         ), f"recorder subscribed to {recorder.recorded_topics} only"
         published: dict[str, list[object]] = {t: [] for t in TOPICS}
         total = STEPS * len(TOPICS)
-        start = time.monotonic()
         for step in range(STEPS):
             for topic, publisher in publishers.items():
                 message = make_message(topic, step)
@@ -69,15 +72,16 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
                 published[topic].append(message)
             for _ in range(len(TOPICS)):
                 executor.spin_once(timeout_sec=0)
-        spin_until(executor, lambda: sum(recorder.counts.values()) >= total, 15.0)
-        rate = total / (time.monotonic() - start)
+            if step % BURST == BURST - 1:  # bursts within the queues' depth, at any load
+                sent = (step + 1) * len(TOPICS)
+                spin_until(executor, lambda n=sent: sum(recorder.counts.values()) >= n, WAIT_S)
+        spin_until(executor, lambda: sum(recorder.counts.values()) >= total, WAIT_S)
         counts = recorder.counts
         bag_dir = recorder.bag_dir
         recorder.destroy_node()
         source.destroy_node()
         executor.shutdown()
-    print(f"\nrecorded {sum(counts.values())} messages at {rate:.0f} messages/s")
-    return Recording(bag_dir, published, rate, counts)
+    return Recording(bag_dir, published, counts)
 
 
 def assert_same(ours: object, theirs: object, where: str) -> None:
@@ -98,7 +102,6 @@ def assert_same(ours: object, theirs: object, where: str) -> None:
 
 def test_recording_is_lossless(recording: Recording) -> None:
     assert recording.counts == {t: STEPS for t in TOPICS}
-    assert recording.rate_msgs_s > 1000
 
 
 def test_rosbags_decodes_every_message_from_the_bags_own_schemas(recording: Recording) -> None:

@@ -1,9 +1,10 @@
 """What a run may cost is bounded, and checked before anything is allocated (issue 8)."""
 
+import re
 import resource
 import subprocess
 import sys
-import time
+import tracemalloc
 from pathlib import Path
 
 import pytest
@@ -38,10 +39,15 @@ def _values(node, control_period_s=0.001, **given):
 )  # fmt: skip
 def test_a_shaper_too_long_is_refused_before_its_history_is_allocated(given, message):
     values = _values("shaper", **given)
-    started = time.perf_counter()
-    with pytest.raises(ConfigError, match=message):
-        build_discrete_shaper(values)
-    assert time.perf_counter() - started < 1.0
+    tracemalloc.start()  # counted in bytes, not timed: numpy reports its arrays here
+    try:
+        with pytest.raises(ConfigError, match=message) as refused:
+            build_discrete_shaper(values)
+        _, peak_bytes = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    samples = int(re.search(r"(\d+) samples", str(refused.value)).group(1))
+    assert peak_bytes < 8 * samples  # less than one channel of the history it refused
 
 
 def test_the_longest_shaper_allowed_is_built():

@@ -2,7 +2,9 @@
 
 ``ros2 launch shaped_control graph.launch.py params_file:=FILE mode:=lockstep record:=true
 live:=true``: the ``graph`` executable with ``--record OUTPUT_DIR`` and ``--live PORT`` as
-asked. The run ends by itself (lockstep), and the launch with it.
+asked. The run ends by itself (lockstep), and the launch with it: ``ros2 launch`` exits 1 if
+the graph failed (a status other than 0), and a ``params_file`` that is not a file stops
+the launch before anything starts (launch_ros alone would run the default scenario).
 """
 
 from launch import LaunchContext, LaunchDescription
@@ -11,6 +13,8 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from shaped_control.launch_rules import end_launch, require_params_file
 
 PACKAGE = "shaped_control"
 
@@ -48,7 +52,8 @@ ARGUMENTS = [
 
 
 def graph(context: LaunchContext) -> list[Node]:
-    """The graph with the options that ``record`` and ``live`` ask for."""
+    """The graph with the options that ``record`` and ``live`` ask for; its exit ends the launch."""
+    params_file = require_params_file(LaunchConfiguration("params_file").perform(context))
     arguments = []
     if IfCondition(LaunchConfiguration("record")).evaluate(context):
         arguments += ["--record", LaunchConfiguration("output_dir")]
@@ -59,9 +64,10 @@ def graph(context: LaunchContext) -> list[Node]:
             package=PACKAGE,
             executable="graph",
             arguments=arguments,
-            parameters=[LaunchConfiguration("params_file")],
+            parameters=[params_file],
             ros_arguments=["-p", ["mode:=", LaunchConfiguration("mode")]],
             output="screen",
+            on_exit=end_launch,
         )
     ]
 

@@ -14,6 +14,7 @@ import ast
 import importlib.util
 import os
 import re
+import signal
 import subprocess
 import sys
 import types
@@ -25,6 +26,8 @@ from typing import Any
 
 import pytest
 import yaml
+
+from shaped_control.launch_rules import LaunchRuleError, end_launch
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
@@ -50,6 +53,9 @@ class Recorded:
     kind: str
     args: tuple[Any, ...]
     kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def perform(self, context: dict[str, str]) -> str:  # as a launch Substitution's
+        return perform(self, context)
 
 
 def _entity(kind: str) -> type:
@@ -89,7 +95,7 @@ def perform(substitution: Any, context: dict[str, str]) -> str:
 def launch_stand_ins() -> Iterator[None]:
     names = {
         "launch": ["LaunchDescription", "LaunchContext"],
-        "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction"],
+        "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction", "Shutdown"],
         "launch.conditions": [],
         "launch.substitutions": ["LaunchConfiguration", "PathJoinSubstitution"],
         "launch_ros": [],
@@ -129,16 +135,22 @@ def declared(description: Recorded) -> dict[str, Recorded]:
 
 
 def defaults(description: Recorded) -> dict[str, str]:
-    return {name: perform(e.kwargs["default_value"], {}) for name, e in declared(description).items()}
+    return {
+        name: perform(e.kwargs["default_value"], {}) for name, e in declared(description).items()
+    }
 
 
 def nodes(description: Recorded, context: dict[str, str]) -> list[Recorded]:
     """The nodes the description starts for these launch argument values."""
-    found = []
+    entities = []
     for entity in description.args[0]:
         if entity.kind == "OpaqueFunction":
-            found += entity.kwargs["function"](context)
-        elif entity.kind == "Node":
+            entities += entity.kwargs["function"](context)
+        else:
+            entities.append(entity)
+    found = []
+    for entity in entities:
+        if entity.kind == "Node":
             condition = entity.kwargs.get("condition")
             if condition is None or condition.evaluate(context):
                 found.append(entity)
@@ -184,7 +196,9 @@ def test_every_node_is_an_installed_executable_of_this_package(name, record, liv
     assert "name" not in {k for node in started for k in node.kwargs}  # it would rename every node
     if name == "nodes.launch.py":
         loop = ["plant", "controller", "shaper", "trajectory"]
-        assert sorted(names) == sorted(loop + ["recorder"] * (record == "true") + ["live"] * (live == "true"))
+        assert sorted(names) == sorted(
+            loop + ["recorder"] * (record == "true") + ["live"] * (live == "true")
+        )
     else:
         argv = command(started[0], context)
         assert ("--record" in argv) == (record == "true") and ("--live" in argv) == (live == "true")
@@ -203,16 +217,106 @@ def test_the_default_params_file_is_one_that_colcon_installs():
 def test_the_graph_command_of_graph_launch_runs(tmp_path, record, live):
     _, description = load("graph.launch.py")
     params = tmp_path / "short.yaml"
-    trajectory = {"start_delay_s": 0.1, "ramp_s": 0.3, "wait_s": 0.5, "return_s": 0.3, "hold_s": 0.3}
+    trajectory = {
+        "start_delay_s": 0.1,
+        "ramp_s": 0.3,
+        "wait_s": 0.5,
+        "return_s": 0.3,
+        "hold_s": 0.3,
+    }
     sections = {"trajectory": trajectory, "plant": {"duration_s": 1.0}}
     params.write_text(yaml.safe_dump({n: {"ros__parameters": v} for n, v in sections.items()}))
     context = {**defaults(description), "params_file": str(params), "record": record, "live": live}
     context |= {"output_dir": str(tmp_path / "runs"), "live_port": "0"}
     (graph,) = nodes(description, context)
     argv = [sys.executable, "-m", "shaped_control.nodes.graph", *command(graph, context)]
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=120, check=False, cwd=tmp_path)
+    done = subprocess.run(
+        argv, capture_output=True, text=True, timeout=120, check=False, cwd=tmp_path
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert re.match(r"\d+ steps to t=", done.stdout), done.stdout
     assert ("live view: ws://localhost:" in done.stderr) == (live == "true"), done.stderr
     bags = list((tmp_path / "runs").glob("*/metadata.yaml"))
     assert len(bags) == (record == "true")
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_a_params_file_that_is_not_a_file_stops_the_launch_before_any_node(tmp_path, name):
+    """launch_ros would drop it with a warning and run the defaults: the file refuses it."""
+    _, description = load(name)
+    for path in (tmp_path / "pid_zv.yml", tmp_path):  # a typo, a directory
+        context = {**defaults(description), "params_file": str(path)}
+        with pytest.raises(
+            LaunchRuleError, match=re.escape(f"params_file:={str(path)!r} cannot be read")
+        ):
+            nodes(description, context)
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_every_process_ends_the_launch_and_a_failed_one_fails_it(name):
+    """launch exits 1 when an exit handler raises (launch_service.py), else a Shutdown."""
+    _, description = load(name)
+    context = {**defaults(description), "record": "true", "live": "true"}
+    started = nodes(description, context)
+    assert all(node.kwargs.get("on_exit") is end_launch for node in started)
+    with launch_stand_ins():
+        (done,) = end_launch(Exited("graph-1", 0), types.SimpleNamespace(is_shutdown=False))
+        assert done.kind == "Shutdown" and done.kwargs["reason"] == "graph-1 ended (status 0)"
+        with pytest.raises(LaunchRuleError, match="graph-1 exited with status 2: the run failed"):
+            end_launch(Exited("graph-1", 2), types.SimpleNamespace(is_shutdown=False))
+        # stopped by the launch's own SIGINT (Ctrl-C, another node's end): no failure
+        (done,) = end_launch(Exited("recorder-5", 130), types.SimpleNamespace(is_shutdown=True))
+        assert done.kind == "Shutdown"
+
+
+@dataclass
+class Exited:
+    """launch's ProcessExited event, as the exit handler reads it."""
+
+    process_name: str
+    returncode: int
+
+
+def short_params(path: Path, **plant: float) -> Path:
+    """A params file of a short scenario (about 2 s of sim time) with ``plant`` values."""
+    trajectory = {"start_delay_s": 0.1, "ramp_s": 0.3, "wait_s": 0.5, "return_s": 0.3}
+    sections = {"trajectory": {**trajectory, "hold_s": 0.3}, "plant": plant}
+    path.write_text(yaml.safe_dump({n: {"ros__parameters": v} for n, v in sections.items()}))
+    return path
+
+
+@pytest.mark.ros
+def test_separate_lockstep_nodes_end_by_the_rule_of_the_composed_graph(tmp_path):
+    """duration_s 0: the run ends when the trajectory is done and the plant has settled."""
+    _, description = load("nodes.launch.py")
+    params = short_params(tmp_path / "short.yaml", duration_s=0.0)
+    context = {**defaults(description), "params_file": str(params)}
+    started = {node.kwargs["executable"]: node for node in nodes(description, context)}
+    processes = {
+        name: subprocess.Popen(
+            [sys.executable, "-m", f"shaped_control.nodes.{name}", *command(node, context)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=tmp_path,
+        )
+        for name, node in started.items()
+    }
+    try:
+        plant_log, _ = processes["plant"].communicate(timeout=180)
+        assert processes["plant"].returncode == 0, plant_log
+        for name, process in processes.items():  # what launch's Shutdown does to the others
+            if name != "plant":
+                process.send_signal(signal.SIGINT)
+                assert process.wait(timeout=60) == 0, process.communicate()[0]
+    finally:
+        for process in processes.values():
+            process.kill()
+    argv = [sys.executable, "-m", "shaped_control.nodes.graph", "--ros-args", "--params-file"]
+    graph = subprocess.run(
+        [*argv, str(params)], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert graph.returncode == 0, graph.stderr
+    composed = re.match(r"(\d+ steps to t=[\d.]+ s)", graph.stdout)
+    assert composed, graph.stdout
+    assert f"the run is over: {composed.group(1)}" in plant_log, (composed.group(1), plant_log)

@@ -29,6 +29,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from shaped_control.config import RosArguments, resolve_ros_arguments
+from shaped_control.core.errors import ConfigError
 from shaped_control.core.freshness import Verdict, Window
 from shaped_control.core.imu import Accelerometer
 from shaped_control.core.parameters import NodeValues, TimeModel
@@ -68,7 +70,9 @@ class PlantNode(Node):
     ``autostart``: in lockstep, start stepping once a controller and a subscriber of the
     measured state are there (the composed graph starts it itself when all are matched).
     ``record_history``: keep (t_k, state, effort applied, effort commanded) of every step
-    in ``history``.
+    in ``history``. ``end_rule``: (steps done, state) -> whether the run is over, the rule
+    of the composed graph (``Scenario.is_complete``) for a plant run as its own process;
+    None: the plant ends after ``duration_s`` only (the composed graph applies the rule).
     """
 
     def __init__(
@@ -77,9 +81,11 @@ class PlantNode(Node):
         *,
         autostart: bool = True,
         record_history: bool = False,
+        end_rule: Callable[[int, tuple[float, ...]], bool] | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(node_name, **kwargs)
+        self._end_rule = end_rule
         self.parameters = NodeParameters(self, "plant", _build, self._apply)
         values = self.parameters.values
         self.model, self.sensor, self.period_ns = _build(values)
@@ -262,8 +268,16 @@ class PlantNode(Node):
         self.state = state
         self.step_index += periods
         self._rate.tick()
-        if self.n_steps and self.step_index >= self.n_steps:
+        rule = self._end_rule
+        if (self.n_steps and self.step_index >= self.n_steps) or (
+            rule is not None and rule(self.step_index, state)
+        ):
             self.done = True
+            if rule is not None:  # a plant of its own: its log says where the run ended
+                self.get_logger().info(
+                    f"the run is over: {self.step_index} steps to "
+                    f"t={(self.step_index - 1) * self.period_ns / messages.NS_PER_S:.3f} s"
+                )
         if self.on_step is not None:
             self.on_step()
 
@@ -372,9 +386,28 @@ USAGE = node_usage(
 )
 
 
+def _run_end_rule(arguments: RosArguments) -> dict[str, Any]:
+    """The composed graph's end rule for the run that the plant's ROS arguments describe.
+
+    The launch files give every node the same params file, so the plant knows the whole
+    scenario (the trajectory's and the shaper's end) as the graph would. If the arguments
+    do not make a valid run, the plant ends after ``duration_s`` only.
+    """
+    try:
+        scenario = resolve_ros_arguments(arguments).scenario
+    except ConfigError:
+        return {}
+    return {"end_rule": scenario.is_complete}
+
+
+def _over(node: PlantNode) -> bool:
+    """A lockstep plant of its own ends its process with the run (a realtime one waits)."""
+    return node.done and node.parameters.mode is TimeModel.LOCKSTEP
+
+
 def main(args: Sequence[str] | None = None) -> int:
-    """The ``plant`` executable."""
-    return run_node(PlantNode, USAGE, args)
+    """The ``plant`` executable: in lockstep it exits when the run is over (see ``end_rule``)."""
+    return run_node(PlantNode, USAGE, args, options=_run_end_rule, done=_over)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from typing import Any, TypeVar
 
 import rclpy
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -42,6 +43,8 @@ from shaped_control.startup import EXIT_INTERRUPTED
 
 #: Longest wait of one spin_once (s): how quickly a stop request is noticed.
 SPIN_TIMEOUT_S = 0.05
+#: Longest wait (s) for the subscribers to acknowledge a node's last messages at its end.
+ACK_TIMEOUT_S = 2.0
 
 N = TypeVar("N", bound=Node)
 
@@ -224,22 +227,40 @@ def run_executable(
         return report(error)
 
 
-def run_node(factory: Callable[..., Node], usage: Usage, args: Sequence[str] | None = None) -> int:
+def run_node(
+    factory: Callable[..., N],
+    usage: Usage,
+    args: Sequence[str] | None = None,
+    *,
+    options: Callable[[RosArguments], dict[str, Any]] | None = None,
+    done: Callable[[N], bool] | None = None,
+) -> int:
     """Start one loop node from the command line (``--ros-args ...``); return the exit code.
 
     The node is given the values that ``config`` reads for it (so it sees a params file as
     the simulator does) and refuses an override of a parameter it does not declare.
-    Stopped by a signal, it exits 0.
+    ``options``: more keyword arguments of ``factory``, from the ROS arguments. ``done``:
+    the node's run is over, and so is the process (its publishers' messages acknowledged
+    first, so that a recorder gets the last ones). Stopped by a signal, it exits 0.
     """
 
     def main(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
         given = arguments.node_values(usage.prog)
+        extra = {} if options is None else options(arguments)
         node = process.add(
-            factory(context=process.context, parameter_overrides=values_as_overrides(given))
+            factory(
+                context=process.context,
+                parameter_overrides=values_as_overrides(given),
+                **extra,
+            )
         )
         shared = arguments.wildcard_names() & (graph_parameter_names() | set(usage.parameter_names))
         refuse_undeclared(node, usage.parameter_names, shared)
-        process.spin()
+        over = (lambda: False) if done is None else (lambda: done(node))
+        process.spin(over)
+        if over():
+            for publisher in node.publishers:
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         return 0
 
     return run_executable(args, usage, main)

@@ -1,0 +1,58 @@
+"""The rules the launch files apply before and after their processes, with no launch import.
+
+launch_ros drops a ``parameters=[path]`` entry that is not a file with a warning only, so
+a mistyped ``params_file:=`` would run every node on its defaults (another scenario) and
+``ros2 launch`` would exit 0; and ``ros2 launch`` exits 0 whatever its processes' status.
+The launch files therefore check the path themselves, and end the launch when a run's
+process exits: by an exception (launch then shuts everything down and exits 1) if it
+failed, else with a Shutdown. The functions here say what to do; the launch files do it.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+__all__ = ["LaunchRuleError", "end_launch", "exit_verdict", "require_params_file"]
+
+
+class LaunchRuleError(RuntimeError):
+    """A launch must not go on: launch logs the message and ``ros2 launch`` exits 1."""
+
+
+def require_params_file(path: str) -> str:
+    """``path`` if it is a readable file; else LaunchRuleError naming it (no default run)."""
+    if not os.path.isfile(path):
+        why = "it does not exist" if not os.path.exists(path) else "it is not a file"
+        raise LaunchRuleError(
+            f"params_file:={path!r} cannot be read: {why} (launch_ros would drop it with a "
+            "warning and run every node on its defaults, another scenario)"
+        )
+    if not os.access(path, os.R_OK):
+        raise LaunchRuleError(f"params_file:={path!r} cannot be read: permission denied")
+    return path
+
+
+def exit_verdict(name: str, returncode: int | None, shutting_down: bool) -> str:
+    """Why the launch ends now that process ``name`` exited with ``returncode``.
+
+    Raises LaunchRuleError if the process failed (a status other than 0) while the launch
+    was not already shutting down (a process stopped by the launch's own SIGINT may exit
+    130 or -2: that is no failure of the run).
+    """
+    if returncode and not shutting_down:
+        raise LaunchRuleError(
+            f"{name} exited with status {returncode}: the run failed (see its output above)"
+        )
+    return f"{name} ended (status {returncode})"
+
+
+def end_launch(event: Any, context: Any) -> list[Any]:
+    """``on_exit`` of a launched process: a Shutdown that says why, or LaunchRuleError.
+
+    ``event`` is launch's ProcessExited, ``context`` its LaunchContext.
+    """
+    from launch.actions import Shutdown
+
+    verdict = exit_verdict(event.process_name, event.returncode, context.is_shutdown)
+    return [Shutdown(reason=verdict)]

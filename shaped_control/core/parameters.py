@@ -626,10 +626,9 @@ _PLANT = (
         1.0,
         "Lockstep: warn and re-send the state when the effort for a step has not arrived "
         "within this wall time (the plant keeps waiting). Realtime: an effort older than "
-        "this counts as zero (actuator watchdog).",
+        "this counts as zero (actuator watchdog). At least one control period.",
         unit="s",
-        low=0.0,
-        low_open=True,
+        low=1e-6,  # the shortest control period; build_plant: at least the plant's own
         high=3600.0,
     ),
 )

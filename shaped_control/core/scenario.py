@@ -242,8 +242,17 @@ def build_controller(values: NodeValues) -> ControllerConfig:
 
 
 def build_plant(values: NodeValues) -> TwoMassParams:
-    """The plant parameters of the plant node's section; a fixed duration's cost is checked."""
+    """The plant parameters of the plant node's section; a fixed duration's cost is checked.
+
+    ``step_timeout_s`` must be at least one control period: a shorter watchdog would call
+    every step late (and, in realtime, void every effort).
+    """
     dt_s = values["control_period_s"]
+    if values["step_timeout_s"] < dt_s:
+        raise ConfigError(
+            f"plant.step_timeout_s={values['step_timeout_s']!r} is out of range: expected "
+            f"step_timeout_s >= control_period_s ({dt_s:g} s, one control period)"
+        )
     fixed = fixed_steps(values["duration_s"], dt_s)
     if fixed:
         require_run_steps(fixed, int(values["substeps"]), "plant.duration_s", dt_s)

@@ -296,10 +296,13 @@ class PlantNode(Node):
         now = time.monotonic()
         if not self.done and now - self._sent_wall > self.parameters.values["step_timeout_s"]:
             self.step_timeouts += 1
-            self.get_logger().warn(
-                f"no effort for t={self.time_ns / messages.NS_PER_S:.6f} s after "
-                f"{now - self._waiting_since:.2f} s (step_timeout_s): waiting, state re-sent"
-            )
+            count = self.step_timeouts
+            if count & (count - 1) == 0:  # the 1st, 2nd, 4th, 8th ...: a log that stays short
+                self.get_logger().warn(
+                    f"no effort for t={self.time_ns / messages.NS_PER_S:.6f} s after "
+                    f"{now - self._waiting_since:.2f} s (step_timeout_s): waiting, state "
+                    f"re-sent ({count} time-outs so far; logged at powers of two)"
+                )
             self._send_state()
 
     def _on_tick(self) -> None:

@@ -369,6 +369,10 @@ class BagWriter:
         self._closed_files: list[_FileInfo] = []
         self._closed_counts: dict[str, int] = {}  # messages per topic in the closed files
         self.failure: str | None = None  # why writing stopped (a failed write), if it did
+        #: Messages given to ``write`` that the bag does not hold: after a failed write, those
+        #: of the chunks that never reached the disk, the failed one and every later one.
+        #: ``sum(counts.values()) + not_written`` is every message ever given.
+        self.not_written = 0
         self._lock = threading.RLock()
         self._busy = False
         self._close_requested = False
@@ -454,6 +458,7 @@ class BagWriter:
             try:
                 current = self._file
                 if self.failure is not None:
+                    self.not_written += 1
                     raise BagWriteError(self.failure)
                 if current is None:
                     raise BagError(f"bag {self.bag_dir} is already closed")
@@ -464,10 +469,11 @@ class BagWriter:
                     if self._splitting and self._should_split(current, log_time_ns):
                         current = self._rotate()
                         if self.failure is not None:  # the finished file could not be finished
+                            self.not_written += 1
                             raise BagWriteError(self.failure)
                     current.write(topic, data, log_time_ns, stamp_ns)
                 except OSError as error:
-                    self._fail(error)
+                    self._fail(error, taken=1)
                 self._counts[topic] += 1
             finally:
                 self._busy = False
@@ -567,8 +573,12 @@ class BagWriter:
         self._file = self._open_file()
         return self._file
 
-    def _fail(self, error: OSError) -> NoReturn:
-        """Stop writing after ``error``: keep the complete part of the file, then raise."""
+    def _fail(self, error: OSError, taken: int = 0) -> NoReturn:
+        """Stop writing after ``error``: keep the complete part of the file, then raise.
+
+        ``taken``: messages given to this call and not yet counted (1 for a ``write``).
+        """
+        self.not_written += taken
         self.failure = self.failure or self._reason(error)
         current = self._file
         if current is not None:
@@ -582,11 +592,17 @@ class BagWriter:
         raise BagWriteError(self.failure) from None
 
     def _count_held(self, current: _File) -> None:
-        """Count per topic what the closed files and the salvaged ``current`` hold."""
+        """Count per topic what the closed files and the salvaged ``current`` hold.
+
+        What was counted written but is not held (a chunk that never reached the disk)
+        moves to ``not_written``.
+        """
         held = current.held.counts if current.held is not None else {}
+        before = sum(self._counts.values())
         self._counts = {
             topic: self._closed_counts.get(topic, 0) + held.get(topic, 0) for topic in self._topics
         }
+        self.not_written += before - sum(self._counts.values())
 
     def _reason(self, error: OSError, file: _File | None = None) -> str:
         file = file or self._file

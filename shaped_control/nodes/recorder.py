@@ -332,8 +332,7 @@ class Recorder(Node):
         self.lost: dict[str, int] = {}
         #: Why writing stopped (a write the file system refused); None while it records.
         self.failure: str | None = None
-        #: Messages received after writing stopped.
-        self.not_written = 0
+        self._after_failure = 0  # messages received once writing had stopped
         self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
         self._reported = False
         self._queries = (
@@ -365,6 +364,15 @@ class Recorder(Node):
     def counts(self) -> dict[str, int]:
         """Messages written per topic (after a failed write: those the bag holds)."""
         return self._writer.counts
+
+    @property
+    def not_written(self) -> int:
+        """Messages received that the bag does not hold (after a failed write).
+
+        The bag's messages and these are every message received; with ``lost``, every
+        message published.
+        """
+        return self._writer.not_written + self._after_failure
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Store an MCAP metadata record (e.g. run information) in the bag."""
@@ -401,7 +409,7 @@ class Recorder(Node):
         if self.failure is not None:
             parts.append(
                 f"recording stopped ({self.failure}); the bag holds "
-                f"{sum(self.counts.values())} messages, {self.not_written} came after"
+                f"{sum(self.counts.values())} messages, {self.not_written} received are not in it"
             )
         if any(self.lost.values()):
             per_topic = ", ".join(f"{t}={n}" for t, n in sorted(self.lost.items()) if n)
@@ -476,7 +484,7 @@ class Recorder(Node):
             if self._by_topic[topic] is None:  # its channel was refused
                 return
             if self.failure is not None:
-                self.not_written += 1
+                self._after_failure += 1
                 return
             try:
                 write(topic, data, time.time_ns(), stamp_ns(data) if stamp_ns else None)
@@ -530,7 +538,6 @@ class Recorder(Node):
     def _stop_writing(self, error: BagWriteError) -> None:
         """A write failed: say so once; the bag keeps what it held and is finished on close."""
         self.failure = str(error)
-        self.not_written += 1
         self.get_logger().error(
             f"recording stopped: {error}; the bag keeps the {sum(self.counts.values())} "
             "messages written before, finished when the recorder stops"

@@ -12,6 +12,8 @@ import errno
 import io
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import suppress
 from pathlib import Path
 
 import pytest
@@ -109,6 +111,7 @@ def test_a_full_disk_leaves_a_finished_bag_of_what_reached_it(tmp_path, monkeypa
     held = writer.counts["/clock"]
     writer.close()
     assert held < taken  # the chunk that did not fit is not counted
+    assert held + writer.not_written == taken + 2  # the failed write and the one after
     assert assert_finished_prefix(tmp_path / "bag", taken) == held
     record = open_bag(tmp_path / "bag").metadata()["shaped_control.recorder"]
     assert "No space left on device" in record["write_failure"]
@@ -141,3 +144,88 @@ def test_a_file_size_limit_in_a_child_process_leaves_a_finished_bag(tmp_path):
     assert failure.startswith("cannot write ") and failure.endswith("File too large"), failure
     assert (tmp_path / "bag" / "bag_0.mcap").stat().st_size <= 150_000
     assert assert_finished_prefix(tmp_path / "bag", 2_000_000) == int(held)
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 2 MB tmpfs: a disk that really fills (root may mount one; else the test is skipped)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(disk)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    if mounted.returncode:
+        pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip()}")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def test_on_a_full_tmpfs_the_bag_and_the_count_of_the_rest_are_every_message(small_disk):
+    writer = BagWriter(small_disk / "bag")  # chunks of 1 MB: one in memory when it fills
+    writer.add_topic("/clock", CLOCK)
+    given = 0
+    for step in range(400_000):
+        with suppress(BagWriteError):
+            writer.write("/clock", clock_cdr(step), step, step * 10**6)
+        given += 1
+    writer.close()
+    held = assert_finished_prefix(small_disk / "bag", given)
+    print(
+        f"\n2 MB tmpfs: {given} given, {held} in the bag, {writer.not_written} counted not written"
+    )
+    assert held + writer.not_written == given
+    assert writer.not_written > 0
+
+
+@pytest.mark.ros
+def test_a_recorder_on_a_full_tmpfs_counts_every_message_it_does_not_hold(small_disk):
+    """Published = in the bag + not_written + lost, message by message (issue 21)."""
+    import json
+
+    from bag_helpers import ros_context, spin_until
+    from builtin_interfaces.msg import Time
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from shaped_control.nodes.recorder import RECORDER_INFO, Recorder
+
+    sent = 120_000
+    with ros_context() as ctx:
+        source = Node("source", context=ctx)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        publisher = source.create_publisher(Clock, "/burst", qos)
+        values = {"output_dir": str(small_disk), "run_name": "bag", "topics": ["/burst"]}
+        recorder = Recorder(
+            context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]
+        )
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(source)
+        executor.add_node(recorder)
+        assert spin_until(executor, lambda: publisher.get_subscription_count() > 0, 10.0)
+
+        def accounted() -> int:
+            recorder._count_lost()
+            return (
+                sum(recorder.counts.values()) + recorder.not_written + sum(recorder.lost.values())
+            )
+
+        for step in range(sent):
+            publisher.publish(Clock(clock=Time(sec=step // 1000, nanosec=step % 1000 * 10**6)))
+            executor.spin_once(timeout_sec=0)
+        assert spin_until(executor, lambda: accounted() >= sent, 30.0), accounted()
+        recorder.destroy_node()
+        source.destroy_node()
+        executor.shutdown()
+    assert recorder.failure is not None and "No space left on device" in recorder.failure
+    with Reader(small_disk / "bag") as reader:
+        held = sum(1 for _ in reader.messages())
+    record = open_bag(small_disk / "bag").metadata()[RECORDER_INFO]
+    not_written, lost = int(record["not_written"]), sum(json.loads(record["lost"]).values())
+    print(f"\n{sent} published: {held} in the bag, {not_written} not written, {lost} lost")
+    assert held + not_written + lost == sent

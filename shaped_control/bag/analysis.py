@@ -150,12 +150,13 @@ class _Series(NamedTuple):
         return self.values[index]
 
 
-def _read_series(reader: BagReader) -> dict[str, _Series]:
+def _read_series(reader: BagReader) -> tuple[dict[str, _Series], list[str]]:
     """Every needed topic (and the command topics the bag has), in one pass, block by block.
 
     The memory is one chunk's and the columns' (a few numbers per step), whatever the
     bag's length. The command before any clamp is ``/plant/effort``'s, overridden by the
-    law's own output (``/controller/saturation``) at the steps where it clamped.
+    law's own output (``/controller/saturation``) at the steps where it clamped. Also
+    returns a note per needed topic that has two different values for one stamp.
     """
     present = [topic for topic in _COMMAND_TOPICS if topic in reader.topics()]
     parts: dict[str, list[Columns]] = {topic: [] for topic in (*_TOPICS, *present)}
@@ -164,19 +165,56 @@ def _read_series(reader: BagReader) -> dict[str, _Series]:
             parts[block.topic].append(decode_block(block, _WANTED[block.topic]))
         except BagError as error:
             raise BagError(f"bag {reader.path}: {error}") from None
-    series = {topic: _by_stamp(joined(parts[topic], len(_WANTED[topic]))) for topic in _TOPICS}
+    series: dict[str, _Series] = {}
+    notes: list[str] = []
+    for topic in _TOPICS:
+        columns = joined(parts[topic], len(_WANTED[topic]))
+        series[topic] = _by_stamp(columns, keep_last=False)
+        if len(series[topic].stamp_ns) < len(columns.stamp_ns):  # a stamp came twice
+            notes += _conflicts(topic, columns)
     if wire.EFFORT in parts:  # the saturation's samples after the effort's: they win
         commands = parts[wire.EFFORT] + parts.get(wire.SATURATION, [])
-        series[wire.EFFORT] = _by_stamp(joined(commands, 1))
-    return series
+        series[wire.EFFORT] = _by_stamp(joined(commands, 1), keep_last=True)
+    return series, notes
 
 
-def _by_stamp(columns: Columns) -> _Series:
-    """The samples by stamp; of a repeated stamp (a looped replay) the last read wins."""
-    reversed_stamps = columns.stamp_ns[::-1]
-    unique, first = np.unique(reversed_stamps, return_index=True)
-    keep = len(reversed_stamps) - 1 - first
+def _by_stamp(columns: Columns, *, keep_last: bool) -> _Series:
+    """The samples by stamp; of a repeated stamp, the first or the last one read."""
+    stamps = columns.stamp_ns[::-1] if keep_last else columns.stamp_ns
+    unique, first = np.unique(stamps, return_index=True)
+    keep = len(stamps) - 1 - first if keep_last else first
     return _Series(unique, columns.values[keep], columns.missing[keep])
+
+
+def _conflicts(topic: str, columns: Columns) -> list[str]:
+    """A note if a stamp of ``topic`` carries two different values (else none).
+
+    A looped replay repeats a stamp with the same values: no conflict. A node that
+    published a stamp again with other values (a restarted shaper rebuilding its history)
+    does: the first value recorded, the one the loop received first, is the one kept.
+    """
+    order = np.argsort(columns.stamp_ns, kind="stable")
+    stamps, values = (
+        columns.stamp_ns[order],
+        np.where(columns.missing, np.nan, columns.values)[order],
+    )
+    repeat = np.flatnonzero(stamps[1:] == stamps[:-1]) + 1
+    if not repeat.size:
+        return []
+    first = np.searchsorted(stamps, stamps[repeat])  # the first sample of each repeated stamp
+    differ = ~np.all(
+        (values[repeat] == values[first]) | (np.isnan(values[repeat]) & np.isnan(values[first])),
+        axis=1,
+    )
+    if not differ.any():
+        return []
+    bad = np.unique(stamps[repeat][differ])
+    gap = float(np.nanmax(np.abs(values[repeat][differ] - values[first][differ]), initial=0.0))
+    return [
+        f"{topic}: {len(bad)} stamps carry two different values (t = {bad[0] / wire.NS_PER_S:.3f} "
+        f"to {bad[-1] / wire.NS_PER_S:.3f} s, up to {gap:.3g} apart; a node published them again, "
+        "as after a restart): the first value recorded, which the loop received first, is kept"
+    ]
 
 
 def _require_finite(path: str | Path, stamps: np.ndarray, **series: np.ndarray) -> None:
@@ -258,25 +296,22 @@ def _time_model_from_stamps(raw: _Series, shaped: _Series, truth: _Series) -> tu
     )
 
 
-def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
-    """Read a bag and join its references to its truth samples (see the module docstring).
+class _Joined(NamedTuple):
+    """The samples where the references and the truth are known together."""
 
-    ``umax_n`` overrides the bag's actuator limit. Raises MissingLimitError if neither
-    the bag nor the caller gives one, BagError if the bag cannot be analysed.
+    stamps: np.ndarray  # (n,) int64 ns
+    raw_pos: np.ndarray
+    shaped_pos: np.ndarray
+    dropped: int  # lockstep: stamps present on some needed topics but not on all
+
+
+def _join(series: dict[str, _Series], time_model: TimeModel) -> _Joined:
+    """The samples to analyse, from the three topics' series.
+
+    Lockstep: the stamps all three share. Realtime: each truth sample with the latest
+    references stamped at or before it.
     """
-    reader, truncated = _open(path)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", TruncatedBagWarning)
-        series = _read_series(reader)
     raw, shaped, truth = (series[t] for t in _TOPICS)
-    info = run_info(reader)
-    scenario, lacking = scenario_from(info, path)
-    notes: list[str] = []
-    if scenario is not None:
-        time_model = scenario.time_model
-    else:
-        time_model, note = _time_model_from_stamps(raw, shaped, truth)
-        notes.append(f"{lacking}: {note}")
     if time_model is TimeModel.LOCKSTEP:
         stamps = np.intersect1d(
             np.intersect1d(raw.stamp_ns, shaped.stamp_ns, assume_unique=True),
@@ -285,32 +320,54 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
         )
         last = int(truth.stamp_ns[-1]) if len(truth.stamp_ns) else 0
         seen = np.union1d(np.union1d(raw.stamp_ns, shaped.stamp_ns), truth.stamp_ns)
-        dropped = int((seen <= last).sum()) - len(stamps)
-        raw_pos = raw.at(stamps, wire.REFERENCE_RAW)[:, 0]
-        shaped_pos = shaped.at(stamps, wire.REFERENCE_SHAPED)[:, 0]
-    else:
-        stamps, dropped = truth.stamp_ns, 0
-        raw_pos = _latest(raw, stamps, wire.REFERENCE_RAW)
-        shaped_pos = _latest(shaped, stamps, wire.REFERENCE_SHAPED)
-        known = ~(np.isnan(raw_pos) | np.isnan(shaped_pos))
-        stamps, raw_pos, shaped_pos = stamps[known], raw_pos[known], shaped_pos[known]
-    if len(stamps) < 2:
-        raise BagError(
-            f"bag {path} holds {len(stamps)} sample(s) with the reference, the shaped reference "
-            f"and the truth together ({time_model.value} time model): nothing to analyse"
+        return _Joined(
+            stamps,
+            raw.at(stamps, wire.REFERENCE_RAW)[:, 0],
+            shaped.at(stamps, wire.REFERENCE_SHAPED)[:, 0],
+            int((seen <= last).sum()) - len(stamps),
         )
+    stamps = truth.stamp_ns
+    raw_pos = _latest(raw, stamps, wire.REFERENCE_RAW)
+    shaped_pos = _latest(shaped, stamps, wire.REFERENCE_SHAPED)
+    known = ~(np.isnan(raw_pos) | np.isnan(shaped_pos))
+    return _Joined(stamps[known], raw_pos[known], shaped_pos[known], 0)
+
+
+def _limit(
+    path: str | Path, umax_n: float | None, scenario: Scenario | None, lacking: str
+) -> float:
+    """The actuator limit: the caller's, else the run information's; MissingLimitError."""
     if umax_n is not None:
-        limit = require_positive("umax_n", umax_n, f"bag {path}")
-    elif scenario is not None:
-        limit = scenario.umax_n
-    else:
-        raise MissingLimitError(f"bag {path} does not say the actuator limit ({lacking})")
-    origin = int(stamps[0])
-    x1, x2, effort = truth.at(stamps, wire.TRUTH).T
+        return require_positive("umax_n", umax_n, f"bag {path}")
+    if scenario is not None:
+        return scenario.umax_n
+    raise MissingLimitError(f"bag {path} does not say the actuator limit ({lacking})")
+
+
+def _late_start(joined: _Joined, time_model: TimeModel, scenario: Scenario | None) -> list[str]:
+    """Lockstep: a note if the bag does not begin at the run's first step (t = 0)."""
+    first = int(joined.stamps[0])
+    if time_model is not TimeModel.LOCKSTEP or first <= 0:
+        return []
+    step = f" (step {first // scenario.period_ns})" if scenario is not None else ""
+    return [
+        "the bag does not begin at the run's first step: its first sample is "
+        f"t={first / wire.NS_PER_S:.3f} s{step}, so the times and metrics cover the "
+        "recorded part only (start the recorder first, and run the graph with "
+        "--wait-for-recorder)"
+    ]
+
+
+def _signals(
+    path: str | Path, joined: _Joined, series: dict[str, _Series], limit: float, lockstep: bool
+) -> tuple[RunSignals, str]:
+    """The metrics' signals from the joined samples, checked finite; and why no command."""
+    stamps = joined.stamps
+    x1, x2, effort = series[wire.TRUTH].at(stamps, wire.TRUTH).T
     _require_finite(
         path, stamps, **{
-            f"{wire.REFERENCE_RAW} position of {wire.M1}": raw_pos,
-            f"{wire.REFERENCE_SHAPED} position of {wire.M1}": shaped_pos,
+            f"{wire.REFERENCE_RAW} position of {wire.M1}": joined.raw_pos,
+            f"{wire.REFERENCE_SHAPED} position of {wire.M1}": joined.shaped_pos,
             f"{wire.TRUTH} position of {wire.M1}": x1,
             f"{wire.TRUTH} position of {wire.M2}": x2,
             f"{wire.TRUTH} effort of {wire.M1}": effort,
@@ -318,26 +375,56 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
     )  # fmt: skip
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedBagWarning)
-        command, unknown = _commands(series, stamps, time_model is TimeModel.LOCKSTEP)
-    if unknown:
-        notes.append(unknown)
+        command, unknown = _commands(series, stamps, lockstep)
     signals = RunSignals(
-        t_s=(stamps - origin) / wire.NS_PER_S,
-        raw_pos=raw_pos,
-        shaped_pos=shaped_pos,
+        t_s=(stamps - int(stamps[0])) / wire.NS_PER_S,
+        raw_pos=joined.raw_pos,
+        shaped_pos=joined.shaped_pos,
         x1=x1,
         x2=x2,
         effort_n=effort,
         umax_n=limit,
         command_n=command,
     )
+    return signals, unknown
+
+
+def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
+    """Read a bag and join its references to its truth samples (see the module docstring).
+
+    ``umax_n`` overrides the bag's actuator limit. Raises MissingLimitError if neither
+    the bag nor the caller gives one, BagError if the bag cannot be analysed. What was
+    inferred or kept is said in ``notes``: a time model read from the stamps, a bag that
+    begins after the run's first step, a stamp that carries two values.
+    """
+    reader, truncated = _open(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedBagWarning)
+        series, notes = _read_series(reader)
+    info = run_info(reader)
+    scenario, lacking = scenario_from(info, path)
+    if scenario is not None:
+        time_model = scenario.time_model
+    else:
+        time_model, note = _time_model_from_stamps(*(series[t] for t in _TOPICS))
+        notes.append(f"{lacking}: {note}")
+    joined = _join(series, time_model)
+    if len(joined.stamps) < 2:
+        raise BagError(
+            f"bag {path} holds {len(joined.stamps)} sample(s) with the reference, the shaped "
+            f"reference and the truth together ({time_model.value} time model): nothing to analyse"
+        )
+    limit = _limit(path, umax_n, scenario, lacking)
+    notes += _late_start(joined, time_model, scenario)
+    lockstep = time_model is TimeModel.LOCKSTEP
+    signals, unknown = _signals(path, joined, series, limit, lockstep)
     return RecordedRun(
         path=Path(path),
         signals=signals,
         truncated=truncated,
         run_info=info,
-        dropped_samples=dropped,
+        dropped_samples=joined.dropped,
         time_model=time_model,
         scenario=scenario,
-        notes=tuple(notes),
+        notes=(*notes, *([unknown] if unknown else [])),
     )

@@ -27,20 +27,29 @@ def _stamp(t_ns: int) -> Time:
 def _reference(t_ns, sample):
     msg = JointTrajectory(joint_names=["m1"])
     msg.header.stamp = _stamp(t_ns)
-    msg.points = [JointTrajectoryPoint(positions=[sample[0]], velocities=[sample[1]], accelerations=[sample[2]])]
+    msg.points = [
+        JointTrajectoryPoint(
+            positions=[sample[0]], velocities=[sample[1]], accelerations=[sample[2]]
+        )
+    ]
     return serialize_message(msg)
 
 
 def _joints(t_ns, names, position=(), velocity=(), effort=()):
-    msg = JointState(name=list(names), position=list(position), velocity=list(velocity), effort=list(effort))
+    msg = JointState(
+        name=list(names), position=list(position), velocity=list(velocity), effort=list(effort)
+    )
     msg.header.stamp = _stamp(t_ns)
     return serialize_message(msg)
 
 
 def write_run_bag(
     bag_dir, result, *, umax_n=75.0, with_info=True, skip_shaped_after=None, params=None,
-    truth_delay_ns=0, steps=None,
+    truth_delay_ns=0, steps=None, first_step=0, shaped_again=None,
 ):  # fmt: skip
+    """``first_step``: the steps before it are not in the bag (a late recorder);
+    ``shaped_again``: (first, stop, offset m): those steps' shaped references published
+    once more, offset (a restarted shaper)."""
     with BagWriter(bag_dir) as writer:
         for topic, type_name in (
             ("/reference/raw", "trajectory_msgs/msg/JointTrajectory"),
@@ -51,9 +60,13 @@ def write_run_bag(
         ):
             writer.add_topic(topic, type_name)
         if with_info:
-            info = params or resolve({**SMC_SECTIONS, "plant": {"ros__parameters": {"umax_n": umax_n}}})
+            info = params or resolve(
+                {**SMC_SECTIONS, "plant": {"ros__parameters": {"umax_n": umax_n}}}
+            )
             writer.add_metadata(RUN_INFO, {"params": json.dumps(info)})
         for k, t in enumerate(result.t_s[:steps]):
+            if k < first_step:
+                continue
             t_ns = round(t * 1e9)
             writer.write("/reference/raw", _reference(t_ns, result.reference[k]), t_ns)
             if skip_shaped_after is None or k < skip_shaped_after:
@@ -66,6 +79,11 @@ def write_run_bag(
             if result.command_n[k] != result.effort_n[k]:  # as the controller: clamped steps
                 clamped = _joints(t_ns, ["m1"], effort=[result.command_n[k]])
                 writer.write("/controller/saturation", clamped, t_ns)
+        first, stop, offset = shaped_again or (0, 0, 0.0)
+        for k in range(first, stop):
+            t_ns = round(result.t_s[k] * 1e9)
+            again = result.shaped[k] + np.array([offset, 0.0, 0.0])
+            writer.write("/reference/shaped", _reference(t_ns, again), t_ns + 10**10)
 
 
 SMC_SECTIONS = {
@@ -92,13 +110,24 @@ def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
 def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "a", smc_run)
     write_run_bag(tmp_path / "b", smc_run, skip_shaped_after=len(smc_run.t_s) - 100)
-    code = main(["analyze", str(tmp_path / "a"), str(tmp_path / "b"), "--json", "--plots", str(tmp_path / "png")])
+    code = main(
+        [
+            "analyze",
+            str(tmp_path / "a"),
+            str(tmp_path / "b"),
+            "--json",
+            "--plots",
+            str(tmp_path / "png"),
+        ]
+    )
     out = capsys.readouterr()
     assert code == 0
     data = json.loads(out.out)
     assert set(data) == {str(tmp_path / "a"), str(tmp_path / "b")}
     live = compute_metrics(smc_run.signals()).to_dict()
-    assert data[str(tmp_path / "a")]["m2"]["residual_vibration"] == pytest.approx(live["m2"]["residual_vibration"])
+    assert data[str(tmp_path / "a")]["m2"]["residual_vibration"] == pytest.approx(
+        live["m2"]["residual_vibration"]
+    )
     assert "100 samples lack a topic" in out.err
     for name in ("a_analysis.png", "b_analysis.png", "comparison_analysis.png"):
         assert (tmp_path / "png" / name).stat().st_size > 10_000
@@ -188,7 +217,10 @@ def test_a_partial_run_is_analysed_with_a_warning(tmp_path, capsys, smc_run):
     assert recorded.ends_early
     assert recorded.planned_end_s == pytest.approx(6.0 + 0.6291, abs=1e-3)  # + ZVD duration
     assert main(["analyze", str(tmp_path / "cut"), "--no-plots"]) == 0
-    assert "ends at t = 3.999 s, before the shaped trajectory ends at 6.629 s" in capsys.readouterr().err
+    assert (
+        "ends at t = 3.999 s, before the shaped trajectory ends at 6.629 s"
+        in capsys.readouterr().err
+    )
 
 
 @pytest.mark.parametrize(

@@ -21,7 +21,15 @@ from shaped_control.core.simulation import simulate
 
 SHORT = {
     **SMC_SECTIONS,
-    "trajectory": {"ros__parameters": {"start_delay_s": 0.1, "ramp_s": 0.3, "wait_s": 1.5, "return_s": 0.3, "hold_s": 0.2}},
+    "trajectory": {
+        "ros__parameters": {
+            "start_delay_s": 0.1,
+            "ramp_s": 0.3,
+            "wait_s": 1.5,
+            "return_s": 0.3,
+            "hold_s": 0.2,
+        }
+    },
 }
 
 
@@ -56,9 +64,13 @@ def test_joint_names_that_are_not_utf8(tmp_path, capsys, monkeypatch, run):
     assert_refused(code, err, "/plant/truth at log time 0 ns", "a string that is not UTF-8")
 
 
-@pytest.mark.parametrize(("bad", "field"), [("position", "position of m2"), ("effort", "effort of m1")])
+@pytest.mark.parametrize(
+    ("bad", "field"), [("position", "position of m2"), ("effort", "effort of m1")]
+)
 @pytest.mark.parametrize("value", [float("nan"), float("inf")])
-def test_non_finite_truth_is_refused_naming_the_sample(tmp_path, capsys, monkeypatch, run, bad, field, value):
+def test_non_finite_truth_is_refused_naming_the_sample(
+    tmp_path, capsys, monkeypatch, run, bad, field, value
+):
     def edit(original, t_ns, names, position=(), velocity=(), effort=()):
         if t_ns == 1_000_000_000 and len(names) == 2:
             position, effort = list(position), list(effort)
@@ -140,14 +152,21 @@ def test_two_copies_of_a_bag_are_both_kept_and_told_apart(tmp_path, capsys, run)
     write_run_bag(tmp_path / "r1" / "x_bag", run, params=resolve(SHORT))
     shutil.copytree(tmp_path / "r1", tmp_path / "r2")
     one, two = tmp_path / "r1" / "x_bag", tmp_path / "r2" / "x_bag"
-    code = main(["analyze", str(one), str(two), str(one), "--json", "--plots", str(tmp_path / "png")])
+    code = main(
+        ["analyze", str(one), str(two), str(one), "--json", "--plots", str(tmp_path / "png")]
+    )
     out = capsys.readouterr().out
     assert code == 0
     data = json.loads(out)
     assert list(data) == [str(one), str(two), f"{one} #2"]
     assert data[str(one)] == data[str(two)] == data[f"{one} #2"]
     names = sorted(p.name for p in (tmp_path / "png").iterdir())
-    assert names == ["comparison_analysis.png", "r1_x_2_analysis.png", "r1_x_analysis.png", "r2_x_analysis.png"]
+    assert names == [
+        "comparison_analysis.png",
+        "r1_x_2_analysis.png",
+        "r1_x_analysis.png",
+        "r2_x_analysis.png",
+    ]
     assert main(["analyze", str(one), str(two), "--no-plots"]) == 0
     table = capsys.readouterr().out
     assert "r1/x" in table.splitlines()[0] and "r2/x" in table.splitlines()[0]
@@ -158,3 +177,39 @@ def test_a_bag_whose_residual_window_is_empty_is_named(tmp_path, capsys, run):
     write_run_bag(tmp_path / "a", run, params=resolve(SHORT))
     code, _, err = analyze(capsys, tmp_path / "a", "--settle-s", "100")
     assert_refused(code, err, f"bag {tmp_path / 'a'}: the residual window is empty")
+
+
+def test_a_stamp_published_again_with_another_value_is_named_and_the_first_kept(
+    tmp_path, capsys, run
+):
+    """A restarted shaper re-publishing its rebuilt history: analyze says which it kept."""
+    write_run_bag(tmp_path / "once", run, params=resolve(SHORT))
+    write_run_bag(tmp_path / "twice", run, params=resolve(SHORT), shaped_again=(500, 1500, 0.066))
+    code, out, err = analyze(capsys, tmp_path / "once", "--json")
+    assert code == 0 and "two different values" not in err
+    again, out_again, err = analyze(capsys, tmp_path / "twice", "--json")
+    assert again == 0, err
+    assert (
+        "/reference/shaped: 1000 stamps carry two different values (t = 0.500 to 1.499 s, up to 0.066 apart"
+        in err
+    )
+    assert "the first value recorded, which the loop received first, is kept" in err
+    assert json.loads(out_again)[str(tmp_path / "twice")] == json.loads(out)[str(tmp_path / "once")]
+    # the same stamp with the same value (a looped replay) is no conflict
+    write_run_bag(tmp_path / "same", run, params=resolve(SHORT), shaped_again=(500, 1500, 0.0))
+    code, _, err = analyze(capsys, tmp_path / "same")
+    assert code == 0 and "two different values" not in err
+
+
+def test_a_bag_that_misses_the_first_steps_says_so(tmp_path, capsys, run):
+    """A recorder started late: the bag begins at step 1000, and analyze says so."""
+    write_run_bag(tmp_path / "late", run, params=resolve(SHORT), first_step=1000)
+    code, _, err = analyze(capsys, tmp_path / "late")
+    assert code == 0, err
+    assert (
+        "the bag does not begin at the run's first step: its first sample is t=1.000 s (step 1000)"
+        in err
+    )
+    write_run_bag(tmp_path / "whole", run, params=resolve(SHORT))
+    code, _, err = analyze(capsys, tmp_path / "whole")
+    assert code == 0 and "does not begin" not in err

@@ -78,6 +78,8 @@ MIN_SPLIT_S = 1.0
 #: A parameter request unanswered this long is sent again: a response can be lost while
 #: the service's endpoints are still matching, or the node may have been restarted.
 REQUEST_TIMEOUT_S = 2.0
+#: A /clock at or past this (ns, about 11.6 days) is a wall clock, not lockstep sim time.
+WALL_CLOCK_NS = 10**6 * wire.NS_PER_S
 
 
 @dataclass(frozen=True)
@@ -333,6 +335,9 @@ class Recorder(Node):
         #: Why writing stopped (a write the file system refused); None while it records.
         self.failure: str | None = None
         self._after_failure = 0  # messages received once writing had stopped
+        #: Stamp (ns) of the first /clock recorded: lockstep sim time starts at 0, so a later
+        #: one means that the bag misses the run's first steps. None: no /clock yet.
+        self.first_clock_ns: int | None = None
         self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
         self._reported = False
         self._queries = (
@@ -400,12 +405,32 @@ class Recorder(Node):
             "lost": json.dumps(self.lost),  # per topic, as DDS reported them
             "write_failure": self.failure or "",
             "not_written": str(self.not_written),
+            "first_clock_ns": "" if self.first_clock_ns is None else str(self.first_clock_ns),
+            "missed_start": self.missed_start,
         }
+
+    @property
+    def missed_start(self) -> str:
+        """What the bag lacks of the run's beginning, in one phrase (empty: nothing known).
+
+        In lockstep the plant's first /clock is t = 0; a bag whose first /clock is later
+        began after the run did (the recorder was started late, or discovered the graph
+        late). A realtime run publishes no /clock, and a replayed realtime bag's /clock is
+        wall time (past WALL_CLOCK_NS): there it cannot be told.
+        """
+        first = self.first_clock_ns
+        if not first or first >= WALL_CLOCK_NS:
+            return ""
+        return (
+            f"the bag does not begin at the run's first step: its first {wire.CLOCK} is "
+            f"t={first / wire.NS_PER_S:.3f} s (start the recorder first and run the graph "
+            "with --wait-for-recorder)"
+        )
 
     def problems(self) -> str:
         """What the bag lacks, in one phrase (empty: nothing): lost messages, a write failure."""
         self._count_lost()
-        parts = []
+        parts = [self.missed_start] if self.missed_start else []
         if self.failure is not None:
             parts.append(
                 f"recording stopped ({self.failure}); the bag holds "
@@ -477,8 +502,11 @@ class Recorder(Node):
         """Subscribe to ``topic``; its channel is added when its publishers are known."""
         write = self._writer.write
         stamp_ns = _stamp_reader(type_name)
+        is_clock = topic == wire.CLOCK
 
         def on_message(data: bytes) -> None:
+            if is_clock and self.first_clock_ns is None:
+                self._first_clock(data)
             if topic not in self._registered:
                 self._register(topic, self.get_publishers_info_by_topic(topic))
             if self._by_topic[topic] is None:  # its channel was refused
@@ -504,6 +532,17 @@ class Recorder(Node):
         )
         self._by_topic[topic] = subscription
         self._lost_counters[topic] = _LostMessages(subscription)
+
+    def _first_clock(self, data: bytes) -> None:
+        """The first /clock: if it is not t = 0, say at once that the bag missed the start."""
+        try:
+            self.first_clock_ns = leading_stamp_ns(data)
+        except BagError:
+            return
+        if self.missed_start:
+            self.get_logger().warning(self.missed_start)
+            with suppress(BagError):  # stored now, so a killed recorder's bag says it too
+                self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
 
     def _register(self, topic: str, publishers: list[TopicEndpointInfo]) -> None:
         """Add ``topic``'s channel, with its publishers' offered QoS (or the graph's)."""

@@ -165,3 +165,47 @@ def test_recorder_parameters_are_validated(tmp_path: Path) -> None:
         assert not recorder.settings.wants("/clock")
         recorder.destroy_node()
         assert open_bag(tmp_path / "ok").message_count == 0
+
+
+class _Log:
+    """A recorder's logger that keeps its warnings."""
+
+    def __init__(self, logger: object) -> None:
+        self.logger, self.warnings = logger, []
+
+    def warning(self, message: str) -> None:
+        self.warnings.append(message)
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.logger, name)
+
+
+@pytest.mark.parametrize(("first_step", "late"), [(0, False), (2605, True)])
+def test_a_bag_that_misses_the_first_steps_says_so_in_the_log_and_the_bag(
+    tmp_path: Path, first_step: int, late: bool
+) -> None:
+    """Lockstep sim time starts at 0: a first /clock later than that is a late recorder."""
+    steps = range(first_step, first_step + 200)
+    with ros_context() as ctx:
+        source = Node("source", context=ctx)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        publisher = source.create_publisher(TOPICS["/clock"], "/clock", qos)
+        params = recorder_params(tmp_path, "late", topics=["/clock"])
+        recorder = Recorder(context=ctx, parameter_overrides=params)
+        log = _Log(recorder.get_logger())
+        recorder.get_logger = lambda: log  # type: ignore[method-assign]
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(source)
+        executor.add_node(recorder)
+        assert spin_until(executor, lambda: publisher.get_subscription_count() > 0, 10.0)
+        for step in steps:
+            publisher.publish(make_message("/clock", step))
+        assert spin_until(executor, lambda: recorder.counts.get("/clock", 0) == len(steps), 15.0)
+        recorder.destroy_node()
+        source.destroy_node()
+        executor.shutdown()
+    said = "the bag does not begin at the run's first step: its first /clock is t=2.605 s"
+    assert any(said in line for line in log.warnings) == late, log.warnings
+    record = open_bag(tmp_path / "late").metadata()["shaped_control.recorder"]
+    assert record["first_clock_ns"] == str(first_step * 1_000_000)
+    assert (said in record["missed_start"]) == late and (record["missed_start"] == "") != late

@@ -523,6 +523,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_arguments(rep)
     rep.set_defaults(handler=_deferred("shaped_control.nodes.replay", "run"))
 
+    rix = sub.add_parser(
+        "reindex",
+        help="finish a killed recording's files and write its metadata.yaml (ros2 bag reindex)",
+        description=(
+            "Rewrite each unfinished MCAP file of the bag (a recorder killed by SIGKILL) from "
+            "its complete chunks into a finished one, and write metadata.yaml, so that rosbags, "
+            "the mcap CLI and rosbag2 open the bag. Finished files are left alone."
+        ),
+    )
+    rix.add_argument("bag", type=Path, help="the bag directory")
+    rix.set_defaults(handler=_deferred("shaped_control.bag.reindex", "run"))
+
     idf = sub.add_parser(
         "identify",
         help="identify the lightly damped modes of recorded runs (commissioning)",

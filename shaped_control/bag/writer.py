@@ -127,6 +127,8 @@ def qos_from_yaml(text: str) -> tuple[OfferedQos, ...]:
 
 @dataclass(frozen=True)
 class _Topic:
+    """A topic as the bag metadata and each file's channel describe it."""
+
     type_name: str
     qos_yaml: str
     type_hash: str
@@ -633,39 +635,53 @@ class BagWriter:
 
     def _bag_metadata(self, files: list[_FileInfo]) -> dict[str, object]:
         """Return the bag's rosbag2 metadata (metadata.yaml's content) over ``files``."""
-        counted = [f for f in files if f.count]
-        start = min((f.start_ns for f in counted), default=0)
-        end = max((f.start_ns + f.duration_ns for f in counted), default=0)
-        return {
-            "version": METADATA_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": end - start},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": sum(self._counts.values()),
-            "topics_with_message_count": [
-                {
-                    "topic_metadata": {
-                        "name": topic,
-                        "type": info.type_name,
-                        "serialization_format": "cdr",
-                        "offered_qos_profiles": yaml.safe_load(info.qos_yaml),
-                        "type_description_hash": info.type_hash,
-                    },
-                    "message_count": self._counts[topic],
-                }
-                for topic, info in self._topics.items()
-            ],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [f.path for f in files],
-            "files": [f.to_dict() for f in files],
-            "custom_data": dict(self._custom_data),
-            "ros_distro": ROS_DISTRO,
-        }
+        return bag_metadata(self._topics, self._counts, files, self._custom_data)
 
     def _write_metadata_yaml(self) -> None:
-        info = self._bag_metadata(self._closed_files)
-        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
-        temporary = self.bag_dir / "metadata.yaml.tmp"
-        temporary.write_text(text, encoding="utf-8")
-        temporary.replace(self.bag_dir / "metadata.yaml")
+        write_metadata_yaml(self.bag_dir, self._bag_metadata(self._closed_files))
+
+
+def bag_metadata(
+    topics: Mapping[str, _Topic],
+    counts: Mapping[str, int],
+    files: Sequence[_FileInfo],
+    custom_data: Mapping[str, str],
+) -> dict[str, object]:
+    """The rosbag2 bag metadata (version 9) of ``files`` holding ``counts`` per topic."""
+    counted = [f for f in files if f.count]
+    start = min((f.start_ns for f in counted), default=0)
+    end = max((f.start_ns + f.duration_ns for f in counted), default=0)
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": end - start},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(counts.values()),
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": topic,
+                    "type": info.type_name,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": yaml.safe_load(info.qos_yaml),
+                    "type_description_hash": info.type_hash,
+                },
+                "message_count": counts.get(topic, 0),
+            }
+            for topic, info in topics.items()
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f.path for f in files],
+        "files": [f.to_dict() for f in files],
+        "custom_data": dict(custom_data),
+        "ros_distro": ROS_DISTRO,
+    }
+
+
+def write_metadata_yaml(bag_dir: Path, info: Mapping[str, object]) -> None:
+    """Write ``bag_dir/metadata.yaml`` from bag metadata, atomically (a temporary renamed)."""
+    text = yaml.safe_dump({"rosbag2_bagfile_information": dict(info)}, sort_keys=False)
+    temporary = bag_dir / "metadata.yaml.tmp"
+    temporary.write_text(text, encoding="utf-8")
+    temporary.replace(bag_dir / "metadata.yaml")

@@ -10,11 +10,16 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from bag_helpers import make_message, ros_context, spin_until
+from mcap.reader import make_reader
 from rclpy.duration import Duration
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -42,8 +47,8 @@ def start_recorder(output_dir: Path, run_name: str) -> subprocess.Popen[str]:
     )
 
 
-@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
-def test_recorder_process_leaves_a_readable_bag(tmp_path: Path, signum: signal.Signals) -> None:
+def record_and_signal(tmp_path: Path, signum: signal.Signals) -> tuple[int, str]:
+    """Record STEPS steps of TOPICS in a recorder process, then send it ``signum``."""
     process = start_recorder(tmp_path, "proc")
     try:
         with ros_context() as ctx:
@@ -69,16 +74,64 @@ def test_recorder_process_leaves_a_readable_bag(tmp_path: Path, signum: signal.S
             node.destroy_node()
     finally:
         process.kill()
+    return process.returncode, output
+
+
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
+def test_recorder_process_leaves_a_readable_bag(tmp_path: Path, signum: signal.Signals) -> None:
+    returncode, output = record_and_signal(tmp_path, signum)
     bag_dir = tmp_path / "proc"
     if signum == signal.SIGKILL:
         with pytest.warns(TruncatedBagWarning):
             bag = open_bag(bag_dir)
         assert bag.truncated and not (bag_dir / "metadata.yaml").exists()
     else:
-        assert process.returncode == 0, output
+        assert returncode == 0, output
         assert f"recorded {2 * STEPS} messages on 2 topics" in output
         bag = open_bag(bag_dir)
         assert not bag.truncated and (bag_dir / "metadata.yaml").is_file()
     assert {t: i.count for t, i in bag.topics().items()} == dict.fromkeys(TOPICS, STEPS)
     stamps = [m.publish_time_ns for m in bag.messages(["/clock"])]
     assert stamps == [k * 1_000_000 for k in range(STEPS)]
+
+
+def reindex(bag_dir: Path) -> str:
+    """``shaped-control reindex BAG`` as a user runs it; its output line."""
+    done = subprocess.run(
+        [sys.executable, "-m", "shaped_control", "reindex", str(bag_dir)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0 and not done.stderr, done.stderr
+    return done.stdout
+
+
+def test_reindex_makes_a_sigkilled_recording_open_in_rosbags(tmp_path: Path) -> None:
+    """As ``ros2 bag reindex``: finished files and metadata.yaml, nothing lost or changed."""
+    record_and_signal(tmp_path, signal.SIGKILL)
+    bag_dir = tmp_path / "proc"
+    with pytest.warns(TruncatedBagWarning):
+        salvaged = [
+            (m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+            for m in open_bag(bag_dir).messages()
+        ]
+    with pytest.raises(Exception, match=r"metadata file|magic"):  # what rosbags says before
+        Reader(bag_dir).open()
+    out = reindex(bag_dir)
+    assert out.startswith(
+        f"reindexed {bag_dir}: 1 file(s), {2 * STEPS} messages; finished proc_0.mcap"
+    )
+    typestore = get_typestore(Stores.EMPTY)
+    with AnyReader([bag_dir], default_typestore=typestore) as reader:
+        assert reader.message_count == 2 * STEPS
+        decoded = [reader.deserialize(data, c.msgtype) for c, _, data in reader.messages()]
+    assert len(decoded) == 2 * STEPS
+    (mcap_file,) = bag_dir.glob("*.mcap")
+    with mcap_file.open("rb") as stream:  # what the mcap CLI reads: summary and footer
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics.message_count == 2 * STEPS
+    bag = open_bag(bag_dir)
+    assert not bag.truncated
+    assert [(m.topic, m.data, m.log_time_ns, m.publish_time_ns) for m in bag.messages()] == salvaged
+    info = yaml.safe_load((bag_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == 2 * STEPS and info["relative_file_paths"] == ["proc_0.mcap"]
+    assert "finished none (every file was finished)" in reindex(bag_dir)  # again: nothing to do

@@ -62,6 +62,8 @@ _MCAP_COMPRESSION = {
 
 @dataclass(frozen=True)
 class _Topic:
+    """A topic as the bag metadata and each file's channel describe it."""
+
     type_name: str
     qos_yaml: str
     type_hash: str
@@ -304,6 +306,10 @@ class BagWriter:
         self._closed_files: list[_FileInfo] = []
         self._closed_counts: dict[str, int] = {}  # messages per topic in the closed files
         self.failure: str | None = None  # why writing stopped (a failed write), if it did
+        #: Messages given to ``write`` that the bag does not hold: after a failed write, those
+        #: of the chunks that never reached the disk, the failed one and every later one.
+        #: ``sum(counts.values()) + not_written`` is every message ever given.
+        self.not_written = 0
         self._lock = threading.RLock()
         self._busy = False
         self._close_requested = False
@@ -389,6 +395,7 @@ class BagWriter:
             try:
                 current = self._file
                 if self.failure is not None:
+                    self.not_written += 1
                     raise BagWriteError(self.failure)
                 if current is None:
                     raise BagError(f"bag {self.bag_dir} is already closed")
@@ -399,10 +406,11 @@ class BagWriter:
                     if self._splitting and self._should_split(current, log_time_ns):
                         current = self._rotate()
                         if self.failure is not None:  # the finished file could not be finished
+                            self.not_written += 1
                             raise BagWriteError(self.failure)
                     current.write(topic, data, log_time_ns, stamp_ns)
                 except OSError as error:
-                    self._fail(error)
+                    self._fail(error, taken=1)
                 self._counts[topic] += 1
             finally:
                 self._busy = False
@@ -502,8 +510,12 @@ class BagWriter:
         self._file = self._open_file()
         return self._file
 
-    def _fail(self, error: OSError) -> NoReturn:
-        """Stop writing after ``error``: keep the complete part of the file, then raise."""
+    def _fail(self, error: OSError, taken: int = 0) -> NoReturn:
+        """Stop writing after ``error``: keep the complete part of the file, then raise.
+
+        ``taken``: messages given to this call and not yet counted (1 for a ``write``).
+        """
+        self.not_written += taken
         self.failure = self.failure or self._reason(error)
         current = self._file
         if current is not None:
@@ -517,11 +529,17 @@ class BagWriter:
         raise BagWriteError(self.failure) from None
 
     def _count_held(self, current: _File) -> None:
-        """Count per topic what the closed files and the salvaged ``current`` hold."""
+        """Count per topic what the closed files and the salvaged ``current`` hold.
+
+        What was counted written but is not held (a chunk that never reached the disk)
+        moves to ``not_written``.
+        """
         held = current.held.counts if current.held is not None else {}
+        before = sum(self._counts.values())
         self._counts = {
             topic: self._closed_counts.get(topic, 0) + held.get(topic, 0) for topic in self._topics
         }
+        self.not_written += before - sum(self._counts.values())
 
     def _reason(self, error: OSError, file: _File | None = None) -> str:
         file = file or self._file
@@ -552,39 +570,53 @@ class BagWriter:
 
     def _bag_metadata(self, files: list[_FileInfo]) -> dict[str, object]:
         """Return the bag's rosbag2 metadata (metadata.yaml's content) over ``files``."""
-        counted = [f for f in files if f.count]
-        start = min((f.start_ns for f in counted), default=0)
-        end = max((f.start_ns + f.duration_ns for f in counted), default=0)
-        return {
-            "version": METADATA_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": end - start},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": sum(self._counts.values()),
-            "topics_with_message_count": [
-                {
-                    "topic_metadata": {
-                        "name": topic,
-                        "type": info.type_name,
-                        "serialization_format": "cdr",
-                        "offered_qos_profiles": yaml.safe_load(info.qos_yaml),
-                        "type_description_hash": info.type_hash,
-                    },
-                    "message_count": self._counts[topic],
-                }
-                for topic, info in self._topics.items()
-            ],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [f.path for f in files],
-            "files": [f.to_dict() for f in files],
-            "custom_data": dict(self._custom_data),
-            "ros_distro": ROS_DISTRO,
-        }
+        return bag_metadata(self._topics, self._counts, files, self._custom_data)
 
     def _write_metadata_yaml(self) -> None:
-        info = self._bag_metadata(self._closed_files)
-        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
-        temporary = self.bag_dir / "metadata.yaml.tmp"
-        temporary.write_text(text, encoding="utf-8")
-        temporary.replace(self.bag_dir / "metadata.yaml")
+        write_metadata_yaml(self.bag_dir, self._bag_metadata(self._closed_files))
+
+
+def bag_metadata(
+    topics: Mapping[str, _Topic],
+    counts: Mapping[str, int],
+    files: Sequence[_FileInfo],
+    custom_data: Mapping[str, str],
+) -> dict[str, object]:
+    """The rosbag2 bag metadata (version 9) of ``files`` holding ``counts`` per topic."""
+    counted = [f for f in files if f.count]
+    start = min((f.start_ns for f in counted), default=0)
+    end = max((f.start_ns + f.duration_ns for f in counted), default=0)
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": end - start},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(counts.values()),
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": topic,
+                    "type": info.type_name,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": yaml.safe_load(info.qos_yaml),
+                    "type_description_hash": info.type_hash,
+                },
+                "message_count": counts.get(topic, 0),
+            }
+            for topic, info in topics.items()
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f.path for f in files],
+        "files": [f.to_dict() for f in files],
+        "custom_data": dict(custom_data),
+        "ros_distro": ROS_DISTRO,
+    }
+
+
+def write_metadata_yaml(bag_dir: Path, info: Mapping[str, object]) -> None:
+    """Write ``bag_dir/metadata.yaml`` from bag metadata, atomically (a temporary renamed)."""
+    text = yaml.safe_dump({"rosbag2_bagfile_information": dict(info)}, sort_keys=False)
+    temporary = bag_dir / "metadata.yaml.tmp"
+    temporary.write_text(text, encoding="utf-8")
+    temporary.replace(bag_dir / "metadata.yaml")

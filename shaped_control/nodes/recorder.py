@@ -78,6 +78,8 @@ MIN_SPLIT_S = 1.0
 #: A parameter request unanswered this long is sent again: a response can be lost while
 #: the service's endpoints are still matching, or the node may have been restarted.
 REQUEST_TIMEOUT_S = 2.0
+#: A /clock at or past this (ns, about 11.6 days) is a wall clock, not lockstep sim time.
+WALL_CLOCK_NS = 10**6 * wire.NS_PER_S
 
 
 @dataclass(frozen=True)
@@ -332,8 +334,10 @@ class Recorder(Node):
         self.lost: dict[str, int] = {}
         #: Why writing stopped (a write the file system refused); None while it records.
         self.failure: str | None = None
-        #: Messages received after writing stopped.
-        self.not_written = 0
+        self._after_failure = 0  # messages received once writing had stopped
+        #: Stamp (ns) of the first /clock recorded: lockstep sim time starts at 0, so a later
+        #: one means that the bag misses the run's first steps. None: no /clock yet.
+        self.first_clock_ns: int | None = None
         self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
         self._reported = False
         self._queries = (
@@ -366,6 +370,15 @@ class Recorder(Node):
         """Messages written per topic (after a failed write: those the bag holds)."""
         return self._writer.counts
 
+    @property
+    def not_written(self) -> int:
+        """Messages received that the bag does not hold (after a failed write).
+
+        The bag's messages and these are every message received; with ``lost``, every
+        message published.
+        """
+        return self._writer.not_written + self._after_failure
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Store an MCAP metadata record (e.g. run information) in the bag."""
         self._writer.add_metadata(name, data)
@@ -392,16 +405,36 @@ class Recorder(Node):
             "lost": json.dumps(self.lost),  # per topic, as DDS reported them
             "write_failure": self.failure or "",
             "not_written": str(self.not_written),
+            "first_clock_ns": "" if self.first_clock_ns is None else str(self.first_clock_ns),
+            "missed_start": self.missed_start,
         }
+
+    @property
+    def missed_start(self) -> str:
+        """What the bag lacks of the run's beginning, in one phrase (empty: nothing known).
+
+        In lockstep the plant's first /clock is t = 0; a bag whose first /clock is later
+        began after the run did (the recorder was started late, or discovered the graph
+        late). A realtime run publishes no /clock, and a replayed realtime bag's /clock is
+        wall time (past WALL_CLOCK_NS): there it cannot be told.
+        """
+        first = self.first_clock_ns
+        if not first or first >= WALL_CLOCK_NS:
+            return ""
+        return (
+            f"the bag does not begin at the run's first step: its first {wire.CLOCK} is "
+            f"t={first / wire.NS_PER_S:.3f} s (start the recorder first and run the graph "
+            "with --wait-for-recorder)"
+        )
 
     def problems(self) -> str:
         """What the bag lacks, in one phrase (empty: nothing): lost messages, a write failure."""
         self._count_lost()
-        parts = []
+        parts = [self.missed_start] if self.missed_start else []
         if self.failure is not None:
             parts.append(
                 f"recording stopped ({self.failure}); the bag holds "
-                f"{sum(self.counts.values())} messages, {self.not_written} came after"
+                f"{sum(self.counts.values())} messages, {self.not_written} received are not in it"
             )
         if any(self.lost.values()):
             per_topic = ", ".join(f"{t}={n}" for t, n in sorted(self.lost.items()) if n)
@@ -469,14 +502,17 @@ class Recorder(Node):
         """Subscribe to ``topic``; its channel is added when its publishers are known."""
         write = self._writer.write
         stamp_ns = _stamp_reader(type_name)
+        is_clock = topic == wire.CLOCK
 
         def on_message(data: bytes) -> None:
+            if is_clock and self.first_clock_ns is None:
+                self._first_clock(data)
             if topic not in self._registered:
                 self._register(topic, self.get_publishers_info_by_topic(topic))
             if self._by_topic[topic] is None:  # its channel was refused
                 return
             if self.failure is not None:
-                self.not_written += 1
+                self._after_failure += 1
                 return
             try:
                 write(topic, data, time.time_ns(), stamp_ns(data) if stamp_ns else None)
@@ -496,6 +532,17 @@ class Recorder(Node):
         )
         self._by_topic[topic] = subscription
         self._lost_counters[topic] = _LostMessages(subscription)
+
+    def _first_clock(self, data: bytes) -> None:
+        """The first /clock: if it is not t = 0, say at once that the bag missed the start."""
+        try:
+            self.first_clock_ns = leading_stamp_ns(data)
+        except BagError:
+            return
+        if self.missed_start:
+            self.get_logger().warning(self.missed_start)
+            with suppress(BagError):  # stored now, so a killed recorder's bag says it too
+                self._writer.add_metadata(RECORDER_INFO, self.recorder_info())
 
     def _register(self, topic: str, publishers: list[TopicEndpointInfo]) -> None:
         """Add ``topic``'s channel, with its publishers' offered QoS (or the graph's)."""
@@ -530,7 +577,6 @@ class Recorder(Node):
     def _stop_writing(self, error: BagWriteError) -> None:
         """A write failed: say so once; the bag keeps what it held and is finished on close."""
         self.failure = str(error)
-        self.not_written += 1
         self.get_logger().error(
             f"recording stopped: {error}; the bag keeps the {sum(self.counts.values())} "
             "messages written before, finished when the recorder stops"

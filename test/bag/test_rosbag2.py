@@ -8,7 +8,9 @@ BEST_EFFORT = OfferedQos(reliability="best_effort", durability="volatile")
 
 
 def test_reliable_and_latched_only_if_every_publisher_is():
-    assert matching_qos([LATCHED, LATCHED], 7) == EndpointQos("keep_last", 7, "reliable", "transient_local")
+    assert matching_qos([LATCHED, LATCHED], 7) == EndpointQos(
+        "keep_last", 7, "reliable", "transient_local"
+    )
     mixed = matching_qos([LATCHED, RELIABLE, BEST_EFFORT], 7)
     assert (mixed.reliability, mixed.durability) == ("best_effort", "volatile")
 

@@ -15,7 +15,10 @@ def test_replay_publishes_keep_last_with_the_policies_every_publisher_offered():
     assert qos.reliability == ReliabilityPolicy.RELIABLE
     assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
     mixed = replay_qos([LATCHED, BEST_EFFORT], 7)
-    assert (mixed.reliability, mixed.durability) == (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)
+    assert (mixed.reliability, mixed.durability) == (
+        ReliabilityPolicy.BEST_EFFORT,
+        DurabilityPolicy.VOLATILE,
+    )
 
 
 def test_the_recorder_keeps_all_messages_of_reliable_publishers():

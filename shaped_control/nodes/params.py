@@ -81,6 +81,7 @@ class NodeParameters:
     ``validate(values)`` builds the node's core objects from a whole set of values and raises
     ConfigError if they are invalid; ``apply(values, changed)`` installs an accepted change.
     The constructor validates the start-up values and raises ConfigError if they are bad.
+    ``specs``: the rows of a node outside the graph's table (default: ``role``'s rows).
     """
 
     def __init__(
@@ -89,11 +90,13 @@ class NodeParameters:
         role: str,
         validate: Callable[[NodeValues], object],
         apply: Callable[[NodeValues, frozenset[str]], None],
+        specs: Iterable[ParamSpec] | None = None,
     ) -> None:
         self._validate = validate
         self._apply = apply
         self._refused: dict[str, str] = {}  # pre-set's refusals, by name, for on-set to return
-        self.specs = {spec.name: spec for spec in node_parameters(role)}
+        rows = node_parameters(role) if specs is None else specs
+        self.specs = {spec.name: spec for spec in rows}
         self.values: NodeValues = {name: _declare(node, spec) for name, spec in self.specs.items()}
         validate(self.values)
         node.add_pre_set_parameters_callback(self._pre_set)

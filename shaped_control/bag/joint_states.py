@@ -1,0 +1,99 @@
+"""One joint of a recorded ``sensor_msgs/JointState`` topic, as arrays, for identification.
+
+``/joint_states`` (as joint_state_broadcaster publishes it) carries every joint by name in
+each message; ``read_joint`` picks one joint's position, velocity and effort, stamped by
+the messages' header stamps (the time of the sample, not of its arrival).
+``identification_signals`` hands them to core/identify.py, with what a JointState bag
+cannot say given by the caller: when the excitation ended (identification fits the free
+response after it), the actuator's limit and the model of the measured joint. No rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shaped_control.bag.cdr import decode_joint_state
+from shaped_control.bag.reader import open_bag
+from shaped_control.core.errors import BagError, require_finite
+from shaped_control.core.identify import IdentificationSignals, MassModel
+from shaped_control.wire import NS_PER_S
+
+#: The topic joint_state_broadcaster publishes.
+JOINT_STATES = "/joint_states"
+#: The model of a joint nobody gave: no mass, spring or damper of its own, so every
+#: oscillation the effort feels is counted as structural (a mode the shaper must cancel).
+UNKNOWN_MASS = MassModel(0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class JointSeries:
+    """One joint over a run: header stamps (s) and the three JointState fields (SI units)."""
+
+    joint: str
+    t_s: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def read_joint(bag: str | Path, joint: str, topic: str = JOINT_STATES) -> JointSeries:
+    """Joint ``joint`` of every message of ``topic`` in ``bag``, in stamp order.
+
+    Raises BagError if the topic is not in the bag, or no message carries the joint, or a
+    message that names it lacks its position, velocity or effort.
+    """
+    reader = open_bag(bag)
+    if topic not in reader.topics():
+        raise BagError(f"topic={topic} is not in bag {reader.path}")
+    rows = []
+    for raw in reader.messages([topic]):
+        sample = decode_joint_state(raw.data)
+        if joint not in sample.names:
+            continue
+        index = sample.names.index(joint)
+        fields = (sample.position, sample.velocity, sample.effort)
+        if any(len(values) <= index for values in fields):
+            raise BagError(
+                f"joint={joint!r} has no position, velocity and effort in {topic} at "
+                f"t={sample.stamp_ns / NS_PER_S:.6f} s"
+            )
+        rows.append((sample.stamp_ns, *(float(values[index]) for values in fields)))
+    if not rows:
+        raise BagError(f"joint={joint!r} is in no message of {topic} in bag {reader.path}")
+    table = np.array(sorted(rows))
+    return JointSeries(joint, table[:, 0] / NS_PER_S, table[:, 1], table[:, 2], table[:, 3])
+
+
+def identification_signals(
+    series: JointSeries,
+    excitation_end_s: float,
+    *,
+    umax_n: float = math.inf,
+    mass: MassModel = UNKNOWN_MASS,
+) -> IdentificationSignals:
+    """The signals core identification reads, from one joint's effort and position.
+
+    A JointState bag holds no reference: the reference is taken as moving until
+    ``excitation_end_s`` and constant after it, so the free response after the excitation
+    is what is fitted. ``umax_n``: the actuator's limit (samples at it are not free);
+    ``mass``: the joint's own model (default: unknown, see UNKNOWN_MASS).
+    """
+    end_s = require_finite("excitation_end_s", excitation_end_s, "a JointState identification")
+    start_s = float(series.t_s[0])
+    if not start_s < end_s < float(series.t_s[-1]):
+        raise BagError(
+            f"excitation_end_s={end_s!r} is outside the recording of {series.joint} "
+            f"({start_s:.3f} to {float(series.t_s[-1]):.3f} s)"
+        )
+    return IdentificationSignals(
+        t_s=series.t_s,
+        shaped_pos=np.minimum(series.t_s, end_s),
+        effort=series.effort,
+        x1=series.position,
+        umax_n=umax_n,
+        mass=mass,
+    )

@@ -1,0 +1,327 @@
+"""The ``mujoco_plant`` node: a MuJoCo model as the plant, behind ros2_control's interfaces.
+
+Commands come in as ``std_msgs/Float64MultiArray`` on ``~/commands`` (as
+forward_command_controller takes them: one value per actuator, in ``actuators`` order;
+position setpoints of servos or efforts of motors, by ``command_interface``); the joints go
+out as ``sensor_msgs/JointState`` on ``/joint_states`` (as joint_state_broadcaster
+publishes them: position, velocity and actuator effort of each of ``joints``), and the
+payload body's world pose and velocity as ``nav_msgs/Odometry`` on ``/payload/truth``
+(recorded for analysis; no sensor sees it, and identification never reads it).
+
+Lockstep (the plant owns sim time): at t_k = k * control period it publishes the joint
+states, the truth and /clock, then waits for one command, holds it for the period
+(``control_period_s / timestep_s`` physics steps) and publishes t_k+1: a run is equal bit
+for bit to any other with the same commands. A command late by more than
+``step_timeout_s`` (wall time) gets the state re-sent. Realtime: a wall-clock timer at the
+control period publishes the state and steps with the latest command. A command of the
+wrong length or not finite is dropped and counted. An unstable physics step stops the
+plant with an error; nothing non-finite is ever published.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from shaped_control.bag.cdr_layouts import joint_state_layout
+from shaped_control.config import RosArguments
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel, node_parameters
+from shaped_control.core.scenario import fixed_steps, period_ns
+from shaped_control.nodes import messages
+from shaped_control.nodes.params import NodeParameters, refuse_undeclared, values_as_overrides
+from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.spin import RosProcess, run_executable
+from shaped_control.nodes.usage import Topic, Usage, describe_parameters, topic
+from shaped_control.physics.mujoco_plant import (
+    CommandInterface,
+    MujocoPlant,
+    UnstableError,
+    shipped_model,
+)
+
+NODE = "mujoco_plant"
+JOINT_STATES = "/joint_states"
+TRUTH = "/payload/truth"
+COMMANDS = "~/commands"
+#: Wall-clock period of the lockstep watchdog: start when ready, re-send on a late command (s).
+WATCHDOG_PERIOD_S = 0.05
+#: Exit status of a run the physics stopped (bad input is 2).
+EXIT_UNSTABLE = 1
+
+
+def _spec(name: str, default: Any, description: str, **kw: Any) -> ParamSpec:
+    return ParamSpec(node=NODE, name=name, default=default, description=description, **kw)
+
+
+#: The node's parameters: the graph's mode and control period, then its own.
+PARAMETERS = (
+    *(dataclasses.replace(spec, node=NODE) for spec in node_parameters("plant") if spec.shared),
+    _spec("model", "crane", "MJCF file, or a shipped model's name (crane, arm).", read_only=True),
+    _spec("joints", "trolley,swing,hoist", "Joints published, comma-separated.", read_only=True),
+    _spec(
+        "actuators", "trolley_servo,hoist_servo", "Actuators commanded, comma-separated.",
+        read_only=True,
+    ),
+    _spec(
+        "command_interface", "position", "What a command is: servo setpoints or motor efforts.",
+        choices=tuple(kind.value for kind in CommandInterface), read_only=True,
+    ),
+    _spec(
+        "timestep_s", 0.001, "Physics timestep; it must divide control_period_s.", unit="s",
+        low=1e-7, high=1.0, read_only=True,
+    ),
+    _spec("payload", "payload", "Body whose pose and velocity are the truth ('' none).",
+          read_only=True),
+    _spec("duration_s", 0.0, "Lockstep: stop after this sim time (0: run until stopped).",
+          unit="s", low=0.0, high=1e6, read_only=True),
+    _spec("step_timeout_s", 1.0, "Lockstep: re-send the state after this wall time without "
+          "a command.", unit="s", low=1e-3, high=3600.0),
+)  # fmt: skip
+
+
+def names(text: object) -> list[str]:
+    """A comma-separated list of names, without blanks."""
+    return [name.strip() for name in str(text).split(",") if name.strip()]
+
+
+def build_plant(values: NodeValues) -> MujocoPlant:
+    """The MuJoCo plant of the node's values; raises ConfigError (ModelError) why not."""
+    for name in ("joints", "actuators"):
+        if not names(values[name]):
+            raise ConfigError(f"{NODE}.{name}={values[name]!r} names nothing: expected a,b,...")
+    return MujocoPlant(
+        shipped_model(str(values["model"])),
+        names(values["joints"]),
+        names(values["actuators"]),
+        float(values["control_period_s"]),
+        timestep_s=float(values["timestep_s"]),
+        interface=CommandInterface(values["command_interface"]),
+        payload=str(values["payload"]),
+    )
+
+
+class MujocoPlantNode(Node):
+    """The MuJoCo plant behind standard interfaces (see the module docstring).
+
+    ``autostart``: in lockstep, start once a command publisher and a joint-state
+    subscriber are matched. ``record_history``: keep (t_k, positions..., velocities...,
+    efforts...) of every published state in ``history``.
+    """
+
+    def __init__(
+        self,
+        node_name: str = NODE,
+        *,
+        autostart: bool = True,
+        record_history: bool = False,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(node_name, **kwargs)
+        self.parameters = NodeParameters(self, NODE, build_plant, self._apply, PARAMETERS)
+        values = self.parameters.values
+        self.plant = build_plant(values)
+        self.period_ns = period_ns(float(values["control_period_s"]))
+        self.n_steps = fixed_steps(float(values["duration_s"]), float(values["control_period_s"]))
+        self.step_index = 0
+        self.started = self.done = False
+        self.fault: str | None = None
+        self.step_timeouts = 0
+        self.drops: dict[str, int] = {"wrong_length": 0, "non_finite": 0, "early": 0}
+        self.history: list[tuple[float, ...]] | None = [] if record_history else None
+        #: Called after every step (a composed graph looks at its end rule there).
+        self.on_step: Callable[[], None] | None = None
+        self._command = self.plant.initial_command()
+        self._autostart = autostart
+        self._sent_wall = 0.0
+        joints = self.plant.joint_names
+        self._layout = joint_state_layout(joints, len(joints), len(joints), len(joints))
+        self._truth = Odometry()
+        self._truth.header.frame_id = "world"
+        self._truth.child_frame_id = str(values["payload"])
+        self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
+        self._states_pub = self.create_publisher(JointState, JOINT_STATES, CHAIN_QOS)
+        self._truth_pub = self.create_publisher(Odometry, TRUTH, CHAIN_QOS)
+        self._commands_sub = self.create_subscription(
+            Float64MultiArray, COMMANDS, self._on_command, CHAIN_QOS
+        )
+        if self._lockstep:
+            self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
+            steady = RosClock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
+        else:
+            self.create_timer(float(values["control_period_s"]), self._on_tick)
+
+    @property
+    def time_ns(self) -> int:
+        """Sim time of the current state (ns)."""
+        return self.step_index * self.period_ns
+
+    def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
+        """Only step_timeout_s may change at runtime; it is read where it is used."""
+
+    def ready(self) -> bool:
+        """Lockstep: whether a commander and a joint-state subscriber are matched."""
+        return (
+            self._commands_sub.get_publisher_count() > 0
+            and self._states_pub.get_subscription_count() > 0
+        )
+
+    def start(self) -> None:
+        """Lockstep: publish the first state; each command then advances one step."""
+        if not self.started:
+            self.started = True
+            self._publish_state(self.time_ns)
+
+    def stop(self, fault: str | None = None) -> None:
+        """Stop stepping; ``fault`` says why, if it is an error."""
+        self.done = True
+        if fault is not None and self.fault is None:
+            self.fault = fault
+            self.get_logger().error(fault)
+
+    def _publish_state(self, time_ns: int) -> None:
+        """Publish the joint states, the payload truth and (lockstep) the clock at ``time_ns``."""
+        sample = self.plant.joints()
+        values = np.concatenate((sample.position, sample.velocity, sample.effort))
+        if self.history is not None:
+            self.history.append((time_ns / messages.NS_PER_S, *values.tolist()))
+        self._states_pub.publish(self._layout.pack(time_ns, values.tolist()))
+        if self.plant.has_payload:
+            self._publish_truth(time_ns)
+        if self._lockstep:
+            self._clock_pub.publish(messages.ClockWriter().fill(time_ns))
+        self._sent_wall = time.monotonic()
+
+    def _publish_truth(self, time_ns: int) -> None:
+        payload = self.plant.payload()
+        message = self._truth
+        messages.set_stamp(message.header.stamp, time_ns)
+        pose, twist = message.pose.pose, message.twist.twist
+        pose.position.x, pose.position.y, pose.position.z = payload.position.tolist()
+        (pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z) = (
+            payload.orientation.tolist()
+        )
+        twist.linear.x, twist.linear.y, twist.linear.z = payload.linear.tolist()
+        twist.angular.x, twist.angular.y, twist.angular.z = payload.angular.tolist()
+        self._truth_pub.publish(message)
+
+    def _on_command(self, message: Float64MultiArray) -> None:
+        command = np.asarray(message.data, dtype=float)
+        if command.shape != self._command.shape:
+            self._drop("wrong_length", f"{command.size} values, expected {self._command.size}")
+            return
+        if not np.isfinite(command).all():
+            self._drop("non_finite", "a value is not finite")
+            return
+        if not self._lockstep:
+            self._command = command
+            return
+        if self.done:
+            return  # the run is over: an answer still in flight is no fault
+        if not self.started:
+            self._drop("early", "the plant has not started")
+            return
+        self._command = command
+        self._step()
+        if not self.done:
+            self._publish_state(self.time_ns)
+
+    def _drop(self, reason: str, why: str) -> None:
+        self.drops[reason] += 1
+        self.get_logger().warn(
+            f"dropped a command on {self._commands_sub.topic_name}: {why} "
+            f"({self.drops[reason]} so far)",
+            throttle_duration_sec=1.0,
+        )
+
+    def _step(self, periods: int = 1) -> None:
+        """Hold the command for ``periods`` control periods; stop on an unstable step."""
+        try:
+            for _ in range(periods):
+                self.plant.step(self._command)
+        except UnstableError as error:
+            self.stop(f"{error}: the plant stopped, and published nothing after it")
+            return
+        self.step_index += periods
+        if self.n_steps and self.step_index >= self.n_steps:
+            self.done = True
+        if self.on_step is not None:
+            self.on_step()
+
+    def _on_watchdog(self) -> None:
+        """Lockstep: start when ready; re-send the state when the command is late."""
+        if not self.started:
+            if self._autostart and self.ready():
+                self.start()
+            return
+        timeout_s = float(self.parameters.values["step_timeout_s"])
+        if not self.done and time.monotonic() - self._sent_wall > timeout_s:
+            self.step_timeouts += 1
+            self._publish_state(self.time_ns)
+
+    def _on_tick(self) -> None:
+        """Realtime: publish the state now, then step with the latest command."""
+        if not self.done:
+            self._publish_state(self.get_clock().now().nanoseconds)
+            self._step()
+
+
+def _usage() -> Usage:
+    parts = [
+        f"parameters (--ros-args -p name:=value, or --params-file FILE with a '{NODE}:' section):",
+        describe_parameters(PARAMETERS),
+    ]
+    return Usage(
+        NODE,
+        __doc__ or "",
+        publishes=(
+            Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "position, velocity, effort"),
+            Topic(TRUTH, "nav_msgs/msg/Odometry", "the payload's world pose and velocity"),
+            topic(messages.CLOCK, "lockstep: sim time"),
+        ),
+        subscribes=(
+            Topic(f"/{NODE}/commands", "std_msgs/msg/Float64MultiArray", "one per actuator"),
+        ),
+        parameters="\n".join(parts),
+        parameter_names=tuple(sorted(spec.name for spec in PARAMETERS)),
+    )
+
+
+USAGE = _usage()
+
+
+def _main(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
+    """Run the node until its duration, a signal or a fault; a fault is one line and 1."""
+    given = arguments.node_values(NODE)
+    node = process.add(
+        MujocoPlantNode(context=process.context, parameter_overrides=values_as_overrides(given))
+    )
+    refuse_undeclared(node, USAGE.parameter_names)
+    process.spin(lambda: node.done)
+    if node.fault is not None:
+        print(f"error: {node.fault}", file=sys.stderr)
+        return EXIT_UNSTABLE
+    return 0
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """The ``mujoco_plant`` executable."""
+    return run_executable(args, USAGE, _main)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

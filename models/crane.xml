@@ -18,7 +18,7 @@ the trolley, so the closed loop's swing mode is the one to measure, not this for
       <joint name="trolley" type="slide" axis="1 0 0" range="-4 4" damping="0"/>
       <geom name="trolley" type="box" size="0.15 0.1 0.05" mass="10" contype="0" conaffinity="0"/>
       <body name="cable" pos="0 0 0">
-        <joint name="swing" type="hinge" axis="0 1 0" damping="0.05"/>
+        <joint name="swing" type="hinge" axis="0 1 0" damping="0.2"/>
         <geom name="cable" type="cylinder" fromto="0 0 0 0 0 -0.4" size="0.005" mass="0.01"
               contype="0" conaffinity="0"/>
         <body name="payload" pos="0 0 -1">

@@ -175,10 +175,11 @@ class MujocoPlantNode(Node):
 
     def ready(self) -> bool:
         """Lockstep: whether a commander and a joint-state subscriber are matched."""
-        return (
-            self._commands_sub.get_publisher_count() > 0
-            and self._states_pub.get_subscription_count() > 0
-        )
+        return self._commands_sub.get_publisher_count() > 0 and self.state_subscribers() > 0
+
+    def state_subscribers(self) -> int:
+        """How many subscribers of the joint states are matched."""
+        return self._states_pub.get_subscription_count()
 
     def start(self) -> None:
         """Lockstep: publish the first state; each command then advances one step."""

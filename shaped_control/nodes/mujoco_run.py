@@ -1,0 +1,144 @@
+"""A composed lockstep run of the MuJoCo plant: the plant, a commander and a recorder.
+
+One process, one EventsExecutor (as the package's own graph): the plant publishes the
+joint states at t_k, the ``Commander`` answers each with the command of a schedule (a
+function of t_k and the joint states: an open-loop move, an excitation, a shaped
+trajectory), and the plant steps. With a recorder, /joint_states and /payload/truth are
+recorded to a bag, and the first step waits until the recorder has subscribed to both.
+Used by the tests and by bench/ to run real MuJoCo plants through real topics.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from shaped_control.bag.cdr import leading_stamp_ns
+from shaped_control.core.errors import ConfigError
+from shaped_control.nodes.mujoco_plant import JOINT_STATES, NODE, TRUTH, MujocoPlantNode
+from shaped_control.nodes.params import values_as_overrides
+from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.spin import RosProcess
+from shaped_control.wire import NS_PER_S
+
+#: A schedule: the command (one value per actuator) for sim time t_k (s).
+Schedule = Callable[[float], Sequence[float]]
+#: Longest wall time (s) for the nodes (and the recorder) to discover each other.
+DISCOVERY_TIMEOUT_S = 10.0
+#: Wall time (s) to keep spinning after the end, so the last messages reach the recorder.
+DRAIN_S = 0.3
+
+
+class Commander(Node):
+    """Answers every joint-state message at t_k with ``schedule(t_k)`` on the plant's commands."""
+
+    def __init__(self, schedule: Schedule, **kwargs: Any) -> None:
+        super().__init__("commander", **kwargs)
+        self._schedule = schedule
+        self._message = Float64MultiArray()
+        self._publisher = self.create_publisher(Float64MultiArray, f"/{NODE}/commands", CHAIN_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self._on_state, CHAIN_QOS, raw=True)
+
+    def _on_state(self, data: bytes) -> None:
+        self._message.data = [float(v) for v in self._schedule(leading_stamp_ns(data) / NS_PER_S)]
+        self._publisher.publish(self._message)
+
+
+@dataclass(frozen=True)
+class MujocoRun:
+    """What the plant published, one row per step: t_k (s), then positions, velocities, efforts."""
+
+    history: np.ndarray
+    joints: tuple[str, ...]
+    wall_s: float  # from the first step to the end
+    fault: str | None
+    bag: Path | None
+
+    @property
+    def steps(self) -> int:
+        """Steps run."""
+        return len(self.history)
+
+    def column(self, field: str, joint: str) -> np.ndarray:
+        """``field`` (position, velocity, effort) of ``joint`` over the run."""
+        offset = ("position", "velocity", "effort").index(field) * len(self.joints)
+        return self.history[:, 1 + offset + self.joints.index(joint)]
+
+
+def run_mujoco(
+    plant: Mapping[str, Any],
+    schedule: Schedule,
+    *,
+    record_to: Path | None = None,
+    wall_timeout_s: float = 600.0,
+) -> MujocoRun:
+    """Run the plant (``plant``: its parameters, duration_s set) in lockstep with ``schedule``.
+
+    ``record_to``: a bag directory to record /joint_states and /payload/truth to.
+    Raises ConfigError for bad parameters or if the nodes never discover each other.
+    """
+    values = {"mode": "lockstep", **plant}
+    if not float(values.get("duration_s", 0.0)) > 0.0:
+        raise ConfigError("duration_s must be > 0 for a composed run (it ends the run)")
+    process = RosProcess(["mujoco_run"])
+    try:
+        node = process.add(
+            MujocoPlantNode(
+                context=process.context,
+                parameter_overrides=values_as_overrides(values),
+                autostart=False,
+                record_history=True,
+            )
+        )
+        process.add(Commander(schedule, context=process.context))
+        recorder = None if record_to is None else process.add(_recorder(process, record_to))
+        _wait_ready(process, node, recorder)
+        started = time.monotonic()
+        node.start()
+        deadline = started + wall_timeout_s
+        process.spin(lambda: node.done or time.monotonic() > deadline)
+        wall_s = time.monotonic() - started
+        if recorder is not None:
+            drain = time.monotonic() + DRAIN_S
+            process.spin(lambda: time.monotonic() > drain)
+    finally:
+        process.close()
+    return MujocoRun(
+        np.array(node.history, dtype=float), node.plant.joint_names, wall_s, node.fault, record_to
+    )
+
+
+def _recorder(process: RosProcess, bag: Path) -> Node:
+    from shaped_control.nodes.recorder import Recorder
+
+    given = {
+        "output_dir": str(bag.parent),
+        "run_name": bag.name,
+        "topics": [JOINT_STATES, TRUTH],
+        "discovery_period_s": 0.05,
+    }
+    return Recorder(context=process.context, parameter_overrides=values_as_overrides(given))
+
+
+def _wait_ready(process: RosProcess, node: MujocoPlantNode, recorder: Any) -> None:
+    """Spin until the commander is matched and the recorder (if any) records both topics."""
+    deadline = time.monotonic() + DISCOVERY_TIMEOUT_S
+
+    def ready() -> bool:
+        wanted = {JOINT_STATES, TRUTH} if node.plant.has_payload else {JOINT_STATES}
+        recording = recorder is None or wanted <= set(recorder.recorded_topics)
+        subscribers = 1 if recorder is None else 2
+        states = node.state_subscribers() >= subscribers
+        return node.ready() and recording and states
+
+    process.spin(lambda: ready() or time.monotonic() > deadline)
+    if not ready():
+        raise ConfigError(f"the nodes did not discover each other in {DISCOVERY_TIMEOUT_S} s")

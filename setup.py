@@ -17,6 +17,7 @@ EXECUTABLES = {
     "plant": "shaped_control.nodes.plant:main",
     "graph": "shaped_control.nodes.graph:main",
     "live": "shaped_control.nodes.live:main",
+    "mujoco_plant": "shaped_control.nodes.mujoco_plant:main",
 }
 
 setup(
@@ -29,6 +30,7 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         (f"share/{PACKAGE}/layouts", sorted(glob("layouts/*"))),
+        (f"share/{PACKAGE}/models", sorted(glob("models/*.xml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -16,12 +16,13 @@ ROOT = Path(__file__).resolve().parents[1]
 #: bag seconds, graph steps.
 SIZES = {
     "tiny": {"batches": [1, 10], "plant_steps": 2_000, "writer_steps": 200, "bag_s": 12.0,
-             "graph_steps": 200, "rates_hz": [100.0], "warmup_s": 0.5, "window_s": 1.0},
+             "graph_steps": 200, "rates_hz": [100.0], "warmup_s": 0.5, "window_s": 1.0,
+             "mujoco_steps": 500},
     "full": {"batches": [1, 100, 1000, 10000], "plant_steps": 10_000_000, "writer_steps": 30_000,
              "bag_s": 600.0, "graph_steps": 5_000, "rates_hz": [200.0, 500.0, 700.0, 1000.0],
-             "warmup_s": 3.0, "window_s": 5.0},
+             "warmup_s": 3.0, "window_s": 5.0, "mujoco_steps": 10_000},
 }  # fmt: skip
-PATHS = ("offline", "writer", "analysis", "graph", "realtime")
+PATHS = ("offline", "writer", "analysis", "graph", "realtime", "mujoco")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,7 +34,8 @@ def _parser() -> argparse.ArgumentParser:
             "recorder's writer (against the mcap Writer on the same bytes), the analysis of a "
             "long bag (against rosbags), the composed lockstep graph with and without its "
             "recorder (against a bare rclpy ring), the share of control periods separate "
-            "processes serve in realtime (against a bare ring). Each round runs ours and the "
+            "processes serve in realtime (against a bare ring), the MuJoCo plant node composed in "
+            "lockstep (against mj_step alone). Each round runs ours and the "
             "references once, in alternating order; medians and ratios at the end (ratio > 1: "
             "ours is better). Needs the project's environment (source scripts/env.sh)."
         ),
@@ -106,6 +108,10 @@ def _comparisons(
         from bench import realtime
 
         found += realtime.comparisons(size["rates_hz"], size["warmup_s"], size["window_s"])
+    if "mujoco" in paths:
+        from bench import mujoco_plant
+
+        found += mujoco_plant.comparisons(size["mujoco_steps"])
     return found
 
 

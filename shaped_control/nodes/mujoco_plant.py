@@ -42,6 +42,7 @@ from shaped_control.core.errors import ConfigError
 from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel, node_parameters
 from shaped_control.core.scenario import fixed_steps, period_ns
 from shaped_control.nodes import messages
+from shaped_control.nodes.mujoco_messages import odometry_layout, read_commands
 from shaped_control.nodes.params import NodeParameters, refuse_undeclared, values_as_overrides
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.spin import RosProcess, run_executable
@@ -140,7 +141,7 @@ class MujocoPlantNode(Node):
         self.started = self.done = False
         self.fault: str | None = None
         self.step_timeouts = 0
-        self.drops: dict[str, int] = {"wrong_length": 0, "non_finite": 0, "early": 0}
+        self.drops = dict.fromkeys(("malformed", "wrong_length", "non_finite", "early"), 0)
         self.history: list[tuple[float, ...]] | None = [] if record_history else None
         #: Called after every step (a composed graph looks at its end rule there).
         self.on_step: Callable[[], None] | None = None
@@ -149,14 +150,12 @@ class MujocoPlantNode(Node):
         self._sent_wall = 0.0
         joints = self.plant.joint_names
         self._layout = joint_state_layout(joints, len(joints), len(joints), len(joints))
-        self._truth = Odometry()
-        self._truth.header.frame_id = "world"
-        self._truth.child_frame_id = str(values["payload"])
+        self._truth_layout = odometry_layout("world", str(values["payload"]))
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._states_pub = self.create_publisher(JointState, JOINT_STATES, CHAIN_QOS)
         self._truth_pub = self.create_publisher(Odometry, TRUTH, CHAIN_QOS)
         self._commands_sub = self.create_subscription(
-            Float64MultiArray, COMMANDS, self._on_command, CHAIN_QOS
+            Float64MultiArray, COMMANDS, self._on_command, CHAIN_QOS, raw=True
         )
         if self._lockstep:
             self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
@@ -209,19 +208,17 @@ class MujocoPlantNode(Node):
 
     def _publish_truth(self, time_ns: int) -> None:
         payload = self.plant.payload()
-        message = self._truth
-        messages.set_stamp(message.header.stamp, time_ns)
-        pose, twist = message.pose.pose, message.twist.twist
-        pose.position.x, pose.position.y, pose.position.z = payload.position.tolist()
-        (pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z) = (
-            payload.orientation.tolist()
-        )
-        twist.linear.x, twist.linear.y, twist.linear.z = payload.linear.tolist()
-        twist.angular.x, twist.angular.y, twist.angular.z = payload.angular.tolist()
-        self._truth_pub.publish(message)
+        w, x, y, z = payload.orientation.tolist()
+        values = [*payload.position.tolist(), x, y, z, w]
+        values += [*payload.linear.tolist(), *payload.angular.tolist()]
+        self._truth_pub.publish(self._truth_layout.pack(time_ns, values))
 
-    def _on_command(self, message: Float64MultiArray) -> None:
-        command = np.asarray(message.data, dtype=float)
+    def _on_command(self, data: bytes) -> None:
+        try:
+            command = np.asarray(read_commands(data), dtype=float)
+        except ValueError as error:
+            self._drop("malformed", str(error))
+            return
         if command.shape != self._command.shape:
             self._drop("wrong_length", f"{command.size} values, expected {self._command.size}")
             return

@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.core.errors import ConfigError
+from shaped_control.nodes.mujoco_messages import pack_commands
 from shaped_control.nodes.mujoco_plant import JOINT_STATES, NODE, TRUTH, MujocoPlantNode
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.qos import CHAIN_QOS
@@ -43,13 +44,11 @@ class Commander(Node):
     def __init__(self, schedule: Schedule, **kwargs: Any) -> None:
         super().__init__("commander", **kwargs)
         self._schedule = schedule
-        self._message = Float64MultiArray()
         self._publisher = self.create_publisher(Float64MultiArray, f"/{NODE}/commands", CHAIN_QOS)
         self.create_subscription(JointState, JOINT_STATES, self._on_state, CHAIN_QOS, raw=True)
 
     def _on_state(self, data: bytes) -> None:
-        self._message.data = [float(v) for v in self._schedule(leading_stamp_ns(data) / NS_PER_S)]
-        self._publisher.publish(self._message)
+        self._publisher.publish(pack_commands(self._schedule(leading_stamp_ns(data) / NS_PER_S)))
 
 
 @dataclass(frozen=True)

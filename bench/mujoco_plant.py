@@ -1,0 +1,119 @@
+"""The MuJoCo plant node in a composed lockstep graph, against MuJoCo's own mj_step rate.
+
+Ours: the crane (models/crane.xml) at 1 kHz through the mujoco_plant node and a commander
+node answering every /joint_states with a command, on one context and one
+EventsExecutor (``nodes/mujoco_run.py``), with and without a recorder of /joint_states
+and /payload/truth; the quantity is the real-time factor (sim seconds per wall second).
+The floor beside it: ``mj_step`` alone on the same model and timestep (no ROS, no
+Python around a step but the loop), and the package's ROS-free wrapper
+(``MujocoPlant.step`` with the joints read), both as real-time factors. Each run of ours
+is a process of its own (a fresh context, a DDS domain of its own).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bench.harness import Comparison
+
+ROOT = Path(__file__).resolve().parents[1]
+DT_S = 0.001
+
+
+def _child(args: list[str]) -> dict[str, float]:
+    """Run ``python -m bench.mujoco_plant ARGS`` in a DDS domain of its own; its JSON result."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(190 + os.getpid() % 30 + len(args)))
+    done = subprocess.run(
+        [sys.executable, "-m", "bench.mujoco_plant", *args],
+        cwd=ROOT, env=env, capture_output=True, text=True, check=False, timeout=900,
+    )  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"mujoco bench {args} failed: {done.stderr.strip()[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _rtf(args: list[str]) -> tuple[float, dict[str, float]]:
+    result = _child(args)
+    return result["rtf"], {k: v for k, v in result.items() if k != "rtf"}
+
+
+def comparisons(steps: int) -> list[Comparison]:
+    """The composed run over ``steps`` steps of 1 ms, without and with recording."""
+    n = str(steps)
+    floors = {
+        "mj_step alone (floor)": lambda: _rtf(["mj_step", n]),
+        "MujocoPlant.step (no ROS)": lambda: _rtf(["wrapper", n]),
+    }
+    return [
+        Comparison(
+            name="MuJoCo crane, composed lockstep, 1 kHz",
+            unit="RTF",
+            ours=lambda: _rtf(["ours", n]),
+            references=floors,
+            target="RTF >= 3 (the floor beside it)",
+            target_ratio=0.0,
+            target_value=3.0,
+            notes=f"{steps} steps: mujoco_plant + commander on one EventsExecutor",
+        ),
+        Comparison(
+            name="MuJoCo crane, composed lockstep, 1 kHz, recorded",
+            unit="RTF",
+            ours=lambda: _rtf(["ours", n, "record"]),
+            references=floors,
+            notes="with a recorder of /joint_states and /payload/truth",
+        ),
+    ]
+
+
+def _ours(steps: int, record: bool) -> dict[str, float]:
+    from shaped_control.nodes.mujoco_run import run_mujoco
+
+    with tempfile.TemporaryDirectory(prefix="bench-mujoco-") as folder:
+        bag = Path(folder) / "run" if record else None
+        run = run_mujoco({"duration_s": steps * DT_S}, lambda t: [0.2, 1.0], record_to=bag)
+    return {"rtf": run.steps * DT_S / run.wall_s, "steps_per_s": run.steps / run.wall_s}
+
+
+def _floor(steps: int, wrapper: bool) -> dict[str, float]:
+    import mujoco
+
+    from shaped_control.physics.mujoco_plant import MujocoPlant, shipped_model
+
+    plant = MujocoPlant(
+        shipped_model("crane"), ["trolley", "swing", "hoist"], ["trolley_servo", "hoist_servo"],
+        DT_S, payload="payload",
+    )  # fmt: skip
+    command = [0.2, 1.0]
+    started = time.perf_counter()
+    if wrapper:
+        for _ in range(steps):
+            plant.joints()
+            plant.step(command)
+    else:
+        plant.data.ctrl[:] = command
+        model, data = plant.model, plant.data
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+    wall_s = time.perf_counter() - started
+    return {"rtf": steps * DT_S / wall_s, "steps_per_s": steps / wall_s}
+
+
+def main(argv: list[str]) -> int:
+    """``python -m bench.mujoco_plant ours|mj_step|wrapper STEPS [record]``: one JSON line."""
+    kind, steps = argv[0], int(argv[1])
+    if kind == "ours":
+        result = _ours(steps, "record" in argv[2:])
+    else:
+        result = _floor(steps, kind == "wrapper")
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -27,7 +28,7 @@ from shaped_control.nodes.mujoco_messages import pack_commands
 from shaped_control.nodes.mujoco_plant import JOINT_STATES, NODE, TRUTH, MujocoPlantNode
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.qos import CHAIN_QOS
-from shaped_control.nodes.spin import RosProcess
+from shaped_control.nodes.spin import SPIN_TIMEOUT_S, RosProcess
 from shaped_control.wire import NS_PER_S
 
 #: A schedule: the command (one value per actuator) for sim time t_k (s).
@@ -100,11 +101,7 @@ def run_mujoco(
         process.add(Commander(schedule, context=process.context))
         recorder = None if record_to is None else process.add(_recorder(process, record_to))
         _wait_ready(process, node, recorder)
-        started = time.monotonic()
-        node.start()
-        deadline = started + wall_timeout_s
-        process.spin(lambda: node.done or time.monotonic() > deadline)
-        wall_s = time.monotonic() - started
+        wall_s = _spin_run(process, node, wall_timeout_s)
         if recorder is not None:
             drain = time.monotonic() + DRAIN_S
             process.spin(lambda: time.monotonic() > drain)
@@ -113,6 +110,31 @@ def run_mujoco(
     return MujocoRun(
         np.array(node.history, dtype=float), node.plant.joint_names, wall_s, node.fault, record_to
     )
+
+
+def _spin_run(process: RosProcess, node: MujocoPlantNode, wall_timeout_s: float) -> float:
+    """Start the plant and spin until it is done (or the deadline); return the wall time (s).
+
+    The executor spins in C++ until the plant's step callback ends the run, as the
+    package's graph does: no Python loop runs between two events.
+    """
+    end = Future()
+    started = time.monotonic()
+    deadline = started + wall_timeout_s
+
+    def after_step() -> None:
+        if (node.done or time.monotonic() > deadline) and not end.done():
+            end.set_result(None)
+
+    node.on_step = after_step
+    node.start()
+    while not end.done() and not node.done and process.context.ok():
+        if time.monotonic() > deadline:
+            break
+        process.executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
+    node.on_step = None
+    node.stop()
+    return time.monotonic() - started
 
 
 def _recorder(process: RosProcess, bag: Path) -> Node:

@@ -35,7 +35,6 @@ _UNSTABLE = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,
 )
-_UNSTABLE_SLICE = slice(int(_UNSTABLE[0]), int(_UNSTABLE[-1]) + 1)
 #: The joint types a plant reads (one coordinate each).
 _JOINT_KINDS = frozenset({int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)})
 
@@ -235,12 +234,19 @@ class MujocoPlant:
             raise ConfigError(f"command={shown(values.tolist())} is not finite")
         self.data.ctrl[self._ctrl] = values
         started_s = self.data.time
-        flagged = int(self._warnings[_UNSTABLE_SLICE].sum())
+        flagged = self._flagged()
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, self.data)
-        # MuJoCo resets its data after a bad qpos, qvel or qacc, and counts the warning
-        if self._warnings[_UNSTABLE_SLICE].sum() > flagged or not np.isfinite(self.data.qvel).all():
+        # MuJoCo resets its data after a bad qpos, qvel or qacc, and counts the warning; the
+        # last integration is checked here (MuJoCo would check it in the next step)
+        state = self.data.qpos.sum() + self.data.qvel.sum()
+        if self._flagged() > flagged or not math.isfinite(state):
             self._fail(started_s)
+
+    def _flagged(self) -> int:
+        """How many unstable steps MuJoCo has counted so far."""
+        counts = self._warnings
+        return int(counts[_UNSTABLE[0]] + counts[_UNSTABLE[1]] + counts[_UNSTABLE[2]])
 
     def _fail(self, started_s: float) -> None:
         """Raise UnstableError with MuJoCo's reason for the step that started at ``started_s``."""

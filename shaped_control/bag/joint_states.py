@@ -3,6 +3,7 @@
 ``/joint_states`` (as joint_state_broadcaster publishes it) carries every joint by name in
 each message; ``read_joint`` picks one joint's position, velocity and effort, stamped by
 the messages' header stamps (the time of the sample, not of its arrival).
+``read_payload`` reads the payload truth (``nav_msgs/Odometry``) for checking.
 ``identification_signals`` hands them to core/identify.py, with what a JointState bag
 cannot say given by the caller: when the excitation ended (identification fits the free
 response after it), the actuator's limit and the model of the measured joint. No rclpy.
@@ -11,6 +12,7 @@ response after it), the actuator's limit and the model of the measured joint. No
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +26,8 @@ from shaped_control.wire import NS_PER_S
 
 #: The topic joint_state_broadcaster publishes.
 JOINT_STATES = "/joint_states"
+#: The MuJoCo plant's truth of the payload (nav_msgs/Odometry).
+PAYLOAD_TRUTH = "/payload/truth"
 #: The model of a joint nobody gave: no mass, spring or damper of its own, so every
 #: oscillation the effort feels is counted as structural (a mode the shaper must cancel).
 UNKNOWN_MASS = MassModel(0.0, 0.0, 0.0)
@@ -66,6 +70,46 @@ def read_joint(bag: str | Path, joint: str, topic: str = JOINT_STATES) -> JointS
         raise BagError(f"joint={joint!r} is in no message of {topic} in bag {reader.path}")
     table = np.array(sorted(rows))
     return JointSeries(joint, table[:, 0] / NS_PER_S, table[:, 1], table[:, 2], table[:, 3])
+
+
+def _odometry_position(data: bytes) -> tuple[int, tuple[float, float, float]]:
+    """Stamp (ns) and pose position of a nav_msgs/Odometry's CDR bytes."""
+    if len(data) < 12 or data[1] not in (0, 1):
+        raise BagError("Odometry message is not CDR")
+    order = "<" if data[1] else ">"
+    seconds, nanoseconds = struct.unpack_from(order + "iI", data, 4)
+    at = 12
+    for _ in range(2):  # header.frame_id, child_frame_id
+        at += (-(at - 4)) % 4
+        (length,) = struct.unpack_from(order + "I", data, at)
+        at += 4 + length
+    at += (-(at - 4)) % 8
+    if at + 24 > len(data):
+        raise BagError("Odometry message is truncated")
+    return seconds * NS_PER_S + nanoseconds, struct.unpack_from(order + "3d", data, at)
+
+
+def read_payload(bag: str | Path, topic: str = PAYLOAD_TRUTH) -> tuple[np.ndarray, np.ndarray]:
+    """Header stamps (s) and world positions (n, 3) of an Odometry topic, in stamp order."""
+    reader = open_bag(bag)
+    if topic not in reader.topics():
+        raise BagError(f"topic={topic} is not in bag {reader.path}")
+    rows = sorted(_odometry_position(raw.data) for raw in reader.messages([topic]))
+    stamps = np.array([stamp for stamp, _ in rows], dtype=float) / NS_PER_S
+    return stamps, np.array([position for _, position in rows], dtype=float).reshape(-1, 3)
+
+
+def payload_offset(bag: str | Path, joint: str) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (s) and the payload's x minus the position of slide ``joint`` (a trolley's).
+
+    The swing of a crane's payload as the truth shows it; BagError if the two topics do
+    not hold the same stamps.
+    """
+    t_s, payload = read_payload(bag)
+    carrier = read_joint(bag, joint)
+    if not np.array_equal(t_s, carrier.t_s):
+        raise BagError(f"{PAYLOAD_TRUTH} and the joint states of {joint} differ in their stamps")
+    return t_s, payload[:, 0] - carrier.position
 
 
 def identification_signals(

@@ -14,6 +14,7 @@ No ROS import.
 from __future__ import annotations
 
 import enum
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,6 +38,14 @@ _UNSTABLE = (
 )
 #: The joint types a plant reads (one coordinate each).
 _JOINT_KINDS = frozenset({int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)})
+
+
+_LOG = logging.getLogger("mujoco")
+
+
+def _log_warning(text: str) -> None:
+    """MuJoCo's warnings to the ``mujoco`` logger (not to stdout and MUJOCO_LOG.TXT)."""
+    _LOG.warning(text)
 
 
 class ModelError(ConfigError):
@@ -171,6 +180,7 @@ class MujocoPlant:
         interface: CommandInterface = CommandInterface.POSITION,
         payload: str = "",
     ) -> None:
+        mujoco.set_mju_user_warning(_log_warning)  # UnstableError carries the reason
         self.model = load_model(model_path)
         if timestep_s is not None:
             self.model.opt.timestep = timestep_s

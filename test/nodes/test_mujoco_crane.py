@@ -12,11 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shaped_control.bag.joint_states import identification_signals, read_joint
-from shaped_control.bag.reader import open_bag
+from shaped_control.bag.joint_states import identification_signals, payload_offset, read_joint
 from shaped_control.core.identify import MassModel, identify
 from shaped_control.core.shapers import design_shaper
-from shaped_control.nodes.mujoco_plant import TRUTH
 from shaped_control.nodes.mujoco_run import run_mujoco
 from shaped_control.physics.mujoco_plant import MujocoPlant, shipped_model
 from shaped_control.physics.runs import ramp, run_commands, shaped
@@ -32,18 +30,6 @@ SERVO_LIMIT_N = 400.0
 
 def excitation(t_s: float) -> list[float]:
     return [float(ramp(np.array(t_s), 0.5, 1.0, 0.2)), 1.0]
-
-
-def truth_swing(bag) -> tuple[np.ndarray, np.ndarray]:
-    """Payload x from the truth minus trolley x from the joint states, by stamp."""
-    payload = {
-        message.header.stamp.sec * 10**9
-        + message.header.stamp.nanosec: message.pose.pose.position.x
-        for _, message in open_bag(bag).decoded(TRUTH)
-    }
-    trolley = read_joint(bag, "trolley")
-    stamps = np.round(trolley.t_s * 1e9).astype(np.int64)
-    return trolley.t_s, np.array([payload[s] for s in stamps.tolist()]) - trolley.position
 
 
 def move_swing(shaper, window) -> float:
@@ -67,7 +53,7 @@ def test_the_swing_is_identified_from_the_trolley_within_2_percent_and_shaped_aw
         trolley, EXCITATION_END_S, umax_n=SERVO_LIMIT_N, mass=MassModel(TROLLEY_KG, 0.0, 0.0)
     )
     mode = dominant_mode(identify(signals, use=["effort", "x1"], max_wn_rad_s=20.0))
-    t_s, swing = truth_swing(bag)
+    t_s, swing = payload_offset(bag, "trolley")
     free = t_s > EXCITATION_END_S + 0.5
     truth_wd = damped_frequency(t_s[free], swing[free])
     identified_wd = mode.wn_rad_s * np.sqrt(1.0 - mode.zeta**2)

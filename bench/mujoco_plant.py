@@ -7,54 +7,36 @@ and /payload/truth; the quantity is the real-time factor (sim seconds per wall s
 The floor beside it: ``mj_step`` alone on the same model and timestep (no ROS, no
 Python around a step but the loop), and the package's ROS-free wrapper
 (``MujocoPlant.step`` with the joints read), both as real-time factors. Each run of ours
-is a process of its own (a fresh context, a DDS domain of its own).
+has a fresh context of its own, in the bench's process.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from bench.harness import Comparison
 
-ROOT = Path(__file__).resolve().parents[1]
 DT_S = 0.001
 
 
-def _child(args: list[str]) -> dict[str, float]:
-    """Run ``python -m bench.mujoco_plant ARGS`` in a DDS domain of its own; its JSON result."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(190 + os.getpid() % 30 + len(args)))
-    done = subprocess.run(
-        [sys.executable, "-m", "bench.mujoco_plant", *args],
-        cwd=ROOT, env=env, capture_output=True, text=True, check=False, timeout=900,
-    )  # fmt: skip
-    if done.returncode != 0:
-        raise RuntimeError(f"mujoco bench {args} failed: {done.stderr.strip()[-2000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
-
-
-def _rtf(args: list[str]) -> tuple[float, dict[str, float]]:
-    result = _child(args)
+def _rtf(kind: str, steps: int, record: bool = False) -> tuple[float, dict[str, float]]:
+    result = _ours(steps, record) if kind == "ours" else _floor(steps, kind == "wrapper")
     return result["rtf"], {k: v for k, v in result.items() if k != "rtf"}
 
 
 def comparisons(steps: int) -> list[Comparison]:
     """The composed run over ``steps`` steps of 1 ms, without and with recording."""
-    n = str(steps)
     floors = {
-        "mj_step alone (floor)": lambda: _rtf(["mj_step", n]),
-        "MujocoPlant.step (no ROS)": lambda: _rtf(["wrapper", n]),
+        "mj_step alone (floor)": lambda: _rtf("mj_step", steps),
+        "MujocoPlant.step (no ROS)": lambda: _rtf("wrapper", steps),
     }
     return [
         Comparison(
             name="MuJoCo crane, composed lockstep, 1 kHz",
             unit="RTF",
-            ours=lambda: _rtf(["ours", n]),
+            ours=lambda: _rtf("ours", steps),
             references=floors,
             target="RTF >= 3 (the floor beside it)",
             target_ratio=0.0,
@@ -64,7 +46,7 @@ def comparisons(steps: int) -> list[Comparison]:
         Comparison(
             name="MuJoCo crane, composed lockstep, 1 kHz, recorded",
             unit="RTF",
-            ours=lambda: _rtf(["ours", n, "record"]),
+            ours=lambda: _rtf("ours", steps, record=True),
             references=floors,
             notes="with a recorder of /joint_states and /payload/truth",
         ),
@@ -102,18 +84,3 @@ def _floor(steps: int, wrapper: bool) -> dict[str, float]:
             mujoco.mj_step(model, data)
     wall_s = time.perf_counter() - started
     return {"rtf": steps * DT_S / wall_s, "steps_per_s": steps / wall_s}
-
-
-def main(argv: list[str]) -> int:
-    """``python -m bench.mujoco_plant ours|mj_step|wrapper STEPS [record]``: one JSON line."""
-    kind, steps = argv[0], int(argv[1])
-    if kind == "ours":
-        result = _ours(steps, "record" in argv[2:])
-    else:
-        result = _floor(steps, kind == "wrapper")
-    print(json.dumps(result))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))

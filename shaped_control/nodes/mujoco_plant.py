@@ -255,8 +255,7 @@ class MujocoPlantNode(Node):
             self.stop(f"{error}: the plant stopped, and published nothing after it")
             return
         self.step_index += periods
-        if self.n_steps and self.step_index >= self.n_steps:
-            self.done = True
+        self.done |= 0 < self.n_steps <= self.step_index  # duration_s reached
         if self.on_step is not None:
             self.on_step()
 

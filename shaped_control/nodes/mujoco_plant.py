@@ -12,7 +12,9 @@ Lockstep (the plant owns sim time): at t_k = k * control period it publishes the
 states, the truth and /clock, then waits for one command, holds it for the period
 (``control_period_s / timestep_s`` physics steps) and publishes t_k+1: a run is equal bit
 for bit to any other with the same commands. A command late by more than
-``step_timeout_s`` (wall time) gets the state re-sent. Realtime: a wall-clock timer at the
+``step_timeout_s`` (wall time) is warned about and still waited for: the state is not
+re-sent, since a Float64MultiArray has no stamp and a second answer would be taken as the
+next step's command. Realtime: a wall-clock timer at the
 control period publishes the state and steps with the latest command. A command of the
 wrong length or not finite is dropped and counted. An unstable physics step stops the
 plant with an error; nothing non-finite is ever published.
@@ -89,8 +91,8 @@ PARAMETERS = (
           read_only=True),
     _spec("duration_s", 0.0, "Lockstep: stop after this sim time (0: run until stopped).",
           unit="s", low=0.0, high=1e6, read_only=True),
-    _spec("step_timeout_s", 1.0, "Lockstep: re-send the state after this wall time without "
-          "a command.", unit="s", low=1e-3, high=3600.0),
+    _spec("step_timeout_s", 1.0, "Lockstep: warn after this wall time without a command.",
+          unit="s", low=1e-3, high=3600.0),
 )  # fmt: skip
 
 
@@ -260,7 +262,7 @@ class MujocoPlantNode(Node):
             self.on_step()
 
     def _on_watchdog(self) -> None:
-        """Lockstep: start when ready; re-send the state when the command is late."""
+        """Lockstep: start when ready; warn when the command is late."""
         if not self.started:
             if self._autostart and self.ready():
                 self.start()
@@ -268,7 +270,11 @@ class MujocoPlantNode(Node):
         timeout_s = float(self.parameters.values["step_timeout_s"])
         if not self.done and time.monotonic() - self._sent_wall > timeout_s:
             self.step_timeouts += 1
-            self._publish_state(self.time_ns)
+            self._sent_wall = time.monotonic()  # warn once per timeout
+            self.get_logger().warn(
+                f"no command for t={self.time_ns / messages.NS_PER_S:.6f} s after "
+                f"{timeout_s:g} s (step_timeout_s): still waiting"
+            )
 
     def _on_tick(self) -> None:
         """Realtime: publish the state now, then step with the latest command."""

@@ -153,6 +153,7 @@ class MujocoPlantNode(Node):
         joints = self.plant.joint_names
         self._layout = joint_state_layout(joints, len(joints), len(joints), len(joints))
         self._truth_layout = odometry_layout("world", str(values["payload"]))
+        self._clock_writer = messages.ClockWriter()
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._states_pub = self.create_publisher(JointState, JOINT_STATES, CHAIN_QOS)
         self._truth_pub = self.create_publisher(Odometry, TRUTH, CHAIN_QOS)
@@ -205,7 +206,7 @@ class MujocoPlantNode(Node):
         if self.plant.has_payload:
             self._publish_truth(time_ns)
         if self._lockstep:
-            self._clock_pub.publish(messages.ClockWriter().fill(time_ns))
+            self._clock_pub.publish(self._clock_writer.fill(time_ns))
         self._sent_wall = time.monotonic()
 
     def _publish_truth(self, time_ns: int) -> None:

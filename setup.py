@@ -17,6 +17,7 @@ EXECUTABLES = {
     "plant": "shaped_control.nodes.plant:main",
     "graph": "shaped_control.nodes.graph:main",
     "live": "shaped_control.nodes.live:main",
+    "command_shaper": "shaped_control.nodes.command_shaper:main",
 }
 
 setup(

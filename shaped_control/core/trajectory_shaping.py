@@ -110,8 +110,8 @@ def _field(
     if bad.size:
         point, joint = divmod(int(bad[0]), joints)
         raise ConfigError(
-            f"points[{point}].{name}[{joint}]={values[point, joint]!r} is not finite: expected "
-            "a finite number"
+            f"points[{point}].{name}[{joint}]={float(values[point, joint])!r} is not finite: "
+            "expected a finite number"
         )
     return values
 
@@ -120,13 +120,13 @@ def _times(times_ns: Sequence[int]) -> np.ndarray:
     """The points' time_from_start (ns), checked: >= 0 and strictly increasing."""
     times = np.asarray(times_ns, dtype=np.int64)
     if times[0] < 0:
-        raise ConfigError(f"points[0].time_from_start={times[0] / NS_PER_S!r} s is negative")
+        raise ConfigError(f"points[0].time_from_start={int(times[0]) / NS_PER_S!r} s is negative")
     steps = np.flatnonzero(np.diff(times) <= 0)
     if steps.size:
         i = int(steps[0]) + 1
         raise ConfigError(
-            f"points[{i}].time_from_start={times[i] / NS_PER_S!r} s is not after "
-            f"points[{i - 1}].time_from_start={times[i - 1] / NS_PER_S!r} s: expected "
+            f"points[{i}].time_from_start={int(times[i]) / NS_PER_S!r} s is not after "
+            f"points[{i - 1}].time_from_start={int(times[i - 1]) / NS_PER_S!r} s: expected "
             "strictly increasing times"
         )
     return times
@@ -171,8 +171,8 @@ def read_trajectory(
         if values is not None and np.any(values[-1] != 0.0):
             joint = int(np.flatnonzero(values[-1])[0])
             raise ConfigError(
-                f"points[{len(times) - 1}].{name}[{joint}]={values[-1, joint]!r}: expected 0 "
-                "(a trajectory ends at rest, as the controller requires)"
+                f"points[{len(times) - 1}].{name}[{joint}]={float(values[-1, joint])!r}: "
+                "expected 0 (a trajectory ends at rest, as the controller requires)"
             )
     knots = Knots(times / NS_PER_S, knots_p, knots_v, knots_a)
     return TrajectoryCommand(header[0], header[1], names, columns, times, knots)
@@ -234,7 +234,7 @@ class TrajectoryShaper:
         if kept.size == 0:
             raise ConfigError(
                 f"points[{len(due_s) - 1}].time_from_start="
-                f"{command.times_ns[-1] / NS_PER_S!r} s is due at or before the start of "
+                f"{int(command.times_ns[-1]) / NS_PER_S!r} s is due at or before the start of "
                 "shaping: every point is in the past, nothing is left to shape"
             )
         knots = _subset(command.knots, kept, due_s[kept]).with_anchor(0.0, anchor)

@@ -1,0 +1,104 @@
+"""core/joint_shapers: a shaper per joint, its parameter rows and the streaming bank."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shaped_control.core.discrete import shape_signal
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.joint_shapers import (
+    JOINT_ROWS,
+    CommandInput,
+    StreamBank,
+    design_joint_shapers,
+    joint_rows,
+    require_joints,
+)
+from shaped_control.core.parameters import node_parameters
+
+
+def values(**designs: dict) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for joint, design in designs.items():
+        out.update({spec.name: spec.default for spec in joint_rows(joint)})
+        out.update({f"{joint}.{name}": value for name, value in design.items()})
+    return out
+
+
+def test_each_joint_has_the_graph_shapers_rows_under_its_name():
+    graph = [spec.name for spec in node_parameters("shaper") if not spec.shared]
+    assert [spec.name for spec in JOINT_ROWS] == graph
+    assert [spec.name for spec in joint_rows("elbow")] == [f"elbow.{name}" for name in graph]
+    with pytest.raises(ConfigError, match=r"command_shaper.elbow.zeta=1.5 is out of range"):
+        joint_rows("elbow")[graph.index("zeta")].coerce(1.5)
+
+
+@pytest.mark.parametrize(
+    ("joints", "command", "message"),
+    [
+        ([], CommandInput.COMMANDS, r"joints=\[\] has 0 names: expected 1 to 64"),
+        (
+            ["a", "b", "a"],
+            CommandInput.COMMANDS,
+            r"joints\[2\]='a' repeats command_shaper.joints\[0\]",
+        ),
+        (["a", "b c"], CommandInput.COMMANDS, r"joints\[1\]='b c' is not a usable joint name"),
+        (
+            ["linear.x", "linear.w"],
+            CommandInput.TWIST,
+            r"joints\[1\]='linear.w' is not an axis of a twist",
+        ),
+    ],
+)
+def test_bad_joint_lists_are_refused(joints, command, message):
+    with pytest.raises(ConfigError, match=message):
+        require_joints(joints, command)
+
+
+def test_a_bad_joint_design_names_the_joint():
+    with pytest.raises(ConfigError, match=r"joint wrist: .*dt_s=0.1 is too coarse"):
+        design_joint_shapers(
+            values(elbow={"type": "zv"}, wrist={"type": "zv", "wn_rad_s": 40.0}),
+            ("elbow", "wrist"),
+            0.1,
+        )
+
+
+def test_the_bank_streams_each_joint_as_its_shaper_does_offline():
+    joints = ("a", "b", "c")
+    shapers = design_joint_shapers(
+        values(
+            a={"type": "zvd", "wn_rad_s": 8.0},
+            b={"type": "none"},
+            c={"type": "ei", "wn_rad_s": 15.0, "zeta": 0.01},
+        ),
+        joints,
+        0.005,
+    )
+    signal = np.random.default_rng(0).normal(size=(400, 3)).cumsum(axis=0)
+    bank = StreamBank(shapers)
+    streamed = np.array([bank.step(row.tolist()) for row in signal])
+    for column, shaper in enumerate(shapers):
+        np.testing.assert_array_equal(streamed[:, column], shape_signal(shaper, signal[:, column]))
+    with pytest.raises(ConfigError, match="a sample of 2 values is invalid: expected 3"):
+        bank.step([0.0, 1.0])
+
+
+def test_a_retarget_switches_without_a_jump_and_only_the_joints_that_changed():
+    joints = ("a", "b")
+    first = design_joint_shapers(
+        values(a={"type": "zv", "wn_rad_s": 8.0}, b={"type": "zv", "wn_rad_s": 8.0}), joints, 0.005
+    )
+    second = design_joint_shapers(
+        values(a={"type": "zv", "wn_rad_s": 8.0}, b={"type": "zvd", "wn_rad_s": 5.0}), joints, 0.005
+    )
+    bank = StreamBank(first)
+    ramp = np.linspace(0.0, 1.0, 200)
+    out = [bank.step([x, x]) for x in ramp[:100]]
+    bank.retarget(second)
+    assert bank.switching
+    out += [bank.step([x, x]) for x in ramp[100:]]
+    out = np.array(out)
+    assert np.abs(np.diff(out, axis=0)).max() < 2 * (ramp[1] - ramp[0])  # no jump at the switch
+    np.testing.assert_array_equal(out[:, 0], shape_signal(first[0], ramp))  # a did not change

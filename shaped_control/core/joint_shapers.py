@@ -13,12 +13,14 @@ ROS import.
 from __future__ import annotations
 
 import enum
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 from shaped_control.core.discrete import DiscreteShaper, StreamingShaper
 from shaped_control.core.errors import ConfigError, shown
+from shaped_control.core.freshness import Verdict, Window
 from shaped_control.core.parameters import NodeValues, ParamSpec, node_parameters
 from shaped_control.core.scenario import build_discrete_shaper
 
@@ -30,6 +32,24 @@ TWIST_AXES = ("linear.x", "linear.y", "linear.z", "angular.x", "angular.y", "ang
 MAX_JOINTS = 64
 #: A joint name: what a ROS parameter name allows between the dots.
 _JOINT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+class CommandError(ConfigError):
+    """A command message that cannot be shaped; ``reason`` says which kind (for counting)."""
+
+    reason = "malformed"
+
+
+class MisnamedCommandError(CommandError):
+    """Joint names that do not match the shaper's joints."""
+
+    reason = "misnamed"
+
+
+class NonFiniteCommandError(CommandError):
+    """A NaN or infinite value in a command."""
+
+    reason = "non_finite"
 
 
 class CommandInput(enum.Enum):
@@ -66,7 +86,12 @@ def _p(name: str, default: object, description: str, **kw: object) -> ParamSpec:
 
 _GRAPH_SHAPER = node_parameters("shaper")
 _SHARED = tuple(replace(spec, node=COMMAND_SHAPER) for spec in _GRAPH_SHAPER if spec.shared)
-_MODE = next(spec for spec in _SHARED if spec.name == "mode")
+_MODE = replace(
+    next(spec for spec in _SHARED if spec.name == "mode"),
+    default="realtime",
+    description="Time model: realtime (a timer on the node's clock paces the streams and is "
+    "a trajectory's now) or lockstep (each /clock tick paces them and is now).",
+)
 #: The shaper node's own rows: each joint declares them as ``<joint>.<name>``.
 JOINT_ROWS = tuple(spec for spec in _GRAPH_SHAPER if not spec.shared)
 
@@ -141,11 +166,11 @@ def joint_rows(joint: str) -> tuple[ParamSpec, ...]:
     )
 
 
-def require_joints(joints: Sequence[str], command: CommandInput) -> tuple[str, ...]:
-    """``joints`` (parameter ``joints``) checked: 1 to MAX_JOINTS distinct names.
+def require_joints(joints: Sequence[str]) -> tuple[str, ...]:
+    """``joints`` (parameter ``joints``) checked: 1 to MAX_JOINTS distinct usable names.
 
-    A twist's joints are its axes (``linear.x`` ... ``angular.z``); other names must be
-    valid parameter names, as each joint's shaper is configured under its name.
+    A name is a letter, then letters, digits or _ (each joint's shaper is configured under
+    its name), or an axis of a twist (``linear.x`` ... ``angular.z``).
     """
     names = tuple(joints)
     where = f"{COMMAND_SHAPER}.joints"
@@ -153,17 +178,12 @@ def require_joints(joints: Sequence[str], command: CommandInput) -> tuple[str, .
         raise ConfigError(
             f"{where}={shown(list(names))} has {len(names)} names: expected 1 to {MAX_JOINTS}"
         )
-    twist = command in (CommandInput.TWIST, CommandInput.TWIST_STAMPED)
     for index, name in enumerate(names):
-        if twist and name not in TWIST_AXES:
-            raise ConfigError(
-                f"{where}[{index}]={shown(name)} is not an axis of a twist: expected "
-                + ", ".join(TWIST_AXES)
-            )
-        if not twist and not (isinstance(name, str) and _JOINT_NAME.fullmatch(name)):
+        if name not in TWIST_AXES and not (isinstance(name, str) and _JOINT_NAME.fullmatch(name)):
             raise ConfigError(
                 f"{where}[{index}]={shown(name)} is not a usable joint name: expected a "
-                "letter, then letters, digits or _ (it names the joint's parameters)"
+                "letter, then letters, digits or _ (it names the joint's parameters), or an "
+                "axis of a twist"
             )
         if name in names[:index]:
             raise ConfigError(
@@ -171,6 +191,16 @@ def require_joints(joints: Sequence[str], command: CommandInput) -> tuple[str, .
                 "expected each joint once"
             )
     return names
+
+
+def require_axes(joints: Sequence[str]) -> None:
+    """Raise ConfigError unless every joint of a twist input is one of its axes."""
+    for index, name in enumerate(joints):
+        if name not in TWIST_AXES:
+            raise ConfigError(
+                f"{COMMAND_SHAPER}.joints[{index}]={shown(name)} is not an axis of a twist: "
+                "expected " + ", ".join(TWIST_AXES)
+            )
 
 
 def joint_values(values: Mapping[str, object], joint: str) -> NodeValues:
@@ -232,6 +262,122 @@ class StreamBank:
             stream.reset()
 
 
+def read_values(values: Sequence[float], joints: Sequence[str], field: str) -> list[float]:
+    """``values`` (one per joint, in the joints' order) checked: length and finite."""
+    if len(values) != len(joints):
+        raise CommandError(
+            f"{field} has {len(values)} values: expected {len(joints)}, one per joint of "
+            f"joints={shown(list(joints))}"
+        )
+    numbers = [float(value) for value in values]
+    for index, value in enumerate(numbers):
+        if not math.isfinite(value):
+            raise NonFiniteCommandError(
+                f"{field}[{index}]={value!r} is not finite: expected a finite number"
+            )
+    return numbers
+
+
+def read_named(
+    names: Sequence[str], values: Sequence[float], joints: Sequence[str], field: str
+) -> list[float]:
+    """The values of ``joints`` from a message's ``names`` and ``field`` (a JointState's).
+
+    Every configured joint must be there once; other names are ignored.
+    """
+    if len(values) != len(names):
+        raise CommandError(
+            f"{field} has {len(values)} values for {len(names)} names: expected one per name"
+        )
+    index: dict[str, int] = {}
+    for position, name in enumerate(names):
+        if name in index:
+            raise MisnamedCommandError(
+                f"name[{position}]={shown(name)} repeats name[{index[name]}]: expected each "
+                "joint once"
+            )
+        index[name] = position
+    for joint in joints:
+        if joint not in index:
+            raise MisnamedCommandError(
+                f"joint {joint!r} of the params is not in name={shown(list(names))}"
+            )
+    picked = [values[index[joint]] for joint in joints]
+    return read_values(picked, joints, field)
+
+
+class SetpointStream:
+    """Streamed setpoints shaped on a fixed sample grid, whatever rate they come at.
+
+    ``offer`` takes a setpoint (a value per joint) stamped ``stamp_ns`` if the freshness
+    rule admits it (core/freshness ``Window``: at most ``timeout_ns`` old, one period
+    ahead, newer than the one held). ``tick`` is called at the grid's pace (a timer, or
+    each /clock tick in lockstep) and shapes one sample per period passed since the last
+    (the held setpoint: a zero-order hold over gaps and rate changes); it returns the
+    shaped values, or None while no period has passed or nothing was offered yet. A held
+    setpoint older than ``timeout_ns`` is stale: a position (``hold``) is kept, a velocity
+    becomes 0, so the robot stops, shaped.
+    """
+
+    def __init__(
+        self, shapers: Sequence[DiscreteShaper], period_ns: int, timeout_ns: int, *, hold: bool
+    ) -> None:
+        """A stream of ``len(shapers)`` joints on the grid of ``period_ns``."""
+        self.bank = StreamBank(shapers)
+        self.period_ns = period_ns
+        self.window = Window(timeout_ns, period_ns)
+        self.hold = hold
+        self._longest = max(shaper.length for shaper in shapers)
+        self._latest: list[float] | None = None
+        self._latest_ns: int | None = None
+        self.grid_ns: int | None = None  # the grid time of the last shaped sample
+        self.periods = 0  # grid periods passed since the first tick
+        self.missed = 0  # of those, periods no tick came for (shaped late, in a batch)
+        self.stale = False
+        self.stale_events = 0  # times the held setpoint went stale
+
+    def offer(self, values: list[float], stamp_ns: int | None, now_ns: int) -> Verdict:
+        """Hold ``values`` as the setpoint if admitted; the freshness verdict.
+
+        An unstamped setpoint (``stamp_ns`` None: a Float64MultiArray, a Twist, a zero
+        stamp) is fresh on receipt and replaces the held one; a stamped one must be fresh
+        and newer than the held one.
+        """
+        if stamp_ns is None:
+            verdict = Verdict.FRESH
+        else:
+            verdict = self.window.admit(stamp_ns, self._latest_ns, now_ns)
+        if verdict is Verdict.FRESH:
+            self._latest, self._latest_ns = values, now_ns if stamp_ns is None else stamp_ns
+        return verdict
+
+    def set_timeout(self, timeout_ns: int) -> None:
+        """A new staleness bound (a runtime parameter change)."""
+        self.window = Window(timeout_ns, self.period_ns)
+
+    def tick(self, now_ns: int) -> list[float] | None:
+        """Shape the periods passed up to ``now_ns``; the last shaped sample or None."""
+        if self._latest is None or self._latest_ns is None:
+            return None
+        if self.grid_ns is None:
+            self.grid_ns, steps = now_ns, 1
+        else:
+            steps = (now_ns - self.grid_ns) // self.period_ns
+            if steps <= 0:
+                return None
+            self.grid_ns += steps * self.period_ns
+            self.periods += steps
+            self.missed += steps - 1
+        fresh = self.window.judge(self._latest_ns, now_ns) is Verdict.FRESH
+        self.stale_events += int(not fresh and not self.stale)
+        self.stale = not fresh
+        value = self._latest if fresh or self.hold else [0.0] * len(self._latest)
+        # a held input: after the longest shaper's length more steps change nothing
+        for _ in range(min(steps, self._longest) - 1):
+            self.bank.step(value)
+        return self.bank.step(value)
+
+
 def _same(first: DiscreteShaper, second: DiscreteShaper) -> bool:
     """Whether two discrete shapers have the same impulses."""
     return (
@@ -249,10 +395,17 @@ __all__ = [
     "NODE_ROWS",
     "TOPIC_NAME",
     "TWIST_AXES",
+    "CommandError",
     "CommandInput",
+    "MisnamedCommandError",
+    "NonFiniteCommandError",
+    "SetpointStream",
     "StreamBank",
     "design_joint_shapers",
     "joint_rows",
     "joint_values",
+    "read_named",
+    "read_values",
+    "require_axes",
     "require_joints",
 ]

@@ -28,7 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from shaped_control.core.discrete import DiscreteShaper, shape_signal
-from shaped_control.core.errors import ConfigError, shown
+from shaped_control.core.errors import shown
+from shaped_control.core.joint_shapers import (
+    CommandError,
+    MisnamedCommandError,
+    NonFiniteCommandError,
+)
 from shaped_control.core.jtc_interpolation import JointSamples, Knots, sample
 
 NS_PER_S = 1_000_000_000
@@ -64,22 +69,24 @@ class ShapedTrajectory:
 def _names(joint_names: Sequence[str], joints: Sequence[str]) -> tuple[int, ...]:
     """The shaper's index of each of ``joint_names``; ConfigError if they do not match."""
     if not joint_names:
-        raise ConfigError(f"joint_names=[] is empty: expected the joints {', '.join(joints)}")
+        raise MisnamedCommandError(
+            f"joint_names=[] is empty: expected the joints {', '.join(joints)}"
+        )
     for index, name in enumerate(joint_names):
         if name in joint_names[:index]:
             first = list(joint_names).index(name)
-            raise ConfigError(
+            raise MisnamedCommandError(
                 f"joint_names[{index}]={shown(name)} repeats joint_names[{first}]: "
                 "expected each joint once"
             )
         if name not in joints:
-            raise ConfigError(
+            raise MisnamedCommandError(
                 f"joint_names[{index}]={shown(name)} is not a joint of the shaper: expected "
                 + ", ".join(joints)
             )
     for name in joints:
         if name not in joint_names:
-            raise ConfigError(
+            raise MisnamedCommandError(
                 f"joint {name!r} of the params is not in joint_names={shown(list(joint_names))}"
                 ": every configured joint must be commanded"
             )
@@ -94,14 +101,14 @@ def _field(
     if carried == 0 and not required:
         for index, row in enumerate(rows):
             if len(row):
-                raise ConfigError(
+                raise CommandError(
                     f"points[{index}].{name} has {len(row)} values but points[0].{name} is "
                     "empty: expected every point or none to carry it"
                 )
         return None
     for index, row in enumerate(rows):
         if len(row) != joints:
-            raise ConfigError(
+            raise CommandError(
                 f"points[{index}].{name} has {len(row)} values: expected {joints} (one per "
                 "joint name)"
             )
@@ -109,7 +116,7 @@ def _field(
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
         point, joint = divmod(int(bad[0]), joints)
-        raise ConfigError(
+        raise NonFiniteCommandError(
             f"points[{point}].{name}[{joint}]={float(values[point, joint])!r} is not finite: "
             "expected a finite number"
         )
@@ -120,16 +127,27 @@ def _times(times_ns: Sequence[int]) -> np.ndarray:
     """The points' time_from_start (ns), checked: >= 0 and strictly increasing."""
     times = np.asarray(times_ns, dtype=np.int64)
     if times[0] < 0:
-        raise ConfigError(f"points[0].time_from_start={int(times[0]) / NS_PER_S!r} s is negative")
+        raise CommandError(f"points[0].time_from_start={int(times[0]) / NS_PER_S!r} s is negative")
     steps = np.flatnonzero(np.diff(times) <= 0)
     if steps.size:
         i = int(steps[0]) + 1
-        raise ConfigError(
+        raise CommandError(
             f"points[{i}].time_from_start={int(times[i]) / NS_PER_S!r} s is not after "
             f"points[{i - 1}].time_from_start={int(times[i - 1]) / NS_PER_S!r} s: expected "
             "strictly increasing times"
         )
     return times
+
+
+def require_point_count(count: int, max_points: int) -> None:
+    """Refuse an empty trajectory, or one of more than ``max_points`` (``max_samples``) points."""
+    if count == 0:
+        raise CommandError("points=[] is empty: expected at least one point")
+    if count > max_points:
+        raise CommandError(
+            f"points has {count} points: more than max_samples={max_points}, the bound on the "
+            "cost of shaping one trajectory"
+        )
 
 
 def read_trajectory(
@@ -150,27 +168,21 @@ def read_trajectory(
     names = tuple(joint_names)
     columns = _names(names, tuple(joints))
     times_ns, positions, velocities, accelerations = points
-    if len(times_ns) == 0:
-        raise ConfigError("points=[] is empty: expected at least one point")
-    if len(times_ns) > max_points:
-        raise ConfigError(
-            f"points has {len(times_ns)} points: more than max_samples={max_points}, the bound "
-            "on the cost of shaping one trajectory"
-        )
+    require_point_count(len(times_ns), max_points)
     times = _times(times_ns)
     count = len(names)
     knots_p = _field(positions, "positions", count, True)
     knots_v = _field(velocities, "velocities", count, False)
     knots_a = _field(accelerations, "accelerations", count, False)
     if knots_a is not None and knots_v is None:
-        raise ConfigError(
+        raise CommandError(
             "points[0].accelerations without velocities: expected velocities too (the "
             "controller's quintic needs both)"
         )
     for name, values in (("velocities", knots_v), ("accelerations", knots_a)):
         if values is not None and np.any(values[-1] != 0.0):
             joint = int(np.flatnonzero(values[-1])[0])
-            raise ConfigError(
+            raise CommandError(
                 f"points[{len(times) - 1}].{name}[{joint}]={float(values[-1, joint])!r}: "
                 "expected 0 (a trajectory ends at rest, as the controller requires)"
             )
@@ -232,7 +244,7 @@ class TrajectoryShaper:
         due_s = (start_ns + command.times_ns - splice_ns) / NS_PER_S
         kept = np.flatnonzero(due_s > 0.0)
         if kept.size == 0:
-            raise ConfigError(
+            raise CommandError(
                 f"points[{len(due_s) - 1}].time_from_start="
                 f"{int(command.times_ns[-1]) / NS_PER_S!r} s is due at or before the start of "
                 "shaping: every point is in the past, nothing is left to shape"
@@ -241,7 +253,7 @@ class TrajectoryShaper:
         longest = max(shaper.length for shaper in self._shapers)
         count = math.ceil(knots.times_s[-1] * NS_PER_S / self.period_ns - 1e-9) + longest
         if count > self.max_samples:
-            raise ConfigError(
+            raise CommandError(
                 f"the trajectory lasts {knots.times_s[-1]:.6g} s, {count} samples of "
                 f"sample_period_s={self.period_ns / NS_PER_S:g} with the shaper: more than "
                 f"max_samples={self.max_samples}, the bound on the cost of shaping one "
@@ -315,4 +327,5 @@ __all__ = [
     "TrajectoryCommand",
     "TrajectoryShaper",
     "read_trajectory",
+    "require_point_count",
 ]

@@ -9,10 +9,10 @@ from shaped_control.core.discrete import shape_signal
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.joint_shapers import (
     JOINT_ROWS,
-    CommandInput,
     StreamBank,
     design_joint_shapers,
     joint_rows,
+    require_axes,
     require_joints,
 )
 from shaped_control.core.parameters import node_parameters
@@ -35,25 +35,23 @@ def test_each_joint_has_the_graph_shapers_rows_under_its_name():
 
 
 @pytest.mark.parametrize(
-    ("joints", "command", "message"),
+    ("joints", "message"),
     [
-        ([], CommandInput.COMMANDS, r"joints=\[\] has 0 names: expected 1 to 64"),
-        (
-            ["a", "b", "a"],
-            CommandInput.COMMANDS,
-            r"joints\[2\]='a' repeats command_shaper.joints\[0\]",
-        ),
-        (["a", "b c"], CommandInput.COMMANDS, r"joints\[1\]='b c' is not a usable joint name"),
-        (
-            ["linear.x", "linear.w"],
-            CommandInput.TWIST,
-            r"joints\[1\]='linear.w' is not an axis of a twist",
-        ),
+        ([], r"joints=\[\] has 0 names: expected 1 to 64"),
+        (["a", "b", "a"], r"joints\[2\]='a' repeats command_shaper.joints\[0\]"),
+        (["a", "b c"], r"joints\[1\]='b c' is not a usable joint name"),
+        (["a", "linear.w"], r"joints\[1\]='linear.w' is not a usable joint name"),
     ],
 )
-def test_bad_joint_lists_are_refused(joints, command, message):
+def test_bad_joint_lists_are_refused(joints, message):
     with pytest.raises(ConfigError, match=message):
-        require_joints(joints, command)
+        require_joints(joints)
+
+
+def test_a_twist_takes_its_axes_only():
+    require_axes(require_joints(["linear.x", "angular.z"]))
+    with pytest.raises(ConfigError, match=r"joints\[1\]='wheel' is not an axis of a twist"):
+        require_axes(require_joints(["linear.x", "wheel"]))
 
 
 def test_a_bad_joint_design_names_the_joint():

@@ -1,0 +1,516 @@
+"""The command shaper: puts input shaping in front of any ros2_control robot, joint by joint.
+
+One node per input, of the type parameter ``input`` says, each joint (or twist axis) with
+its own shaper (``<joint>.type``, ``<joint>.wn_rad_s``, ``<joint>.zeta``, ... as the
+graph's shaper node takes them), read from a params file and changeable at runtime:
+
+- ``joint_trajectory``: a ``trajectory_msgs/JointTrajectory`` on ``~/joint_trajectory``
+  (send it here instead of to the JointTrajectoryController) becomes the shaped
+  trajectory on ``/<controller>/joint_trajectory``: sampled every ``sample_period_s`` as
+  the controller interpolates it, each joint convolved, joint names, frame and stamp
+  kept, the final positions exactly the input's; a new trajectory replaces a running one
+  from where the shaped output is (core/trajectory_shaping).
+- ``commands``: ``std_msgs/Float64MultiArray`` on ``~/commands`` (a
+  forward_command_controller's input, the values in the order of ``joints``), to
+  ``/<controller>/commands``; ``joint_states``: ``sensor_msgs/JointState`` setpoints on
+  ``~/joint_commands`` (the ``interface`` field: position or velocity), to
+  ``/<controller>/joint_commands``; ``twist`` and ``twist_stamped``:
+  ``geometry_msgs/Twist(Stamped)`` on ``~/cmd_vel``, shaped per axis, to
+  ``/<controller>/cmd_vel``. Streamed setpoints are held as they come and shaped on the
+  grid of ``sample_period_s`` (core/joint_shapers ``SetpointStream``): stale after
+  ``timeout_s``, a position is held and a velocity becomes 0.
+
+Every topic is remappable. Realtime (``mode: realtime``): a timer on the node's clock
+paces the stream. Lockstep (the default): /clock paces it and is the time of a
+trajectory's "now". A message that cannot be shaped is refused with one line naming the
+field and the value, counted on /diagnostics by reason, and nothing reaches the
+controller.
+"""
+
+from __future__ import annotations
+
+import array
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from shaped_control.core.errors import ConfigError, shown
+from shaped_control.core.joint_shapers import (
+    COMMAND_SHAPER,
+    DEFAULT_CONTROLLER,
+    JOINT_ROWS,
+    NODE_ROWS,
+    TOPIC_NAME,
+    TWIST_AXES,
+    CommandError,
+    CommandInput,
+    SetpointStream,
+    design_joint_shapers,
+    joint_rows,
+    read_named,
+    read_values,
+    require_axes,
+    require_joints,
+)
+from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel
+from shaped_control.core.trajectory_shaping import (
+    ShapedTrajectory,
+    TrajectoryShaper,
+    read_trajectory,
+    require_point_count,
+)
+from shaped_control.nodes import diagnostics, messages
+from shaped_control.nodes.diagnostics import DropCounter
+from shaped_control.nodes.params import NodeParameters, _declare
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
+from shaped_control.nodes.spin import run_node
+from shaped_control.nodes.usage import Topic, Usage, describe_parameters
+
+NS_PER_S = messages.NS_PER_S
+#: Wall-clock period of the diagnostics (s).
+DIAGNOSTICS_PERIOD_S = 1.0
+#: At most one refusal line on the log this often (s); every refusal is counted.
+REFUSAL_LOG_PERIOD_S = 1.0
+#: Depth of the command topics (reliable): a burst of setpoints is not lost.
+COMMAND_DEPTH = 10
+
+
+class CommandShaperParameters(NodeParameters):
+    """NodeParameters over the command shaper's own table (its rows depend on the joints)."""
+
+    def __init__(
+        self,
+        node: Node,
+        specs: Sequence[ParamSpec],
+        validate: Callable[[NodeValues], object],
+        apply: Callable[[NodeValues, frozenset[str]], None],
+    ) -> None:
+        self._validate = validate
+        self._apply = apply
+        self._refused: dict[str, str] = {}
+        self.specs = {spec.name: spec for spec in specs}
+        self.values = {name: _declare(node, spec) for name, spec in self.specs.items()}
+        validate(self.values)
+        node.add_pre_set_parameters_callback(self._pre_set)
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+
+def _declare_joints(node: Node) -> tuple[str, ...]:
+    """Declare the read-only ``joints`` (a string array) and return it checked."""
+    description = ParameterDescriptor(
+        description="The joints shaped, in the order of the commands (for a twist: its "
+        "axes, linear.x ... angular.z); each has its shaper under <joint>.<name>.",
+        read_only=True,
+    )
+    try:
+        value = node.declare_parameter("joints", Parameter.Type.STRING_ARRAY, description).value
+    except InvalidParameterTypeException as error:
+        raise ConfigError(
+            f"{COMMAND_SHAPER}.joints={shown(error.parameter.value)} is not a list of joint "
+            "names: expected e.g. [shoulder, elbow]"
+        ) from None
+    return require_joints(list(value or ()))
+
+
+class CommandShaperNode(Node):
+    """Shapes the commands of one input (parameter ``input``) joint by joint."""
+
+    def __init__(self, node_name: str = COMMAND_SHAPER, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.joints = _declare_joints(self)
+        rows = NODE_ROWS + tuple(row for joint in self.joints for row in joint_rows(joint))
+        self.parameters = CommandShaperParameters(self, rows, self._design, self._apply)
+        values = self.parameters.values
+        self.command = CommandInput(values["input"])
+        self.lockstep = TimeModel(values["mode"]) is TimeModel.LOCKSTEP
+        self.period_ns = round(float(values["sample_period_s"]) * NS_PER_S)
+        controller = str(values["controller"]) or DEFAULT_CONTROLLER[self.command]
+        name = TOPIC_NAME[self.command]
+        self.input_topic = f"~/{name}"
+        self.output_topic = f"/{controller}/{name}"
+        self.drops = DropCounter(self.get_logger())
+        self.last_refusal = ""
+        self.shaped = 0  # trajectories or stream samples published
+        self._clock_ns = 0  # lockstep: the last /clock
+        self._logged = -1e9
+        self.trajectory: TrajectoryShaper | None = None
+        self.stream: SetpointStream | None = None
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
+        )
+        if self.command is CommandInput.JOINT_TRAJECTORY:
+            self._start_trajectory(values)
+        else:
+            self._start_stream(values)
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+
+    # -- parameters -----------------------------------------------------------------------
+
+    def _design(self, values: NodeValues) -> tuple:
+        """Every joint's shaper from ``values``; ConfigError naming the joint if bad."""
+        if CommandInput(values["input"]) in (CommandInput.TWIST, CommandInput.TWIST_STAMPED):
+            require_axes(self.joints)
+        return design_joint_shapers(values, self.joints, float(values["sample_period_s"]))
+
+    def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
+        shapers = self._design(values)
+        if self.trajectory is not None:
+            self.trajectory.retarget(shapers)
+            self.trajectory.max_samples = int(values["max_samples"])
+        if self.stream is not None:
+            self.stream.bank.retarget(shapers)
+            self.stream.set_timeout(round(float(values["timeout_s"]) * NS_PER_S))
+        self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}), no jump")
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Every parameter this node declares from its table, and ``joints``."""
+        return ("joints", *self.parameters.specs)
+
+    # -- time -----------------------------------------------------------------------------
+
+    def now_ns(self) -> int:
+        """The node's time: the last /clock in lockstep, else the node's clock."""
+        return self._clock_ns if self.lockstep else self.get_clock().now().nanoseconds
+
+    def _on_clock(self, message: Clock) -> None:
+        self._clock_ns = messages.stamp_ns(message.clock)
+        if self.stream is not None:
+            self._tick()
+
+    def _pace(self) -> None:
+        """Lockstep: follow /clock; realtime: a timer every sample period."""
+        if self.lockstep:
+            self.create_subscription(Clock, "/clock", self._on_clock, CHAIN_QOS)
+        elif self.stream is not None:
+            self.create_timer(self.period_ns / NS_PER_S, self._tick)
+
+    # -- refusals -------------------------------------------------------------------------
+
+    def refuse(self, error: ConfigError) -> None:
+        """Count a refused message by reason and log its one line (throttled)."""
+        reason = error.reason if isinstance(error, CommandError) else "malformed"
+        self.drops.drop(self.input_topic, messages.Rejected(reason))
+        self.last_refusal = str(error)
+        now = time.monotonic()
+        if now - self._logged >= REFUSAL_LOG_PERIOD_S:
+            self._logged = now
+            self.get_logger().warn(f"refused a message on {self.input_topic}: {error}")
+
+    # -- trajectories ---------------------------------------------------------------------
+
+    def _start_trajectory(self, values: NodeValues) -> None:
+        self.trajectory = TrajectoryShaper(
+            self.joints,
+            self._design(values),
+            float(values["sample_period_s"]),
+            int(values["max_samples"]),
+        )
+        self._publisher = self.create_publisher(JointTrajectory, self.output_topic, COMMAND_DEPTH)
+        self.create_subscription(
+            JointTrajectory, self.input_topic, self._on_trajectory, COMMAND_DEPTH
+        )
+        if values["state_topic"]:
+            self.create_subscription(
+                JointState, str(values["state_topic"]), self._on_state, COMMAND_DEPTH
+            )
+        self._pace()
+
+    def _on_state(self, message: JointState) -> None:
+        """Where the joints are, for a first trajectory that starts away from its first point."""
+        try:
+            positions = read_named(message.name, message.position, self.joints, "position")
+        except ConfigError:
+            return  # a state topic with other joints: nothing to learn from it
+        assert self.trajectory is not None
+        self.trajectory.set_rest(positions)
+
+    def _on_trajectory(self, message: JointTrajectory) -> None:
+        assert self.trajectory is not None
+        try:
+            require_point_count(len(message.points), self.trajectory.max_samples)
+            command = read_trajectory(
+                (messages.stamp_ns(message.header.stamp), message.header.frame_id),
+                message.joint_names,
+                _point_fields(message.points),
+                self.joints,
+                self.trajectory.max_samples,
+            )
+            shaped = self.trajectory.shape(command, self.now_ns())
+        except ConfigError as error:
+            self.refuse(error)
+            return
+        self._publisher.publish(trajectory_message(shaped))
+        self.shaped += 1
+
+    # -- streams --------------------------------------------------------------------------
+
+    def _start_stream(self, values: NodeValues) -> None:
+        adapter = STREAMS[self.command]
+        velocity = values["interface"] == "velocity" or adapter.velocity
+        self.field = "velocity" if velocity else "position"
+        self.stream = SetpointStream(
+            self._design(values),
+            self.period_ns,
+            round(float(values["timeout_s"]) * NS_PER_S),
+            hold=not velocity,
+        )
+        self.adapter = adapter
+        self.axis_paths = tuple(tuple(joint.split(".")) for joint in self.joints)
+        self.frame_id = ""
+        self._latest: Any = None
+        self._publisher = self.create_publisher(adapter.type, self.output_topic, COMMAND_DEPTH)
+        self.create_subscription(adapter.type, self.input_topic, self._on_setpoint, COMMAND_DEPTH)
+        self._pace()
+
+    def _on_setpoint(self, message: Any) -> None:
+        assert self.stream is not None
+        now = self.now_ns()
+        try:
+            values, stamp = self.adapter.read(self, message)
+        except ConfigError as error:
+            self.refuse(error)
+            return
+        verdict = self.stream.offer(values, stamp or None, now)
+        if verdict.accepted:
+            self._latest = message
+            self.frame_id = getattr(getattr(message, "header", None), "frame_id", "")
+        else:
+            self.drops.drop(self.input_topic, messages.Rejected.of(verdict))
+
+    def latest_twist(self) -> Twist | None:
+        """The twist of the latest command while fresh (None before one, or when stale)."""
+        if self._latest is None or (self.stream is not None and self.stream.stale):
+            return None
+        return getattr(self._latest, "twist", self._latest)
+
+    def _tick(self) -> None:
+        assert self.stream is not None
+        shaped = self.stream.tick(self.now_ns())
+        if shaped is None:
+            return
+        assert self.stream.grid_ns is not None
+        self._publisher.publish(self.adapter.write(self, shaped, self.stream.grid_ns))
+        self.shaped += 1
+
+    # -- diagnostics ----------------------------------------------------------------------
+
+    def publish_diagnostics(self) -> None:
+        """Publish the status: the input, what was shaped, what was refused and why."""
+        level = diagnostics.WARN if self.drops.counts else diagnostics.OK
+        message = "shaping" if self.shaped else f"waiting for {self.input_topic}"
+        values: dict[str, object] = {
+            "input": self.command.value,
+            "joints": ", ".join(self.joints),
+            "output": self.output_topic,
+            "shaped": self.shaped,
+            **self.drops.by_reason(),
+            **self.drops.by_topic(),
+        }
+        if self.stream is not None:
+            values.update(
+                periods=self.stream.periods,
+                missed_periods=self.stream.missed,
+                stale=self.stream.stale,
+                stale_events=self.stream.stale_events,
+                switching=self.stream.bank.switching,
+            )
+        if self.last_refusal:
+            values["last_refusal"] = self.last_refusal
+        stamp = self._clock_ns if self.lockstep else None
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
+
+
+def _point_fields(points: Sequence[JointTrajectoryPoint]) -> tuple[list, list, list, list]:
+    """time_from_start (ns), positions, velocities and accelerations of every point."""
+    return (
+        [p.time_from_start.sec * NS_PER_S + p.time_from_start.nanosec for p in points],
+        [p.positions for p in points],
+        [p.velocities for p in points],
+        [p.accelerations for p in points],
+    )
+
+
+def _doubles(values: Any) -> array.array:
+    """A float64 row as the message's sequence type (no per-element check by rclpy)."""
+    row = array.array("d")
+    row.frombytes(values.tobytes())
+    return row
+
+
+def trajectory_message(shaped: ShapedTrajectory) -> JointTrajectory:
+    """The shaped trajectory as a JointTrajectory: header and joints kept, a point a sample."""
+    message = JointTrajectory(joint_names=list(shaped.joint_names))
+    messages.set_stamp(message.header.stamp, shaped.stamp_ns)
+    message.header.frame_id = shaped.frame_id
+    samples = shaped.samples
+    points = []
+    for index, time_ns in enumerate(shaped.times_from_start_ns.tolist()):
+        sec, nanosec = divmod(time_ns, NS_PER_S)
+        points.append(
+            JointTrajectoryPoint(
+                positions=_doubles(samples.positions[index]),
+                velocities=_doubles(samples.velocities[index]),
+                accelerations=_doubles(samples.accelerations[index]),
+                time_from_start=Duration(sec=sec, nanosec=nanosec),
+            )
+        )
+    message.points = points
+    return message
+
+
+@dataclass(frozen=True)
+class StreamFormat:
+    """How one streamed message type is read (the joints' values, the stamp or 0) and written."""
+
+    type: type
+    read: Callable[[CommandShaperNode, Any], tuple[list[float], int]]
+    write: Callable[[CommandShaperNode, list[float], int], Any]
+    velocity: bool = False  # a twist is a velocity whatever ``interface`` says
+
+
+def _read_commands(node: CommandShaperNode, message: Float64MultiArray) -> tuple[list[float], int]:
+    return read_values(message.data, node.joints, "data"), 0
+
+
+def _write_commands(node: CommandShaperNode, shaped: list[float], grid_ns: int) -> Any:
+    return Float64MultiArray(data=shaped)
+
+
+def _read_joint_commands(node: CommandShaperNode, message: JointState) -> tuple[list[float], int]:
+    values = getattr(message, node.field)
+    stamp = messages.stamp_ns(message.header.stamp)
+    return read_named(message.name, values, node.joints, node.field), stamp
+
+
+def _write_joint_commands(node: CommandShaperNode, shaped: list[float], grid_ns: int) -> Any:
+    message = JointState(name=list(node.joints))
+    setattr(message, node.field, shaped)
+    messages.set_stamp(message.header.stamp, grid_ns)
+    return message
+
+
+_AXIS_PATHS = tuple(tuple(axis.split(".")) for axis in TWIST_AXES)
+
+
+def _axis(twist: Twist, path: tuple[str, ...]) -> float:
+    part, axis = path
+    return float(getattr(getattr(twist, part), axis))
+
+
+def _set_axis(twist: Twist, path: tuple[str, ...], value: float) -> None:
+    part, axis = path
+    setattr(getattr(twist, part), axis, value)
+
+
+def _read_twist(node: CommandShaperNode, twist: Twist) -> list[float]:
+    """The shaped axes' values of ``twist``; every axis must be finite (the rest passes)."""
+    read_values([_axis(twist, path) for path in _AXIS_PATHS], TWIST_AXES, "twist axis")
+    return [_axis(twist, path) for path in node.axis_paths]
+
+
+def _fill_twist(node: CommandShaperNode, shaped: list[float], twist: Twist) -> None:
+    """Fill ``twist``: the shaped axes, the others from the latest command (0 when stale)."""
+    latest = node.latest_twist()
+    for path in _AXIS_PATHS:
+        _set_axis(twist, path, 0.0 if latest is None else _axis(latest, path))
+    for path, value in zip(node.axis_paths, shaped, strict=True):
+        _set_axis(twist, path, value)
+
+
+def _write_twist(node: CommandShaperNode, shaped: list[float], grid_ns: int) -> Any:
+    message = Twist()
+    _fill_twist(node, shaped, message)
+    return message
+
+
+def _read_twist_stamped(node: CommandShaperNode, message: TwistStamped) -> tuple[list[float], int]:
+    return _read_twist(node, message.twist), messages.stamp_ns(message.header.stamp)
+
+
+def _write_twist_stamped(node: CommandShaperNode, shaped: list[float], grid_ns: int) -> Any:
+    message = TwistStamped()
+    message.header.frame_id = node.frame_id
+    messages.set_stamp(message.header.stamp, grid_ns)
+    _fill_twist(node, shaped, message.twist)
+    return message
+
+
+STREAMS = {
+    CommandInput.COMMANDS: StreamFormat(Float64MultiArray, _read_commands, _write_commands),
+    CommandInput.JOINT_STATES: StreamFormat(
+        JointState, _read_joint_commands, _write_joint_commands
+    ),
+    CommandInput.TWIST: StreamFormat(
+        Twist, lambda node, message: (_read_twist(node, message), 0), _write_twist, True
+    ),
+    CommandInput.TWIST_STAMPED: StreamFormat(
+        TwistStamped, _read_twist_stamped, _write_twist_stamped, True
+    ),
+}
+
+
+def _usage() -> Usage:
+    """--help: what the node does, its topics and parameters (per-joint rows once)."""
+    joints = "\n".join(
+        line.replace("  ", "  <joint>.", 1)
+        if line.startswith("  ") and not line.startswith("   ")
+        else line
+        for line in describe_parameters(JOINT_ROWS).splitlines()
+    )
+    text = (
+        f"parameters (--ros-args -p name:=value, or --params-file FILE with a "
+        f"'{COMMAND_SHAPER}:' section):\n  joints = []  (read-only)\n"
+        "      The joints shaped, in the order of the commands (a twist: its axes).\n"
+        + describe_parameters(NODE_ROWS)
+        + "\nper joint (a mapping under the joint's name in the params file):\n"
+        + joints
+    )
+    names = tuple(sorted(("joints", *(spec.name for spec in NODE_ROWS))))
+    topics = (
+        Topic(
+            "~/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", "input: joint_trajectory"
+        ),
+        Topic("~/commands", "std_msgs/msg/Float64MultiArray", "input: commands"),
+        Topic("~/joint_commands", "sensor_msgs/msg/JointState", "input: joint_states"),
+        Topic("~/cmd_vel", "geometry_msgs/msg/Twist(Stamped)", "input: twist, twist_stamped"),
+        Topic(
+            "/joint_states", "sensor_msgs/msg/JointState", "where the joints start (state_topic)"
+        ),
+        Topic("/clock", "rosgraph_msgs/msg/Clock", "lockstep: paces the stream"),
+    )
+    outputs = (
+        Topic("/<controller>/<topic>", "the input's type", "the shaped commands"),
+        Topic(messages.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "status, refusals"),
+    )
+    return Usage(COMMAND_SHAPER, __doc__ or "", outputs, topics, text, names)
+
+
+USAGE = _usage()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """The ``command_shaper`` executable."""
+    return run_node(CommandShaperNode, USAGE, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -16,12 +16,14 @@ ROOT = Path(__file__).resolve().parents[1]
 #: bag seconds, graph steps.
 SIZES = {
     "tiny": {"batches": [1, 10], "plant_steps": 2_000, "writer_steps": 200, "bag_s": 12.0,
-             "graph_steps": 200, "rates_hz": [100.0], "warmup_s": 0.5, "window_s": 1.0},
+             "graph_steps": 200, "rates_hz": [100.0], "warmup_s": 0.5, "window_s": 1.0,
+             "trajectory_points": 1000, "trajectory_repeats": 5, "stream_hz": 1000.0},
     "full": {"batches": [1, 100, 1000, 10000], "plant_steps": 10_000_000, "writer_steps": 30_000,
              "bag_s": 600.0, "graph_steps": 5_000, "rates_hz": [200.0, 500.0, 700.0, 1000.0],
-             "warmup_s": 3.0, "window_s": 5.0},
+             "warmup_s": 3.0, "window_s": 5.0, "trajectory_points": 1000,
+             "trajectory_repeats": 20, "stream_hz": 1000.0},
 }  # fmt: skip
-PATHS = ("offline", "writer", "analysis", "graph", "realtime")
+PATHS = ("offline", "writer", "analysis", "graph", "realtime", "command_shaper")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,8 +35,10 @@ def _parser() -> argparse.ArgumentParser:
             "recorder's writer (against the mcap Writer on the same bytes), the analysis of a "
             "long bag (against rosbags), the composed lockstep graph with and without its "
             "recorder (against a bare rclpy ring), the share of control periods separate "
-            "processes serve in realtime (against a bare ring). Each round runs ours and the "
-            "references once, in alternating order; medians and ratios at the end (ratio > 1: "
+            "processes serve in realtime (against a bare ring), the command shaper (a 6-joint "
+            "trajectory of 1,000 points against a plain numpy convolution, 6 joints streamed at "
+            "1 kHz against a bare relay). Each round runs ours and the references once, in "
+            "alternating order; medians and ratios at the end (ratio > 1: "
             "ours is better). Needs the project's environment (source scripts/env.sh)."
         ),
     )
@@ -106,6 +110,16 @@ def _comparisons(
         from bench import realtime
 
         found += realtime.comparisons(size["rates_hz"], size["warmup_s"], size["window_s"])
+    if "command_shaper" in paths:
+        from bench import command_shaper
+
+        found += command_shaper.comparisons(
+            size["trajectory_points"],
+            size["trajectory_repeats"],
+            size["stream_hz"],
+            size["warmup_s"],
+            size["window_s"],
+        )
     return found
 
 

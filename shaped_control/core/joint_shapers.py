@@ -355,14 +355,24 @@ class SetpointStream:
         """A new staleness bound (a runtime parameter change)."""
         self.window = Window(timeout_ns, self.period_ns)
 
-    def tick(self, now_ns: int) -> list[float] | None:
-        """Shape the periods passed up to ``now_ns``; the last shaped sample or None."""
+    def tick(self, now_ns: int, *, timer: bool = False) -> list[float] | None:
+        """Shape the periods passed up to ``now_ns``; the last shaped sample or None.
+
+        Paced by /clock (``timer`` False) the periods passed are counted on the grid
+        exactly. Paced by a timer of the sample period, each call is a period (the
+        timer's jitter does not drop one): more than one only when it came late by at
+        least half a period, the rest counted as missed.
+        """
         if self._latest is None or self._latest_ns is None:
             return None
         if self.grid_ns is None:
             self.grid_ns, steps = now_ns, 1
         else:
-            steps = (now_ns - self.grid_ns) // self.period_ns
+            elapsed = now_ns - self.grid_ns
+            if timer:
+                steps = max(1, (2 * elapsed + self.period_ns) // (2 * self.period_ns))
+            else:
+                steps = elapsed // self.period_ns
             if steps <= 0:
                 return None
             self.grid_ns += steps * self.period_ns

@@ -94,9 +94,37 @@ def _names(joint_names: Sequence[str], joints: Sequence[str]) -> tuple[int, ...]
 
 
 def _field(
-    rows: Sequence[Sequence[float]], name: str, joints: int, required: bool
+    rows: Sequence | np.ndarray, name: str, joints: int, required: bool
 ) -> np.ndarray | None:
-    """The values of one field of every point as (n, J), or None if no point carries it."""
+    """The values of one field of every point as (n, J), or None if no point carries it.
+
+    ``rows`` holds a sequence per point, or is an array (n, length) when all have one length.
+    """
+    if isinstance(rows, np.ndarray):
+        if rows.shape[1] == 0 and not required:
+            return None
+        if rows.shape[1] != joints:
+            raise CommandError(
+                f"points[0].{name} has {rows.shape[1]} values: expected {joints} (one per "
+                "joint name)"
+            )
+        values = np.asarray(rows, dtype=float)
+    else:
+        values = _rows(rows, name, joints, required)
+        if values is None:
+            return None
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        point, joint = divmod(int(bad[0]), joints)
+        raise NonFiniteCommandError(
+            f"points[{point}].{name}[{joint}]={float(values[point, joint])!r} is not finite: "
+            "expected a finite number"
+        )
+    return values
+
+
+def _rows(rows: Sequence, name: str, joints: int, required: bool) -> np.ndarray | None:
+    """One field's rows as (n, J), each checked: J values, or (not required) none at all."""
     carried = len(rows[0]) if rows else 0
     if carried == 0 and not required:
         for index, row in enumerate(rows):
@@ -112,15 +140,7 @@ def _field(
                 f"points[{index}].{name} has {len(row)} values: expected {joints} (one per "
                 "joint name)"
             )
-    values = np.array(rows, dtype=float).reshape(len(rows), joints)
-    bad = np.flatnonzero(~np.isfinite(values))
-    if bad.size:
-        point, joint = divmod(int(bad[0]), joints)
-        raise NonFiniteCommandError(
-            f"points[{point}].{name}[{joint}]={float(values[point, joint])!r} is not finite: "
-            "expected a finite number"
-        )
-    return values
+    return np.array(rows, dtype=float).reshape(len(rows), joints)
 
 
 def _times(times_ns: Sequence[int]) -> np.ndarray:

@@ -29,14 +29,12 @@ controller.
 
 from __future__ import annotations
 
-import array
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -48,7 +46,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.errors import ConfigError, shown
 from shaped_control.core.joint_shapers import (
@@ -69,17 +67,17 @@ from shaped_control.core.joint_shapers import (
     require_joints,
 )
 from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel
-from shaped_control.core.trajectory_shaping import (
-    ShapedTrajectory,
-    TrajectoryShaper,
-    read_trajectory,
-    require_point_count,
-)
+from shaped_control.core.trajectory_shaping import TrajectoryShaper, read_trajectory
 from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.diagnostics import DropCounter
 from shaped_control.nodes.params import NodeParameters, _declare
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 from shaped_control.nodes.spin import run_node
+from shaped_control.nodes.trajectory_cdr import (
+    MalformedBytesError,
+    decode_trajectory,
+    encode_trajectory,
+)
 from shaped_control.nodes.usage import Topic, Usage, describe_parameters
 
 NS_PER_S = messages.NS_PER_S
@@ -201,7 +199,7 @@ class CommandShaperNode(Node):
         if self.lockstep:
             self.create_subscription(Clock, "/clock", self._on_clock, CHAIN_QOS)
         elif self.stream is not None:
-            self.create_timer(self.period_ns / NS_PER_S, self._tick)
+            self.create_timer(self.period_ns / NS_PER_S, lambda: self._tick(timer=True))
 
     # -- refusals -------------------------------------------------------------------------
 
@@ -226,7 +224,7 @@ class CommandShaperNode(Node):
         )
         self._publisher = self.create_publisher(JointTrajectory, self.output_topic, COMMAND_DEPTH)
         self.create_subscription(
-            JointTrajectory, self.input_topic, self._on_trajectory, COMMAND_DEPTH
+            JointTrajectory, self.input_topic, self._on_trajectory, COMMAND_DEPTH, raw=True
         )
         if values["state_topic"]:
             self.create_subscription(
@@ -243,22 +241,14 @@ class CommandShaperNode(Node):
         assert self.trajectory is not None
         self.trajectory.set_rest(positions)
 
-    def _on_trajectory(self, message: JointTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
         assert self.trajectory is not None
         try:
-            require_point_count(len(message.points), self.trajectory.max_samples)
-            command = read_trajectory(
-                (messages.stamp_ns(message.header.stamp), message.header.frame_id),
-                message.joint_names,
-                _point_fields(message.points),
-                self.joints,
-                self.trajectory.max_samples,
-            )
-            shaped = self.trajectory.shape(command, self.now_ns())
+            shaped = shape_trajectory_bytes(self.trajectory, data, self.now_ns())
         except ConfigError as error:
             self.refuse(error)
             return
-        self._publisher.publish(trajectory_message(shaped))
+        self._publisher.publish(shaped)
         self.shaped += 1
 
     # -- streams --------------------------------------------------------------------------
@@ -302,9 +292,9 @@ class CommandShaperNode(Node):
             return None
         return getattr(self._latest, "twist", self._latest)
 
-    def _tick(self) -> None:
+    def _tick(self, *, timer: bool = False) -> None:
         assert self.stream is not None
-        shaped = self.stream.tick(self.now_ns())
+        shaped = self.stream.tick(self.now_ns(), timer=timer)
         if shaped is None:
             return
         assert self.stream.grid_ns is not None
@@ -339,42 +329,30 @@ class CommandShaperNode(Node):
         diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
 
 
-def _point_fields(points: Sequence[JointTrajectoryPoint]) -> tuple[list, list, list, list]:
-    """time_from_start (ns), positions, velocities and accelerations of every point."""
-    return (
-        [p.time_from_start.sec * NS_PER_S + p.time_from_start.nanosec for p in points],
-        [p.positions for p in points],
-        [p.velocities for p in points],
-        [p.accelerations for p in points],
+def shape_trajectory_bytes(shaper: TrajectoryShaper, data: bytes, now_ns: int) -> bytes:
+    """A JointTrajectory's CDR bytes shaped: read, checked, shaped, written (the node's path).
+
+    Raises ConfigError (a CommandError naming the field and the value) if it is refused.
+    """
+    try:
+        fields = decode_trajectory(data, shaper.max_samples)
+    except MalformedBytesError as error:
+        raise CommandError(
+            f"the message is not a JointTrajectory in little-endian CDR ({error})"
+        ) from None
+    header = (fields.stamp_ns, fields.frame_id)
+    command = read_trajectory(
+        header, fields.joint_names, fields.points, shaper.joints, shaper.max_samples
     )
-
-
-def _doubles(values: Any) -> array.array:
-    """A float64 row as the message's sequence type (no per-element check by rclpy)."""
-    row = array.array("d")
-    row.frombytes(values.tobytes())
-    return row
-
-
-def trajectory_message(shaped: ShapedTrajectory) -> JointTrajectory:
-    """The shaped trajectory as a JointTrajectory: header and joints kept, a point a sample."""
-    message = JointTrajectory(joint_names=list(shaped.joint_names))
-    messages.set_stamp(message.header.stamp, shaped.stamp_ns)
-    message.header.frame_id = shaped.frame_id
+    shaped = shaper.shape(command, now_ns)
     samples = shaped.samples
-    points = []
-    for index, time_ns in enumerate(shaped.times_from_start_ns.tolist()):
-        sec, nanosec = divmod(time_ns, NS_PER_S)
-        points.append(
-            JointTrajectoryPoint(
-                positions=_doubles(samples.positions[index]),
-                velocities=_doubles(samples.velocities[index]),
-                accelerations=_doubles(samples.accelerations[index]),
-                time_from_start=Duration(sec=sec, nanosec=nanosec),
-            )
-        )
-    message.points = points
-    return message
+    return encode_trajectory(
+        shaped.stamp_ns,
+        shaped.frame_id,
+        shaped.joint_names,
+        shaped.times_from_start_ns,
+        (samples.positions, samples.velocities, samples.accelerations),
+    )
 
 
 @dataclass(frozen=True)

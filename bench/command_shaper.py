@@ -23,7 +23,6 @@ import json
 import math
 import os
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -36,6 +35,7 @@ import numpy as np
 import yaml
 
 from bench.harness import Comparison, Measured
+from bench.realtime import count_beside
 
 ROOT = Path(__file__).resolve().parents[1]
 JOINTS = tuple(f"joint_{index}" for index in range(6))
@@ -154,27 +154,8 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
         else:
             shaper = [sys.executable, "-m", "bench.command_shaper", "relay", str(period)]
         commands = [shaper, [sys.executable, "-m", "bench.command_shaper", "feed", str(period)]]
-        processes = [
-            subprocess.Popen(
-                c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-            )
-            for c in commands
-        ]
-        try:
-            done = subprocess.run(
-                [sys.executable, "-m", "bench.command_shaper", "count", str(warmup_s),
-                 str(window_s)],
-                cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=True,
-            )  # fmt: skip
-            count = json.loads(done.stdout.strip().splitlines()[-1])["count"]
-        finally:
-            for process in processes:
-                process.send_signal(signal.SIGINT)
-            for process in processes:
-                try:
-                    process.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    process.kill()
+        counter = [sys.executable, "-m", "bench.command_shaper", "count", str(warmup_s)]
+        count = count_beside(commands, [*counter, str(window_s)], env)
     return min(1.0, count / (window_s * rate_hz))
 
 

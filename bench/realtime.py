@@ -43,17 +43,21 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
     else:
         roles = ("ring-plant", "ring-controller") if side == "ring" else ("ring-both",)
         commands = [[sys.executable, "-m", "bench.realtime", role, period] for role in roles]
+    counter = [sys.executable, "-m", "bench.realtime", "count", str(warmup_s), str(window_s)]
+    return min(1.0, count_beside(commands, counter, env) / (window_s * rate_hz))
+
+
+def count_beside(commands: list[list[str]], counter: list[str], env: dict[str, str]) -> int:
+    """Start ``commands``, run ``counter`` (its last line: JSON with a count), stop them."""
     processes = [
         subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         for c in commands
     ]
     try:
         done = subprocess.run(
-            [sys.executable, "-m", "bench.realtime", "count", str(warmup_s), str(window_s)],
-            cwd=ROOT, env=env,
-            capture_output=True, text=True, timeout=120, check=True,
-        )  # fmt: skip
-        count = json.loads(done.stdout.strip().splitlines()[-1])["count"]
+            counter, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=True
+        )
+        return json.loads(done.stdout.strip().splitlines()[-1])["count"]
     finally:
         for process in processes:
             process.send_signal(signal.SIGINT)
@@ -62,7 +66,6 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
                 process.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 process.kill()
-    return min(1.0, count / (window_s * rate_hz))
 
 
 def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list[Comparison]:

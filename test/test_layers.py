@@ -15,7 +15,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
     "compiled_loop", "controllers", "discrete", "ei_shapers", "errors", "freshness", "identify",
-    "imu", "metrics", "modes", "parameters",
+    "imu", "metrics", "modes", "parameters", "jtc_interpolation", "joint_shapers",
+    "trajectory_shaping",
     "plant",
     "scenario", "shapers", "simulation", "sweep", "trajectory",
     "si_shapers", "recommend", "sensor_cost", "tuning",

@@ -48,6 +48,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from shaped_control.core.discrete import DiscreteShaper
 from shaped_control.core.errors import ConfigError, shown
 from shaped_control.core.joint_shapers import (
     COMMAND_SHAPER,
@@ -162,7 +163,7 @@ class CommandShaperNode(Node):
 
     # -- parameters -----------------------------------------------------------------------
 
-    def _design(self, values: NodeValues) -> tuple:
+    def _design(self, values: NodeValues) -> tuple[DiscreteShaper, ...]:
         """Every joint's shaper from ``values``; ConfigError naming the joint if bad."""
         if CommandInput(values["input"]) in (CommandInput.TWIST, CommandInput.TWIST_STAMPED):
             require_axes(self.joints)
@@ -177,11 +178,6 @@ class CommandShaperNode(Node):
             self.stream.bank.retarget(shapers)
             self.stream.set_timeout(round(float(values["timeout_s"]) * NS_PER_S))
         self.get_logger().info(f"parameters changed ({', '.join(sorted(changed))}), no jump")
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        """Every parameter this node declares from its table, and ``joints``."""
-        return ("joints", *self.parameters.specs)
 
     # -- time -----------------------------------------------------------------------------
 

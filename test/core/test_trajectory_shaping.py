@@ -345,3 +345,16 @@ def test_a_multi_joint_trajectory_on_a_two_mass_plant_per_joint_loses_its_residu
                 np.testing.assert_array_equal(own, out.samples.positions[: len(own), c])
     for shaped, unshaped in zip(peaks["shaped"], peaks["unshaped"], strict=True):
         assert unshaped > 1e-3 and shaped < 0.05 * unshaped, peaks
+
+
+def test_the_first_trajectory_starts_where_the_joints_are_when_that_is_known():
+    shaper = TrajectoryShaper(JOINTS, shapers(), DT, 100_000)
+    shaper.set_rest([0.3, -0.2, 0.1])  # e.g. from /joint_states
+    fields = ([NS, 2 * NS], [[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]], [[]] * 2, [[]] * 2)
+    shaped = shaper.shape(command(fields), 0)
+    assert shaped.samples.positions[0].tolist() == pytest.approx([0.3, -0.2, 0.1], abs=1e-15)
+    # linear from there to the first point over its 1 s, as the controller would go
+    assert shaped.samples.velocities[1, 2] == pytest.approx(0.9 * shaper.shapers[2].amplitudes[0])
+    shaper.set_rest([5.0, 5.0, 5.0])  # after a trajectory the shaper knows where it is
+    again = shaper.shape(command(fields), 100 * NS)
+    assert again.samples.positions[0].tolist() == pytest.approx([2.0, 2.0, 2.0], abs=1e-15)

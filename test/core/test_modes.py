@@ -169,7 +169,9 @@ def test_multi_mode_shaper_leaves_less_deflection_of_mass_two_than_zv_alone_with
     }
     runs = [scenario("pid_zv", shaper=design) for design in designs.values()]
     results = simulate_batch(runs)
-    metrics = compare_metrics({name: r.signals() for name, r in zip(designs, results, strict=True)})
+    metrics = compare_metrics(
+        {name: r.signals() for name, r in zip(designs, results, strict=True)}
+    )
 
     zv, multi = metrics["zv"].residual, metrics["multi_mode"].residual
     assert zv.window_s == multi.window_s  # one window: after the longer (multi-mode) shaper

@@ -60,10 +60,9 @@ def test_a_runtime_update_keeps_the_float_path_equal():
     single.update(new)
     batch.update([new])
     for _ in range(20):
-        assert (
-            single.step(reference, measured)
-            == batch.step(np.array([reference]), np.array([measured]))[0]
-        )
+        assert single.step(reference, measured) == batch.step(
+            np.array([reference]), np.array([measured])
+        )[0]
 
 
 @given(efforts=st.lists(st.floats(-75.0, 75.0), min_size=1, max_size=50))

@@ -26,13 +26,13 @@ def test_the_papers_conclusion_holds(controller, shaper, least):
     Measured from the shaper's end (settle 0): PID's own loop mode (6.6 rad/s, zeta
     0.36) still rings there, and no shaper for the hidden mode removes it: 68 %.
     """
-    runs = {name: simulate(scenario(controller, name)).signals() for name in ("none", shaper)}
+    runs = {
+        name: simulate(scenario(controller, name)).signals() for name in ("none", shaper)
+    }
     measured = compare_metrics(runs)  # one residual window for both
     unshaped, shaped = measured["none"], measured[shaper]
     reduction = 1.0 - shaped.residual.residual_vibration / unshaped.residual.residual_vibration
-    assert reduction >= least, (
-        f"{controller}+{shaper}: residual vibration only {reduction:.0%} smaller"
-    )
+    assert reduction >= least, f"{controller}+{shaper}: residual vibration only {reduction:.0%} smaller"
     assert shaped.residual.residual_deviation < unshaped.residual.residual_deviation
     for metrics in (unshaped, shaped):
         assert metrics.effort.peak <= 75.0
@@ -93,11 +93,7 @@ def test_the_run_ends_when_the_plant_has_settled():
 
 def test_plant_clamps_at_its_own_limit_and_starts_where_told():
     weak = Scenario.from_params(
-        {
-            "plant": {
-                "ros__parameters": {"umax_n": 5.0, "initial_position_m": 0.2, "duration_s": 1.0}
-            }
-        }
+        {"plant": {"ros__parameters": {"umax_n": 5.0, "initial_position_m": 0.2, "duration_s": 1.0}}}
     )
     strong = Scenario.from_params(
         {"plant": {"ros__parameters": {"initial_position_m": 0.2, "duration_s": 1.0}}}

@@ -7,8 +7,10 @@ import pytest
 
 from shaped_control.core.discrete import shape_signal
 from shaped_control.core.errors import ConfigError
+from shaped_control.core.freshness import Verdict
 from shaped_control.core.joint_shapers import (
     JOINT_ROWS,
+    SetpointStream,
     StreamBank,
     design_joint_shapers,
     joint_rows,
@@ -100,3 +102,52 @@ def test_a_retarget_switches_without_a_jump_and_only_the_joints_that_changed():
     out = np.array(out)
     assert np.abs(np.diff(out, axis=0)).max() < 2 * (ramp[1] - ramp[0])  # no jump at the switch
     np.testing.assert_array_equal(out[:, 0], shape_signal(first[0], ramp))  # a did not change
+
+
+def stream(hold: bool = True) -> SetpointStream:
+    shapers = design_joint_shapers(
+        values(a={"type": "zv", "wn_rad_s": 8.0}, b={"type": "none"}), ("a", "b"), 0.01
+    )
+    return SetpointStream(shapers, 10_000_000, 50_000_000, hold=hold)
+
+
+def test_a_stream_holds_setpoints_over_gaps_and_rate_changes_on_its_grid():
+    s = stream()
+    assert s.tick(0) is None  # nothing offered yet
+    assert s.offer([1.0, 2.0], None, 0) is Verdict.FRESH
+    assert s.tick(0) == pytest.approx([1.0, 2.0])  # the first sample fills the history
+    assert s.tick(5_000_000) is None  # half a period: nothing to shape
+    s.offer([3.0, 4.0], None, 10_000_000)
+    out = s.tick(30_000_000)  # three periods passed, two with no tick: shaped all the same
+    assert s.periods == 3 and s.missed == 2 and out[1] == 4.0
+    for k in range(4, 60):  # faster setpoints than periods: the latest one wins
+        s.offer([3.0, 4.0 + k], None, k * 10_000_000 - 1)
+        s.offer([3.0, 5.0 + k], None, k * 10_000_000)
+        assert s.tick(k * 10_000_000)[1] == 5.0 + k
+
+
+def test_a_timer_paced_stream_counts_a_jittered_tick_as_one_period():
+    s = stream()
+    s.offer([0.0, 0.0], None, 0)
+    s.tick(0, timer=True)
+    for k, jitter in enumerate([-2_000_000, 3_000_000, -4_000_000, 0], start=1):
+        assert s.tick(k * 10_000_000 + jitter, timer=True) is not None
+    assert s.periods == 4 and s.missed == 0
+    s.tick(6 * 10_000_000 + 1_000_000, timer=True)  # a period late: one missed
+    assert s.periods == 6 and s.missed == 1
+
+
+def test_stamped_setpoints_follow_the_freshness_rule_and_stale_velocities_stop():
+    s = stream(hold=False)
+    assert s.offer([1.0, 1.0], 100_000_000, 100_000_000) is Verdict.FRESH
+    assert s.offer([2.0, 2.0], 90_000_000, 100_000_000) is Verdict.STALE  # older than the held
+    assert s.offer([2.0, 2.0], 200_000_000, 100_000_000) is Verdict.AHEAD  # beyond a period
+    assert s.offer([2.0, 2.0], 10_000_000, 100_000_000) is Verdict.STALE  # older than timeout
+    s.tick(100_000_000)
+    outputs = [s.tick(100_000_000 + k * 10_000_000) for k in range(1, 80)]
+    assert s.stale and s.stale_events == 1
+    assert outputs[-1] == [0.0, 0.0]  # a stale velocity becomes 0, shaped down to it
+    held = stream(hold=True)
+    held.offer([1.0, 1.0], 0, 0)
+    held.tick(0)
+    assert [held.tick(k * 10_000_000) for k in range(1, 40)][-1] == pytest.approx([1.0, 1.0])

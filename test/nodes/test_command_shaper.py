@@ -23,6 +23,7 @@ from shaped_control.core.discrete import shape_signal
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.joint_shapers import design_joint_shapers
 from shaped_control.core.jtc_interpolation import Knots, sample
+from shaped_control.core.plant import TwoMassParams, TwoMassPlant
 from shaped_control.nodes.command_shaper import CommandShaperNode
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.spin import RosProcess
@@ -374,3 +375,63 @@ def test_bad_start_up_values_are_one_line_errors():
         Bench(input="commands")
     with pytest.raises(ConfigError, match=r"joints\[0\]='wheel' is not an axis of a twist"):
         Bench(joints=["wheel"], input="twist")
+
+
+def residual(params: TwoMassParams, reference: np.ndarray, dt: float, settle_s: float) -> float:
+    """Peak |x2 - x1| after ``settle_s`` of a stiff PD on mass 1 tracking (position, velocity)."""
+    plant = TwoMassPlant(params, dt)
+    state, peak = plant.initial_state(), 0.0
+    for k, (r, rv) in enumerate(reference):
+        state = plant.step(state, 4000.0 * (r - state[0]) + 300.0 * (rv - state[1]))
+        peak = max(peak, abs(state[2] - state[0])) if k * dt >= settle_s else peak
+    return peak
+
+
+def test_a_multi_joint_trajectory_through_the_node_to_a_two_mass_plant_per_joint():
+    """Each joint's own mode, zvd for it: its residual vibration falls as for one joint alone."""
+    plants = {joint: TwoMassParams(m2_kg=m2) for joint, m2 in zip(ARM, (0.1, 0.05), strict=True)}
+    peaks = {}
+    for label, shaped in (("shaped", True), ("unshaped", False)):
+        design = {}
+        for joint, params in plants.items():
+            mode = params.second_mode
+            design.update(
+                {
+                    f"{joint}.type": "zvd" if shaped else "none",
+                    f"{joint}.wn_rad_s": mode.wn_rad_s,
+                    f"{joint}.zeta": mode.zeta,
+                }
+            )
+        values = {
+            "joints": list(ARM),
+            "input": "joint_trajectory",
+            "sample_period_s": 0.001,
+            **design,
+        }
+        with bench(**values) as b:
+            b.listen(JointTrajectory, "/joint_trajectory_controller/joint_trajectory")
+            publisher = b.publisher(JointTrajectory, "/command_shaper/joint_trajectory")
+            publisher.publish(trajectory([[0.0, 0.0], [0.5, -0.8], [0.5, -0.8]], step_s=1.0))
+            b.until(lambda: b.received)
+            out = b.received[0]
+        times = np.array(
+            [p.time_from_start.sec + p.time_from_start.nanosec / NS for p in out.points]
+        )
+        p, v, a = (
+            np.array([getattr(point, f) for point in out.points])
+            for f in ("positions", "velocities", "accelerations")
+        )
+        executed = sample(
+            Knots(times, p, v, a), np.arange(6000) * 0.001
+        )  # as the controller runs it
+        peaks[label] = [
+            residual(
+                plants[joint],
+                np.stack([executed.positions[:, c], executed.velocities[:, c]], 1),
+                0.001,
+                4.0,
+            )
+            for c, joint in enumerate(ARM)
+        ]
+    for shaped, unshaped in zip(peaks["shaped"], peaks["unshaped"], strict=True):
+        assert unshaped > 1e-3 and shaped < 0.05 * unshaped, peaks

@@ -435,3 +435,36 @@ def test_a_multi_joint_trajectory_through_the_node_to_a_two_mass_plant_per_joint
         ]
     for shaped, unshaped in zip(peaks["shaped"], peaks["unshaped"], strict=True):
         assert unshaped > 1e-3 and shaped < 0.05 * unshaped, peaks
+
+
+def test_in_lockstep_a_trajectorys_now_is_the_clock_and_a_future_stamp_is_kept():
+    values = {
+        "joints": list(ARM),
+        "input": "joint_trajectory",
+        "mode": "lockstep",
+        "sample_period_s": 0.01,
+        **DESIGN,
+    }
+    with bench(**values) as b:
+        b.listen(JointTrajectory, "/joint_trajectory_controller/joint_trajectory")
+        clock = b.client.create_publisher(Clock, "/clock", 100)
+        publisher = b.publisher(JointTrajectory, "/command_shaper/joint_trajectory")
+        b.until(lambda: clock.get_subscription_count() > 0)
+        clock.publish(Clock(clock=_time(5 * NS)))
+        b.until(lambda: b.shaper.now_ns() == 5 * NS)
+        publisher.publish(trajectory([[1.0, 1.0], [2.0, 2.0]], step_s=1.0))
+        b.until(lambda: len(b.received) == 1)
+        clock.publish(Clock(clock=_time(5_100_000_000)))
+        b.until(lambda: b.shaper.now_ns() == 5_100_000_000)
+        publisher.publish(trajectory([[0.0, 0.0]], step_s=1.0, stamp_ns=5_300_000_000))
+        b.until(lambda: len(b.received) == 2)
+        first, second = b.received
+        assert (second.header.stamp.sec, second.header.stamp.nanosec) == (5, 300_000_000)
+        assert (second.points[0].time_from_start.sec, second.points[0].time_from_start.nanosec) == (
+            0,
+            0,
+        )
+        # the first ran from t = 5 s (its "now"): its sample at 5.3 s is where the second starts
+        np.testing.assert_allclose(
+            second.points[0].positions, first.points[30].positions, atol=1e-12
+        )

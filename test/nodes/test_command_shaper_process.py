@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+import signal
 import subprocess
 import sys
 import time
@@ -150,3 +152,39 @@ def test_the_arm_file_shapes_a_trajectory_for_the_controller(tmp_path: Path, cli
         assert len(out.points) > 400  # 2 s and the shapers, every 5 ms
     finally:
         assert shaper.stop() == 0, shaper.output()
+
+
+def _launch_helpers():
+    """test/test_launch_files.py, whose stand-ins for launch load a launch file here too."""
+    path = Path(__file__).resolve().parents[1] / "test_launch_files.py"
+    spec = importlib.util.spec_from_file_location("launch_file_helpers", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_launch_file_starts_the_command_shaper_with_an_installed_params_file(tmp_path: Path):
+    helpers = _launch_helpers()
+    _, description = helpers.load("command_shaper.launch.py")
+    context = helpers.defaults(description)
+    assert Path(context["params_file"]) == ROBOTS / "arm_jtc.yaml"
+    assert context["mode"] in helpers.declared(description)["mode"].kwargs["choices"]
+    (node,) = helpers.nodes(description, context)
+    assert (
+        node.kwargs["executable"] == "command_shaper" and node.kwargs["package"] == "shaped_control"
+    )
+    assert "command_shaper" in helpers.executables()
+    process = subprocess.Popen(
+        [*COMMAND, *helpers.command(node, context)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):  # it runs, and waits for trajectories
+            process.wait(timeout=5)
+    finally:
+        process.send_signal(signal.SIGINT)
+        output = process.communicate(timeout=20)[0]
+    assert process.returncode == 0, output

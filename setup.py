@@ -18,6 +18,7 @@ EXECUTABLES = {
     "graph": "shaped_control.nodes.graph:main",
     "live": "shaped_control.nodes.live:main",
     "mujoco_plant": "shaped_control.nodes.mujoco_plant:main",
+    "command_shaper": "shaped_control.nodes.command_shaper:main",
 }
 
 setup(
@@ -28,6 +29,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/config/robots", sorted(glob("config/robots/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         (f"share/{PACKAGE}/layouts", sorted(glob("layouts/*"))),
         (f"share/{PACKAGE}/models", sorted(glob("models/*.xml"))),

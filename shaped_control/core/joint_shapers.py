@@ -20,7 +20,7 @@ from dataclasses import replace
 
 from shaped_control.core.discrete import DiscreteShaper, StreamingShaper
 from shaped_control.core.errors import ConfigError, shown
-from shaped_control.core.freshness import Verdict, Window
+from shaped_control.core.freshness import StampVerdict, Window
 from shaped_control.core.parameters import NodeValues, ParamSpec, node_parameters
 from shaped_control.core.scenario import build_discrete_shaper
 
@@ -336,7 +336,7 @@ class SetpointStream:
         self.stale = False
         self.stale_events = 0  # times the held setpoint went stale
 
-    def offer(self, values: list[float], stamp_ns: int | None, now_ns: int) -> Verdict:
+    def offer(self, values: list[float], stamp_ns: int | None, now_ns: int) -> StampVerdict:
         """Hold ``values`` as the setpoint if admitted; the freshness verdict.
 
         An unstamped setpoint (``stamp_ns`` None: a Float64MultiArray, a Twist, a zero
@@ -344,10 +344,10 @@ class SetpointStream:
         and newer than the held one.
         """
         if stamp_ns is None:
-            verdict = Verdict.FRESH
+            verdict = StampVerdict.FRESH
         else:
             verdict = self.window.admit(stamp_ns, self._latest_ns, now_ns)
-        if verdict is Verdict.FRESH:
+        if verdict is StampVerdict.FRESH:
             self._latest, self._latest_ns = values, now_ns if stamp_ns is None else stamp_ns
         return verdict
 
@@ -378,7 +378,7 @@ class SetpointStream:
             self.grid_ns += steps * self.period_ns
             self.periods += steps
             self.missed += steps - 1
-        fresh = self.window.judge(self._latest_ns, now_ns) is Verdict.FRESH
+        fresh = self.window.judge(self._latest_ns, now_ns) is StampVerdict.FRESH
         self.stale_events += int(not fresh and not self.stale)
         self.stale = not fresh
         value = self._latest if fresh or self.hold else [0.0] * len(self._latest)

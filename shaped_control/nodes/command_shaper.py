@@ -67,11 +67,11 @@ from shaped_control.core.joint_shapers import (
     require_axes,
     require_joints,
 )
-from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel
+from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.trajectory_shaping import TrajectoryShaper, read_trajectory
 from shaped_control.nodes import diagnostics, messages
 from shaped_control.nodes.diagnostics import DropCounter
-from shaped_control.nodes.params import NodeParameters, _declare
+from shaped_control.nodes.params import NodeParameters
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 from shaped_control.nodes.spin import run_node
 from shaped_control.nodes.trajectory_cdr import (
@@ -88,27 +88,6 @@ DIAGNOSTICS_PERIOD_S = 1.0
 REFUSAL_LOG_PERIOD_S = 1.0
 #: Depth of the command topics (reliable): a burst of setpoints is not lost.
 COMMAND_DEPTH = 10
-
-
-class CommandShaperParameters(NodeParameters):
-    """NodeParameters over the command shaper's own table (its rows depend on the joints)."""
-
-    def __init__(
-        self,
-        node: Node,
-        specs: Sequence[ParamSpec],
-        validate: Callable[[NodeValues], object],
-        apply: Callable[[NodeValues, frozenset[str]], None],
-    ) -> None:
-        self._validate = validate
-        self._apply = apply
-        self._refused: dict[str, str] = {}
-        self.specs = {spec.name: spec for spec in specs}
-        self.values = {name: _declare(node, spec) for name, spec in self.specs.items()}
-        validate(self.values)
-        node.add_pre_set_parameters_callback(self._pre_set)
-        node.add_on_set_parameters_callback(self._on_set)
-        node.add_post_set_parameters_callback(self._post_set)
 
 
 def _declare_joints(node: Node) -> tuple[str, ...]:
@@ -135,7 +114,7 @@ class CommandShaperNode(Node):
         super().__init__(node_name, **kwargs)
         self.joints = _declare_joints(self)
         rows = NODE_ROWS + tuple(row for joint in self.joints for row in joint_rows(joint))
-        self.parameters = CommandShaperParameters(self, rows, self._design, self._apply)
+        self.parameters = NodeParameters(self, "command_shaper", self._design, self._apply, rows)
         values = self.parameters.values
         self.command = CommandInput(values["input"])
         self.lockstep = TimeModel(values["mode"]) is TimeModel.LOCKSTEP
@@ -202,7 +181,7 @@ class CommandShaperNode(Node):
     def refuse(self, error: ConfigError) -> None:
         """Count a refused message by reason and log its one line (throttled)."""
         reason = error.reason if isinstance(error, CommandError) else "malformed"
-        self.drops.drop(self.input_topic, messages.Rejected(reason))
+        self.drops.drop(self.input_topic, messages.MessageFault(reason))
         self.last_refusal = str(error)
         now = time.monotonic()
         if now - self._logged >= REFUSAL_LOG_PERIOD_S:
@@ -280,7 +259,7 @@ class CommandShaperNode(Node):
             self._latest = message
             self.frame_id = getattr(getattr(message, "header", None), "frame_id", "")
         else:
-            self.drops.drop(self.input_topic, messages.Rejected.of(verdict))
+            self.drops.drop(self.input_topic, verdict)
 
     def latest_twist(self) -> Twist | None:
         """The twist of the latest command while fresh (None before one, or when stale)."""

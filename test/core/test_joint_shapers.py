@@ -7,7 +7,7 @@ import pytest
 
 from shaped_control.core.discrete import shape_signal
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.freshness import Verdict
+from shaped_control.core.freshness import StampVerdict
 from shaped_control.core.joint_shapers import (
     JOINT_ROWS,
     SetpointStream,
@@ -114,7 +114,7 @@ def stream(hold: bool = True) -> SetpointStream:
 def test_a_stream_holds_setpoints_over_gaps_and_rate_changes_on_its_grid():
     s = stream()
     assert s.tick(0) is None  # nothing offered yet
-    assert s.offer([1.0, 2.0], None, 0) is Verdict.FRESH
+    assert s.offer([1.0, 2.0], None, 0) is StampVerdict.FRESH
     assert s.tick(0) == pytest.approx([1.0, 2.0])  # the first sample fills the history
     assert s.tick(5_000_000) is None  # half a period: nothing to shape
     s.offer([3.0, 4.0], None, 10_000_000)
@@ -139,10 +139,10 @@ def test_a_timer_paced_stream_counts_a_jittered_tick_as_one_period():
 
 def test_stamped_setpoints_follow_the_freshness_rule_and_stale_velocities_stop():
     s = stream(hold=False)
-    assert s.offer([1.0, 1.0], 100_000_000, 100_000_000) is Verdict.FRESH
-    assert s.offer([2.0, 2.0], 90_000_000, 100_000_000) is Verdict.STALE  # older than the held
-    assert s.offer([2.0, 2.0], 200_000_000, 100_000_000) is Verdict.AHEAD  # beyond a period
-    assert s.offer([2.0, 2.0], 10_000_000, 100_000_000) is Verdict.STALE  # older than timeout
+    assert s.offer([1.0, 1.0], 100_000_000, 100_000_000) is StampVerdict.FRESH
+    assert s.offer([2.0, 2.0], 90_000_000, 100_000_000) is StampVerdict.STALE  # older than the held
+    assert s.offer([2.0, 2.0], 200_000_000, 100_000_000) is StampVerdict.AHEAD  # beyond a period
+    assert s.offer([2.0, 2.0], 10_000_000, 100_000_000) is StampVerdict.STALE  # older than timeout
     s.tick(100_000_000)
     outputs = [s.tick(100_000_000 + k * 10_000_000) for k in range(1, 80)]
     assert s.stale and s.stale_events == 1

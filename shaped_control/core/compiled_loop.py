@@ -1,85 +1,172 @@
-"""The offline simulator's time loop, compiled with numba: sensor, PID or SMC, actuator, plant.
+"""The closed loop's scalar laws, each written once, and the offline batch loop over them.
 
-It is the compiled twin of the numpy loop in ``simulation`` (``Sensor``/``SensorBatch``,
-``PIDController``/``SMCController``, ``actuate``, ``TwoMassPlant.step``): the same
-operations in the same order, element by element, so the two agree to round-off (a test
-holds them within 1e-12). Why a compiler: a step of the numpy loop is some fifty numpy
-calls of a few microseconds each whatever the batch, so a batch of 1,000 cannot reach
-1e7 plant steps/s, and a single run pays the same fifty calls for one element; compiled,
-a plant step costs tens of nanoseconds. Each kernel runs the steps ``k0`` to ``k1 - 1``
-in place on the arrays it is given; the end rule stays with the caller.
+The sensor, the input check, PID, SMC, the command limit, the actuator and the plant step
+are plain-float functions (floats and tuples in and out, no Python objects). A single
+controller and a single plant call them once a step (``PIDController``, ``SMCController``,
+``Sensor.measure_one``, ``actuate``, ``TwoMassPlant.step_one``: the nodes' path), and
+numba compiles the very same functions into the offline simulator's batch loop
+(``compiled``). The numpy array paths of ``controllers`` and ``plant`` stay as the
+fallback where numba is missing and as the oracle the tests hold these laws to.
+
+Why a compiler: a step of the numpy loop is some fifty numpy calls of a few microseconds
+each whatever the batch, so a batch of 1,000 cannot reach 1e7 plant steps/s, and a single
+run pays the same fifty calls for one element; compiled, a plant step costs tens of
+nanoseconds. Each loop runs the steps ``k0`` to ``k1 - 1`` in place on the arrays it is
+given; the end rule stays with the caller. Why the laws and the loop share this file:
+numba's on-disk cache is renewed when the file of the function it compiled changes, not
+when a function it calls from another file does. This module imports no numba (the
+nodes never need it); ``compiled`` does, on first use.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import types
+from collections.abc import Callable, Sequence
 
 import numpy as np
-from numba import njit
-
-from shaped_control.core.controllers import SIGNAL_LIMIT
 
 Array = np.ndarray
-_CACHE = True  # compiled once per machine (numba's cache next to this file, or the user's)
+#: One sample as the laws take it: sane, then r, r', r'', x1, x1' (zeroed if not sane).
+Checked = tuple[bool, float, float, float, float, float]
+
+#: No position (m), velocity (m/s) or acceleration (m/s^2) of a sane input is this large.
+#: Beyond it an input is a fault: products with gains could overflow and poison the state.
+SIGNAL_LIMIT = 1e6
 
 
-@njit(cache=_CACHE, inline="always")
-def _sensed(value: float, std: float, normal: float, step: float) -> float:
-    """One channel as the sensor reports it: noise, then quantisation (half to even)."""
-    value = value + std * normal
-    if step > 0.0:
-        value = np.rint(value / step) * step
-    return value
+def quantised(value: float, step: float) -> float:
+    """``value`` rounded to a multiple of ``step`` where the step is positive (half to even).
+
+    ``round(x, 0)`` is a float in Python and in numba (``round(x)`` would be an integer,
+    bounded in numba), so a diverged value stays inf or NaN instead of failing.
+    """
+    return round(value / step, 0) * step if step > 0.0 else value
 
 
-@njit(cache=_CACHE, inline="always")
-def _sane(r0: float, r1: float, r2: float, y0: float, y1: float) -> bool:
-    """Every input finite and within +-SIGNAL_LIMIT (NaN compares False)."""
-    return (
+def sensed(value: float, std: float, normal: float, step: float) -> float:
+    """One channel as the sensor reports it: noise (``std`` times a normal), then quantised."""
+    return quantised(value + std * normal, step)
+
+
+def checked(r0: float, r1: float, r2: float, y0: float, y1: float) -> Checked:
+    """Whether every input is finite and within +-SIGNAL_LIMIT, and the inputs, zeroed if not.
+
+    Zeroed, an insane sample cannot overflow a law (NaN compares False: refused too).
+    """
+    if (
         abs(r0) <= SIGNAL_LIMIT
         and abs(r1) <= SIGNAL_LIMIT
         and abs(r2) <= SIGNAL_LIMIT
         and abs(y0) <= SIGNAL_LIMIT
         and abs(y1) <= SIGNAL_LIMIT
-    )
+    ):
+        return True, r0, r1, r2, y0, y1
+    return False, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
-@njit(cache=_CACHE, inline="always")
-def _limited(command: float, umax: float, limit: float) -> tuple[float, float, bool]:
-    """The law's ``command`` made finite, the effort applied for it, and whether it clamped."""
+def sign(value: float) -> int:
+    """-1, 0 or 1 as ``value`` is negative, zero or positive (0 for NaN)."""
+    return (value > 0.0) - (value < 0.0)
+
+
+def pid_law(  # noqa: PLR0917
+    gains: Sequence[float], on_error: bool, dt: float, started: bool, integral: float,
+    derivative: float, sample: Checked,
+) -> tuple[float, float, float, bool]:  # fmt: skip
+    """One PID step: the command, the integral and derivative it leaves, whether it took them.
+
+    ``gains``: kp, ki, kd, the derivative filter's time constant (s), the integral's bound
+    (integral_limit_n / ki) and umax (N); ``on_error``: the derivative acts on the error's
+    rate, else on the measured rate; ``started``: the derivative filter has a past. See
+    ``PIDController`` for the law. An insane sample, or a state it would make non-finite,
+    gives 0 and leaves the integral and the derivative as they were.
+    """
+    kp, ki, kd, filter_s, bound, umax = gains
+    sane, r0, r1, _, y0, y1 = sample
+    error = r0 - y0
+    rate = r1 - y1 if on_error else -y1
+    new_derivative = derivative + dt / (filter_s + dt) * (rate - derivative) if started else rate
+    new_integral = min(max(integral + error * dt, -bound), bound)
+    trial = kp * error + ki * new_integral + kd * new_derivative
+    if abs(trial) > umax and sign(trial) == sign(error):
+        new_integral = integral  # conditional integration: hold while winding
+    if sane and math.isfinite(new_derivative) and math.isfinite(new_integral):
+        command = kp * error + ki * new_integral + kd * new_derivative
+        return command, new_integral, new_derivative, True
+    return 0.0, integral, derivative, False
+
+
+def smc_law(gains: Sequence[float], saturating: bool, sample: Checked) -> float:
+    """One sliding-mode command (eqs. 9-15, see ``SMCController``); 0 for an insane sample.
+
+    ``gains``: lambda, eta, Phi, then the nominal value and half-width of m1, k1 and b1;
+    ``saturating``: the boundary layer's saturation, else the sign.
+    """
+    lam, eta, phi, m1n, m1h, k1n, k1h, b1n, b1h = gains
+    sane, r0, r1, r2, y0, y1 = sample
+    err = y0 - r0
+    err_rate = y1 - r1
+    surface = err_rate + lam * err
+    nominal = k1n * y0 + b1n * y1 + m1n * r2 - m1n * lam * err_rate
+    bound = k1h * abs(y0) + b1h * abs(y1) + m1h * abs(r2) + m1h * lam * abs(err_rate)
+    switch = min(max(surface / phi, -1.0), 1.0) if saturating else sign(surface)
+    return nominal - (bound + eta) * switch if sane else 0.0
+
+
+def limited(command: float, umax: float) -> tuple[float, float, bool]:
+    """The controller's limit: ``command`` made finite (else 0), within +-umax, and if at it."""
     finite = command if math.isfinite(command) else 0.0
-    limited = min(max(finite, -umax), umax)
-    applied = min(max(limited, -limit), limit)
-    return finite, applied, abs(finite) >= umax or applied != limited
+    return finite, min(max(finite, -umax), umax), abs(finite) >= umax
 
 
-@njit(cache=_CACHE, inline="always")
-def _stepped(  # noqa: PLR0917
-    ad: Array, bd: Array, b: int, substeps: int, u: float,
+def actuated(effort: float, limit: float) -> tuple[float, bool]:
+    """The actuator's: the effort applied for ``effort`` (within +-limit) and whether it clamped."""
+    applied = min(max(effort, -limit), limit)
+    return applied, applied != effort
+
+
+def plant_step(  # noqa: PLR0917
+    ad: Sequence[Sequence[float]], bd: Sequence[float], substeps: int, u: float,
     x0: float, x1: float, x2: float, x3: float,
 ) -> tuple[float, float, float, float]:  # fmt: skip
-    """The plant's state one period later, as ``TwoMassPlant.step`` computes it.
+    """The plant's state one period later: ``substeps`` exact steps x' = Ad x + Bd u.
 
-    The four products are paired as numpy's einsum pairs them: bit for bit the same sums.
+    The four products are paired as numpy's einsum pairs them in ``TwoMassPlant.step``.
     """
     for _ in range(substeps):
-        y0 = (
-            (ad[b, 0, 0] * x0 + ad[b, 0, 2] * x2) + (ad[b, 0, 1] * x1 + ad[b, 0, 3] * x3)
-        ) + u * bd[b, 0]
-        y1 = (
-            (ad[b, 1, 0] * x0 + ad[b, 1, 2] * x2) + (ad[b, 1, 1] * x1 + ad[b, 1, 3] * x3)
-        ) + u * bd[b, 1]
-        y2 = (
-            (ad[b, 2, 0] * x0 + ad[b, 2, 2] * x2) + (ad[b, 2, 1] * x1 + ad[b, 2, 3] * x3)
-        ) + u * bd[b, 2]
-        y3 = (
-            (ad[b, 3, 0] * x0 + ad[b, 3, 2] * x2) + (ad[b, 3, 1] * x1 + ad[b, 3, 3] * x3)
-        ) + u * bd[b, 3]
-        x0, x1, x2, x3 = y0, y1, y2, y3
+        x0, x1, x2, x3 = (
+            ((ad[0][0] * x0 + ad[0][2] * x2) + (ad[0][1] * x1 + ad[0][3] * x3)) + u * bd[0],
+            ((ad[1][0] * x0 + ad[1][2] * x2) + (ad[1][1] * x1 + ad[1][3] * x3)) + u * bd[1],
+            ((ad[2][0] * x0 + ad[2][2] * x2) + (ad[2][1] * x1 + ad[2][3] * x3)) + u * bd[2],
+            ((ad[3][0] * x0 + ad[3][2] * x2) + (ad[3][1] * x1 + ad[3][3] * x3)) + u * bd[3],
+        )
     return x0, x1, x2, x3
 
 
-@njit(cache=_CACHE)
+def _sample(  # noqa: PLR0917
+    b: int, k: int, k0: int, row: int, x0: float, x1: float, shaped: Array, normals: Array,
+    std: Array, step: Array, measured: Array,
+) -> Checked:  # fmt: skip
+    """Step k of element b: the sensor's reading (stored) and the checked sample of the law."""
+    y0 = sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
+    y1 = sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
+    measured[b, k, 0], measured[b, k, 1] = y0, y1
+    return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+
+
+def _applied(  # noqa: PLR0917
+    b: int, k: int, command: float, umax: float, cap: float, commands: Array, effort: Array,
+    saturated: Array,
+) -> float:  # fmt: skip
+    """Step k of element b: the command limited and actuated (stored); the effort applied."""
+    finite, within, reached = limited(command, umax)
+    applied, clamped = actuated(within, cap)
+    commands[b, k], effort[b, k], saturated[b, k] = finite, applied, reached or clamped
+    return applied
+
+
 def _pid_element(  # noqa: PLR0917
     b: int, k_from: int, k_to: int, k0: int, started: bool, shaped: Array, rows: Array,
     normals: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int,
@@ -88,44 +175,25 @@ def _pid_element(  # noqa: PLR0917
     commands: Array, saturated: Array,
 ) -> bool:  # fmt: skip
     """Steps k_from..k_to-1 of element b, in local variables; whether it took a sample."""
-    kp, ki, kd, filter_s, bound, umax = (
-        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b],
-    )  # fmt: skip
-    alpha = dt / (filter_s + dt)
+    law = (gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b])
+    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
     x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
     held_integral, held_derivative = integral[b], derivative[b]
-    row, cap = rows[b], limit[b]
     kept = False
     for k in range(k_from, k_to):
         states[b, k, 0], states[b, k, 1], states[b, k, 2], states[b, k, 3] = x0, x1, x2, x3
-        y0 = _sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
-        y1 = _sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
-        measured[b, k, 0], measured[b, k, 1] = y0, y1
-        r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
-        sane = _sane(r0, r1, r2, y0, y1)
-        if not sane:
-            r0, r1, r2, y0, y1 = 0.0, 0.0, 0.0, 0.0, 0.0
-        error = r0 - y0
-        rate = r1 - y1 if on_error else -y1
-        new_derivative = held_derivative + alpha * (rate - held_derivative) if started else rate
-        new_integral = min(max(held_integral + error * dt, -bound), bound)
-        trial = kp * error + ki * new_integral + kd * new_derivative
-        if abs(trial) > umax and np.sign(trial) == np.sign(error):
-            new_integral = held_integral
-        command = 0.0
-        if sane and math.isfinite(new_derivative) and math.isfinite(new_integral):
-            kept = True
-            held_derivative, held_integral = new_derivative, new_integral
-            command = kp * error + ki * new_integral + kd * new_derivative
-        finite, applied, clamped = _limited(command, umax, cap)
-        commands[b, k], effort[b, k], saturated[b, k] = finite, applied, clamped
-        x0, x1, x2, x3 = _stepped(ad, bd, b, substeps, applied, x0, x1, x2, x3)
+        sample = _sample(b, k, k0, row, x0, x1, shaped, normals, std, step, measured)
+        command, held_integral, held_derivative, took = pid_law(
+            law, on_error, dt, started, held_integral, held_derivative, sample
+        )
+        kept |= took
+        u = _applied(b, k, command, law[5], cap, commands, effort, saturated)
+        x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
     integral[b], derivative[b] = held_integral, held_derivative
     return kept
 
 
-@njit(cache=_CACHE)
 def pid_steps(  # noqa: PLR0917
     k0: int, k1: int, shaped: Array, rows: Array, normals: Array, std: Array, step: Array,
     ad: Array, bd: Array, substeps: int, limit: Array,
@@ -133,7 +201,7 @@ def pid_steps(  # noqa: PLR0917
     state: Array, states: Array, measured: Array, effort: Array, commands: Array,
     saturated: Array,
 ) -> None:  # fmt: skip
-    """Steps k0..k1-1 of a PID batch; ``gains`` rows: kp, ki, kd, filter_s, bound, umax.
+    """Steps k0..k1-1 of a PID batch; ``gains`` (6, B): the rows of ``pid_law``'s gains.
 
     Element b follows the shaped reference ``shaped[rows[b]]``; ``integral``,
     ``derivative`` (B,) and ``started`` (1,) are the controller's state, ``state`` (B, 4)
@@ -162,42 +230,61 @@ def pid_steps(  # noqa: PLR0917
         )  # fmt: skip
 
 
-@njit(cache=_CACHE)
 def smc_steps(  # noqa: PLR0917
     k0: int, k1: int, shaped: Array, rows: Array, normals: Array, std: Array, step: Array,
     ad: Array, bd: Array, substeps: int, limit: Array,
-    gains: Array, bounds: Array, saturating: bool,
+    gains: Array, umax: Array, saturating: bool,
     state: Array, states: Array, measured: Array, effort: Array, commands: Array,
     saturated: Array,
 ) -> None:  # fmt: skip
-    """Steps k0..k1-1 of an SMC batch; ``gains`` rows: lambda, eta, Phi, umax (per element).
+    """Steps k0..k1-1 of an SMC batch; ``gains`` (9, B): the rows of ``smc_law``'s gains.
 
-    ``bounds``: m1, k1, b1 nominal and half-width (shared by the batch); ``saturating``:
-    the boundary-layer saturation (else the sign). The elements are independent: each
-    runs the whole chunk in turn, in local variables.
+    ``umax`` (B,): the controllers' limits; ``saturating``: the boundary-layer saturation
+    (else the sign). The elements are independent: each runs the whole chunk in turn, in
+    local variables.
     """
-    m1n, m1h, k1n, k1h, b1n, b1h = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5]
     for b in range(state.shape[0]):
-        lam, eta, phi, umax = gains[0, b], gains[1, b], gains[2, b], gains[3, b]
+        law = (
+            gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
+            gains[5, b], gains[6, b], gains[7, b], gains[8, b],
+        )  # fmt: skip
+        a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
         x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-        row, cap = rows[b], limit[b]
         for k in range(k0, k1):
             states[b, k, 0], states[b, k, 1], states[b, k, 2], states[b, k, 3] = x0, x1, x2, x3
-            y0 = _sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
-            y1 = _sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
-            measured[b, k, 0], measured[b, k, 1] = y0, y1
-            r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
-            sane = _sane(r0, r1, r2, y0, y1)
-            if not sane:
-                r0, r1, r2, y0, y1 = 0.0, 0.0, 0.0, 0.0, 0.0
-            err = y0 - r0
-            err_rate = y1 - r1
-            surface = err_rate + lam * err
-            nominal = k1n * y0 + b1n * y1 + m1n * r2 - m1n * lam * err_rate
-            bound = k1h * abs(y0) + b1h * abs(y1) + m1h * abs(r2) + m1h * lam * abs(err_rate)
-            switch = min(max(surface / phi, -1.0), 1.0) if saturating else np.sign(surface)
-            command = nominal - (bound + eta) * switch if sane else 0.0
-            finite, applied, clamped = _limited(command, umax, cap)
-            commands[b, k], effort[b, k], saturated[b, k] = finite, applied, clamped
-            x0, x1, x2, x3 = _stepped(ad, bd, b, substeps, applied, x0, x1, x2, x3)
+            sample = _sample(b, k, k0, row, x0, x1, shaped, normals, std, step, measured)
+            command = smc_law(law, saturating, sample)
+            u = _applied(b, k, command, umax[b], cap, commands, effort, saturated)
+            x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
         state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
+
+
+#: What numba compiles into the loops' code (inline, as one function: no call per step).
+_INLINED = (
+    quantised, sensed, checked, sign, pid_law, smc_law, limited, actuated, plant_step,
+    _sample, _applied,
+)  # fmt: skip
+
+
+@functools.cache
+def compiled() -> tuple[Callable[..., None], Callable[..., None]]:
+    """``pid_steps`` and ``smc_steps`` compiled by numba: once per process, cached on disk.
+
+    numba compiles the very functions above, each looking up the others among the compiled
+    ones (the module's own names stay plain Python for the nodes); no fastmath, so every
+    operation rounds as in Python. The cache sits next to this file (or in numba's user
+    cache) and is renewed when this file changes.
+    """
+    from numba import njit  # here: only the batch loop needs numba
+
+    names = dict(globals())
+    for law in _INLINED:
+        names[law.__name__] = njit(inline="always")(_rebound(law, names))
+    names["_pid_element"] = njit(_rebound(_pid_element, names))
+    pid, smc = (njit(cache=True)(_rebound(loop, names)) for loop in (pid_steps, smc_steps))
+    return pid, smc
+
+
+def _rebound(function: Callable[..., object], names: dict[str, object]) -> Callable[..., object]:
+    """``function`` looking up its global names in ``names``."""
+    return types.FunctionType(function.__code__, names, function.__name__)

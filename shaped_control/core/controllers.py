@@ -19,6 +19,14 @@ from typing import Protocol, TypeVar
 
 import numpy as np
 
+from shaped_control.core.compiled_loop import (
+    SIGNAL_LIMIT,
+    Checked,
+    checked,
+    limited,
+    pid_law,
+    smc_law,
+)
 from shaped_control.core.errors import (
     ConfigError,
     require_non_negative,
@@ -116,6 +124,29 @@ ControllerConfig = PIDGains | SMCParams
 _Config = TypeVar("_Config", PIDGains, SMCParams)
 
 
+def pid_law_gains(gains: PIDGains) -> tuple[float, ...]:
+    """``gains`` as ``compiled_loop.pid_law`` takes them: kp, ki, kd, filter_s, bound, umax.
+
+    The integral's bound is integral_limit_n / ki; there is none without an integral term.
+    """
+    ki = float(gains.ki)
+    bound = float(gains.integral_limit_n) / ki if ki > 0.0 else math.inf
+    umax = float(gains.umax_n)
+    return float(gains.kp), ki, float(gains.kd), float(gains.derivative_filter_s), bound, umax
+
+
+def smc_law_gains(params: SMCParams) -> tuple[float, ...]:
+    """``params`` as ``compiled_loop.smc_law`` takes them: lambda, eta, Phi, m1, k1, b1.
+
+    Each of m1, k1 and b1 as its nominal value, then its half-width (eq. 15).
+    """
+    m1, k1, b1 = params.m1_kg, params.k1_n_m, params.b1_n_s_m
+    return (
+        float(params.smc_lambda), float(params.eta), float(params.boundary_layer),
+        m1.nominal, m1.half_width, k1.nominal, k1.half_width, b1.nominal, b1.half_width,
+    )  # fmt: skip
+
+
 #: One sample of a single controller: plain floats or an array, reference (3,), state (2,).
 Sample = Sequence[float] | np.ndarray
 
@@ -202,11 +233,6 @@ def _is_numeric(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-#: No position (m), velocity (m/s) or acceleration (m/s^2) of a sane input is this large.
-#: Beyond it an input is a fault: products with gains could overflow and poison the state.
-SIGNAL_LIMIT = 1e6
-
-
 def _sanitised(
     reference: np.ndarray, measured: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -214,7 +240,7 @@ def _sanitised(
 
     A sample is sane if every input is finite and within +-SIGNAL_LIMIT; zeroing the
     others keeps the law free of overflow (and of numpy's warnings about it). The batch
-    paths use it; one controller checks its floats in ``_floats``.
+    paths use it; one controller checks its floats with ``compiled_loop.checked``.
     """
     reference, measured = np.asarray(reference, dtype=float), np.asarray(measured, dtype=float)
     with np.errstate(invalid="ignore"):  # NaN compares False: refused too
@@ -229,6 +255,13 @@ def _sanitised(
     )
 
 
+def _checked(reference: Sample, measured: Sample) -> Checked:
+    """One sample as the laws take it: floats, checked and zeroed if insane (``checked``)."""
+    r0, r1, r2 = reference
+    m0, m1 = measured
+    return checked(float(r0), float(r1), float(r2), float(m0), float(m1))
+
+
 def _limit(
     command: np.ndarray, umax_n: float | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -236,28 +269,6 @@ def _limit(
     finite = np.where(np.isfinite(command), command, 0.0)
     clipped = np.clip(finite, -umax_n, umax_n)
     return finite, clipped, np.abs(finite) >= umax_n
-
-
-def _floats(reference: Sample, measured: Sample) -> tuple[bool, tuple[float, ...]]:
-    """One sample as five floats (r, r', r'', x1, x1') and whether it is sane (``_sanitised``).
-
-    An insane sample comes back zeroed, as the batch path zeroes it.
-    """
-    r0, r1, r2 = reference
-    m0, m1 = measured
-    values = (float(r0), float(r1), float(r2), float(m0), float(m1))
-    sane = all(abs(value) <= SIGNAL_LIMIT for value in values)  # NaN: False
-    return sane, values if sane else (0.0,) * 5
-
-
-def _limit_one(command: float, umax_n: float) -> tuple[float, float, bool]:
-    """``_limit`` for one float."""
-    finite = command if math.isfinite(command) else 0.0
-    return finite, min(max(finite, -umax_n), umax_n), abs(finite) >= umax_n
-
-
-def _sign(value: float) -> int:
-    return (value > 0.0) - (value < 0.0)
 
 
 class PIDController:
@@ -287,12 +298,12 @@ class PIDController:
         self._kp, self._ki, self._kd, self._filter_s, limit, self._umax_n = _numbers(
             gains, self.batch, "kp", "ki", "kd", "derivative_filter_s", "integral_limit_n", "umax_n"
         )
-        ki = np.asarray(self._ki, dtype=float)
+        if self.batch is None:  # one controller steps on plain floats, with pid_law
+            self._law = pid_law_gains(gains)
+            return
         self._integral_bound = np.divide(
-            limit, ki, out=np.full(ki.shape, np.inf), where=ki > 0.0
+            limit, self._ki, out=np.full(self.batch, np.inf), where=self._ki > 0.0
         )  # |integral| <= integral_limit_n / ki; no bound without an integral term
-        if self.batch is None:  # one controller steps on plain floats
-            self._integral_bound = float(self._integral_bound)
 
     @property
     def umax_n(self) -> float | np.ndarray:
@@ -364,27 +375,13 @@ class PIDController:
         return effort
 
     def _step_one(self, reference: Sample, measured: Sample, dt: float) -> float:
-        """``step`` of one controller in plain floats: the same operations, in the same order."""
-        kp, ki, kd = self._kp, self._ki, self._kd
-        sane, (r0, r1, _, m0, m1) = _floats(reference, measured)
-        error = r0 - m0
-        rate = r1 - m1 if self._derivative_on is DerivativeOn.ERROR else -m1
-        previous = self._derivative
-        if self._started:
-            derivative = previous + dt / (self._filter_s + dt) * (rate - previous)
-        else:
-            derivative = rate
-        bound = self._integral_bound
-        integral = min(max(self._integral + error * dt, -bound), bound)
-        trial = kp * error + ki * integral + kd * derivative
-        if abs(trial) > self._umax_n and _sign(trial) == _sign(error):
-            integral = self._integral  # conditional integration: hold while winding
-        if sane and math.isfinite(derivative) and math.isfinite(integral):
-            self._derivative, self._integral, self._started = derivative, integral, True
-            command = kp * error + ki * integral + kd * derivative
-        else:  # an insane input (or a state it would make non-finite) keeps the state
-            command = 0.0
-        self.command, effort, self.saturated = _limit_one(command, self._umax_n)
+        """``step`` of one controller in plain floats: ``compiled_loop.pid_law``."""
+        command, self._integral, self._derivative, kept = pid_law(
+            self._law, self._derivative_on is DerivativeOn.ERROR, dt, self._started,
+            self._integral, self._derivative, _checked(reference, measured),
+        )  # fmt: skip
+        self._started = self._started or kept
+        self.command, effort, self.saturated = limited(command, self._umax_n)
         return effort
 
 
@@ -411,6 +408,8 @@ class SMCController:
         self._lambda, self._eta, self._boundary_layer, self._umax_n = _numbers(
             params, self.batch, "smc_lambda", "eta", "boundary_layer", "umax_n"
         )
+        if self.batch is None:  # one controller steps on plain floats, with smc_law
+            self._law = smc_law_gains(params)
 
     @property
     def umax_n(self) -> float | np.ndarray:
@@ -467,29 +466,10 @@ class SMCController:
         return effort
 
     def _step_one(self, reference: Sample, measured: Sample) -> float:
-        """``step`` of one controller in plain floats: the same operations, in the same order."""
-        p = self._first
-        lam = self._lambda
-        sane, (r0, r1, xd_acc, x1, v1) = _floats(reference, measured)
-        err = x1 - r0
-        err_rate = v1 - r1
-        surface = err_rate + lam * err
-        m1, k1, b1 = p.m1_kg, p.k1_n_m, p.b1_n_s_m
-        nominal = (
-            k1.nominal * x1 + b1.nominal * v1 + m1.nominal * xd_acc - m1.nominal * lam * err_rate
-        )
-        bound = (
-            k1.half_width * abs(x1)
-            + b1.half_width * abs(v1)
-            + m1.half_width * abs(xd_acc)
-            + m1.half_width * lam * abs(err_rate)
-        )
-        if p.switching is Switching.SAT:
-            switch = min(max(surface / self._boundary_layer, -1.0), 1.0)
-        else:
-            switch = float(_sign(surface))
-        command = nominal - (bound + self._eta) * switch if sane else 0.0
-        self.command, effort, self.saturated = _limit_one(command, self._umax_n)
+        """``step`` of one controller in plain floats: ``compiled_loop.smc_law``."""
+        saturating = self._first.switching is Switching.SAT
+        command = smc_law(self._law, saturating, _checked(reference, measured))
+        self.command, effort, self.saturated = limited(command, self._umax_n)
         return effort
 
 

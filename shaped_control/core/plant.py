@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from shaped_control.core.compiled_loop import actuated, plant_step, quantised, sensed
 from shaped_control.core.errors import ConfigError, require_non_negative, require_positive
 from shaped_control.core.shapers import Mode
 
@@ -121,10 +122,8 @@ class TwoMassPlant:
         self._ad, self._bd = _exact_steps(batch, self.dt_s / substeps)
         if isinstance(params, TwoMassParams):
             self._ad, self._bd = self._ad[0], self._bd[0]
-            #: ``step_one``'s sub-step as plain floats: each row of Ad with its entry of Bd
-            self._rows = tuple(
-                (*row, b) for row, b in zip(self._ad.tolist(), self._bd.tolist(), strict=True)
-            )
+            #: ``step_one``'s sub-step as plain floats: Ad's rows and Bd
+            self._floats = tuple(map(tuple, self._ad.tolist())), tuple(self._bd.tolist())
 
     @property
     def substep_matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -133,13 +132,8 @@ class TwoMassPlant:
 
     def step_one(self, state: Sequence[float], effort_n: float) -> tuple[float, ...]:
         """``step`` of a single plant in plain floats (the plant node, once a step)."""
-        x0, x1, x2, x3 = state
-        u = float(effort_n)
-        for _ in range(self.substeps):
-            x0, x1, x2, x3 = (
-                a0 * x0 + a1 * x1 + a2 * x2 + a3 * x3 + u * b for a0, a1, a2, a3, b in self._rows
-            )
-        return x0, x1, x2, x3
+        ad, bd = self._floats
+        return plant_step(ad, bd, self.substeps, float(effort_n), *map(float, state))
 
     def initial_state(self, x1_m: float = 0.0) -> np.ndarray:
         """State at rest with both masses at ``x1_m`` (batched when built with a batch)."""
@@ -166,10 +160,9 @@ def actuate(
     takes the scalar path (the plant node, once a step: no numpy call); a batch's array is
     clamped elementwise (the simulator). Clamped means the applied effort is not the command.
     """
-    if isinstance(command_n, np.ndarray):
-        applied = np.minimum(np.maximum(command_n, -umax_n), umax_n)
-    else:
-        applied = min(max(command_n, -umax_n), umax_n)
+    if not isinstance(command_n, np.ndarray):
+        return actuated(command_n, umax_n)
+    applied = np.minimum(np.maximum(command_n, -umax_n), umax_n)
     return applied, applied != command_n
 
 
@@ -194,13 +187,6 @@ def quantise(reading: np.ndarray, step: np.ndarray) -> np.ndarray:
     return np.where(step > 0.0, np.round(reading / safe) * safe, reading)
 
 
-def _quantise_one(value: float, step: float) -> float:
-    """``quantise`` of one float (Python's round is half to even too)."""
-    if step > 0.0 and math.isfinite(value):
-        return round(value / step) * step
-    return value
-
-
 class Sensor:
     """Measures x1 and v1 from a state: noise first (seeded, reproducible), then quantisation."""
 
@@ -216,8 +202,11 @@ class Sensor:
         model = self.model
         if model.noise_pos_m or model.noise_vel_m_s:
             n1, n2 = self._rng.standard_normal(2).tolist()
-            x1, v1 = x1 + model.noise_pos_m * n1, v1 + model.noise_vel_m_s * n2
-        return _quantise_one(x1, model.resolution_m), _quantise_one(v1, model.resolution_m_s)
+            return (
+                sensed(x1, model.noise_pos_m, n1, model.resolution_m),
+                sensed(v1, model.noise_vel_m_s, n2, model.resolution_m_s),
+            )
+        return quantised(x1, model.resolution_m), quantised(v1, model.resolution_m_s)
 
     def measure(self, state: np.ndarray) -> np.ndarray:
         """(x1, v1) as the sensor reports them: shape (2,) or (B, 2)."""

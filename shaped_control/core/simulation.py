@@ -12,7 +12,6 @@ the control period and the kind of controller, and may differ in everything else
 from __future__ import annotations
 
 import importlib.util
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -23,6 +22,8 @@ from shaped_control.core.controllers import (
     PIDGains,
     Switching,
     make_controller,
+    pid_law_gains,
+    smc_law_gains,
 )
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.errors import ConfigError
@@ -231,6 +232,7 @@ class _Loop:
         """The compiled steps of this batch's controller, bound to its arrays."""
         from shaped_control.core import compiled_loop
 
+        pid_steps, smc_steps = compiled_loop.compiled()
         ad, bd = self.plant.substep_matrices
         fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
         out = (self.state, self.states, self.measured, self.effort, self.command, self.saturated)
@@ -238,46 +240,25 @@ class _Loop:
         dt = self.scenarios[0].dt_s
         make_controller(list(dict.fromkeys(configs)), dt)  # refuses what the numpy loop refuses
         if isinstance(configs[0], PIDGains):
-            gains = np.array(
-                [
-                    [
-                        c.kp,
-                        c.ki,
-                        c.kd,
-                        c.derivative_filter_s,
-                        c.integral_limit_n / c.ki if c.ki > 0.0 else math.inf,
-                        c.umax_n,
-                    ]
-                    for c in configs
-                ]
-            ).T.copy()
+            gains = np.array([pid_law_gains(c) for c in configs]).T.copy()
             on_error = configs[0].derivative_on is DerivativeOn.ERROR
             integral, derivative = np.zeros(len(configs)), np.zeros(len(configs))
             started = np.zeros(1, dtype=np.bool_)
 
             def pid(k0: int, k1: int, normals: np.ndarray) -> None:
-                compiled_loop.pid_steps(
+                pid_steps(
                     k0, k1, self.shaped, self.rows, normals, *fixed,
                     gains, on_error, dt, integral, derivative, started, *out,
                 )  # fmt: skip
 
             return pid
-        first = configs[0]
-        gains = np.array(
-            [[c.smc_lambda, c.eta, c.boundary_layer, c.umax_n] for c in configs]
-        ).T.copy()
-        bounds = np.array(
-            [
-                first.m1_kg.nominal, first.m1_kg.half_width,
-                first.k1_n_m.nominal, first.k1_n_m.half_width,
-                first.b1_n_s_m.nominal, first.b1_n_s_m.half_width,
-            ]
-        )  # fmt: skip
-        saturating = first.switching is Switching.SAT
+        gains = np.array([smc_law_gains(c) for c in configs]).T.copy()
+        umax = np.array([c.umax_n for c in configs], dtype=float)
+        saturating = configs[0].switching is Switching.SAT
 
         def smc(k0: int, k1: int, normals: np.ndarray) -> None:
-            compiled_loop.smc_steps(
-                k0, k1, self.shaped, self.rows, normals, *fixed, gains, bounds, saturating, *out
+            smc_steps(
+                k0, k1, self.shaped, self.rows, normals, *fixed, gains, umax, saturating, *out
             )
 
         return smc

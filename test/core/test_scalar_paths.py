@@ -13,8 +13,10 @@ from shaped_control.core.controllers import (
     make_controller,
 )
 from shaped_control.core.discrete import StreamingShaper, discretize, shape_signal
-from shaped_control.core.plant import Sensor, SensorModel, TwoMassParams, TwoMassPlant
+from shaped_control.core.plant import Sensor, SensorModel, TwoMassParams, TwoMassPlant, actuate
+from shaped_control.core.scenario import Scenario
 from shaped_control.core.shapers import design_shaper
+from shaped_control.core.simulation import compiled_available, simulate
 
 values = st.floats(min_value=-5.0, max_value=5.0, allow_nan=False)
 #: Inputs a node may pass on: mostly sane, some non-finite or beyond SIGNAL_LIMIT.
@@ -60,9 +62,10 @@ def test_a_runtime_update_keeps_the_float_path_equal():
     single.update(new)
     batch.update([new])
     for _ in range(20):
-        assert single.step(reference, measured) == batch.step(
-            np.array([reference]), np.array([measured])
-        )[0]
+        assert (
+            single.step(reference, measured)
+            == batch.step(np.array([reference]), np.array([measured]))[0]
+        )
 
 
 @given(efforts=st.lists(st.floats(-75.0, 75.0), min_size=1, max_size=50))
@@ -101,3 +104,64 @@ def test_the_streaming_shaper_equals_offline_shaping_bit_for_bit(kind):
     stream = StreamingShaper(shaper)
     streamed = np.array([stream.step(tuple(sample)) for sample in signal])
     np.testing.assert_array_equal(streamed, shape_signal(shaper, signal))
+
+
+def _scenario(controller, plant):
+    return Scenario.from_params(
+        {
+            "controller": {"ros__parameters": controller},
+            "shaper": {"ros__parameters": {"type": "zvd"}},
+            "plant": {"ros__parameters": plant},
+        }
+    )
+
+
+NODE_CASES = {
+    "pid on measurement, filtered, noisy, quantised, saturating": _scenario(
+        {"derivative_on": "measurement", "derivative_filter_s": 0.01, "ki": 900.0, "umax_n": 12.0},
+        {"substeps": 3, "noise_pos_m": 1e-4, "resolution_m_s": 1e-3, "seed": 4, "umax_n": 10.0},
+    ),
+    "smc, light m1, noisy and quantised (chaotic)": _scenario(
+        {"type": "smc"},
+        {"m1_kg": 2.0, "noise_pos_m": 1e-4, "noise_vel_m_s": 2e-3, "resolution_m": 1e-5, "seed": 7},
+    ),
+    "smc sign switching, quantised": _scenario(
+        {"type": "smc", "smc_switching": "sign", "smc_lambda": 50.0}, {"resolution_m_s": 1e-3}
+    ),
+}
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba is not installed")
+@pytest.mark.parametrize("case", list(NODE_CASES))
+def test_the_nodes_float_path_runs_the_compiled_loop_bit_for_bit(case):
+    """One controller, sensor, actuator and plant in floats call the laws the batch compiles.
+
+    The same functions, the same operations: equal to the last bit, on any machine, even
+    where a chaotic run would part at the first difference.
+    """
+    scenario, n = NODE_CASES[case], 3000
+    run = simulate(scenario, n, compiled=True)
+    controller = make_controller(scenario.controller, scenario.dt_s)
+    plant = TwoMassPlant(scenario.plant, scenario.dt_s, scenario.substeps)
+    sensor = Sensor(scenario.sensor)
+    state = tuple(plant.initial_state(scenario.initial_position_m).tolist())
+    for k in range(n):
+        assert state == tuple(run.state[k])
+        measured = sensor.measure_one(state)
+        assert measured == tuple(run.measured[k])
+        effort, clamped = actuate(
+            controller.step(tuple(run.shaped[k]), measured), scenario.actuator_limit_n
+        )
+        assert (controller.command, effort) == (run.command_n[k], run.effort_n[k])
+        assert (controller.saturated or clamped) == run.saturated[k]
+        state = plant.step_one(state, effort)
+    assert run.saturated.any()
+
+
+def test_a_diverged_reading_is_quantised_as_the_array_path_quantises_it():
+    """A reading beyond the quantiser's range stays inf or NaN (no OverflowError)."""
+    sensor = Sensor(SensorModel(resolution_m=1e-10, resolution_m_s=1e-3))
+    for state in [(1e300, np.inf, 0.0, 0.0), (np.nan, -1e308, 0.0, 0.0)]:
+        with np.errstate(over="ignore", invalid="ignore"):
+            expected = sensor.measure(np.array(state))
+        np.testing.assert_array_equal(sensor.measure_one(state), expected)

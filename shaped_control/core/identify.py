@@ -563,6 +563,50 @@ def identify(
     dt_d = dt * factor
     shortest = min(s.stop - s.start for s in segments) * dt
     band = (min(4.0 * math.pi / shortest, max_wn_rad_s / 2), max_wn_rad_s)
+    data, flat = _series(available, names, segments, (factor, taps, dt_d))
+    fit = _Fit(data, band)
+    moving = [
+        y * fit.weights[name] - np.mean(y * fit.weights[name])
+        for name, series in data.items()
+        if not flat[name]
+        for _, y in series
+    ]
+    model = _poles_to_model(_pencil_poles(moving, MAX_ORDER), dt_d, band)
+    model, cov, amplitudes = _prune(fit, model)
+    noise = fit.noise(model)
+    spread = _segment_spread(fit, model)
+    modes, rejected = _harmonics(_modes(model, cov, amplitudes, signals.mass, spread))
+    curves = fit.curves(model)
+    offsets = [float(t[s.start]) for s in segments]
+    return Identification(
+        modes=sorted(modes, key=lambda m: m.wn_rad_s),
+        rejected=rejected,
+        segments_s=[(float(t[s.start]), float(t[s.stop - 1])) for s in segments],
+        channels=_channel_reports(data, noise, flat),
+        band_rad_s=band,
+        sample_s=dt_d,
+        fit={
+            name: [
+                (tt + off, y, c)
+                for (tt, y), c, off in zip(data[name], curves[name], offsets, strict=True)
+            ]
+            for name in names
+        },
+    )
+
+
+def _series(
+    available: Mapping[str, np.ndarray],
+    names: Sequence[str],
+    segments: Sequence[slice],
+    decimation: tuple[int, np.ndarray, float],
+) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray]]], dict[str, bool]]:
+    """The quiet segments of the signals ``names``, decimated, and whether each is flat there.
+
+    ``decimation``: the factor, the filter's taps and the decimated period (s). A segment
+    is (t from its start, values). Raises IdentifyError if every signal is flat.
+    """
+    factor, taps, dt_d = decimation
     data: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     flat: dict[str, bool] = {}
     for name in names:
@@ -580,21 +624,19 @@ def identify(
             + " never change in its quiet segments (nothing rings, or the sensor's "
             "resolution hides it)"
         )
-    fit = _Fit(data, band)
-    moving = [
-        y * fit.weights[name] - np.mean(y * fit.weights[name])
-        for name, series in data.items()
-        if not flat[name]
-        for _, y in series
-    ]
-    model = _poles_to_model(_pencil_poles(moving, MAX_ORDER), dt_d, band)
-    model, cov, amplitudes = _prune(fit, model)
-    noise = fit.noise(model)
-    spread = _segment_spread(fit, model)
-    modes, rejected = _harmonics(_modes(model, cov, amplitudes, signals.mass, spread))
-    n_seg = len(segments)
-    samples = sum(y.size for _, y in data[names[0]]) / n_seg
-    channels = {
+    return data, flat
+
+
+def _channel_reports(
+    data: Mapping[str, list[tuple[np.ndarray, np.ndarray]]],
+    noise: Mapping[str, float],
+    flat: Mapping[str, bool],
+) -> dict[str, ChannelReport]:
+    """Each signal's noise floor and the amplitude a steady mode needs to be detected in it."""
+    first = next(iter(data.values()))
+    n_seg = len(first)
+    samples = sum(y.size for _, y in first) / n_seg
+    return {
         name: ChannelReport(
             noise_rms=noise[name],
             detection_limit=DETECTABILITY_THRESHOLD
@@ -602,25 +644,8 @@ def identify(
             * math.sqrt(2.0 / (samples * n_seg)),
             flat=flat[name],
         )
-        for name in names
+        for name in data
     }
-    curves = fit.curves(model)
-    offsets = [float(t[s.start]) for s in segments]
-    return Identification(
-        modes=sorted(modes, key=lambda m: m.wn_rad_s),
-        rejected=rejected,
-        segments_s=[(float(t[s.start]), float(t[s.stop - 1])) for s in segments],
-        channels=channels,
-        band_rad_s=band,
-        sample_s=dt_d,
-        fit={
-            name: [
-                (tt + off, y, c)
-                for (tt, y), c, off in zip(data[name], curves[name], offsets, strict=True)
-            ]
-            for name in names
-        },
-    )
 
 
 def _prune(fit: _Fit, model: _Model) -> tuple[_Model, np.ndarray, Amplitudes]:
@@ -730,6 +755,26 @@ def _harmonics(
     return kept, sorted(rejected)
 
 
+def _no_mode(wn: float, zeta: float, wn_std: float, effort: Detection | None) -> str | None:
+    """Why a lightly damped pair is no mode of the loop, or None if it is one."""
+    if effort is not None and not effort.detected:
+        return (
+            f"not in the effort (detectability {effort.detectability:.1f} < "
+            f"{DETECTABILITY_THRESHOLD:g}), which acts on x1: no mode of the loop"
+        )
+    if wn_std > MAX_RELATIVE_STD * wn:
+        return (
+            f"its segments disagree: wn known to +-{wn_std:.3g} rad/s only, more "
+            f"than {100 * MAX_RELATIVE_STD:g} %"
+        )
+    if zeta < MIN_ZETA:
+        return (
+            f"it does not decay (zeta {zeta:.1e} < {MIN_ZETA:g}): a sustained "
+            "oscillation (a limit cycle, a disturbance), no free response"
+        )
+    return None
+
+
 def _modes(
     model: _Model,
     cov: np.ndarray,
@@ -754,33 +799,9 @@ def _modes(
         wn_std, zeta_std = max(wn_std, spread[i][0]), max(zeta_std, spread[i][1])
         if zeta > MAX_ZETA:
             continue
-        effort = detections[i].get("effort")
-        if effort is not None and not effort.detected:
-            rejected.append(
-                (
-                    wn,
-                    f"not in the effort (detectability {effort.detectability:.1f} < "
-                    f"{DETECTABILITY_THRESHOLD:g}), which acts on x1: no mode of the loop",
-                )
-            )
-            continue
-        if wn_std > MAX_RELATIVE_STD * wn:
-            rejected.append(
-                (
-                    wn,
-                    f"its segments disagree: wn known to +-{wn_std:.3g} rad/s only, more "
-                    f"than {100 * MAX_RELATIVE_STD:g} %",
-                )
-            )
-            continue
-        if zeta < MIN_ZETA:
-            rejected.append(
-                (
-                    wn,
-                    f"it does not decay (zeta {zeta:.1e} < {MIN_ZETA:g}): a sustained "
-                    "oscillation (a limit cycle, a disturbance), no free response",
-                )
-            )
+        reason = _no_mode(wn, zeta, wn_std, detections[i].get("effort"))
+        if reason is not None:
+            rejected.append((wn, reason))
             continue
         share = _unexplained(amplitudes, i, complex(-sigma, omega), mass) if classify else None
         if share is None:

@@ -448,28 +448,8 @@ def recommend_shaper(
         candidates.append(candidate)
         if judged is not None and judged.meets:
             winners.append((judged.duration_s, judged.worst, index, judged))
-    if (
-        not winners
-        and dt_s is not None
-        and not any(c.designs_searched for c in candidates if c.type != "none")
-    ):
-        raise ConfigError(
-            f"no shaper for wn {band.wn_low_rad_s:g} to {band.wn_high_rad_s:g} rad/s can be "
-            f"realised at dt_s={dt_s:g} (a period must be shorter than half the mode's, and a "
-            f"shaper at most {MAX_SHAPER_SAMPLES:,} samples long): change the control period"
-        )
     if not winners:
-        closest = min(candidates, key=lambda c: c.worst_vibration)
-        unrealised = [c.type for c in candidates if c.unrealisable]
-        left_out = (
-            f" ({', '.join(unrealised)}: not realisable at dt_s={dt_s:g})" if unrealised else ""
-        )
-        raise ConfigError(
-            f"no covered shaper keeps V <= {level:g} over wn {band.wn_low_rad_s:g} to "
-            f"{band.wn_high_rad_s:g} rad/s, zeta {band.zeta_low:g} to {band.zeta_high:g}: the "
-            f"closest is {closest.type} with V = {closest.worst_vibration:.4g}; raise the "
-            "tolerance or narrow the band" + left_out
-        )
+        raise _none_meets(candidates, band, level, dt_s)
     duration, worst, _, chosen = min(winners, key=lambda item: item[:3])
     return Recommendation(
         shaper=chosen.shaper,
@@ -481,4 +461,25 @@ def recommend_shaper(
         tolerance=level,
         dt_s=dt_s,
         duration_s=duration,
+    )
+
+
+def _none_meets(
+    candidates: list[Candidate], band: Band, level: float, dt_s: float | None
+) -> ConfigError:
+    """Why no design meets the tolerance: none realisable at ``dt_s``, or the closest one."""
+    if dt_s is not None and not any(c.designs_searched for c in candidates if c.type != "none"):
+        return ConfigError(
+            f"no shaper for wn {band.wn_low_rad_s:g} to {band.wn_high_rad_s:g} rad/s can be "
+            f"realised at dt_s={dt_s:g} (a period must be shorter than half the mode's, and a "
+            f"shaper at most {MAX_SHAPER_SAMPLES:,} samples long): change the control period"
+        )
+    closest = min(candidates, key=lambda c: c.worst_vibration)
+    unrealised = [c.type for c in candidates if c.unrealisable]
+    left_out = f" ({', '.join(unrealised)}: not realisable at dt_s={dt_s:g})" if unrealised else ""
+    return ConfigError(
+        f"no covered shaper keeps V <= {level:g} over wn {band.wn_low_rad_s:g} to "
+        f"{band.wn_high_rad_s:g} rad/s, zeta {band.zeta_low:g} to {band.zeta_high:g}: the "
+        f"closest is {closest.type} with V = {closest.worst_vibration:.4g}; raise the "
+        "tolerance or narrow the band" + left_out
     )

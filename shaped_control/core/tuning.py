@@ -296,47 +296,24 @@ def tune_pid(
     by default) and the best ``starts - 1`` distinct feasible samples. Raises
     ShapedControlError if no candidate keeps the peak force within umax.
     """
-    from scipy.stats import qmc  # here: the command line's start stays quick
-
     say = progress or (lambda _text: None)
-    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
-        raise ConfigError(f"starts={starts!r} is out of range: expected an integer >= 1")
-    for name, value in (("samples", samples), ("max_iterations", max_iterations)):
+    for name, value in (
+        ("starts", starts),
+        ("samples", samples),
+        ("max_iterations", max_iterations),
+    ):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ConfigError(f"{name}={value!r} is out of range: expected an integer >= 1")
-    names = ("kp", "ki", "kd")
     base = tuple(
         require_non_negative(name, value, "the baseline gains")
-        for name, value in zip(names, baseline, strict=True)
+        for name, value in zip(("kp", "ki", "kd"), baseline, strict=True)
     )
-    low = np.log10([b[0] for b in GAIN_BOUNDS])
-    high = np.log10([b[1] for b in GAIN_BOUNDS])
-    sobol = qmc.Sobol(3, seed=seed).random(samples)
-    grid = 10.0 ** (low + (high - low) * sobol)
+    grid = _sobol_grid(samples, seed)
     say(f"global stage: {samples} candidate gains in one batch of {len(problem.t_s)} steps")
     everything = problem.evaluate(np.vstack([base, grid]))
-    base_cost, base_peak = float(everything.cost[0]), float(everything.peak_n[0])
     global_stage = Evaluation(everything.cost[1:], everything.peak_n[1:])
     points = [np.array(base), *_starting_points(grid, global_stage, problem.umax_n, starts - 1)]
-    search = _LocalSearch(problem)
-    found: list[Start] = []
-    for index, point in enumerate(points, start=1):
-        z, iterations, message = search.run(point, max_iterations)
-        end = tuple(float(g) for g in 10.0**z)
-        start = tuple(float(g) for g in point)
-        history = list(search.history)  # cost and peak of the end are checked below
-        found.append(Start(start, end, 0.0, 0.0, iterations, message, history))
-        say(
-            f"start {index}/{len(points)}: kp={point[0]:.4g} ki={point[1]:.4g} kd={point[2]:.4g} "
-            f"-> kp={end[0]:.4g} ki={end[1]:.4g} kd={end[2]:.4g}, J={history[-1]:.4g} "
-            f"in {iterations} iterations ({message})"
-        )
-    # every end point is simulated once more, alone, and only a feasible one can win
-    check = problem.evaluate(np.array([s.end for s in found]))
-    found = [
-        replace(s, cost=float(c), peak_n=float(p))
-        for s, c, p in zip(found, check.cost, check.peak_n, strict=True)
-    ]
+    found = _checked_ends(problem, _local_searches(problem, points, max_iterations, say))
     feasible = [s for s in found if s.peak_n <= problem.umax_n and np.isfinite(s.cost)]
     if not feasible:  # every local search ended beyond the limit: the best sample within it
         feasible = _best_sample(grid, global_stage, problem.umax_n)
@@ -353,8 +330,8 @@ def tune_pid(
         peak_n=best.peak_n,
         umax_n=problem.umax_n,
         baseline=base,
-        baseline_cost=base_cost,
-        baseline_peak_n=base_peak,
+        baseline_cost=float(everything.cost[0]),
+        baseline_peak_n=float(everything.peak_n[0]),
         starts=found,
         samples=grid,
         sample_cost=global_stage.cost,
@@ -362,6 +339,47 @@ def tune_pid(
         evaluations=problem.evaluations,
         batches=problem.batches,
     )
+
+
+def _sobol_grid(samples: int, seed: int) -> np.ndarray:
+    """``samples`` gains (samples, 3) spread over GAIN_BOUNDS in log scale (scrambled Sobol)."""
+    from scipy.stats import qmc  # here: the command line's start stays quick
+
+    low = np.log10([b[0] for b in GAIN_BOUNDS])
+    high = np.log10([b[1] for b in GAIN_BOUNDS])
+    return 10.0 ** (low + (high - low) * qmc.Sobol(3, seed=seed).random(samples))
+
+
+def _local_searches(
+    problem: TuningProblem,
+    points: Sequence[np.ndarray],
+    max_iterations: int,
+    say: Callable[[str], None],
+) -> list[Start]:
+    """SLSQP from each of ``points``; each Start's cost and peak are still to be checked."""
+    search = _LocalSearch(problem)
+    found: list[Start] = []
+    for index, point in enumerate(points, start=1):
+        z, iterations, message = search.run(point, max_iterations)
+        end = tuple(float(g) for g in 10.0**z)
+        start = tuple(float(g) for g in point)
+        history = list(search.history)
+        found.append(Start(start, end, 0.0, 0.0, iterations, message, history))
+        say(
+            f"start {index}/{len(points)}: kp={point[0]:.4g} ki={point[1]:.4g} kd={point[2]:.4g} "
+            f"-> kp={end[0]:.4g} ki={end[1]:.4g} kd={end[2]:.4g}, J={history[-1]:.4g} "
+            f"in {iterations} iterations ({message})"
+        )
+    return found
+
+
+def _checked_ends(problem: TuningProblem, found: Sequence[Start]) -> list[Start]:
+    """``found`` with the cost and peak of each end, simulated once more (in one batch)."""
+    check = problem.evaluate(np.array([s.end for s in found]))
+    return [
+        replace(s, cost=float(c), peak_n=float(p))
+        for s, c, p in zip(found, check.cost, check.peak_n, strict=True)
+    ]
 
 
 def compare_on_plant(

@@ -1,5 +1,8 @@
 """The plain-float paths a node takes once a step equal the array paths the simulator takes."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -165,3 +168,14 @@ def test_a_diverged_reading_is_quantised_as_the_array_path_quantises_it():
         with np.errstate(over="ignore", invalid="ignore"):
             expected = sensor.measure(np.array(state))
         np.testing.assert_array_equal(sensor.measure_one(state), expected)
+
+
+def test_the_laws_load_without_numba():
+    """The nodes import the laws (through controllers and plant) but never numba itself."""
+    code = (
+        "import sys\n"
+        "import shaped_control.core.controllers, shaped_control.core.plant\n"
+        "print('numba' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False"]

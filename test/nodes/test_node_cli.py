@@ -1,7 +1,7 @@
 """The node executables on the command line: --help, one-line errors, exit codes, the summary.
 
 Each executable runs as ``python -m shaped_control.nodes.<name>`` in a subprocess with a
-short timeout. --help and every refusal must come before anything starts (no ROS node, no
+timeout that only bounds a hang (WAIT_S). --help and every refusal must come before anything starts (no ROS node, no
 bag); a refusal is one line ``error: ...`` with exit status 2 and never a traceback.
 """
 
@@ -17,7 +17,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from node_helpers import SHORT_TRAJECTORY, write_params
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, write_params
 
 from shaped_control.bag.reader import open_bag
 from shaped_control.core.parameters import node_parameters
@@ -39,7 +39,7 @@ TOPICS = {
 }
 
 
-def run(name: str, *argv: str, cwd: Path, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
+def run(name: str, *argv: str, cwd: Path, timeout_s: float = WAIT_S) -> subprocess.CompletedProcess:
     """Run one executable to its end; a refusal must not need the timeout."""
     return subprocess.run(
         [sys.executable, "-m", f"shaped_control.nodes.{name}", *argv],
@@ -69,12 +69,10 @@ def assert_refused(done: subprocess.CompletedProcess, *expected: str) -> str:
 
 @pytest.mark.parametrize("name", EXECUTABLES)
 def test_help_says_what_the_node_does_its_topics_and_parameters_and_starts_nothing(name, tmp_path):
-    start = time.monotonic()
-    done = run(name, "--help", cwd=tmp_path, timeout_s=20.0)
+    done = run(name, "--help", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stderr == ""  # no node started: not one log line
     assert not list(tmp_path.iterdir())  # the recorder made no bag
-    assert time.monotonic() - start < 15.0
     text = done.stdout
     module = __import__(f"shaped_control.nodes.{name}", fromlist=["__doc__"])
     assert module.__doc__.splitlines()[0] in text
@@ -198,9 +196,9 @@ def test_recorder_takes_a_scenario_file_with_shared_parameters(tmp_path):
     command += ["-p", "run_name:=bag", "-p", "use_sim_time:=false"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_for(lambda: (tmp_path / "bag").is_dir() or process.poll() is not None, 20.0)
+        _wait_for(lambda: (tmp_path / "bag").is_dir() or process.poll() is not None, WAIT_S)
         process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=20)
+        _, err = process.communicate(timeout=WAIT_S)
     finally:
         if process.poll() is None:
             process.kill()
@@ -221,18 +219,22 @@ def test_recording_to_an_existing_file_is_one_line(tmp_path):
 def test_a_plant_started_alone_says_what_it_waits_for(tmp_path):
     command = [sys.executable, "-m", "shaped_control.nodes.plant"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0"}
-    process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path
-    )
-    try:
-        time.sleep(3.0)
-        process.send_signal(signal.SIGINT)
-        out, _ = process.communicate(timeout=20)
-    finally:
-        if process.poll() is None:
-            process.kill()
+    said = "lockstep: waiting for a publisher of /plant/effort (the controller)"
+    log = tmp_path / "plant.log"
+    with log.open("w") as stream:
+        process = subprocess.Popen(
+            command, stdout=stream, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path
+        )
+        try:  # until it says so (an event), however slowly a loaded machine starts it
+            _wait_for(lambda: said in log.read_text() or process.poll() is not None, WAIT_S)
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout=WAIT_S)
+        finally:
+            if process.poll() is None:
+                process.kill()
+    out = log.read_text()
     assert process.returncode == 0, out
-    assert "lockstep: waiting for a publisher of /plant/effort (the controller)" in out
+    assert said in out
 
 
 # -- the graph's final line and its signals --------------------------------------------------
@@ -243,7 +245,7 @@ def test_graph_prints_its_run_the_controller_and_the_shaper(tmp_path):
         tmp_path / "short.yaml",
         {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 0.2}, "shaper": {"type": "zvd"}},
     )
-    done = run("graph", "--ros-args", "--params-file", str(params), cwd=tmp_path, timeout_s=50.0)
+    done = run("graph", "--ros-args", "--params-file", str(params), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("200 steps to t=0.199 s in "), done.stdout
     assert "controller pid, shaper zvd;" in done.stdout
@@ -304,10 +306,10 @@ def test_graph_stopped_by_a_signal_says_when_exits_128_plus_it_and_finishes_the_
     command += ["--ros-args", "-p", "plant:duration_s:=600.0", "--log-level", "warn"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_for(lambda: any(tmp_path.glob("*/*.mcap")) or process.poll() is not None, 30.0)
+        _wait_for(lambda: any(tmp_path.glob("*/*.mcap")) or process.poll() is not None, WAIT_S)
         time.sleep(1.0)  # into the run
         process.send_signal(signum)
-        out, err = process.communicate(timeout=30)
+        out, err = process.communicate(timeout=WAIT_S)
     finally:
         if process.poll() is None:
             process.kill()

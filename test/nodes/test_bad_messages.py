@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from node_helpers import SHORT_TRAJECTORY, offline
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, offline
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -82,7 +82,7 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator(capfd):
     with Graph(values=values) as graph:
         injector = Injector(graph)
         graph.process.add(injector)
-        result = graph.run(wall_timeout_s=50.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         injector.statuses.clear()
         controller_drops = graph.controller.drops.by_reason()
         graph.controller.publish_diagnostics()

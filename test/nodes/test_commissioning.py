@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from node_helpers import WAIT_S
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -35,7 +36,7 @@ def record(tmp_path: Path, values: dict) -> tuple[Path, object]:
     recorder = {"output_dir": str(tmp_path), "run_name": "excitation"}
     quiet = ["--ros-args", "--log-level", "warn"]
     with Graph(CONFIG / "commissioning.yaml", values=values, args=quiet, recorder=recorder) as g:
-        result = g.run(wall_timeout_s=240)
+        result = g.run(wall_timeout_s=WAIT_S)
     assert result.finished
     return tmp_path / "excitation", result
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from node_helpers import SHORT_TRAJECTORY
+from node_helpers import SHORT_TRAJECTORY, WAIT_S
 from rclpy.context import Context
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -45,9 +45,11 @@ def recorded(tmp_path_factory) -> tuple[GraphResult, Path]:
     folder = tmp_path_factory.mktemp("recorded")
     values = {"trajectory": TRAJECTORY, "plant": {"duration_s": 4.0}}
     with Graph(
-        CONFIG / "smc_zvd.yaml", values=values, recorder={"output_dir": str(folder), "run_name": "bag"}
+        CONFIG / "smc_zvd.yaml",
+        values=values,
+        recorder={"output_dir": str(folder), "run_name": "bag"},
     ) as graph:
-        result = graph.run(wall_timeout_s=120.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
     assert result.finished
     return result, folder / "bag"
 
@@ -95,9 +97,12 @@ def test_a_replayed_reference_drives_a_new_controller_and_plant_in_realtime(reco
     # 200 Hz on the replayed sim time; lambda * dt = 0.5 keeps the discrete SMC stable
     common = {"mode": "realtime", "control_period_s": 0.005, "use_sim_time": True}
     controller = ControllerNode(
-        context=context, parameter_overrides=values_as_overrides({**common, "type": "smc", "smc_lambda": 100.0})
+        context=context,
+        parameter_overrides=values_as_overrides({**common, "type": "smc", "smc_lambda": 100.0}),
     )
-    plant = PlantNode(context=context, parameter_overrides=values_as_overrides(common), record_history=True)
+    plant = PlantNode(
+        context=context, parameter_overrides=values_as_overrides(common), record_history=True
+    )
     executor = make_executor(context)
     for node in (controller, plant):
         executor.add_node(node)
@@ -168,7 +173,9 @@ def _wait_for_recorded_time(folder: Path, sim_s: float, timeout_s: float) -> Pat
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", TruncatedBagWarning)
                 reader = open_bag(bags[0])
-                last = max((m.publish_time_ns for m in reader.messages(["/plant/truth"])), default=0)
+                last = max(
+                    (m.publish_time_ns for m in reader.messages(["/plant/truth"])), default=0
+                )
         except Exception:  # a file in the making: try again
             continue
         if last / 1e9 > sim_s:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import websockets
-from node_helpers import SHORT_TRAJECTORY, write_params
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, write_params
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from websockets.sync.client import connect
 
@@ -68,7 +68,10 @@ class Client:
                     advertised = json.loads(ws.recv(timeout=10))
                     assert advertised["op"] == "advertise", advertised
                     self.channels.update({c["topic"]: c for c in advertised["channels"]})
-                wanted = [{"id": i, "channelId": self.channels[t]["id"]} for i, t in enumerate(self.topics)]
+                wanted = [
+                    {"id": i, "channelId": self.channels[t]["id"]}
+                    for i, t in enumerate(self.topics)
+                ]
                 ws.send(json.dumps({"op": "subscribe", "subscriptions": wanted}))
                 self.subscribed.set()
                 while not self.stop.is_set():
@@ -119,7 +122,7 @@ def watched(tmp_path_factory) -> tuple[GraphResult, Client, Path]:
             client = Client(server.port, (wire.TRUTH,))
             assert client.subscribed.wait(10), "the client never subscribed"
             assert spin_until(graph, lambda: wire.TRUTH in graph.live.serving)
-            result = graph.run(wall_timeout_s=120.0)
+            result = graph.run(wall_timeout_s=WAIT_S)
             client.wait_for(len(result.t_s), timeout_s=20.0)
             forwarded = dict(graph.live.forwarded)
         client.close()
@@ -150,7 +153,9 @@ def test_the_client_decodes_every_step_of_the_truth_and_it_is_the_run(watched):
     assert {subscription for subscription, _, _ in client.frames} == {0}
     decode = decoder(client.channels[wire.TRUTH])
     messages = [decode(payload) for _, _, payload in client.frames]
-    stamps = np.array([m.header.stamp.sec * wire.NS_PER_S + m.header.stamp.nanosec for m in messages])
+    stamps = np.array(
+        [m.header.stamp.sec * wire.NS_PER_S + m.header.stamp.nanosec for m in messages]
+    )
     log_times = np.array([log_time for _, log_time, _ in client.frames])
     assert len(messages) == len(result.t_s) == STEPS  # none lost between the graph and the client
     assert np.all(np.diff(stamps) > 0)
@@ -169,8 +174,11 @@ def test_the_payloads_are_the_bytes_the_recorder_wrote(watched):
 
 
 def test_with_no_client_the_graph_gets_no_extra_subscriber(capfd):
-    with LiveServer(port=0) as server, Graph(CONFIG / "pid_zv.yaml", values=VALUES, live=server) as graph:
-        result = graph.run(wall_timeout_s=120.0)
+    with (
+        LiveServer(port=0) as server,
+        Graph(CONFIG / "pid_zv.yaml", values=VALUES, live=server) as graph,
+    ):
+        result = graph.run(wall_timeout_s=WAIT_S)
         assert result.finished and len(result.t_s) == STEPS
         assert graph.live.serving == frozenset() and graph.live.forwarded == {}
         for topic in wire.TOPIC_TYPES:
@@ -187,7 +195,9 @@ def test_a_client_that_offers_only_the_old_subprotocol_name_is_refused():
 def test_a_port_in_use_or_out_of_range_is_one_clear_error():
     with LiveServer(port=0) as server, pytest.raises(ConfigError) as refused:
         LiveServer(port=server.port)
-    assert re.fullmatch(rf"live: cannot serve on 127.0.0.1:{server.port}: .*in use.*", str(refused.value))
+    assert re.fullmatch(
+        rf"live: cannot serve on 127.0.0.1:{server.port}: .*in use.*", str(refused.value)
+    )
     with pytest.raises(ConfigError, match=r"port=65536 is out of range"):
         LiveServer(port=65536)
 
@@ -206,16 +216,21 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
         assert client.subscribed.wait(10)
         with Graph(params, values={"plant": {"duration_s": 3.0}}) as graph:
             # the graph waits for the subscribers it has discovered (the live process's)
-            served = lambda: "live" in {i.node_name for i in graph.plant.get_subscriptions_info_by_topic(wire.CLOCK)}  # noqa: E731
-            assert spin_until(graph, served, 20.0)
-            result = graph.run(wall_timeout_s=120.0)
+            def served() -> bool:
+                infos = graph.plant.get_subscriptions_info_by_topic(wire.CLOCK)
+                return "live" in {i.node_name for i in infos}
+
+            assert spin_until(graph, served, WAIT_S)
+            result = graph.run(wall_timeout_s=WAIT_S)
         client.wait_for(len(result.t_s), timeout_s=20.0)
         client.close()
     finally:
         live.send_signal(signal.SIGINT)
         assert live.wait(timeout=20) == 0
     decode = decoder(client.channels[wire.CLOCK])
-    stamps = [decode(p).clock.sec * wire.NS_PER_S + decode(p).clock.nanosec for _, _, p in client.frames]
+    stamps = [
+        decode(p).clock.sec * wire.NS_PER_S + decode(p).clock.nanosec for _, _, p in client.frames
+    ]
     # the graph waited for the live process to match: every step reached the client
     assert len(stamps) >= len(result.t_s), (len(stamps), len(result.t_s))
     assert np.all(np.diff(stamps) > 0)
@@ -237,9 +252,15 @@ def test_live_help_says_what_it_serves_and_starts_nothing():
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--port", "70000"], "error: port=70000 is out of range for live: expected 0 <= port <= 65535"),
+        (
+            ["--port", "70000"],
+            "error: port=70000 is out of range for live: expected 0 <= port <= 65535",
+        ),
         (["--port", "http"], "error: argument --port: invalid int value: 'http'"),
-        (["--address", "no.such.host.invalid"], "error: live: cannot serve on no.such.host.invalid:8765"),
+        (
+            ["--address", "no.such.host.invalid"],
+            "error: live: cannot serve on no.such.host.invalid:8765",
+        ),
     ],
 )
 def test_a_bad_port_or_address_is_one_line_and_status_2(argv, message):
@@ -251,7 +272,9 @@ def test_a_bad_port_or_address_is_one_line_and_status_2(argv, message):
 def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
     fake = tmp_path / "fake" / "foxglove"
     fake.mkdir(parents=True)
-    (fake / "__init__.py").write_text('raise ImportError("No module named foxglove", name="foxglove")\n')
+    (fake / "__init__.py").write_text(
+        'raise ImportError("No module named foxglove", name="foxglove")\n'
+    )
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": f"{fake.parent}{os.pathsep}{root}"}
     done = run_live("--port", "0", env=env)
@@ -262,12 +285,24 @@ def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
 
 def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
     params = write_params(tmp_path / "short.yaml", VALUES)
-    command = [sys.executable, "-m", "shaped_control", "run", str(params), "--out", str(tmp_path / "runs")]
-    done = subprocess.run([*command, "--live", "0"], capture_output=True, text=True, timeout=120, check=False)
+    command = [
+        sys.executable,
+        "-m",
+        "shaped_control",
+        "run",
+        str(params),
+        "--out",
+        str(tmp_path / "runs"),
+    ]
+    done = subprocess.run(
+        [*command, "--live", "0"], capture_output=True, text=True, timeout=120, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert re.search(r"^live view: ws://localhost:\d+ \(Foxglove", done.stderr, re.M), done.stderr
     assert len(list((tmp_path / "runs").glob("*/short/short_bag/metadata.yaml"))) == 1
-    refused = subprocess.run([*command, "--live", "--offline"], capture_output=True, text=True, timeout=60, check=False)
+    refused = subprocess.run(
+        [*command, "--live", "--offline"], capture_output=True, text=True, timeout=60, check=False
+    )
     assert refused.returncode == 2
     assert refused.stderr == "error: --live serves the ROS 2 graph's topics: leave out --offline\n"
 

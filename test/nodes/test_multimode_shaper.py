@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from node_helpers import SHORT_TRAJECTORY, offline
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, offline
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import SetParametersAtomically
@@ -25,7 +25,7 @@ def test_lockstep_graph_with_the_multi_mode_shaper_equals_offline_simulation(con
     expected = offline(params_file, values)
     single = offline(config_dir / "pid_zv.yaml", values)
 
-    result = run_graph(params_file, values=values, wall_timeout_s=50.0)
+    result = run_graph(params_file, values=values, wall_timeout_s=WAIT_S)
 
     assert result.finished
     assert len(result.t_s) == len(expected.t_s) == 2500
@@ -77,6 +77,6 @@ def test_extra_modes_change_at_runtime_together_and_refuse_mismatched_lengths(ca
         assert graph.shaper.discrete.duration_s == single
         cleared = tuner.get("shaper", "extra_modes_wn_rad_s")
         assert cleared.type == ParameterType.PARAMETER_DOUBLE_ARRAY
-        result = graph.run(wall_timeout_s=30.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
     assert result.finished
     capfd.readouterr()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rclpy
-from node_helpers import SHORT_TRAJECTORY, offline
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, offline
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
@@ -27,7 +27,7 @@ def test_the_recommended_si_shaper_runs_in_the_graph_as_offline(config_dir, tmp_
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.5}}
     expected = offline(written, values)
 
-    result = run_graph(written, values=values, wall_timeout_s=50.0)
+    result = run_graph(written, values=values, wall_timeout_s=WAIT_S)
 
     assert result.finished
     assert len(result.t_s) == len(expected.t_s) == 2500

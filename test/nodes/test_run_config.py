@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from node_helpers import SHORT_TRAJECTORY
+from node_helpers import SHORT_TRAJECTORY, WAIT_S
 
 from shaped_control.bag.analysis import load_run
 from shaped_control.core.errors import ConfigError
@@ -34,7 +34,7 @@ def test_live_and_bag_metrics_use_the_same_tighter_plant_limit(tmp_path, capfd):
     recorder = {"output_dir": str(tmp_path), "run_name": "bag"}
     with Graph(values=values, recorder=recorder) as graph:
         assert graph.scenario.umax_n == 20.0
-        result = graph.run(wall_timeout_s=120.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
     assert result.finished
     live = compute_metrics(result.signals())
     recorded = load_run(tmp_path / "bag")
@@ -58,7 +58,9 @@ def test_graph_refuses_a_wildcard_name_no_node_has(args, tmp_path):
     wildcard = tmp_path / "w.yaml"
     wildcard.write_text("/**:\n  ros__parameters: {kpp: 5.0, use_sim_time: false}\n")
     args = [str(wildcard) if arg == "WILDCARD_FILE" else arg for arg in args]
-    with pytest.raises(ConfigError, match=r"no node of the graph has a parameter kpp; did you mean kp\?"):
+    with pytest.raises(
+        ConfigError, match=r"no node of the graph has a parameter kpp; did you mean kp\?"
+    ):
         Graph(args=args)
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from node_helpers import WAIT_S
 
 from shaped_control.config import resolve_run
 from shaped_control.core.discrete import discretize, shape_signal
@@ -47,7 +48,7 @@ COMMISSIONING = ["commissioning", "commissioning_smc"]
 def run(name: str) -> tuple[GraphResult, RunSignals]:
     """The graph's run of config/<name>.yaml and its signals (each file runs once)."""
     path = CONFIG / f"{name}.yaml"
-    result = run_graph(path, wall_timeout_s=55.0)
+    result = run_graph(path, wall_timeout_s=WAIT_S)
     scenario = resolve_run([path]).scenario
     raw = scenario.trajectory.sample(result.t_s)
     shaped = shape_signal(discretize(scenario.shaper, scenario.dt_s), raw)

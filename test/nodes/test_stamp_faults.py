@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 import rclpy
-from node_helpers import SHORT_TRAJECTORY, offline
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, offline
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.context import Context
@@ -124,7 +124,7 @@ def test_lockstep_refuses_off_step_and_early_messages_and_still_equals_offline(c
 
         injector.at(300, hostile)
         injector.at(900, hostile)
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         controller, shaper, plant = graph.controller, graph.shaper, graph.plant
         trajectory = graph.trajectory
     capfd.readouterr()
@@ -162,7 +162,7 @@ def test_lockstep_shaper_restarted_mid_run_resumes_without_a_jump(capfd):
             restarted.append(new)
 
         injector.at(400, restart)  # during the ramp: raw and shaped differ there
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         for old in killed:
             old.destroy_node()
     capfd.readouterr()
@@ -208,7 +208,7 @@ def test_realtime_future_and_ancient_stamps_are_refused_and_control_goes_on(capf
             inj.pub["/plant/measured"].publish(measured(now, 1.7e308, -1.7e308))
 
         injector.at(100, hostile)
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         controller, plant = graph.controller, graph.plant
     capfd.readouterr()
 
@@ -239,7 +239,7 @@ def test_realtime_nan_flood_is_dropped_cheaply_and_control_holds(capfd):
 
         injector.at(20, start)
         injector.at(500, stop)
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         controller = graph.controller
     capfd.readouterr()
 
@@ -364,7 +364,7 @@ def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capf
     # the whole move, at rest at both ends: each loop starts where the last one ended
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 3.5}}
     with Graph(values=values, recorder={"output_dir": str(tmp_path), "run_name": "bag"}) as graph:
-        assert graph.run(wall_timeout_s=60.0).finished
+        assert graph.run(wall_timeout_s=WAIT_S).finished
     context = Context()
     rclpy.init(args=["loop", *SIM_TIME_REALTIME], context=context)
     smc = values_as_overrides({"type": "smc", "smc_lambda": 100.0})  # as in the README

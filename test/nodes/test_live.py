@@ -63,9 +63,9 @@ class Client:
             offered = ["foxglove.websocket.v1", SUBPROTOCOL]
             with connect(f"ws://127.0.0.1:{self.port}", subprotocols=offered) as ws:
                 self.subprotocol = ws.subprotocol
-                self.server_info = json.loads(ws.recv(timeout=10))
+                self.server_info = json.loads(ws.recv(timeout=WAIT_S))
                 while not set(self.topics) <= self.channels.keys():
-                    advertised = json.loads(ws.recv(timeout=10))
+                    advertised = json.loads(ws.recv(timeout=WAIT_S))
                     assert advertised["op"] == "advertise", advertised
                     self.channels.update({c["topic"]: c for c in advertised["channels"]})
                 wanted = [
@@ -90,7 +90,7 @@ class Client:
 
     def close(self) -> None:
         self.stop.set()
-        self._thread.join(timeout=10)
+        self._thread.join(timeout=WAIT_S)
         assert self.error is None, self.error
 
     def wait_for(self, count: int, timeout_s: float) -> None:
@@ -106,7 +106,7 @@ def decoder(channel: dict):
     return lambda payload: store.deserialize_cdr(payload, channel["schemaName"])
 
 
-def spin_until(graph: Graph, done, timeout_s: float = 10.0) -> bool:
+def spin_until(graph: Graph, done, timeout_s: float = WAIT_S) -> bool:
     deadline = time.monotonic() + timeout_s
     while not done() and time.monotonic() < deadline:
         graph.spin_once(0.01)
@@ -120,10 +120,10 @@ def watched(tmp_path_factory) -> tuple[GraphResult, Client, Path]:
     with LiveServer(port=0) as server:
         with Graph(CONFIG / "pid_zv.yaml", values=VALUES, recorder=recorder, live=server) as graph:
             client = Client(server.port, (wire.TRUTH,))
-            assert client.subscribed.wait(10), "the client never subscribed"
+            assert client.subscribed.wait(WAIT_S), "the client never subscribed"
             assert spin_until(graph, lambda: wire.TRUTH in graph.live.serving)
             result = graph.run(wall_timeout_s=WAIT_S)
-            client.wait_for(len(result.t_s), timeout_s=20.0)
+            client.wait_for(len(result.t_s), timeout_s=WAIT_S)
             forwarded = dict(graph.live.forwarded)
         client.close()
     assert result.finished
@@ -213,7 +213,7 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
             assert line, "live ended before it said where it serves"
         port = int(re.search(r"ws://localhost:(\d+)", line)[1])
         client = Client(port, (wire.CLOCK,))
-        assert client.subscribed.wait(10)
+        assert client.subscribed.wait(WAIT_S)
         with Graph(params, values={"plant": {"duration_s": 3.0}}) as graph:
             # the graph waits for the subscribers it has discovered (the live process's)
             def served() -> bool:
@@ -222,11 +222,11 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
 
             assert spin_until(graph, served, WAIT_S)
             result = graph.run(wall_timeout_s=WAIT_S)
-        client.wait_for(len(result.t_s), timeout_s=20.0)
+        client.wait_for(len(result.t_s), timeout_s=WAIT_S)
         client.close()
     finally:
         live.send_signal(signal.SIGINT)
-        assert live.wait(timeout=20) == 0
+        assert live.wait(timeout=WAIT_S) == 0
     decode = decoder(client.channels[wire.CLOCK])
     stamps = [
         decode(p).clock.sec * wire.NS_PER_S + decode(p).clock.nanosec for _, _, p in client.frames
@@ -239,7 +239,9 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
 
 def run_live(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     command = [sys.executable, "-m", "shaped_control.nodes.live", *argv]
-    return subprocess.run(command, capture_output=True, text=True, timeout=60, env=env, check=False)
+    return subprocess.run(
+        command, capture_output=True, text=True, timeout=WAIT_S, env=env, check=False
+    )
 
 
 def test_live_help_says_what_it_serves_and_starts_nothing():
@@ -295,13 +297,17 @@ def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
         str(tmp_path / "runs"),
     ]
     done = subprocess.run(
-        [*command, "--live", "0"], capture_output=True, text=True, timeout=120, check=False
+        [*command, "--live", "0"], capture_output=True, text=True, timeout=WAIT_S, check=False
     )
     assert done.returncode == 0, done.stderr
     assert re.search(r"^live view: ws://localhost:\d+ \(Foxglove", done.stderr, re.M), done.stderr
     assert len(list((tmp_path / "runs").glob("*/short/short_bag/metadata.yaml"))) == 1
     refused = subprocess.run(
-        [*command, "--live", "--offline"], capture_output=True, text=True, timeout=60, check=False
+        [*command, "--live", "--offline"],
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+        check=False,
     )
     assert refused.returncode == 2
     assert refused.stderr == "error: --live serves the ROS 2 graph's topics: leave out --offline\n"

@@ -7,6 +7,7 @@ flood of NaN, a shaper killed and restarted mid-run.
 
 from __future__ import annotations
 
+import itertools
 import signal
 import subprocess
 import sys
@@ -262,7 +263,7 @@ class ClockDriver(Node):
         self.clock = self.create_publisher(Clock, "/clock", 10)
         self.effort = self.create_publisher(JointState, "/plant/effort", CHAIN_QOS)
         self.shaped = self.create_publisher(JointTrajectory, "/reference/shaped", CHAIN_QOS)
-        self.states: list[tuple[float, int]] = []  # (wall time, stamp) of /plant/measured
+        self.states: list[tuple[int, int]] = []  # (the driver's time, stamp) of each state
         self.create_subscription(JointState, "/plant/measured", self._on_state, CHAIN_QOS)
         # wall-paced: the node shares the plant's arguments, so its own clock is sim time
         self.create_timer(0.005, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -277,7 +278,7 @@ class ClockDriver(Node):
 
     def _on_state(self, msg: JointState) -> None:
         stamp = msg.header.stamp.sec * S + msg.header.stamp.nanosec
-        self.states.append((time.monotonic(), stamp))
+        self.states.append((self.time_ns, stamp))
 
 
 SIM_TIME_REALTIME = [
@@ -286,10 +287,16 @@ SIM_TIME_REALTIME = [
 ]  # fmt: skip
 
 
-def spinner(executor) -> Callable[[float], None]:
+def spinner(executor, driver: ClockDriver) -> Callable[[float], None]:
+    """Spin until the driver's /clock has gone ``seconds`` on: counted in its ticks, so a
+    loaded machine gives the nodes the same sim time, only later (a hang fails at WAIT_S).
+    """
+
     def spin(seconds: float) -> None:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
+        until_ns = driver.time_ns + round(seconds * S)
+        deadline = time.monotonic() + WAIT_S
+        while driver.time_ns < until_ns:
+            assert time.monotonic() < deadline, "the clock driver stopped ticking"
             executor.spin_once(timeout_sec=0.005)
 
     return spin
@@ -305,14 +312,15 @@ def test_realtime_plant_survives_a_clock_jump(capfd, jump_s):
     executor = make_executor(context)
     executor.add_node(plant)
     executor.add_node(driver)
-    spin = spinner(executor)
+    spin = spinner(executor, driver)
     try:
         spin(1.5)
         before = len(driver.states)
         driver.time_ns += round(jump_s * S)
-        jumped_wall = time.monotonic()
+        jumped_ns = driver.time_ns
         spin(1.5)
-        after = [(w, t) for w, t in driver.states if w > jumped_wall + 0.2]
+        # the states that came 0.2 s of the new time after the jump (older ones in flight)
+        after = [(w, t) for w, t in driver.states if w > jumped_ns + 200 * MS]
     finally:
         executor.shutdown()
         plant.destroy_node()
@@ -322,7 +330,7 @@ def test_realtime_plant_survives_a_clock_jump(capfd, jump_s):
 
     assert before > 20
     assert len(after) > 20  # still ticking after the jump
-    assert all(t > driver.time_ns - 2 * S for _, t in after)  # on the new time
+    assert all(abs(t - w) < S for w, t in after)  # on the new time (within the lag in flight)
     assert plant.step_index < 10_000  # the jump was not integrated period by period
     assert "the clock jumped by" in out.err + out.out
 
@@ -337,7 +345,7 @@ def test_realtime_loop_on_sim_time_survives_a_clock_that_wraps_back(capfd):
     executor = make_executor(context)
     for node in (controller, plant, driver):
         executor.add_node(node)
-    spin = spinner(executor)
+    spin = spinner(executor, driver)
     positions: list[float] = []
     try:
         for _ in range(3):
@@ -359,6 +367,11 @@ def test_realtime_loop_on_sim_time_survives_a_clock_that_wraps_back(capfd):
     assert (out.err + out.out).count("the clock jumped by -8.99") >= 6  # controller, plant
 
 
+def _wraps(history: list[tuple[int, ...]]) -> int:
+    """How often the plant's time went back between its rows (each loop of a replay)."""
+    return sum(b[0] < a[0] for a, b in itertools.pairwise(history))
+
+
 def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capfd):
     """The README's replay recipe, looped: /clock wraps back each loop (x1 ran to 21.7 m)."""
     # the whole move, at rest at both ends: each loop starts where the last one ended
@@ -375,19 +388,21 @@ def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capf
         executor.add_node(node)
     replay = subprocess.Popen(
         [sys.executable, "-m", "shaped_control", "replay", str(tmp_path / "bag"), "--topics",
-         "/clock", "/reference/shaped", "--loop", "--rate", "0.5", "--wait-for-subscribers", "10"],
+         "/clock", "/reference/shaped", "--loop", "--rate", "0.5", "--wait-for-subscribers", "120"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        # at half speed (as the replay test in test_graph_recording, for a loaded machine):
-        # about three loops of the 3.5 s bag
-        deadline = time.monotonic() + 22.0
+        # at half speed, until the plant has stepped through two wraps of the 3.5 s bag:
+        # counted in its steps, however long a loaded machine takes (a hang fails at WAIT_S)
+        deadline = time.monotonic() + WAIT_S
         while replay.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
+            if len(plant.history) > 1500 and _wraps(plant.history) >= 2:
+                break
         looping = replay.poll() is None
     finally:
         replay.send_signal(signal.SIGINT)
-        output = replay.communicate(timeout=10)[0]
+        output = replay.communicate(timeout=WAIT_S)[0]
         executor.shutdown()
         for node in (controller, plant):
             node.destroy_node()

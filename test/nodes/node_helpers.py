@@ -61,7 +61,7 @@ class NodeProcess:
             stderr=subprocess.STDOUT,
         )
 
-    def stop(self, timeout_s: float = 10.0) -> int:
+    def stop(self, timeout_s: float = WAIT_S) -> int:
         """SIGINT, then wait; return the exit code."""
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)

@@ -9,7 +9,7 @@ from itertools import pairwise
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from node_helpers import NodeProcess, write_params
+from node_helpers import WAIT_S, NodeProcess, write_params
 from rclpy.context import Context
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -30,9 +30,10 @@ class Observer:
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = Node("observer", context=self.context)
-        self.efforts: list[tuple[float, float]] = []  # (receive time, effort)
+        self.efforts: list[float] = []  # as received
         self.truth_stamps: list[int] = []
         self.statuses: dict[str, tuple[int, str, dict[str, str]]] = {}
+        self.reports: dict[str, int] = {}  # how many statuses came, per name
         self.node.create_subscription(JointState, "/plant/effort", self._on_effort, CHAIN_QOS)
         self.node.create_subscription(JointState, "/plant/truth", self._on_truth, CHAIN_QOS)
         self.node.create_subscription(
@@ -42,7 +43,7 @@ class Observer:
         self.executor.add_node(self.node)
 
     def _on_effort(self, msg: JointState) -> None:
-        self.efforts.append((time.monotonic(), msg.effort[0]))
+        self.efforts.append(msg.effort[0])
 
     def _on_truth(self, msg: JointState) -> None:
         self.truth_stamps.append(stamp_ns(msg.header.stamp))
@@ -51,20 +52,19 @@ class Observer:
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             self.statuses[status.name] = (status.level[0], status.message, values)
+            self.reports[status.name] = self.reports.get(status.name, 0) + 1
 
-    def wait_for(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + timeout_s
+    def wait_for(self, condition: Callable[[], bool], what: str) -> None:
+        """Spin until ``condition()``: an event; WAIT_S only bounds a hang."""
+        deadline = time.monotonic() + WAIT_S
         while not condition():
             assert time.monotonic() < deadline, f"timed out waiting for {what}"
             self.executor.spin_once(timeout_sec=0.02)
 
-    def spin_for(self, duration_s: float) -> None:
-        deadline = time.monotonic() + duration_s
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def efforts_since(self, since: float) -> list[float]:
-        return [u for t, u in self.efforts if t >= since]
+    def more_reports(self, name: str, count: int) -> Callable[[], bool]:
+        """A condition: ``count`` more statuses of ``name`` came than now (time passed there)."""
+        until = self.reports.get(name, 0) + count
+        return lambda: self.reports.get(name, 0) >= until
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -103,42 +103,34 @@ def test_realtime_processes_run_and_command_zero_effort_on_timeout(tmp_path, obs
     try:
         # The loop runs: the mass is driven to the target and held there against k1.
         observer.wait_for(
-            lambda: len(observer.efforts) > 100 and abs(observer.efforts[-1][1]) > 1.0,
-            30.0,
+            lambda: len(observer.efforts) > 100 and abs(observer.efforts[-1]) > 1.0,
             "the realtime loop to drive the plant",
         )
+        # a clean status (OK: the start-up's zero efforts are a window behind) with a loop
+        # rate; not how high the rate is: that is the machine's load
         observer.wait_for(
             lambda: (
-                float(
-                    observer.statuses.get("controller: status", (0, "", {}))[2].get(
-                        "loop_rate_hz", 0.0
-                    )
-                )
-                > 50.0
+                observer.statuses.get("controller: status", (2, "", {}))[0] == 0
+                and "loop_rate_hz" in observer.statuses["controller: status"][2]
             ),
-            10.0,
-            "the controller to report its loop rate",
+            "the controller to report a clean loop and its rate",
         )
         assert processes["shaper"].stop() == 0
-        killed = time.monotonic()
         observer.wait_for(
             lambda: observer.statuses["controller: status"][0] == 2,  # ERROR
-            10.0,
             "the controller to report the timeout",
         )
         _, message, values = observer.statuses["controller: status"]
         assert "zero effort" in message
         assert int(values["zero_effort_steps"]) > 0
-        observer.spin_for(1.0)
-        late = observer.efforts_since(killed + 0.5)
-        assert late and all(u == 0.0 for u in late[-10:])
+        timed_out = len(observer.efforts)
+        observer.wait_for(lambda: len(observer.efforts) >= timed_out + 20, "efforts after it")
+        assert all(u == 0.0 for u in observer.efforts[-10:])
         # The reference comes back: control resumes.
         processes["shaper"] = NodeProcess("shaper", params, tmp_path)
-        back = time.monotonic()
+        back = len(observer.efforts)
         observer.wait_for(
-            lambda: any(abs(u) > 1.0 for u in observer.efforts_since(back)),
-            30.0,
-            "control to resume",
+            lambda: any(abs(u) > 1.0 for u in observer.efforts[back:]), "control to resume"
         )
     finally:
         stop_all(processes)
@@ -151,20 +143,18 @@ def test_lockstep_plant_waits_for_a_lost_controller_and_goes_on(tmp_path, observ
     )
     processes = start_all(params, tmp_path)
     try:
-        observer.wait_for(lambda: len(observer.truth_stamps) > 200, 30.0, "lockstep steps")
+        observer.wait_for(lambda: len(observer.truth_stamps) > 200, "lockstep steps")
         assert processes["controller"].stop() == 0
-        observer.spin_for(1.0)
-        stalled = len(observer.truth_stamps)
         observer.wait_for(
             lambda: observer.statuses.get("plant: status", (0, "", {}))[1].startswith("waiting"),
-            10.0,
             "the plant to report that it waits",
         )
+        stalled = len(observer.truth_stamps)
+        # time passes in the plant (two more of its reports), and it takes no step
+        observer.wait_for(observer.more_reports("plant: status", 2), "the plant's reports")
         assert len(observer.truth_stamps) == stalled, "the plant must not step without effort"
         processes["controller"] = NodeProcess("controller", params, tmp_path)
-        observer.wait_for(
-            lambda: len(observer.truth_stamps) > stalled + 200, 30.0, "lockstep to go on"
-        )
+        observer.wait_for(lambda: len(observer.truth_stamps) > stalled + 200, "lockstep to go on")
         stamps = observer.truth_stamps
         assert all(b - a == 1_000_000 for a, b in pairwise(stamps)), "a step was skipped"
         assert "waiting, state re-sent" in processes["plant"].output()

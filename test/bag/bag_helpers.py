@@ -85,6 +85,11 @@ def ros_context() -> Iterator[Context]:
         rclpy.try_shutdown(context=ctx)
 
 
+#: How long a test waits for an event (discovery, messages, a process) before it fails. It
+#: bounds a hang, not a speed: a loaded machine is only slower, so it is generous.
+WAIT_S = 300.0
+
+
 def spin_until(
     executor: EventsExecutor, done: Callable[[], bool], timeout_s: float, step_s: float = 0.01
 ) -> bool:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from bag_helpers import TOPICS, make_message, ros_context, spin_until
+from bag_helpers import TOPICS, WAIT_S, make_message, ros_context, spin_until
 from mcap.reader import make_reader
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -28,8 +28,6 @@ STEPS = 2000  # 7 topics: 14,000 messages
 #: topic, within the depth of 1000, so a slow (loaded) machine loses none either. The
 #: writer's throughput is measured in bench/ (bench/run, writer), not here.
 BURST = 200
-#: A bound on waiting for an event (discovery, messages): a hang, not a speed.
-WAIT_S = 300.0
 
 
 @dataclass

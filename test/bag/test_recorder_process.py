@@ -7,10 +7,11 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
-from bag_helpers import make_message, ros_context, spin_until
+from bag_helpers import WAIT_S, make_message, ros_context, spin_until
 from rclpy.duration import Duration
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -19,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from shaped_control.bag.reader import TruncatedBagWarning, open_bag
+from shaped_control.core.errors import BagError
 
 pytestmark = pytest.mark.ros
 
@@ -42,6 +44,24 @@ def start_recorder(output_dir: Path, run_name: str) -> subprocess.Popen[str]:
     )
 
 
+def _on_disk(bag_dir: Path) -> dict[str, int]:
+    """The messages per topic that the bag being written holds on disk so far."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TruncatedBagWarning)  # it is still being written
+            return {t: i.count for t, i in open_bag(bag_dir).topics().items()}
+    except (BagError, OSError):  # no file or not a single chunk yet
+        return {}
+
+
+def _wait_until_on_disk(bag_dir: Path, steps: int) -> None:
+    """Wait (an event, however loaded the machine) until every message is on disk."""
+    deadline = time.monotonic() + WAIT_S
+    while _on_disk(bag_dir) != dict.fromkeys(TOPICS, steps):
+        assert time.monotonic() < deadline, _on_disk(bag_dir)
+        time.sleep(0.1)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
 def test_recorder_process_leaves_a_readable_bag(tmp_path: Path, signum: signal.Signals) -> None:
     process = start_recorder(tmp_path, "proc")
@@ -55,16 +75,16 @@ def test_recorder_process_leaves_a_readable_bag(tmp_path: Path, signum: signal.S
             assert spin_until(
                 executor,
                 lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
-                15.0,
+                WAIT_S,
             ), "the recorder never subscribed"
             for step in range(STEPS):
                 for topic, publisher in publishers.items():
                     publisher.publish(make_message(topic, step))
             for publisher in publishers.values():
-                assert publisher.wait_for_all_acked(Duration(seconds=5))
-            time.sleep(0.6)  # > flush_period_s: the last chunk is on disk
+                assert publisher.wait_for_all_acked(Duration(seconds=WAIT_S))
+            _wait_until_on_disk(tmp_path / "proc", STEPS)  # flushed (flush_period_s)
             process.send_signal(signum)
-            output, _ = process.communicate(timeout=10)
+            output, _ = process.communicate(timeout=WAIT_S)
             executor.shutdown()
             node.destroy_node()
     finally:

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from bag_helpers import make_message, ros_context, spin_until
+from bag_helpers import WAIT_S, make_message, ros_context, spin_until
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -30,9 +30,6 @@ pytestmark = pytest.mark.ros
 STEPS = 100
 PERIOD_NS = 10_000_000  # the bag spans 0.99 s
 START_NS = 1_700_000_000 * 10**9
-#: How long a test waits for an event (subscribers, messages) before it fails: it bounds a
-#: hang, not a speed, so it is generous (a loaded machine is only slower).
-WAIT_S = 120.0
 
 
 @pytest.fixture(scope="module")
@@ -197,7 +194,7 @@ def test_replay_executable(bag_dir: Path) -> None:
         executor.add_node(node)
         command = [
             sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir),
-            "--rate", "4", "--topics", "/plant/measured", "--wait-for-subscribers", "120",
+            "--rate", "4", "--topics", "/plant/measured", "--wait-for-subscribers", str(WAIT_S),
         ]  # fmt: skip
         process = subprocess.Popen(command, env=dict(os.environ), stdout=subprocess.PIPE, text=True)
         spin_until(executor, lambda: len(listener.received["/plant/measured"]) >= STEPS, WAIT_S)
@@ -280,7 +277,7 @@ def test_bad_ros2_bag_play_options_are_refused(bag_dir: Path) -> None:
 )
 def test_the_executable_refuses_bad_ros2_bag_play_options_in_one_line(bag_dir, argv, message):
     command = [sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir), *argv]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=60, check=False)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=WAIT_S, check=False)
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith(message) and done.stderr.count("\n") == 1, done.stderr
 
@@ -294,7 +291,7 @@ def test_the_executable_takes_ros2_bag_play_spellings(bag_dir: Path) -> None:
         command = [
             sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir), "-r", "4",
             "-m", "/plant/measured:=/other", "--exclude-topics", "/clock",
-            "--read-ahead-queue-size", "10", "--wait-for-subscribers", "120",
+            "--read-ahead-queue-size", "10", "--wait-for-subscribers", str(WAIT_S),
         ]  # fmt: skip
         process = subprocess.Popen(command, env=dict(os.environ), stdout=subprocess.PIPE, text=True)
         spin_until(executor, lambda: len(listener.received["/other"]) >= STEPS, WAIT_S)

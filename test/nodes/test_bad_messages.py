@@ -88,7 +88,7 @@ def test_bad_messages_are_dropped_counted_and_never_reach_the_actuator(capfd):
         graph.controller.publish_diagnostics()
         plant_drops = graph.plant.drops.by_reason()
         graph.plant.publish_diagnostics()
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + WAIT_S
         wanted = {"controller: status", "plant: status"}  # the run's final ones may come too
         while not wanted <= injector.statuses.keys() and time.monotonic() < deadline:
             graph.spin_once(0.01)

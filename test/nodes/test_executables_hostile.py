@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from node_helpers import WAIT_S
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -74,13 +75,13 @@ def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path, bag, name):
         [sys.executable, *command], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         cwd=tmp_path, env=_env(),
     )  # fmt: skip
-    deadline = time.monotonic() + 30.0
+    deadline = time.monotonic() + WAIT_S
     # numpy loads early in the package's imports, long before rclpy and any node
     while not _loaded(process.pid, "numpy") and process.poll() is None:
         assert time.monotonic() < deadline, "the executable never loaded numpy"
         time.sleep(0.002)
     process.send_signal(signal.SIGINT)
-    out, err = process.communicate(timeout=60)
+    out, err = process.communicate(timeout=WAIT_S)
     assert "Traceback" not in err, err
     assert process.returncode == 130, (process.returncode, out, err)
     assert err.strip().splitlines()[-1] == "interrupted", err
@@ -91,7 +92,7 @@ def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path, bag, name):
 def test_without_ament_prefix_path_it_says_what_to_source(tmp_path, bag, name):
     done = subprocess.run(
         [sys.executable, *_commands(bag, tmp_path / "runs")[name]], capture_output=True,
-        text=True, timeout=60, cwd=tmp_path, env=_env(AMENT_PREFIX_PATH=None), check=False,
+        text=True, timeout=WAIT_S, cwd=tmp_path, env=_env(AMENT_PREFIX_PATH=None), check=False,
     )  # fmt: skip
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2, done.stderr
@@ -100,7 +101,9 @@ def test_without_ament_prefix_path_it_says_what_to_source(tmp_path, bag, name):
     assert not (tmp_path / "runs").exists()
 
 
-@pytest.mark.parametrize("name", ["plant", "graph", "replay", "shaped-control replay", "shaped-control run"])
+@pytest.mark.parametrize(
+    "name", ["plant", "graph", "replay", "shaped-control replay", "shaped-control run"]
+)
 def test_an_rclpy_that_cannot_load_is_one_line(tmp_path, bag, name):
     fake = tmp_path / "fake" / "rclpy"
     fake.mkdir(parents=True)
@@ -110,7 +113,7 @@ def test_an_rclpy_that_cannot_load_is_one_line(tmp_path, bag, name):
     env = _env(PYTHONPATH=f"{fake.parent}{os.pathsep}{ROOT}")
     done = subprocess.run(
         [sys.executable, *_commands(bag, tmp_path / "runs")[name]], capture_output=True,
-        text=True, timeout=60, cwd=tmp_path, env=env, check=False,
+        text=True, timeout=WAIT_S, cwd=tmp_path, env=env, check=False,
     )  # fmt: skip
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith("error: cannot import rclpy (librcl.so: cannot open")
@@ -124,8 +127,11 @@ def test_replay_of_an_unfinished_file_warns_in_one_line(tmp_path, bag):
     cut.write_bytes(data[: len(data) - 40])  # no footer: never finished
     done = subprocess.run(
         [sys.executable, "-m", "shaped_control.nodes.replay", str(cut), "--rate", "100"],
-        capture_output=True, text=True, timeout=60, cwd=tmp_path, env=_env(), check=False,
+        capture_output=True, text=True, timeout=WAIT_S, cwd=tmp_path, env=_env(), check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert done.stderr.startswith(f"warning: {cut} was never finished") and done.stderr.count("\n") == 1
+    assert (
+        done.stderr.startswith(f"warning: {cut} was never finished")
+        and done.stderr.count("\n") == 1
+    )
     assert done.stdout.startswith("replayed ")

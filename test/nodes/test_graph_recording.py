@@ -109,14 +109,14 @@ def test_a_replayed_reference_drives_a_new_controller_and_plant_in_realtime(reco
     # at half speed: sim time (the bag's own /clock) leaves a loaded 2-core machine room
     replay = subprocess.Popen(
         [sys.executable, "-m", "shaped_control", "replay", str(bag), "--topics", "/clock",
-         "/reference/shaped", "--rate", "0.5", "--wait-for-subscribers", "10"],
+         "/reference/shaped", "--rate", "0.5", "--wait-for-subscribers", "120"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + WAIT_S
         while replay.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
-        output = replay.communicate(timeout=10)[0]
+        output = replay.communicate(timeout=WAIT_S)[0]
     finally:
         if replay.poll() is None:
             replay.kill()
@@ -148,7 +148,7 @@ def test_a_recorder_killed_mid_run_leaves_a_bag_that_is_still_analysed(tmp_path,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
     )  # fmt: skip
     try:
-        bag = _wait_for_recorded_time(tmp_path, sim_s=5.5, timeout_s=90.0)
+        bag = _wait_for_recorded_time(tmp_path, sim_s=5.5, timeout_s=WAIT_S)
     finally:
         graph.send_signal(signal.SIGKILL)
         graph.wait(timeout=10)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from node_helpers import SHORT_TRAJECTORY, write_params
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, write_params
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -91,7 +91,7 @@ def test_graph_executable_runs_from_the_install_tree(install, tmp_path):
         cwd=tmp_path,
         capture_output=True,
         text=True,
-        timeout=50,
+        timeout=WAIT_S,
         check=False,
     )
     assert done.returncode == 0, done.stdout + done.stderr

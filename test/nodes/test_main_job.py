@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from node_helpers import WAIT_S
 
 from shaped_control.cli import main
 from shaped_control.config import resolve_run
@@ -70,7 +71,10 @@ def _write(path, text):
 
 def test_run_checks_every_scenario_with_rcl_before_running_any(tmp_path, capfd):
     # PyYAML reads this list; rcl (and so the params-file reader) refuses a mixed list
-    mixed = _write(tmp_path / "mixed.yaml", "controller:\n  ros__parameters:\n    type: smc\n    smc_m1_bounds_kg: [2, 8.0]\n")
+    mixed = _write(
+        tmp_path / "mixed.yaml",
+        "controller:\n  ros__parameters:\n    type: smc\n    smc_m1_bounds_kg: [2, 8.0]\n",
+    )
     assert main(["run", "pid_zv", mixed, "--out", str(tmp_path / "runs")]) == 2
     err = capfd.readouterr().err
     assert err.startswith("error: params file ") and "mixed.yaml" in err and err.count("\n") == 1
@@ -78,11 +82,15 @@ def test_run_checks_every_scenario_with_rcl_before_running_any(tmp_path, capfd):
 
 
 def test_run_refuses_a_scenario_it_cannot_measure_before_running_any(tmp_path, capsys):
-    short_wait = _write(tmp_path / "short_wait.yaml", "trajectory:\n  ros__parameters:\n    wait_s: 0.1\n")
+    short_wait = _write(
+        tmp_path / "short_wait.yaml", "trajectory:\n  ros__parameters:\n    wait_s: 0.1\n"
+    )
     assert main(["run", "--offline", "pid_zv", short_wait, "--out", str(tmp_path / "runs")]) == 2
     warning, error = capsys.readouterr().err.splitlines()
     assert warning.startswith("warning: the zv shaper lasts 0.315 s, longer than the wait")
-    assert error.startswith("error: scenario short_wait: the shaped reference never reaches the target")
+    assert error.startswith(
+        "error: scenario short_wait: the shaped reference never reaches the target"
+    )
     assert not (tmp_path / "runs").exists()
 
 
@@ -90,7 +98,9 @@ def test_the_same_scenario_twice_is_run_twice(tmp_path, capsys):
     assert main(["run", "--offline", "pid_zv", "pid_zv", "--json", "--out", str(tmp_path)]) == 0
     assert set(json.loads(capsys.readouterr().out)) == {"pid_zv", "pid_zv-2"}
     (folder,) = tmp_path.iterdir()
-    assert (folder / "pid_zv-2" / "metrics.json").is_file() and (folder / "pid_zv" / "pid_zv.png").is_file()
+    assert (folder / "pid_zv-2" / "metrics.json").is_file() and (
+        folder / "pid_zv" / "pid_zv.png"
+    ).is_file()
 
 
 def test_a_run_that_fails_keeps_what_finished_and_says_so(tmp_path, capsys, monkeypatch):
@@ -109,7 +119,10 @@ def test_a_run_that_fails_keeps_what_finished_and_says_so(tmp_path, capsys, monk
     assert err.rstrip().endswith("No space left on device")
     (folder,) = tmp_path.iterdir()
     assert sorted(p.name for p in folder.iterdir()) == ["INCOMPLETE.txt", "pid_zv"]
-    assert "stopped during smc_zvd: [Errno 28] No space left on device" in (folder / "INCOMPLETE.txt").read_text()
+    assert (
+        "stopped during smc_zvd: [Errno 28] No space left on device"
+        in (folder / "INCOMPLETE.txt").read_text()
+    )
     assert main(["run", "--offline", "smc_zvd", "--out", str(tmp_path / "alone")]) == 2
     assert "removed " in capsys.readouterr().err and not any((tmp_path / "alone").iterdir())
 
@@ -120,12 +133,12 @@ def test_ctrl_c_during_a_graph_run_leaves_no_partial_folder(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])},
     )  # fmt: skip
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + WAIT_S
     while not any(tmp_path.glob("*/pid_zv/pid_zv_bag/*.mcap")):  # the graph is recording
         assert process.poll() is None and time.monotonic() < deadline
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    _, err = process.communicate(timeout=WAIT_S)
     assert process.returncode == 130 and "Traceback" not in err
     assert err.rstrip().endswith("no scenario finished\ninterrupted")
     assert not any(tmp_path.iterdir())

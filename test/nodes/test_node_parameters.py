@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from node_helpers import write_params
+from node_helpers import WAIT_S, write_params
 from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -93,7 +93,7 @@ def run_node_executable(
         [sys.executable, "-m", f"shaped_control.nodes.{node}", "--ros-args", *ros_arguments],
         capture_output=True,
         text=True,
-        timeout=30,
+        timeout=WAIT_S,
         check=False,
         cwd=cwd,
         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *PYTHONPATH])},

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from node_helpers import SHORT_TRAJECTORY
+from node_helpers import SHORT_TRAJECTORY, WAIT_S
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import (
     DescribeParameters,
@@ -26,7 +26,7 @@ from shaped_control.nodes.qos import CHAIN_QOS
 pytestmark = pytest.mark.ros
 
 
-def call(graph: Graph, client, request, timeout_s: float = 10.0):
+def call(graph: Graph, client, request, timeout_s: float = WAIT_S):
     """Call a service from a node spun by the graph's executor; return the response."""
     assert client.wait_for_service(timeout_sec=timeout_s)
     future = client.call_async(request)

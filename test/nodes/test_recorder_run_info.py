@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from node_helpers import NodeProcess, write_params
+from node_helpers import WAIT_S, NodeProcess, write_params
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
@@ -62,7 +62,7 @@ def test_recorder_process_stores_every_loop_nodes_parameters(tmp_path, monkeypat
     processes = {name: NodeProcess(name, params, tmp_path) for name in NODES}
     processes["recorder"] = NodeProcess("recorder", params, tmp_path)
     try:
-        wait_for_output(processes["recorder"], "collected ", len(NODES), 60.0)
+        wait_for_output(processes["recorder"], "collected ", len(NODES), WAIT_S)
         time.sleep(2.0)
         codes = {name: process.stop() for name, process in reversed(processes.items())}
     finally:
@@ -113,7 +113,7 @@ def test_missing_nodes_are_named_never_invented(tmp_path, capfd):
         executors = [make_executor(context) for context in contexts]
         executors[0].add_node(controller)
         executors[1].add_node(recorder)
-        assert spin_until(executors, lambda: "controller" not in recorder.missing_nodes, 20.0)
+        assert spin_until(executors, lambda: "controller" not in recorder.missing_nodes, WAIT_S)
         recorder.destroy_node()
         controller.destroy_node()
         for executor in executors:

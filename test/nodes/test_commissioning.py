@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from node_helpers import WAIT_S
+from node_helpers import WAIT_S, stop_when
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -91,10 +91,24 @@ def test_realtime_excitation_is_recorded_and_identified(tmp_path, capfd):
     recorder = {"output_dir": str(tmp_path), "run_name": "realtime"}
     quiet = ["--ros-args", "--log-level", "error"]
     with Graph(CONFIG / "commissioning.yaml", values=values, args=quiet, recorder=recorder) as g:
-        g.run(wall_timeout_s=4.6)
+        # 4.6 s of plant time (920 periods) from the recording's first message (realtime
+        # nodes tick from their start, the bag from discovery on), counted in periods
+        # however late a loaded machine's ticks come
+        first: list[int] = []
+
+        def recorded_enough() -> bool:
+            if not first and any(g.recorder.counts.values()):
+                first.append(g.plant.step_index)
+            return bool(first) and g.plant.step_index >= first[0] + 920
+
+        stop = stop_when(recorded_enough)
+        g.run(stop=stop, wall_timeout_s=WAIT_S)
+        stop.set()
     stamps, accel, _ = imu_messages(tmp_path / "realtime")
     assert np.ptp(accel) > 1.0  # the tool rings after the moves
-    assert len(stamps) > 400 and np.all(np.diff(stamps) > 0)  # wall-clock stamps, in order
+    # one IMU sample a tick: 920 on an idle machine, fewer when late ticks integrate
+    # several periods (each sample is stamped when it was taken: wall-clock, in order)
+    assert len(stamps) > 100 and np.all(np.diff(stamps) > 0)
     signals, _ = load_identification(tmp_path / "realtime")
     assert np.allclose(np.diff(signals.t_s), 0.005)  # put on the control period's grid
     result = identify(signals)

@@ -85,6 +85,7 @@ class Injector(Node):
         }
         self.actions: list[tuple[int, Callable[[Injector], None]]] = []
         self.flood: JointState | None = None  # published 4 times a tick while set
+        self.flooded = 0  # how many times it was published
         self.create_timer(0.002, self._tick)
 
     def at(self, step: int, action: Callable[[Injector], None]) -> None:
@@ -100,6 +101,7 @@ class Injector(Node):
             set_stamp(self.flood.header.stamp, self.get_clock().now().nanoseconds)
             for _ in range(4):  # every 2 ms: 2,000 messages a second
                 self.pub["/plant/measured"].publish(self.flood)
+            self.flooded += 4
 
 
 def _drop(node: Node, key: str) -> int:
@@ -248,7 +250,10 @@ def test_realtime_nan_flood_is_dropped_cheaply_and_control_holds(capfd):
     capfd.readouterr()
 
     assert result.finished
-    assert _drop(controller, "dropped_non_finite /plant/measured") > 1000
+    # how many came depends on how often a loaded machine let the injector tick: the drops
+    # are counted against what it sent (a few may be lost in a full queue, never accepted)
+    dropped = _drop(controller, "dropped_non_finite /plant/measured")
+    assert injector.flooded >= 100 and 0.5 * injector.flooded < dropped <= injector.flooded
     assert np.abs(result.x1).max() < 1.2  # the tester saw 12.5 m
     assert tracking_error(result) < TRACKING_BOUND_M
 

@@ -128,7 +128,9 @@ def test_a_replayed_reference_drives_a_new_controller_and_plant_in_realtime(reco
     assert "replayed" in output
     history = np.array(plant.history)
     t_s, x1 = history[:, 0] / 1e9, history[:, 1]
-    assert len(history) > 300  # the plant stepped on the replayed sim time
+    # the plant stepped on the replayed sim time: 700 ticks of 5 ms idle, fewer where a
+    # loaded machine made late ticks (each integrates the periods it missed)
+    assert len(history) > 100
     shaped = load_run(bag).signals
     reference = np.interp(t_s, shaped.t_s, shaped.shaped_pos)
     # m1 follows the replayed reference all along (realtime: latest values, late ticks)

@@ -16,6 +16,7 @@ BENCH = ROOT / "bench" / "run"
 
 
 @pytest.mark.ros
+@pytest.mark.slow
 def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
     done = subprocess.run(
         [sys.executable, str(BENCH), "--size", "tiny", "--rounds", "2", "--json", "--out", str(tmp_path)],

@@ -80,6 +80,7 @@ def smc_run():
     return simulate(Scenario.from_params(SMC_SECTIONS))
 
 
+@pytest.mark.slow
 def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
     write_run_bag(tmp_path / "run", smc_run)
     recorded = load_run(tmp_path / "run")
@@ -89,6 +90,7 @@ def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
     assert compute_metrics(recorded.signals) == compute_metrics(smc_run.signals())
 
 
+@pytest.mark.slow
 def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "a", smc_run)
     write_run_bag(tmp_path / "b", smc_run, skip_shaped_after=len(smc_run.t_s) - 100)
@@ -104,6 +106,7 @@ def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
         assert (tmp_path / "png" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_bag_without_run_info_needs_umax(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "run", smc_run, with_info=False)
     with pytest.raises(BagError, match=r"does not say the actuator limit \(no run information\)"):
@@ -127,6 +130,7 @@ def test_time_model_is_read_from_stamps_only_with_a_note(tmp_path, smc_run):
     )
 
 
+@pytest.mark.slow
 def test_run_info_lacking_a_node_is_said_and_never_filled_in(tmp_path, smc_run):
     params = resolve(SMC_SECTIONS)
     del params["trajectory"]

@@ -84,6 +84,7 @@ def test_non_finite_truth_is_refused_naming_the_sample(tmp_path, capsys, monkeyp
         ([75.0], "controller.umax_n=[75.0] is not a number"),
     ],
 )
+@pytest.mark.slow
 def test_impossible_actuator_limits_in_the_run_information(tmp_path, capsys, run, value, message):
     params = resolve(SHORT)
     params["controller"] = {**params["controller"], "umax_n": value}
@@ -126,6 +127,7 @@ def test_cut_and_corrupt_files_are_one_line(tmp_path, capsys, run, cut):
     assert code == 2 and err.startswith("error: ") and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_a_file_cut_in_half_is_analysed_up_to_its_last_chunk(tmp_path, capsys, run):
     write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
     (mcap,) = (tmp_path / "bag").glob("*.mcap")
@@ -136,6 +138,7 @@ def test_a_file_cut_in_half_is_analysed_up_to_its_last_chunk(tmp_path, capsys, r
     assert json.loads(out)[str(tmp_path / "cut.mcap")]["effort"]["peak"] > 0
 
 
+@pytest.mark.slow
 def test_two_copies_of_a_bag_are_both_kept_and_told_apart(tmp_path, capsys, run):
     write_run_bag(tmp_path / "r1" / "x_bag", run, params=resolve(SHORT))
     shutil.copytree(tmp_path / "r1", tmp_path / "r2")

@@ -82,6 +82,7 @@ def test_splitting_makes_several_readable_files(tmp_path: Path, option: str, val
         assert reader.message_count == 4000
 
 
+@pytest.mark.slow
 def test_unfinished_file_reads_up_to_its_last_complete_chunk(tmp_path: Path) -> None:
     writer = BagWriter(tmp_path / "killed", chunk_size_bytes=8192)
     writer.add_topic("/plant/measured", JS)

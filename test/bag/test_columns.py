@@ -24,6 +24,7 @@ def run():
     return simulate(Scenario.from_params(SHORT))
 
 
+@pytest.mark.slow
 def test_the_gather_equals_decoding_one_by_one(tmp_path, run):
     write_run_bag(tmp_path / "bag", run)
     reader = open_bag(tmp_path / "bag")
@@ -40,6 +41,7 @@ def test_the_gather_equals_decoding_one_by_one(tmp_path, run):
     np.testing.assert_array_equal(columns.decode_block(truth, _TOPICS[wire.TRUTH]).values[:, 2], run.effort_n[: len(truth.start)])
 
 
+@pytest.mark.slow
 def test_a_block_of_mixed_layouts_gives_the_same_signals(tmp_path, run, monkeypatch):
     write_run_bag(tmp_path / "plain", run)
     original = recorded._joints

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from shaped_control.bag.reader import TruncatedBagWarning, open_bag
 from shaped_control.core.errors import BagError
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STEPS = 500
 TOPICS = {"/plant/measured": JointState, "/clock": Clock}

@@ -186,6 +186,7 @@ def test_a_start_offset_past_the_end_is_refused(bag_dir: Path) -> None:
         Replayer(open_bag(bag_dir), ReplayOptions(start_offset_s=1e300), context=ctx)
 
 
+@pytest.mark.slow
 def test_replay_executable(bag_dir: Path) -> None:
     with ros_context() as ctx:
         node = Node("listener", context=ctx)
@@ -275,6 +276,7 @@ def test_bad_ros2_bag_play_options_are_refused(bag_dir: Path) -> None:
         (["--exclude-topics", "/nope"], "error: topics ['/nope'] are not in bag"),
     ],
 )
+@pytest.mark.slow
 def test_the_executable_refuses_bad_ros2_bag_play_options_in_one_line(bag_dir, argv, message):
     command = [sys.executable, "-m", "shaped_control.nodes.replay", str(bag_dir), *argv]
     done = subprocess.run(command, capture_output=True, text=True, timeout=WAIT_S, check=False)

@@ -53,6 +53,7 @@ def test_full_model_cost_and_force_are_the_simulators():
         assert not run.saturated.any()  # below the limit: the unbounded run is the real one
 
 
+@pytest.mark.slow
 def test_tuned_gains_meet_the_limit_and_beat_the_papers_gains():
     problem = TuningProblem(short_scenario("shaper.type=none"))
     result = tune_pid(problem, PAPER, starts=2, samples=32, max_iterations=25)

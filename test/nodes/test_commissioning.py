@@ -58,6 +58,7 @@ def imu_messages(bag: Path) -> tuple[np.ndarray, np.ndarray, str]:
     return np.array(stamps), np.array(values), frame
 
 
+@pytest.mark.slow
 def test_lockstep_excitation_is_recorded_and_identified_as_offline(tmp_path, capfd):
     bag, live = record(tmp_path, SHORT)
     stamps, accel, frame = imu_messages(bag)
@@ -82,6 +83,7 @@ def test_lockstep_excitation_is_recorded_and_identified_as_offline(tmp_path, cap
     assert set(mode.seen_in) == {"effort", "x1", "imu"}
 
 
+@pytest.mark.slow
 def test_realtime_excitation_is_recorded_and_identified(tmp_path, capfd):
     values = {
         "/**": {"mode": "realtime", "control_period_s": 0.005},

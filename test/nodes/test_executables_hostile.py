@@ -21,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 
 from shaped_control.bag.writer import BagWriter
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[2]
 NODES = ("trajectory", "shaper", "controller", "plant", "recorder", "graph", "replay")

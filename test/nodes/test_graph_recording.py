@@ -35,6 +35,8 @@ from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.spin import make_executor
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 TRAJECTORY = {**SHORT_TRAJECTORY, "amplitude_m": 0.5, "wait_s": 1.5}
 LOOP_TOPICS = ("/clock", "/reference/raw", "/reference/shaped", "/plant/measured")

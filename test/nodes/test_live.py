@@ -285,6 +285,7 @@ def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
     assert "pip install foxglove-sdk" in done.stderr and done.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
     params = write_params(tmp_path / "short.yaml", VALUES)
     command = [

@@ -16,6 +16,8 @@ from shaped_control.config import resolve_run
 from shaped_control.core.metrics import compare_metrics
 from shaped_control.core.simulation import simulate
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 
 def flat(tree, prefix=""):
     """A nested JSON dict as {dotted.key: number}."""

@@ -24,7 +24,7 @@ from shaped_control.core.parameters import node_parameters
 from shaped_control.nodes.graph import GraphResult, summary
 from shaped_control.nodes.recorder import USAGE as RECORDER_USAGE
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 LOOP_NODES = ("trajectory", "shaper", "controller", "plant")

@@ -18,7 +18,7 @@ from shaped_control.nodes.messages import stamp_ns
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 from shaped_control.nodes.spin import make_executor
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 NODES = ("plant", "controller", "shaper", "trajectory")
 

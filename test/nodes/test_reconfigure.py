@@ -184,6 +184,7 @@ def test_descriptor_has_unit_range_and_read_only(graph):
     assert order.integer_range[0].to_value == 20
 
 
+@pytest.mark.slow
 def test_shaper_change_during_a_run_does_not_make_the_reference_jump(graph):
     tuner = Tuner(graph)
     shaped: list[tuple[int, float]] = []

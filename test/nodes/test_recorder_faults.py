@@ -26,7 +26,7 @@ from rosbags.typesys import Stores, get_typestore
 from shaped_control.bag.reader import open_bag
 from shaped_control.nodes.recorder import RECORDER_INFO
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Topics of the loop: one message per step, stamped t_k = k ms.

@@ -20,7 +20,7 @@ from shaped_control.nodes.recorder import Recorder
 from shaped_control.nodes.spin import make_executor
 from shaped_control.wire import RUN_INFO
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The README's separate-process example, in realtime, with values that are not defaults.

@@ -24,6 +24,7 @@ def test_graph_takes_a_yaml_1_2_float_on_the_command_line(capfd):
         assert graph.shaper.get_parameter("wn_rad_s").value == 10.0
 
 
+@pytest.mark.slow
 def test_live_and_bag_metrics_use_the_same_tighter_plant_limit(tmp_path, capfd):
     # the plant's limit (20 N) is tighter than the controller's (75 N): both views use 20 N
     values = {

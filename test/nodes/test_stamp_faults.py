@@ -35,7 +35,7 @@ from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.spin import make_executor
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 MS = 1_000_000
 S = 1_000_000_000

@@ -26,6 +26,8 @@ from shaped_control.core.identify import IdentificationSignals
 from shaped_control.core.modes import closed_loop_modes
 from shaped_control.core.simulation import simulate
 
+pytestmark = pytest.mark.slow  # seconds each: recorded excitations identified
+
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 

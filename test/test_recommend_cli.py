@@ -13,6 +13,8 @@ from shaped_control.core.discrete import discretize
 from shaped_control.core.recommend import Band, worst_vibration
 from shaped_control.core.shapers import custom_shaper
 
+pytestmark = pytest.mark.slow  # seconds each: designs simulated
+
 PNG = b"\x89PNG\r\n\x1a\n"
 #: A quick band: +-10 % at 5 % (about a second to search).
 BAND = ["--wn", "10", "--zeta", "0.05", "--wn-band", "0.1"]

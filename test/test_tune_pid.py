@@ -11,6 +11,8 @@ from shaped_control.config import resolve_run
 from shaped_control.core.metrics import compute_metrics
 from shaped_control.core.simulation import simulate
 
+pytestmark = pytest.mark.slow  # seconds: a tuning run
+
 SHORT = [
     "-p", "control_period_s=0.01", "-p", "trajectory.start_delay_s=0.2",
     "-p", "trajectory.wait_s=1.5", "-p", "trajectory.hold_s=1.0",

@@ -19,6 +19,8 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 from shaped_control.wire import RUN_INFO
 
+pytestmark = pytest.mark.slow  # seconds each: bags recorded and analysed
+
 
 def _stamp(t_ns: int) -> Time:
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
@@ -27,12 +29,18 @@ def _stamp(t_ns: int) -> Time:
 def _reference(t_ns, sample):
     msg = JointTrajectory(joint_names=["m1"])
     msg.header.stamp = _stamp(t_ns)
-    msg.points = [JointTrajectoryPoint(positions=[sample[0]], velocities=[sample[1]], accelerations=[sample[2]])]
+    msg.points = [
+        JointTrajectoryPoint(
+            positions=[sample[0]], velocities=[sample[1]], accelerations=[sample[2]]
+        )
+    ]
     return serialize_message(msg)
 
 
 def _joints(t_ns, names, position=(), velocity=(), effort=()):
-    msg = JointState(name=list(names), position=list(position), velocity=list(velocity), effort=list(effort))
+    msg = JointState(
+        name=list(names), position=list(position), velocity=list(velocity), effort=list(effort)
+    )
     msg.header.stamp = _stamp(t_ns)
     return serialize_message(msg)
 
@@ -51,7 +59,9 @@ def write_run_bag(
         ):
             writer.add_topic(topic, type_name)
         if with_info:
-            info = params or resolve({**SMC_SECTIONS, "plant": {"ros__parameters": {"umax_n": umax_n}}})
+            info = params or resolve(
+                {**SMC_SECTIONS, "plant": {"ros__parameters": {"umax_n": umax_n}}}
+            )
             writer.add_metadata(RUN_INFO, {"params": json.dumps(info)})
         for k, t in enumerate(result.t_s[:steps]):
             t_ns = round(t * 1e9)
@@ -80,7 +90,6 @@ def smc_run():
     return simulate(Scenario.from_params(SMC_SECTIONS))
 
 
-@pytest.mark.slow
 def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
     write_run_bag(tmp_path / "run", smc_run)
     recorded = load_run(tmp_path / "run")
@@ -90,23 +99,32 @@ def test_bag_analysis_equals_live_metrics(tmp_path, smc_run):
     assert compute_metrics(recorded.signals) == compute_metrics(smc_run.signals())
 
 
-@pytest.mark.slow
 def test_analyze_cli_json_and_plots(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "a", smc_run)
     write_run_bag(tmp_path / "b", smc_run, skip_shaped_after=len(smc_run.t_s) - 100)
-    code = main(["analyze", str(tmp_path / "a"), str(tmp_path / "b"), "--json", "--plots", str(tmp_path / "png")])
+    code = main(
+        [
+            "analyze",
+            str(tmp_path / "a"),
+            str(tmp_path / "b"),
+            "--json",
+            "--plots",
+            str(tmp_path / "png"),
+        ]
+    )
     out = capsys.readouterr()
     assert code == 0
     data = json.loads(out.out)
     assert set(data) == {str(tmp_path / "a"), str(tmp_path / "b")}
     live = compute_metrics(smc_run.signals()).to_dict()
-    assert data[str(tmp_path / "a")]["m2"]["residual_vibration"] == pytest.approx(live["m2"]["residual_vibration"])
+    assert data[str(tmp_path / "a")]["m2"]["residual_vibration"] == pytest.approx(
+        live["m2"]["residual_vibration"]
+    )
     assert "100 samples lack a topic" in out.err
     for name in ("a_analysis.png", "b_analysis.png", "comparison_analysis.png"):
         assert (tmp_path / "png" / name).stat().st_size > 10_000
 
 
-@pytest.mark.slow
 def test_bag_without_run_info_needs_umax(tmp_path, capsys, smc_run):
     write_run_bag(tmp_path / "run", smc_run, with_info=False)
     with pytest.raises(BagError, match=r"does not say the actuator limit \(no run information\)"):
@@ -130,7 +148,6 @@ def test_time_model_is_read_from_stamps_only_with_a_note(tmp_path, smc_run):
     )
 
 
-@pytest.mark.slow
 def test_run_info_lacking_a_node_is_said_and_never_filled_in(tmp_path, smc_run):
     params = resolve(SMC_SECTIONS)
     del params["trajectory"]
@@ -192,7 +209,10 @@ def test_a_partial_run_is_analysed_with_a_warning(tmp_path, capsys, smc_run):
     assert recorded.ends_early
     assert recorded.planned_end_s == pytest.approx(6.0 + 0.6291, abs=1e-3)  # + ZVD duration
     assert main(["analyze", str(tmp_path / "cut"), "--no-plots"]) == 0
-    assert "ends at t = 3.999 s, before the shaped trajectory ends at 6.629 s" in capsys.readouterr().err
+    assert (
+        "ends at t = 3.999 s, before the shaped trajectory ends at 6.629 s"
+        in capsys.readouterr().err
+    )
 
 
 @pytest.mark.parametrize(

@@ -19,9 +19,19 @@ from shaped_control.core.parameters import resolve
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 
+pytestmark = pytest.mark.slow  # seconds each: bags recorded and analysed
+
 SHORT = {
     **SMC_SECTIONS,
-    "trajectory": {"ros__parameters": {"start_delay_s": 0.1, "ramp_s": 0.3, "wait_s": 1.5, "return_s": 0.3, "hold_s": 0.2}},
+    "trajectory": {
+        "ros__parameters": {
+            "start_delay_s": 0.1,
+            "ramp_s": 0.3,
+            "wait_s": 1.5,
+            "return_s": 0.3,
+            "hold_s": 0.2,
+        }
+    },
 }
 
 
@@ -56,9 +66,13 @@ def test_joint_names_that_are_not_utf8(tmp_path, capsys, monkeypatch, run):
     assert_refused(code, err, "/plant/truth at log time 0 ns", "a string that is not UTF-8")
 
 
-@pytest.mark.parametrize(("bad", "field"), [("position", "position of m2"), ("effort", "effort of m1")])
+@pytest.mark.parametrize(
+    ("bad", "field"), [("position", "position of m2"), ("effort", "effort of m1")]
+)
 @pytest.mark.parametrize("value", [float("nan"), float("inf")])
-def test_non_finite_truth_is_refused_naming_the_sample(tmp_path, capsys, monkeypatch, run, bad, field, value):
+def test_non_finite_truth_is_refused_naming_the_sample(
+    tmp_path, capsys, monkeypatch, run, bad, field, value
+):
     def edit(original, t_ns, names, position=(), velocity=(), effort=()):
         if t_ns == 1_000_000_000 and len(names) == 2:
             position, effort = list(position), list(effort)
@@ -84,7 +98,6 @@ def test_non_finite_truth_is_refused_naming_the_sample(tmp_path, capsys, monkeyp
         ([75.0], "controller.umax_n=[75.0] is not a number"),
     ],
 )
-@pytest.mark.slow
 def test_impossible_actuator_limits_in_the_run_information(tmp_path, capsys, run, value, message):
     params = resolve(SHORT)
     params["controller"] = {**params["controller"], "umax_n": value}
@@ -127,7 +140,6 @@ def test_cut_and_corrupt_files_are_one_line(tmp_path, capsys, run, cut):
     assert code == 2 and err.startswith("error: ") and "Traceback" not in err
 
 
-@pytest.mark.slow
 def test_a_file_cut_in_half_is_analysed_up_to_its_last_chunk(tmp_path, capsys, run):
     write_run_bag(tmp_path / "bag", run, params=resolve(SHORT))
     (mcap,) = (tmp_path / "bag").glob("*.mcap")
@@ -138,19 +150,25 @@ def test_a_file_cut_in_half_is_analysed_up_to_its_last_chunk(tmp_path, capsys, r
     assert json.loads(out)[str(tmp_path / "cut.mcap")]["effort"]["peak"] > 0
 
 
-@pytest.mark.slow
 def test_two_copies_of_a_bag_are_both_kept_and_told_apart(tmp_path, capsys, run):
     write_run_bag(tmp_path / "r1" / "x_bag", run, params=resolve(SHORT))
     shutil.copytree(tmp_path / "r1", tmp_path / "r2")
     one, two = tmp_path / "r1" / "x_bag", tmp_path / "r2" / "x_bag"
-    code = main(["analyze", str(one), str(two), str(one), "--json", "--plots", str(tmp_path / "png")])
+    code = main(
+        ["analyze", str(one), str(two), str(one), "--json", "--plots", str(tmp_path / "png")]
+    )
     out = capsys.readouterr().out
     assert code == 0
     data = json.loads(out)
     assert list(data) == [str(one), str(two), f"{one} #2"]
     assert data[str(one)] == data[str(two)] == data[f"{one} #2"]
     names = sorted(p.name for p in (tmp_path / "png").iterdir())
-    assert names == ["comparison_analysis.png", "r1_x_2_analysis.png", "r1_x_analysis.png", "r2_x_analysis.png"]
+    assert names == [
+        "comparison_analysis.png",
+        "r1_x_2_analysis.png",
+        "r1_x_analysis.png",
+        "r2_x_analysis.png",
+    ]
     assert main(["analyze", str(one), str(two), "--no-plots"]) == 0
     table = capsys.readouterr().out
     assert "r1/x" in table.splitlines()[0] and "r2/x" in table.splitlines()[0]

@@ -284,6 +284,7 @@ def test_the_executable_refuses_bad_ros2_bag_play_options_in_one_line(bag_dir, a
     assert done.stderr.startswith(message) and done.stderr.count("\n") == 1, done.stderr
 
 
+@pytest.mark.slow
 def test_the_executable_takes_ros2_bag_play_spellings(bag_dir: Path) -> None:
     with ros_context() as ctx:
         node = Node("listener", context=ctx)

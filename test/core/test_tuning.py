@@ -71,6 +71,7 @@ def test_tuned_gains_meet_the_limit_and_beat_the_papers_gains():
     assert all(len(s.history) >= 2 for s in result.starts)
 
 
+@pytest.mark.slow
 def test_a_tighter_limit_gives_a_feasible_but_costlier_optimum():
     loose = tune_pid(TuningProblem(short_scenario("shaper.type=none")), PAPER, starts=1, samples=16, max_iterations=25)
     tight_problem = TuningProblem(short_scenario("shaper.type=none", "controller.umax_n=20"))

@@ -202,6 +202,7 @@ def test_a_port_in_use_or_out_of_range_is_one_clear_error():
         LiveServer(port=65536)
 
 
+@pytest.mark.slow
 def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
     params = write_params(tmp_path / "short.yaml", VALUES)
     command = [sys.executable, "-m", "shaped_control.nodes.live", "--port", "0"]

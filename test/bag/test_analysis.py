@@ -19,6 +19,8 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 from shaped_control.wire import RUN_INFO
 
+pytestmark = pytest.mark.slow  # seconds each: bags recorded and analysed
+
 
 def _stamp(t_ns: int) -> Time:
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)

@@ -19,6 +19,8 @@ from shaped_control.core.parameters import resolve
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 
+pytestmark = pytest.mark.slow  # seconds each: bags recorded and analysed
+
 SHORT = {
     **SMC_SECTIONS,
     "trajectory": {

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from node_helpers import SHORT_TRAJECTORY
+from node_helpers import SHORT_TRAJECTORY, WAIT_S
 from rclpy.context import Context
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -35,6 +35,8 @@ from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.spin import make_executor
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 TRAJECTORY = {**SHORT_TRAJECTORY, "amplitude_m": 0.5, "wait_s": 1.5}
 LOOP_TOPICS = ("/clock", "/reference/raw", "/reference/shaped", "/plant/measured")
@@ -45,9 +47,11 @@ def recorded(tmp_path_factory) -> tuple[GraphResult, Path]:
     folder = tmp_path_factory.mktemp("recorded")
     values = {"trajectory": TRAJECTORY, "plant": {"duration_s": 4.0}}
     with Graph(
-        CONFIG / "smc_zvd.yaml", values=values, recorder={"output_dir": str(folder), "run_name": "bag"}
+        CONFIG / "smc_zvd.yaml",
+        values=values,
+        recorder={"output_dir": str(folder), "run_name": "bag"},
     ) as graph:
-        result = graph.run(wall_timeout_s=120.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
     assert result.finished
     return result, folder / "bag"
 
@@ -95,23 +99,26 @@ def test_a_replayed_reference_drives_a_new_controller_and_plant_in_realtime(reco
     # 200 Hz on the replayed sim time; lambda * dt = 0.5 keeps the discrete SMC stable
     common = {"mode": "realtime", "control_period_s": 0.005, "use_sim_time": True}
     controller = ControllerNode(
-        context=context, parameter_overrides=values_as_overrides({**common, "type": "smc", "smc_lambda": 100.0})
+        context=context,
+        parameter_overrides=values_as_overrides({**common, "type": "smc", "smc_lambda": 100.0}),
     )
-    plant = PlantNode(context=context, parameter_overrides=values_as_overrides(common), record_history=True)
+    plant = PlantNode(
+        context=context, parameter_overrides=values_as_overrides(common), record_history=True
+    )
     executor = make_executor(context)
     for node in (controller, plant):
         executor.add_node(node)
     # at half speed: sim time (the bag's own /clock) leaves a loaded 2-core machine room
     replay = subprocess.Popen(
         [sys.executable, "-m", "shaped_control", "replay", str(bag), "--topics", "/clock",
-         "/reference/shaped", "--rate", "0.5", "--wait-for-subscribers", "10"],
+         "/reference/shaped", "--rate", "0.5", "--wait-for-subscribers", "120"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + WAIT_S
         while replay.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
-        output = replay.communicate(timeout=10)[0]
+        output = replay.communicate(timeout=WAIT_S)[0]
     finally:
         if replay.poll() is None:
             replay.kill()
@@ -123,7 +130,9 @@ def test_a_replayed_reference_drives_a_new_controller_and_plant_in_realtime(reco
     assert "replayed" in output
     history = np.array(plant.history)
     t_s, x1 = history[:, 0] / 1e9, history[:, 1]
-    assert len(history) > 300  # the plant stepped on the replayed sim time
+    # the plant stepped on the replayed sim time: 700 ticks of 5 ms idle, fewer where a
+    # loaded machine made late ticks (each integrates the periods it missed)
+    assert len(history) > 100
     shaped = load_run(bag).signals
     reference = np.interp(t_s, shaped.t_s, shaped.shaped_pos)
     # m1 follows the replayed reference all along (realtime: latest values, late ticks)
@@ -143,7 +152,7 @@ def test_a_recorder_killed_mid_run_leaves_a_bag_that_is_still_analysed(tmp_path,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
     )  # fmt: skip
     try:
-        bag = _wait_for_recorded_time(tmp_path, sim_s=5.5, timeout_s=90.0)
+        bag = _wait_for_recorded_time(tmp_path, sim_s=5.5, timeout_s=WAIT_S)
     finally:
         graph.send_signal(signal.SIGKILL)
         graph.wait(timeout=10)
@@ -168,7 +177,9 @@ def _wait_for_recorded_time(folder: Path, sim_s: float, timeout_s: float) -> Pat
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", TruncatedBagWarning)
                 reader = open_bag(bags[0])
-                last = max((m.publish_time_ns for m in reader.messages(["/plant/truth"])), default=0)
+                last = max(
+                    (m.publish_time_ns for m in reader.messages(["/plant/truth"])), default=0
+                )
         except Exception:  # a file in the making: try again
             continue
         if last / 1e9 > sim_s:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import websockets
-from node_helpers import SHORT_TRAJECTORY, write_params
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, write_params
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from websockets.sync.client import connect
 
@@ -63,12 +63,15 @@ class Client:
             offered = ["foxglove.websocket.v1", SUBPROTOCOL]
             with connect(f"ws://127.0.0.1:{self.port}", subprotocols=offered) as ws:
                 self.subprotocol = ws.subprotocol
-                self.server_info = json.loads(ws.recv(timeout=10))
+                self.server_info = json.loads(ws.recv(timeout=WAIT_S))
                 while not set(self.topics) <= self.channels.keys():
-                    advertised = json.loads(ws.recv(timeout=10))
+                    advertised = json.loads(ws.recv(timeout=WAIT_S))
                     assert advertised["op"] == "advertise", advertised
                     self.channels.update({c["topic"]: c for c in advertised["channels"]})
-                wanted = [{"id": i, "channelId": self.channels[t]["id"]} for i, t in enumerate(self.topics)]
+                wanted = [
+                    {"id": i, "channelId": self.channels[t]["id"]}
+                    for i, t in enumerate(self.topics)
+                ]
                 ws.send(json.dumps({"op": "subscribe", "subscriptions": wanted}))
                 self.subscribed.set()
                 while not self.stop.is_set():
@@ -87,7 +90,7 @@ class Client:
 
     def close(self) -> None:
         self.stop.set()
-        self._thread.join(timeout=10)
+        self._thread.join(timeout=WAIT_S)
         assert self.error is None, self.error
 
     def wait_for(self, count: int, timeout_s: float) -> None:
@@ -103,7 +106,7 @@ def decoder(channel: dict):
     return lambda payload: store.deserialize_cdr(payload, channel["schemaName"])
 
 
-def spin_until(graph: Graph, done, timeout_s: float = 10.0) -> bool:
+def spin_until(graph: Graph, done, timeout_s: float = WAIT_S) -> bool:
     deadline = time.monotonic() + timeout_s
     while not done() and time.monotonic() < deadline:
         graph.spin_once(0.01)
@@ -117,10 +120,10 @@ def watched(tmp_path_factory) -> tuple[GraphResult, Client, Path]:
     with LiveServer(port=0) as server:
         with Graph(CONFIG / "pid_zv.yaml", values=VALUES, recorder=recorder, live=server) as graph:
             client = Client(server.port, (wire.TRUTH,))
-            assert client.subscribed.wait(10), "the client never subscribed"
+            assert client.subscribed.wait(WAIT_S), "the client never subscribed"
             assert spin_until(graph, lambda: wire.TRUTH in graph.live.serving)
-            result = graph.run(wall_timeout_s=120.0)
-            client.wait_for(len(result.t_s), timeout_s=20.0)
+            result = graph.run(wall_timeout_s=WAIT_S)
+            client.wait_for(len(result.t_s), timeout_s=WAIT_S)
             forwarded = dict(graph.live.forwarded)
         client.close()
     assert result.finished
@@ -150,7 +153,9 @@ def test_the_client_decodes_every_step_of_the_truth_and_it_is_the_run(watched):
     assert {subscription for subscription, _, _ in client.frames} == {0}
     decode = decoder(client.channels[wire.TRUTH])
     messages = [decode(payload) for _, _, payload in client.frames]
-    stamps = np.array([m.header.stamp.sec * wire.NS_PER_S + m.header.stamp.nanosec for m in messages])
+    stamps = np.array(
+        [m.header.stamp.sec * wire.NS_PER_S + m.header.stamp.nanosec for m in messages]
+    )
     log_times = np.array([log_time for _, log_time, _ in client.frames])
     assert len(messages) == len(result.t_s) == STEPS  # none lost between the graph and the client
     assert np.all(np.diff(stamps) > 0)
@@ -169,8 +174,11 @@ def test_the_payloads_are_the_bytes_the_recorder_wrote(watched):
 
 
 def test_with_no_client_the_graph_gets_no_extra_subscriber(capfd):
-    with LiveServer(port=0) as server, Graph(CONFIG / "pid_zv.yaml", values=VALUES, live=server) as graph:
-        result = graph.run(wall_timeout_s=120.0)
+    with (
+        LiveServer(port=0) as server,
+        Graph(CONFIG / "pid_zv.yaml", values=VALUES, live=server) as graph,
+    ):
+        result = graph.run(wall_timeout_s=WAIT_S)
         assert result.finished and len(result.t_s) == STEPS
         assert graph.live.serving == frozenset() and graph.live.forwarded == {}
         for topic in wire.TOPIC_TYPES:
@@ -187,11 +195,14 @@ def test_a_client_that_offers_only_the_old_subprotocol_name_is_refused():
 def test_a_port_in_use_or_out_of_range_is_one_clear_error():
     with LiveServer(port=0) as server, pytest.raises(ConfigError) as refused:
         LiveServer(port=server.port)
-    assert re.fullmatch(rf"live: cannot serve on 127.0.0.1:{server.port}: .*in use.*", str(refused.value))
+    assert re.fullmatch(
+        rf"live: cannot serve on 127.0.0.1:{server.port}: .*in use.*", str(refused.value)
+    )
     with pytest.raises(ConfigError, match=r"port=65536 is out of range"):
         LiveServer(port=65536)
 
 
+@pytest.mark.slow
 def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
     params = write_params(tmp_path / "short.yaml", VALUES)
     command = [sys.executable, "-m", "shaped_control.nodes.live", "--port", "0"]
@@ -203,19 +214,24 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
             assert line, "live ended before it said where it serves"
         port = int(re.search(r"ws://localhost:(\d+)", line)[1])
         client = Client(port, (wire.CLOCK,))
-        assert client.subscribed.wait(10)
+        assert client.subscribed.wait(WAIT_S)
         with Graph(params, values={"plant": {"duration_s": 3.0}}) as graph:
             # the graph waits for the subscribers it has discovered (the live process's)
-            served = lambda: "live" in {i.node_name for i in graph.plant.get_subscriptions_info_by_topic(wire.CLOCK)}  # noqa: E731
-            assert spin_until(graph, served, 20.0)
-            result = graph.run(wall_timeout_s=120.0)
-        client.wait_for(len(result.t_s), timeout_s=20.0)
+            def served() -> bool:
+                infos = graph.plant.get_subscriptions_info_by_topic(wire.CLOCK)
+                return "live" in {i.node_name for i in infos}
+
+            assert spin_until(graph, served, WAIT_S)
+            result = graph.run(wall_timeout_s=WAIT_S)
+        client.wait_for(len(result.t_s), timeout_s=WAIT_S)
         client.close()
     finally:
         live.send_signal(signal.SIGINT)
-        assert live.wait(timeout=20) == 0
+        assert live.wait(timeout=WAIT_S) == 0
     decode = decoder(client.channels[wire.CLOCK])
-    stamps = [decode(p).clock.sec * wire.NS_PER_S + decode(p).clock.nanosec for _, _, p in client.frames]
+    stamps = [
+        decode(p).clock.sec * wire.NS_PER_S + decode(p).clock.nanosec for _, _, p in client.frames
+    ]
     # the graph waited for the live process to match: every step reached the client
     assert len(stamps) >= len(result.t_s), (len(stamps), len(result.t_s))
     assert np.all(np.diff(stamps) > 0)
@@ -224,7 +240,9 @@ def test_the_live_executable_serves_a_graph_of_another_process(tmp_path, capfd):
 
 def run_live(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     command = [sys.executable, "-m", "shaped_control.nodes.live", *argv]
-    return subprocess.run(command, capture_output=True, text=True, timeout=60, env=env, check=False)
+    return subprocess.run(
+        command, capture_output=True, text=True, timeout=WAIT_S, env=env, check=False
+    )
 
 
 def test_live_help_says_what_it_serves_and_starts_nothing():
@@ -237,9 +255,15 @@ def test_live_help_says_what_it_serves_and_starts_nothing():
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--port", "70000"], "error: port=70000 is out of range for live: expected 0 <= port <= 65535"),
+        (
+            ["--port", "70000"],
+            "error: port=70000 is out of range for live: expected 0 <= port <= 65535",
+        ),
         (["--port", "http"], "error: argument --port: invalid int value: 'http'"),
-        (["--address", "no.such.host.invalid"], "error: live: cannot serve on no.such.host.invalid:8765"),
+        (
+            ["--address", "no.such.host.invalid"],
+            "error: live: cannot serve on no.such.host.invalid:8765",
+        ),
     ],
 )
 def test_a_bad_port_or_address_is_one_line_and_status_2(argv, message):
@@ -251,7 +275,9 @@ def test_a_bad_port_or_address_is_one_line_and_status_2(argv, message):
 def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
     fake = tmp_path / "fake" / "foxglove"
     fake.mkdir(parents=True)
-    (fake / "__init__.py").write_text('raise ImportError("No module named foxglove", name="foxglove")\n')
+    (fake / "__init__.py").write_text(
+        'raise ImportError("No module named foxglove", name="foxglove")\n'
+    )
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": f"{fake.parent}{os.pathsep}{root}"}
     done = run_live("--port", "0", env=env)
@@ -260,14 +286,31 @@ def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
     assert "pip install foxglove-sdk" in done.stderr and done.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
     params = write_params(tmp_path / "short.yaml", VALUES)
-    command = [sys.executable, "-m", "shaped_control", "run", str(params), "--out", str(tmp_path / "runs")]
-    done = subprocess.run([*command, "--live", "0"], capture_output=True, text=True, timeout=120, check=False)
+    command = [
+        sys.executable,
+        "-m",
+        "shaped_control",
+        "run",
+        str(params),
+        "--out",
+        str(tmp_path / "runs"),
+    ]
+    done = subprocess.run(
+        [*command, "--live", "0"], capture_output=True, text=True, timeout=WAIT_S, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert re.search(r"^live view: ws://localhost:\d+ \(Foxglove", done.stderr, re.M), done.stderr
     assert len(list((tmp_path / "runs").glob("*/short/short_bag/metadata.yaml"))) == 1
-    refused = subprocess.run([*command, "--live", "--offline"], capture_output=True, text=True, timeout=60, check=False)
+    refused = subprocess.run(
+        [*command, "--live", "--offline"],
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+        check=False,
+    )
     assert refused.returncode == 2
     assert refused.stderr == "error: --live serves the ROS 2 graph's topics: leave out --offline\n"
 

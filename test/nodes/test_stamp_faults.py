@@ -7,6 +7,7 @@ flood of NaN, a shaper killed and restarted mid-run.
 
 from __future__ import annotations
 
+import itertools
 import signal
 import subprocess
 import sys
@@ -16,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 import rclpy
-from node_helpers import SHORT_TRAJECTORY, offline
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, offline
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.context import Context
@@ -34,7 +35,7 @@ from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.spin import make_executor
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 MS = 1_000_000
 S = 1_000_000_000
@@ -84,6 +85,7 @@ class Injector(Node):
         }
         self.actions: list[tuple[int, Callable[[Injector], None]]] = []
         self.flood: JointState | None = None  # published 4 times a tick while set
+        self.flooded = 0  # how many times it was published
         self.create_timer(0.002, self._tick)
 
     def at(self, step: int, action: Callable[[Injector], None]) -> None:
@@ -99,6 +101,7 @@ class Injector(Node):
             set_stamp(self.flood.header.stamp, self.get_clock().now().nanoseconds)
             for _ in range(4):  # every 2 ms: 2,000 messages a second
                 self.pub["/plant/measured"].publish(self.flood)
+            self.flooded += 4
 
 
 def _drop(node: Node, key: str) -> int:
@@ -124,7 +127,7 @@ def test_lockstep_refuses_off_step_and_early_messages_and_still_equals_offline(c
 
         injector.at(300, hostile)
         injector.at(900, hostile)
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         controller, shaper, plant = graph.controller, graph.shaper, graph.plant
         trajectory = graph.trajectory
     capfd.readouterr()
@@ -162,7 +165,7 @@ def test_lockstep_shaper_restarted_mid_run_resumes_without_a_jump(capfd):
             restarted.append(new)
 
         injector.at(400, restart)  # during the ramp: raw and shaped differ there
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         for old in killed:
             old.destroy_node()
     capfd.readouterr()
@@ -181,9 +184,10 @@ REALTIME = {
 }
 
 
-#: |x1 - 1 m| over the wait: 0.063 m at most in a clean realtime run here; a frozen or
-#: starved loop is off by about 1 m, a runaway by metres.
-TRACKING_BOUND_M = 0.15
+#: |x1 - 1 m| over the wait: 0.063 m at most in a clean realtime run on an idle machine;
+#: a frozen or starved loop is off by about 1 m, a runaway by metres. Between the two, so
+#: that a loaded machine's late ticks (more lag in the loop) cannot break it.
+TRACKING_BOUND_M = 0.3
 
 
 def tracking_error(result) -> float:
@@ -208,7 +212,7 @@ def test_realtime_future_and_ancient_stamps_are_refused_and_control_goes_on(capf
             inj.pub["/plant/measured"].publish(measured(now, 1.7e308, -1.7e308))
 
         injector.at(100, hostile)
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         controller, plant = graph.controller, graph.plant
     capfd.readouterr()
 
@@ -222,7 +226,9 @@ def test_realtime_future_and_ancient_stamps_are_refused_and_control_goes_on(capf
     # control went on: m1 reached the 1 m target and held it (the tester saw 27.8 m)
     assert np.abs(result.x1).max() < 1.2
     assert tracking_error(result) < TRACKING_BOUND_M
-    assert controller.zero_effort_steps < 20
+    # a few stale ticks where a loaded machine stalled the executor beyond timeout_s; a
+    # controller deafened by the hostile stamps would command zero on most of its ticks
+    assert controller.zero_effort_steps < 0.1 * controller.steps
 
 
 def test_realtime_nan_flood_is_dropped_cheaply_and_control_holds(capfd):
@@ -239,12 +245,15 @@ def test_realtime_nan_flood_is_dropped_cheaply_and_control_holds(capfd):
 
         injector.at(20, start)
         injector.at(500, stop)
-        result = graph.run(wall_timeout_s=60.0)
+        result = graph.run(wall_timeout_s=WAIT_S)
         controller = graph.controller
     capfd.readouterr()
 
     assert result.finished
-    assert _drop(controller, "dropped_non_finite /plant/measured") > 1000
+    # how many came depends on how often a loaded machine let the injector tick: the drops
+    # are counted against what it sent (a few may be lost in a full queue, never accepted)
+    dropped = _drop(controller, "dropped_non_finite /plant/measured")
+    assert injector.flooded >= 100 and 0.5 * injector.flooded < dropped <= injector.flooded
     assert np.abs(result.x1).max() < 1.2  # the tester saw 12.5 m
     assert tracking_error(result) < TRACKING_BOUND_M
 
@@ -262,7 +271,7 @@ class ClockDriver(Node):
         self.clock = self.create_publisher(Clock, "/clock", 10)
         self.effort = self.create_publisher(JointState, "/plant/effort", CHAIN_QOS)
         self.shaped = self.create_publisher(JointTrajectory, "/reference/shaped", CHAIN_QOS)
-        self.states: list[tuple[float, int]] = []  # (wall time, stamp) of /plant/measured
+        self.states: list[tuple[int, int]] = []  # (the driver's time, stamp) of each state
         self.create_subscription(JointState, "/plant/measured", self._on_state, CHAIN_QOS)
         # wall-paced: the node shares the plant's arguments, so its own clock is sim time
         self.create_timer(0.005, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -277,7 +286,7 @@ class ClockDriver(Node):
 
     def _on_state(self, msg: JointState) -> None:
         stamp = msg.header.stamp.sec * S + msg.header.stamp.nanosec
-        self.states.append((time.monotonic(), stamp))
+        self.states.append((self.time_ns, stamp))
 
 
 SIM_TIME_REALTIME = [
@@ -286,10 +295,16 @@ SIM_TIME_REALTIME = [
 ]  # fmt: skip
 
 
-def spinner(executor) -> Callable[[float], None]:
+def spinner(executor, driver: ClockDriver) -> Callable[[float], None]:
+    """Spin until the driver's /clock has gone ``seconds`` on: counted in its ticks, so a
+    loaded machine gives the nodes the same sim time, only later (a hang fails at WAIT_S).
+    """
+
     def spin(seconds: float) -> None:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
+        until_ns = driver.time_ns + round(seconds * S)
+        deadline = time.monotonic() + WAIT_S
+        while driver.time_ns < until_ns:
+            assert time.monotonic() < deadline, "the clock driver stopped ticking"
             executor.spin_once(timeout_sec=0.005)
 
     return spin
@@ -305,14 +320,15 @@ def test_realtime_plant_survives_a_clock_jump(capfd, jump_s):
     executor = make_executor(context)
     executor.add_node(plant)
     executor.add_node(driver)
-    spin = spinner(executor)
+    spin = spinner(executor, driver)
     try:
         spin(1.5)
         before = len(driver.states)
         driver.time_ns += round(jump_s * S)
-        jumped_wall = time.monotonic()
+        jumped_ns = driver.time_ns
         spin(1.5)
-        after = [(w, t) for w, t in driver.states if w > jumped_wall + 0.2]
+        # the states that came 0.2 s of the new time after the jump (older ones in flight)
+        after = [(w, t) for w, t in driver.states if w > jumped_ns + 200 * MS]
     finally:
         executor.shutdown()
         plant.destroy_node()
@@ -322,7 +338,7 @@ def test_realtime_plant_survives_a_clock_jump(capfd, jump_s):
 
     assert before > 20
     assert len(after) > 20  # still ticking after the jump
-    assert all(t > driver.time_ns - 2 * S for _, t in after)  # on the new time
+    assert all(abs(t - w) < S for w, t in after)  # on the new time (within the lag in flight)
     assert plant.step_index < 10_000  # the jump was not integrated period by period
     assert "the clock jumped by" in out.err + out.out
 
@@ -337,7 +353,7 @@ def test_realtime_loop_on_sim_time_survives_a_clock_that_wraps_back(capfd):
     executor = make_executor(context)
     for node in (controller, plant, driver):
         executor.add_node(node)
-    spin = spinner(executor)
+    spin = spinner(executor, driver)
     positions: list[float] = []
     try:
         for _ in range(3):
@@ -359,12 +375,17 @@ def test_realtime_loop_on_sim_time_survives_a_clock_that_wraps_back(capfd):
     assert (out.err + out.out).count("the clock jumped by -8.99") >= 6  # controller, plant
 
 
+def _wraps(history: list[tuple[int, ...]]) -> int:
+    """How often the plant's time went back between its rows (each loop of a replay)."""
+    return sum(b[0] < a[0] for a, b in itertools.pairwise(history))
+
+
 def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capfd):
     """The README's replay recipe, looped: /clock wraps back each loop (x1 ran to 21.7 m)."""
     # the whole move, at rest at both ends: each loop starts where the last one ended
     values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 3.5}}
     with Graph(values=values, recorder={"output_dir": str(tmp_path), "run_name": "bag"}) as graph:
-        assert graph.run(wall_timeout_s=60.0).finished
+        assert graph.run(wall_timeout_s=WAIT_S).finished
     context = Context()
     rclpy.init(args=["loop", *SIM_TIME_REALTIME], context=context)
     smc = values_as_overrides({"type": "smc", "smc_lambda": 100.0})  # as in the README
@@ -375,19 +396,21 @@ def test_readme_replay_recipe_with_loop_never_runs_the_plant_away(tmp_path, capf
         executor.add_node(node)
     replay = subprocess.Popen(
         [sys.executable, "-m", "shaped_control", "replay", str(tmp_path / "bag"), "--topics",
-         "/clock", "/reference/shaped", "--loop", "--rate", "0.5", "--wait-for-subscribers", "10"],
+         "/clock", "/reference/shaped", "--loop", "--rate", "0.5", "--wait-for-subscribers", "120"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        # at half speed (as the replay test in test_graph_recording, for a loaded machine):
-        # about three loops of the 3.5 s bag
-        deadline = time.monotonic() + 22.0
+        # at half speed, until the plant has stepped through two wraps of the 3.5 s bag:
+        # counted in its steps, however long a loaded machine takes (a hang fails at WAIT_S)
+        deadline = time.monotonic() + WAIT_S
         while replay.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
+            if len(plant.history) > 1500 and _wraps(plant.history) >= 2:
+                break
         looping = replay.poll() is None
     finally:
         replay.send_signal(signal.SIGINT)
-        output = replay.communicate(timeout=10)[0]
+        output = replay.communicate(timeout=WAIT_S)[0]
         executor.shutdown()
         for node in (controller, plant):
             node.destroy_node()

@@ -1,12 +1,19 @@
 """The last word of an executable that dies before its own error handling runs.
 
-Importing the package takes most of a second (numpy, rclpy); a Ctrl-C in that time, or a
-ROS 2 environment that is not set up (rclpy or a message package cannot be imported),
-would end in a traceback before any ``main`` could catch it. ``guard_executable``, called
-when the package is imported, installs a ``sys.excepthook`` that turns those two into one
-line, only in a process that is one of this package's executables (a library user's
-hooks are left alone). Modules already loaded only (no ``__future__``, no pathlib): the
-earlier it is installed, the shorter the start that a Ctrl-C can still catch unguarded.
+Importing the package takes most of a second (numpy, scipy, rclpy); a Ctrl-C in that
+time, or a ROS 2 environment that is not set up (rclpy or a message package cannot be
+imported), would end in a traceback before any ``main`` could catch it, or be lost: a
+KeyboardInterrupt raised inside an extension module's import can come out as an
+ImportError that an optional-import fallback swallows, and the process runs on.
+``guard_executable``, called when the package is imported, installs a SIGINT handler that
+ends the process at once with ``interrupted`` and status 130 while a module is being
+imported (nothing is open then that would need closing), and raises KeyboardInterrupt as
+Python does elsewhere; and a ``sys.excepthook`` that turns an uncaught Ctrl-C or a missing
+ROS 2 environment into one line. Only in a process that is one of this package's
+executables (a library user's handlers and hooks are left alone). Modules already loaded
+only (no ``__future__``, no pathlib): the earlier it is installed, the shorter the start
+that a Ctrl-C can still catch unguarded (Python's own start, before the package is
+imported, stays Python's).
 """
 
 import _signal
@@ -78,14 +85,54 @@ def ros_import_message(error: ImportError) -> str:
 _signals_seen: set[int] = set()
 
 
-def _on_sigint(signum: int, frame: FrameType | None) -> None:
-    """Python's own SIGINT handler, remembering that the signal came.
+def _importing(frame: FrameType | None) -> bool:
+    """Whether ``frame`` or a caller of it is the import machinery (a module is loading)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib._bootstrap"):
+            return True
+        frame = frame.f_back
+    return False
 
-    A Ctrl-C inside a C extension's import (numpy's) can come out as an ImportError
-    instead of a KeyboardInterrupt; the hook still knows it was the user's Ctrl-C.
+
+def _exit(message: str, status: int) -> None:
+    """Flush what was printed, write ``message`` to stderr, end the process with ``status``."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os.write(2, (message + "\n").encode())
+    os._exit(status)  # the interpreter is going down anyway; this sets the status
+
+
+#: Files open that a KeyboardInterrupt's clean-up must finish (bags being written).
+_open_files: set[int] = set()
+
+
+def opened(handle: object) -> None:
+    """``handle`` (a bag writer) is open: a Ctrl-C must now unwind, not end at once."""
+    _open_files.add(id(handle))
+
+
+def closed(handle: object) -> None:
+    """``handle`` is finished (see ``opened``)."""
+    _open_files.discard(id(handle))
+
+
+def _on_sigint(signum: int, frame: FrameType | None) -> None:
+    """SIGINT while the package starts: end at once inside an import, else KeyboardInterrupt.
+
+    Inside an import the KeyboardInterrupt could be turned into an ImportError and
+    swallowed by a fallback; if no bag is open, nothing needs finishing, so the process
+    ends now. Elsewhere it is Python's own handler, remembering that the signal came.
     """
     _signals_seen.add(signum)
+    if not _open_files and _importing(frame):
+        _exit("interrupted", EXIT_INTERRUPTED)
     _signal.default_int_handler(signum, frame)
+
+
+def signal_seen() -> bool:
+    """Whether a SIGINT reached the start-up handler (whatever became of it)."""
+    return bool(_signals_seen)
 
 
 def _hook(kind: type[BaseException], error: BaseException, trace: TracebackType | None) -> None:
@@ -96,16 +143,22 @@ def _hook(kind: type[BaseException], error: BaseException, trace: TracebackType 
     else:
         sys.__excepthook__(kind, error, trace)
         return
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):
-            stream.flush()
-    os.write(2, (message + "\n").encode())
-    os._exit(status)  # the interpreter is going down anyway; this sets the status
+    _exit(message, status)
 
 
 def guard_executable() -> None:
-    """Install the hook if this process is one of the package's executables."""
-    if sys.excepthook is sys.__excepthook__ and is_executable(program()):
-        sys.excepthook = _hook
-        if _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
-            _signal.signal(_signal.SIGINT, _on_sigint)
+    """Install the hook and the SIGINT handler if this is one of the package's executables.
+
+    Both go in first (finding the console scripts takes a while) and are taken back out
+    if this process is not one of them.
+    """
+    if sys.excepthook is not sys.__excepthook__:
+        return
+    guarded = _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler
+    sys.excepthook = _hook
+    if guarded:
+        _signal.signal(_signal.SIGINT, _on_sigint)
+    if not is_executable(program()):
+        sys.excepthook = sys.__excepthook__
+        if guarded:
+            _signal.signal(_signal.SIGINT, _signal.default_int_handler)

@@ -29,7 +29,7 @@ import yaml
 from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
-from shaped_control import __version__
+from shaped_control import __version__, startup
 from shaped_control.bag import salvage, schemas
 from shaped_control.core.errors import BagError, require_choice, require_non_negative
 from shaped_control.wire import NS_PER_S
@@ -380,6 +380,7 @@ class BagWriter:
         self._close_requested = False
         self._closed = False
         self._file: _File | None = self._open_file()
+        startup.opened(self)  # a Ctrl-C inside an import now unwinds and finishes the bag
 
     @property
     def paths(self) -> list[Path]:
@@ -511,6 +512,7 @@ class BagWriter:
                         self._write_metadata_yaml()
                     except OSError as error:
                         self.failure = self.failure or self._reason(error)
+                    startup.closed(self)
             finally:
                 self._busy = False
 

@@ -39,7 +39,7 @@ from shaped_control.nodes.usage import (
     rcl_message,
     report,
 )
-from shaped_control.startup import EXIT_INTERRUPTED
+from shaped_control.startup import EXIT_INTERRUPTED, signal_seen
 
 #: Longest wait of one spin_once (s): how quickly a stop request is noticed.
 SPIN_TIMEOUT_S = 0.05
@@ -83,11 +83,14 @@ def stop_on_signals() -> SignalStop:
     """An event that SIGINT and SIGTERM set, for the spin loop to check.
 
     Nothing is raised inside callbacks: a KeyboardInterrupt thrown while the C++
-    EventsExecutor runs a callback comes out as an unrelated RuntimeError.
+    EventsExecutor runs a callback comes out as an unrelated RuntimeError. A SIGINT that
+    came while the modules were imported (and that an import swallowed) sets it at once.
     """
     stop = SignalStop()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, stop.handle)
+    if signal_seen():
+        stop.handle(signal.SIGINT)
     return stop
 
 
@@ -158,6 +161,7 @@ class RosProcess:
     def __init__(self, argv: Sequence[str], stop: SignalStop | None = None) -> None:
         require_ros_environment()
         self.stop = stop if stop is not None else SignalStop()
+        self._spun = False
         self.context = Context()
         init_context(argv, self.context)
         self.executor = make_executor(self.context)
@@ -170,7 +174,14 @@ class RosProcess:
         return node
 
     def spin(self, done: Callable[[], bool] = lambda: False) -> None:
-        """Spin until ``done()``, a signal, or the context shuts down."""
+        """Spin until ``done()``, a signal, or the context shuts down.
+
+        Raises KeyboardInterrupt if a SIGINT came before the first spin (while the process
+        started): it ends as ``interrupted``, its nodes destroyed (a bag finished) on the way.
+        """
+        if not self._spun and self.stop.signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self._spun = True
         with suppress(KeyboardInterrupt, ExternalShutdownException):
             spin_until(self.executor, self.context, lambda: self.stop.is_set() or done())
 
@@ -207,7 +218,7 @@ def run_executable(
 
     ``--help`` prints ``usage`` and returns 0 without starting ROS; an unknown argument,
     a bad params file, a bad value or any other ShapedControlError is one line
-    ``error: ...`` and 2; a Ctrl-C before the signal handlers are in place, ``interrupted``
+    ``error: ...`` and 2; a Ctrl-C while it starts (before its first spin), ``interrupted``
     and 130.
     """
     args = list(sys.argv if argv is None else argv)
@@ -225,6 +236,9 @@ def run_executable(
             return main(process, options, arguments)
     except ShapedControlError as error:
         return report(error)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def run_node(

@@ -204,7 +204,9 @@ def test_recorder_takes_a_scenario_file_with_shared_parameters(tmp_path):
     finally:
         if process.poll() is None:
             process.kill()
-    assert process.returncode == 0, err
+    # stopped while it starts (the bag is made before the first spin): interrupted, 130
+    assert process.returncode in (0, 130), err
+    assert process.returncode == 0 or err.strip().splitlines()[-1] == "interrupted", err
     assert "Traceback" not in err and "error:" not in err
     assert (tmp_path / "bag" / "metadata.yaml").is_file()
 

@@ -14,7 +14,11 @@ step. Realtime: a raw sample is taken while fresh on the node's clock (at most
 A restarted shaper resumes without a jump: the trajectory keeps its last
 ``RAW_HISTORY_DEPTH`` samples for late joiners (transient-local), and the shaper, which
 subscribes once it has discovered the publishers (with their durability), rebuilds its
-history from them before it answers the current step.
+history from them before it answers the current step. The samples of that history were
+used by the loop already: it publishes none of them (its rebuilt values may differ from
+those the loop used, when the kept samples do not reach back to t = 0). A lockstep shaper
+whose first sample is not t = 0 has joined a running loop: it publishes from the step the
+plant re-sends (``step_timeout_s``), which the trajectory answers again.
 """
 
 from __future__ import annotations
@@ -70,6 +74,12 @@ class ShaperNode(Node):
         self._last_ns = -1
         self.steps = 0
         self._last_sample: tuple[float, ...] = (0.0, 0.0, 0.0)
+        #: Lockstep: rebuilding the history of a running loop (nothing published yet);
+        #: None until the first sample says whether the shaper joined at t = 0.
+        self.rebuilding: bool | None = None
+        #: Samples taken into the history but not published (their steps were used).
+        self.withheld = 0
+        self._last_raw = 0.0  # raw position of the last sample taken while rebuilding
         # lockstep: the stamps are the time; the node's clock is unused
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
@@ -124,6 +134,11 @@ class ShaperNode(Node):
         if not verdict.accepted:
             self.drops.drop(messages.REFERENCE_RAW, messages.Rejected.of(verdict))
             return
+        if self._lockstep and self._joining(time_ns, verdict):
+            shaped = self.streaming.step(sample)  # a step the loop used already: history only
+            self._last_ns, self._last_sample, self._last_raw = time_ns, shaped, sample[0]
+            self.withheld += 1
+            return
         if verdict is Verdict.REPEAT:
             shaped = self._last_sample  # a re-sent step: answer it again, do not step
         else:
@@ -135,6 +150,26 @@ class ShaperNode(Node):
                 self.history.append((time_ns, sample[0], shaped[0]))
         self.steps += 1
         self._publisher.publish(self._writer.fill(time_ns, shaped))
+
+    def _joining(self, time_ns: int, verdict: Verdict) -> bool:
+        """Lockstep: whether this sample rebuilds the history of a running loop (see above).
+
+        The first sample decides: t = 0 is a run's start; a later one, a loop already
+        running. Rebuilding ends with the first re-sent step (the step the loop waits for).
+        """
+        if self.rebuilding is None:
+            self.rebuilding = time_ns > 0
+            if self.rebuilding:
+                self.get_logger().info(
+                    f"lockstep: joined a running loop at t={time_ns / messages.NS_PER_S:.6f} s: "
+                    "rebuilding the history from the kept samples, publishing none of them; "
+                    "answering from the step the plant re-sends"
+                )
+        elif self.rebuilding and verdict is Verdict.REPEAT:
+            self.rebuilding = False  # the step the loop waits for: answered, and kept
+            if self.history is not None:
+                self.history.append((time_ns, self._last_raw, self._last_sample[0]))
+        return self.rebuilding
 
     def _resynchronise(self, time_ns: int) -> None:
         """Lockstep: the raw reference's time moved; the history restarts at its sample."""

@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 
 from shaped_control.bag import replay as replay_module
 from shaped_control.bag.reader import open_bag
-from shaped_control.bag.replay import ReplayOptions
+from shaped_control.bag.replay import Playback, ReplayOptions
 from shaped_control.bag.writer import BagWriter
 from shaped_control.core.errors import BagError, ConfigError
 from shaped_control.nodes.replay import Replayer
@@ -130,14 +130,11 @@ def test_each_message_leaves_at_its_log_time_over_the_rate(bag_dir, rate, queue,
     monkeypatch.setattr(replay_module, "time", clock)
     sized = {} if queue is None else {"read_ahead_queue_size": queue}
     options = ReplayOptions(rate=rate, topics=("/plant/measured",), **sized)
-    with ros_context() as ctx:
-        replayer = Replayer(open_bag(bag_dir), options, context=ctx)
-        replayer._stop = clock
-        released = [
-            (message.log_time_ns, clock.now_s - 1000.0)
-            for message in replayer._timed(replayer._messages())
-        ]
-        replayer.destroy_node()
+    playback = Playback(open_bag(bag_dir), options, stop=clock)
+    released = [
+        (message.log_time_ns, clock.now_s - 1000.0)
+        for message in playback._timed(playback._messages(), None)
+    ]
     assert len(released) == STEPS
     for log_ns, at_s in released:
         assert at_s == pytest.approx((log_ns - START_NS) / 1e9 / rate, abs=1e-9)

@@ -6,8 +6,12 @@ the ``foxglove-sdk`` package and advertises one channel per topic of the graph, 
 forwarded as they came from DDS, never re-serialised, as the recorder writes them; the log
 time of a message is its own stamp (sim time in lockstep), as foxglove_bridge does on sim
 time. A topic is subscribed only while a client subscribes to its channel, so a server
-that nobody watches costs the graph nothing. Open it in Foxglove: Open connection, Foxglove
-WebSocket, ``ws://localhost:8765``; layouts are in ``share/shaped_control/layouts``.
+that nobody watches costs the graph nothing. At most ``--max-clients`` clients are served
+(one more is answered 503 and closed), each with a backlog of at most CLIENT_BACKLOG_BYTES
+from which the oldest message is dropped, and counted, when a client reads too slowly;
+a client that leaves takes its backlog with it (``nodes.live_gate``). Open it in Foxglove:
+Open connection, Foxglove WebSocket, ``ws://localhost:8765``; layouts are in
+``share/shaped_control/layouts``.
 """
 
 from __future__ import annotations
@@ -29,8 +33,10 @@ from shaped_control.bag import schemas
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import BagError, ConfigError, require_range
+from shaped_control.nodes.live_gate import ClientGate
 from shaped_control.nodes.live_options import (
     DEFAULT_ADDRESS,
+    DEFAULT_MAX_CLIENTS,
     DEFAULT_PORT,
     add_address_arguments,
 )
@@ -43,9 +49,12 @@ __all__ = ["LiveBridge", "LiveServer", "main"]
 
 #: How often (wall-clock s) the bridge follows the clients' subscriptions.
 SYNC_PERIOD_S = 0.05
-#: Messages the server holds per client before it drops the oldest (the SDK's default,
-#: 1024, is a fraction of a second of the lockstep graph): about 8 s of every topic.
-MESSAGE_BACKLOG = 50_000
+#: Bytes of messages waiting for one client before the oldest is dropped (counted): about
+#: 5 s of every topic of the lockstep graph, and the most a client that never reads costs.
+CLIENT_BACKLOG_BYTES = 8_000_000
+#: Messages the SDK's own server holds per client in front of the gate, which reads them
+#: at once (its drops would go uncounted, so the gate's backlog is the one that fills).
+MESSAGE_BACKLOG = 8_192
 #: The WebSocket subprotocol of the SDK's server: the Foxglove WebSocket protocol v1,
 #: renamed from ``foxglove.websocket.v1`` by foxglove-sdk (same messages).
 SUBPROTOCOL = "foxglove.sdk.v1"
@@ -75,8 +84,10 @@ class LiveServer:
     """The Foxglove WebSocket server with one ``cdr`` channel per topic, ros2msg schemas.
 
     ``port`` 0 takes any free port (``port`` then says which). Counts which channels
-    clients subscribe to (``wanted``), from the server's thread. Raises ConfigError if the
-    port is out of range or cannot be bound. Close it (or use it in ``with``) to stop it.
+    clients subscribe to (``wanted``), from the server's thread. Clients reach the server
+    through a ``ClientGate``: at most ``max_clients``, each with a bounded backlog. Raises
+    ConfigError if the port or the limit is out of range, or the port cannot be bound.
+    Close it (or use it in ``with``) to stop it.
     """
 
     def __init__(
@@ -84,10 +95,13 @@ class LiveServer:
         port: int = DEFAULT_PORT,
         address: str = DEFAULT_ADDRESS,
         topics: Mapping[str, str] = wire.TOPIC_TYPES,
+        max_clients: int = DEFAULT_MAX_CLIENTS,
     ) -> None:
-        if isinstance(port, bool) or not isinstance(port, int):
-            raise ConfigError(f"live port={port!r} is not an integer")
+        for name, value in (("port", port), ("max_clients", max_clients)):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"live {name}={value!r} is not an integer")
         require_range("port", port, 0, 65535, context="live")
+        require_range("max_clients", max_clients, 1, 1000, context="live")
         foxglove = _sdk()
         self._lock = threading.Lock()
         self._clients: dict[str, int] = {}  # topic -> subscribed clients
@@ -109,17 +123,25 @@ class LiveServer:
         try:
             self._server = foxglove.start_server(
                 name="shaped_control",
-                host=address,
-                port=port,
+                host="127.0.0.1",  # the gate's side only
+                port=0,
                 context=self._context,
                 server_listener=self,
                 message_backlog_size=MESSAGE_BACKLOG,
             )
         except RuntimeError as error:
             reason = str(error).removeprefix("FoxgloveError: ")
+            raise ConfigError(f"live: cannot start the server: {reason}") from None
+        try:
+            self.gate = ClientGate(
+                address, port, self._server.port, max_clients, CLIENT_BACKLOG_BYTES
+            )
+        except OSError as error:
+            self._server.stop()
+            reason = error.strerror or str(error)
             raise ConfigError(f"live: cannot serve on {address}:{port}: {reason}") from None
         self.address = address
-        self.port = self._server.port
+        self.port = self.gate.port
 
     @property
     def url(self) -> str:
@@ -151,7 +173,8 @@ class LiveServer:
         self._server.clear_session()
 
     def close(self) -> None:
-        """Stop the server (the clients are disconnected); idempotent."""
+        """Stop the gate and the server (the clients are disconnected); idempotent."""
+        self.gate.close()
         self._server.stop()
 
     def __enter__(self) -> LiveServer:
@@ -185,6 +208,9 @@ class LiveBridge(Node):
 
     def sync(self) -> None:
         """Subscribe to the topics clients want now; unsubscribe from the others."""
+        for peer, dropped, _ in self.server.gate.departures():
+            lost = f": {dropped} messages dropped, it read too slowly" if dropped else ""
+            self.get_logger().info(f"a client left ({peer}){lost}")
         wanted = self.server.wanted()
         for name in sorted(wanted - self._served.keys()):
             self._served[name] = self._subscribe(name)
@@ -219,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     add_address_arguments(parser)
 
     def live(process: RosProcess, options: argparse.Namespace, arguments: RosArguments) -> int:
-        with LiveServer(options.port, options.address) as server:
+        with LiveServer(options.port, options.address, max_clients=options.max_clients) as server:
             bridge = process.add(LiveBridge(server, context=process.context))
             try:  # it has no parameters: a -p or a 'live:' section for it is a mistake
                 refuse_undeclared(bridge, (), arguments.wildcard_names() & graph_parameter_names())

@@ -156,7 +156,7 @@ def main(argv: list[str]) -> int:
     except UsageError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    from shaped_control.report import json_text
+    from shaped_control.commands._shared.output import json_text
 
     stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
     out = options.out or ROOT / "runs" / f"bench-{stamp}"

@@ -28,12 +28,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package
 
 from shaped_control import wire
+from shaped_control.commands._shared.output import json_text
 from shaped_control.config import scenario_path
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.nodes.graph import Graph
 from shaped_control.nodes.live import SUBPROTOCOL, LiveServer
 from shaped_control.nodes.usage import report
-from shaped_control.report import json_text
 
 MODES = ("off", "idle", "watched")
 #: The issue's bound: live serving with no client may slow the graph by at most this.

@@ -38,11 +38,11 @@ from shaped_control import wire
 from shaped_control.bag.analysis import load_run
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.bag.reader import open_bag
+from shaped_control.commands._shared.run_folder import new_run_folder
 from shaped_control.config import resolve_run, scenario_path
 from shaped_control.core.errors import ShapedControlError
 from shaped_control.core.metrics import compute_metrics
 from shaped_control.core.simulation import simulate
-from shaped_control.main_job import new_run_folder
 from shaped_control.nodes.usage import report
 
 #: Topics published once per step (lockstep); the truth exactly once, the others may also

@@ -22,14 +22,14 @@ from typing import Any, NoReturn
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package
 
+from shaped_control.commands._shared.output import json_text
+from shaped_control.commands._shared.run_folder import new_run_folder, unique_names
 from shaped_control.config import resolve_run, scenario_path
 from shaped_control.core.errors import ShapedControlError, require_non_negative
 from shaped_control.core.metrics import DEFAULT_SETTLE_S, compare_metrics
 from shaped_control.core.sensor_cost import SensorCost, sensor_cost
 from shaped_control.core.shapers import design_shaper
-from shaped_control.main_job import new_run_folder, unique_names
 from shaped_control.nodes.usage import report
-from shaped_control.report import json_text
 
 DEFAULT_SCENARIOS = ("pid_zv_noise", "smc_zvd_noise", "pid_zv_resolution", "smc_zvd_resolution")
 

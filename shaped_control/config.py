@@ -320,6 +320,42 @@ def load_params_file(path: PathLike) -> dict[str, Any]:
     return sections
 
 
+class _ParamsDumper(yaml.SafeDumper):
+    """Block mappings and flow lists (``[6.6, 7.1]``), as the package's scenario files are."""
+
+    def represent_list(self, data: list[Any]) -> yaml.Node:
+        """A list as a flow sequence."""
+        return self.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+
+_ParamsDumper.add_representer(list, _ParamsDumper.represent_list)
+
+
+def _plain(value: Any) -> Any:
+    """``value`` in the types YAML writes: a tuple as a list, numpy numbers as Python's."""
+    if isinstance(value, Mapping):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(item) for item in value]
+    if isinstance(value, bool | str) or value is None:
+        return value
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        return float(value)
+    return value
+
+
+def params_file_text(sections: Mapping[str, Any], comment: str = "") -> str:
+    """The one writer of params files: ``sections`` as YAML, each line of ``comment`` first.
+
+    ``sections`` has the layout of a file (``{node: {ros__parameters: {...}}}``); floats are
+    written exactly, so the file reads back to the same values (``load_params_file``).
+    """
+    header = "".join(f"# {line}\n" for line in comment.splitlines())
+    return header + yaml.dump(_plain(sections), Dumper=_ParamsDumper, sort_keys=False)
+
+
 def check_params_file(path: PathLike) -> dict[str, Any]:
     """Read a params file and check its layout as rcl wants it; raise ConfigError if bad.
 
@@ -422,7 +458,9 @@ def config_dir() -> Path:
     here = Path(__file__).resolve().parent.parent / "config"
     if here.is_dir():
         return here
-    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import (  # noqa: PLC0415 (installed layout only)
+        get_package_share_directory,
+    )
 
     return Path(get_package_share_directory("shaped_control")) / "config"
 
@@ -622,6 +660,12 @@ def resolve_run(
     """
     files = [(os.fspath(path), check_params_file(path)) for path in params_files]
     return _resolve(files, overrides, values)
+
+
+def command_run(params_file: str | None, overrides: Sequence[str]) -> RunConfig:
+    """The run of a command's ``--params-file`` (scenario name or file) and its ``-p``."""
+    files = [scenario_path(params_file)] if params_file else []
+    return resolve_run(files, [cli_override(text) for text in overrides])
 
 
 def resolve_ros_arguments(

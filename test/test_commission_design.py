@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from shaped_control.commission_design import band_of, multimode_design, params_file_text
+from shaped_control.commands.commission.design import band_of, commissioned_params_text, multimode_design
 from shaped_control.config import resolve_run
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.identify import IdentifiedMode
@@ -77,7 +77,7 @@ def test_no_type_for_the_loop_mode_is_said(recommendation):
 def test_the_params_file_holds_the_extra_modes(tmp_path, recommendation):
     design = multimode_design(recommendation, STRUCTURAL, [LOOP], 0.05, shaper_of)
     path = tmp_path / "commissioned_shaper.yaml"
-    path.write_text(params_file_text(design.params, STRUCTURAL, [LOOP], "a test"))
+    path.write_text(commissioned_params_text(design.params, STRUCTURAL, [LOOP], "a test"))
     values = resolve_run([CONFIG / "commissioning.yaml", path]).values["shaper"]
     assert values["extra_modes_wn_rad_s"] == (6.62,) and values["extra_modes_zeta"] == (0.358,)
     assert values["wn_rad_s"] == recommendation.params["wn_rad_s"]

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from shaped_control.cli import bag_labels, main
-from shaped_control.report import figure_path, json_text
+from shaped_control.cli import main
+from shaped_control.commands._shared.labels import bag_labels
+from shaped_control.commands._shared.output import figure_path, json_text
 
 # FILE and DIR stand for a file and a folder of the test; BAG for a file that is no bag.
 HOSTILE = [

@@ -22,14 +22,12 @@ CORE = [
 ]  # fmt: skip
 NO_RCLPY = ["shaped_control.wire", "shaped_control.config", "shaped_control.bag.analysis",
             "shaped_control.bag.cdr", "shaped_control.bag.reader", "shaped_control.bag.writer",
-            "shaped_control.report", "shaped_control.cli", "shaped_control.main_job",
-            "shaped_control.bag.replay_cli", "shaped_control.nodes.live_options",
-            "shaped_control.bag.identification", "shaped_control.identify_cli",
-            "shaped_control.commission", "shaped_control.commission_design",
-            "shaped_control.paper", "shaped_control.paper_claims", "shaped_control.paper_figures",
-            "shaped_control.sweep_cli", "shaped_control.sweep_runner",
-            "shaped_control.recommend_cli", "shaped_control.sensitivity_figures",
-            "shaped_control.tune_cli"]
+            "shaped_control.cli", "shaped_control.nodes.replay_options",
+            "shaped_control.nodes.live_options", "shaped_control.bag.identification",
+            *(f"shaped_control.commands.{m}" for m in (
+                "analyze", "params", "replay", "simulate", "run.command", "paper.command",
+                "shaper.command", "recommend.command", "identify.command",
+                "commission.command", "tune_pid.command", "modes.command", "sweep.command"))]
 #: Layer of each module, lowest first: a module may import only from its layer or below.
 LAYERS = {"startup": 0, "wire": 0, "core": 1, "config": 2, "bag": 3, "nodes": 4}  # startup: the
 # package itself imports it, so it is at the bottom (standard library only)

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import shaped_control.paper as paper
+
 from shaped_control.cli import main
+from shaped_control.commands.paper.claims import CLAIMS, Reading, Verdict, check, verdict_of
 from shaped_control.config import resolve_run
 from shaped_control.core.metrics import compare_metrics
 from shaped_control.core.simulation import simulate
-from shaped_control.paper_claims import CLAIMS, Reading, Verdict, check, verdict_of
 
 CLAIMS_SOURCE = Path(paper.__file__).with_name("paper_claims.py")
 
@@ -258,7 +258,7 @@ def test_json_prints_the_report_of_a_chosen_group(matrix, tmp_path, capsys, monk
 
 
 def test_a_graph_run_that_fails_keeps_the_runs_that_finished(matrix, tmp_path, capsys, monkeypatch):
-    import shaped_control.main_job as main_job
+    import shaped_control.commands.run.job as main_job
 
     _, outcomes = matrix
     calls = []

@@ -9,14 +9,14 @@ import sys
 import pytest
 
 from shaped_control.cli import main
+from shaped_control.commands.sweep.compute import plan, run_batch
+from shaped_control.commands.sweep.figures import mismatch_figure
+from shaped_control.commands.sweep.studies import TABLE2_BOX, mismatch, table2
 from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.metrics import compare_metrics, compute_metrics
 from shaped_control.core.shapers import SHAPERS
 from shaped_control.core.simulation import simulate
 from shaped_control.core.sweep import flat_metrics, grid_rows, parse_axis
-from shaped_control.sweep_figures import mismatch_figure
-from shaped_control.sweep_runner import plan, run_batch
-from shaped_control.sweep_studies import TABLE2_BOX, mismatch, table2
 
 #: A short move at 2 ms, 1,750 steps: a 0.5 s ramp, 1.5 s at the target, 3.5 s in all.
 QUICK = [

@@ -23,19 +23,19 @@ from rosgraph_msgs.msg import Clock
 from shaped_control.bag import schemas
 from shaped_control.bag.qos import subscription_qos
 from shaped_control.bag.reader import BagReader, RawMessage
-from shaped_control.bag.replay_cli import (
-    CLOCK_HZ_MAX,
-    RATE_MAX,
-    RATE_MIN,
-    READ_AHEAD_DEFAULT,
-    require_topic_name,
-)
 from shaped_control.core.errors import (
     BagError,
     ConfigError,
     require_non_negative,
     require_positive,
     require_range,
+)
+from shaped_control.nodes.replay_options import (
+    CLOCK_HZ_MAX,
+    RATE_MAX,
+    RATE_MIN,
+    READ_AHEAD_DEFAULT,
+    require_topic_name,
 )
 from shaped_control.wire import CLOCK, NS_PER_S
 

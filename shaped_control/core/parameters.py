@@ -72,7 +72,7 @@ class ParamSpec:
         most = f", at most {self.max_items} values" if self.max_items is not None else ""
         return f"{each}{self.low:g} {low_op} x <= {self.high:g}{most}"
 
-    def coerce(self, value: Any) -> ParamValue:
+    def coerce(self, value: Any) -> ParamValue:  # noqa: PLR0912 (one branch per parameter kind)
         """Return ``value`` converted to this parameter's type, or raise ConfigError why not."""
         where = f"{self.node}.{self.name}"
         kind = self.kind
@@ -648,6 +648,14 @@ def node_parameters(node: str) -> tuple[ParamSpec, ...]:
     return shared + tuple(spec for spec in PARAMETERS if spec.node == node)
 
 
+def parameter(node: str, name: str) -> ParamSpec:
+    """The row of the table for ``node``'s parameter ``name`` (a shared one under any node)."""
+    for spec in PARAMETERS:
+        if spec.name == name and (spec.node == node or spec.shared):
+            return spec
+    raise ConfigError(f"{node}.{name} is not a parameter of the table{suggest(name, _NAMES)}")
+
+
 NodeValues = dict[str, ParamValue]
 #: Parameters that rclpy itself declares on every node, all booleans; a params file may
 #: set them for any node, and rclpy refuses (with a traceback) a value of another type.
@@ -667,6 +675,9 @@ def suggest(name: str, names: Iterable[str]) -> str:
     """``; did you mean kp?`` for the closest of ``names`` to ``name`` ('' if none is close)."""
     close = difflib.get_close_matches(name, sorted(names), n=2, cutoff=0.6)
     return "; did you mean " + " or ".join(close) + "?" if close else ""
+
+
+_NAMES = frozenset(spec.name for spec in PARAMETERS)
 
 
 def graph_parameter_names() -> set[str]:

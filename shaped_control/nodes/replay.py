@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.bag.replay import Replayer, ReplayOptions
-from shaped_control.bag.replay_cli import add_arguments, parse_remaps
 from shaped_control.config import RosArguments
+from shaped_control.nodes.replay_options import add_arguments, parse_remaps
 from shaped_control.nodes.spin import RosProcess, ros_process, run_executable, stop_on_signals
 from shaped_control.nodes.usage import Topic, Usage, make_parser
 

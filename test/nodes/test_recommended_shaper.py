@@ -9,12 +9,12 @@ from node_helpers import SHORT_TRAJECTORY, offline
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
+from shaped_control.commands.recommend.report import recommended_params_text as params_text
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.recommend import Band, recommend_shaper
 from shaped_control.core.shapers import design_shaper
 from shaped_control.nodes.graph import run_graph
 from shaped_control.nodes.shaper import ShaperNode
-from shaped_control.recommend_cli import params_text
 
 pytestmark = pytest.mark.ros
 

@@ -17,7 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from shaped_control.sweep_studies import Arm
+from shaped_control.commands._shared.plotting import pyplot
+from shaped_control.commands.sweep.studies import Arm
+from shaped_control.config import cli_override, resolve_run
+from shaped_control.core.shapers import sensitivity_curve
 
 #: What the figures show: (column suffix, label, scale), the worst of each is the largest
 #: but for the reduction (the smallest).
@@ -27,15 +30,6 @@ PLOTTED = (
     ("m1.rms_error", "m1 rms error [mm]", 1e3),
     ("effort.peak", "peak |u| [N]", 1.0),
 )
-
-
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _is_number(value: Any) -> bool:
@@ -117,7 +111,7 @@ def _heat_maps(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str,
                panels: Sequence[tuple[tuple[str, str, float, str], str, Sequence[int]]],
                *, title: str, path: Path) -> Path:  # fmt: skip
     """One figure of heat maps: (metric, panel title, record indices) per panel."""
-    plt = _plt()
+    plt = pyplot()
     xs = sorted({r[xkey] for r in records})
     ys = sorted({r[ykey] for r in records})
     cols = min(4, len(panels)) if len(panels) != 4 else 2
@@ -164,7 +158,7 @@ def _edges(values: Sequence[float]) -> np.ndarray:
 def _line_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequence[str],
                  other: Sequence[str], folder: Path, *, scatter: bool) -> list[Path]:  # fmt: skip
     """Curves of each plotted metric against the numeric axis (scatter: against each)."""
-    plt = _plt()
+    plt = pyplot()
     shown = [(s, lab, sc, column(records, s)) for s, lab, sc in PLOTTED]
     shown = [item for item in shown if item[3] is not None]
     keys = list(numeric)
@@ -195,7 +189,7 @@ def _line_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequen
 def _bar_figure(arm: Arm, records: Sequence[Mapping[str, Any]], other: Sequence[str],
                 folder: Path) -> list[Path]:  # fmt: skip
     """Bars of each plotted metric, one per row, when no swept parameter is a number."""
-    plt = _plt()
+    plt = pyplot()
     shown = [(lab, sc, c) for s, lab, sc in PLOTTED if (c := column(records, s)) is not None]
     labels = [", ".join(f"{key}={r[key]}" for key in other) or f"row {i}"
               for i, r in enumerate(records)]  # fmt: skip
@@ -215,10 +209,7 @@ def _bar_figure(arm: Arm, records: Sequence[Mapping[str, Any]], other: Sequence[
 
 def mismatch_figure(arm: Arm, records: Sequence[Mapping[str, Any]], folder: Path) -> Path:
     """Per shaper: closed-loop vibration left (1 - reduction) and V at the actual mode."""
-    from shaped_control.config import cli_override, resolve_run
-    from shaped_control.core.shapers import sensitivity_curve
-
-    plt = _plt()
+    plt = pyplot()
     kinds = list(dict.fromkeys(r["shaper.type"] for r in records))
     cols = 4
     fig, axes = plt.subplots(math.ceil(len(kinds) / cols), cols, figsize=(16, 7.5),

@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from shaped_control.commands._shared.plotting import pyplot
+from shaped_control.commands.paper.claims import PAPER_UMAX_N
 from shaped_control.core.metrics import Metrics, RunSignals
-from shaped_control.paper_claims import PAPER_UMAX_N
 
 #: Table II's ends by the parameter varied: (row title, low end, high end).
 TABLE_II_ROWS = (
@@ -26,20 +27,11 @@ TABLE_II_ROWS = (
 )
 
 
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig: Any, path: Path) -> Path:
     for ax in fig.axes:
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=100)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -48,7 +40,7 @@ def tracking_figure(runs: Mapping[str, RunSignals], title: str, path: Path) -> P
 
     Dashed: m1's against the shaped reference.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(
         len(runs), 1, figsize=(8, 2.3 * len(runs) + 0.6), sharex=True, squeeze=False,
         constrained_layout=True,
@@ -71,8 +63,11 @@ def effort_figure(runs: Mapping[str, RunSignals], title: str, path: Path) -> Pat
     The command's axis is symmetric-logarithmic beyond the limit: it peaks in the
     thousands of newtons where the applied effort sits at the limit.
     """
-    plt = _pyplot()
-    from matplotlib.ticker import FuncFormatter, NullLocator
+    plt = pyplot()
+    from matplotlib.ticker import (  # noqa: PLC0415 (matplotlib: figures only, on use)
+        FuncFormatter,
+        NullLocator,
+    )
 
     fig, axes = plt.subplots(
         len(runs), 1, figsize=(8, 2.3 * len(runs) + 0.6), sharex=True, squeeze=False,
@@ -106,7 +101,7 @@ def _force_ticks(s: RunSignals) -> list[float]:
 
 def table2_figure(runs: Mapping[str, RunSignals], nominal: str, path: Path) -> Path:
     """Figs. 10-11: the error of m1 and of m2 at both ends of each Table II range."""
-    plt = _pyplot()
+    plt = pyplot()
     rows = [row for row in TABLE_II_ROWS if row[1] in runs and row[2] in runs]
     fig, axes = plt.subplots(
         len(rows), 2, figsize=(11, 2.5 * len(rows) + 0.6), sharex=True, squeeze=False,
@@ -132,7 +127,7 @@ def lambda_figure(metrics: Mapping[str, Metrics], lambdas: Mapping[str, float], 
 
     Beside them, the peaks of the command and of the effort against the limit.
     """
-    plt = _pyplot()
+    plt = pyplot()
     order = sorted(metrics, key=lambda name: lambdas[name])
     lam = np.array([lambdas[name] for name in order])
     fig, (ax_e, ax_u) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)

@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.identify import IdentifiedMode
 from shaped_control.core.recommend import Band, Recommendation, worst_vibration
@@ -140,32 +141,21 @@ def multimode_design(
     return MultiModeDesign(params, shaper, covered, set_apart)
 
 
-def params_file_text(
+def commissioned_params_text(
     params: Mapping[str, Any],
     structural: IdentifiedMode,
     loops: Sequence[IdentifiedMode],
     source: str,
 ) -> str:
     """The commissioned shaper as a params file (a ``shaper:`` section)."""
-    lines = [
-        "# Commissioned by shaped-control commission: the shaper for the identified modes,",
-        f"# structural {structural.wn_rad_s:.4f} +- {structural.wn_std:.4f} rad/s, zeta "
+    comment = [
+        "Commissioned by shaped-control commission: the shaper for the identified modes,",
+        f"structural {structural.wn_rad_s:.4f} +- {structural.wn_std:.4f} rad/s, zeta "
         f"{structural.zeta:.4f} +- {structural.zeta_std:.4f} (from {source})",
         *[
-            f"# and the loop's own {mode.wn_rad_s:.4f} rad/s, zeta {mode.zeta:.4f} (an extra mode)"
+            f"and the loop's own {mode.wn_rad_s:.4f} rad/s, zeta {mode.zeta:.4f} (an extra mode)"
             for mode in loops
         ],
-        "# Use: --params-file <scenario> --params-file commissioned_shaper.yaml",
-        "shaper:",
-        "  ros__parameters:",
+        "Use: --params-file <scenario> --params-file commissioned_shaper.yaml",
     ]
-    for name, value in params.items():
-        lines.append(f"    {name}: {_yaml_value(value)}")
-    return "\n".join(lines) + "\n"
-
-
-def _yaml_value(value: Any) -> str:
-    """A parameter value as YAML: floats exact, lists of floats as flow sequences."""
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(repr(float(item)) for item in value) + "]"
-    return repr(value) if isinstance(value, float) else str(value)
+    return params_file_text({"shaper": {ROS_PARAMETERS: dict(params)}}, "\n".join(comment))

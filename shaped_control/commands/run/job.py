@@ -1,4 +1,4 @@
-"""The main job: run scenarios, write a run folder with bags, metrics, plots and a summary.
+"""The work of `run`: run scenarios, write a run folder with bags, metrics, plots and a summary.
 
 A run folder ``runs/<UTC time>-<label>/`` holds one sub-folder per scenario (its bag
 ``<scenario>_bag/`` when run over the graph, ``metrics.json`` and a PNG figure), plus
@@ -18,73 +18,26 @@ import signal
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from contextlib import ExitStack
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from shaped_control import __version__
-from shaped_control.config import resolve_run, scenario_path
+from shaped_control.bag.analysis import load_run
+from shaped_control.commands._shared.metrics_report import shaping_effect, summary_table
+from shaped_control.commands._shared.output import json_text
+from shaped_control.commands._shared.run_figures import plot_comparison, plot_run
+from shaped_control.commands._shared.run_folder import new_run_folder, unique_names
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics, compute_metrics
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
-from shaped_control.report import (
-    json_text,
-    plot_comparison,
-    plot_run,
-    shaping_effect,
-    summary_table,
-)
 
 if TYPE_CHECKING:
     from shaped_control.nodes.live import LiveServer
 
-#: The paper's four cases: feedback alone, and feedback with its shaper.
-PAPER_SCENARIOS = ("pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd")
-
-
-def new_run_folder(parent: Path, label: str) -> Path:
-    """A fresh, clearly named folder for one run (UTC time, never reused)."""
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
-    folder = parent / f"{stamp}-{label}"
-    suffix = 1
-    while folder.exists():
-        suffix += 1
-        folder = parent / f"{stamp}-{label}-{suffix}"
-    folder.mkdir(parents=True)
-    return folder
-
-
-def unique_names(paths: Sequence[Path]) -> list[str]:
-    """Each scenario's folder name: its file's stem, a repeat numbered (``pid_zv-2``)."""
-    names: list[str] = []
-    for path in paths:
-        name, n = path.stem, 1
-        while name in names:
-            n += 1
-            name = f"{path.stem}-{n}"
-        names.append(name)
-    return names
-
-
-def check_graph_files(paths: Sequence[Path]) -> None:
-    """Have rcl read every scenario file as the graph will, before any runs."""
-    from shaped_control.nodes.spin import check_ros_arguments, require_ros_environment
-
-    require_ros_environment()
-    for path in paths:
-        try:
-            check_ros_arguments(["graph", "--ros-args", "--params-file", str(path)])
-        except ConfigError as error:
-            raise ConfigError(f"scenario {path}: {error}") from None
-
-
-def check_out(out: Path) -> None:
-    """Refuse a parent folder for run folders that is, or lies under, a file."""
-    blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
-    if blocked is not None:
-        raise ConfigError(f"--out {str(out)!r}: {str(blocked)!r} is a file, not a folder")
+#: How a run over the graph is described in its reports.
+GRAPH_ENGINE = "ROS 2 node graph (lockstep, recorded to MCAP)"
 
 
 def graph_signals(
@@ -101,9 +54,8 @@ def graph_signals(
     SIGINT and SIGTERM stop the graph cleanly (its bag finished) and then raise
     KeyboardInterrupt; the previous handlers are back afterwards.
     """
-    from shaped_control.bag.analysis import load_run
-    from shaped_control.nodes.graph import Graph
-    from shaped_control.nodes.spin import stop_on_signals
+    from shaped_control.nodes.graph import Graph  # noqa: PLC0415 (rclpy: graph runs only)
+    from shaped_control.nodes.spin import stop_on_signals  # noqa: PLC0415 (the same)
 
     bag_dir = folder / f"{folder.name}_bag"
     recorder = {"output_dir": str(folder), "run_name": bag_dir.name}
@@ -202,31 +154,7 @@ def abandon_run(
     print(f"{folder} keeps {', '.join(finished)}; see INCOMPLETE.txt", file=sys.stderr)
 
 
-def run_main_job(args: argparse.Namespace) -> int:
-    """Handler of `shaped-control run`."""
-    names = list(args.scenarios) or list(PAPER_SCENARIOS)
-    paths = [scenario_path(name) for name in names]
-    scenarios = [resolve_run([path]).scenario for path in paths]  # refuse bad ones first
-    if not args.offline:
-        check_graph_files(paths)
-    check_out(Path(args.out))
-    with ExitStack() as stack:
-        live = None if args.live is None else stack.enter_context(_live_server(args))
-        return _run_scenarios(args, names, paths, scenarios, live)
-
-
-def _live_server(args: argparse.Namespace) -> LiveServer:
-    """The live view of ``run --live``: one server for every scenario, said on stderr."""
-    if args.offline:
-        raise ConfigError("--live serves the ROS 2 graph's topics: leave out --offline")
-    from shaped_control.nodes.live import LiveServer
-
-    server = LiveServer(args.live)
-    print(f"live view: {server.url} (Foxglove: Open connection)", file=sys.stderr)
-    return server
-
-
-def _run_scenarios(
+def run_scenarios(
     args: argparse.Namespace,
     names: Sequence[str],
     paths: Sequence[Path],
@@ -238,35 +166,61 @@ def _run_scenarios(
     offline = _measured_offline(stems, scenarios, args.settle_s)
     label = "paper" if not args.scenarios else "-".join(stems)[:60]
     folder = new_run_folder(Path(args.out), label + ("-offline" if args.offline else ""))
-    how = "offline simulator" if args.offline else "ROS 2 node graph (lockstep, recorded to MCAP)"
+    how = "offline simulator" if args.offline else GRAPH_ENGINE
     print(f"run folder: {folder}\nengine: {how}", file=sys.stderr)
     signals: dict[str, RunSignals] = {}
     for index, (path, stem) in enumerate(zip(paths, stems, strict=True), start=1):
-        sub = folder / stem
         try:
-            sub.mkdir()
-            counter = f"[{index}/{len(paths)}]"
-            print(f"{counter} {stem}: running ...", end="", file=sys.stderr, flush=True)
-            done = offline[stem] if args.offline else _measured_graph(path, sub, live)
-            run = done.signals
-            steps = len(run.t_s)
-            print(
-                f" {steps} steps ({steps * scenarios[index - 1].dt_s:.2f} s of sim time) "
-                f"in {done.wall_s:.1f} s",
-                file=sys.stderr,
-            )
-            plot_run(run, stem, sub / f"{stem}.png")
+            done = offline[stem] if args.offline else None
+            signals[stem] = _run_one(path, folder / stem, f"[{index}/{len(paths)}]", done, live,
+                                     scenarios[index - 1].dt_s)  # fmt: skip
         except BaseException as error:
             abandon_run(folder, stem, signals, args.settle_s, error)
             raise
-        signals[stem] = run
     metrics = compare_metrics(signals, args.settle_s)
     _write_metrics(folder, metrics)
+    report, as_json = _write_summary(folder, how, paths, metrics, args.settle_s)
+    plot_comparison(signals, folder / "comparison.png")
+    if args.json:
+        print(json_text(as_json["scenarios"]))
+    else:
+        print(report.split("\n", 2)[2].rstrip())
+        print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
+    return 0
+
+
+def _run_one(  # noqa: PLR0917 (the report's inputs, named at the call)
+    path: Path,
+    sub: Path,
+    counter: str,
+    done: Measured | None,
+    live: LiveServer | None,
+    dt_s: float,
+) -> RunSignals:
+    """One scenario into its folder ``sub``: run over the graph (unless ``done``), plotted."""
+    sub.mkdir()
+    stem = sub.name
+    print(f"{counter} {stem}: running ...", end="", file=sys.stderr, flush=True)
+    if done is None:
+        done = _measured_graph(path, sub, live)
+    steps = len(done.signals.t_s)
+    print(
+        f" {steps} steps ({steps * dt_s:.2f} s of sim time) in {done.wall_s:.1f} s",
+        file=sys.stderr,
+    )
+    plot_run(done.signals, stem, sub / f"{stem}.png")
+    return done.signals
+
+
+def _write_summary(
+    folder: Path, how: str, paths: Sequence[Path], metrics: Mapping[str, Metrics], settle_s: float
+) -> tuple[str, dict[str, Any]]:
+    """``summary.txt`` and ``summary.json`` of the run folder; their text and data."""
     header = (
         f"shaped_control {__version__}, {how}, "
         f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; scenarios: "
         + ", ".join(str(p) for p in paths)
-        + f"; the runs share one residual window, opened {args.settle_s:g} s after the "
+        + f"; the runs share one residual window, opened {settle_s:g} s after the "
         "longest shaper has finished"
     )
     report = "\n".join([header, "", summary_table(metrics), "", *shaping_effect(metrics)])
@@ -277,10 +231,4 @@ def _run_scenarios(
         "scenarios": {name: m.to_dict() for name, m in metrics.items()},
     }
     (folder / "summary.json").write_text(json_text(as_json) + "\n")
-    plot_comparison(signals, folder / "comparison.png")
-    if args.json:
-        print(json_text(as_json["scenarios"]))
-    else:
-        print(report.split("\n", 2)[2].rstrip())
-        print(f"\nwritten: {folder}/ (summary, comparison.png, one folder per scenario)")
-    return 0
+    return report, as_json

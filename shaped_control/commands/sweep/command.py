@@ -18,13 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from shaped_control.config import scenario_path
-from shaped_control.core.errors import ConfigError, require_range
-from shaped_control.core.metrics import DEFAULT_SETTLE_S
-from shaped_control.core.sweep import MAX_ROWS, metric_columns, worst_cases
-from shaped_control.main_job import check_out, new_run_folder
-from shaped_control.report import json_text
-from shaped_control.sweep_runner import (
+from shaped_control.commands._shared.output import json_text
+from shaped_control.commands._shared.run_folder import check_out, new_run_folder
+from shaped_control.commands.sweep.compute import (
     MAX_BATCH_ROWS,
     Progress,
     batch_size,
@@ -33,7 +29,7 @@ from shaped_control.sweep_runner import (
     run_batches,
     worker_pool,
 )
-from shaped_control.sweep_studies import (
+from shaped_control.commands.sweep.studies import (
     DEFAULT_POINTS,
     STUDIES,
     Arm,
@@ -41,6 +37,10 @@ from shaped_control.sweep_studies import (
     mismatch,
     table2,
 )
+from shaped_control.config import scenario_path
+from shaped_control.core.errors import ConfigError, require_range
+from shaped_control.core.metrics import DEFAULT_SETTLE_S
+from shaped_control.core.sweep import MAX_ROWS, metric_columns, worst_cases
 
 WINDOW_NOTE = (
     "Each row's metrics are those of its own run, in its own residual window (from the end "
@@ -52,7 +52,7 @@ WINDOW_NOTE = (
 )
 
 
-def _add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `shaped-control sweep`."""
     parser.add_argument(
         "-p", "--param", action="append", default=[], metavar="NODE.NAME=SPEC",
@@ -107,17 +107,6 @@ DESCRIPTION = (
     "reduction of the residual vibration. Writes rows.csv, rows.json, summary.md and figures "
     "into a run folder. " + WINDOW_NOTE
 )
-
-
-def register(sub: Any) -> None:
-    """Add the ``sweep`` subcommand to the CLI's subparsers ``sub``."""
-    parser = sub.add_parser(
-        "sweep",
-        help="batched offline sweeps over the parameter table (grid, random, ready studies)",
-        description=DESCRIPTION,
-    )
-    _add_arguments(parser)
-    parser.set_defaults(handler=cmd_sweep)
 
 
 def _arms(args: argparse.Namespace) -> list[Arm]:
@@ -267,7 +256,7 @@ def _summary(
     return "\n".join(lines).rstrip() + "\n"
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Handler of `shaped-control sweep`."""
     jobs = _check_numbers(args)
     check_out(Path(args.out))  # before any row is checked or run
@@ -306,14 +295,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     (folder / "rows.json").write_text(json_text({**document, "folder": str(folder)}) + "\n")
     figures: list[Path] = []
     if not args.no_plots:
-        from shaped_control.sweep_figures import sweep_figures
+        from shaped_control.commands.sweep.figures import sweep_figures  # noqa: PLC0415 (heavy or ROS import, loaded on use)
 
         figures = sweep_figures(
             arms, records, folder, random=args.random is not None, study=args.study
         )
     summary = _summary(args, document, wall_s, figures)
     if args.study == "mismatch":
-        from shaped_control.sweep_figures import mismatch_summary
+        from shaped_control.commands.sweep.figures import mismatch_summary  # noqa: PLC0415 (heavy or ROS import, loaded on use)
 
         summary += "\n" + mismatch_summary(records)
     (folder / "summary.md").write_text(summary)

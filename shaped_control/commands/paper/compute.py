@@ -1,33 +1,26 @@
-"""`shaped-control paper`: the paper's scenario matrix run, and each of its claims checked.
+"""The work of `paper`: the scenario matrix planned and run, and each claim checked.
 
 The matrix: PID and SMC each with no shaping, ZV and ZVD; SMC + ZVD at the ends of
 Table II; the unshaped SMC over a range of lambda. Each run goes through the ROS 2 node
 graph in lockstep and is recorded to MCAP, its signals read back from the bag
 (``--offline``: the simulator, whose runs equal the graph's to about 1e-13). Runs are
 compared in groups, each in one shared window (``core.metrics.compare_metrics``); the
-claims (``paper_claims``) read those metrics, and the run folder gets ``report.md``
+claims (``paper.claims``) read those metrics, and the run folder gets ``report.md``
 (the claims with their numbers and verdicts, then the figures), ``report.json``, the
 figures and the bags.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from shaped_control import __version__
-from shaped_control.config import Override, RunConfig, cli_override, resolve_run, scenario_path
-from shaped_control.core.errors import ConfigError, ShapedControlError, require_non_negative
-from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics
-from shaped_control.core.parameters import NODES, WILDCARD
-from shaped_control.core.simulation import simulate
-from shaped_control.paper_claims import (
+from shaped_control.commands.paper.claims import (
     CLAIMS,
     TABLE_II_ENDS,
     Claim,
@@ -35,7 +28,12 @@ from shaped_control.paper_claims import (
     Verdict,
     check,
 )
-from shaped_control.report import json_text, summary_table
+from shaped_control.commands.run.job import abandon_run, graph_signals
+from shaped_control.config import Override, RunConfig, cli_override, resolve_run, scenario_path
+from shaped_control.core.errors import ConfigError, ShapedControlError
+from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics
+from shaped_control.core.parameters import NODES, WILDCARD
+from shaped_control.core.simulation import simulate
 
 
 @dataclass(frozen=True)
@@ -79,9 +77,6 @@ GROUP_TITLES = {
     "table2": "SMC + ZVD at the ends of Table II, and the unshaped SMC (Figs. 10-11)",
     "lambda": "the unshaped SMC over a range of lambda (Sec. V)",
 }
-
-
-GRAPH_ENGINE = "ROS 2 node graph (lockstep, recorded to MCAP)"
 
 
 @dataclass(frozen=True)
@@ -235,50 +230,6 @@ def verdict_counts(findings: Sequence[Finding]) -> dict[str, int]:
     return {v.value: sum(f.verdict is v for f in findings) for v in Verdict}
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def _number(value: float) -> str:
-    return f"{value:.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
-
-
-def claims_markdown(findings: Sequence[Finding]) -> str:
-    """The claims table of report.md: words, place, reading, numbers, verdict."""
-    lines = [
-        "| # | where | the paper says | read as | numbers | verdict |",
-        "|---|---|---|---|---|---|",
-    ]
-    for i, finding in enumerate(findings, start=1):
-        claim = finding.claim
-        numbers = "<br>".join(
-            f"{_cell(label)} = {_number(value)}" for label, value in finding.reading.numbers.items()
-        )
-        lines.append(
-            f"| {i} | {claim.source} | “{_cell(claim.quote)}” | {_cell(claim.criterion)} "
-            f"| {numbers} | **{finding.verdict.value}** |"
-        )
-    return "\n".join(lines)
-
-
-def claims_table(findings: Sequence[Finding]) -> str:
-    """The plain-text summary printed at the end: one line per claim."""
-    rows = [(str(i), f.claim.key, f.claim.source, f.verdict.value)
-            for i, f in enumerate(findings, start=1)]  # fmt: skip
-    head = ("#", "claim", "where", "verdict")
-    widths = [max(len(r[c]) for r in [head, *rows]) for c in range(4)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
-    lines.append("-" * len(lines[0]))
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-    return "\n".join([*lines, "", f"{tally(findings)}"])
-
-
-def tally(findings: Sequence[Finding]) -> str:
-    """``15 claims: 7 holds, ...``."""
-    counts = ", ".join(f"{n} {v}" for v, n in verdict_counts(findings).items())
-    return f"{len(findings)} claim{'' if len(findings) == 1 else 's'}: {counts}"
-
-
 @dataclass(frozen=True)
 class PaperRun:
     """Everything the report says: how the matrix ran and what its runs gave."""
@@ -321,92 +272,8 @@ class PaperRun:
         }
 
 
-def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> str:
-    """report.md: the claims with their numbers and verdicts, then the figures."""
-    lines = [
-        "# The paper, claim by claim",
-        "",
-        f"shaped_control {__version__}, {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC. "
-        f"Engine: {result.engine}. {len(result.runs)} runs; each group of runs is compared "
-        f"in one shared window (the residual window opens {result.settle_s:g} s after the "
-        "longest shaper of the group has finished).",
-    ]
-    if result.overrides:
-        lines.append("Set on every run: " + ", ".join(f"`{t}`" for t in result.overrides) + ".")
-    if result.graph_vs_offline is not None:
-        lines.append(
-            "The same matrix through the offline simulator: the largest difference of any "
-            f"metric is {result.graph_vs_offline:.1e} (SI units)."
-        )
-    else:
-        lines.append(
-            "The graph's lockstep runs give the same numbers to about 1e-13 (without "
-            "`--offline` the report measures the difference)."
-        )
-    lines += [
-        "",
-        f"**{tally(result.findings)}.** A claim holds if it holds measured "
-        "against the unshaped reference (the paper's measure: the deviation from the "
-        "desired trajectory of Fig. 5); it holds only against the shaped reference if it "
-        "holds once the shaper's delay is taken out of the errors. Every verdict is "
-        "computed from the numbers beside it.",
-        "",
-        "## Claims",
-        "",
-        claims_markdown(result.findings),
-    ]
-    if result.left_out:
-        lines += ["", "Not checked (their runs were not in this matrix): "
-                  + ", ".join(result.left_out) + "."]  # fmt: skip
-    lines += ["", "## Metrics by group", ""]
-    for group, runs in result.metrics.items():
-        lines += [f"### {group}: {GROUP_TITLES[group]}", "", "```", summary_table(runs), "```", ""]
-    lines += ["## Figures", ""]
-    for caption, path in figures:
-        lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
-    lines += ["## Runs", "", "| run | scenario | values on top | steps | wall [s] |",
-              "|---|---|---|---|---|"]  # fmt: skip
-    for run in result.runs:
-        outcome = result.outcomes[run.case.name]
-        values = ", ".join(
-            f"{section}.{name}={value}" for section, named in run.values.items()
-            for name, value in named.items()
-        ) or "-"  # fmt: skip
-        lines.append(
-            f"| {run.case.name} | {run.path.name} | {_cell(values)} | {len(outcome.signals.t_s)} "
-            f"| {outcome.wall_s:.1f} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-# -- the command ---------------------------------------------------------------------------
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of `shaped-control paper` (``--settle-s`` is added by the CLI)."""
-    parser.add_argument(
-        "--offline", action="store_true",
-        help="run the matrix through the offline simulator (seconds; the graph's lockstep "
-        "runs equal it to about 1e-13) instead of the recorded ROS 2 graph (minutes)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--group", action="append", choices=list(GROUPS), metavar="GROUP",
-        help="run only this comparison group (repeatable; default: all): "
-        + "; ".join(f"{g}: {t}" for g, t in GROUP_TITLES.items()),
-    )  # fmt: skip
-    parser.add_argument(
-        "-p", "--param", action="append", default=[], metavar="NODE.NAME=VALUE",
-        help="set a parameter on every run, e.g. -p plant.duration_s=6 (not one the matrix "
-        "varies, nor the mode)",
-    )  # fmt: skip
-    parser.add_argument("--out", default="runs", help="parent of the run folder (default: runs)")
-    parser.add_argument("--json", action="store_true", help="print report.json to stdout")
-
-
-def _graph_runs(runs: Sequence[PlannedRun], folder: Path, settle_s: float) -> dict[str, Outcome]:
+def graph_runs(runs: Sequence[PlannedRun], folder: Path, settle_s: float) -> dict[str, Outcome]:
     """Every run over the recorded graph, into ``folder/<run>/``; a failure keeps what finished."""
-    from shaped_control.main_job import abandon_run, graph_signals
-
     done: dict[str, Outcome] = {}
     for index, run in enumerate(runs, start=1):
         name = run.case.name
@@ -422,55 +289,3 @@ def _graph_runs(runs: Sequence[PlannedRun], folder: Path, settle_s: float) -> di
         done[name] = Outcome(signals, time.monotonic() - started)
         _say("", done[name])
     return done
-
-
-def run_paper(args: argparse.Namespace) -> int:
-    """Handler of `shaped-control paper`."""
-    from shaped_control.main_job import check_graph_files, check_out, new_run_folder
-    from shaped_control.paper_figures import write_figures
-
-    require_non_negative("settle_s", args.settle_s, "the residual window")
-    groups = list(dict.fromkeys(args.group or GROUPS))
-    runs = plan(groups, args.param)
-    if not args.offline:
-        check_graph_files([run.path for run in runs])
-    check_out(Path(args.out))
-    if not args.offline:
-        print(f"checking the matrix offline first ({len(runs)} runs):", file=sys.stderr)
-    offline = simulate_all(runs)
-    offline_metrics = measure({n: o.signals for n, o in offline.items()}, groups, args.settle_s)
-    folder = new_run_folder(Path(args.out), "paper-claims" + ("-offline" if args.offline else ""))
-    engine = "offline simulator" if args.offline else GRAPH_ENGINE
-    print(f"run folder: {folder}\nengine: {engine}", file=sys.stderr)
-    outcomes = offline if args.offline else _graph_runs(runs, folder, args.settle_s)
-    metrics = (
-        offline_metrics
-        if args.offline
-        else measure({n: o.signals for n, o in outcomes.items()}, groups, args.settle_s)
-    )
-    findings = judge(metrics, runs)
-    result = PaperRun(
-        engine=engine,
-        settle_s=args.settle_s,
-        overrides=tuple(args.param),
-        runs=tuple(runs),
-        outcomes=outcomes,
-        metrics=metrics,
-        findings=tuple(findings),
-        left_out=tuple(claims_for(groups)[1]),
-        graph_vs_offline=None if args.offline else largest_difference(metrics, offline_metrics),
-    )
-    signals = {name: outcome.signals for name, outcome in outcomes.items()}
-    figures = write_figures(folder, signals, metrics, {r.case.name: r.smc_lambda for r in runs})
-    (folder / "report.md").write_text(report_markdown(result, figures))
-    as_json = result.to_dict()
-    (folder / "report.json").write_text(json_text(as_json) + "\n")
-    if args.json:
-        print(json_text(as_json))
-        return 0
-    print(claims_table(findings))
-    if result.graph_vs_offline is not None:
-        print(f"graph vs offline simulator: largest difference {result.graph_vs_offline:.1e}")
-    print(f"\nwritten: {folder}/ (report.md, report.json, {len(figures)} figures"
-          + ("" if args.offline else ", one bag per run") + ")")  # fmt: skip
-    return 0

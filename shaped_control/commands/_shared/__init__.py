@@ -1,0 +1,1 @@
+"""What every command shares: options, run folders, output files, tables, pyplot."""

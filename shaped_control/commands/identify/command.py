@@ -1,0 +1,96 @@
+"""`shaped-control identify BAG...`: the lightly damped modes of recorded runs.
+
+For each bag: read the controller's effort, the measured x1 and (if recorded) the
+accelerometer on the tool; identify the modes (``core.identify``); print a table with
+each mode's frequency, damping, their uncertainty, its kind (structural or loop) and
+the signals that saw it; say plainly what could not be seen and why; write a figure
+with the spectra of the quiet segments and the fit, the modes marked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from shaped_control.commands._shared.labels import bag_labels
+from shaped_control.commands._shared.options import (
+    add_json_option,
+    add_max_wn_option,
+    add_plots_options,
+)
+from shaped_control.commands._shared.output import file_name, json_text, plot_folder
+from shaped_control.commands.identify.compute import identify_bag
+from shaped_control.commands.identify.figures import plot_identification
+from shaped_control.commands.identify.report import identified_modes_table
+from shaped_control.core.errors import ConfigError, require_positive
+from shaped_control.core.identify import MIN_SEGMENT_S, UNITS, Identification
+
+DESCRIPTION = (
+    "Estimate the lightly damped modes of each recorded run from its free responses "
+    "(the quiet waits after moves): frequency, damping ratio and their uncertainty, "
+    "from the controller's effort and the measured x1 (and the accelerometer on the "
+    "tool, if recorded). Each mode is classified structural (the model of mass 1 "
+    "cannot explain it: what a shaper must cancel) or loop (the feedback's own), "
+    "with the signals that saw it; what no signal could show is said, with the "
+    "noise floor. Record a run of the commissioning scenario to identify."
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``identify``."""
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="MCAP file or rosbag2 folder")
+    parser.add_argument(
+        "--signals", default=None, metavar="LIST",
+        help="comma-separated signals to fit: effort, x1, imu (default: every one recorded)",
+    )  # fmt: skip
+    add_max_wn_option(parser)
+    parser.add_argument(
+        "--min-segment-s", type=float, default=MIN_SEGMENT_S, metavar="S",
+        help=f"shortest quiet segment used [s] (default {MIN_SEGMENT_S:g})",
+    )  # fmt: skip
+    add_plots_options(parser, "folder for the PNGs (default: the first bag's folder)")
+    add_json_option(parser, "print the result as JSON")
+
+
+def parse_signals(text: str | None) -> list[str] | None:
+    """``effort,x1`` as a list (None: every signal recorded); unknown names refused."""
+    if text is None:
+        return None
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in UNITS]
+    if unknown or not names:
+        raise ConfigError(
+            f"--signals {text!r}: {', '.join(unknown) or 'no signal'} is not a signal: "
+            "expected a comma-separated list of " + ", ".join(UNITS)
+        )
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    """Identify the modes of each bag of ``args``; print them, write the figures."""
+    use = parse_signals(args.signals)
+    require_positive("--max-wn", args.max_wn)
+    require_positive("--min-segment-s", args.min_segment_s)
+    folder = None if args.no_plots else plot_folder(args.plots, args.bags)
+    labels = bag_labels(args.bags)
+    results: dict[str, Identification] = {}
+    for index, (bag, label) in enumerate(zip(args.bags, labels, strict=True), start=1):
+        print(f"[{index}/{len(args.bags)}] {label}: identifying ...", file=sys.stderr, flush=True)
+        results[label] = identify_bag(bag, use, args.max_wn, args.min_segment_s)
+    written = []
+    if folder is not None:
+        for label, result in results.items():
+            path = folder / f"{file_name(label)}_identify.png"
+            written.append(plot_identification(result, f"{label}: identified modes", path))
+    if args.json:
+        keyed = dict(zip(args.bags, results.values(), strict=True))
+        print(json_text({bag: result.to_dict() for bag, result in keyed.items()}))
+        return 0
+    print(identified_modes_table(results))
+    for label, result in results.items():
+        print(f"\n{label}:")
+        for line in result.statements():
+            print(f"  {line}")
+    for path in written:
+        print(f"plot: {path}")
+    return 0

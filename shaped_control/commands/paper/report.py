@@ -1,0 +1,114 @@
+"""The report of `paper`: the claims with their numbers and verdicts, as Markdown and text."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+
+from shaped_control import __version__
+from shaped_control.commands._shared.metrics_report import summary_table
+from shaped_control.commands.paper.claims import Finding
+from shaped_control.commands.paper.compute import GROUP_TITLES, PaperRun, verdict_counts
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def _number(value: float) -> str:
+    return f"{value:.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
+
+
+def claims_markdown(findings: Sequence[Finding]) -> str:
+    """The claims table of report.md: words, place, reading, numbers, verdict."""
+    lines = [
+        "| # | where | the paper says | read as | numbers | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for i, finding in enumerate(findings, start=1):
+        claim = finding.claim
+        numbers = "<br>".join(
+            f"{_cell(label)} = {_number(value)}" for label, value in finding.reading.numbers.items()
+        )
+        lines.append(
+            f"| {i} | {claim.source} | “{_cell(claim.quote)}” | {_cell(claim.criterion)} "
+            f"| {numbers} | **{finding.verdict.value}** |"
+        )
+    return "\n".join(lines)
+
+
+def claims_table(findings: Sequence[Finding]) -> str:
+    """The plain-text summary printed at the end: one line per claim."""
+    rows = [(str(i), f.claim.key, f.claim.source, f.verdict.value)
+            for i, f in enumerate(findings, start=1)]  # fmt: skip
+    head = ("#", "claim", "where", "verdict")
+    widths = [max(len(r[c]) for r in [head, *rows]) for c in range(4)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+    lines.append("-" * len(lines[0]))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join([*lines, "", f"{tally(findings)}"])
+
+
+def tally(findings: Sequence[Finding]) -> str:
+    """``15 claims: 7 holds, ...``."""
+    counts = ", ".join(f"{n} {v}" for v, n in verdict_counts(findings).items())
+    return f"{len(findings)} claim{'' if len(findings) == 1 else 's'}: {counts}"
+
+
+def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> str:
+    """report.md: the claims with their numbers and verdicts, then the figures."""
+    lines = [
+        "# The paper, claim by claim",
+        "",
+        f"shaped_control {__version__}, {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC. "
+        f"Engine: {result.engine}. {len(result.runs)} runs; each group of runs is compared "
+        f"in one shared window (the residual window opens {result.settle_s:g} s after the "
+        "longest shaper of the group has finished).",
+    ]
+    if result.overrides:
+        lines.append("Set on every run: " + ", ".join(f"`{t}`" for t in result.overrides) + ".")
+    if result.graph_vs_offline is not None:
+        lines.append(
+            "The same matrix through the offline simulator: the largest difference of any "
+            f"metric is {result.graph_vs_offline:.1e} (SI units)."
+        )
+    else:
+        lines.append(
+            "The graph's lockstep runs give the same numbers to about 1e-13 (without "
+            "`--offline` the report measures the difference)."
+        )
+    lines += [
+        "",
+        f"**{tally(result.findings)}.** A claim holds if it holds measured "
+        "against the unshaped reference (the paper's measure: the deviation from the "
+        "desired trajectory of Fig. 5); it holds only against the shaped reference if it "
+        "holds once the shaper's delay is taken out of the errors. Every verdict is "
+        "computed from the numbers beside it.",
+        "",
+        "## Claims",
+        "",
+        claims_markdown(result.findings),
+    ]
+    if result.left_out:
+        lines += ["", "Not checked (their runs were not in this matrix): "
+                  + ", ".join(result.left_out) + "."]  # fmt: skip
+    lines += ["", "## Metrics by group", ""]
+    for group, runs in result.metrics.items():
+        lines += [f"### {group}: {GROUP_TITLES[group]}", "", "```", summary_table(runs), "```", ""]
+    lines += ["## Figures", ""]
+    for caption, path in figures:
+        lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
+    lines += ["## Runs", "", "| run | scenario | values on top | steps | wall [s] |",
+              "|---|---|---|---|---|"]  # fmt: skip
+    for run in result.runs:
+        outcome = result.outcomes[run.case.name]
+        values = ", ".join(
+            f"{section}.{name}={value}" for section, named in run.values.items()
+            for name, value in named.items()
+        ) or "-"  # fmt: skip
+        lines.append(
+            f"| {run.case.name} | {run.path.name} | {_cell(values)} | {len(outcome.signals.t_s)} "
+            f"| {outcome.wall_s:.1f} |"
+        )
+    return "\n".join(lines) + "\n"

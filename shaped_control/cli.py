@@ -15,7 +15,6 @@ from collections.abc import Sequence
 from typing import NamedTuple, NoReturn
 
 from shaped_control.core.errors import ConfigError, ShapedControlError
-from shaped_control.nodes.usage import report
 from shaped_control.startup import EXIT_INTERRUPTED, is_ros_import_error, ros_import_message
 
 _PROG = "shaped-control"
@@ -96,6 +95,13 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _report(error: object) -> int:
+    """Print ``error: ...`` on one line; the usage exit status (``nodes.usage.report``)."""
+    from shaped_control.nodes.usage import report  # noqa: PLC0415 (scipy: on an error only)
+
+    return report(error)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `shaped-control` and `python -m shaped_control`."""
     words = sys.argv[1:] if argv is None else list(argv)
@@ -103,17 +109,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser(words).parse_args(words)
         return int(args.handler(args))
     except ShapedControlError as error:
-        return report(error)
+        return _report(error)
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         sys.stderr.close()
         return 0
     except OSError as error:
         where = f"{error.filename}: " if error.filename else ""
-        return report(f"{where}{error.strerror or error}")
+        return _report(f"{where}{error.strerror or error}")
     except ImportError as error:  # rclpy or a message package: the ROS 2 environment
         if not is_ros_import_error(error):
             raise
-        return report(ros_import_message(error))
+        return _report(ros_import_message(error))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -25,15 +25,16 @@ import yaml
 from shaped_control.core.errors import ConfigError, clip, shown
 from shaped_control.core.parameters import (
     PARAMETERS,
+    ROS_PARAMETERS,
     WILDCARD,
     NodeValues,
+    Strictness,
     check_ros_native,
     resolve,
+    ros_parameters,
 )
 from shaped_control.core.scenario import Scenario
 
-#: The key of a node's parameters in a params-file section.
-ROS_PARAMETERS = "ros__parameters"
 ROS_ARGS = "--ros-args"
 PARAMS_FILE_FLAGS = ("--params-file",)
 PARAM_FLAGS = ("-p", "--param")
@@ -379,28 +380,13 @@ def check_params_file(path: PathLike) -> dict[str, Any]:
 
 def _check_section(where: str, name: str, section: Any) -> dict[str, Any]:
     """``section`` (of node or namespace ``name``) checked, its parameters flattened."""
-    expected = f"expected {clip(name)}: {ROS_PARAMETERS}: {{name: value, ...}}"
-    if not isinstance(section, Mapping) or not section:
-        raise ConfigError(
-            f"{where}: section {clip(name)!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
-        )
-    if ROS_PARAMETERS in section:
-        if len(section) > 1:
-            other = next(str(key) for key in section if key != ROS_PARAMETERS)
-            raise ConfigError(
-                f"{where}: section {clip(name)!r} has {clip(other)!r} beside "
-                f"'{ROS_PARAMETERS}': {expected}"
-            )
-        values = section[ROS_PARAMETERS]
-        if not isinstance(values, Mapping):
-            raise ConfigError(
-                f"{where}: '{ROS_PARAMETERS}' of section {clip(name)!r} is not a mapping "
-                f"of names to values: {expected}"
-            )
+    values = ros_parameters(section, name, Strictness.RCL, where)
+    if values is not None:
         flat = _flatten(where, name, values)
         for parameter, value in flat.items():
             check_ros_native(f"{where}: {clip(name)}.", parameter, value)
         return {ROS_PARAMETERS: flat}
+    expected = f"expected {clip(name)}: {ROS_PARAMETERS}: {{name: value, ...}}"
     checked = {}
     for key, value in section.items():
         if key.startswith(ROS_PARAMETERS):
@@ -436,9 +422,8 @@ def _flatten(where: str, node: str, values: Mapping[str, Any], prefix: str = "")
 
 def section_values(sections: Mapping[str, Any], section: str) -> dict[str, Any]:
     """The ``ros__parameters`` of one section of a params-file mapping ({} if none)."""
-    values = sections.get(section)
-    inner = values.get(ROS_PARAMETERS) if isinstance(values, Mapping) else None
-    return dict(inner) if isinstance(inner, Mapping) else {}
+    values = ros_parameters(sections.get(section), section, Strictness.LENIENT)
+    return {} if values is None else values
 
 
 def given_to(sections: Mapping[str, Any], node: str) -> dict[str, Any]:

@@ -34,7 +34,7 @@ def program() -> str:
 
 def _console_scripts() -> set[str]:
     """The names of this package's console scripts (setup.py's entry points)."""
-    from importlib.metadata import entry_points  # noqa: PLC0415 (heavy or ROS import, loaded on use)
+    from importlib.metadata import entry_points  # noqa: PLC0415 (slow: only an executable's start)
 
     return {
         ep.name

@@ -1,7 +1,9 @@
 """The run's configuration is read once, with ROS's YAML rules, for every entry point."""
 
+import numpy as np
 import pytest
 
+import shaped_control.config as config
 from shaped_control.config import (
     Override,
     RosArguments,
@@ -69,3 +71,32 @@ def test_merge_keeps_a_broken_section_for_resolve_to_name():
     merged = merge_sections([{"shaper": {"wn_rad_s": 5.0}}])
     with pytest.raises(ConfigError, match="section 'shaper' must hold exactly one key"):
         resolve(merged)
+
+
+WRITTEN = {
+    "/**": {"ros__parameters": {"mode": "lockstep", "control_period_s": 0.001}},
+    "shaper": {"ros__parameters": {
+        "type": "zvd", "wn_rad_s": 0.1 + 0.2, "zeta": 1e-06, "order": 3, "si_width": 0.5,
+        "extra_modes_wn_rad_s": (6.62, 7.1), "extra_modes_zeta": [0.358, 0.2],
+    }},
+    "plant": {"ros__parameters": {"imu_enabled": True, "m1_kg": np.float64(5.000000000000001)}},
+    "recorder": {"ros__parameters": {"run_name": "on", "output_dir": "yes", "size": 1e20}},
+}
+
+
+def test_the_one_params_file_writer_reads_back_to_the_same_values(tmp_path):
+    path = tmp_path / "written.yaml"
+    path.write_text(config.params_file_text(WRITTEN, "a comment\nof two lines"))
+    assert path.read_text().startswith("# a comment\n# of two lines\n")
+    back = config.load_params_file(path)
+    expected = {
+        node: {"ros__parameters": {
+            name: list(value) if isinstance(value, tuple) else value
+            for name, value in section["ros__parameters"].items()
+        }}
+        for node, section in WRITTEN.items()
+    }
+    assert back == expected  # floats to the last bit, strings that look like booleans kept
+    assert type(back["plant"]["ros__parameters"]["m1_kg"]) is float
+    resolved = config.resolve_run([path]).values["shaper"]
+    assert resolved["extra_modes_wn_rad_s"] == (6.62, 7.1)

@@ -33,6 +33,8 @@ class TimeModel(enum.Enum):
 NODES = ("trajectory", "shaper", "controller", "plant")
 #: Section that applies to every node (the standard ROS 2 wildcard).
 WILDCARD = "/**"
+#: The key under which a params file gives a node its parameters.
+ROS_PARAMETERS = "ros__parameters"
 #: Sections of nodes outside the control loop that a scenario file may configure too;
 #: their parameters are declared and checked by those nodes themselves.
 OTHER_SECTIONS = frozenset({"recorder"})
@@ -72,7 +74,7 @@ class ParamSpec:
         most = f", at most {self.max_items} values" if self.max_items is not None else ""
         return f"{each}{self.low:g} {low_op} x <= {self.high:g}{most}"
 
-    def coerce(self, value: Any) -> ParamValue:  # noqa: PLR0912 (one branch per parameter kind)
+    def coerce(self, value: Any) -> ParamValue:
         """Return ``value`` converted to this parameter's type, or raise ConfigError why not."""
         where = f"{self.node}.{self.name}"
         kind = self.kind
@@ -91,24 +93,31 @@ class ParamSpec:
                 raise ConfigError(f"{where}={shown(value)} is not a number")
             return self._check_number(float(value), where)
         if kind is tuple:
-            if isinstance(value, str) or not hasattr(value, "__iter__"):
-                raise ConfigError(f"{where}={shown(value)} is not a list of numbers")
-            items = list(value)
-            if self.max_items is not None and len(items) > self.max_items:
-                raise ConfigError(
-                    f"{where}={shown(items)} has {len(items)} values: expected at most "
-                    f"{self.max_items}"
-                )
-            if self.max_items is None and len(items) != len(self.default):
-                raise ConfigError(
-                    f"{where}={shown(items)} has {len(items)} values: expected {len(self.default)}"
-                )
-            numbers = []
-            for item in items:
-                if isinstance(item, bool) or not isinstance(item, int | float):
-                    raise ConfigError(f"{where}={shown(items)} is not a list of numbers")
-                numbers.append(self._check_number(float(item), where))
-            return tuple(numbers)
+            return self._coerce_list(value, where)
+        return self._coerce_text(value, where)
+
+    def _coerce_list(self, value: Any, where: str) -> tuple[float, ...]:
+        """A list parameter's value: as many numbers as it takes, each in range."""
+        if isinstance(value, str) or not hasattr(value, "__iter__"):
+            raise ConfigError(f"{where}={shown(value)} is not a list of numbers")
+        items = list(value)
+        if self.max_items is not None and len(items) > self.max_items:
+            raise ConfigError(
+                f"{where}={shown(items)} has {len(items)} values: expected at most {self.max_items}"
+            )
+        if self.max_items is None and len(items) != len(self.default):
+            raise ConfigError(
+                f"{where}={shown(items)} has {len(items)} values: expected {len(self.default)}"
+            )
+        numbers = []
+        for item in items:
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise ConfigError(f"{where}={shown(items)} is not a list of numbers")
+            numbers.append(self._check_number(float(item), where))
+        return tuple(numbers)
+
+    def _coerce_text(self, value: Any, where: str) -> str:
+        """A string parameter's value: one of its choices, if it has any."""
         if not isinstance(value, str):
             raise ConfigError(f"{where}={shown(value)} is not a string")
         if self.choices and value not in self.choices:
@@ -749,18 +758,71 @@ def _require_one_value(resolved: Mapping[str, NodeValues], name: str) -> None:
         )
 
 
-def _section_values(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
-    section = sections.get(node)
+class Strictness(enum.Enum):
+    """How the reader of a ``ros__parameters`` section treats one that is not such a section."""
+
+    #: Anything else reads as no values: for mappings that were checked already.
+    LENIENT = "lenient"
+    #: The parameter table's rule: exactly one key, ``ros__parameters``; empty reads as {}.
+    TABLE = "table"
+    #: rcl's rule for a file: a section without the key is a namespace (read as None).
+    RCL = "rcl"
+
+
+def ros_parameters(
+    section: Any, name: str, strictness: Strictness, where: str = ""
+) -> dict[str, Any] | None:
+    """The one reader of a params-file section's ``ros__parameters``, at ``strictness``.
+
+    ``name`` is the section's (node's) name and ``where`` says which file, for the errors
+    (``RCL``); None only under ``RCL``, for a namespace that holds sections of its own.
+    """
+    if strictness is Strictness.LENIENT:
+        inner = section.get(ROS_PARAMETERS) if isinstance(section, Mapping) else None
+        return dict(inner) if isinstance(inner, Mapping) else {}
+    if strictness is Strictness.RCL:
+        return _rcl_parameters(section, name, where)
     if section is None:
         return {}
-    if not isinstance(section, Mapping) or set(section) != {"ros__parameters"}:
+    if not isinstance(section, Mapping) or set(section) != {ROS_PARAMETERS}:
         found = ", ".join(map(str, section)) if isinstance(section, Mapping) else repr(section)
         raise ConfigError(
-            f"section {node!r} must hold exactly one key, 'ros__parameters' (found: {clip(found)})"
+            f"section {name!r} must hold exactly one key, '{ROS_PARAMETERS}' (found: {clip(found)})"
         )
-    values = section["ros__parameters"]
+    values = section[ROS_PARAMETERS]
     if values is None:
         return {}
     if not isinstance(values, Mapping):
-        raise ConfigError(f"section {node!r}: 'ros__parameters' must map names to values")
+        raise ConfigError(f"section {name!r}: '{ROS_PARAMETERS}' must map names to values")
     return dict(values)
+
+
+def _rcl_parameters(section: Any, name: str, where: str) -> dict[str, Any] | None:
+    """``ros_parameters`` under rcl's rule: the values, or None for a namespace."""
+    expected = f"expected {clip(name)}: {ROS_PARAMETERS}: {{name: value, ...}}"
+    if not isinstance(section, Mapping) or not section:
+        raise ConfigError(
+            f"{where}: section {clip(name)!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
+        )
+    if ROS_PARAMETERS not in section:
+        return None
+    if len(section) > 1:
+        other = next(str(key) for key in section if key != ROS_PARAMETERS)
+        raise ConfigError(
+            f"{where}: section {clip(name)!r} has {clip(other)!r} beside "
+            f"'{ROS_PARAMETERS}': {expected}"
+        )
+    values = section[ROS_PARAMETERS]
+    if not isinstance(values, Mapping):
+        raise ConfigError(
+            f"{where}: '{ROS_PARAMETERS}' of section {clip(name)!r} is not a mapping "
+            f"of names to values: {expected}"
+        )
+    return dict(values)
+
+
+def _section_values(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
+    """The values of ``node``'s section of a params-file mapping, by the table's rule."""
+    values = ros_parameters(sections.get(node), node, Strictness.TABLE)
+    assert values is not None  # only RCL reads a namespace
+    return values

@@ -11,9 +11,16 @@ import numpy as np
 from shaped_control.commands._shared.output import progress
 from shaped_control.config import RunConfig, cli_override, resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.metrics import Metrics, RunSignals
-from shaped_control.core.modes import ClosedLoopMode
+from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics
+from shaped_control.core.modes import (
+    ClosedLoopMode,
+    closed_loop_modes,
+    linearisation_notes,
+    open_loop_modes,
+    shaper_design,
+)
 from shaped_control.core.parameters import ParamValue
+from shaped_control.core.simulation import simulate_batch
 
 #: The names of the unshaped run and of the multi-mode design.
 UNSHAPED, MULTI = "unshaped", "multi_mode"
@@ -41,8 +48,6 @@ def _designs(
     run: RunConfig, modes: list[ClosedLoopMode], shaper_type: str, notes: list[str]
 ) -> dict[str, dict[str, ParamValue]]:
     """The shapers compared, by name: their shaper node values."""
-    from shaped_control.core.modes import shaper_design  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-
     own = run.values["shaper"]
     none: dict[str, ParamValue] = {"extra_modes_wn_rad_s": (), "extra_modes_zeta": ()}
     designs = {
@@ -73,14 +78,6 @@ def _designs(
 
 def study(args: argparse.Namespace) -> Study:
     """Compute the modes, simulate the designs side by side and measure them."""
-    from shaped_control.core.metrics import compare_metrics  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-    from shaped_control.core.modes import (  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-        closed_loop_modes,
-        linearisation_notes,
-        open_loop_modes,
-    )
-    from shaped_control.core.simulation import simulate_batch  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-
     files = [scenario_path(args.params_file)] if args.params_file else []
     overrides = [cli_override(text) for text in args.param]
     run = resolve_run(files, overrides)

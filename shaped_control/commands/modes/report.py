@@ -14,7 +14,7 @@ from shaped_control.commands.modes.compute import DESIGNS, MULTI, Study
 from shaped_control.config import ROS_PARAMETERS, RunConfig, params_file_text, resolve_run
 from shaped_control.core.controllers import PIDGains
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.modes import REAL, ClosedLoopMode
+from shaped_control.core.modes import REAL, ClosedLoopMode, shaper_design
 from shaped_control.core.parameters import NODES, PARAMETERS, WILDCARD, ParamValue
 
 #: The shared parameters, written once in ``/**``, in the table's order.
@@ -274,8 +274,6 @@ def design_params_text(run: RunConfig, shaper: Mapping[str, ParamValue], comment
 
 def write_design_params(path: Path, result: Study, which: str, shaper_type: str) -> dict[str, Any]:
     """Write the design ``which`` to ``path`` and read it back as a run would."""
-    from shaped_control.core.modes import shaper_design  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-
     design = shaper_design(result.modes, shaper_type, with_loop=DESIGNS[which])
     comment = (
         f"{result.label} with a {which} {shaper_type} design from `shaped-control modes` "

@@ -295,14 +295,14 @@ def run(args: argparse.Namespace) -> int:
     (folder / "rows.json").write_text(json_text({**document, "folder": str(folder)}) + "\n")
     figures: list[Path] = []
     if not args.no_plots:
-        from shaped_control.commands.sweep.figures import sweep_figures  # noqa: PLC0415 (heavy or ROS import, loaded on use)
+        from shaped_control.commands.sweep.figures import sweep_figures  # noqa: PLC0415 (matplotlib: with figures only)
 
         figures = sweep_figures(
             arms, records, folder, random=args.random is not None, study=args.study
         )
     summary = _summary(args, document, wall_s, figures)
     if args.study == "mismatch":
-        from shaped_control.commands.sweep.figures import mismatch_summary  # noqa: PLC0415 (heavy or ROS import, loaded on use)
+        from shaped_control.commands.sweep.figures import mismatch_summary  # noqa: PLC0415 (matplotlib: with figures only)
 
         summary += "\n" + mismatch_summary(records)
     (folder / "summary.md").write_text(summary)

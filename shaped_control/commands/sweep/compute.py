@@ -46,9 +46,9 @@ def run_batch(
     swept parameter as the table resolved it, then ``core.sweep.row_record``. Every row
     must resolve (``plan`` checks them) and share one period, sub-steps and controller kind.
     """
-    from shaped_control.config import cli_override, resolve_run  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-    from shaped_control.core.simulation import simulate_batch  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-    from shaped_control.core.sweep import own_steps, row_record, truncated, twin_row  # noqa: PLC0415 (heavy or ROS import, loaded on use)
+    from shaped_control.config import cli_override, resolve_run  # noqa: PLC0415 (the worker imports numpy here)
+    from shaped_control.core.simulation import simulate_batch  # noqa: PLC0415 (the worker imports numpy here)
+    from shaped_control.core.sweep import own_steps, row_record, truncated, twin_row  # noqa: PLC0415 (the worker imports numpy here)
 
     runs: dict[tuple[str, ...], Any] = {}  # row -> its RunConfig, twins included
     for row in rows:
@@ -100,9 +100,9 @@ def plan(
     A row that does not resolve raises ConfigError naming the row; rows are grouped by
     what a batch needs equal, in order, then cut into batches of ``batch_rows``.
     """
-    from shaped_control.config import cli_override, resolve_run  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-    from shaped_control.core.errors import ConfigError  # noqa: PLC0415 (heavy or ROS import, loaded on use)
-    from shaped_control.core.sweep import batch_key, twin_row  # noqa: PLC0415 (heavy or ROS import, loaded on use)
+    from shaped_control.config import cli_override, resolve_run  # noqa: PLC0415 (the worker imports numpy here)
+    from shaped_control.core.errors import ConfigError  # noqa: PLC0415 (the worker imports numpy here)
+    from shaped_control.core.sweep import batch_key, twin_row  # noqa: PLC0415 (the worker imports numpy here)
 
     groups: dict[tuple[int, int, str], list[int]] = {}
     for i, row in enumerate(rows):

@@ -126,7 +126,7 @@ def _check_params_file(path: Path) -> str:
     resolve_run([path])
     if not os.environ.get("AMENT_PREFIX_PATH"):
         return "read back by the parameter table; not by rcl (no ROS 2 environment)"
-    from shaped_control.nodes.spin import check_ros_arguments  # noqa: PLC0415 (heavy or ROS import, loaded on use)
+    from shaped_control.nodes.spin import check_ros_arguments  # noqa: PLC0415 (rclpy: with ROS 2 only)
 
     check_ros_arguments(["graph", "--ros-args", "--params-file", str(path)])
     return "read back by the parameter table and by rcl"

@@ -94,6 +94,16 @@ def verdict(result: TuningResult, metrics: dict[str, Metrics], shaper: str) -> l
     return lines
 
 
+def _starts_table(result: TuningResult) -> list[str]:
+    """The local searches, one row each: where each started and ended, and how."""
+    return markdown_table(
+        ("start (kp, ki, kd)", "end (kp, ki, kd)", "J [mm^2 s]", "peak [N]", "iterations",
+         "SLSQP"),
+        [(gains_text(s.start), gains_text(s.end), f"{1e6 * s.cost:.3f}", f"{s.peak_n:.3f}",
+          s.iterations, s.message) for s in result.starts],
+    )  # fmt: skip
+
+
 def report_markdown(
     args: argparse.Namespace,
     problem: TuningProblem,
@@ -112,12 +122,6 @@ def report_markdown(
         TuningModel.REDUCED: "the reduced-order model (mass 1 alone, eq. 6)",
         TuningModel.FULL: "the full two-mass plant",
     }[problem.model]
-    starts = markdown_table(
-        ("start (kp, ki, kd)", "end (kp, ki, kd)", "J [mm^2 s]", "peak [N]", "iterations",
-         "SLSQP"),
-        [(gains_text(s.start), gains_text(s.end), f"{1e6 * s.cost:.3f}", f"{s.peak_n:.3f}",
-          s.iterations, s.message) for s in result.starts],
-    )  # fmt: skip
     return "\n".join([
         "# tune-pid: the paper's eq. 7",
         "",
@@ -142,7 +146,7 @@ def report_markdown(
         "",
         "## Local searches",
         "",
-        *starts,
+        *_starts_table(result),
         "",
         "## Files",
         "",

@@ -56,7 +56,7 @@ def expected_residual(flat):
 
 def test_the_worker_is_plain_picklable_and_imports_nothing_heavy():
     assert pickle.loads(pickle.dumps(run_batch)) is run_batch
-    code = "import sys, shaped_control.sweep_runner; print(sorted(sys.modules))"
+    code = "import sys, shaped_control.commands.sweep.compute; print(sorted(sys.modules))"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     loaded = set(eval(done.stdout))  # our own subprocess's list of names
     assert not loaded & {"numpy", "scipy", "matplotlib", "yaml", "shaped_control.config"}

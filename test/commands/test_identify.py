@@ -26,7 +26,7 @@ from shaped_control.core.identify import IdentificationSignals
 from shaped_control.core.modes import closed_loop_modes
 from shaped_control.core.simulation import simulate
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def write_run_bag(bag: Path, values: dict | None = None, imu: bool = True) -> None:

@@ -12,14 +12,18 @@ from pathlib import Path
 
 import pytest
 
-from shaped_control.commands.commission.design import band_of, commissioned_params_text, multimode_design
+from shaped_control.commands.commission.design import (
+    band_of,
+    commissioned_params_text,
+    multimode_design,
+)
 from shaped_control.config import resolve_run
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.identify import IdentifiedMode
 from shaped_control.core.recommend import recommend_shaper, worst_vibration
 from shaped_control.core.shapers import residual_vibration
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 STRUCTURAL = IdentifiedMode(10.1, 0.06, 0.01, 0.001, "structural", 0.7, {})
 LOOP = IdentifiedMode(6.62, 0.358, 0.001, 0.0005, "loop", 0.03, {})  # the PID's own pair
 

@@ -15,15 +15,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import shaped_control.paper as paper
 
+import shaped_control.commands.paper.command as paper_command
+import shaped_control.commands.paper.compute as paper
 from shaped_control.cli import main
 from shaped_control.commands.paper.claims import CLAIMS, Reading, Verdict, check, verdict_of
 from shaped_control.config import resolve_run
 from shaped_control.core.metrics import compare_metrics
 from shaped_control.core.simulation import simulate
 
-CLAIMS_SOURCE = Path(paper.__file__).with_name("paper_claims.py")
+CLAIMS_SOURCE = Path(paper.__file__).with_name("claims.py")
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def report(matrix, tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(paper, "simulate_all", lambda planned, progress=True: {r.case.name: outcomes[r.case.name] for r in planned})
+        patch.setattr(paper_command, "simulate_all", lambda planned, progress=True: {r.case.name: outcomes[r.case.name] for r in planned})
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             assert main(["paper", "--offline", "--out", str(out)]) == 0
     (folder,) = out.iterdir()
@@ -246,7 +247,7 @@ def _cached(outcomes):
 
 def test_json_prints_the_report_of_a_chosen_group(matrix, tmp_path, capsys, monkeypatch):
     _, outcomes = matrix
-    monkeypatch.setattr(paper, "simulate_all", _cached(outcomes))
+    monkeypatch.setattr(paper_command, "simulate_all", _cached(outcomes))
     assert main(["paper", "--offline", "--group", "shaped", "--json", "--out", str(tmp_path)]) == 0
     printed = json.loads(capsys.readouterr().out)
     (folder,) = tmp_path.iterdir()
@@ -258,8 +259,6 @@ def test_json_prints_the_report_of_a_chosen_group(matrix, tmp_path, capsys, monk
 
 
 def test_a_graph_run_that_fails_keeps_the_runs_that_finished(matrix, tmp_path, capsys, monkeypatch):
-    import shaped_control.commands.run.job as main_job
-
     _, outcomes = matrix
     calls = []
 
@@ -269,9 +268,9 @@ def test_a_graph_run_that_fails_keeps_the_runs_that_finished(matrix, tmp_path, c
             raise OSError(28, "No space left on device", str(folder))
         return outcomes[folder.name].signals
 
-    monkeypatch.setattr(paper, "simulate_all", _cached(outcomes))
-    monkeypatch.setattr(main_job, "check_graph_files", lambda paths: None)
-    monkeypatch.setattr(main_job, "graph_signals", graph_signals)
+    monkeypatch.setattr(paper_command, "simulate_all", _cached(outcomes))
+    monkeypatch.setattr(paper_command, "check_graph_files", lambda paths: None)
+    monkeypatch.setattr(paper, "graph_signals", graph_signals)
     assert main(["paper", "--group", "shaped", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "[2/2] smc_zvd: running ..." in err and err.rstrip().endswith("No space left on device")

@@ -14,7 +14,7 @@ import pytest
 from shaped_control.cli import main
 from shaped_control.config import resolve_run
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PNG = b"\x89PNG\r\n\x1a\n"
 
 

@@ -101,7 +101,11 @@ def _layer(module: str) -> int:
 def _imports(path: Path):
     """Every shaped_control module that ``path`` imports, at module level or inside functions."""
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("shaped_control"):
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.module.startswith("shaped_control")
+        ):
             if node.module != "shaped_control":
                 base = node.module
                 for alias in node.names:  # a submodule (from a.b import c) or a name of a.b
@@ -110,7 +114,9 @@ def _imports(path: Path):
                     yield f"{base}.{alias.name}" if is_module else base
                 continue
             for alias in node.names:  # a submodule, or a name of the package (__version__)
-                is_module = (PACKAGE / alias.name).is_dir() or (PACKAGE / f"{alias.name}.py").is_file()
+                is_module = (PACKAGE / alias.name).is_dir() or (
+                    PACKAGE / f"{alias.name}.py"
+                ).is_file()
                 yield f"shaped_control.{alias.name}" if is_module else "shaped_control"
         elif isinstance(node, ast.Import):
             yield from (a.name for a in node.names if a.name.startswith("shaped_control"))
@@ -147,7 +153,7 @@ def _circles(graph):
 
     def visit(module):
         if module in stack:
-            found.append([*stack[stack.index(module):], module])
+            found.append([*stack[stack.index(module) :], module])
             return
         if module in done:
             return
@@ -177,7 +183,9 @@ def _is_command_module(module: str) -> bool:
     parts = module.split(".")
     if parts[:2] != ["shaped_control", "commands"] or len(parts) < 3 or parts[2] == "_shared":
         return False
-    return (len(parts) == 3 and not (PACKAGE / "commands" / parts[2]).is_dir()) or parts[3:] == ["command"]
+    return (len(parts) == 3 and not (PACKAGE / "commands" / parts[2]).is_dir()) or parts[3:] == [
+        "command"
+    ]
 
 
 def _command_rule(graph):
@@ -199,7 +207,9 @@ def test_the_command_rule_sees_a_command_that_imports_another():
     assert _is_command_module("shaped_control.commands.identify.command")
     assert not _is_command_module("shaped_control.commands.identify.compute")
     assert not _is_command_module("shaped_control.commands._shared.options")
-    graph = {"shaped_control.commands.commission.compute": {"shaped_control.commands.identify.command"}}
+    graph = {
+        "shaped_control.commands.commission.compute": {"shaped_control.commands.identify.command"}
+    }
     assert _command_rule(graph)
 
 

@@ -17,8 +17,11 @@ from shaped_control.core.trajectory import RampWaitReturn
 #: Each dataclass, the node whose table rows hold its defaults, and its renamed fields.
 CLASSES = [
     (PIDGains, "controller", {}),
-    (SMCParams, "controller", {"eta": "smc_eta", "boundary_layer": "smc_boundary_layer",
-                               "switching": "smc_switching"}),
+    (
+        SMCParams,
+        "controller",
+        {"eta": "smc_eta", "boundary_layer": "smc_boundary_layer", "switching": "smc_switching"},
+    ),
     (TwoMassParams, "plant", {}),
     (SensorModel, "plant", {}),
     (RampWaitReturn, "trajectory", {}),

@@ -6,6 +6,7 @@ import argparse
 from collections.abc import Mapping
 from typing import Any
 
+from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.commission.design import MultiModeDesign
 from shaped_control.commands.identify.report import identified_modes_table
 from shaped_control.core.identify import Identification
@@ -105,15 +106,15 @@ def _multimode_lines(
         f"{structural_s:.3f} s for the structural design alone: every move ends "
         f"{multimode.shaper.duration_s - structural_s:.3f} s later.",
         "",
-        "| mode | wn [rad/s] | zeta | band [rad/s] | worst V in the band |",
-        "|---|---|---|---|---|",
     ]
-    for covered in multimode.covered:
-        low, high = covered.band.wn_low_rad_s, covered.band.wn_high_rad_s
-        lines.append(
-            f"| {covered.kind} | {covered.mode.wn_rad_s:.4f} | {covered.mode.zeta:.4f} | "
-            f"{low:.3f} to {high:.3f} | {100 * covered.worst_vibration:.2f} % |"
-        )
+    rows = [
+        (covered.kind, f"{covered.mode.wn_rad_s:.4f}", f"{covered.mode.zeta:.4f}",
+         f"{covered.band.wn_low_rad_s:.3f} to {covered.band.wn_high_rad_s:.3f}",
+         f"{100 * covered.worst_vibration:.2f} %")
+        for covered in multimode.covered
+    ]  # fmt: skip
+    header = ("mode", "wn [rad/s]", "zeta", "band [rad/s]", "worst V in the band")
+    lines += markdown_table(header, rows)
     lines.append("")
     lines += [f"- {name} set apart: {why}" for name, why in multimode.set_apart.items()]
     return [*lines, ""] if multimode.set_apart else lines

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from shaped_control import __version__
+from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.modes.compute import DESIGNS, MULTI, Study
 from shaped_control.config import ROS_PARAMETERS, RunConfig, params_file_text, resolve_run
 from shaped_control.core.controllers import PIDGains
@@ -180,21 +181,22 @@ def _markdown_modes(
     modes: Sequence[ClosedLoopMode], continuous: Sequence[ClosedLoopMode] | None = None
 ) -> str:
     """A Markdown table of ``modes``; with ``continuous``, its z and its twin in that model."""
-    head = "| kind | wn [rad/s] | zeta | tau [s] | x1 | x2 | \\|x2-x1\\| |"
-    rule = "|---" * 7 + "|"
+    header = ["kind", "wn [rad/s]", "zeta", "tau [s]", "x1", "x2", "\\|x2-x1\\|"]
     if continuous is not None:
-        head, rule = head + " z | continuous: wn, zeta |", rule + "---|---|"
-    rows = [head, rule]
+        header += ["z", "continuous: wn, zeta"]
+    rows = []
     for index, m in enumerate(modes):
-        row = (
-            f"| {m.kind} | {m.wn_rad_s:.4f} | {m.zeta:.4f} | {m.time_constant_s:.4f} | "
-            f"{_complex_text(m.shape[0])} | {_complex_text(m.shape[1])} | {m.deflection:.3f} |"
-        )
+        row = [m.kind, f"{m.wn_rad_s:.4f}", f"{m.zeta:.4f}", f"{m.time_constant_s:.4f}",
+               _complex_text(m.shape[0]), _complex_text(m.shape[1]),
+               f"{m.deflection:.3f}"]  # fmt: skip
         if continuous is not None:
             twin = continuous[index] if index < len(continuous) else None
-            same = f"{twin.wn_rad_s:.4f}, {twin.zeta:.4f}" if twin is not None else "-"
-            row += f" {_z_text(m)} | {same} |"
+            row += [
+                _z_text(m),
+                f"{twin.wn_rad_s:.4f}, {twin.zeta:.4f}" if twin is not None else "-",
+            ]
         rows.append(row)
+    rows = markdown_table(header, rows)
     return "\n".join(rows)
 
 

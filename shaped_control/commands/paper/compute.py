@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from shaped_control import __version__
+from shaped_control.commands._shared.output import progress
 from shaped_control.commands.paper.claims import (
     CLAIMS,
     TABLE_II_ENDS,
@@ -161,15 +162,15 @@ def simulate_all(runs: Sequence[PlannedRun], progress: bool = True) -> dict[str,
         signals = simulate(run.config.scenario).signals()
         done[run.case.name] = Outcome(signals, time.monotonic() - started)
         if progress:
-            _say(f"[{index}/{len(runs)}] {run.case.name}: simulated", done[run.case.name])
+            _progress_done(f"[{index}/{len(runs)}] {run.case.name}: simulated", done[run.case.name])
     return done
 
 
-def _say(head: str, outcome: Outcome) -> None:
+def _progress_done(head: str, outcome: Outcome) -> None:
+    """Say how long a run of the matrix took, in steps, sim time and wall time."""
     steps = len(outcome.signals.t_s)
     sim_s = float(outcome.signals.t_s[-1] - outcome.signals.t_s[0])
-    print(f"{head} {steps} steps ({sim_s:.2f} s of sim time) in {outcome.wall_s:.1f} s",
-          file=sys.stderr, flush=True)  # fmt: skip
+    progress(f"{head} {steps} steps ({sim_s:.2f} s of sim time) in {outcome.wall_s:.1f} s")
 
 
 def measure(
@@ -287,5 +288,5 @@ def graph_runs(runs: Sequence[PlannedRun], folder: Path, settle_s: float) -> dic
             abandon_run(folder, name, {n: o.signals for n, o in done.items()}, settle_s, error)
             raise
         done[name] = Outcome(signals, time.monotonic() - started)
-        _say("", done[name])
+        _progress_done("", done[name])
     return done

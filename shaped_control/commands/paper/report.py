@@ -8,6 +8,7 @@ from pathlib import Path
 
 from shaped_control import __version__
 from shaped_control.commands._shared.metrics_report import summary_table
+from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.paper.claims import Finding
 from shaped_control.commands.paper.compute import GROUP_TITLES, PaperRun, verdict_counts
 
@@ -22,19 +23,16 @@ def _number(value: float) -> str:
 
 def claims_markdown(findings: Sequence[Finding]) -> str:
     """The claims table of report.md: words, place, reading, numbers, verdict."""
-    lines = [
-        "| # | where | the paper says | read as | numbers | verdict |",
-        "|---|---|---|---|---|---|",
-    ]
+    rows = []
     for i, finding in enumerate(findings, start=1):
         claim = finding.claim
         numbers = "<br>".join(
             f"{_cell(label)} = {_number(value)}" for label, value in finding.reading.numbers.items()
         )
-        lines.append(
-            f"| {i} | {claim.source} | “{_cell(claim.quote)}” | {_cell(claim.criterion)} "
-            f"| {numbers} | **{finding.verdict.value}** |"
-        )
+        rows.append((i, claim.source, f"“{_cell(claim.quote)}”", _cell(claim.criterion), numbers,
+                     f"**{finding.verdict.value}**"))  # fmt: skip
+    header = ("#", "where", "the paper says", "read as", "numbers", "verdict")
+    lines = markdown_table(header, rows)
     return "\n".join(lines)
 
 
@@ -99,16 +97,15 @@ def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> st
     lines += ["## Figures", ""]
     for caption, path in figures:
         lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
-    lines += ["## Runs", "", "| run | scenario | values on top | steps | wall [s] |",
-              "|---|---|---|---|---|"]  # fmt: skip
+    rows = []
     for run in result.runs:
         outcome = result.outcomes[run.case.name]
         values = ", ".join(
             f"{section}.{name}={value}" for section, named in run.values.items()
             for name, value in named.items()
         ) or "-"  # fmt: skip
-        lines.append(
-            f"| {run.case.name} | {run.path.name} | {_cell(values)} | {len(outcome.signals.t_s)} "
-            f"| {outcome.wall_s:.1f} |"
-        )
+        rows.append((run.case.name, run.path.name, _cell(values), len(outcome.signals.t_s),
+                     f"{outcome.wall_s:.1f}"))  # fmt: skip
+    header = ("run", "scenario", "values on top", "steps", "wall [s]")
+    lines += ["## Runs", "", *markdown_table(header, rows)]
     return "\n".join(lines) + "\n"

@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from shaped_control.commands._shared.options import shaper_names
 from shaped_control.commands._shared.output import json_text, progress
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.recommend.compute import other_shapers
@@ -30,11 +31,12 @@ from shaped_control.core.recommend import Band, recommend_shaper
 
 #: The parameter table's default control period: the period judged without --dt.
 DEFAULT_DT_S = parameter("controller", "control_period_s").default
-
+#: The closed-form types of the registry (si is designed numerically: said apart).
+_CLOSED_FORM = [name for name in shaper_names(none=False) if name != "si"]
 
 DESCRIPTION = (
-    "Search every shaper type (zv, zvd, zvdd, zvdn, mzv, ei, ei2, ei3 and numerically "
-    "designed Specified-Insensitivity shapers, si) over a design space of its own, "
+    f"Search every shaper type ({', '.join(_CLOSED_FORM[:-1])}, {_CLOSED_FORM[-1]} and "
+    "numerically designed Specified-Insensitivity shapers, si) over a design space of its own, "
     "measure each design's worst residual vibration over the band of wn and zeta, and "
     "recommend the shortest that keeps it within --tolerance. Writes a run folder "
     "(report.md, sensitivity.png, recommendation.json) and, with --write, a params file."

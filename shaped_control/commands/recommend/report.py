@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.config import ROS_PARAMETERS, load_params_file, params_file_text
 from shaped_control.core.recommend import Candidate, Recommendation
 
@@ -104,10 +105,11 @@ def report_markdown(recommendation: Recommendation, figure: str, written: Path |
         "",
         "Impulses of the recommended shaper:",
         "",
-        "| time [s] | amplitude |",
-        "|---|---|",
-        *(f"| {t:.6f} | {a:.6f} |" for t, a in zip(r.shaper.times_s, r.shaper.amplitudes,
-                                                    strict=True)),
+        *markdown_table(
+            ("time [s]", "amplitude"),
+            [(f"{t:.6f}", f"{a:.6f}") for t, a in zip(r.shaper.times_s, r.shaper.amplitudes,
+                                                      strict=True)],
+        ),
         "",
         "Shaper node parameters: "
         + ", ".join(f"`{k}: {v}`" for k, v in r.params.items()) + ".",

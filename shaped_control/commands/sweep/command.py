@@ -10,13 +10,10 @@ the figures; stdout gets a summary table, or with ``--json`` the document of row
 from __future__ import annotations
 
 import argparse
-import csv
 import shutil
 import sys
 import time
-from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
@@ -29,6 +26,13 @@ from shaped_control.commands.sweep.compute import (
     run_batches,
     worker_pool,
 )
+from shaped_control.commands.sweep.report import (
+    WINDOW_NOTE,
+    mismatch_summary,
+    report_markdown,
+    rows_document,
+    write_rows_csv,
+)
 from shaped_control.commands.sweep.studies import (
     DEFAULT_POINTS,
     STUDIES,
@@ -40,16 +44,7 @@ from shaped_control.commands.sweep.studies import (
 from shaped_control.config import scenario_path
 from shaped_control.core.errors import ConfigError, require_range
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
-from shaped_control.core.sweep import MAX_ROWS, metric_columns, worst_cases
-
-WINDOW_NOTE = (
-    "Each row's metrics are those of its own run, in its own residual window (from the end "
-    "of its shaper + settle_s to the end of the wait), as `shaped-control simulate` reports "
-    "them; its unshaped twin (the same parameters, shaper.type=none) is measured in that "
-    "same window, and reduction = 1 - residual_vibration / unshaped_residual_vibration. "
-    "shaper_v is the shaper's theoretical residual vibration (open loop) at the plant's "
-    "actual hidden mode (hidden_wn_rad_s, hidden_zeta)."
-)
+from shaped_control.core.sweep import MAX_ROWS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -148,116 +143,8 @@ def _check_numbers(args: argparse.Namespace) -> int:
     return int(jobs)
 
 
-def _document(
-    args: argparse.Namespace, arms: Sequence[Arm], records: Mapping[str, list[dict[str, Any]]]
-) -> dict[str, Any]:
-    """rows.json: the sweep's definition, its rows, and each arm's worst cases."""
-    out: dict[str, Any] = {
-        "study": args.study,
-        "settle_s": args.settle_s,
-        "window": WINDOW_NOTE,
-        "units": "SI: m, s, N, rad/s; fractions for saturated_fraction, reduction, shaper_v",
-        "arms": {},
-    }
-    for arm in arms:
-        rows = records[arm.name]
-        columns = metric_columns(rows, arm.keys)
-        worst = {
-            column: {
-                "value": value,
-                "row": index,
-                "parameters": {k: rows[index][k] for k in arm.keys},
-            }
-            for column, (value, index) in worst_cases(rows, columns).items()
-        }
-        out["arms"][arm.name] = {
-            "base_files": list(arm.base_files),
-            "axes": arm.keys,
-            "random": args.random,
-            "seed": (args.seed or 0) if args.random is not None else None,
-            "worst": worst,
-            "rows": rows,
-        }
-    return out
-
-
-def _write_csv(
-    path: Path, arms: Sequence[Arm], records: Mapping[str, list[dict[str, Any]]]
-) -> None:
-    """Every arm's rows in one table, ``arm`` and ``row`` first (lists as ``[a; b]``)."""
-    columns: list[str] = ["arm", "row"]
-    for arm in arms:
-        for record in records[arm.name][:1]:
-            columns += [c for c in record if c not in columns]
-    with path.open("w", newline="") as stream:
-        writer = csv.DictWriter(stream, columns, restval="")
-        writer.writeheader()
-        for arm in arms:
-            for index, record in enumerate(records[arm.name]):
-                cells = {k: _cell(v) for k, v in record.items()}
-                writer.writerow({"arm": arm.name, "row": index, **cells})
-
-
-def _cell(value: Any) -> Any:
-    if value is None:
-        return ""
-    if isinstance(value, list):
-        return "[" + "; ".join(map(str, value)) + "]"
-    return repr(value) if isinstance(value, float) else value
-
-
-def worst_table(worst: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    """A Markdown table: each metric's worst value and the parameters where it occurs."""
-    lines = ["| metric | worst | unit | row | where |", "|---|---|---|---|---|"]
-    for column, found in worst.items():
-        where = ", ".join(f"{k}={_short(v)}" for k, v in found["parameters"].items())
-        lines.append(
-            f"| {column} | {_short(found['value'])} | {unit(column)} | {found['row']} | {where} |"
-        )
-    return lines
-
-
-def unit(column: str) -> str:
-    """The SI unit of a metric column, from its name ('' for a fraction)."""
-    name = column.rpartition(".")[2]
-    if name.endswith("_ms"):
-        return "ms"
-    if name.endswith("_s") or "delay" in name:
-        return "s"
-    if "error" in name or "vibration" in name or "deviation" in name:
-        return "m"
-    if "peak" in name or name.endswith("_n"):
-        return "N"
-    return ""
-
-
-def _short(value: Any) -> str:
-    return f"{value:.6g}" if isinstance(value, float) else str(value)
-
-
-def _summary(
-    args: argparse.Namespace, document: Mapping[str, Any], wall_s: float, figures: Sequence[Path]
-) -> str:
-    """summary.md: what ran, each arm's worst cases, the figures."""
-    title = f"study {args.study}" if args.study else "sweep"
-    lines = [f"# shaped-control sweep: {title}", ""]
-    total = sum(len(a["rows"]) for a in document["arms"].values())
-    lines.append(f"{total} rows (each with its unshaped twin) in {wall_s:.1f} s; settle_s = "
-                 f"{args.settle_s:g} s.")  # fmt: skip
-    lines += ["", document["window"], ""]
-    for name, arm in document["arms"].items():
-        base = ", ".join(arm["base_files"]) or "the table's defaults"
-        lines += [f"## {name}", "", f"Base: {base}; axes: {', '.join(arm['axes'])}; "
-                  f"{len(arm['rows'])} rows. Worst case of every metric (largest; smallest for "
-                  "reduction):", ""]  # fmt: skip
-        lines += [*worst_table(arm["worst"]), ""]
-    if figures:
-        lines += ["## Figures", ""] + [f"- `{p.name}`" for p in figures]
-    return "\n".join(lines).rstrip() + "\n"
-
-
 def run(args: argparse.Namespace) -> int:
-    """Handler of `shaped-control sweep`."""
+    """Run the sweep of ``args`` in batches into a new run folder; print its summary."""
     jobs = _check_numbers(args)
     check_out(Path(args.out))  # before any row is checked or run
     arms = _arms(args)
@@ -290,8 +177,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"removed {folder}: the sweep did not finish", file=sys.stderr)
         raise
     wall_s = time.monotonic() - started
-    document = _document(args, arms, records)
-    _write_csv(folder / "rows.csv", arms, records)
+    document = rows_document(args, arms, records)
+    write_rows_csv(folder / "rows.csv", arms, records)
     (folder / "rows.json").write_text(json_text({**document, "folder": str(folder)}) + "\n")
     figures: list[Path] = []
     if not args.no_plots:
@@ -300,10 +187,8 @@ def run(args: argparse.Namespace) -> int:
         figures = sweep_figures(
             arms, records, folder, random=args.random is not None, study=args.study
         )
-    summary = _summary(args, document, wall_s, figures)
+    summary = report_markdown(args, document, wall_s, figures)
     if args.study == "mismatch":
-        from shaped_control.commands.sweep.figures import mismatch_summary  # noqa: PLC0415 (matplotlib: with figures only)
-
         summary += "\n" + mismatch_summary(records)
     (folder / "summary.md").write_text(summary)
     if args.json:

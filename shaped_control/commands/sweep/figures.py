@@ -9,7 +9,6 @@ none gives bars.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -267,27 +266,3 @@ def sweep_figures(
         else:
             written += _line_figure(arm, rows, numeric, other, folder, scatter=random)
     return written
-
-
-def mismatch_summary(records: Mapping[str, list[dict[str, Any]]]) -> str:
-    """Markdown: per shaper, the closed-loop reduction beside the open-loop 1 - V."""
-    lines = [
-        "## Closed loop against the sensitivity curve", "",
-        "| shaper | rows | reduction: worst | median | 1 - V: worst | median | rows where the "
-        "closed loop keeps less than V |",
-        "|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
-    for rows in records.values():
-        for kind, group in itertools.groupby(
-            sorted(rows, key=lambda r: str(r["shaper.type"])), key=lambda r: r["shaper.type"]
-        ):
-            mine = [r for r in group if r["reduction"] is not None]
-            reduction = np.array([r["reduction"] for r in mine])
-            theory = 1.0 - np.array([r["shaper_v"] for r in mine])
-            better = int(np.sum(reduction > theory))
-            lines.append(
-                f"| {kind} | {len(mine)} | {100 * reduction.min():.1f} % | "
-                f"{100 * np.median(reduction):.1f} % | {100 * theory.min():.1f} % | "
-                f"{100 * np.median(theory):.1f} % | {better} of {len(mine)} |"
-            )
-    return "\n".join(lines) + "\n"

@@ -43,6 +43,7 @@ from shaped_control.commands._shared.run_folder import (
 from shaped_control.commands.commission.compute import (
     DEFAULT_SCENARIO,
     DEFAULT_WN_FRACTION,
+    Request,
     Runner,
     commission,
 )
@@ -102,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
         check_graph_files(runner.files)
     runner.folder = folder = new_run_folder(Path(args.out), "commission")
     try:
-        done = commission(args, runner, folder)
+        request = Request(args.params_file, args.max_wn, args.wn_fraction, args.tolerance)
+        done = commission(request, runner, folder)
     except (ShapedControlError, KeyboardInterrupt) as error:
         why = "interrupted" if isinstance(error, KeyboardInterrupt) else str(error)
         (folder / "INCOMPLETE.txt").write_text(f"The commissioning stopped: {why}\n")

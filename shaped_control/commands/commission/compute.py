@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -132,13 +131,23 @@ class Commissioned:
     multimode: MultiModeDesign | None
 
 
-def commission(args: argparse.Namespace, runner: Runner, folder: Path) -> Commissioned:
+@dataclass(frozen=True)
+class Request:
+    """What a commissioning asks: the excitation's name and the design's limits."""
+
+    excitation: str
+    max_wn_rad_s: float
+    wn_fraction: float
+    tolerance: float
+
+
+def commission(request: Request, runner: Runner, folder: Path) -> Commissioned:
     """Steps 1 to 5 into ``folder``: each step's files written as soon as it is done."""
     started = time.monotonic()
-    progress(f"run folder: {folder}\n[1/5] exciting ({args.params_file}) ...")
+    progress(f"run folder: {folder}\n[1/5] exciting ({request.excitation}) ...")
     signals, source = runner.excite()
     progress("[2/5] identifying ...")
-    result = identify(signals, max_wn_rad_s=args.max_wn)
+    result = identify(signals, max_wn_rad_s=request.max_wn_rad_s)
     (folder / "identification.json").write_text(json_text(result.to_dict()) + "\n")
     plot_identification(result, "excitation: identified modes", folder / "identify.png")
     mode = _strongest(result)
@@ -146,12 +155,12 @@ def commission(args: argparse.Namespace, runner: Runner, folder: Path) -> Commis
     for found in (mode, *loops):
         progress(f"      {found.kind} mode {found.wn_rad_s:.4f} rad/s, zeta {found.zeta:.4f}")
     progress("[3/5] recommending a shaper ...")
-    band = band_of(mode, args.wn_fraction)
-    recommendation = recommend_shaper(band, args.tolerance, runner.config().scenario.dt_s)
+    band = band_of(mode, request.wn_fraction)
+    recommendation = recommend_shaper(band, request.tolerance, runner.config().scenario.dt_s)
     multimode = None
     if loops:
         multimode = multimode_design(
-            recommendation, mode, loops, args.wn_fraction, runner.shaper_of
+            recommendation, mode, loops, request.wn_fraction, runner.shaper_of
         )
     commissioned = dict(recommendation.params if multimode is None else multimode.params)
     (folder / "commissioned_shaper.yaml").write_text(

@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     require_non_negative("settle_s", args.settle_s, "the residual window")
     out = Path(args.out)
     check_out(out)
-    result = study(args)
+    result = study(args.params_file, args.param, args.type, args.settle_s)
     if write is not None:
         write_design_params(write, result, args.modes, args.type)
     folder = new_run_folder(out, f"modes-{result.label}"[:60])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,27 +76,29 @@ def _designs(
     return designs
 
 
-def study(args: argparse.Namespace) -> Study:
+def study(
+    params_file: str | None, overrides: Sequence[str], shaper_type: str, settle_s: float
+) -> Study:
     """Compute the modes, simulate the designs side by side and measure them."""
-    files = [scenario_path(args.params_file)] if args.params_file else []
-    overrides = [cli_override(text) for text in args.param]
-    run = resolve_run(files, overrides)
+    files = [scenario_path(params_file)] if params_file else []
+    given = [cli_override(text) for text in overrides]
+    run = resolve_run(files, given)
     scenario = run.scenario
     modes = closed_loop_modes(scenario)
     notes = linearisation_notes(scenario)
-    designs = _designs(run, modes, args.type, notes)
-    scenarios = [resolve_run(files, overrides, {"shaper": d}).scenario for d in designs.values()]
+    designs = _designs(run, modes, shaper_type, notes)
+    scenarios = [resolve_run(files, given, {"shaper": d}).scenario for d in designs.values()]
     progress(f"simulating {len(designs)} shapers side by side: {', '.join(designs)} ...")
     results = simulate_batch(scenarios)
     signals = {name: r.signals() for name, r in zip(designs, results, strict=True)}
-    metrics = compare_metrics(signals, settle_s=args.settle_s)
+    metrics = compare_metrics(signals, settle_s=settle_s)
     target = scenario.trajectory.target_m
     x1_deviation = {}
     for name, s in signals.items():
         start, end = metrics[name].residual.window_s
         inside = (s.t_s >= start - 1e-12) & (s.t_s <= end)
         x1_deviation[name] = float(np.max(np.abs(s.x1[inside] - target)))
-    label = Path(args.params_file).stem if args.params_file else "defaults"
+    label = Path(params_file).stem if params_file else "defaults"
     return Study(
         label=label,
         run=run,

@@ -144,7 +144,7 @@ def test_the_layer_rule_sees_an_upward_import(tmp_path):
     fake = tmp_path / "m.py"
     fake.write_text("from shaped_control.nodes.graph import Graph\n")
     assert _upward({"shaped_control.bag.m": set(_imports(fake))})
-    assert _upward({"shaped_control.nodes.m": {"shaped_control.commands.run.job"}})
+    assert _upward({"shaped_control.nodes.m": {"shaped_control.commands.run.compute"}})
 
 
 def _circles(graph):

@@ -94,7 +94,7 @@ def test_the_same_scenario_twice_is_run_twice(tmp_path, capsys):
 
 
 def test_a_run_that_fails_keeps_what_finished_and_says_so(tmp_path, capsys, monkeypatch):
-    import shaped_control.commands.run.job as main_job
+    import shaped_control.commands.run.compute as main_job
 
     real_plot = main_job.plot_run
 

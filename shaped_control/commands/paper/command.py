@@ -34,7 +34,7 @@ from shaped_control.commands.paper.compute import (
 )
 from shaped_control.commands.paper.figures import write_figures
 from shaped_control.commands.paper.report import claims_table, report_markdown
-from shaped_control.commands.run.job import GRAPH_ENGINE
+from shaped_control.commands.run.compute import GRAPH_ENGINE
 from shaped_control.core.errors import require_non_negative
 
 DESCRIPTION = (

@@ -29,7 +29,7 @@ from shaped_control.commands.paper.claims import (
     Verdict,
     check,
 )
-from shaped_control.commands.run.job import abandon_run, graph_signals
+from shaped_control.commands.run.compute import abandon_run, graph_signals
 from shaped_control.config import Override, RunConfig, cli_override, resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics

@@ -14,7 +14,7 @@ from shaped_control.commands._shared.options import (
     add_settle_option,
 )
 from shaped_control.commands._shared.run_folder import check_graph_files, check_out
-from shaped_control.commands.run.job import run_scenarios
+from shaped_control.commands.run.compute import run_scenarios
 from shaped_control.config import resolve_run, scenario_names, scenario_path
 from shaped_control.core.errors import ConfigError
 from shaped_control.nodes.live_options import add_live_argument

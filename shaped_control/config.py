@@ -25,15 +25,16 @@ import yaml
 from shaped_control.core.errors import ConfigError, clip, shown
 from shaped_control.core.parameters import (
     PARAMETERS,
+    ROS_PARAMETERS,
     WILDCARD,
     NodeValues,
+    Strictness,
     check_ros_native,
     resolve,
+    ros_parameters,
 )
 from shaped_control.core.scenario import Scenario
 
-#: The key of a node's parameters in a params-file section.
-ROS_PARAMETERS = "ros__parameters"
 ROS_ARGS = "--ros-args"
 PARAMS_FILE_FLAGS = ("--params-file",)
 PARAM_FLAGS = ("-p", "--param")
@@ -320,6 +321,42 @@ def load_params_file(path: PathLike) -> dict[str, Any]:
     return sections
 
 
+class _ParamsDumper(yaml.SafeDumper):
+    """Block mappings and flow lists (``[6.6, 7.1]``), as the package's scenario files are."""
+
+    def represent_list(self, data: list[Any]) -> yaml.Node:
+        """A list as a flow sequence."""
+        return self.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+
+_ParamsDumper.add_representer(list, _ParamsDumper.represent_list)
+
+
+def _plain(value: Any) -> Any:
+    """``value`` in the types YAML writes: a tuple as a list, numpy numbers as Python's."""
+    if isinstance(value, Mapping):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(item) for item in value]
+    if isinstance(value, bool | str) or value is None:
+        return value
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        return float(value)
+    return value
+
+
+def params_file_text(sections: Mapping[str, Any], comment: str = "") -> str:
+    """The one writer of params files: ``sections`` as YAML, each line of ``comment`` first.
+
+    ``sections`` has the layout of a file (``{node: {ros__parameters: {...}}}``); floats are
+    written exactly, so the file reads back to the same values (``load_params_file``).
+    """
+    header = "".join(f"# {line}\n" for line in comment.splitlines())
+    return header + yaml.dump(_plain(sections), Dumper=_ParamsDumper, sort_keys=False)
+
+
 def check_params_file(path: PathLike) -> dict[str, Any]:
     """Read a params file and check its layout as rcl wants it; raise ConfigError if bad.
 
@@ -343,28 +380,13 @@ def check_params_file(path: PathLike) -> dict[str, Any]:
 
 def _check_section(where: str, name: str, section: Any) -> dict[str, Any]:
     """``section`` (of node or namespace ``name``) checked, its parameters flattened."""
-    expected = f"expected {clip(name)}: {ROS_PARAMETERS}: {{name: value, ...}}"
-    if not isinstance(section, Mapping) or not section:
-        raise ConfigError(
-            f"{where}: section {clip(name)!r} has no '{ROS_PARAMETERS}' mapping: {expected}"
-        )
-    if ROS_PARAMETERS in section:
-        if len(section) > 1:
-            other = next(str(key) for key in section if key != ROS_PARAMETERS)
-            raise ConfigError(
-                f"{where}: section {clip(name)!r} has {clip(other)!r} beside "
-                f"'{ROS_PARAMETERS}': {expected}"
-            )
-        values = section[ROS_PARAMETERS]
-        if not isinstance(values, Mapping):
-            raise ConfigError(
-                f"{where}: '{ROS_PARAMETERS}' of section {clip(name)!r} is not a mapping "
-                f"of names to values: {expected}"
-            )
+    values = ros_parameters(section, name, Strictness.RCL, where)
+    if values is not None:
         flat = _flatten(where, name, values)
         for parameter, value in flat.items():
             check_ros_native(f"{where}: {clip(name)}.", parameter, value)
         return {ROS_PARAMETERS: flat}
+    expected = f"expected {clip(name)}: {ROS_PARAMETERS}: {{name: value, ...}}"
     checked = {}
     for key, value in section.items():
         if key.startswith(ROS_PARAMETERS):
@@ -400,9 +422,8 @@ def _flatten(where: str, node: str, values: Mapping[str, Any], prefix: str = "")
 
 def section_values(sections: Mapping[str, Any], section: str) -> dict[str, Any]:
     """The ``ros__parameters`` of one section of a params-file mapping ({} if none)."""
-    values = sections.get(section)
-    inner = values.get(ROS_PARAMETERS) if isinstance(values, Mapping) else None
-    return dict(inner) if isinstance(inner, Mapping) else {}
+    values = ros_parameters(sections.get(section), section, Strictness.LENIENT)
+    return {} if values is None else values
 
 
 def given_to(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
@@ -422,7 +443,9 @@ def config_dir() -> Path:
     here = Path(__file__).resolve().parent.parent / "config"
     if here.is_dir():
         return here
-    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import (  # noqa: PLC0415 (installed layout only)
+        get_package_share_directory,
+    )
 
     return Path(get_package_share_directory("shaped_control")) / "config"
 
@@ -622,6 +645,12 @@ def resolve_run(
     """
     files = [(os.fspath(path), check_params_file(path)) for path in params_files]
     return _resolve(files, overrides, values)
+
+
+def command_run(params_file: str | None, overrides: Sequence[str]) -> RunConfig:
+    """The run of a command's ``--params-file`` (scenario name or file) and its ``-p``."""
+    files = [scenario_path(params_file)] if params_file else []
+    return resolve_run(files, [cli_override(text) for text in overrides])
 
 
 def resolve_ros_arguments(

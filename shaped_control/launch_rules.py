@@ -52,7 +52,7 @@ def end_launch(event: Any, context: Any) -> list[Any]:
 
     ``event`` is launch's ProcessExited, ``context`` its LaunchContext.
     """
-    from launch.actions import Shutdown
+    from launch.actions import Shutdown  # noqa: PLC0415 (launch exists under ros2 launch only)
 
     verdict = exit_verdict(event.process_name, event.returncode, context.is_shutdown)
     return [Shutdown(reason=verdict)]

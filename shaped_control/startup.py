@@ -41,7 +41,7 @@ def program() -> str:
 
 def _console_scripts() -> set[str]:
     """The names of this package's console scripts (setup.py's entry points)."""
-    from importlib.metadata import entry_points
+    from importlib.metadata import entry_points  # noqa: PLC0415 (slow: only an executable's start)
 
     return {
         ep.name

@@ -365,7 +365,7 @@ class BagReader:
 
     def decoded(self, topic: str) -> Iterator[tuple[int, Any]]:
         """Yield ``(log_time_ns, message)`` for ``topic``, deserialised to the rclpy class."""
-        from rclpy.serialization import deserialize_message  # noqa: PLC0415, RUF100  (bag/ stays ROS-free)
+        from rclpy.serialization import deserialize_message  # noqa: PLC0415 (bag/ stays ROS-free)
 
         info = self.topics().get(topic)
         if info is None:

@@ -12,7 +12,6 @@ files hold, as the recorder would have written it. Running it twice changes noth
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 from collections.abc import Iterator
@@ -24,10 +23,9 @@ from mcap.records import Channel, Header, Message, Metadata, Schema
 from mcap.writer import Writer
 
 from shaped_control.bag.reader import _scan, _summary_index
+from shaped_control.bag.rosbag2 import ROSBAG2_RECORD, SERIALIZED_METADATA
 from shaped_control.bag.writer import (
     LIBRARY,
-    ROSBAG2_RECORD,
-    SERIALIZED_METADATA,
     _FileInfo,
     _Topic,
     bag_metadata,
@@ -35,7 +33,7 @@ from shaped_control.bag.writer import (
 )
 from shaped_control.core.errors import BagError
 
-__all__ = ["Reindexed", "reindex", "run"]
+__all__ = ["Reindexed", "reindex"]
 
 _INDEX = re.compile(r"_(\d+)\.mcap$")
 
@@ -165,9 +163,3 @@ def reindex(bag_dir: str | Path) -> Reindexed:
         custom = _custom_data(index.metadata) or custom
     write_metadata_yaml(bag_dir, bag_metadata(topics, counts, files, custom))
     return Reindexed(bag_dir, tuple(finished), {f.path: f.count for f in files})
-
-
-def run(args: argparse.Namespace) -> int:
-    """The ``reindex`` subcommand: reindex, print one line, return 0."""
-    print(reindex(args.bag).summary())
-    return 0

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from shaped_control.bag.reader import BagReader, RawMessage, TopicInfo
-from shaped_control.bag.replay_cli import (
+from shaped_control.bag.replay_options import (
     CLOCK_HZ_MAX,
     RATE_MAX,
     RATE_MIN,

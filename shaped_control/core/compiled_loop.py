@@ -275,7 +275,7 @@ def compiled() -> tuple[Callable[..., None], Callable[..., None]]:
     operation rounds as in Python. The cache sits next to this file (or in numba's user
     cache) and is renewed when this file changes.
     """
-    from numba import njit  # here: only the batch loop needs numba
+    from numba import njit  # noqa: PLC0415 (seconds to import: only the batch loop needs it)
 
     names = dict(globals())
     for law in _INLINED:

@@ -28,6 +28,7 @@ from shaped_control.nodes.mujoco_messages import pack_commands
 from shaped_control.nodes.mujoco_plant import JOINT_STATES, NODE, TRUTH, MujocoPlantNode
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.recorder import Recorder
 from shaped_control.nodes.spin import SPIN_TIMEOUT_S, RosProcess
 from shaped_control.wire import NS_PER_S
 
@@ -138,8 +139,6 @@ def _spin_run(process: RosProcess, node: MujocoPlantNode, wall_timeout_s: float)
 
 
 def _recorder(process: RosProcess, bag: Path) -> Node:
-    from shaped_control.nodes.recorder import Recorder
-
     given = {
         "output_dir": str(bag.parent),
         "run_name": bag.name,

@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from shaped_control.bag import schemas
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.bag.replay import ClockTicker, Playback, ReplayOptions
-from shaped_control.bag.replay_cli import add_arguments, parse_remaps
+from shaped_control.bag.replay_options import add_arguments, parse_remaps
 from shaped_control.config import RosArguments
 from shaped_control.nodes.qos import replay_qos
 from shaped_control.nodes.spin import RosProcess, ros_process, run_executable, stop_on_signals

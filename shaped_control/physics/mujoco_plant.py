@@ -67,7 +67,9 @@ def models_dir() -> Path:
     """The shipped models: the checkout's models/ or the installed share/ copy."""
     if _SOURCE_MODELS.is_dir():
         return _SOURCE_MODELS
-    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import (  # noqa: PLC0415 (an installed package only)
+        get_package_share_directory,
+    )
 
     return Path(get_package_share_directory(_SHARE)) / "models"
 

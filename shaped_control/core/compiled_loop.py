@@ -146,31 +146,31 @@ def plant_step(  # noqa: PLR0917
 
 
 def _sample(  # noqa: PLR0917
-    b: int, k: int, k0: int, row: int, x0: float, x1: float, shaped: Array, normals: Array,
-    std: Array, step: Array, measured: Array,
+    b: int, k: int, k0: int, base: int, row: int, x0: float, x1: float, shaped: Array,
+    normals: Array, std: Array, step: Array, measured: Array,
 ) -> Checked:  # fmt: skip
-    """Step k of element b: the sensor's reading (stored) and the checked sample of the law."""
+    """Step k of element b: the sensor's reading (stored at k - base), the law's sample."""
     y0 = sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
     y1 = sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
-    measured[b, k, 0], measured[b, k, 1] = y0, y1
+    measured[b, k - base, 0], measured[b, k - base, 1] = y0, y1
     return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
 
 
 def _applied(  # noqa: PLR0917
-    b: int, k: int, command: float, umax: float, cap: float, commands: Array, effort: Array,
+    b: int, i: int, command: float, umax: float, cap: float, commands: Array, effort: Array,
     saturated: Array,
 ) -> float:  # fmt: skip
-    """Step k of element b: the command limited and actuated (stored); the effort applied."""
+    """Element b: the command limited and actuated (stored at i); the effort applied."""
     finite, within, reached = limited(command, umax)
     applied, clamped = actuated(within, cap)
-    commands[b, k], effort[b, k], saturated[b, k] = finite, applied, reached or clamped
+    commands[b, i], effort[b, i], saturated[b, i] = finite, applied, reached or clamped
     return applied
 
 
 def _pid_element(  # noqa: PLR0917
-    b: int, k_from: int, k_to: int, k0: int, started: bool, shaped: Array, rows: Array,
-    normals: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int,
-    limit: Array, gains: Array, on_error: bool, dt: float, integral: Array,
+    b: int, k_from: int, k_to: int, k0: int, base: int, started: bool, shaped: Array,
+    rows: Array, normals: Array, std: Array, step: Array, ad: Array, bd: Array,
+    substeps: int, limit: Array, gains: Array, on_error: bool, dt: float, integral: Array,
     derivative: Array, state: Array, states: Array, measured: Array, effort: Array,
     commands: Array, saturated: Array,
 ) -> bool:  # fmt: skip
@@ -181,22 +181,29 @@ def _pid_element(  # noqa: PLR0917
     held_integral, held_derivative = integral[b], derivative[b]
     kept = False
     for k in range(k_from, k_to):
-        states[b, k, 0], states[b, k, 1], states[b, k, 2], states[b, k, 3] = x0, x1, x2, x3
-        sample = _sample(b, k, k0, row, x0, x1, shaped, normals, std, step, measured)
+        i = k - base
+        states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
+        sample = _sample(b, k, k0, base, row, x0, x1, shaped, normals, std, step, measured)
         command, held_integral, held_derivative, took = pid_law(
             law, on_error, dt, started, held_integral, held_derivative, sample
         )
         kept |= took
-        u = _applied(b, k, command, law[5], cap, commands, effort, saturated)
+        u = _applied(b, i, command, law[5], cap, commands, effort, saturated)
         x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
     integral[b], derivative[b] = held_integral, held_derivative
     return kept
 
 
+#: The loops' range over the batch: ``numba.prange`` once compiled (the elements are
+#: spread over the cores: each one's arithmetic is its own and in order, so the numbers do
+#: not depend on the threads), Python's range here.
+prange = range
+
+
 def pid_steps(  # noqa: PLR0917
-    k0: int, k1: int, shaped: Array, rows: Array, normals: Array, std: Array, step: Array,
-    ad: Array, bd: Array, substeps: int, limit: Array,
+    k0: int, k1: int, base: int, shaped: Array, rows: Array, normals: Array, std: Array,
+    step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
     gains: Array, on_error: bool, dt: float, integral: Array, derivative: Array, started: Array,
     state: Array, states: Array, measured: Array, effort: Array, commands: Array,
     saturated: Array,
@@ -205,10 +212,10 @@ def pid_steps(  # noqa: PLR0917
 
     Element b follows the shaped reference ``shaped[rows[b]]``; ``integral``,
     ``derivative`` (B,) and ``started`` (1,) are the controller's state, ``state`` (B, 4)
-    the plant's; ``normals`` (B, k1 - k0, 2) the sensors' draws. The batch shares one
-    ``started`` (the first sample taken by any element starts the derivative filter of
-    all, as in PIDController): steps run across the batch until it is set, then element
-    by element, each over the whole chunk.
+    the plant's; ``normals`` (B, k1 - k0, 2) the sensors' draws; step k is stored at
+    ``k - base`` of the outputs. The batch shares one ``started`` (the first sample taken
+    by any element starts the derivative filter of all, as in PIDController): steps run
+    across the batch until it is set, then element by element, each over the whole chunk.
     """
     batch = state.shape[0]
     k = k0
@@ -216,23 +223,23 @@ def pid_steps(  # noqa: PLR0917
         kept = False
         for b in range(batch):
             kept |= _pid_element(
-                b, k, k + 1, k0, False, shaped, rows, normals, std, step, ad, bd, substeps,
-                limit, gains, on_error, dt, integral, derivative,
+                b, k, k + 1, k0, base, False, shaped, rows, normals, std, step, ad, bd,
+                substeps, limit, gains, on_error, dt, integral, derivative,
                 state, states, measured, effort, commands, saturated,
             )  # fmt: skip
         started[0] = kept
         k += 1
-    for b in range(batch):
+    for b in prange(batch):
         _pid_element(
-            b, k, k1, k0, True, shaped, rows, normals, std, step, ad, bd, substeps,
+            b, k, k1, k0, base, True, shaped, rows, normals, std, step, ad, bd, substeps,
             limit, gains, on_error, dt, integral, derivative,
             state, states, measured, effort, commands, saturated,
         )  # fmt: skip
 
 
 def smc_steps(  # noqa: PLR0917
-    k0: int, k1: int, shaped: Array, rows: Array, normals: Array, std: Array, step: Array,
-    ad: Array, bd: Array, substeps: int, limit: Array,
+    k0: int, k1: int, base: int, shaped: Array, rows: Array, normals: Array, std: Array,
+    step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
     gains: Array, umax: Array, saturating: bool,
     state: Array, states: Array, measured: Array, effort: Array, commands: Array,
     saturated: Array,
@@ -240,10 +247,10 @@ def smc_steps(  # noqa: PLR0917
     """Steps k0..k1-1 of an SMC batch; ``gains`` (9, B): the rows of ``smc_law``'s gains.
 
     ``umax`` (B,): the controllers' limits; ``saturating``: the boundary-layer saturation
-    (else the sign). The elements are independent: each runs the whole chunk in turn, in
-    local variables.
+    (else the sign); step k is stored at ``k - base``. The elements are independent: each
+    runs the whole chunk, in local variables.
     """
-    for b in range(state.shape[0]):
+    for b in prange(state.shape[0]):
         law = (
             gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
             gains[5, b], gains[6, b], gains[7, b], gains[8, b],
@@ -251,10 +258,11 @@ def smc_steps(  # noqa: PLR0917
         a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
         x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
         for k in range(k0, k1):
-            states[b, k, 0], states[b, k, 1], states[b, k, 2], states[b, k, 3] = x0, x1, x2, x3
-            sample = _sample(b, k, k0, row, x0, x1, shaped, normals, std, step, measured)
+            i = k - base
+            states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
+            sample = _sample(b, k, k0, base, row, x0, x1, shaped, normals, std, step, measured)
             command = smc_law(law, saturating, sample)
-            u = _applied(b, k, command, umax[b], cap, commands, effort, saturated)
+            u = _applied(b, i, command, umax[b], cap, commands, effort, saturated)
             x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
         state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
 
@@ -272,16 +280,18 @@ def compiled() -> tuple[Callable[..., None], Callable[..., None]]:
 
     numba compiles the very functions above, each looking up the others among the compiled
     ones (the module's own names stay plain Python for the nodes); no fastmath, so every
-    operation rounds as in Python. The cache sits next to this file (or in numba's user
-    cache) and is renewed when this file changes.
+    operation rounds as in Python. The loops over the batch run in parallel on numba's
+    threads (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``). The cache sits next to
+    this file (or in numba's user cache) and is renewed when this file changes.
     """
-    from numba import njit  # here: only the batch loop needs numba
+    import numba  # here: only the batch loop needs numba
 
-    names = dict(globals())
+    names = {**globals(), "prange": numba.prange}
     for law in _INLINED:
-        names[law.__name__] = njit(inline="always")(_rebound(law, names))
-    names["_pid_element"] = njit(_rebound(_pid_element, names))
-    pid, smc = (njit(cache=True)(_rebound(loop, names)) for loop in (pid_steps, smc_steps))
+        names[law.__name__] = numba.njit(inline="always")(_rebound(law, names))
+    names["_pid_element"] = numba.njit(_rebound(_pid_element, names))
+    compile_loop = numba.njit(cache=True, parallel=True)
+    pid, smc = (compile_loop(_rebound(loop, names)) for loop in (pid_steps, smc_steps))
     return pid, smc
 
 

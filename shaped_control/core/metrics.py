@@ -20,8 +20,12 @@ no side information. ``compute_metrics`` measures one run alone (its own window)
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import functools
+import math
+import types
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +36,8 @@ from shaped_control.core.errors import ConfigError, require_non_negative
 #: measured while another is still moving. A larger value leaves the feedback's own
 #: transient out (the paper's PID loop: 6.6 rad/s, zeta 0.36, time constant 0.42 s).
 DEFAULT_SETTLE_S = 0.0
+#: A sample this close outside a window (s) is in it: times are rounded.
+WINDOW_SLACK_S = 1e-12
 
 
 @dataclass(frozen=True)
@@ -218,11 +224,26 @@ def compute_metrics(signals: RunSignals, settle_s: float = DEFAULT_SETTLE_S) -> 
     return _measure(signals, shared_window([signals], settle_s))
 
 
+def deflection(x1: Any, x2: Any) -> Any:
+    """|x2 - x1|, the hidden mode's deflection (m); floats or arrays."""
+    return abs(x2 - x1)
+
+
+def deviation(x2: Any, target: float) -> Any:
+    """|x2 - target|, the tool's distance to the target (m); floats or arrays."""
+    return abs(x2 - target)
+
+
+def at_limit(effort: Any, umax: float) -> Any:
+    """Whether the effort applied is at the limit ``umax`` (a hair of rounding forgiven)."""
+    return abs(effort) >= umax * (1.0 - 1e-12)
+
+
 def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
     arrays = _arrays(signals)
     t, raw, shaped, p1, p2, u = arrays[:6]
     phase = wait_phase(t, raw, shaped)
-    slack = 1e-12
+    slack = WINDOW_SLACK_S
     opens, closes = window.residual_s
     residual = (t >= opens - slack) & (t <= closes + slack)
     first, last = window.duration_s
@@ -232,22 +253,22 @@ def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
             f"the run ({t[0]:.3f} to {t[-1]:.3f} s) has no sample in the shared window "
             f"{opens:.3f} to {closes:.3f} s"
         )
-    at_limit = np.abs(u[common]) >= signals.umax_n * (1.0 - 1e-12)
+    limited = at_limit(u[common], signals.umax_n)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     command = arrays[6][common] if signals.command_n is not None else None
     return Metrics(
         m1=_mass(p1[common], raw[common], shaped[common]),
         m2=_mass(p2[common], raw[common], shaped[common]),
         residual=ResidualMetrics(
-            residual_vibration=float(np.max(np.abs(p2[residual] - p1[residual]))),
-            residual_deviation=float(np.max(np.abs(p2[residual] - phase.target))),
+            residual_vibration=float(np.max(deflection(p1[residual], p2[residual]))),
+            residual_deviation=float(np.max(deviation(p2[residual], phase.target))),
             window_s=(opens, closes),
         ),
         effort=EffortMetrics(
             peak=float(np.max(np.abs(u[common]))),
             peak_command=None if command is None else float(np.max(np.abs(command))),
-            saturated_ms=1e3 * dt * int(np.count_nonzero(at_limit)),
-            saturated_fraction=float(np.mean(at_limit)),
+            saturated_ms=1e3 * dt * int(np.count_nonzero(limited)),
+            saturated_fraction=float(np.mean(limited)),
         ),
         shaper_delay_s=phase.finished_s - phase.arrived_s,
         duration_s=(first, last),
@@ -275,3 +296,128 @@ def _rms(values: np.ndarray) -> float:
     if largest == 0.0 or not np.isfinite(largest):
         return largest
     return largest * float(np.sqrt(np.mean((values / largest) ** 2)))
+
+
+#: Columns of a running reduction (``reduce_steps``), one row per run: for the errors of
+#: x1 and x2 against the raw and the shaped reference, the largest |error| and the sum of
+#: squares scaled by it; the peak effort and command; the samples at the limit; the largest
+#: deflection and deviation in the residual window; the samples in it; the samples.
+REDUCED_COLUMNS = 15
+
+#: The loops' range over the runs: ``numba.prange`` once compiled, Python's range here.
+prange = range
+
+
+def _folded(largest: float, squares: float, value: float) -> tuple[float, float]:
+    """|value| folded into a running largest and sum of squares scaled by it (NaN wins)."""
+    size = abs(value)
+    if math.isnan(size):
+        return size, squares
+    if size > largest:
+        return size, squares * (largest / size) ** 2 + 1.0
+    return largest, squares + (size / largest) ** 2 if largest > 0.0 else squares
+
+
+def _largest(largest: float, value: float) -> float:
+    """The larger of the two, NaN as np.max has it: once seen, it stays."""
+    return value if value > largest or math.isnan(value) else largest
+
+
+def reduce_steps(  # noqa: PLR0917
+    k0: int, k1: int, base: int, ends: np.ndarray, rows: np.ndarray, states: np.ndarray,
+    effort: np.ndarray, command: np.ndarray, raw: np.ndarray, shaped: np.ndarray,
+    umax: np.ndarray, residual: np.ndarray, target: np.ndarray, reduced: np.ndarray,
+) -> None:  # fmt: skip
+    """Fold steps k0..k1-1 of each run b (stored at k - base) below ``ends[b]`` into ``reduced[b]``.
+
+    ``states`` (B, n, 4), ``effort`` and ``command`` (B, n): the runs' chunk; ``raw`` and
+    ``shaped`` (R, steps): the reference positions, run b follows row ``rows[b]``;
+    ``residual`` (B, 2): the steps of each one's residual window; ``reduced`` (B,
+    REDUCED_COLUMNS). Every run is folded in step order, so the threads do not matter.
+    """
+    for b in prange(states.shape[0]):
+        r, row, low, high = reduced[b], rows[b], residual[b, 0], residual[b, 1]
+        for k in range(k0, min(k1, ends[b])):
+            i = k - base
+            x1, x2, u = states[b, i, 0], states[b, i, 2], effort[b, i]
+            r[0], r[1] = _folded(r[0], r[1], x1 - raw[row, k])
+            r[2], r[3] = _folded(r[2], r[3], x1 - shaped[row, k])
+            r[4], r[5] = _folded(r[4], r[5], x2 - raw[row, k])
+            r[6], r[7] = _folded(r[6], r[7], x2 - shaped[row, k])
+            r[8] = _largest(r[8], abs(u))
+            r[9] = _largest(r[9], abs(command[b, i]))
+            r[10] += at_limit(u, umax[b])
+            if low <= k < high:
+                r[11] = _largest(r[11], deflection(x1, x2))
+                r[12] = _largest(r[12], deviation(x2, target[b]))
+                r[13] += 1.0
+            r[14] += 1.0
+
+
+@functools.cache
+def compiled_reduction() -> Callable[..., None]:
+    """``reduce_steps`` compiled by numba, or as it is without numba.
+
+    Parallel over the runs, cached on disk (renewed when this file changes), no fastmath;
+    the metric functions above are compiled into it, so each is written once.
+    """
+    try:
+        import numba
+    except ImportError:
+        return reduce_steps
+    names = {**globals(), "prange": numba.prange}
+    for function in (_folded, _largest, deflection, deviation, at_limit):
+        code = function.__code__
+        names[function.__name__] = numba.njit(inline="always")(
+            types.FunctionType(code, names, function.__name__)
+        )
+    code = reduce_steps.__code__
+    return numba.njit(cache=True, parallel=True)(types.FunctionType(code, names, "reduce_steps"))
+
+
+def _reduced_rms(largest: float, squares: float, n: float) -> float:
+    """The root mean square from a running reduction, as ``_rms`` (to a few ulps)."""
+    if largest == 0.0 or not np.isfinite(largest):
+        return largest
+    return largest * float(np.sqrt(squares / n))
+
+
+def reduced_metrics(
+    reduced: np.ndarray, phase: WaitPhase, residual_s: tuple[float, float], t_s: np.ndarray
+) -> Metrics:
+    """The metrics of one run from its row of ``reduce_steps`` (its whole length measured).
+
+    ``t_s``: the run's sample times; equal to ``compute_metrics`` of the whole trace, the
+    root mean squares to a few ulps (summed in step order, not pairwise).
+    """
+    r, n = reduced, reduced[14]
+    if t_s.size < 2:
+        raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
+    if r[13] == 0:
+        raise ConfigError(
+            f"the run ({t_s[0]:.3f} to {t_s[-1]:.3f} s) has no sample in the shared window "
+            f"{residual_s[0]:.3f} to {residual_s[1]:.3f} s"
+        )
+    masses = [
+        MassMetrics(
+            rms_error=_reduced_rms(r[j], r[j + 1], n),
+            max_error=float(r[j]),
+            rms_error_shaped=_reduced_rms(r[j + 2], r[j + 3], n),
+            max_error_shaped=float(r[j + 2]),
+        )
+        for j in (0, 4)
+    ]
+    dt = float(np.median(np.diff(t_s)))
+    return Metrics(
+        m1=masses[0],
+        m2=masses[1],
+        residual=ResidualMetrics(float(r[11]), float(r[12]), window_s=residual_s),
+        effort=EffortMetrics(
+            peak=float(r[8]),
+            peak_command=float(r[9]),
+            saturated_ms=1e3 * dt * int(r[10]),
+            saturated_fraction=float(r[10] / n),
+        ),
+        shaper_delay_s=phase.finished_s - phase.arrived_s,
+        duration_s=(float(t_s[0]), float(t_s[-1])),
+    )

@@ -11,12 +11,14 @@ the control period and the kind of controller, and may differ in everything else
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from shaped_control.core import metrics
 from shaped_control.core.controllers import (
     DerivativeOn,
     PIDGains,
@@ -26,8 +28,17 @@ from shaped_control.core.controllers import (
     smc_law_gains,
 )
 from shaped_control.core.discrete import discretize, shape_signal
-from shaped_control.core.errors import ConfigError
-from shaped_control.core.metrics import RunSignals
+from shaped_control.core.errors import ConfigError, require_non_negative
+from shaped_control.core.metrics import (
+    DEFAULT_SETTLE_S,
+    WINDOW_SLACK_S,
+    Metrics,
+    RunSignals,
+    WaitPhase,
+    reduced_metrics,
+    shared_window,
+    wait_phase,
+)
 from shaped_control.core.plant import SensorBatch, TwoMassPlant, actuate
 from shaped_control.core.scenario import (
     MAX_SETTLE_S,
@@ -97,11 +108,37 @@ def simulate(
 
 #: Steps run between two looks at the end rule (and per draw of the sensors' normals).
 CHUNK_STEPS = 1024
+#: Plant steps a chunk of ``simulate_metrics`` holds (its buffers stay in the caches).
+REDUCED_CHUNK = 1 << 16
 
 
 def compiled_available() -> bool:
     """Whether the compiled loop (numba) can be used here."""
     return importlib.util.find_spec("numba") is not None
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """How long a batch runs: at least ``min_steps``, to ``capacity`` if until settled."""
+
+    min_steps: int
+    until_settled: bool
+    capacity: int
+    t_s: np.ndarray  # (capacity,)
+
+
+def _plan(scenarios: Sequence[Scenario], n_steps: int | None) -> _Plan:
+    if not scenarios:
+        raise ConfigError("scenarios is empty: expected at least one scenario")
+    first = scenarios[0]
+    _require_same(scenarios, "control_period_s", lambda s: s.period_ns)
+    _require_same(scenarios, "substeps", lambda s: s.substeps)
+    _require_same(scenarios, "the kind of controller", lambda s: type(s.controller))
+    min_steps = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
+    until_settled = n_steps is None and all(s.until_settled for s in scenarios)
+    capacity = min_steps + (steps_for(MAX_SETTLE_S, first.dt_s) if until_settled else 0)
+    t_s = sample_times_ns(capacity, first.period_ns) / NS_PER_S
+    return _Plan(min_steps, until_settled, capacity, t_s)
 
 
 def simulate_batch(
@@ -111,30 +148,16 @@ def simulate_batch(
 
     Without ``n_steps`` the batch runs to the end rule of ``run_complete`` for all of them
     (the longest scenario, then until every plant has settled when none fixes a duration).
-    ``compiled``: run the compiled loop (``compiled_loop``, numba) or the numpy loop; None
-    takes the compiled one when numba is installed. Both give the same numbers.
+    ``compiled``: run the compiled loop (``compiled_loop``, numba, over both cores) or the
+    numpy loop; None takes the compiled one when numba is installed. Both give the same
+    numbers. Every sample of every run is kept: see ``simulate_metrics`` for sweeps.
     """
-    if not scenarios:
-        raise ConfigError("scenarios is empty: expected at least one scenario")
-    first = scenarios[0]
-    _require_same(scenarios, "control_period_s", lambda s: s.period_ns)
-    _require_same(scenarios, "substeps", lambda s: s.substeps)
-    _require_same(scenarios, "the kind of controller", lambda s: type(s.controller))
-    dt = first.dt_s
-    min_steps = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
-    until_settled = n_steps is None and all(s.until_settled for s in scenarios)
-    capacity = min_steps + (steps_for(MAX_SETTLE_S, dt) if until_settled else 0)
-    t_s = sample_times_ns(capacity, first.period_ns) / NS_PER_S
-    loop = _Loop(scenarios, t_s)
-    use_compiled = compiled_available() if compiled is None else compiled
-    k = (
-        loop.run_compiled(min_steps, until_settled)
-        if use_compiled
-        else loop.run_numpy(min_steps, until_settled)
-    )
+    plan = _plan(scenarios, n_steps)
+    loop = _Loop(scenarios, plan, plan.capacity)
+    k = loop.run(_use_compiled(compiled), CHUNK_STEPS)
     return [
         SimResult(
-            t_s=t_s[:k],
+            t_s=plan.t_s[:k],
             reference=loop.reference[loop.rows[b], :k],
             shaped=loop.shaped[loop.rows[b], :k],
             state=loop.states[b, :k],
@@ -148,18 +171,50 @@ def simulate_batch(
     ]
 
 
-class _Loop:
-    """One batch's inputs (references, plant, sensors, controller) and its output arrays."""
+def simulate_metrics(
+    scenarios: Sequence[Scenario],
+    n_steps: int | None = None,
+    *,
+    settle_s: float = DEFAULT_SETTLE_S,
+    compiled: bool | None = None,
+) -> list[Metrics]:
+    """The metrics of each scenario's run, reduced as the batch runs: no trace is kept.
 
-    def __init__(self, scenarios: Sequence[Scenario], t_s: np.ndarray) -> None:
+    Each is ``compute_metrics`` of the scenario's run alone (``simulate(scenario,
+    n_steps)``: its own end rule, its own residual window), the maxima, counts and windows
+    bit for bit, the root mean squares to a few ulps (summed in step order, not pairwise).
+    The batch steps as ``simulate_batch`` does, in chunks whose buffers stay the same size
+    whatever the number of steps: memory per run does not grow with the run.
+    """
+    plan = _plan(scenarios, n_steps)
+    require_non_negative("settle_s", settle_s, "the residual window")
+    chunk = max(16, min(CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
+    loop = _Loop(scenarios, plan, chunk)
+    reduction = _Reduction(loop, scenarios, n_steps, settle_s)
+    loop.run(_use_compiled(compiled), chunk, reduction.fold)
+    return reduction.metrics()
+
+
+def _use_compiled(compiled: bool | None) -> bool:
+    return compiled_available() if compiled is None else compiled
+
+
+class _Loop:
+    """One batch's inputs (references, plant, sensors, controller) and its output arrays.
+
+    The outputs hold ``length`` steps: the whole run, or a chunk at a time (step k is
+    stored at ``k - base``).
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario], plan: _Plan, length: int) -> None:
         first = scenarios[0]
-        batch, capacity, dt = len(scenarios), len(t_s), first.dt_s
-        self.scenarios = scenarios
+        batch, dt = len(scenarios), first.dt_s
+        self.scenarios, self.plan, self.base = scenarios, plan, 0
         # a sweep shares its references: each distinct one is computed and kept once
         keys = [(s.trajectory, s.shaper) for s in scenarios]
         distinct = list(dict.fromkeys(keys))
         self.rows = np.array([distinct.index(key) for key in keys], dtype=np.int64)  # (B,)
-        self.reference = np.stack([trajectory.sample(t_s) for trajectory, _ in distinct])
+        self.reference = np.stack([trajectory.sample(plan.t_s) for trajectory, _ in distinct])
         self.shaped = np.stack(
             [
                 shape_signal(discretize(shaper, dt), reference)
@@ -171,62 +226,63 @@ class _Loop:
         self.limit = np.array([s.actuator_limit_n for s in scenarios], dtype=float)
         self.state = np.zeros((batch, 4))
         self.state[:, [0, 2]] = np.array([s.initial_position_m for s in scenarios])[:, None]
-        self.states = np.empty((batch, capacity, 4))
-        self.measured = np.empty((batch, capacity, 2))
-        self.effort = np.empty((batch, capacity))
-        self.command = np.empty((batch, capacity))
-        self.saturated = np.empty((batch, capacity), dtype=bool)
+        self.states = np.empty((batch, length, 4))
+        self.measured = np.empty((batch, length, 2))
+        self.effort = np.empty((batch, length))
+        self.command = np.empty((batch, length))
+        self.saturated = np.empty((batch, length), dtype=bool)
 
-    @property
-    def capacity(self) -> int:
-        """Steps the output arrays hold: the most the run can take."""
-        return self.states.shape[1]
-
-    def run_numpy(self, min_steps: int, until_settled: bool) -> int:
-        """The loop in numpy, one step at a time, with the core's controller; steps done."""
-        dt = self.scenarios[0].dt_s
-        controller = make_controller([s.controller for s in self.scenarios], dt)
-        normals = np.empty((len(self.scenarios), 0, 2))
-        k = 0
-        while not run_complete(k, min_steps, self.state, until_settled=until_settled, dt_s=dt):
-            if k % CHUNK_STEPS == 0:
-                normals = self.sensors.normals(min(CHUNK_STEPS, self.capacity - k))
-            self.states[:, k] = self.state
-            y = self.sensors.measure(self.state, normals[:, k % CHUNK_STEPS])
-            self.measured[:, k] = y
-            command = controller.step(self.shaped[self.rows, k], y)
-            self.command[:, k] = controller.command
-            u, clamped = actuate(command, self.limit)
-            self.effort[:, k] = u
-            self.saturated[:, k] = controller.saturated | clamped
-            self.state = self.plant.step(self.state, u)
-            k += 1
-        return k
-
-    def run_compiled(self, min_steps: int, until_settled: bool) -> int:
-        """The loop compiled (``compiled_loop``), a chunk of steps per call; steps done.
+    def run(
+        self, compiled: bool, chunk: int, fold: Callable[[int, int], None] | None = None
+    ) -> int:
+        """Run to the end rule, ``chunk`` steps between two looks at it; steps done.
 
         The end rule is looked at after each chunk, on the states the chunk stored: the run
         ends at the first step where ``run_complete`` holds (later steps are dropped).
+        ``fold(k, end)``: called on each chunk's steps k..end-1 (stored from ``base``).
         """
-        steps = self._kernel()
-        dt = self.scenarios[0].dt_s
+        steps = self._kernel() if compiled else self._numpy_steps()
+        plan, dt = self.plan, self.scenarios[0].dt_s
         k = 0
-        while not run_complete(k, min_steps, self.state, until_settled=until_settled, dt_s=dt):
-            end = min(k + CHUNK_STEPS, self.capacity if until_settled else min_steps)
+        complete = functools.partial(run_complete, until_settled=plan.until_settled, dt_s=dt)
+        while not complete(k, plan.min_steps, self.state):
+            end = min(k + chunk, plan.capacity)
+            self.base = 0 if fold is None else k
             steps(k, end, self.sensors.normals(end - k))
-            done = self._first_complete(max(k, min_steps), end, until_settled)
+            done = self._first_complete(max(k, plan.min_steps), end)
+            if fold is not None:
+                fold(k, end if done is None else done)
             if done is not None:
                 return done
             k = end
         return k
 
-    def _first_complete(self, low: int, end: int, until_settled: bool) -> int | None:
+    def _first_complete(self, low: int, end: int) -> int | None:
         """The first k in [low, end) where every plant has settled (the stored states)."""
-        if not until_settled or end <= low:
+        if not self.plan.until_settled or end <= low:
             return None
-        hits = np.flatnonzero(is_settled(self.states[:, low:end]).all(axis=0))
+        settled = is_settled(self.states[:, low - self.base : end - self.base])
+        hits = np.flatnonzero(settled.all(axis=0))
         return low + int(hits[0]) if hits.size else None
+
+    def _numpy_steps(self) -> Callable[[int, int, np.ndarray], None]:
+        """The loop in numpy, one step at a time, with the core's controller."""
+        controller = make_controller([s.controller for s in self.scenarios], self.scenarios[0].dt_s)
+
+        def steps(k0: int, k1: int, normals: np.ndarray) -> None:
+            for k in range(k0, k1):
+                i = k - self.base
+                self.states[:, i] = self.state
+                y = self.sensors.measure(self.state, normals[:, k - k0])
+                self.measured[:, i] = y
+                command = controller.step(self.shaped[self.rows, k], y)
+                self.command[:, i] = controller.command
+                u, clamped = actuate(command, self.limit)
+                self.effort[:, i] = u
+                self.saturated[:, i] = controller.saturated | clamped
+                self.state = self.plant.step(self.state, u)
+
+        return steps
 
     def _kernel(self) -> Callable[[int, int, np.ndarray], None]:
         """The compiled steps of this batch's controller, bound to its arrays."""
@@ -247,7 +303,7 @@ class _Loop:
 
             def pid(k0: int, k1: int, normals: np.ndarray) -> None:
                 pid_steps(
-                    k0, k1, self.shaped, self.rows, normals, *fixed,
+                    k0, k1, self.base, self.shaped, self.rows, normals, *fixed,
                     gains, on_error, dt, integral, derivative, started, *out,
                 )  # fmt: skip
 
@@ -258,10 +314,75 @@ class _Loop:
 
         def smc(k0: int, k1: int, normals: np.ndarray) -> None:
             smc_steps(
-                k0, k1, self.shaped, self.rows, normals, *fixed, gains, umax, saturating, *out
-            )
+                k0, k1, self.base, self.shaped, self.rows, normals, *fixed,
+                gains, umax, saturating, *out,
+            )  # fmt: skip
 
         return smc
+
+
+class _Reduction:
+    """Each run's own end and residual window, and its running reduction of the metrics."""
+
+    def __init__(
+        self, loop: _Loop, scenarios: Sequence[Scenario], n_steps: int | None, settle_s: float
+    ) -> None:
+        plan, batch = loop.plan, len(scenarios)
+        self.loop, self.reduce = loop, metrics.compiled_reduction()
+        fixed = n_steps is not None
+        self.low = np.array([n_steps if fixed else s.n_steps for s in scenarios], dtype=np.int64)
+        self.until = np.array([not fixed and s.until_settled for s in scenarios])
+        timeout = steps_for(MAX_SETTLE_S, scenarios[0].dt_s)
+        # a run alone ends at its steps, or at the first settled step from there (or timed out)
+        self.ends = np.where(self.until, np.minimum(self.low + timeout, plan.capacity), self.low)
+        self.raw = np.ascontiguousarray(loop.reference[:, :, 0])
+        self.shaped = np.ascontiguousarray(loop.shaped[:, :, 0])
+        self.umax = np.array([s.umax_n for s in scenarios], dtype=float)
+        keys = list(zip(loop.rows.tolist(), self.low.tolist(), strict=True))
+        windows = {key: self._window(*key, settle_s) for key in dict.fromkeys(keys)}
+        self.windows = [windows[key] for key in keys]
+        self.residual = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
+        self.target = np.array([phase.target for phase, _, _ in self.windows])
+        self.reduced = np.zeros((batch, metrics.REDUCED_COLUMNS))
+
+    def _window(
+        self, row: int, steps: int, settle_s: float
+    ) -> tuple[WaitPhase, tuple[float, float], tuple[int, int]]:
+        """The wait phase, own residual window (s) and its steps of reference ``row``."""
+        t, raw, shaped = self.loop.plan.t_s[:steps], self.raw[row, :steps], self.shaped[row, :steps]
+        # the references alone decide the window: they stand in for the run's signals
+        window = shared_window([RunSignals(t, raw, shaped, raw, raw, raw, 1.0)], settle_s)
+        opens, closes = window.residual_s
+        low = int(np.searchsorted(t, opens - WINDOW_SLACK_S, side="left"))
+        high = int(np.searchsorted(t, closes + WINDOW_SLACK_S, side="right"))
+        return wait_phase(t, raw, shaped), window.residual_s, (low, high)
+
+    def fold(self, k: int, end: int) -> None:
+        """Find the runs that end in steps k..end-1, then fold those steps into each."""
+        loop = self.loop
+        open_rows = np.flatnonzero(self.until & (self.ends > k) & (self.low < end))
+        if open_rows.size:
+            first = max(k, int(self.low[open_rows].min()))
+            steps = np.arange(first, end)
+            ending = (
+                is_settled(loop.states[open_rows, first - loop.base : end - loop.base])
+                & (steps >= self.low[open_rows, None])
+                & (steps < self.ends[open_rows, None])
+            )
+            hit = ending.any(axis=1)
+            self.ends[open_rows[hit]] = first + np.argmax(ending[hit], axis=1)
+        self.reduce(
+            k, end, loop.base, self.ends, loop.rows, loop.states, loop.effort, loop.command,
+            self.raw, self.shaped, self.umax, self.residual, self.target, self.reduced,
+        )  # fmt: skip
+
+    def metrics(self) -> list[Metrics]:
+        """Each run's metrics from its reduction."""
+        t_s = self.loop.plan.t_s
+        return [
+            reduced_metrics(self.reduced[b], phase, residual_s, t_s[: self.ends[b]])
+            for b, (phase, residual_s, _) in enumerate(self.windows)
+        ]
 
 
 def _require_same(

@@ -167,8 +167,8 @@ def test_insane_references_are_refused_alike_by_both_loops(controller, monkeypat
     """NaN and out-of-range inputs give zero effort and keep the state, in both loops."""
     original = simulation._Loop.__init__
 
-    def poisoned(self, scenarios, t_s):
-        original(self, scenarios, t_s)
+    def poisoned(self, scenarios, plan, length):
+        original(self, scenarios, plan, length)
         self.shaped, self.rows = np.stack([self.shaped[0], self.shaped[0]]), np.arange(2)
         self.reference = np.stack([self.reference[0], self.reference[0]])
         self.shaped[:, 100:105] = np.nan

@@ -6,11 +6,21 @@ step, and storing the state and effort of every step), written the plain way: a
 vectorised numpy loop over the batch, and for a single run a Python loop over floats.
 They are handed the shaped reference ready-made; ours is timed as a user calls it, the
 reference, its shaping and the plant's discretisation included.
+
+The ``fresh process`` comparisons time one call in a process of its own (a subprocess per
+measurement: the first touch of every array is paid, as in a user's single sweep):
+``simulate_metrics`` (metrics reduced as the batch runs, parallel over the batch) against
+the plain numpy loop keeping running maxima instead of the trace, and ``simulate_batch``
+(every sample kept) beside them. The compiled code is loaded from numba's disk cache by a
+call of 2 runs x 1,000 steps before the timed one.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -21,14 +31,22 @@ from shaped_control.config import resolve_run
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.plant import TwoMassPlant
 from shaped_control.core.scenario import Scenario
-from shaped_control.core.simulation import simulate_batch
+from shaped_control.core.simulation import simulate_batch, simulate_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _scenarios(batch: int) -> list[Scenario]:
-    """``batch`` copies of pid_zv with m1 spread over 4-6 kg (a sweep)."""
-    base = resolve_run([ROOT / "config" / "pid_zv.yaml"]).scenario
+def _scenarios(batch: int, run_s: float | None = None) -> list[Scenario]:
+    """``batch`` copies of pid_zv with m1 spread over 4-6 kg (a sweep).
+
+    ``run_s``: the trajectory scaled to fit a run that long (its wait phase measurable).
+    """
+    values = None
+    if run_s is not None:
+        shares = {"start_delay_s": 0.05, "ramp_s": 0.15, "wait_s": 0.4, "return_s": 0.15}
+        values = {"trajectory": {name: share * run_s for name, share in shares.items()}}
+        values["trajectory"]["hold_s"] = 0.2 * run_s
+    base = resolve_run([ROOT / "config" / "pid_zv.yaml"], values=values).scenario
     return [
         dataclasses.replace(
             base, plant=dataclasses.replace(base.plant, m1_kg=4.0 + 2.0 * b / batch)
@@ -44,12 +62,9 @@ class _Inputs:
         first = scenarios[0]
         t_s = np.arange(n_steps) * first.dt_s
         reference = first.trajectory.sample(t_s)
-        self.shaped = np.ascontiguousarray(
-            np.broadcast_to(
-                shape_signal(discretize(first.shaper, first.dt_s), reference),
-                (len(scenarios), n_steps, 3),
-            )
-        )
+        shaped = shape_signal(discretize(first.shaper, first.dt_s), reference)
+        # the batch's rows follow one reference: a view, not a copy per row
+        self.shaped = np.broadcast_to(shaped, (len(scenarios), n_steps, 3))
         plant = TwoMassPlant([s.plant for s in scenarios], first.dt_s)
         self.ad, self.bd = plant.substep_matrices
         gains = first.controller
@@ -64,17 +79,25 @@ def _rates(steps: int, wall: float, cpu: float) -> tuple[float, dict[str, float]
     return steps / wall, {"plant_steps_per_cpu_s": steps / cpu if cpu > 0 else 0.0}
 
 
-def numpy_loop(inputs: _Inputs) -> tuple[float, dict[str, float]]:
-    """The plain vectorised numpy loop; plant steps per second."""
+def numpy_loop(inputs: _Inputs, *, keep: bool = True) -> tuple[float, dict[str, float]]:
+    """The plain vectorised numpy loop; plant steps per second.
+
+    ``keep``: store the state and effort of every step, else only their running maxima
+    (the largest |x2 - x1| and |u|: what a loop that reduces as it runs does).
+    """
     p = inputs
     batch = p.ad.shape[0]
-    states = np.empty((batch, p.n_steps, 4))
-    effort = np.empty((batch, p.n_steps))
+    length = p.n_steps if keep else 1
+    states = np.zeros((batch, length, 4))
+    effort = np.zeros((batch, length))
     x = np.zeros((batch, 4))
     integral = np.zeros(batch)
     started, cpu = time.perf_counter(), time.process_time()
     for k in range(p.n_steps):
-        states[:, k] = x
+        if keep:
+            states[:, k] = x
+        else:
+            np.maximum(states[:, 0, 0], np.abs(x[:, 2] - x[:, 0]), out=states[:, 0, 0])
         r = p.shaped[:, k]
         error = r[:, 0] - x[:, 0]
         rate = r[:, 1] - x[:, 1]
@@ -83,7 +106,10 @@ def numpy_loop(inputs: _Inputs) -> tuple[float, dict[str, float]]:
         winding = (np.abs(trial) > p.umax) & (np.sign(trial) == np.sign(error))
         integral = np.where(winding, integral, trial_integral)
         u = np.clip(p.kp * error + p.ki * integral + p.kd * rate, -p.umax, p.umax)
-        effort[:, k] = u
+        if keep:
+            effort[:, k] = u
+        else:
+            np.maximum(effort[:, 0], np.abs(u), out=effort[:, 0])
         x = np.einsum("bij,bj->bi", p.ad, x) + u[:, None] * p.bd
     return _rates(batch * p.n_steps, time.perf_counter() - started, time.process_time() - cpu)
 
@@ -129,6 +155,66 @@ def ours(
     )
 
 
+#: What a fresh process can time: the name given to ``fresh`` and what it runs.
+FRESH = ("metrics", "trace", "numpy")
+
+
+def fresh(what: str, batch: int, n_steps: int) -> tuple[float, dict[str, float]]:
+    """One first call of ``what`` (see FRESH) in a process of its own; plant steps/s."""
+    code = f"from bench.offline import _fresh_main; _fresh_main({what!r}, {batch}, {n_steps})"
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=False
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"fresh {what} run failed: {done.stderr.strip()[-500:]}")
+    rate, extras = json.loads(done.stdout.strip().splitlines()[-1])
+    return rate, extras
+
+
+def _fresh_main(what: str, batch: int, n_steps: int) -> None:
+    """In the fresh process: build the batch, load the compiled code, time one call."""
+    scenarios = _scenarios(batch, run_s=n_steps * 1e-3)
+    if what == "numpy":
+        measured = numpy_loop(_Inputs(scenarios, n_steps), keep=False)
+    else:
+        simulate_metrics(_scenarios(2, run_s=1.0), 1000)  # load numba's cache: small arrays
+        started, cpu = time.perf_counter(), time.process_time()
+        if what == "metrics":
+            simulate_metrics(scenarios, n_steps)
+        else:
+            simulate_batch(scenarios, n_steps)
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu
+        measured = _rates(batch * n_steps, wall, cpu)
+    print(json.dumps(measured))
+
+
+def _fresh_comparisons(batches: list[int], plant_steps: int) -> list[Comparison]:
+    """Batches of 100 and more, a first call each in a fresh process (and 100,000 in full)."""
+    sizes = [b for b in batches if b >= 100] + ([100_000] if max(batches) >= 10_000 else [])
+    found = []
+    for batch in sizes:
+        n_steps = max(1500, min(plant_steps // batch, 100_000))
+        found.append(
+            Comparison(
+                name=f"offline simulate_metrics, batch {batch}, fresh process",
+                unit="plant steps/s",
+                ours=lambda b=batch, n=n_steps: fresh("metrics", b, n),
+                references={
+                    "plain numpy loop, reducing": lambda b=batch, n=n_steps: fresh("numpy", b, n),
+                    "our simulate_batch (every sample)": lambda b=batch, n=n_steps: fresh(
+                        "trace", b, n
+                    ),
+                },
+                target=">= 2 x plain numpy" + (", >= 5e7 steps/s" if batch == 10_000 else ""),
+                target_ratio=2.0,
+                target_value=5e7 if batch == 10_000 else None,
+                notes=f"{n_steps} steps of pid_zv (trajectory scaled to the run), m1 swept "
+                "over 4-6 kg; one call per fresh process, ours includes its setup",
+            )
+        )
+    return found
+
+
 def comparisons(batches: list[int], plant_steps: int) -> list[Comparison]:
     """One comparison per batch size; each run does about ``plant_steps`` plant steps."""
     found = []
@@ -155,4 +241,4 @@ def comparisons(batches: list[int], plant_steps: int) -> list[Comparison]:
                 notes=f"{n_steps} steps of pid_zv, m1 swept over 4-6 kg; ours includes its setup",
             )
         )
-    return found
+    return found + _fresh_comparisons(batches, plant_steps)

@@ -299,28 +299,60 @@ def _rms(values: np.ndarray) -> float:
 
 
 #: Columns of a running reduction (``reduce_steps``), one row per run: for the errors of
-#: x1 and x2 against the raw and the shaped reference, the largest |error| and the sum of
-#: squares scaled by it; the peak effort and command; the samples at the limit; the largest
-#: deflection and deviation in the residual window; the samples in it; the samples.
-REDUCED_COLUMNS = 15
+#: x1 and x2 against the raw and the shaped reference, the largest |error|, a power of two
+#: that scales it below 1 and the sum of the scaled squares; the peak effort and command;
+#: the samples at the limit; the largest deflection and deviation in the residual window;
+#: the samples in it; the samples.
+REDUCED_COLUMNS = 19
 
 #: The loops' range over the runs: ``numba.prange`` once compiled, Python's range here.
 prange = range
 
+#: The running reduction of one run, as the columns of REDUCED_COLUMNS.
+Reduced = tuple[float, ...]
 
-def _folded(largest: float, squares: float, value: float) -> tuple[float, float]:
-    """|value| folded into a running largest and sum of squares scaled by it (NaN wins)."""
+
+def _folded(largest: float, scale: float, squares: float, value: float) -> Reduced:
+    """|value| folded into a running largest and sum of squares scaled by ``scale``.
+
+    The scale is a power of two (exact, no rounding) kept so that every scaled |value| is
+    below 1: the squares cannot overflow. NaN stays the largest once seen, as in np.max.
+    """
     size = abs(value)
-    if math.isnan(size):
-        return size, squares
-    if size > largest:
-        return size, squares * (largest / size) ** 2 + 1.0
-    return largest, squares + (size / largest) ** 2 if largest > 0.0 else squares
+    if size > largest or math.isnan(size):
+        largest = size
+        if size * scale >= 1.0 and math.isfinite(size):
+            wider = math.ldexp(1.0, -math.frexp(size)[1])
+            squares *= (wider / scale) ** 2
+            scale = wider
+    term = size * scale
+    return largest, scale, squares + term * term
 
 
 def _largest(largest: float, value: float) -> float:
     """The larger of the two, NaN as np.max has it: once seen, it stays."""
     return value if value > largest or math.isnan(value) else largest
+
+
+def _step(  # noqa: PLR0917
+    acc: Reduced, x1: float, x2: float, u: float, command: float, raw: float, shaped: float,
+    umax: float, target: float, windowed: bool,
+) -> Reduced:  # fmt: skip
+    """``acc`` with one more sample of a run (in its residual window if ``windowed``)."""
+    deflected, deviated, inside = acc[15], acc[16], acc[17]
+    if windowed:
+        deflected = _largest(deflected, deflection(x1, x2))
+        deviated = _largest(deviated, deviation(x2, target))
+        inside += 1.0
+    return (
+        _folded(acc[0], acc[1], acc[2], x1 - raw)
+        + _folded(acc[3], acc[4], acc[5], x1 - shaped)
+        + _folded(acc[6], acc[7], acc[8], x2 - raw)
+        + _folded(acc[9], acc[10], acc[11], x2 - shaped)
+        + (_largest(acc[12], abs(u)), _largest(acc[13], abs(command)))
+        + (acc[14] + (1.0 if at_limit(u, umax) else 0.0), deflected, deviated, inside)
+        + (acc[18] + 1.0,)
+    )
 
 
 def reduce_steps(  # noqa: PLR0917
@@ -333,25 +365,30 @@ def reduce_steps(  # noqa: PLR0917
     ``states`` (B, n, 4), ``effort`` and ``command`` (B, n): the runs' chunk; ``raw`` and
     ``shaped`` (R, steps): the reference positions, run b follows row ``rows[b]``;
     ``residual`` (B, 2): the steps of each one's residual window; ``reduced`` (B,
-    REDUCED_COLUMNS). Every run is folded in step order, so the threads do not matter.
+    REDUCED_COLUMNS), zeros but the scales (1) before the first chunk. Every run is folded
+    in step order, so the threads do not matter.
     """
     for b in prange(states.shape[0]):
         r, row, low, high = reduced[b], rows[b], residual[b, 0], residual[b, 1]
+        acc = (
+            r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
+            r[13], r[14], r[15], r[16], r[17], r[18],
+        )  # fmt: skip
         for k in range(k0, min(k1, ends[b])):
             i = k - base
-            x1, x2, u = states[b, i, 0], states[b, i, 2], effort[b, i]
-            r[0], r[1] = _folded(r[0], r[1], x1 - raw[row, k])
-            r[2], r[3] = _folded(r[2], r[3], x1 - shaped[row, k])
-            r[4], r[5] = _folded(r[4], r[5], x2 - raw[row, k])
-            r[6], r[7] = _folded(r[6], r[7], x2 - shaped[row, k])
-            r[8] = _largest(r[8], abs(u))
-            r[9] = _largest(r[9], abs(command[b, i]))
-            r[10] += at_limit(u, umax[b])
-            if low <= k < high:
-                r[11] = _largest(r[11], deflection(x1, x2))
-                r[12] = _largest(r[12], deviation(x2, target[b]))
-                r[13] += 1.0
-            r[14] += 1.0
+            acc = _step(
+                acc, states[b, i, 0], states[b, i, 2], effort[b, i], command[b, i],
+                raw[row, k], shaped[row, k], umax[b], target[b], low <= k < high,
+            )  # fmt: skip
+        for j in range(REDUCED_COLUMNS):
+            r[j] = acc[j]
+
+
+def new_reduction(runs: int) -> np.ndarray:
+    """The rows of ``reduce_steps`` before any sample: zeros, scales 1."""
+    reduced = np.zeros((runs, REDUCED_COLUMNS))
+    reduced[:, [1, 4, 7, 10]] = 1.0
+    return reduced
 
 
 @functools.cache
@@ -366,7 +403,7 @@ def compiled_reduction() -> Callable[..., None]:
     except ImportError:
         return reduce_steps
     names = {**globals(), "prange": numba.prange}
-    for function in (_folded, _largest, deflection, deviation, at_limit):
+    for function in (_folded, _largest, _step, deflection, deviation, at_limit):
         code = function.__code__
         names[function.__name__] = numba.njit(inline="always")(
             types.FunctionType(code, names, function.__name__)
@@ -375,48 +412,52 @@ def compiled_reduction() -> Callable[..., None]:
     return numba.njit(cache=True, parallel=True)(types.FunctionType(code, names, "reduce_steps"))
 
 
-def _reduced_rms(largest: float, squares: float, n: float) -> float:
+def _reduced_rms(largest: float, scale: float, squares: float, n: float) -> float:
     """The root mean square from a running reduction, as ``_rms`` (to a few ulps)."""
     if largest == 0.0 or not np.isfinite(largest):
         return largest
-    return largest * float(np.sqrt(squares / n))
+    return math.sqrt(squares / n) / scale
 
 
 def reduced_metrics(
-    reduced: np.ndarray, phase: WaitPhase, residual_s: tuple[float, float], t_s: np.ndarray
+    reduced: np.ndarray,
+    phase: WaitPhase,
+    residual_s: tuple[float, float],
+    t_s: np.ndarray,
+    dt: float,
 ) -> Metrics:
     """The metrics of one run from its row of ``reduce_steps`` (its whole length measured).
 
-    ``t_s``: the run's sample times; equal to ``compute_metrics`` of the whole trace, the
-    root mean squares to a few ulps (summed in step order, not pairwise).
+    ``t_s``: the run's sample times, ``dt`` the median of their steps. Equal to
+    ``compute_metrics`` of the whole trace, the root mean squares to a few ulps (summed in
+    step order, not pairwise).
     """
-    r, n = reduced, reduced[14]
+    r, n = reduced, reduced[18]
     if t_s.size < 2:
         raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
-    if r[13] == 0:
+    if r[17] == 0:
         raise ConfigError(
             f"the run ({t_s[0]:.3f} to {t_s[-1]:.3f} s) has no sample in the shared window "
             f"{residual_s[0]:.3f} to {residual_s[1]:.3f} s"
         )
     masses = [
         MassMetrics(
-            rms_error=_reduced_rms(r[j], r[j + 1], n),
+            rms_error=_reduced_rms(r[j], r[j + 1], r[j + 2], n),
             max_error=float(r[j]),
-            rms_error_shaped=_reduced_rms(r[j + 2], r[j + 3], n),
-            max_error_shaped=float(r[j + 2]),
+            rms_error_shaped=_reduced_rms(r[j + 3], r[j + 4], r[j + 5], n),
+            max_error_shaped=float(r[j + 3]),
         )
-        for j in (0, 4)
+        for j in (0, 6)
     ]
-    dt = float(np.median(np.diff(t_s)))
     return Metrics(
         m1=masses[0],
         m2=masses[1],
-        residual=ResidualMetrics(float(r[11]), float(r[12]), window_s=residual_s),
+        residual=ResidualMetrics(float(r[15]), float(r[16]), window_s=residual_s),
         effort=EffortMetrics(
-            peak=float(r[8]),
-            peak_command=float(r[9]),
-            saturated_ms=1e3 * dt * int(r[10]),
-            saturated_fraction=float(r[10] / n),
+            peak=float(r[12]),
+            peak_command=float(r[13]),
+            saturated_ms=1e3 * dt * int(r[14]),
+            saturated_fraction=float(r[14] / n),
         ),
         shaper_delay_s=phase.finished_s - phase.arrived_s,
         duration_s=(float(t_s[0]), float(t_s[-1])),

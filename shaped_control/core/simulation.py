@@ -109,7 +109,7 @@ def simulate(
 #: Steps run between two looks at the end rule (and per draw of the sensors' normals).
 CHUNK_STEPS = 1024
 #: Plant steps a chunk of ``simulate_metrics`` holds (its buffers stay in the caches).
-REDUCED_CHUNK = 1 << 16
+REDUCED_CHUNK = 1 << 18
 
 
 def compiled_available() -> bool:
@@ -186,13 +186,31 @@ def simulate_metrics(
     The batch steps as ``simulate_batch`` does, in chunks whose buffers stay the same size
     whatever the number of steps: memory per run does not grow with the run.
     """
-    plan = _plan(scenarios, n_steps)
+    batch = _plan(scenarios, n_steps)
     require_non_negative("settle_s", settle_s, "the residual window")
+    low, until, ends = _own_ends(scenarios, n_steps)
+    capacity = int(ends.max())
+    t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
     chunk = max(16, min(CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
-    loop = _Loop(scenarios, plan, chunk)
-    reduction = _Reduction(loop, scenarios, n_steps, settle_s)
-    loop.run(_use_compiled(compiled), chunk, reduction.fold)
+    loop = _Loop(scenarios, _Plan(batch.min_steps, False, capacity, t_s), chunk)
+    reduction = _Reduction(loop, (low, until, ends), settle_s)
+    loop.run_reduced(_use_compiled(compiled), chunk, reduction)
     return reduction.metrics()
+
+
+def _own_ends(
+    scenarios: Sequence[Scenario], n_steps: int | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each run's least steps, whether it then runs until settled, and its last step.
+
+    As ``simulate(scenario, n_steps)`` alone: ``n_steps``, else the scenario's steps, then
+    (when no duration is fixed) until it has settled or timed out.
+    """
+    fixed = n_steps is not None
+    low = np.array([n_steps if fixed else s.n_steps for s in scenarios], dtype=np.int64)
+    until = np.array([not fixed and s.until_settled for s in scenarios])
+    timeout = steps_for(MAX_SETTLE_S, scenarios[0].dt_s)
+    return low, until, np.where(until, low + timeout, low)
 
 
 def _use_compiled(compiled: bool | None) -> bool:
@@ -232,14 +250,11 @@ class _Loop:
         self.command = np.empty((batch, length))
         self.saturated = np.empty((batch, length), dtype=bool)
 
-    def run(
-        self, compiled: bool, chunk: int, fold: Callable[[int, int], None] | None = None
-    ) -> int:
+    def run(self, compiled: bool, chunk: int) -> int:
         """Run to the end rule, ``chunk`` steps between two looks at it; steps done.
 
         The end rule is looked at after each chunk, on the states the chunk stored: the run
         ends at the first step where ``run_complete`` holds (later steps are dropped).
-        ``fold(k, end)``: called on each chunk's steps k..end-1 (stored from ``base``).
         """
         steps = self._kernel() if compiled else self._numpy_steps()
         plan, dt = self.plan, self.scenarios[0].dt_s
@@ -247,15 +262,23 @@ class _Loop:
         complete = functools.partial(run_complete, until_settled=plan.until_settled, dt_s=dt)
         while not complete(k, plan.min_steps, self.state):
             end = min(k + chunk, plan.capacity)
-            self.base = 0 if fold is None else k
             steps(k, end, self.sensors.normals(end - k))
             done = self._first_complete(max(k, plan.min_steps), end)
-            if fold is not None:
-                fold(k, end if done is None else done)
             if done is not None:
                 return done
             k = end
         return k
+
+    def run_reduced(self, compiled: bool, chunk: int, reduction: _Reduction) -> None:
+        """Run until every run has ended, each chunk stored from ``base`` and folded."""
+        steps = self._kernel() if compiled else self._numpy_steps()
+        k = 0
+        while k < reduction.last():
+            end = min(k + chunk, self.plan.capacity)
+            self.base = k
+            steps(k, end, self.sensors.normals(end - k))
+            reduction.fold(k, end)
+            k = end
 
     def _first_complete(self, low: int, end: int) -> int | None:
         """The first k in [low, end) where every plant has settled (the stored states)."""
@@ -325,25 +348,24 @@ class _Reduction:
     """Each run's own end and residual window, and its running reduction of the metrics."""
 
     def __init__(
-        self, loop: _Loop, scenarios: Sequence[Scenario], n_steps: int | None, settle_s: float
+        self, loop: _Loop, ends: tuple[np.ndarray, np.ndarray, np.ndarray], settle_s: float
     ) -> None:
-        plan, batch = loop.plan, len(scenarios)
         self.loop, self.reduce = loop, metrics.compiled_reduction()
-        fixed = n_steps is not None
-        self.low = np.array([n_steps if fixed else s.n_steps for s in scenarios], dtype=np.int64)
-        self.until = np.array([not fixed and s.until_settled for s in scenarios])
-        timeout = steps_for(MAX_SETTLE_S, scenarios[0].dt_s)
-        # a run alone ends at its steps, or at the first settled step from there (or timed out)
-        self.ends = np.where(self.until, np.minimum(self.low + timeout, plan.capacity), self.low)
+        # each run ends at ``low``, or (``until``) at its first settled step from there
+        self.low, self.until, self.ends = ends
         self.raw = np.ascontiguousarray(loop.reference[:, :, 0])
         self.shaped = np.ascontiguousarray(loop.shaped[:, :, 0])
-        self.umax = np.array([s.umax_n for s in scenarios], dtype=float)
+        self.umax = np.array([s.umax_n for s in loop.scenarios], dtype=float)
         keys = list(zip(loop.rows.tolist(), self.low.tolist(), strict=True))
         windows = {key: self._window(*key, settle_s) for key in dict.fromkeys(keys)}
         self.windows = [windows[key] for key in keys]
         self.residual = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
         self.target = np.array([phase.target for phase, _, _ in self.windows])
-        self.reduced = np.zeros((batch, metrics.REDUCED_COLUMNS))
+        self.reduced = metrics.new_reduction(len(loop.scenarios))
+
+    def last(self) -> int:
+        """The steps the batch must run: to the last run's end as known so far."""
+        return int(self.ends.max())
 
     def _window(
         self, row: int, steps: int, settle_s: float
@@ -358,7 +380,7 @@ class _Reduction:
         return wait_phase(t, raw, shaped), window.residual_s, (low, high)
 
     def fold(self, k: int, end: int) -> None:
-        """Find the runs that end in steps k..end-1, then fold those steps into each."""
+        """Find the runs that settle in steps k..end-1, then fold those steps into each."""
         loop = self.loop
         open_rows = np.flatnonzero(self.until & (self.ends > k) & (self.low < end))
         if open_rows.size:
@@ -379,9 +401,12 @@ class _Reduction:
     def metrics(self) -> list[Metrics]:
         """Each run's metrics from its reduction."""
         t_s = self.loop.plan.t_s
+        steps = {end: float(np.median(np.diff(t_s[:end]))) for end in set(self.ends.tolist())}
         return [
-            reduced_metrics(self.reduced[b], phase, residual_s, t_s[: self.ends[b]])
-            for b, (phase, residual_s, _) in enumerate(self.windows)
+            reduced_metrics(self.reduced[b], phase, residual_s, t_s[:end], steps[end])
+            for b, (end, (phase, residual_s, _)) in enumerate(
+                zip(self.ends.tolist(), self.windows, strict=True)
+            )
         ]
 
 

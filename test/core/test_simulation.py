@@ -1,10 +1,12 @@
 import numpy as np
 import pytest
 
+from shaped_control.core import metrics as metrics_module
+from shaped_control.core import simulation
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals, compare_metrics, compute_metrics
 from shaped_control.core.scenario import Scenario
-from shaped_control.core.simulation import simulate, simulate_batch
+from shaped_control.core.simulation import simulate, simulate_batch, simulate_metrics
 
 
 def scenario(controller="pid", shaper="zv", gains=None, **plant):
@@ -130,3 +132,102 @@ def test_metrics_refuse_a_reference_that_never_moves():
     flat = np.zeros(10)
     with pytest.raises(ConfigError, match="never leaves its start"):
         compute_metrics(RunSignals(t, flat, flat, flat, flat, flat, 75.0))
+
+
+NOISY = {"noise_pos_m": 1e-4, "noise_vel_m_s": 2e-3, "resolution_m": 1e-5, "seed": 3}
+#: The reduced root mean squares are summed in step order and scaled by a power of two,
+#: the trace's pairwise and scaled by the largest value: a few ulps apart (5e-15 seen).
+RMS_TOLERANCE = 1e-12
+
+
+def _mixed(controller):
+    """Runs that differ in plant, shaper, sensor noise and end rule (one fixed duration)."""
+    return [
+        scenario(controller, "zv"),
+        scenario(controller, "zvd", m1_kg=4.0, **NOISY),
+        scenario(controller, "none", m1_kg=6.0),
+        scenario(controller, "zv", duration_s=7.0, k1_n_m=7.0),
+    ]
+
+
+def _assert_same_metrics(reduced, traced):
+    """Every metric equal bit for bit, the root mean squares to RMS_TOLERANCE."""
+    flat_reduced, flat_traced = reduced.to_dict(), traced.to_dict()
+    for group, values in flat_traced.items():
+        if not isinstance(values, dict):
+            assert flat_reduced[group] == values, group
+            continue
+        for name, value in values.items():
+            if name.startswith("rms"):
+                assert flat_reduced[group][name] == pytest.approx(value, rel=RMS_TOLERANCE)
+            else:
+                assert flat_reduced[group][name] == value, f"{group}.{name}"
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("controller", ["pid", "smc"])
+def test_reduced_metrics_equal_the_metrics_of_each_run_alone(controller, compiled):
+    """simulate_metrics gives compute_metrics of each scenario simulated on its own."""
+    runs = _mixed(controller)
+    reduced = simulate_metrics(runs, compiled=compiled)
+    for run, metrics in zip(runs, reduced, strict=True):
+        _assert_same_metrics(metrics, compute_metrics(simulate(run, compiled=compiled).signals()))
+
+
+def test_reduced_metrics_of_a_fixed_length_and_a_settle_time():
+    runs = _mixed("pid")
+    for run, metrics in zip(runs, simulate_metrics(runs, 6000, settle_s=0.4), strict=True):
+        traced = compute_metrics(simulate(run, 6000).signals(), settle_s=0.4)
+        _assert_same_metrics(metrics, traced)
+
+
+def test_reduced_metrics_refuse_what_the_trace_refuses():
+    with pytest.raises(ConfigError, match="shaped reference never reaches the target"):
+        simulate_metrics([scenario("pid", "zv")], 1200)
+    with pytest.raises(ConfigError, match="settle_s"):
+        simulate_metrics([scenario("pid", "zv")], settle_s=-1.0)
+
+
+def test_reduced_metrics_hold_a_chunk_per_run_whatever_the_steps(monkeypatch):
+    """The per-run buffers are one chunk long: they do not grow with the number of steps."""
+    lengths = []
+    original = simulation._Loop.__init__
+
+    def recorded(self, scenarios, plan, length):
+        original(self, scenarios, plan, length)
+        lengths.append(self.states.shape[1])
+
+    monkeypatch.setattr(simulation._Loop, "__init__", recorded)
+    for steps in (3000, 30_000):
+        simulate_metrics([scenario("pid", "zv")] * 3, steps)
+    assert lengths == [simulation.CHUNK_STEPS] * 2
+
+
+def test_reduction_without_numba_folds_as_compiled():
+    """The plain Python reduce_steps (the fallback without numba) gives the compiled bits."""
+    runs = _mixed("smc")[:2]
+    compiled = simulate_metrics(runs, 2500)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(metrics_module, "compiled_reduction", lambda: metrics_module.reduce_steps)
+        plain = simulate_metrics(runs, 2500)
+    assert [m.to_dict() for m in plain] == [m.to_dict() for m in compiled]
+
+
+@pytest.mark.parametrize("controller", ["pid", "smc"])
+def test_the_parallel_loop_gives_the_serial_and_numpy_bits(controller):
+    """Spread over two threads or run on one, the compiled loop gives the numpy loop's bits."""
+    numba = pytest.importorskip("numba")
+    runs = _mixed(controller) * 3  # more runs than threads, in several slices
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        serial = simulate_batch(runs, 4000, compiled=True)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        parallel = simulate_batch(runs, 4000, compiled=True)
+    finally:
+        numba.set_num_threads(before)
+    plain = simulate_batch(runs, 4000, compiled=False)
+    for one, two, three in zip(serial, parallel, plain, strict=True):
+        for name in ("state", "measured", "effort_n", "command_n", "saturated"):
+            assert np.array_equal(getattr(one, name), getattr(two, name)), name
+            assert np.array_equal(getattr(one, name), getattr(three, name)), name

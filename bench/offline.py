@@ -18,6 +18,7 @@ call of 2 runs x 1,000 steps before the timed one.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import subprocess
 import sys
@@ -188,23 +189,32 @@ def _fresh_main(what: str, batch: int, n_steps: int) -> None:
     print(json.dumps(measured))
 
 
+#: The most plant steps the every-sample reference is run for (about 65 bytes a step).
+TRACE_STEPS = 30_000_000
+
+
 def _fresh_comparisons(batches: list[int], plant_steps: int) -> list[Comparison]:
-    """Batches of 100 and more, a first call each in a fresh process (and 100,000 in full)."""
+    """Batches of 100 and more, a first call each in a fresh process (and 100,000 in full).
+
+    A run is a sweep's row: 10 s (10,000 steps), 2 s at batch 100,000, or longer where
+    ``plant_steps`` allows; the setup (a discrete plant per row) is timed with the run.
+    """
     sizes = [b for b in batches if b >= 100] + ([100_000] if max(batches) >= 10_000 else [])
     found = []
     for batch in sizes:
-        n_steps = max(1500, min(plant_steps // batch, 100_000))
+        n_steps = max(min(plant_steps // batch, 100_000), 10_000 if batch <= 10_000 else 2_000)
+        numpy_reference = functools.partial(fresh, "numpy", batch, n_steps)
+        references = {"plain numpy loop, reducing": numpy_reference}
+        if batch * n_steps <= TRACE_STEPS:
+            references["our simulate_batch (every sample)"] = functools.partial(
+                fresh, "trace", batch, n_steps
+            )
         found.append(
             Comparison(
                 name=f"offline simulate_metrics, batch {batch}, fresh process",
                 unit="plant steps/s",
-                ours=lambda b=batch, n=n_steps: fresh("metrics", b, n),
-                references={
-                    "plain numpy loop, reducing": lambda b=batch, n=n_steps: fresh("numpy", b, n),
-                    "our simulate_batch (every sample)": lambda b=batch, n=n_steps: fresh(
-                        "trace", b, n
-                    ),
-                },
+                ours=functools.partial(fresh, "metrics", batch, n_steps),
+                references=references,
                 target=">= 2 x plain numpy" + (", >= 5e7 steps/s" if batch == 10_000 else ""),
                 target_ratio=2.0,
                 target_value=5e7 if batch == 10_000 else None,

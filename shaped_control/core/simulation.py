@@ -108,8 +108,9 @@ def simulate(
 
 #: Steps run between two looks at the end rule (and per draw of the sensors' normals).
 CHUNK_STEPS = 1024
-#: Plant steps a chunk of ``simulate_metrics`` holds (its buffers stay in the caches).
-REDUCED_CHUNK = 1 << 18
+#: Plant steps a chunk of ``simulate_metrics`` holds: its buffers (about 72 bytes a step)
+#: do not grow with the run, and fewer, longer chunks wait less for the threads to join.
+REDUCED_CHUNK = 1 << 20
 
 
 def compiled_available() -> bool:
@@ -176,6 +177,7 @@ def simulate_metrics(
     n_steps: int | None = None,
     *,
     settle_s: float = DEFAULT_SETTLE_S,
+    residual_s: Sequence[tuple[float, float] | None] | None = None,
     compiled: bool | None = None,
 ) -> list[Metrics]:
     """The metrics of each scenario's run, reduced as the batch runs: no trace is kept.
@@ -185,6 +187,9 @@ def simulate_metrics(
     bit for bit, the root mean squares to a few ulps (summed in step order, not pairwise).
     The batch steps as ``simulate_batch`` does, in chunks whose buffers stay the same size
     whatever the number of steps: memory per run does not grow with the run.
+    ``residual_s``: for each scenario, a residual window (s) to measure it in instead of its
+    own, e.g. ``shared_residual_window`` of it and another (its residual metrics are then
+    those ``compare_metrics`` gives it beside the other's run; the rest stays its own).
     """
     batch = _plan(scenarios, n_steps)
     require_non_negative("settle_s", settle_s, "the residual window")
@@ -193,7 +198,10 @@ def simulate_metrics(
     t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
     chunk = max(16, min(CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
     loop = _Loop(scenarios, _Plan(batch.min_steps, False, capacity, t_s), chunk)
-    reduction = _Reduction(loop, (low, until, ends), settle_s)
+    given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
+    if len(given) != len(scenarios):
+        raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
+    reduction = _Reduction(loop, (low, until, ends), settle_s, given)
     loop.run_reduced(_use_compiled(compiled), chunk, reduction)
     return reduction.metrics()
 
@@ -348,7 +356,11 @@ class _Reduction:
     """Each run's own end and residual window, and its running reduction of the metrics."""
 
     def __init__(
-        self, loop: _Loop, ends: tuple[np.ndarray, np.ndarray, np.ndarray], settle_s: float
+        self,
+        loop: _Loop,
+        ends: tuple[np.ndarray, np.ndarray, np.ndarray],
+        settle_s: float,
+        given: list[tuple[float, float] | None],
     ) -> None:
         self.loop, self.reduce = loop, metrics.compiled_reduction()
         # each run ends at ``low``, or (``until``) at its first settled step from there
@@ -356,7 +368,7 @@ class _Reduction:
         self.raw = np.ascontiguousarray(loop.reference[:, :, 0])
         self.shaped = np.ascontiguousarray(loop.shaped[:, :, 0])
         self.umax = np.array([s.umax_n for s in loop.scenarios], dtype=float)
-        keys = list(zip(loop.rows.tolist(), self.low.tolist(), strict=True))
+        keys = list(zip(loop.rows.tolist(), self.low.tolist(), given, strict=True))
         windows = {key: self._window(*key, settle_s) for key in dict.fromkeys(keys)}
         self.windows = [windows[key] for key in keys]
         self.residual = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
@@ -368,16 +380,15 @@ class _Reduction:
         return int(self.ends.max())
 
     def _window(
-        self, row: int, steps: int, settle_s: float
+        self, row: int, steps: int, given: tuple[float, float] | None, settle_s: float
     ) -> tuple[WaitPhase, tuple[float, float], tuple[int, int]]:
-        """The wait phase, own residual window (s) and its steps of reference ``row``."""
+        """The wait phase, residual window (s, own unless given) and its steps of ``row``."""
         t, raw, shaped = self.loop.plan.t_s[:steps], self.raw[row, :steps], self.shaped[row, :steps]
-        # the references alone decide the window: they stand in for the run's signals
-        window = shared_window([RunSignals(t, raw, shaped, raw, raw, raw, 1.0)], settle_s)
-        opens, closes = window.residual_s
+        own = shared_window([_stand_in(t, raw, shaped)], settle_s).residual_s
+        opens, closes = own if given is None else given
         low = int(np.searchsorted(t, opens - WINDOW_SLACK_S, side="left"))
         high = int(np.searchsorted(t, closes + WINDOW_SLACK_S, side="right"))
-        return wait_phase(t, raw, shaped), window.residual_s, (low, high)
+        return wait_phase(t, raw, shaped), (opens, closes), (low, high)
 
     def fold(self, k: int, end: int) -> None:
         """Find the runs that settle in steps k..end-1, then fold those steps into each."""
@@ -408,6 +419,30 @@ class _Reduction:
                 zip(self.ends.tolist(), self.windows, strict=True)
             )
         ]
+
+
+def _stand_in(t_s: np.ndarray, raw: np.ndarray, shaped: np.ndarray) -> RunSignals:
+    """Signals for finding a window: the reference positions decide it, and stand in."""
+    return RunSignals(t_s, raw, shaped, raw, raw, raw, 1.0)
+
+
+def shared_residual_window(
+    scenarios: Sequence[Scenario],
+    n_steps: int | None = None,
+    settle_s: float = DEFAULT_SETTLE_S,
+) -> tuple[float, float]:
+    """The residual window (s) ``compare_metrics`` gives these scenarios' runs, each alone.
+
+    Found in their references alone (``shared_window``), sampled over each one's steps.
+    """
+    signals = []
+    for scenario in scenarios:
+        steps = n_steps if n_steps is not None else scenario.n_steps
+        t_s = sample_times_ns(steps, scenario.period_ns) / NS_PER_S
+        reference = scenario.trajectory.sample(t_s)
+        shaped = shape_signal(discretize(scenario.shaper, scenario.dt_s), reference)
+        signals.append(_stand_in(t_s, reference[:, 0], shaped[:, 0]))
+    return shared_window(signals, settle_s).residual_s
 
 
 def _require_same(

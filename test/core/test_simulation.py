@@ -28,13 +28,13 @@ def test_the_papers_conclusion_holds(controller, shaper, least):
     Measured from the shaper's end (settle 0): PID's own loop mode (6.6 rad/s, zeta
     0.36) still rings there, and no shaper for the hidden mode removes it: 68 %.
     """
-    runs = {
-        name: simulate(scenario(controller, name)).signals() for name in ("none", shaper)
-    }
+    runs = {name: simulate(scenario(controller, name)).signals() for name in ("none", shaper)}
     measured = compare_metrics(runs)  # one residual window for both
     unshaped, shaped = measured["none"], measured[shaper]
     reduction = 1.0 - shaped.residual.residual_vibration / unshaped.residual.residual_vibration
-    assert reduction >= least, f"{controller}+{shaper}: residual vibration only {reduction:.0%} smaller"
+    assert reduction >= least, (
+        f"{controller}+{shaper}: residual vibration only {reduction:.0%} smaller"
+    )
     assert shaped.residual.residual_deviation < unshaped.residual.residual_deviation
     for metrics in (unshaped, shaped):
         assert metrics.effort.peak <= 75.0
@@ -95,7 +95,11 @@ def test_the_run_ends_when_the_plant_has_settled():
 
 def test_plant_clamps_at_its_own_limit_and_starts_where_told():
     weak = Scenario.from_params(
-        {"plant": {"ros__parameters": {"umax_n": 5.0, "initial_position_m": 0.2, "duration_s": 1.0}}}
+        {
+            "plant": {
+                "ros__parameters": {"umax_n": 5.0, "initial_position_m": 0.2, "duration_s": 1.0}
+            }
+        }
     )
     strong = Scenario.from_params(
         {"plant": {"ros__parameters": {"initial_position_m": 0.2, "duration_s": 1.0}}}
@@ -231,3 +235,17 @@ def test_the_parallel_loop_gives_the_serial_and_numpy_bits(controller):
         for name in ("state", "measured", "effort_n", "command_n", "saturated"):
             assert np.array_equal(getattr(one, name), getattr(two, name)), name
             assert np.array_equal(getattr(one, name), getattr(three, name)), name
+
+
+def test_reduced_metrics_in_a_window_shared_with_a_twin():
+    """A twin measured in the window it shares with a row: compare_metrics' residual."""
+    row, twin = scenario("pid", "zvd", m1_kg=4.5), scenario("pid", "none", m1_kg=4.5)
+    shared = simulation.shared_residual_window([row, twin], settle_s=0.1)
+    reduced = simulate_metrics([row, twin], settle_s=0.1, residual_s=[None, shared])
+    traced = compare_metrics(
+        {"row": simulate(row).signals(), "twin": simulate(twin).signals()}, settle_s=0.1
+    )
+    assert reduced[1].residual == traced["twin"].residual
+    _assert_same_metrics(reduced[0], compute_metrics(simulate(row).signals(), settle_s=0.1))
+    with pytest.raises(ConfigError, match="residual_s has 1 windows for 2 scenarios"):
+        simulate_metrics([row, twin], residual_s=[shared])

@@ -6,7 +6,11 @@ is sampled and shaped to s_k; the controller answers u_k = C(s_k, y_k); only the
 plant integrate to X_{k+1} with u_k held (zero-order hold).
 
 ``simulate_batch`` runs N scenarios in one vectorised loop (for sweeps): they must share
-the control period and the kind of controller, and may differ in everything else.
+the control period and the kind of controller, and may differ in everything else. Compiled
+(numba), the loop runs over the batch on every core. It keeps every sample of every run;
+``simulate_metrics`` runs the same loop but keeps each run's metrics only, reduced chunk by
+chunk as it runs, so that a sweep's memory does not grow with its runs' steps and a first
+call does not pay for touching a trace it never reads.
 """
 
 from __future__ import annotations
@@ -111,6 +115,8 @@ CHUNK_STEPS = 1024
 #: Plant steps a chunk of ``simulate_metrics`` holds: its buffers (about 72 bytes a step)
 #: do not grow with the run, and fewer, longer chunks wait less for the threads to join.
 REDUCED_CHUNK = 1 << 20
+#: The most steps a chunk of ``simulate_metrics`` spans (at least 16).
+REDUCED_CHUNK_STEPS = 8192
 
 
 def compiled_available() -> bool:
@@ -196,7 +202,7 @@ def simulate_metrics(
     low, until, ends = _own_ends(scenarios, n_steps)
     capacity = int(ends.max())
     t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
-    chunk = max(16, min(CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
+    chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
     loop = _Loop(scenarios, _Plan(batch.min_steps, False, capacity, t_s), chunk)
     given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
     if len(given) != len(scenarios):

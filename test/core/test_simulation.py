@@ -204,7 +204,7 @@ def test_reduced_metrics_hold_a_chunk_per_run_whatever_the_steps(monkeypatch):
     monkeypatch.setattr(simulation._Loop, "__init__", recorded)
     for steps in (3000, 30_000):
         simulate_metrics([scenario("pid", "zv")] * 3, steps)
-    assert lengths == [simulation.CHUNK_STEPS] * 2
+    assert lengths == [simulation.REDUCED_CHUNK_STEPS] * 2
 
 
 def test_reduction_without_numba_folds_as_compiled():

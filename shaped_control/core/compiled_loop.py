@@ -275,26 +275,32 @@ _INLINED = (
 
 
 @functools.cache
-def compiled() -> tuple[Callable[..., None], Callable[..., None]]:
+def compiled(parallel: bool = True) -> tuple[Callable[..., None], Callable[..., None]]:
     """``pid_steps`` and ``smc_steps`` compiled by numba: once per process, cached on disk.
 
     numba compiles the very functions above, each looking up the others among the compiled
     ones (the module's own names stay plain Python for the nodes); no fastmath, so every
-    operation rounds as in Python. The loops over the batch run in parallel on numba's
-    threads (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``). The cache sits next to
+    operation rounds as in Python. ``parallel``: the loops over the batch run on numba's
+    threads (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``); else on the caller's
+    thread, without the GIL (for threads over slices of a batch). The cache sits next to
     this file (or in numba's user cache) and is renewed when this file changes.
     """
     import numba  # here: only the batch loop needs numba
 
-    names = {**globals(), "prange": numba.prange}
+    names = {**globals(), "prange": numba.prange if parallel else range}
     for law in _INLINED:
         names[law.__name__] = numba.njit(inline="always")(_rebound(law, names))
-    names["_pid_element"] = numba.njit(_rebound(_pid_element, names))
-    compile_loop = numba.njit(cache=True, parallel=True)
-    pid, smc = (compile_loop(_rebound(loop, names)) for loop in (pid_steps, smc_steps))
+    names["_pid_element"] = numba.njit(nogil=True)(_rebound(_pid_element, names))
+    compile_loop = numba.njit(cache=True, **({"parallel": True} if parallel else {"nogil": True}))
+    variant = "" if parallel else "_serial"  # its own name: its own entry in the cache
+    pid, smc = (compile_loop(_rebound(loop, names, variant)) for loop in (pid_steps, smc_steps))
     return pid, smc
 
 
-def _rebound(function: Callable[..., object], names: dict[str, object]) -> Callable[..., object]:
-    """``function`` looking up its global names in ``names``."""
-    return types.FunctionType(function.__code__, names, function.__name__)
+def _rebound(
+    function: Callable[..., object], names: dict[str, object], variant: str = ""
+) -> Callable[..., object]:
+    """``function`` looking up its global names in ``names`` (its name with ``variant``)."""
+    rebound = types.FunctionType(function.__code__, names, function.__name__ + variant)
+    rebound.__qualname__ = function.__qualname__ + variant
+    return rebound

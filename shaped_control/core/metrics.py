@@ -305,9 +305,6 @@ def _rms(values: np.ndarray) -> float:
 #: the samples in it; the samples.
 REDUCED_COLUMNS = 19
 
-#: The loops' range over the runs: ``numba.prange`` once compiled, Python's range here.
-prange = range
-
 #: The running reduction of one run, as the columns of REDUCED_COLUMNS.
 Reduced = tuple[float, ...]
 
@@ -366,9 +363,9 @@ def reduce_steps(  # noqa: PLR0917
     ``shaped`` (R, steps): the reference positions, run b follows row ``rows[b]``;
     ``residual`` (B, 2): the steps of each one's residual window; ``reduced`` (B,
     REDUCED_COLUMNS), zeros but the scales (1) before the first chunk. Every run is folded
-    in step order, so the threads do not matter.
+    in step order.
     """
-    for b in prange(states.shape[0]):
+    for b in range(states.shape[0]):
         r, row, low, high = reduced[b], rows[b], residual[b, 0], residual[b, 1]
         acc = (
             r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
@@ -395,21 +392,22 @@ def new_reduction(runs: int) -> np.ndarray:
 def compiled_reduction() -> Callable[..., None]:
     """``reduce_steps`` compiled by numba, or as it is without numba.
 
-    Parallel over the runs, cached on disk (renewed when this file changes), no fastmath;
-    the metric functions above are compiled into it, so each is written once.
+    Without the GIL (threads over slices of a batch run it side by side), cached on disk
+    (renewed when this file changes), no fastmath; the metric functions above are compiled
+    into it, so each is written once.
     """
     try:
         import numba
     except ImportError:
         return reduce_steps
-    names = {**globals(), "prange": numba.prange}
+    names = dict(globals())
     for function in (_folded, _largest, _step, deflection, deviation, at_limit):
         code = function.__code__
         names[function.__name__] = numba.njit(inline="always")(
             types.FunctionType(code, names, function.__name__)
         )
-    code = reduce_steps.__code__
-    return numba.njit(cache=True, parallel=True)(types.FunctionType(code, names, "reduce_steps"))
+    function = types.FunctionType(reduce_steps.__code__, names, "reduce_steps")
+    return numba.njit(cache=True, nogil=True)(function)
 
 
 def _reduced_rms(largest: float, scale: float, squares: float, n: float) -> float:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -192,23 +193,52 @@ def simulate_metrics(
     n_steps)``: its own end rule, its own residual window), the maxima, counts and windows
     bit for bit, the root mean squares to a few ulps (summed in step order, not pairwise).
     The batch steps as ``simulate_batch`` does, in chunks whose buffers stay the same size
-    whatever the number of steps: memory per run does not grow with the run.
+    whatever the number of steps: memory per run does not grow with the run. Compiled, the
+    batch is cut in slices, one per numba thread, each run on a thread of its own without
+    the GIL (no join between chunks); each run's numbers do not depend on its slice.
     ``residual_s``: for each scenario, a residual window (s) to measure it in instead of its
     own, e.g. ``shared_residual_window`` of it and another (its residual metrics are then
     those ``compare_metrics`` gives it beside the other's run; the rest stays its own).
     """
-    batch = _plan(scenarios, n_steps)
+    _plan(scenarios, n_steps)  # refuses what simulate_batch refuses
     require_non_negative("settle_s", settle_s, "the residual window")
+    given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
+    if len(given) != len(scenarios):
+        raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
+    use_compiled = _use_compiled(compiled)
+    if not use_compiled:
+        return _reduced(scenarios, n_steps, settle_s, given, compiled=False)
+    import numba  # the threads: as many as numba's (NUMBA_NUM_THREADS, set_num_threads)
+
+    slices = np.array_split(np.arange(len(scenarios)), min(numba.get_num_threads(), len(scenarios)))
+    with ThreadPoolExecutor(len(slices)) as pool:
+        parts = pool.map(
+            lambda rows: _reduced(
+                [scenarios[b] for b in rows], n_steps, settle_s, [given[b] for b in rows],
+                compiled=True,
+            ),
+            slices,
+        )  # fmt: skip
+        return [metrics for part in parts for metrics in part]
+
+
+def _reduced(
+    scenarios: Sequence[Scenario],
+    n_steps: int | None,
+    settle_s: float,
+    given: list[tuple[float, float] | None],
+    *,
+    compiled: bool,
+) -> list[Metrics]:
+    """``simulate_metrics`` of a slice of the batch, on this thread (the GIL released)."""
+    batch = _plan(scenarios, n_steps)
     low, until, ends = _own_ends(scenarios, n_steps)
     capacity = int(ends.max())
     t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
     chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
     loop = _Loop(scenarios, _Plan(batch.min_steps, False, capacity, t_s), chunk)
-    given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
-    if len(given) != len(scenarios):
-        raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
     reduction = _Reduction(loop, (low, until, ends), settle_s, given)
-    loop.run_reduced(_use_compiled(compiled), chunk, reduction)
+    loop.run_reduced(compiled, chunk, reduction)
     return reduction.metrics()
 
 
@@ -284,8 +314,11 @@ class _Loop:
         return k
 
     def run_reduced(self, compiled: bool, chunk: int, reduction: _Reduction) -> None:
-        """Run until every run has ended, each chunk stored from ``base`` and folded."""
-        steps = self._kernel() if compiled else self._numpy_steps()
+        """Run until every run has ended, each chunk stored from ``base`` and folded.
+
+        Compiled, the loop runs on this thread without the GIL (a thread per slice).
+        """
+        steps = self._kernel(parallel=False) if compiled else self._numpy_steps()
         k = 0
         while k < reduction.last():
             end = min(k + chunk, self.plan.capacity)
@@ -321,11 +354,14 @@ class _Loop:
 
         return steps
 
-    def _kernel(self) -> Callable[[int, int, np.ndarray], None]:
-        """The compiled steps of this batch's controller, bound to its arrays."""
+    def _kernel(self, parallel: bool = True) -> Callable[[int, int, np.ndarray], None]:
+        """The compiled steps of this batch's controller, bound to its arrays.
+
+        ``parallel``: over the batch on numba's threads, else on this thread without the GIL.
+        """
         from shaped_control.core import compiled_loop
 
-        pid_steps, smc_steps = compiled_loop.compiled()
+        pid_steps, smc_steps = compiled_loop.compiled(parallel)
         ad, bd = self.plant.substep_matrices
         fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
         out = (self.state, self.states, self.measured, self.effort, self.command, self.saturated)

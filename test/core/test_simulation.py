@@ -204,7 +204,7 @@ def test_reduced_metrics_hold_a_chunk_per_run_whatever_the_steps(monkeypatch):
     monkeypatch.setattr(simulation._Loop, "__init__", recorded)
     for steps in (3000, 30_000):
         simulate_metrics([scenario("pid", "zv")] * 3, steps)
-    assert lengths == [simulation.REDUCED_CHUNK_STEPS] * 2
+    assert set(lengths) == {simulation.REDUCED_CHUNK_STEPS}  # a loop per slice of the batch
 
 
 def test_reduction_without_numba_folds_as_compiled():
@@ -219,17 +219,23 @@ def test_reduction_without_numba_folds_as_compiled():
 
 @pytest.mark.parametrize("controller", ["pid", "smc"])
 def test_the_parallel_loop_gives_the_serial_and_numpy_bits(controller):
-    """Spread over two threads or run on one, the compiled loop gives the numpy loop's bits."""
+    """Spread over two threads or run on one, the compiled loop gives the numpy loop's bits.
+
+    simulate_metrics, a thread per slice of the batch, gives the metrics of one thread.
+    """
     numba = pytest.importorskip("numba")
     runs = _mixed(controller) * 3  # more runs than threads, in several slices
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
         serial = simulate_batch(runs, 4000, compiled=True)
+        serial_metrics = simulate_metrics(runs, compiled=True)
         numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
         parallel = simulate_batch(runs, 4000, compiled=True)
+        parallel_metrics = simulate_metrics(runs, compiled=True)  # a thread per slice
     finally:
         numba.set_num_threads(before)
+    assert [m.to_dict() for m in serial_metrics] == [m.to_dict() for m in parallel_metrics]
     plain = simulate_batch(runs, 4000, compiled=False)
     for one, two, three in zip(serial, parallel, plain, strict=True):
         for name in ("state", "measured", "effort_n", "command_n", "saturated"):

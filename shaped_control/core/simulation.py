@@ -113,6 +113,9 @@ def simulate(
 
 #: Steps run between two looks at the end rule (and per draw of the sensors' normals).
 CHUNK_STEPS = 1024
+#: The least batch the compiled loop spreads over numba's threads: below it, waking and
+#: joining the threads costs more than they give (on a loaded machine, a time slice each).
+PARALLEL_MIN_BATCH = 32
 #: Plant steps a chunk of ``simulate_metrics`` holds: its buffers (about 72 bytes a step)
 #: do not grow with the run, and fewer, longer chunks wait less for the threads to join.
 REDUCED_CHUNK = 1 << 20
@@ -162,7 +165,7 @@ def simulate_batch(
     """
     plan = _plan(scenarios, n_steps)
     loop = _Loop(scenarios, plan, plan.capacity)
-    k = loop.run(_use_compiled(compiled), CHUNK_STEPS)
+    k = loop.run(_use_compiled(compiled), CHUNK_STEPS, len(scenarios) >= PARALLEL_MIN_BATCH)
     return [
         SimResult(
             t_s=plan.t_s[:k],
@@ -210,7 +213,8 @@ def simulate_metrics(
         return _reduced(scenarios, n_steps, settle_s, given, compiled=False)
     import numba  # the threads: as many as numba's (NUMBA_NUM_THREADS, set_num_threads)
 
-    slices = np.array_split(np.arange(len(scenarios)), min(numba.get_num_threads(), len(scenarios)))
+    threads = numba.get_num_threads() if len(scenarios) >= PARALLEL_MIN_BATCH else 1
+    slices = np.array_split(np.arange(len(scenarios)), threads)
     with ThreadPoolExecutor(len(slices)) as pool:
         parts = pool.map(
             lambda rows: _reduced(
@@ -294,13 +298,14 @@ class _Loop:
         self.command = np.empty((batch, length))
         self.saturated = np.empty((batch, length), dtype=bool)
 
-    def run(self, compiled: bool, chunk: int) -> int:
+    def run(self, compiled: bool, chunk: int, parallel: bool) -> int:
         """Run to the end rule, ``chunk`` steps between two looks at it; steps done.
 
         The end rule is looked at after each chunk, on the states the chunk stored: the run
         ends at the first step where ``run_complete`` holds (later steps are dropped).
+        ``parallel``: the compiled loop over numba's threads, else on this one.
         """
-        steps = self._kernel() if compiled else self._numpy_steps()
+        steps = self._kernel(parallel) if compiled else self._numpy_steps()
         plan, dt = self.plan, self.scenarios[0].dt_s
         k = 0
         complete = functools.partial(run_complete, until_settled=plan.until_settled, dt_s=dt)

@@ -218,12 +218,13 @@ def test_reduction_without_numba_folds_as_compiled():
 
 
 @pytest.mark.parametrize("controller", ["pid", "smc"])
-def test_the_parallel_loop_gives_the_serial_and_numpy_bits(controller):
+def test_the_parallel_loop_gives_the_serial_and_numpy_bits(controller, monkeypatch):
     """Spread over two threads or run on one, the compiled loop gives the numpy loop's bits.
 
     simulate_metrics, a thread per slice of the batch, gives the metrics of one thread.
     """
     numba = pytest.importorskip("numba")
+    monkeypatch.setattr(simulation, "PARALLEL_MIN_BATCH", 2)
     runs = _mixed(controller) * 3  # more runs than threads, in several slices
     before = numba.get_num_threads()
     try:

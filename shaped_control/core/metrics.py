@@ -20,8 +20,12 @@ no side information. ``compute_metrics`` measures one run alone (its own window)
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import functools
+import math
+import types
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +36,8 @@ from shaped_control.core.errors import ConfigError, require_non_negative
 #: measured while another is still moving. A larger value leaves the feedback's own
 #: transient out (the paper's PID loop: 6.6 rad/s, zeta 0.36, time constant 0.42 s).
 DEFAULT_SETTLE_S = 0.0
+#: A sample this close outside a window (s) is in it: times are rounded.
+WINDOW_SLACK_S = 1e-12
 
 
 @dataclass(frozen=True)
@@ -218,11 +224,26 @@ def compute_metrics(signals: RunSignals, settle_s: float = DEFAULT_SETTLE_S) -> 
     return _measure(signals, shared_window([signals], settle_s))
 
 
+def deflection(x1: Any, x2: Any) -> Any:
+    """|x2 - x1|, the hidden mode's deflection (m); floats or arrays."""
+    return abs(x2 - x1)
+
+
+def deviation(x2: Any, target: float) -> Any:
+    """|x2 - target|, the tool's distance to the target (m); floats or arrays."""
+    return abs(x2 - target)
+
+
+def at_limit(effort: Any, umax: float) -> Any:
+    """Whether the effort applied is at the limit ``umax`` (a hair of rounding forgiven)."""
+    return abs(effort) >= umax * (1.0 - 1e-12)
+
+
 def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
     arrays = _arrays(signals)
     t, raw, shaped, p1, p2, u = arrays[:6]
     phase = wait_phase(t, raw, shaped)
-    slack = 1e-12
+    slack = WINDOW_SLACK_S
     opens, closes = window.residual_s
     residual = (t >= opens - slack) & (t <= closes + slack)
     first, last = window.duration_s
@@ -232,22 +253,22 @@ def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
             f"the run ({t[0]:.3f} to {t[-1]:.3f} s) has no sample in the shared window "
             f"{opens:.3f} to {closes:.3f} s"
         )
-    at_limit = np.abs(u[common]) >= signals.umax_n * (1.0 - 1e-12)
+    limited = at_limit(u[common], signals.umax_n)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     command = arrays[6][common] if signals.command_n is not None else None
     return Metrics(
         m1=_mass(p1[common], raw[common], shaped[common]),
         m2=_mass(p2[common], raw[common], shaped[common]),
         residual=ResidualMetrics(
-            residual_vibration=float(np.max(np.abs(p2[residual] - p1[residual]))),
-            residual_deviation=float(np.max(np.abs(p2[residual] - phase.target))),
+            residual_vibration=float(np.max(deflection(p1[residual], p2[residual]))),
+            residual_deviation=float(np.max(deviation(p2[residual], phase.target))),
             window_s=(opens, closes),
         ),
         effort=EffortMetrics(
             peak=float(np.max(np.abs(u[common]))),
             peak_command=None if command is None else float(np.max(np.abs(command))),
-            saturated_ms=1e3 * dt * int(np.count_nonzero(at_limit)),
-            saturated_fraction=float(np.mean(at_limit)),
+            saturated_ms=1e3 * dt * int(np.count_nonzero(limited)),
+            saturated_fraction=float(np.mean(limited)),
         ),
         shaper_delay_s=phase.finished_s - phase.arrived_s,
         duration_s=(first, last),
@@ -275,3 +296,167 @@ def _rms(values: np.ndarray) -> float:
     if largest == 0.0 or not np.isfinite(largest):
         return largest
     return largest * float(np.sqrt(np.mean((values / largest) ** 2)))
+
+
+#: Columns of a running reduction (``reduce_steps``), one row per run: for the errors of
+#: x1 and x2 against the raw and the shaped reference, the largest |error|, a power of two
+#: that scales it below 1 and the sum of the scaled squares; the peak effort and command;
+#: the samples at the limit; the largest deflection and deviation in the residual window;
+#: the samples in it; the samples.
+REDUCED_COLUMNS = 19
+
+#: The running reduction of one run, as the columns of REDUCED_COLUMNS.
+Reduced = tuple[float, ...]
+
+
+def _folded(largest: float, scale: float, squares: float, value: float) -> Reduced:
+    """|value| folded into a running largest and sum of squares scaled by ``scale``.
+
+    The scale is a power of two (exact, no rounding) kept so that every scaled |value| is
+    below 1: the squares cannot overflow. NaN stays the largest once seen, as in np.max.
+    """
+    size = abs(value)
+    if size > largest or math.isnan(size):
+        largest = size
+        if size * scale >= 1.0 and math.isfinite(size):
+            wider = math.ldexp(1.0, -math.frexp(size)[1])
+            squares *= (wider / scale) ** 2
+            scale = wider
+    term = size * scale
+    return largest, scale, squares + term * term
+
+
+def _largest(largest: float, value: float) -> float:
+    """The larger of the two, NaN as np.max has it: once seen, it stays."""
+    return value if value > largest or math.isnan(value) else largest
+
+
+def _step(  # noqa: PLR0917
+    acc: Reduced, x1: float, x2: float, u: float, command: float, raw: float, shaped: float,
+    umax: float, target: float, windowed: bool,
+) -> Reduced:  # fmt: skip
+    """``acc`` with one more sample of a run (in its residual window if ``windowed``)."""
+    deflected, deviated, inside = acc[15], acc[16], acc[17]
+    if windowed:
+        deflected = _largest(deflected, deflection(x1, x2))
+        deviated = _largest(deviated, deviation(x2, target))
+        inside += 1.0
+    return (
+        _folded(acc[0], acc[1], acc[2], x1 - raw)
+        + _folded(acc[3], acc[4], acc[5], x1 - shaped)
+        + _folded(acc[6], acc[7], acc[8], x2 - raw)
+        + _folded(acc[9], acc[10], acc[11], x2 - shaped)
+        + (_largest(acc[12], abs(u)), _largest(acc[13], abs(command)))
+        + (acc[14] + (1.0 if at_limit(u, umax) else 0.0), deflected, deviated, inside)
+        + (acc[18] + 1.0,)
+    )
+
+
+def reduce_steps(  # noqa: PLR0917
+    k0: int, k1: int, base: int, ends: np.ndarray, rows: np.ndarray, states: np.ndarray,
+    effort: np.ndarray, command: np.ndarray, raw: np.ndarray, shaped: np.ndarray,
+    umax: np.ndarray, residual: np.ndarray, target: np.ndarray, reduced: np.ndarray,
+) -> None:  # fmt: skip
+    """Fold steps k0..k1-1 of each run b (stored at k - base) below ``ends[b]`` into ``reduced[b]``.
+
+    ``states`` (B, n, 4), ``effort`` and ``command`` (B, n): the runs' chunk; ``raw`` and
+    ``shaped`` (R, steps): the reference positions, run b follows row ``rows[b]``;
+    ``residual`` (B, 2): the steps of each one's residual window; ``reduced`` (B,
+    REDUCED_COLUMNS), zeros but the scales (1) before the first chunk. Every run is folded
+    in step order.
+    """
+    for b in range(states.shape[0]):
+        r, row, low, high = reduced[b], rows[b], residual[b, 0], residual[b, 1]
+        acc = (
+            r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
+            r[13], r[14], r[15], r[16], r[17], r[18],
+        )  # fmt: skip
+        for k in range(k0, min(k1, ends[b])):
+            i = k - base
+            acc = _step(
+                acc, states[b, i, 0], states[b, i, 2], effort[b, i], command[b, i],
+                raw[row, k], shaped[row, k], umax[b], target[b], low <= k < high,
+            )  # fmt: skip
+        for j in range(REDUCED_COLUMNS):
+            r[j] = acc[j]
+
+
+def new_reduction(runs: int) -> np.ndarray:
+    """The rows of ``reduce_steps`` before any sample: zeros, scales 1."""
+    reduced = np.zeros((runs, REDUCED_COLUMNS))
+    reduced[:, [1, 4, 7, 10]] = 1.0
+    return reduced
+
+
+@functools.cache
+def compiled_reduction() -> Callable[..., None]:
+    """``reduce_steps`` compiled by numba, or as it is without numba.
+
+    Without the GIL (threads over slices of a batch run it side by side), cached on disk
+    (renewed when this file changes), no fastmath; the metric functions above are compiled
+    into it, so each is written once.
+    """
+    try:
+        import numba  # noqa: PLC0415 (seconds to import: only a compiled reduction needs it)
+    except ImportError:
+        return reduce_steps
+    names = dict(globals())
+    for function in (_folded, _largest, _step, deflection, deviation, at_limit):
+        code = function.__code__
+        names[function.__name__] = numba.njit(inline="always")(
+            types.FunctionType(code, names, function.__name__)
+        )
+    function = types.FunctionType(reduce_steps.__code__, names, "reduce_steps")
+    return numba.njit(cache=True, nogil=True)(function)
+
+
+def _reduced_rms(largest: float, scale: float, squares: float, n: float) -> float:
+    """The root mean square from a running reduction, as ``_rms`` (to a few ulps)."""
+    if largest == 0.0 or not np.isfinite(largest):
+        return largest
+    return math.sqrt(squares / n) / scale
+
+
+def reduced_metrics(
+    reduced: np.ndarray,
+    phase: WaitPhase,
+    residual_s: tuple[float, float],
+    t_s: np.ndarray,
+    dt: float,
+) -> Metrics:
+    """The metrics of one run from its row of ``reduce_steps`` (its whole length measured).
+
+    ``t_s``: the run's sample times, ``dt`` the median of their steps. Equal to
+    ``compute_metrics`` of the whole trace, the root mean squares to a few ulps (summed in
+    step order, not pairwise).
+    """
+    r, n = reduced, reduced[18]
+    if t_s.size < 2:
+        raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
+    if r[17] == 0:
+        raise ConfigError(
+            f"the run ({t_s[0]:.3f} to {t_s[-1]:.3f} s) has no sample in the shared window "
+            f"{residual_s[0]:.3f} to {residual_s[1]:.3f} s"
+        )
+    masses = [
+        MassMetrics(
+            rms_error=_reduced_rms(r[j], r[j + 1], r[j + 2], n),
+            max_error=float(r[j]),
+            rms_error_shaped=_reduced_rms(r[j + 3], r[j + 4], r[j + 5], n),
+            max_error_shaped=float(r[j + 3]),
+        )
+        for j in (0, 6)
+    ]
+    return Metrics(
+        m1=masses[0],
+        m2=masses[1],
+        residual=ResidualMetrics(float(r[15]), float(r[16]), window_s=residual_s),
+        effort=EffortMetrics(
+            peak=float(r[12]),
+            peak_command=float(r[13]),
+            saturated_ms=1e3 * dt * int(r[14]),
+            saturated_fraction=float(r[14] / n),
+        ),
+        shaper_delay_s=phase.finished_s - phase.arrived_s,
+        duration_s=(float(t_s[0]), float(t_s[-1])),
+    )

@@ -343,7 +343,7 @@ def tune_pid(
 
 def _sobol_grid(samples: int, seed: int) -> np.ndarray:
     """``samples`` gains (samples, 3) spread over GAIN_BOUNDS in log scale (scrambled Sobol)."""
-    from scipy.stats import qmc  # here: the command line's start stays quick
+    from scipy.stats import qmc  # noqa: PLC0415 (scipy.stats: seconds; tune-pid --help stays quick)
 
     low = np.log10([b[0] for b in GAIN_BOUNDS])
     high = np.log10([b[1] for b in GAIN_BOUNDS])

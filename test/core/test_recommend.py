@@ -60,6 +60,7 @@ def test_the_recommended_shaper_meets_its_tolerance_over_its_band(case):
     assert rec.duration_s == pytest.approx(float(pair[1][-1]), abs=1e-12)
 
 
+@pytest.mark.slow
 def test_no_shorter_design_of_the_covered_types_meets_it(case):
     band, tolerance, dt_s, rec = case
     space = design_space(band, tolerance)

@@ -71,12 +71,14 @@ def _assert_as_before(result, before):
 @pytest.mark.parametrize(
     "name", ["pid_unshaped", "pid_zv", "smc_unshaped", "smc_zvd", "pid_zv_noisy"]
 )
+@pytest.mark.slow
 def test_each_loop_gives_the_results_of_before(name, compiled):
     scenario = _scenario(name.removesuffix("_noisy"), **(NOISY if name.endswith("_noisy") else {}))
     _assert_as_before(simulate(scenario, compiled=compiled), BEFORE[name])
 
 
 @pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.slow
 def test_a_mixed_batch_gives_the_results_of_before(compiled):
     """Per-element sensor streams (two seeds, a quiet one, one only quantised) and plants.
 

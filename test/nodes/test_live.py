@@ -245,6 +245,7 @@ def run_live(*argv: str, env: dict[str, str] | None = None) -> subprocess.Comple
     )
 
 
+@pytest.mark.slow
 def test_live_help_says_what_it_serves_and_starts_nothing():
     done = run_live("--help")
     assert done.returncode == 0 and done.stderr == ""
@@ -266,12 +267,14 @@ def test_live_help_says_what_it_serves_and_starts_nothing():
         ),
     ],
 )
+@pytest.mark.slow
 def test_a_bad_port_or_address_is_one_line_and_status_2(argv, message):
     done = run_live(*argv)
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith(message) and done.stderr.count("\n") == 1, done.stderr
 
 
+@pytest.mark.slow
 def test_without_foxglove_sdk_it_says_what_to_install(tmp_path):
     fake = tmp_path / "fake" / "foxglove"
     fake.mkdir(parents=True)
@@ -315,6 +318,7 @@ def test_run_live_serves_every_scenario_and_refuses_offline(tmp_path):
     assert refused.stderr == "error: --live serves the ROS 2 graph's topics: leave out --offline\n"
 
 
+@pytest.mark.slow
 def test_a_parameter_for_live_is_refused_it_has_none():
     done = run_live("--port", "0", "--ros-args", "-p", "port:=9000")
     assert done.returncode == 2, done.stderr

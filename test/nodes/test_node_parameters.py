@@ -108,6 +108,7 @@ def run_node_executable(
         ("plant", "m1_kg:=-1", "error: plant.m1_kg=-1.0 is out of range"),
     ],
 )
+@pytest.mark.slow
 def test_executable_refuses_a_bad_value_with_a_readable_error(node, argument, message, tmp_path):
     done = run_node_executable(node, ["-p", argument], tmp_path)
     assert done.returncode == 2
@@ -180,6 +181,7 @@ def test_a_runtime_change_that_would_cost_too_much_is_refused_with_the_reason(
         ("shaper", ["-p", "wn_rad:=9.0"], "shaper.wn_rad is not a parameter of shaper"),
     ],
 )
+@pytest.mark.slow
 def test_executable_refuses_what_rcl_or_the_run_cannot_take_in_one_line(
     node, arguments, message, tmp_path
 ):

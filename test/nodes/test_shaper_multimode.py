@@ -10,7 +10,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import get_parameter_value
-from test_reconfigure import Tuner, call
+from test_params_reconfigure import Tuner, call
 
 from shaped_control.core.discrete import discretize
 from shaped_control.core.scenario import build_shaper

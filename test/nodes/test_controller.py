@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 
 import pytest
 import rclpy
@@ -47,6 +48,14 @@ def controller_node(**values: object) -> tuple[ControllerNode, Context]:
     except BaseException:
         rclpy.try_shutdown(context=context)
         raise
+
+
+def spin_until(executor, done: Callable[[], bool], what: str) -> None:
+    """Spin until ``done()``: an event, however loaded the machine; WAIT_S bounds a hang."""
+    deadline = time.monotonic() + WAIT_S
+    while not done():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        executor.spin_once(timeout_sec=0.01)
 
 
 def publish_inputs(node, now_ns: int) -> None:
@@ -107,9 +116,7 @@ def test_realtime_pid_integrates_the_time_that_really_passed(capfd):
     try:
         executor.add_node(node)
         executor.add_node(driver)
-        deadline = time.monotonic() + WAIT_S
-        while len(measured) < 60 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
+        spin_until(executor, lambda: len(measured) >= 60, "60 control steps")
         integral = node._effort_n
         received = [u for _, u in driver.efforts if u != 0.0]  # zero: inputs not in yet
     finally:
@@ -173,15 +180,15 @@ def test_realtime_controller_answers_each_fresh_state_and_zero_once_they_stop(ca
     try:
         executor.add_node(node)
         executor.add_node(states)
-        deadline = time.monotonic() + WAIT_S
-        while len(states.sent) < 100 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
+        spin_until(executor, lambda: len(states.sent) >= 100, "100 states sent")
         states.on = False
         answered = len(states.efforts)
-        # no state comes any more: wait (by events) until the timer commanded zero
-        while not (states.efforts[answered:] and states.efforts[-1][1] == 0.0):
-            assert time.monotonic() < deadline, "no zero effort after the states stopped"
-            executor.spin_once(timeout_sec=0.01)
+        # no state comes any more: the timer commands zero
+        spin_until(
+            executor,
+            lambda: bool(states.efforts[answered:]) and states.efforts[-1][1] == 0.0,
+            "a zero effort after the states stopped",
+        )
         dropped = sum(node.drops.by_reason().values())
     finally:
         executor.shutdown()

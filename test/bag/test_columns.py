@@ -15,7 +15,15 @@ from shaped_control.core.simulation import simulate
 
 SHORT = {
     **SMC_SECTIONS,
-    "trajectory": {"ros__parameters": {"start_delay_s": 0.1, "ramp_s": 0.3, "wait_s": 1.5, "return_s": 0.3, "hold_s": 0.2}},
+    "trajectory": {
+        "ros__parameters": {
+            "start_delay_s": 0.1,
+            "ramp_s": 0.3,
+            "wait_s": 1.5,
+            "return_s": 0.3,
+            "hold_s": 0.2,
+        }
+    },
 }
 
 
@@ -38,7 +46,10 @@ def test_the_gather_equals_decoding_one_by_one(tmp_path, run):
         np.testing.assert_array_equal(fast.values, slow.values)
         assert not fast.missing.any()
     truth = next(b for b in blocks if b.topic == wire.TRUTH)
-    np.testing.assert_array_equal(columns.decode_block(truth, _TOPICS[wire.TRUTH]).values[:, 2], run.effort_n[: len(truth.start)])
+    np.testing.assert_array_equal(
+        columns.decode_block(truth, _TOPICS[wire.TRUTH]).values[:, 2],
+        run.effort_n[: len(truth.start)],
+    )
 
 
 @pytest.mark.slow
@@ -57,5 +68,7 @@ def test_a_block_of_mixed_layouts_gives_the_same_signals(tmp_path, run, monkeypa
     write_run_bag(tmp_path / "mixed", run)
     plain, mixed = load_run(tmp_path / "plain"), load_run(tmp_path / "mixed")
     for name in ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n"):
-        np.testing.assert_array_equal(getattr(mixed.signals, name), getattr(plain.signals, name), err_msg=name)
+        np.testing.assert_array_equal(
+            getattr(mixed.signals, name), getattr(plain.signals, name), err_msg=name
+        )
     np.testing.assert_array_equal(plain.signals.x2, run.state[:, 2])

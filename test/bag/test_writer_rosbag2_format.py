@@ -39,7 +39,9 @@ def write_split_bag(bag_dir: Path, steps: int = 2000) -> None:
         writer.add_metadata("shaped_control", {"run": "{}"})
         for k in range(steps):
             x = 0.001 * k
-            data = serialize_message(JointState(name=["m1"], position=[x], velocity=[x], effort=[x]))
+            data = serialize_message(
+                JointState(name=["m1"], position=[x], velocity=[x], effort=[x])
+            )
             writer.write("/plant/measured", data, 10**12 + k * 1_000_000)
             writer.write("/plant/truth", data, 10**12 + k * 1_000_000 + 1)
 
@@ -47,7 +49,9 @@ def write_split_bag(bag_dir: Path, steps: int = 2000) -> None:
 def rosbag2_records(path: Path) -> list[dict[str, str]]:
     """The ``rosbag2`` metadata records of a finished file, in file order (plain mcap)."""
     with path.open("rb") as stream:
-        return [dict(m.metadata) for m in make_reader(stream).iter_metadata() if m.name == "rosbag2"]
+        return [
+            dict(m.metadata) for m in make_reader(stream).iter_metadata() if m.name == "rosbag2"
+        ]
 
 
 def test_every_split_file_carries_the_bag_metadata_as_rosbag2_does(tmp_path: Path) -> None:
@@ -68,7 +72,10 @@ def test_every_split_file_carries_the_bag_metadata_as_rosbag2_does(tmp_path: Pat
         in_file = open_bag(path).message_count
         counted += in_file
         assert info["message_count"] == counted and info["files"][-1]["message_count"] == in_file
-        assert {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]} == {
+        assert {
+            t["topic_metadata"]["name"]: t["message_count"]
+            for t in info["topics_with_message_count"]
+        } == {
             "/plant/measured": counted // 2,
             "/plant/truth": counted // 2,
         }

@@ -22,8 +22,11 @@ from shaped_control.core.tuning import (
 PAPER = (238.0, 186.0, 28.0)
 #: A short ramp-wait-return at 10 ms: a few hundred steps per candidate run.
 SHORT = [
-    "control_period_s=0.01", "trajectory.start_delay_s=0.2", "trajectory.wait_s=1.5",
-    "trajectory.hold_s=1.0", "controller.type=pid",
+    "control_period_s=0.01",
+    "trajectory.start_delay_s=0.2",
+    "trajectory.wait_s=1.5",
+    "trajectory.hold_s=1.0",
+    "controller.type=pid",
 ]
 
 
@@ -73,7 +76,13 @@ def test_tuned_gains_meet_the_limit_and_beat_the_papers_gains():
 
 @pytest.mark.slow
 def test_a_tighter_limit_gives_a_feasible_but_costlier_optimum():
-    loose = tune_pid(TuningProblem(short_scenario("shaper.type=none")), PAPER, starts=1, samples=16, max_iterations=25)
+    loose = tune_pid(
+        TuningProblem(short_scenario("shaper.type=none")),
+        PAPER,
+        starts=1,
+        samples=16,
+        max_iterations=25,
+    )
     tight_problem = TuningProblem(short_scenario("shaper.type=none", "controller.umax_n=20"))
     tight = tune_pid(tight_problem, PAPER, starts=1, samples=16, max_iterations=25)
     assert tight.peak_n <= 20.0
@@ -81,9 +90,12 @@ def test_a_tighter_limit_gives_a_feasible_but_costlier_optimum():
 
 
 def test_an_unreachable_limit_is_refused_in_one_sentence():
-    problem = TuningProblem(short_scenario("shaper.type=none", "controller.umax_n=0.01",
-                                           "plant.umax_n=0.01"))
-    with pytest.raises(ShapedControlError, match="no PID gains in the search box keep the peak force"):
+    problem = TuningProblem(
+        short_scenario("shaper.type=none", "controller.umax_n=0.01", "plant.umax_n=0.01")
+    )
+    with pytest.raises(
+        ShapedControlError, match="no PID gains in the search box keep the peak force"
+    ):
         tune_pid(problem, PAPER, starts=1, samples=8, max_iterations=5)
 
 

@@ -101,7 +101,9 @@ def test_messages_of_another_shape_are_read_in_general():
     assert messages.read_measured(data) == (3_000_000_025, (0.5, 1.5))
     reference = JointTrajectory(joint_names=["m1"])
     reference.header.frame_id = "odd"
-    reference.points = [JointTrajectoryPoint(positions=[1.0], velocities=[2.0], accelerations=[3.0])]
+    reference.points = [
+        JointTrajectoryPoint(positions=[1.0], velocities=[2.0], accelerations=[3.0])
+    ]
     assert messages.read_reference(_serialised(reference)) == (0, (1.0, 2.0, 3.0))
     effort = JointState(name=["m1"], effort=[4.0])
     effort.header.frame_id = "x"
@@ -126,8 +128,16 @@ def test_big_endian_cdr_is_read_in_general():
     [
         (JointState(name=["m2"], position=[0.0], velocity=[0.0]), "measured", Rejected.MISNAMED),
         (JointState(name=["m1"], position=[0.0]), "measured", Rejected.MALFORMED),
-        (JointState(name=["m1"], position=[math.nan], velocity=[0.0]), "measured", Rejected.NON_FINITE),
-        (JointState(name=["m1"], position=[1e7], velocity=[0.0]), "measured", Rejected.OUT_OF_RANGE),
+        (
+            JointState(name=["m1"], position=[math.nan], velocity=[0.0]),
+            "measured",
+            Rejected.NON_FINITE,
+        ),
+        (
+            JointState(name=["m1"], position=[1e7], velocity=[0.0]),
+            "measured",
+            Rejected.OUT_OF_RANGE,
+        ),
         (JointState(name=["m1", "m2"], effort=[1.0, 2.0]), "effort", Rejected.MISNAMED),
         (JointState(name=["m1"], effort=[1.0, 2.0]), "effort", Rejected.MALFORMED),
         (JointState(name=["m1"], effort=[math.inf]), "effort", Rejected.NON_FINITE),
@@ -135,7 +145,9 @@ def test_big_endian_cdr_is_read_in_general():
         (
             JointTrajectory(
                 joint_names=["m1"],
-                points=[JointTrajectoryPoint(positions=[0.0], velocities=[0.0], accelerations=[0.0])]
+                points=[
+                    JointTrajectoryPoint(positions=[0.0], velocities=[0.0], accelerations=[0.0])
+                ]
                 * 2,
             ),
             "reference",
@@ -144,7 +156,11 @@ def test_big_endian_cdr_is_read_in_general():
         (
             JointTrajectory(
                 joint_names=["m1"],
-                points=[JointTrajectoryPoint(positions=[0.0], velocities=[-math.inf], accelerations=[0.0])],
+                points=[
+                    JointTrajectoryPoint(
+                        positions=[0.0], velocities=[-math.inf], accelerations=[0.0]
+                    )
+                ],
             ),
             "reference",
             Rejected.NON_FINITE,

@@ -145,6 +145,8 @@ def test_smc_with_sign_switching_has_no_modes():
 
 def test_design_is_the_hidden_mode_plus_the_loops_pairs():
     pid = shaper_design(closed_loop_modes(scenario("pid_zv")))
+    # rounded to 6 digits, so exact on any CPU: the nearest rounding boundary is 9e-9 away
+    # (the loop pair's zeta, 0.3578064908), a million times what another LAPACK moves it
     assert pid["wn_rad_s"] == 10.1004 and pid["zeta"] == 0.060385
     assert pid["extra_modes_wn_rad_s"] == (6.62172,) and pid["extra_modes_zeta"] == (0.357806,)
     # the scenario file holds that design
@@ -169,9 +171,7 @@ def test_multi_mode_shaper_leaves_less_deflection_of_mass_two_than_zv_alone_with
     }
     runs = [scenario("pid_zv", shaper=design) for design in designs.values()]
     results = simulate_batch(runs)
-    metrics = compare_metrics(
-        {name: r.signals() for name, r in zip(designs, results, strict=True)}
-    )
+    metrics = compare_metrics({name: r.signals() for name, r in zip(designs, results, strict=True)})
 
     zv, multi = metrics["zv"].residual, metrics["multi_mode"].residual
     assert zv.window_s == multi.window_s  # one window: after the longer (multi-mode) shaper

@@ -13,7 +13,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from shaped_control.commands._shared.options import shaper_names
+from shaped_control.commands._shared.options import (
+    add_json_option,
+    add_out_option,
+    add_params_file_option,
+    shaper_names,
+)
 from shaped_control.commands._shared.output import json_text, progress
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.recommend.compute import other_shapers
@@ -73,20 +78,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     timing.add_argument(
         "--continuous", action="store_true", help="judge the continuous-time shapers instead"
     )
-    parser.add_argument(
-        "--params-file", metavar="SCENARIO",
-        help="a scenario (name or file): its control period is judged, and --write writes "
+    add_params_file_option(
+        parser,
+        "a scenario (name or file): its control period is judged, and --write writes "
         "the whole scenario with the recommended shaper section",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--write", metavar="FILE",
         help="write a ROS 2 params file: the shaper section (or the whole --params-file "
         "scenario) with the recommended shaper",
     )  # fmt: skip
-    parser.add_argument(
-        "--out", default="runs", help="parent folder of the run folder (default: runs)"
-    )
-    parser.add_argument("--json", action="store_true", help="print the recommendation as JSON")
+    add_out_option(parser)
+    add_json_option(parser, "print the recommendation as JSON")
 
 
 def band_from(args: argparse.Namespace) -> Band:

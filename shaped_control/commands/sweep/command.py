@@ -15,6 +15,13 @@ import sys
 import time
 from pathlib import Path
 
+from shaped_control.commands._shared.options import (
+    add_json_option,
+    add_out_option,
+    add_param_option,
+    add_params_file_option,
+    add_settle_option,
+)
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.sweep.compute import (
@@ -49,16 +56,17 @@ from shaped_control.core.sweep import MAX_ROWS
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `shaped-control sweep`."""
-    parser.add_argument(
-        "-p", "--param", action="append", default=[], metavar="NODE.NAME=SPEC",
-        help="an axis: start:stop:count (evenly spaced, ends included), a,b,c (these values) "
+    add_param_option(
+        parser,
+        "an axis: start:stop:count (evenly spaced, ends included), a,b,c (these values) "
         "or one value; several -p make a grid of every combination (repeatable)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--params-file", metavar="SCENARIO",
-        help="base scenario (name or params file) under the axes; for --study mismatch, the "
+        metavar="NODE.NAME=SPEC",
+    )
+    add_params_file_option(
+        parser,
+        "base scenario (name or params file) under the axes; for --study mismatch, the "
         "base instead of pid_zv",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--study", choices=sorted(STUDIES),
         help="a ready study: " + "; ".join(f"{k}: {v}" for k, v in STUDIES.items()),
@@ -86,13 +94,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "give every job a batch)",
     )  # fmt: skip
     parser.add_argument("--name", help="name of the run folder (default: the study, or 'grid')")
-    parser.add_argument("--out", default="runs", help="parent of the run folder (default: runs)")
+    add_out_option(parser)
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
-    parser.add_argument("--json", action="store_true", help="print the rows.json document")
-    parser.add_argument(
-        "--settle-s", type=float, default=DEFAULT_SETTLE_S, metavar="S",
-        help=f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})",
-    )  # fmt: skip
+    add_json_option(parser, "print the rows.json document")
+    add_settle_option(
+        parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
+    )
 
 
 DESCRIPTION = (

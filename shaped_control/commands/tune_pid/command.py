@@ -14,6 +14,13 @@ import argparse
 import os
 from pathlib import Path
 
+from shaped_control.commands._shared.options import (
+    add_json_option,
+    add_out_option,
+    add_param_option,
+    add_params_file_option,
+    add_settle_option,
+)
 from shaped_control.commands._shared.output import json_text, progress
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.tune_pid.figures import plot_tuning
@@ -57,16 +64,17 @@ DESCRIPTION = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``tune-pid``."""
-    parser.add_argument(
-        "--params-file", metavar="SCENARIO", default=DEFAULT_SCENARIO,
-        help="the scenario whose trajectory, plant, shaper mode and PID options are used "
+    add_params_file_option(
+        parser,
+        "the scenario whose trajectory, plant, shaper mode and PID options are used "
         f"(a name in config/ or a params file; default {DEFAULT_SCENARIO})",
-    )  # fmt: skip
-    parser.add_argument(
-        "-p", "--param", action="append", default=[], metavar="NODE.NAME=VALUE",
-        help="override a parameter of the scenario, e.g. -p trajectory.ramp_s=2 (repeatable); "
+        default=DEFAULT_SCENARIO,
+    )
+    add_param_option(
+        parser,
+        "override a parameter of the scenario, e.g. -p trajectory.ramp_s=2 (repeatable); "
         "its kp, ki, kd are the baseline the optimum is compared with",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--shaped", metavar="TYPE",
         help="tune against the reference shaped by TYPE (zv, zvd, ...; the scenario's wn and "
@@ -91,13 +99,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="SLSQP iterations per local search at most (default 60)",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="seed of the global sample")
-    parser.add_argument(
-        "--settle-s", type=float, default=DEFAULT_SETTLE_S, metavar="S",
-        help="open the comparison's residual window S s after the shaper ends "
+    add_settle_option(
+        parser,
+        "open the comparison's residual window S s after the shaper ends "
         f"(default {DEFAULT_SETTLE_S})",
-    )  # fmt: skip
-    parser.add_argument("--out", default="runs", help="parent of the run folder (default: runs)")
-    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    )
+    add_out_option(parser)
+    add_json_option(parser, "print the result as JSON")
 
 
 def _runs(args: argparse.Namespace) -> tuple[RunConfig, RunConfig]:

@@ -106,14 +106,16 @@ def test_realtime_processes_run_and_command_zero_effort_on_timeout(tmp_path, obs
             lambda: len(observer.efforts) > 100 and abs(observer.efforts[-1]) > 1.0,
             "the realtime loop to drive the plant",
         )
-        # a clean status (OK: the start-up's zero efforts are a window behind) with a loop
-        # rate; not how high the rate is: that is the machine's load
+        # a status that is not ERROR (the start-up's zero efforts are a window behind) with a
+        # loop rate; not OK alone: a loaded machine delivers a stale message now and then,
+        # and the count of drops keeps the status at WARN (seen in a loaded full run); not
+        # how high the rate is either: that is the machine's load
         observer.wait_for(
             lambda: (
-                observer.statuses.get("controller: status", (2, "", {}))[0] == 0
+                observer.statuses.get("controller: status", (2, "", {}))[0] < 2
                 and "loop_rate_hz" in observer.statuses["controller: status"][2]
             ),
-            "the controller to report a clean loop and its rate",
+            "the controller to report a running loop and its rate",
         )
         assert processes["shaper"].stop() == 0
         observer.wait_for(

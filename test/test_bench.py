@@ -40,11 +40,16 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
             ours, theirs = comparison["median"]["ours"], comparison["median"][reference]
             expected = ours / theirs if comparison["higher_is_better"] else theirs / ours
             assert ratio == pytest.approx(expected)
-    recorded = next(c for c in result["comparisons"] if c["name"] == "lockstep graph, composed, recorded")
+    recorded = next(
+        c for c in result["comparisons"] if c["name"] == "lockstep graph, composed, recorded"
+    )
     for who in ("ours", "ring + raw mcap subscriber"):  # every step of every loop topic in the bag
         assert recorded["median_extras"][who]["recorded_min_per_topic"] == 200
     analysis = next(c for c in result["comparisons"] if c["name"].startswith("analyze a "))
-    assert analysis["median_extras"]["ours"]["samples"] == analysis["median_extras"]["rosbags read + decode"]["samples"]
+    assert (
+        analysis["median_extras"]["ours"]["samples"]
+        == analysis["median_extras"]["rosbags read + decode"]["samples"]
+    )
     served = next(c for c in result["comparisons"] if c["name"].startswith("realtime, separate"))
     for value in served["median"].values():  # a share of the periods at 100 Hz
         assert 0.0 < value <= 1.0
@@ -58,5 +63,7 @@ def test_bad_arguments_are_refused_in_one_line(tmp_path):
     )  # fmt: skip
     assert done.returncode == 2
     assert done.stderr.strip() == "error: --rounds=0 is out of range: expected at least 1"
-    helped = subprocess.run([sys.executable, str(BENCH), "--help"], capture_output=True, text=True, check=True)
+    helped = subprocess.run(
+        [sys.executable, str(BENCH), "--help"], capture_output=True, text=True, check=True
+    )
     assert "side by side" in helped.stdout and "--size" in helped.stdout

@@ -12,12 +12,6 @@ def run_cli(capsys, *argv):
     return code, out.out, out.err
 
 
-
-
-
-
-
-
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -37,7 +31,10 @@ def test_bad_input_is_one_line_error_not_a_traceback(capsys, argv, message):
 
 def test_python_dash_m_and_help():
     done = subprocess.run(
-        [sys.executable, "-m", "shaped_control", "--help"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "shaped_control", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     for command in ("run", "simulate", "shaper", "analyze", "replay", "params"):
         assert command in done.stdout
@@ -48,16 +45,13 @@ def test_python_dash_m_and_help():
     [
         (["simulate", "--settle-s", "-1"], "error: settle_s=-1.0 is out of range"),
         (["simulate", "-p", "plant.mode=realtime"], "error: mode differs between nodes"),
-        (["shaper", "zv", "--wn", "10", "--zeta", "0.05", "--band-tolerance", "2"], "error: --band-tolerance=2.0 is out of range"),
+        (
+            ["shaper", "zv", "--wn", "10", "--zeta", "0.05", "--band-tolerance", "2"],
+            "error: --band-tolerance=2.0 is out of range",
+        ),
     ],
 )
 def test_more_bad_input(capsys, argv, message):
     code, _, err = run_cli(capsys, *argv)
     assert code == 2
     assert err.startswith(message)
-
-
-
-
-
-

@@ -18,7 +18,14 @@ from shaped_control.core.parameters import resolve
 
 @pytest.mark.parametrize(
     ("raw", "value"),
-    [("1e1", 10.0), ("1.5e-3", 0.0015), ("5", 5), ("zv", "zv"), ("[2.0, 8.0]", [2.0, 8.0]), ("true", True)],
+    [
+        ("1e1", 10.0),
+        ("1.5e-3", 0.0015),
+        ("5", 5),
+        ("zv", "zv"),
+        ("[2.0, 8.0]", [2.0, 8.0]),
+        ("true", True),
+    ],
 )
 def test_both_override_forms_read_values_as_ros_does(raw, value):
     # `-p shaper:wn_rad_s:=1e1` (rcl) and `-p shaper.wn_rad_s=1e1` (the CLI) mean one thing
@@ -50,7 +57,9 @@ def test_files_merge_in_order_and_overrides_go_on_top(tmp_path):
 def test_a_bad_value_in_a_file_names_the_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("controller:\n  ros__parameters: {kp: -1.0}\n")
-    with pytest.raises(ConfigError, match=r"params file '.*bad.yaml': controller.kp=-1.0 is out of range"):
+    with pytest.raises(
+        ConfigError, match=r"params file '.*bad.yaml': controller.kp=-1.0 is out of range"
+    ):
         resolve_run([bad])
 
 
@@ -75,10 +84,17 @@ def test_merge_keeps_a_broken_section_for_resolve_to_name():
 
 WRITTEN = {
     "/**": {"ros__parameters": {"mode": "lockstep", "control_period_s": 0.001}},
-    "shaper": {"ros__parameters": {
-        "type": "zvd", "wn_rad_s": 0.1 + 0.2, "zeta": 1e-06, "order": 3, "si_width": 0.5,
-        "extra_modes_wn_rad_s": (6.62, 7.1), "extra_modes_zeta": [0.358, 0.2],
-    }},
+    "shaper": {
+        "ros__parameters": {
+            "type": "zvd",
+            "wn_rad_s": 0.1 + 0.2,
+            "zeta": 1e-06,
+            "order": 3,
+            "si_width": 0.5,
+            "extra_modes_wn_rad_s": (6.62, 7.1),
+            "extra_modes_zeta": [0.358, 0.2],
+        }
+    },
     "plant": {"ros__parameters": {"imu_enabled": True, "m1_kg": np.float64(5.000000000000001)}},
     "recorder": {"ros__parameters": {"run_name": "on", "output_dir": "yes", "size": 1e20}},
 }
@@ -90,10 +106,12 @@ def test_the_one_params_file_writer_reads_back_to_the_same_values(tmp_path):
     assert path.read_text().startswith("# a comment\n# of two lines\n")
     back = config.load_params_file(path)
     expected = {
-        node: {"ros__parameters": {
-            name: list(value) if isinstance(value, tuple) else value
-            for name, value in section["ros__parameters"].items()
-        }}
+        node: {
+            "ros__parameters": {
+                name: list(value) if isinstance(value, tuple) else value
+                for name, value in section["ros__parameters"].items()
+            }
+        }
         for node, section in WRITTEN.items()
     }
     assert back == expected  # floats to the last bit, strings that look like booleans kept

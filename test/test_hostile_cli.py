@@ -24,7 +24,10 @@ HOSTILE = [
     (["simulate", "--settle-s", "nan"], "settle_s=nan is not finite"),
     (["simulate", "--params-file", "FILE"], "error: "),
     (["simulate", "--bogus"], "unrecognized arguments: --bogus"),
-    (["shaper", "zv", "--wn", "10", "--zeta", "0.05", "--dt", "1e-300"], "--dt=1e-300 is out of range"),
+    (
+        ["shaper", "zv", "--wn", "10", "--zeta", "0.05", "--dt", "1e-300"],
+        "--dt=1e-300 is out of range",
+    ),
     (["shaper", "zv", "--wn", "1e400", "--zeta", "0.05"], "is not finite"),
     (["shaper", "zv", "--wn", "10"], "the following arguments are required: --zeta"),
     (["analyze"], "the following arguments are required: BAG"),
@@ -33,11 +36,17 @@ HOSTILE = [
     (["analyze", "nowhere", "--no-plots"], "bag nowhere does not exist"),
     (["analyze", "BAG", "--umax", "inf"], "--umax=inf is not finite"),
     (["analyze", "BAG", "--plots", "FILE"], "--plots "),
-    (["replay", "BAG", "--rate", "1e-300"], "rate=1e-300 is out of range for replay: expected 0.01 <= rate <= 100"),
+    (
+        ["replay", "BAG", "--rate", "1e-300"],
+        "rate=1e-300 is out of range for replay: expected 0.01 <= rate <= 100",
+    ),
     (["replay", "BAG", "--rate", "1e300"], "rate=1e+300 is out of range for replay"),
     (["replay", "BAG", "--clock", "1e9"], "clock_hz=1000000000.0 is out of range"),
     (["replay", "BAG", "--start-offset", "-1"], "start_offset_s=-1.0 is out of range"),
-    (["run", "--out", "FILE", "--offline", "pid_zv"], "--out 'FILE': 'FILE' is a file, not a folder"),
+    (
+        ["run", "--out", "FILE", "--offline", "pid_zv"],
+        "--out 'FILE': 'FILE' is a file, not a folder",
+    ),
     (["run", "--offline", "pid_zv", "no_such"], "scenario 'no_such'"),
     (["params", "nonode"], "node='nonode' is not a node of the graph"),
     (["nosuchcommand"], "invalid choice: 'nosuchcommand'"),
@@ -96,7 +105,9 @@ def test_plot_goes_exactly_where_it_says(tmp_path, capsys):
 
 def test_figure_path_refuses_what_matplotlib_cannot_write(tmp_path):
     assert figure_path("--plot", tmp_path / "a.PDF", "x") == tmp_path / "a.PDF"
-    with pytest.raises(Exception, match=r"'\.yaml' is not a figure format: expected one of .*\.png"):
+    with pytest.raises(
+        Exception, match=r"'\.yaml' is not a figure format: expected one of .*\.png"
+    ):
         figure_path("--plot", tmp_path / "a.yaml", "x")
 
 

@@ -31,7 +31,18 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYOUTS = ROOT / "layouts"
 FOXGLOVE = LAYOUTS / "shaped_control.foxglove.json"
 PLOTJUGGLER = LAYOUTS / "shaped_control.plotjuggler.xml"
-NUMERIC = {"float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64"}
+NUMERIC = {
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+}
 
 
 class Bag:
@@ -50,7 +61,13 @@ class Bag:
 def bag(tmp_path_factory) -> Bag:
     folder = tmp_path_factory.mktemp("layouts")
     params = folder / "run.yaml"
-    trajectory = {"start_delay_s": 0.1, "ramp_s": 0.5, "wait_s": 1.0, "return_s": 0.5, "hold_s": 0.5}
+    trajectory = {
+        "start_delay_s": 0.1,
+        "ramp_s": 0.5,
+        "wait_s": 1.0,
+        "return_s": 0.5,
+        "hold_s": 0.5,
+    }
     sections = {"trajectory": trajectory, "plant": {"duration_s": 3.0}, "shaper": {"type": "zv"}}
     params.write_text(yaml.safe_dump({n: {"ros__parameters": v} for n, v in sections.items()}))
     command = [sys.executable, "-m", "shaped_control.nodes.graph", "--record", str(folder)]
@@ -212,7 +229,9 @@ def resolve_series(series: str, bag: Bag) -> None:
 def plotjuggler_problems(root: ET.Element, bag: Bag) -> Iterator[str]:
     snippets = {s.get("name"): s for s in root.iter("snippet")}
     for snippet in snippets.values():
-        sources = [snippet.findtext("linked_source")] + [v.text for v in snippet.find("additional_sources")]
+        sources = [snippet.findtext("linked_source")] + [
+            v.text for v in snippet.find("additional_sources")
+        ]
         for source in sources:
             yield from _check(lambda s=source: resolve_series(s, bag))
     curves = [curve.get("name") for curve in root.iter("curve")]

@@ -10,7 +10,9 @@ README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding=
 def test_parameter_table_is_the_generated_one(capsys):
     assert main(["params", "--markdown"]) == 0
     table = capsys.readouterr().out.strip()
-    assert table in README, "README parameter table is stale: paste `shaped-control params --markdown`"
+    assert table in README, (
+        "README parameter table is stale: paste `shaped-control params --markdown`"
+    )
 
 
 def test_every_subcommand_is_documented():

@@ -38,7 +38,11 @@ def test_the_script_measures_each_scenario_and_writes_its_folder(tmp_path):
     assert smc["deviation_rms_n"] > 100 * pid["deviation_rms_n"] > 0.0
     assert smc["residual_mm"] < 0.5 * smc["unshaped_residual_mm"]
     folder = Path(data["folder"])
-    assert sorted(p.name for p in folder.iterdir()) == ["report.md", "result.json", "sensor_cost.png"]
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "report.md",
+        "result.json",
+        "sensor_cost.png",
+    ]
     report = (folder / "report.md").read_text()
     assert "| effort deviation RMS [N] |" in report and "| smc_zvd_noise |" in report
 

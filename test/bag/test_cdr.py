@@ -10,7 +10,9 @@ from shaped_control.core.errors import BagError
 
 
 def test_joint_state_decodes_like_rclpy_serialised_it():
-    msg = JointState(name=["m1", "m2"], position=[0.1, -2.5], velocity=[3.0, 4.0], effort=[75.0, 0.0])
+    msg = JointState(
+        name=["m1", "m2"], position=[0.1, -2.5], velocity=[3.0, 4.0], effort=[75.0, 0.0]
+    )
     msg.header.stamp = Time(sec=12, nanosec=345_000_000)
     msg.header.frame_id = "odd"
     decoded = decode_joint_state(serialize_message(msg))

@@ -29,7 +29,9 @@ LOOP = IdentifiedMode(6.62, 0.358, 0.001, 0.0005, "loop", 0.03, {})  # the PID's
 
 
 def shaper_of(params):
-    return resolve_run([CONFIG / "commissioning.yaml"], values={"shaper": dict(params)}).scenario.shaper
+    return resolve_run(
+        [CONFIG / "commissioning.yaml"], values={"shaper": dict(params)}
+    ).scenario.shaper
 
 
 @pytest.fixture(scope="module")

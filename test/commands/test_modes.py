@@ -85,7 +85,9 @@ def test_pid_table_report_and_written_multi_mode_file(modes, tmp_path):
 
     # the written file: a complete scenario the core and rcl both read, with the design
     shaper = resolve_run([written]).values["shaper"]
-    assert shaper["extra_modes_wn_rad_s"] == tuple(result["designs"]["multi_mode"]["extra_modes_wn_rad_s"])
+    assert shaper["extra_modes_wn_rad_s"] == tuple(
+        result["designs"]["multi_mode"]["extra_modes_wn_rad_s"]
+    )
     assert shaper["wn_rad_s"] == result["designs"]["multi_mode"]["wn_rad_s"]
     check_ros_arguments(["graph", "--ros-args", "--params-file", str(written)])
     # it is the package's pid_multimode.yaml, to the digit

@@ -40,7 +40,11 @@ def report(matrix, tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(paper_command, "simulate_all", lambda planned, progress=True: {r.case.name: outcomes[r.case.name] for r in planned})
+        patch.setattr(
+            paper_command,
+            "simulate_all",
+            lambda planned, progress=True: {r.case.name: outcomes[r.case.name] for r in planned},
+        )
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             assert main(["paper", "--offline", "--out", str(out)]) == 0
     (folder,) = out.iterdir()
@@ -67,7 +71,9 @@ def test_the_matrix_is_the_issues(matrix):
     assert sorted(p["b1_n_s_m"] for p in plants.values()) == [0.5, 0.9, 0.9, 0.9, 0.9, 1.3]
     lambdas = sorted(by_name[name].smc_lambda for name in paper.GROUPS["lambda"])
     assert lambdas[0] <= 10.0 and lambdas[-1] >= 3000.0 and 1000.0 in lambdas
-    assert {by_name[name].config.values["shaper"]["type"] for name in paper.GROUPS["lambda"]} == {"none"}
+    assert {by_name[name].config.values["shaper"]["type"] for name in paper.GROUPS["lambda"]} == {
+        "none"
+    }
     # a run of the matrix is the simulator's run of its file and values
     lam = by_name["smc_lambda_30"]
     alone = simulate(resolve_run([lam.path], values={"controller": {"smc_lambda": 30.0}}).scenario)
@@ -79,7 +85,9 @@ def test_report_numbers_are_compare_metrics_of_the_runs(matrix, report):
     _, data, _, _ = report
     groups = _groups(outcomes)
     for group, metrics in groups.items():
-        assert data["groups"][group] == json.loads(json.dumps({n: m.to_dict() for n, m in metrics.items()}))
+        assert data["groups"][group] == json.loads(
+            json.dumps({n: m.to_dict() for n, m in metrics.items()})
+        )
     lambdas = {run.case.name: run.smc_lambda for run in runs}
     assert [c["key"] for c in data["claims"]] == [c.key for c in CLAIMS]
     for claim, reported in zip(CLAIMS, data["claims"], strict=True):
@@ -106,7 +114,14 @@ def test_the_run_folder_holds_the_report_and_the_figures(report):
     folder, data, out, err = report
     text = (folder / "report.md").read_text()
     figures = sorted(p.name for p in folder.glob("*.png"))
-    assert figures == ["fig10-11.png", "fig6-7_pid.png", "fig7-8_shaped.png", "fig8-12_smc.png", "fig9_smc_effort.png", "lambda_study.png"]
+    assert figures == [
+        "fig10-11.png",
+        "fig6-7_pid.png",
+        "fig7-8_shaped.png",
+        "fig8-12_smc.png",
+        "fig9_smc_effort.png",
+        "lambda_study.png",
+    ]
     for name in figures:
         assert f"]({name})" in text and (folder / name).stat().st_size > 20_000
     assert text.index("## Claims") < text.index("## Figures")
@@ -119,7 +134,9 @@ def test_the_run_folder_holds_the_report_and_the_figures(report):
 
 def _with(groups, run, change):
     """The groups with ``run``'s metrics changed by ``change(metrics)`` wherever it is."""
-    return {g: {n: change(m) if n == run else m for n, m in runs.items()} for g, runs in groups.items()}
+    return {
+        g: {n: change(m) if n == run else m for n, m in runs.items()} for g, runs in groups.items()
+    }
 
 
 def _scaled_mass(m, mass, factor=None, shaped=None, raw=None):
@@ -146,19 +163,44 @@ def _command(m, value):
 
 #: (claim, run altered, how, the verdict it must then get)
 FLIPS = [
-    ("shaper_delay", "pid_zv", lambda m: replace(m, shaper_delay_s=m.shaper_delay_s + 0.01), Verdict.FAILS),
+    (
+        "shaper_delay",
+        "pid_zv",
+        lambda m: replace(m, shaper_delay_s=m.shaper_delay_s + 0.01),
+        Verdict.FAILS,
+    ),
     ("independent_design", "pid_zv", lambda m: _residual(m, 0.0), None),  # still pid_zvd
     ("pid_effort", "pid_zvd", lambda m: _command(m, 80.0), Verdict.FAILS),
     ("pid_fig6", "pid_unshaped", lambda m: replace(m, m2=m.m1), Verdict.FAILS),
-    ("pid_fig7", "pid_zv", lambda m: _scaled_mass(m, "m2", shaped=m.m1.rms_error_shaped), Verdict.SHAPED_ONLY),
-    ("pid_fig7", "pid_zv", lambda m: _scaled_mass(_scaled_mass(m, "m1", 0.01), "m2", 0.01), Verdict.HOLDS),
+    (
+        "pid_fig7",
+        "pid_zv",
+        lambda m: _scaled_mass(m, "m2", shaped=m.m1.rms_error_shaped),
+        Verdict.SHAPED_ONLY,
+    ),
+    (
+        "pid_fig7",
+        "pid_zv",
+        lambda m: _scaled_mass(_scaled_mass(m, "m1", 0.01), "m2", 0.01),
+        Verdict.HOLDS,
+    ),
     ("pid_m2_reduced", "pid_zv", lambda m: _scaled_mass(m, "m2", raw=0.001), Verdict.HOLDS),
     ("pid_m2_reduced", "pid_zv", lambda m: _scaled_mass(m, "m2", shaped=1.0), Verdict.FAILS),
     ("lambda_m1", "smc_lambda_3000", lambda m: _scaled_mass(m, "m1", 10.0), Verdict.FAILS),
     ("lambda_1000_effort", "smc_unshaped", lambda m: _command(m, 70.0), Verdict.HOLDS),
-    ("smc_fig8", "smc_zvd", lambda m: _scaled_mass(_scaled_mass(m, "m1", 0.01), "m2", 0.01), Verdict.HOLDS),
+    (
+        "smc_fig8",
+        "smc_zvd",
+        lambda m: _scaled_mass(_scaled_mass(m, "m1", 0.01), "m2", 0.01),
+        Verdict.HOLDS,
+    ),
     ("smc_fig8", "smc_zvd", lambda m: _scaled_mass(m, "m2", 100.0), Verdict.FAILS),
-    ("smc_beats_pid", "smc_zvd", lambda m: _scaled_mass(_scaled_mass(m, "m1", 0.01), "m2", 0.01), Verdict.HOLDS),
+    (
+        "smc_beats_pid",
+        "smc_zvd",
+        lambda m: _scaled_mass(_scaled_mass(m, "m1", 0.01), "m2", 0.01),
+        Verdict.HOLDS,
+    ),
     ("smc_beats_pid", "smc_zvd", lambda m: _scaled_mass(m, "m1", 100.0), Verdict.FAILS),
     ("smc_fig9", "smc_zvd", lambda m: _command(m, 75.0), Verdict.HOLDS),
     ("table2_robust", "smc_zvd_b1_1_3", lambda m: _scaled_mass(m, "m1", 2.0), Verdict.FAILS),
@@ -166,11 +208,18 @@ FLIPS = [
     ("smc_fig12", "smc_zvd", lambda m: _residual(m, 1.0), Verdict.FAILS),
     ("lambda_m2", "smc_lambda_3000", lambda m: _scaled_mass(m, "m2", 0.5), Verdict.FAILS),
     ("lambda_m2", "smc_lambda_300", lambda m: _residual(m, 0.0), Verdict.FAILS),
-    ("conclusion", "pid_zv", lambda m: _residual(m, 0.5 * m.residual.residual_vibration), Verdict.HOLDS),
+    (
+        "conclusion",
+        "pid_zv",
+        lambda m: _residual(m, 0.5 * m.residual.residual_vibration),
+        Verdict.HOLDS,
+    ),
 ]
 
 
-@pytest.mark.parametrize(("key", "run", "change", "expected"), FLIPS, ids=[f"{f[0]}-{f[1]}" for f in FLIPS])
+@pytest.mark.parametrize(
+    ("key", "run", "change", "expected"), FLIPS, ids=[f"{f[0]}-{f[1]}" for f in FLIPS]
+)
 def test_a_verdict_flips_when_its_numbers_change(matrix, key, run, change, expected):
     runs, outcomes = matrix
     groups = _groups(outcomes)
@@ -199,11 +248,17 @@ def test_verdicts_come_from_the_readings_alone():
     tree = ast.parse(CLAIMS_SOURCE.read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.FunctionDef) and node.name != "verdict_of":
-            uses = [n for n in ast.walk(node) if isinstance(n, ast.Attribute) and n.attr in Verdict.__members__]
+            uses = [
+                n
+                for n in ast.walk(node)
+                if isinstance(n, ast.Attribute) and n.attr in Verdict.__members__
+            ]
             assert not uses, f"{node.name} names a verdict"
         if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "Reading":
             given = node.args[1:] + [k.value for k in node.keywords if k.arg in ("raw", "shaped")]
-            assert not any(isinstance(a, ast.Constant) for a in given), "a Reading with a literal truth"
+            assert not any(isinstance(a, ast.Constant) for a in given), (
+                "a Reading with a literal truth"
+            )
 
 
 def test_a_run_without_its_command_cannot_be_judged_on_effort(matrix):
@@ -217,8 +272,14 @@ def test_a_run_without_its_command_cannot_be_judged_on_effort(matrix):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["-p", "controller.smc_lambda=5"], "error: -p controller.smc_lambda=5: smc_lambda is what the matrix varies"),
-        (["--group", "lambda", "-p", "shaper.type=zv"], "error: -p shaper.type=zv: type is what the matrix varies"),
+        (
+            ["-p", "controller.smc_lambda=5"],
+            "error: -p controller.smc_lambda=5: smc_lambda is what the matrix varies",
+        ),
+        (
+            ["--group", "lambda", "-p", "shaper.type=zv"],
+            "error: -p shaper.type=zv: type is what the matrix varies",
+        ),
         (["-p", "plant.m1_kg=3"], "error: -p plant.m1_kg=3: m1_kg is what the matrix varies"),
         (["-p", "mode=realtime"], "error: -p mode=realtime: the paper's matrix runs in lockstep"),
         (["-p", "plant.k2_n_m=-1"], "error: run pid_unshaped: "),

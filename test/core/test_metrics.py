@@ -34,7 +34,7 @@ def test_the_shared_window_is_the_same_whatever_the_order(runs):
         assert again == reference
     windows = {m.residual.window_s for m in reference.values()}
     assert len(windows) == 1
-    (opens, closes), = windows
+    ((opens, closes),) = windows
     # it opens when the longest shaper (ZVD, 0.63 s after the arrival at 1.5 s) has finished
     assert opens == pytest.approx(1.5 + 0.630, abs=2e-3)
     assert closes == pytest.approx(4.5)
@@ -50,7 +50,9 @@ def test_an_unshaped_run_alone_is_measured_earlier_than_in_the_comparison(runs):
 
 def test_settle_time_moves_the_shared_window(runs):
     later = shared_window(list(runs.values()), settle_s=0.5)
-    assert later.residual_s[0] == pytest.approx(shared_window(list(runs.values())).residual_s[0] + 0.5)
+    assert later.residual_s[0] == pytest.approx(
+        shared_window(list(runs.values())).residual_s[0] + 0.5
+    )
     with pytest.raises(ConfigError, match="settle_s"):
         shared_window(list(runs.values()), settle_s=-1.0)
     with pytest.raises(ConfigError, match="the residual window is empty"):

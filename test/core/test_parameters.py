@@ -75,9 +75,15 @@ def test_node_parameters_rejects_unknown_node():
 @pytest.mark.parametrize(
     ("sections", "message"),
     [
-        ({"controller": {"ros_parameters": {"type": "smc"}}}, r"section 'controller' must hold exactly one key, 'ros__parameters' \(found: ros_parameters\)"),
+        (
+            {"controller": {"ros_parameters": {"type": "smc"}}},
+            r"section 'controller' must hold exactly one key, 'ros__parameters' \(found: ros_parameters\)",
+        ),
         ({"controller": {"type": "smc"}}, r"section 'controller' must hold exactly one key"),
-        ({"shaper": {"ros__parameters": {"control_period_s": 0.0005}}}, r"control_period_s differs between nodes \(.*shaper=0.0005.*\): .* set it once, in the '/\*\*' section"),
+        (
+            {"shaper": {"ros__parameters": {"control_period_s": 0.0005}}},
+            r"control_period_s differs between nodes \(.*shaper=0.0005.*\): .* set it once, in the '/\*\*' section",
+        ),
         ({"plant": {"ros__parameters": {"mode": "realtime"}}}, r"mode differs between nodes"),
     ],
 )
@@ -118,5 +124,6 @@ def test_the_shaper_rows_of_the_table_come_from_the_registry():
     assert specs["tolerance"].low == min(r.low for r in tolerances)
     assert specs["tolerance"].high == max(r.high for r in tolerances)
     assert (specs["order"].low, specs["order"].high) == (
-        SHAPERS["zvdn"].order_range.low, SHAPERS["zvdn"].order_range.high
+        SHAPERS["zvdn"].order_range.low,
+        SHAPERS["zvdn"].order_range.high,
     )

@@ -26,8 +26,9 @@ def test_an_ideal_sensor_costs_nothing():
     assert cost.metrics == cost.ideal_metrics
 
 
-@pytest.mark.parametrize("name", ["pid_zv_noise", "smc_zvd_noise", "pid_zv_resolution",
-                                  "smc_zvd_resolution"])
+@pytest.mark.parametrize(
+    "name", ["pid_zv_noise", "smc_zvd_noise", "pid_zv_resolution", "smc_zvd_resolution"]
+)
 def test_the_shaper_keeps_cancelling_the_mode_it_never_measures(name):
     shaped, unshaped = cost_of(name), cost_of(name, shaped=False)
     assert shaped.deviation_rms_n > 0.0

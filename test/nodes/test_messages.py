@@ -126,7 +126,11 @@ def test_big_endian_cdr_is_read_in_general():
 @pytest.mark.parametrize(
     ("msg", "reader", "reason"),
     [
-        (JointState(name=["m2"], position=[0.0], velocity=[0.0]), "measured", MessageFault.MISNAMED),
+        (
+            JointState(name=["m2"], position=[0.0], velocity=[0.0]),
+            "measured",
+            MessageFault.MISNAMED,
+        ),
         (JointState(name=["m1"], position=[0.0]), "measured", MessageFault.MALFORMED),
         (
             JointState(name=["m1"], position=[math.nan], velocity=[0.0]),
@@ -180,6 +184,8 @@ def test_bytes_that_are_not_cdr_are_malformed():
 
 
 def test_a_fault_in_the_graphs_own_shape_is_refused_too():
-    assert messages.read_effort(messages.EffortWriter().fill(1, math.nan)) is MessageFault.NON_FINITE
+    assert (
+        messages.read_effort(messages.EffortWriter().fill(1, math.nan)) is MessageFault.NON_FINITE
+    )
     bad = messages.ReferenceWriter().fill(1, (0.0, 2e6, 0.0))
     assert messages.read_reference(bad) is MessageFault.OUT_OF_RANGE

@@ -122,12 +122,23 @@ def test_imu_alone_sees_the_mode_but_cannot_classify_it(bag, capsys):
     [
         (["--signals", "effort,speed"], "speed is not a signal"),
         (["--max-wn", "-3"], "--max-wn"),
+        (["--joint", "m1"], "--joint needs --excitation-end S"),
+        (["--excitation-end", "2"], "--excitation-end goes with --joint NAME"),
+        (["--joint", "m1", "--excitation-end", "nan"], "--excitation-end=nan is not finite"),
+        (["--joint", "m1", "--excitation-end", "2", "--umax", "0"], "--umax"),
+        (["--joint", "m1", "--excitation-end", "2", "--signals", "imu"], "effort and position"),
     ],
 )
 def test_bad_options_are_one_line_errors(bag, capsys, argv, message):
     code = main(["identify", str(bag), "--no-plots", *argv])
     err = capsys.readouterr().err
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_bag_without_the_joint_state_topic_is_named(bag, capsys):
+    code = main(["identify", str(bag), "--no-plots", "--joint", "m1", "--excitation-end", "2"])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 2 and last.startswith("error: bag ") and "topic=/joint_states is not in" in last
 
 
 def test_too_short_and_imu_less_bags_are_refused_with_why(tmp_path):

@@ -9,6 +9,10 @@ then run on the same 1 m move as unshaped, and the residual swing compared in on
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -43,6 +47,22 @@ def move_swing(shaper, window) -> float:
     return residual_swing(recorded.payload[:, :2], window(recorded.t_s))
 
 
+def identify_command_wd(bag) -> float:
+    """The damped frequency of the swing that ``shaped-control identify --joint`` finds."""
+    done = subprocess.run(
+        [sys.executable, "-m", "shaped_control", "identify", str(bag), "--joint", "trolley",
+         "--excitation-end", str(EXCITATION_END_S), "--umax", str(SERVO_LIMIT_N),
+         "--max-wn", "20", "--no-plots", "--json"],
+        capture_output=True, text=True, check=False, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "joint trolley's own model is unknown" in done.stderr
+    (result,) = json.loads(done.stdout).values()
+    # the structural mode the trolley's effort shows largest (as dominant_mode picks)
+    mode = max(result["structural"], key=lambda m: m["signals"]["effort"]["amplitude"])
+    return mode["wn_rad_s"] * (1.0 - mode["zeta"] ** 2) ** 0.5
+
+
 def test_the_swing_is_identified_from_the_trolley_within_2_percent_and_shaped_away(tmp_path):
     bag = tmp_path / "excitation"
     run = run_mujoco({"duration_s": 26.0}, excitation, record_to=bag)
@@ -60,6 +80,7 @@ def test_the_swing_is_identified_from_the_trolley_within_2_percent_and_shaped_aw
     error = identified_wd / truth_wd - 1.0
     print(f"identified wn {mode.wn_rad_s:.4f} rad/s zeta {mode.zeta:.4f}; truth wd {truth_wd:.4f}")
     assert abs(error) <= 0.02
+    assert identify_command_wd(bag) == pytest.approx(truth_wd, rel=0.01)
 
     shapers = {name: design_shaper(name, mode.wn_rad_s, mode.zeta) for name in ("zv", "zvd")}
     start = 1.5 + max(s.duration_s for s in shapers.values()) + 0.5  # one window for all

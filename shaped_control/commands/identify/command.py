@@ -10,8 +10,10 @@ with the spectra of the quiet segments and the fit, the modes marked.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
+from shaped_control.bag.joint_states import JOINT_STATES
 from shaped_control.commands._shared.labels import bag_labels
 from shaped_control.commands._shared.options import (
     add_json_option,
@@ -19,10 +21,10 @@ from shaped_control.commands._shared.options import (
     add_plots_options,
 )
 from shaped_control.commands._shared.output import file_name, json_text, plot_folder
-from shaped_control.commands.identify.compute import identify_bag
+from shaped_control.commands.identify.compute import JointSource, identify_bag, identify_joint
 from shaped_control.commands.identify.figures import plot_identification
 from shaped_control.commands.identify.report import identified_modes_table
-from shaped_control.core.errors import ConfigError, require_positive
+from shaped_control.core.errors import ConfigError, require_finite, require_positive
 from shaped_control.core.identify import MIN_SEGMENT_S, UNITS, Identification
 
 DESCRIPTION = (
@@ -50,6 +52,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     add_plots_options(parser, "folder for the PNGs (default: the first bag's folder)")
     add_json_option(parser, "print the result as JSON")
+    robot = parser.add_argument_group(
+        "any robot's joint states",
+        "identify one joint of a sensor_msgs/JointState topic (as joint_state_broadcaster "
+        "publishes it) instead of this package's run topics; x1 is then the joint's position",
+    )
+    robot.add_argument("--joint", metavar="NAME", help="the joint to identify")
+    robot.add_argument(
+        "--topic", default=JOINT_STATES, metavar="TOPIC",
+        help=f"the JointState topic (default {JOINT_STATES})",
+    )  # fmt: skip
+    robot.add_argument(
+        "--excitation-end", type=float, metavar="S",
+        help="with --joint, required: the stamp [s] when the excitation ended (the bag holds "
+        "no reference; the free response after it is fitted)",
+    )  # fmt: skip
+    robot.add_argument(
+        "--umax", type=float, metavar="N",
+        help="with --joint: the actuator's effort limit (default: unknown, no sample is taken "
+        "as saturated)",
+    )  # fmt: skip
+
+
+def joint_source(args: argparse.Namespace, use: list[str] | None) -> JointSource | None:
+    """The joint of ``--joint`` with what the bag cannot say, checked; None without it."""
+    if args.joint is None:
+        for given, name in ((args.excitation_end, "--excitation-end"), (args.topic, "--topic")):
+            if given not in (None, JOINT_STATES):
+                raise ConfigError(f"{name} goes with --joint NAME (a JointState topic)")
+        return None
+    if args.excitation_end is None:
+        raise ConfigError(
+            "--joint needs --excitation-end S: a JointState bag holds no reference, so say "
+            "when the excitation ended (the free response after it is fitted)"
+        )
+    if use is not None and "imu" in use:
+        raise ConfigError("--signals imu: a JointState topic carries effort and position only")
+    end_s = require_finite("--excitation-end", args.excitation_end)
+    umax_n = math.inf if args.umax is None else require_positive("--umax", args.umax)
+    print(
+        f"note: joint {args.joint}'s own model is unknown: every mode found is counted structural",
+        file=sys.stderr,
+    )
+    return JointSource(args.joint, end_s, args.topic, umax_n)
 
 
 def parse_signals(text: str | None) -> list[str] | None:
@@ -71,12 +116,17 @@ def run(args: argparse.Namespace) -> int:
     use = parse_signals(args.signals)
     require_positive("--max-wn", args.max_wn)
     require_positive("--min-segment-s", args.min_segment_s)
+    source = joint_source(args, use)
     folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     results: dict[str, Identification] = {}
     for index, (bag, label) in enumerate(zip(args.bags, labels, strict=True), start=1):
         print(f"[{index}/{len(args.bags)}] {label}: identifying ...", file=sys.stderr, flush=True)
-        results[label] = identify_bag(bag, use, args.max_wn, args.min_segment_s)
+        results[label] = (
+            identify_bag(bag, use, args.max_wn, args.min_segment_s)
+            if source is None
+            else identify_joint(bag, source, use, args.max_wn, args.min_segment_s)
+        )
     written = []
     if folder is not None:
         for label, result in results.items():

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from shaped_control.cli import main
 
 
@@ -40,3 +42,17 @@ def test_shaper_options_that_do_not_apply_are_noted_and_ei_band_uses_its_toleran
     assert (
         len(json.loads(out)["amplitudes"]) == 4
     )  # order 2 by default (ZVDD), as the node parameter
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["ZV", "--wn", "1e308", "--zeta", "0.05"], "--wn: shaper.wn_rad_s=1e+308 is out of range"),
+        (["zv", "--wn", "nan", "--zeta", "0.05"], "--wn: shaper.wn_rad_s=nan is not finite"),
+        (["zv", "--wn", "10", "--zeta", "1.5"], "--zeta: shaper.zeta=1.5 is out of range"),
+        (["zv", "--wn", "1e-300", "--zeta", "0.05", "--dt", "0.001"], "at most 100000"),
+    ],
+)
+def test_table_options_are_checked_by_their_rows_in_one_line(capsys, argv, message):
+    code, out, err = run_cli(capsys, "shaper", *argv)
+    assert code == 2 and out == "" and message in err and len(err.strip().splitlines()) == 1

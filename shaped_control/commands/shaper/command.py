@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from shaped_control.commands._shared.options import add_json_option, shaper_names
+from shaped_control.commands._shared.options import add_json_option, shaper_names, table_checked
 from shaped_control.commands._shared.output import figure_path, json_text
 from shaped_control.commands.shaper.compute import (
     DEFAULT_ORDER,
@@ -20,6 +20,7 @@ from shaped_control.commands.shaper.compute import (
 )
 from shaped_control.commands.shaper.figures import plot_sensitivity_overlay
 from shaped_control.core.errors import ConfigError, require_range
+from shaped_control.core.parameters import parameter
 from shaped_control.core.shapers import SHAPERS, Shaper, insensitivity_band
 
 DESCRIPTION = "Design an input shaper for one mode and print its impulse sequence."
@@ -84,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.types and not args.plot:
         raise ConfigError("--types needs --plot FILE (it chooses the curves of the figure)")
+    table_checked("--wn", args.wn, parameter("shaper", "wn_rad_s"))
+    table_checked("--zeta", args.zeta, parameter("shaper", "zeta"))
     name = args.type.lower()
     spec = SHAPERS.get(name)
     if spec is not None and args.order is not None and not spec.uses_order:

@@ -8,6 +8,7 @@ from typing import Any
 from shaped_control.core.discrete import discretize
 from shaped_control.core.errors import ConfigError, require_range
 from shaped_control.core.parameters import parameter
+from shaped_control.core.scenario import require_shaper_samples
 from shaped_control.core.shapers import SHAPERS, Shaper, design_shaper
 
 DEFAULT_TOLERANCE = parameter("shaper", "tolerance").default
@@ -32,6 +33,7 @@ def discrete_impulses(shaper: Shaper, dt_s: float) -> dict[str, Any]:
     """The shaper realised at the sample period ``dt_s``: amplitudes and sample delays."""
     assert PERIOD.low is not None and PERIOD.high is not None
     require_range("--dt", dt_s, PERIOD.low, PERIOD.high, low_open=PERIOD.low_open)
+    require_shaper_samples(shaper, dt_s)  # the bound a node's shaper has: no huge history
     discrete = discretize(shaper, dt_s)
     return {
         "dt_s": dt_s,

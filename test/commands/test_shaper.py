@@ -47,9 +47,15 @@ def test_shaper_options_that_do_not_apply_are_noted_and_ei_band_uses_its_toleran
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["ZV", "--wn", "1e308", "--zeta", "0.05"], "--wn: shaper.wn_rad_s=1e+308 is out of range"),
-        (["zv", "--wn", "nan", "--zeta", "0.05"], "--wn: shaper.wn_rad_s=nan is not finite"),
-        (["zv", "--wn", "10", "--zeta", "1.5"], "--zeta: shaper.zeta=1.5 is out of range"),
+        (
+            ["ZV", "--wn", "1e308", "--zeta", "0.05"],
+            "--wn=1e+308 is out of range: expected wn_rad_s <= 100000",
+        ),
+        (["zv", "--wn", "nan", "--zeta", "0.05"], "--wn=nan is not finite"),
+        (
+            ["zv", "--wn", "10", "--zeta", "1.5"],
+            "--zeta=1.5 is out of range: expected zeta <= 0.999",
+        ),
         (["zv", "--wn", "1e-300", "--zeta", "0.05", "--dt", "0.001"], "at most 100000"),
     ],
 )

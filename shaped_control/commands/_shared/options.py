@@ -68,8 +68,12 @@ def add_max_wn_option(parser: argparse.ArgumentParser) -> None:
 
 
 def table_checked(option: str, value: object, spec: ParamSpec) -> ParamValue:
-    """``value`` of ``option``, checked by its row of the parameter table (one line if not)."""
+    """``value`` of ``option``, checked by its row of the parameter table (one line if not).
+
+    The row's message, naming the option: ``--wn=1e+308 is out of range: expected ...``.
+    """
     try:
         return spec.coerce(value)
     except ConfigError as error:
-        raise ConfigError(f"{option}: {error}") from None
+        named = str(error).replace(f"{spec.node}.{spec.name}=", f"{option}=", 1)
+        raise ConfigError(named) from None

@@ -35,6 +35,9 @@ HOSTILE = [
     (["analyze", "BAG", "--no-plots"], "is not an MCAP file"),
     (["analyze", "nowhere", "--no-plots"], "bag nowhere does not exist"),
     (["analyze", "BAG", "--umax", "inf"], "--umax=inf is not finite"),
+    (["analyze", "BAG", "--umax", "1e308"], "--umax=1e+308 is out of range: expected umax_n"),
+    (["shaper", "ZV", "--wn", "1e308", "--zeta", "0.05"], "--wn=1e+308 is out of range"),
+    (["shaper", "zv", "--wn", "1e-300", "--zeta", "0.05", "--dt", "0.001"], "at most 100000"),
     (["analyze", "BAG", "--plots", "FILE"], "--plots "),
     (
         ["replay", "BAG", "--rate", "1e-300"],

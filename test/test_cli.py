@@ -15,7 +15,7 @@ def run_cli(capsys, *argv):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["shaper", "zv", "--wn", "-1", "--zeta", "0.05"], "error: wn_rad_s=-1.0 is out of range"),
+        (["shaper", "zv", "--wn", "-1", "--zeta", "0.05"], "error: --wn=-1.0 is out of range"),
         (["shaper", "zz", "--wn", "10", "--zeta", "0.05"], "error: "),
         (["simulate", "-p", "controller.kp=fast"], "error: controller.kp='fast' is not a number"),
         (["simulate", "-p", "kp=3"], "error: -p 'kp=3' is not of the form node.name=value"),

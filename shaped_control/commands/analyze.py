@@ -14,7 +14,6 @@ from shaped_control.commands._shared.options import (
     add_json_option,
     add_plots_options,
     add_settle_option,
-    table_checked,
 )
 from shaped_control.commands._shared.output import file_name, json_text, plot_folder
 from shaped_control.commands._shared.run_figures import plot_comparison, plot_run
@@ -66,7 +65,7 @@ def _warn_about(run: RecordedRun) -> None:
 def run(args: argparse.Namespace) -> int:
     """Measure the bags of ``args``; print the metrics, write the figures."""
     if args.umax is not None:  # as the controller's limit (1e308 broke the figures)
-        table_checked("--umax", args.umax, parameter("controller", "umax_n"))
+        parameter("controller", "umax_n").coerce(args.umax, "--umax")
     folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     signals = {label: _signals(bag, args) for bag, label in zip(args.bags, labels, strict=True)}

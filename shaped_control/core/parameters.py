@@ -74,9 +74,13 @@ class ParamSpec:
         most = f", at most {self.max_items} values" if self.max_items is not None else ""
         return f"{each}{self.low:g} {low_op} x <= {self.high:g}{most}"
 
-    def coerce(self, value: Any) -> ParamValue:
-        """Return ``value`` converted to this parameter's type, or raise ConfigError why not."""
-        where = f"{self.node}.{self.name}"
+    def coerce(self, value: Any, where: str | None = None) -> ParamValue:
+        """Return ``value`` converted to this parameter's type, or raise ConfigError why not.
+
+        ``where``: the name the message gives the value (default ``node.name``; a command
+        line option such as ``--wn`` when the value came from one).
+        """
+        where = where or f"{self.node}.{self.name}"
         kind = self.kind
         if kind is bool:
             if isinstance(value, bool):

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from shaped_control.core.errors import ConfigError
 from shaped_control.core.identify import DEFAULT_MAX_WN_RAD_S
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
-from shaped_control.core.parameters import ParamSpec, ParamValue
 from shaped_control.core.shapers import SHAPERS
 
 #: The default help of ``--settle-s``.
@@ -65,15 +63,3 @@ def add_max_wn_option(parser: argparse.ArgumentParser) -> None:
         "--max-wn", type=float, default=DEFAULT_MAX_WN_RAD_S, metavar="RAD_S",
         help=f"top of the band searched [rad/s] (default {DEFAULT_MAX_WN_RAD_S:g})",
     )  # fmt: skip
-
-
-def table_checked(option: str, value: object, spec: ParamSpec) -> ParamValue:
-    """``value`` of ``option``, checked by its row of the parameter table (one line if not).
-
-    The row's message, naming the option: ``--wn=1e+308 is out of range: expected ...``.
-    """
-    try:
-        return spec.coerce(value)
-    except ConfigError as error:
-        named = str(error).replace(f"{spec.node}.{spec.name}=", f"{option}=", 1)
-        raise ConfigError(named) from None

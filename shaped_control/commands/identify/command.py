@@ -90,10 +90,6 @@ def joint_source(args: argparse.Namespace, use: list[str] | None) -> JointSource
         raise ConfigError("--signals imu: a JointState topic carries effort and position only")
     end_s = require_finite("--excitation-end", args.excitation_end)
     umax_n = math.inf if args.umax is None else require_positive("--umax", args.umax)
-    print(
-        f"note: joint {args.joint}'s own model is unknown: every mode found is counted structural",
-        file=sys.stderr,
-    )
     return JointSource(args.joint, end_s, args.topic, umax_n)
 
 
@@ -117,6 +113,12 @@ def run(args: argparse.Namespace) -> int:
     require_positive("--max-wn", args.max_wn)
     require_positive("--min-segment-s", args.min_segment_s)
     source = joint_source(args, use)
+    if source is not None:
+        print(
+            f"note: joint {source.joint}'s own model is unknown: every mode found is counted "
+            "structural",
+            file=sys.stderr,
+        )
     folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     results: dict[str, Identification] = {}

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from shaped_control.commands._shared.options import add_json_option, shaper_names, table_checked
+from shaped_control.commands._shared.options import add_json_option, shaper_names
 from shaped_control.commands._shared.output import figure_path, json_text
 from shaped_control.commands.shaper.compute import (
     DEFAULT_ORDER,
@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.types and not args.plot:
         raise ConfigError("--types needs --plot FILE (it chooses the curves of the figure)")
-    table_checked("--wn", args.wn, parameter("shaper", "wn_rad_s"))
-    table_checked("--zeta", args.zeta, parameter("shaper", "zeta"))
+    parameter("shaper", "wn_rad_s").coerce(args.wn, "--wn")  # checked by its table row
+    parameter("shaper", "zeta").coerce(args.zeta, "--zeta")
     name = args.type.lower()
     spec = SHAPERS.get(name)
     if spec is not None and args.order is not None and not spec.uses_order:

@@ -31,6 +31,21 @@ pytestmark = pytest.mark.slow  # seconds each: recorded excitations identified
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
+def assert_refused(argv: list[str], why: str) -> None:
+    """``shaped-control ARGV`` as a process: exit 2, one ``error:`` line saying ``why``."""
+    done = subprocess.run(
+        [sys.executable, "-m", "shaped_control", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 2, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and why in lines[0], done.stderr
+    assert "Traceback" not in done.stderr
+
+
 def write_run_bag(bag: Path, values: dict | None = None, imu: bool = True) -> None:
     """A bag of the commissioning scenario run offline: shaped reference, measured, effort."""
     config = resolve_run([CONFIG / "commissioning.yaml"], values=values)
@@ -153,17 +168,7 @@ def test_too_short_and_imu_less_bags_are_refused_with_why(tmp_path):
         ([str(short), "--signals", "imu"], "has no /plant/imu"),
         ([str(tmp_path / "nowhere")], "nowhere"),
     ):
-        done = subprocess.run(
-            [sys.executable, "-m", "shaped_control", "identify", "--no-plots", *argv],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            check=False,
-        )
-        assert done.returncode == 2, done.stderr
-        lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]
-        assert len(lines) == 1 and why in lines[0], done.stderr
-        assert "Traceback" not in done.stderr
+        assert_refused(["identify", "--no-plots", *argv], why)
 
 
 def commission_json(tmp_path: Path, capsys, argv: list[str]) -> tuple[dict, Path]:
@@ -252,15 +257,5 @@ def test_commission_refuses_bad_input_before_anything_runs(tmp_path):
         (["-p", "plant.k2_n_m=-1", "--out", str(out)], "k2_n_m"),
         (["--out", str(blocker / "runs")], "is a file"),
     ):
-        done = subprocess.run(
-            [sys.executable, "-m", "shaped_control", "commission", "--offline", *argv],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            check=False,
-        )
-        assert done.returncode == 2, done.stderr
-        lines = [line for line in done.stderr.splitlines() if line.startswith("error:")]
-        assert len(lines) == 1 and why in lines[0], done.stderr
-        assert "Traceback" not in done.stderr
+        assert_refused(["commission", "--offline", *argv], why)
     assert not out.exists()  # no run folder for a chain that never started

@@ -368,7 +368,7 @@ class ControllerNode(Node):
         drops = self.drops.by_reason()
         if self._timed_out or window.zero_effort:
             level, message = diagnostics.ERROR, "inputs timed out: zero effort commanded"
-        elif sum(drops.values()):
+        elif self.drops.new_since_status():
             level, message = diagnostics.WARN, "messages dropped"
         elif window.saturated:
             level, message = diagnostics.WARN, "effort saturated"

@@ -45,6 +45,7 @@ class DropCounter:
         self.counts: dict[tuple[str, DropReason], int] = {}
         self._logger = logger
         self._warned = -math.inf  # monotonic time of the last warning
+        self._reported = 0  # the total at the last status
 
     def drop(self, topic: str, reason: DropReason) -> int:
         """Count one drop and warn (throttled); return the count for this topic and reason."""
@@ -55,6 +56,12 @@ class DropCounter:
             self._warned = now
             self._logger.warn(f"dropped a {reason.value} message on {topic} ({count} so far)")
         return count
+
+    def new_since_status(self) -> int:
+        """Drops since the last call: a status warns of a window's drops, not of old ones."""
+        total = sum(self.counts.values())
+        new, self._reported = total - self._reported, total
+        return new
 
     def by_reason(self) -> dict[str, int]:
         """Drops per reason, summed over topics, every reason present (0 if none)."""

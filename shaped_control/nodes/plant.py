@@ -101,6 +101,7 @@ class PlantNode(Node):
         self.history: list[tuple[float, ...]] | None = [] if record_history else None
         self.drops = diagnostics.DropCounter(self.get_logger())
         self.clamped_steps = 0
+        self._clamped_reported = 0  # clamped_steps at the last status
         self.step_timeouts = 0
         #: Called after every step (the composed graph looks at its end rule there)
         self.on_step: Callable[[], None] | None = None
@@ -357,6 +358,8 @@ class PlantNode(Node):
                     "running?): the plant applies zero force"
                 )
         drops = self.drops.by_reason()
+        fresh = self.drops.new_since_status() + self.clamped_steps - self._clamped_reported
+        self._clamped_reported = self.clamped_steps
         waiting = (
             self._lockstep
             and self.started
@@ -365,7 +368,7 @@ class PlantNode(Node):
         )
         if waiting:
             level, message = diagnostics.WARN, "waiting for the effort (step_timeout_s)"
-        elif sum(drops.values()) or self.clamped_steps:
+        elif fresh:
             level, message = diagnostics.WARN, "efforts dropped or clamped"
         else:
             level, message = diagnostics.OK, "running" if not self.done else "done"

@@ -181,7 +181,7 @@ class ShaperNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Publish the shaper's status on /diagnostics: its design, steps and drops."""
-        if self.drops.counts:
+        if self.drops.new_since_status():
             level, message = diagnostics.WARN, "messages dropped"
         else:
             level = diagnostics.OK

@@ -251,6 +251,17 @@ def test_drop_counter_counts_every_drop_and_warns_at_most_once_a_second():
     assert logger.warnings[-1][0] == "dropped a stale message on /plant/measured (2 so far)"
 
 
+def test_a_status_warns_of_the_drops_of_its_own_window_only():
+    """One stale message long ago must not keep every later status at WARN; totals stay."""
+    drops = DropCounter(Logger())
+    assert drops.new_since_status() == 0
+    drops.drop("/plant/measured", StampVerdict.STALE)
+    drops.drop("/plant/measured", StampVerdict.STALE)
+    assert drops.new_since_status() == 2
+    assert drops.new_since_status() == 0
+    assert drops.by_reason()["dropped_stale"] == 2
+
+
 def test_a_dropped_message_is_cheap(monkeypatch):
     """A flood of bad messages must not starve the loop: rclpy's throttle cost 0.4 ms each.
 

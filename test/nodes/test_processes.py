@@ -108,8 +108,8 @@ def test_realtime_processes_run_and_command_zero_effort_on_timeout(tmp_path, obs
         )
         # a status that is not ERROR (the start-up's zero efforts are a window behind) with a
         # loop rate; not OK alone: a loaded machine delivers a stale message now and then,
-        # and the count of drops keeps the status at WARN (seen in a loaded full run); not
-        # how high the rate is either: that is the machine's load
+        # which puts that window's status at WARN; not how high the rate is either: that
+        # is the machine's load
         observer.wait_for(
             lambda: (
                 observer.statuses.get("controller: status", (2, "", {}))[0] < 2

@@ -17,42 +17,13 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from shaped_control.launch_rules import end_launch, require_params_file
+from shaped_control.launch_rules import RUN_ARGUMENTS, end_launch, require_params_file
 
 PACKAGE = "shaped_control"
 LOOP_NODES = ("plant", "controller", "shaper", "trajectory")
 
-ARGUMENTS = [
-    DeclareLaunchArgument(
-        "params_file",
-        default_value=PathJoinSubstitution([FindPackageShare(PACKAGE), "config", "pid_zv.yaml"]),
-        description="ROS 2 params file of the run (a section per node and '/**')",
-    ),
-    DeclareLaunchArgument(
-        "mode",
-        default_value="lockstep",
-        choices=["lockstep", "realtime"],
-        description="time model of every node: lockstep (sim time, reproducible) or realtime",
-    ),
-    DeclareLaunchArgument(
-        "record",
-        default_value="false",
-        choices=["true", "false"],
-        description="start a recorder that writes every topic to an MCAP bag in output_dir",
-    ),
-    DeclareLaunchArgument(
-        "output_dir", default_value="runs", description="where record:=true writes the bag"
-    ),
-    DeclareLaunchArgument(
-        "live",
-        default_value="false",
-        choices=["true", "false"],
-        description="start a live server for Foxglove (WebSocket) on live_port",
-    ),
-    DeclareLaunchArgument(
-        "live_port", default_value="8765", description="WebSocket port of live:=true"
-    ),
-]
+DEFAULT_PARAMS = PathJoinSubstitution([FindPackageShare(PACKAGE), "config", "pid_zv.yaml"])
+ARGUMENTS = [DeclareLaunchArgument(a.name, **a.keywords(DEFAULT_PARAMS)) for a in RUN_ARGUMENTS]
 
 
 def processes(context: LaunchContext) -> list[Node]:

@@ -11,9 +11,73 @@ failed, else with a Shutdown. The functions here say what to do; the launch file
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["LaunchRuleError", "end_launch", "exit_verdict", "require_params_file"]
+__all__ = [
+    "COMMAND_SHAPER_ARGUMENTS",
+    "RUN_ARGUMENTS",
+    "LaunchArgument",
+    "LaunchRuleError",
+    "end_launch",
+    "exit_verdict",
+    "require_params_file",
+]
+
+
+@dataclass(frozen=True)
+class LaunchArgument:
+    """A launch argument, as data: a launch file declares it with DeclareLaunchArgument.
+
+    ``default`` None stands for the params file a launch file ships (a substitution that
+    only the launch file can build).
+    """
+
+    name: str
+    default: str | None
+    description: str
+    choices: tuple[str, ...] = ()
+
+    def keywords(self, default_params: Any) -> dict[str, Any]:
+        """DeclareLaunchArgument's keywords, ``default_params`` standing for ``None``."""
+        keywords = {"default_value": default_params if self.default is None else self.default}
+        keywords["description"] = self.description
+        return keywords | ({"choices": list(self.choices)} if self.choices else {})
+
+
+_FLAG = ("true", "false")
+_MODES = ("lockstep", "realtime")
+
+#: The arguments of graph.launch.py and nodes.launch.py (a run of the package's own loop).
+RUN_ARGUMENTS = (
+    LaunchArgument(
+        "params_file", None, "ROS 2 params file of the run (a section per node and '/**')"
+    ),
+    LaunchArgument(
+        "mode",
+        "lockstep",
+        "time model of every node: lockstep (sim time, reproducible) or realtime",
+        _MODES,
+    ),
+    LaunchArgument("record", "false", "record every topic to an MCAP bag in output_dir", _FLAG),
+    LaunchArgument("output_dir", "runs", "where record:=true writes the bag"),
+    LaunchArgument(
+        "live", "false", "serve the topics to Foxglove over WebSocket on live_port", _FLAG
+    ),
+    LaunchArgument("live_port", "8765", "WebSocket port of live:=true"),
+)
+
+#: The arguments of command_shaper.launch.py (the shaper in front of a robot's controller).
+COMMAND_SHAPER_ARGUMENTS = (
+    LaunchArgument(
+        "params_file",
+        None,
+        "params file with a command_shaper section (joints, input, per-joint shapers)",
+    ),
+    LaunchArgument(
+        "mode", "realtime", "realtime (the node's clock) or lockstep (paced by /clock)", _MODES
+    ),
+)
 
 
 class LaunchRuleError(RuntimeError):

@@ -32,6 +32,8 @@ from shaped_control.launch_rules import LaunchRuleError, end_launch
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
 FILES = ("graph.launch.py", "nodes.launch.py")
+#: Every shipped launch file: the package's own runs, and the shaper in front of a robot.
+ALL_FILES = (*FILES, "command_shaper.launch.py")
 ARGUMENTS = {"params_file", "mode", "record", "live"}
 
 
@@ -204,6 +206,10 @@ def test_every_node_is_an_installed_executable_of_this_package(name, record, liv
         assert ("--record" in argv) == (record == "true") and ("--live" in argv) == (live == "true")
 
 
+def test_every_launch_file_is_in_this_test_and_installed():
+    assert {path.name for path in LAUNCH.glob("*.launch.py")} == set(ALL_FILES)
+
+
 def test_the_default_params_file_is_one_that_colcon_installs():
     setup = (ROOT / "setup.py").read_text(encoding="utf-8")
     assert 'glob("config/*.yaml")' in setup and 'glob("launch/*.launch.py")' in setup
@@ -240,7 +246,7 @@ def test_the_graph_command_of_graph_launch_runs(tmp_path, record, live):
     assert len(bags) == (record == "true")
 
 
-@pytest.mark.parametrize("name", FILES)
+@pytest.mark.parametrize("name", ALL_FILES)
 def test_a_params_file_that_is_not_a_file_stops_the_launch_before_any_node(tmp_path, name):
     """launch_ros would drop it with a warning and run the defaults: the file refuses it."""
     _, description = load(name)
@@ -252,13 +258,13 @@ def test_a_params_file_that_is_not_a_file_stops_the_launch_before_any_node(tmp_p
             nodes(description, context)
 
 
-@pytest.mark.parametrize("name", FILES)
+@pytest.mark.parametrize("name", ALL_FILES)
 def test_every_process_ends_the_launch_and_a_failed_one_fails_it(name):
     """launch exits 1 when an exit handler raises (launch_service.py), else a Shutdown."""
     _, description = load(name)
     context = {**defaults(description), "record": "true", "live": "true"}
     started = nodes(description, context)
-    assert all(node.kwargs.get("on_exit") is end_launch for node in started)
+    assert started and all(node.kwargs.get("on_exit") is end_launch for node in started)
     with launch_stand_ins():
         (done,) = end_launch(Exited("graph-1", 0), types.SimpleNamespace(is_shutdown=False))
         assert done.kind == "Shutdown" and done.kwargs["reason"] == "graph-1 ended (status 0)"

@@ -12,6 +12,7 @@ import pytest
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
+from node_helpers import WAIT_S
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -39,7 +40,7 @@ DESIGN = {
     "elbow.wn_rad_s": 12.0,
 }
 #: How long a test waits for DDS before it fails (a bound, never a measurement).
-PATIENCE_S = 20.0
+PATIENCE_S = WAIT_S  # event waits: generous, a loaded machine is only slower
 
 
 class Bench:

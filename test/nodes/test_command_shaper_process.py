@@ -13,7 +13,7 @@ import pytest
 import rclpy
 from builtin_interfaces.msg import Duration
 from conftest import CONFIG
-from node_helpers import NodeProcess, write_params
+from node_helpers import WAIT_S, NodeProcess, write_params
 from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.ros
 
 ROBOTS = CONFIG / "robots"
 COMMAND = [sys.executable, "-m", "shaped_control.nodes.command_shaper"]
-PATIENCE_S = 30.0
+PATIENCE_S = WAIT_S  # event waits: generous, a loaded machine is only slower
 
 
 def run(*argv: str) -> subprocess.CompletedProcess:
@@ -164,7 +164,9 @@ def _launch_helpers():
     return module
 
 
-def test_the_launch_file_starts_the_command_shaper_with_an_installed_params_file(tmp_path: Path):
+def test_the_launch_file_starts_the_command_shaper_with_an_installed_params_file(
+    tmp_path: Path, client
+):
     helpers = _launch_helpers()
     _, description = helpers.load("command_shaper.launch.py")
     context = helpers.defaults(description)
@@ -181,9 +183,12 @@ def test_the_launch_file_starts_the_command_shaper_with_an_installed_params_file
         stderr=subprocess.STDOUT,
         text=True,
     )
-    try:
-        with pytest.raises(subprocess.TimeoutExpired):  # it runs, and waits for trajectories
-            process.wait(timeout=5)
+    try:  # it runs, and waits for trajectories: its subscription is seen (not a wall time)
+        publisher = client.node.create_publisher(
+            JointTrajectory, "/command_shaper/joint_trajectory", 10
+        )
+        client.until(lambda: publisher.get_subscription_count() > 0)
+        assert process.poll() is None
     finally:
         process.send_signal(signal.SIGINT)
         output = process.communicate(timeout=20)[0]

@@ -146,15 +146,19 @@ def test_lockstep_plant_waits_for_a_lost_controller_and_goes_on(tmp_path, observ
     processes = start_all(params, tmp_path)
     try:
         observer.wait_for(lambda: len(observer.truth_stamps) > 200, "lockstep steps")
+        # a report after the controller's end (the plant also waited for it at the start)
+        later = observer.more_reports("plant: status", 1)
         assert processes["controller"].stop() == 0
         observer.wait_for(
-            lambda: observer.statuses.get("plant: status", (0, "", {}))[1].startswith("waiting"),
+            lambda: later() and observer.statuses["plant: status"][1].startswith("waiting"),
             "the plant to report that it waits",
         )
-        stalled = len(observer.truth_stamps)
-        # time passes in the plant (two more of its reports), and it takes no step
+        steps = observer.statuses["plant: status"][2]["steps"]
+        # time passes in the plant (two more of its reports), and it takes no step: by its
+        # own count (the truth messages still in flight on a loaded machine do not count)
         observer.wait_for(observer.more_reports("plant: status", 2), "the plant's reports")
-        assert len(observer.truth_stamps) == stalled, "the plant must not step without effort"
+        assert observer.statuses["plant: status"][2]["steps"] == steps, "stepped without effort"
+        stalled = len(observer.truth_stamps)
         processes["controller"] = NodeProcess("controller", params, tmp_path)
         observer.wait_for(lambda: len(observer.truth_stamps) > stalled + 200, "lockstep to go on")
         stamps = observer.truth_stamps

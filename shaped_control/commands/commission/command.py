@@ -48,6 +48,11 @@ from shaped_control.commands.commission.compute import (
     commission,
 )
 from shaped_control.commands.commission.report import report_markdown, verification_table
+from shaped_control.commands.commission.robot import (
+    add_robot_arguments,
+    check_robot_only,
+    run_robot,
+)
 from shaped_control.commands.identify.report import identified_modes_table
 from shaped_control.config import scenario_path
 from shaped_control.core.errors import ShapedControlError, require_range
@@ -61,7 +66,8 @@ DESCRIPTION = (
     "nominal values and, if multi-mode, the structural design alone, in one window, "
     "each shaper's delay beside what it removes. Writes report.md, "
     "commissioned_shaper.yaml (a params file), "
-    "figures and summary.json into a new run folder."
+    "figures and summary.json into a new run folder. With --robot: the same chain for a "
+    "joint of any ROS 2 robot, over its own command interface (see below)."
 )
 
 
@@ -90,10 +96,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_out_option(parser, "parent of the run folder (default runs)")
     add_json_option(parser, "print the summary as JSON")
+    add_robot_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Commission the machine of ``args`` into a new run folder; print the verification."""
+    if args.robot:
+        return run_robot(args)
+    check_robot_only(args)
     require_range("--tolerance", args.tolerance, 0.0, 1.0, low_open=True, high_open=True)
     require_range("--wn-fraction", args.wn_fraction, 0.0, 0.5, high_open=True)
     runner = Runner([scenario_path(args.params_file)], args.param, args.offline)

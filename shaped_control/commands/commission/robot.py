@@ -1,0 +1,263 @@
+"""`shaped-control commission --robot`: commission one joint of a robot the package does not own.
+
+The options name the joint, its command interface and the limits it must never leave;
+``run`` checks them all before anything starts, then runs commands/commission/robot_compute
+over a ROS client (nodes/excitation_client) and writes report.md, summary.json and the
+commissioned params file into a new run folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from shaped_control.bag.joint_states import JOINT_STATES
+from shaped_control.commands._shared.output import json_text
+from shaped_control.commands._shared.run_folder import check_out, new_run_folder
+from shaped_control.commands.commission.robot_compute import (
+    PARAMS_FILE,
+    RobotRequest,
+    commission_robot,
+)
+from shaped_control.commands.commission.robot_report import robot_markdown, robot_table
+from shaped_control.core.errors import ConfigError, ShapedControlError, require_positive
+from shaped_control.core.excitation import JointLimits
+from shaped_control.core.identify import MIN_SEGMENT_S
+from shaped_control.core.joint_shapers import require_joints
+
+#: The interfaces and the controller each usually has.
+CONTROLLERS = {
+    "commands": "forward_position_controller",
+    "joint_trajectory": "joint_trajectory_controller",
+}
+#: Shapers with positive impulses only (a shaped move keeps the limits): the choices.
+POSITIVE_SHAPERS = ("zv", "zvd", "zvdd", "ei")
+#: Options only --robot takes (checked as given without it).
+ROBOT_ONLY = ("joint", "span", "max_velocity", "max_acceleration", "joints", "interface")
+
+GROUP_HELP = """\
+Commission one joint of any ROS 2 robot instead of this package's own graph: a bounded
+excitation is sent on the robot's command interface (never outside --span, --max-velocity
+and --max-acceleration, which are required), /joint_states is recorded, the joint's mode is
+identified from its effort and position (as identify --joint), a command_shaper params
+file is written, and the same move is run unshaped and shaped to verify it. Time is the
+robot's: each JointState message is answered with the plan at its stamp (a lockstep
+simulator then steps once per answer). Example, a crane's trolley under a
+forward_command_controller with joints trolley,hoist:
+  shaped-control commission --robot --joint trolley --joints trolley,hoist
+    --controller mujoco_plant --span -1 1.5 --max-velocity 0.5 --max-acceleration 1"""
+
+
+def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``--robot`` options of ``commission``."""
+    robot = parser.add_argument_group("a robot the package does not own (--robot)", GROUP_HELP)
+    add = robot.add_argument
+    add("--robot", action="store_true", help="commission a joint of a running robot")
+    add("--joint", metavar="NAME", help="the joint to commission (required)")
+    add(
+        "--span",
+        nargs=2,
+        type=float,
+        metavar=("LOW", "HIGH"),
+        help="the joint's position span it must stay in (required)",
+    )
+    add("--max-velocity", type=float, metavar="V", help="the joint's velocity limit (required)")
+    add(
+        "--max-acceleration",
+        type=float,
+        metavar="A",
+        help="the joint's acceleration limit (required)",
+    )
+    add(
+        "--interface",
+        choices=tuple(CONTROLLERS),
+        help="Float64MultiArray to /<controller>/commands (default) or one JointTrajectory per "
+        "move to /<controller>/joint_trajectory",
+    )
+    add("--controller", metavar="NAME", help="the controller fed (default: the interface's usual)")
+    add(
+        "--joints",
+        metavar="LIST",
+        help="the controller's joints in command order (default: the joint alone); the others "
+        "are held where they are",
+    )
+    add(
+        "--state-topic",
+        default=JOINT_STATES,
+        metavar="TOPIC",
+        help=f"the JointState topic (default {JOINT_STATES})",
+    )
+    add(
+        "--sample-period",
+        type=float,
+        default=0.01,
+        metavar="S",
+        help="period of the commanded samples [s] (default 0.01: the controller's)",
+    )
+    add(
+        "--excitation-distance",
+        type=float,
+        metavar="X",
+        help="the excitation's move (default a tenth of the span)",
+    )
+    add(
+        "--move-distance",
+        type=float,
+        metavar="X",
+        help="the verification's move (default 0.4 of the span)",
+    )
+    add(
+        "--quiet-s",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="quiet wait after the excitation, identified [s] (default 20)",
+    )
+    add(
+        "--window-s",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="the shared residual window of the verification [s] (default 10)",
+    )
+    add(
+        "--settle-s",
+        type=float,
+        metavar="S",
+        help="wait before the verification [s] (default: the excitation's vibration decayed "
+        "to 2%% by the damping identified, at most 600)",
+    )
+    add(
+        "--shapers",
+        default="zvd,zv",
+        metavar="LIST",
+        help="shapers verified, the first written (default zvd,zv; of "
+        + ", ".join(POSITIVE_SHAPERS)
+        + ")",
+    )
+    add(
+        "--umax",
+        type=float,
+        metavar="N",
+        help="the actuator's effort limit (default unknown: no sample taken as saturated)",
+    )
+    add(
+        "--timeout-s",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="wall time to wait for the robot's messages, beyond a plan's own length (default 30)",
+    )
+
+
+def check_robot_only(args: argparse.Namespace) -> None:
+    """Refuse a ``--robot`` option given without ``--robot``."""
+    for name in ROBOT_ONLY:
+        if getattr(args, name) is not None:
+            raise ConfigError(f"--{name.replace('_', '-')} goes with --robot")
+
+
+def _required(args: argparse.Namespace) -> None:
+    """One line naming the first limit or joint missing: nothing is sent without them."""
+    for name, why in (
+        ("joint", "the joint to commission"),
+        ("span", "the joint's position span LOW HIGH"),
+        ("max_velocity", "the joint's velocity limit"),
+        ("max_acceleration", "the joint's acceleration limit"),
+    ):
+        if getattr(args, name) is None:
+            option = "--" + name.replace("_", "-")
+            raise ConfigError(f"--robot needs {option} ({why}): nothing is sent without it")
+
+
+def _distance(name: str, value: float | None, default: float) -> float:
+    if value is None:
+        return default
+    if not math.isfinite(value):
+        raise ConfigError(f"{name} {value!r} is not finite")
+    return require_positive(name, value)
+
+
+def robot_request(args: argparse.Namespace) -> RobotRequest:
+    """The request of the options, every one checked (ConfigError naming the option)."""
+    if args.offline or args.param:
+        raise ConfigError(f"{'--offline' if args.offline else '-p'} does not go with --robot")
+    _required(args)
+    limits = JointLimits.checked(args.span, args.max_velocity, args.max_acceleration)
+    joints = require_joints(
+        [args.joint] if args.joints is None else [j.strip() for j in args.joints.split(",")]
+    )
+    if args.joint not in joints:
+        raise ConfigError(f"--joints {args.joints!r} does not hold --joint {args.joint!r}")
+    shapers = tuple(name.strip() for name in args.shapers.split(",") if name.strip())
+    bad = [name for name in shapers if name not in POSITIVE_SHAPERS]
+    if bad or not shapers or len(set(shapers)) != len(shapers):
+        raise ConfigError(
+            f"--shapers {args.shapers!r}: expected distinct names of "
+            + ", ".join(POSITIVE_SHAPERS)
+            + " (positive impulses only)"
+        )
+    for name in ("sample_period", "quiet_s", "window_s", "timeout_s"):
+        _distance(f"--{name.replace('_', '-')}", getattr(args, name), 1.0)
+    settle = None if args.settle_s is None else _distance("--settle-s", args.settle_s, 0.0)
+    width = limits.high - limits.low
+    interface = args.interface or "commands"
+    return RobotRequest(
+        joint=args.joint,
+        joints=joints,
+        interface=interface,
+        controller=args.controller or CONTROLLERS[interface],
+        state_topic=args.state_topic,
+        limits=limits,
+        dt_s=args.sample_period,
+        excitation_m=_distance("--excitation-distance", args.excitation_distance, 0.1 * width),
+        move_m=_distance("--move-distance", args.move_distance, 0.4 * width),
+        quiet_s=args.quiet_s,
+        window_s=args.window_s,
+        settle_s=settle,
+        shapers=shapers,
+        tolerance=args.tolerance,
+        umax_n=math.inf if args.umax is None else _distance("--umax", args.umax, 0.0),
+        max_wn=require_positive("--max-wn", args.max_wn),
+        min_segment_s=MIN_SEGMENT_S,
+    )
+
+
+def run_robot(args: argparse.Namespace) -> int:
+    """Commission the robot's joint of ``args`` into a new run folder; print the verification."""
+    request = robot_request(args)
+    check_out(Path(args.out))
+    from shaped_control.nodes.excitation_client import (  # noqa: PLC0415 (rclpy: --robot only)
+        ClientSpec,
+        RobotSession,
+    )
+
+    spec = ClientSpec(
+        request.joint,
+        request.joints,
+        request.interface,
+        request.controller,
+        request.state_topic,
+        request.dt_s,
+    )
+    folder = new_run_folder(Path(args.out), "commission-robot")
+    session = RobotSession(spec, args.timeout_s)
+    try:
+        done = commission_robot(request, session, folder)
+    except (ShapedControlError, KeyboardInterrupt) as error:
+        why = "interrupted" if isinstance(error, KeyboardInterrupt) else str(error)
+        (folder / "INCOMPLETE.txt").write_text(f"The commissioning stopped: {why}\n")
+        print(f"{folder} keeps what was done; see INCOMPLETE.txt", file=sys.stderr)
+        raise
+    finally:
+        session.close()
+    (folder / "summary.json").write_text(json_text(done.summary) + "\n")
+    (folder / "report.md").write_text(robot_markdown(done.summary, done.identification))
+    if args.json:
+        print(json_text(done.summary))
+    else:
+        print(robot_table(done.summary))
+        print(f"\nwritten: {folder}/ (report.md, summary.json, {PARAMS_FILE}, bags)")
+    return 0

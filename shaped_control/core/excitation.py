@@ -128,24 +128,27 @@ def check_within(samples: np.ndarray, limits: JointLimits, dt_s: float, what: st
     The samples start and end at rest (the joint is still before and after them): the
     first and last differences are taken against a held sample.
     """
-    p = np.concatenate(([samples[0]], np.asarray(samples, dtype=float), [samples[-1]]))
-    scale = _ROUNDING_ULPS * np.spacing(max(1.0, float(np.max(np.abs(p)))))
-    outside = np.flatnonzero((p < limits.low) | (p > limits.high) | ~np.isfinite(p))
+    given = np.asarray(samples, dtype=float)
+    outside = np.flatnonzero((given < limits.low) | (given > limits.high) | ~np.isfinite(given))
     if outside.size:
-        k = int(outside[0]) - 1
-        raise ConfigError(f"{what}: sample {k} = {p[k + 1]!r} leaves the span: nothing was sent")
+        k = int(outside[0])
+        raise ConfigError(
+            f"{what}: sample {k} = {float(given[k])!r} leaves the span: nothing was sent"
+        )
+    p = np.concatenate(([given[0]], given, [given[-1]]))
+    scale = _ROUNDING_ULPS * np.spacing(max(1.0, float(np.max(np.abs(p)))))
     velocity = np.abs(np.diff(p)) / dt_s
     over = np.flatnonzero(velocity > limits.max_velocity + scale / dt_s)
     if over.size:
         raise ConfigError(
-            f"{what}: velocity {velocity[over[0]]!r} at sample {int(over[0])} exceeds "
+            f"{what}: velocity {float(velocity[over[0]])!r} at sample {int(over[0])} exceeds "
             f"--max-velocity {limits.max_velocity!r}: nothing was sent"
         )
     acceleration = np.abs(np.diff(p, 2)) / dt_s**2
     over = np.flatnonzero(acceleration > limits.max_acceleration + 4.0 * scale / dt_s**2)
     if over.size:
         raise ConfigError(
-            f"{what}: acceleration {acceleration[over[0]]!r} at sample {int(over[0])} "
+            f"{what}: acceleration {float(acceleration[over[0]])!r} at sample {int(over[0])} "
             f"exceeds --max-acceleration {limits.max_acceleration!r}: nothing was sent"
         )
 
@@ -243,7 +246,6 @@ def verification_plan(
             plan.add(wait(start, timing.gap_s, dt_s))
     plan.marks["window_start"] = len(out) + longest + math.ceil(timing.margin_s / dt_s)
     plan.marks["window_length"] = math.ceil(timing.window_s / dt_s)
-    plan.marks["move_length"] = len(out)
     check_within(plan.positions(), limits, dt_s, "the verification")
     return plan
 

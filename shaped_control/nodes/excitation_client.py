@@ -207,7 +207,9 @@ class RobotSession:
             "discovery_period_s": 0.05,
         }
         return Recorder(
-            context=self.process.context, parameter_overrides=values_as_overrides(given)
+            f"recorder_{bag.name}",
+            context=self.process.context,
+            parameter_overrides=values_as_overrides(given),
         )
 
     def _recording(self, recorder: Recorder) -> bool:

@@ -31,9 +31,9 @@ from shaped_control.core.discrete import DiscreteShaper
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.excitation import (
     JointLimits,
-    Plan,
     VerifyTiming,
     excitation_plan,
+    target,
     verification_plan,
 )
 from shaped_control.core.identify import Identification, IdentifiedMode
@@ -243,16 +243,10 @@ def verify(
         "bag": str(run.bag),
         "signal": what,
         "settle_s": settle,
-        "move": {"from": start, "to": _move_end(plan, shapers)},
+        "move": {"from": start, "to": target(start, request.move_m, request.limits)},
         "window": {"offset_s": window.offset_s, "length_s": window.length_s},
         "rows": comparison(measured, delays),
     }
-
-
-def _move_end(plan: Plan, shapers: Mapping[str, DiscreteShaper]) -> float:
-    """Where the measured moves end (the last sample of the first shaped move)."""
-    first = next(iter(shapers))
-    return float(plan.positions()[plan.marks[first] + plan.marks["move_length"] - 1])
 
 
 def _vibration(bag: Path, request: RobotRequest) -> tuple[np.ndarray, np.ndarray, str]:

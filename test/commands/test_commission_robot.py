@@ -1,0 +1,119 @@
+"""`commission --robot`: refused without its limits, before ROS starts; the params it writes.
+
+Every refusal here happens before a ROS process exists, so nothing can reach a command
+topic. The end-to-end run against the MuJoCo crane is test/nodes/test_commission_robot_crane.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+
+from shaped_control.cli import main
+from shaped_control.commands.commission.robot_compute import (
+    RobotRequest,
+    checked_shapers,
+    settle_s,
+    shaper_section,
+)
+from shaped_control.config import ROS_PARAMETERS, params_file_text
+from shaped_control.core.errors import ConfigError
+from shaped_control.core.excitation import JointLimits
+from shaped_control.core.identify import IdentifiedMode
+from shaped_control.core.joint_shapers import COMMAND_SHAPER
+
+LIMITS = ["--span", "-1", "1.5", "--max-velocity", "0.5", "--max-acceleration", "1"]
+ROBOT = ["commission", "--robot", "--joint", "trolley"]
+
+
+def refused(capsys, argv: list[str], why: str) -> None:
+    """``shaped-control ARGV``: status 2 and one ``error:`` line saying ``why``; no output."""
+    code = main(argv)
+    out = capsys.readouterr()
+    assert code == 2, out.err
+    assert out.err.startswith("error: ") and out.err.count("\n") == 1, out.err
+    assert why in out.err and out.out == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "why"),
+    [
+        (["commission", "--robot", *LIMITS], "--robot needs --joint (the joint to commission)"),
+        ([*ROBOT, "--max-velocity", "0.5", "--max-acceleration", "1"],
+         "--robot needs --span (the joint's position span LOW HIGH): nothing is sent"),
+        ([*ROBOT, "--span", "-1", "1", "--max-acceleration", "1"],
+         "--robot needs --max-velocity (the joint's velocity limit)"),
+        ([*ROBOT, "--span", "-1", "1", "--max-velocity", "1"],
+         "--robot needs --max-acceleration (the joint's acceleration limit)"),
+        ([*ROBOT, "--span", "1", "-1", "--max-velocity", "1", "--max-acceleration", "1"],
+         "--span 1.0 -1.0 is inverted or empty: expected LOW < HIGH"),
+        ([*ROBOT, "--span", "-1", "nan", "--max-velocity", "1", "--max-acceleration", "1"],
+         "--span -1.0 nan: nan is not finite"),
+        ([*ROBOT, "--span", "-1", "1", "--max-velocity", "inf", "--max-acceleration", "1"],
+         "--max-velocity inf is not finite"),
+        ([*ROBOT, "--span", "-1", "1", "--max-velocity", "1", "--max-acceleration", "-3"],
+         "--max-acceleration=-3.0"),
+        ([*ROBOT, *LIMITS, "--joints", "hoist,cart"], "--joints 'hoist,cart' does not hold"),
+        ([*ROBOT, *LIMITS, "--joints", "trolley,trolley"], "repeats"),
+        ([*ROBOT, *LIMITS, "--shapers", "zv,negative"], "--shapers 'zv,negative': expected"),
+        ([*ROBOT, *LIMITS, "--move-distance", "0"], "--move-distance"),
+        ([*ROBOT, *LIMITS, "--sample-period", "nan"], "--sample-period nan is not finite"),
+        ([*ROBOT, *LIMITS, "--offline"], "--offline does not go with --robot"),
+        (["commission", "--joint", "trolley"], "--joint goes with --robot"),
+        (["commission", *LIMITS], "--span goes with --robot"),
+    ],
+)  # fmt: skip
+def test_a_robot_commissioning_without_its_limits_is_one_line_and_2(capsys, tmp_path, argv, why):
+    refused(capsys, [*argv, "--out", str(tmp_path)], why)
+    assert not any(tmp_path.iterdir())  # no run folder: nothing started
+
+
+def request(**changes) -> RobotRequest:
+    values = dict(
+        joint="trolley", joints=("trolley", "hoist"), interface="commands",
+        controller="mujoco_plant", state_topic="/joint_states",
+        limits=JointLimits(-1.0, 1.5, 0.5, 1.0), dt_s=0.01, excitation_m=0.2, move_m=0.5,
+        quiet_s=20.0, window_s=10.0, settle_s=None, shapers=("zvd", "zv"), tolerance=0.05,
+        umax_n=math.inf, max_wn=20.0, min_segment_s=1.0,
+    )  # fmt: skip
+    values.update(changes)
+    return RobotRequest(**values)
+
+
+MODE = IdentifiedMode(3.11, 0.0087, 0.001, 0.0001, "structural", None, {})
+
+
+def test_the_written_section_reads_back_by_the_command_shapers_rules():
+    section = shaper_section(request(), MODE, "ei")
+    text = params_file_text({COMMAND_SHAPER: {ROS_PARAMETERS: section}})
+    loaded = yaml.safe_load(text)[COMMAND_SHAPER][ROS_PARAMETERS]
+    trolley, hoist = checked_shapers(loaded)
+    assert loaded["joints"] == ["trolley", "hoist"] and loaded["input"] == "commands"
+    assert trolley.delays[-1] * trolley.dt_s == pytest.approx(2 * math.pi / 3.11, rel=0.01)
+    assert hoist.delays.tolist() == [0]  # held joints pass through
+    assert loaded["trolley"]["tolerance"] == 0.05
+
+
+@pytest.mark.parametrize(
+    ("change", "why"),
+    [
+        ({"sample_period_s": 0.0}, "command_shaper.sample_period_s=0.0 is out of range"),
+        ({"input": "cmd"}, "command_shaper.input='cmd' is not a known choice"),
+        ({"trolley": {"type": "zv", "wn_rad_s": -1.0}}, "command_shaper.trolley.wn_rad_s=-1.0"),
+        ({"gain": 1.0}, "command_shaper.gain is not a parameter of the command shaper"),
+    ],
+)
+def test_a_section_the_node_would_refuse_is_refused_by_name(change, why):
+    section = {**shaper_section(request(), MODE, "zv"), **change}
+    with pytest.raises(ConfigError, match=why.replace(".", r"\.")):
+        checked_shapers(section)
+
+
+def test_the_settling_wait_follows_the_damping_found_or_the_option():
+    decay = settle_s(request(), MODE)
+    assert math.exp(-MODE.zeta * MODE.wn_rad_s * decay) == pytest.approx(0.02)
+    assert settle_s(request(settle_s=3.0), MODE) == 3.0
+    undamped = IdentifiedMode(3.11, 0.0, 0.0, 0.0, "structural", None, {})
+    assert settle_s(request(), undamped) == 600.0  # MAX_SETTLE_S

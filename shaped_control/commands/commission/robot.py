@@ -89,67 +89,35 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TOPIC",
         help=f"the JointState topic (default {JOINT_STATES})",
     )
-    add(
-        "--sample-period",
-        type=float,
-        default=0.01,
-        metavar="S",
-        help="period of the commanded samples [s] (default 0.01: the controller's)",
-    )
-    add(
-        "--excitation-distance",
-        type=float,
-        metavar="X",
-        help="the excitation's move (default a tenth of the span)",
-    )
-    add(
-        "--move-distance",
-        type=float,
-        metavar="X",
-        help="the verification's move (default 0.4 of the span)",
-    )
-    add(
-        "--quiet-s",
-        type=float,
-        default=20.0,
-        metavar="S",
-        help="quiet wait after the excitation, identified [s] (default 20)",
-    )
-    add(
-        "--window-s",
-        type=float,
-        default=10.0,
-        metavar="S",
-        help="the shared residual window of the verification [s] (default 10)",
-    )
-    add(
-        "--settle-s",
-        type=float,
-        metavar="S",
-        help="wait before the verification [s] (default: the excitation's vibration decayed "
-        "to 2%% by the damping identified, at most 600)",
-    )
-    add(
-        "--shapers",
-        default="zvd,zv",
-        metavar="LIST",
+    _add_plan_arguments(robot)
+
+
+#: The plan's options: flag, default (None: derived), metavar and help.
+PLAN_OPTIONS = (
+    ("--sample-period", 0.01, "S",
+     "period of the commanded samples [s] (default 0.01: the controller's)"),
+    ("--excitation-distance", None, "X", "the excitation's move (default a tenth of the span)"),
+    ("--move-distance", None, "X", "the verification's move (default 0.4 of the span)"),
+    ("--quiet-s", 20.0, "S", "quiet wait after the excitation, identified [s] (default 20)"),
+    ("--window-s", 10.0, "S", "the shared residual window of the verification [s] (default 10)"),
+    ("--settle-s", None, "S", "wait before the verification [s] (default: the excitation's "
+     "vibration decayed to 2%% by the damping identified, at most 600)"),
+    ("--umax", None, "N",
+     "the actuator's effort limit (default unknown: no sample taken as saturated)"),
+    ("--timeout-s", 30.0, "S",
+     "wall time to wait for the robot's messages, beyond a plan's own length (default 30)"),
+)  # fmt: skip
+
+
+def _add_plan_arguments(robot: argparse._ArgumentGroup) -> None:
+    """The sizes of the excitation and the verification, and the patience with the robot."""
+    for flag, default, metavar, help in PLAN_OPTIONS:
+        robot.add_argument(flag, type=float, default=default, metavar=metavar, help=help)
+    robot.add_argument(
+        "--shapers", default="zvd,zv", metavar="LIST",
         help="shapers verified, the first written (default zvd,zv; of "
-        + ", ".join(POSITIVE_SHAPERS)
-        + ")",
-    )
-    add(
-        "--umax",
-        type=float,
-        metavar="N",
-        help="the actuator's effort limit (default unknown: no sample taken as saturated)",
-    )
-    add(
-        "--timeout-s",
-        type=float,
-        default=30.0,
-        metavar="S",
-        help="wall time to wait for the robot's messages, beyond a plan's own length (default 30)",
-    )
+        + ", ".join(POSITIVE_SHAPERS) + ")",
+    )  # fmt: skip
 
 
 def check_robot_only(args: argparse.Namespace) -> None:

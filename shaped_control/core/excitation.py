@@ -23,11 +23,34 @@ from shaped_control.core.discrete import DiscreteShaper
 from shaped_control.core.errors import ConfigError, require_non_negative, require_positive
 from shaped_control.core.joint_shapers import StreamBank
 
+#: The command interfaces a robot's joint is commanded through, and each one's topic name.
+INTERFACES = {"commands": "commands", "joint_trajectory": "joint_trajectory"}
 #: The limits a plan is designed to, as a fraction of the given ones: rounding in the
 #: samples can then never cross the given limits.
 DESIGN_MARGIN = 1.0 - 1e-6
 #: Rounding allowed by the check, in units of the largest position's spacing (eps).
 _ROUNDING_ULPS = 8.0
+
+
+@dataclass(frozen=True)
+class JointCommand:
+    """Which joint, through which interface, paced by which JointState topic, how often.
+
+    ``interface``: ``commands`` (Float64MultiArray, one value per joint of ``joints``) or
+    ``joint_trajectory``; ``dt_s``: the period of the commanded samples.
+    """
+
+    joint: str
+    joints: tuple[str, ...]
+    interface: str
+    controller: str
+    state_topic: str
+    dt_s: float
+
+    @property
+    def command_topic(self) -> str:
+        """Where the commands go: ``/<controller>/commands`` or ``.../joint_trajectory``."""
+        return f"/{self.controller}/{INTERFACES[self.interface]}"
 
 
 @dataclass(frozen=True)

@@ -30,41 +30,23 @@ from trajectory_msgs.msg import JointTrajectory
 from shaped_control.bag.cdr import decode_joint_state
 from shaped_control.bag.joint_states import PAYLOAD_TRUTH
 from shaped_control.core.errors import BagError, ConfigError
+from shaped_control.core.excitation import JointCommand
 from shaped_control.nodes.mujoco_messages import pack_commands
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.qos import CHAIN_QOS
 from shaped_control.nodes.recorder import Recorder
-from shaped_control.nodes.spin import RosProcess
+from shaped_control.nodes.spin import RosProcess, stop_on_signals
 from shaped_control.nodes.trajectory_cdr import encode_trajectory
 from shaped_control.wire import NS_PER_S
 
-#: The command interfaces the client speaks, and the topic under the controller of each.
-INTERFACES = {"commands": "commands", "joint_trajectory": "joint_trajectory"}
 #: Wall time (s) to keep spinning after a plan, so the last messages reach the recorder.
 DRAIN_S = 0.3
-
-
-@dataclass(frozen=True)
-class ClientSpec:
-    """Which joint, through which interface, paced by which JointState topic."""
-
-    joint: str
-    joints: tuple[str, ...]
-    interface: str
-    controller: str
-    state_topic: str
-    dt_s: float
-
-    @property
-    def command_topic(self) -> str:
-        """Where the commands go: ``/<controller>/commands`` or ``.../joint_trajectory``."""
-        return f"/{self.controller}/{INTERFACES[self.interface]}"
 
 
 class ExcitationClient(Node):
     """Answers every joint state with the running plan's position (see the module docstring)."""
 
-    def __init__(self, spec: ClientSpec, **kwargs: Any) -> None:
+    def __init__(self, spec: JointCommand, **kwargs: Any) -> None:
         super().__init__("commission_client", **kwargs)
         self.spec = spec
         kind = Float64MultiArray if spec.interface == "commands" else JointTrajectory
@@ -153,9 +135,9 @@ class PlanRun:
 class RobotSession:
     """One ROS process with the client; ``run`` sends and records one plan at a time."""
 
-    def __init__(self, spec: ClientSpec, timeout_s: float) -> None:
+    def __init__(self, spec: JointCommand, timeout_s: float) -> None:
         self.spec, self.timeout_s = spec, timeout_s
-        self.process = RosProcess(["commission"])
+        self.process = RosProcess(["commission"], stop_on_signals())
         self.client = self.process.add(ExcitationClient(spec, context=self.process.context))
 
     def start_positions(self) -> dict[str, float]:
@@ -220,8 +202,13 @@ class RobotSession:
         return wanted <= set(recorder.recorded_topics)
 
     def _spin_until(self, done: Any, why: str, extra_s: float = 0.0) -> None:
-        """Spin until ``done()``; ConfigError ``why`` after the timeout (plus ``extra_s``)."""
+        """Spin until ``done()``; ConfigError ``why`` after the timeout (plus ``extra_s``).
+
+        A signal ends the wait as KeyboardInterrupt (the command says ``interrupted``).
+        """
         deadline = time.monotonic() + self.timeout_s + extra_s
         self.process.spin(lambda: done() or time.monotonic() > deadline)
+        if self.process.stop.is_set():
+            raise KeyboardInterrupt  # SIGINT or SIGTERM: the robot keeps its last command
         if not done():
             raise ConfigError(f"{why} within {self.timeout_s + extra_s:.0f} s (wall time)")

@@ -20,7 +20,7 @@ from shaped_control.commands.commission.robot_compute import (
 )
 from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.excitation import JointLimits
+from shaped_control.core.excitation import JointCommand, JointLimits
 from shaped_control.core.identify import IdentifiedMode
 from shaped_control.core.joint_shapers import COMMAND_SHAPER
 
@@ -72,9 +72,10 @@ def test_a_robot_commissioning_without_its_limits_is_one_line_and_2(capsys, tmp_
 
 def request(**changes) -> RobotRequest:
     values = dict(
-        joint="trolley", joints=("trolley", "hoist"), interface="commands",
-        controller="mujoco_plant", state_topic="/joint_states",
-        limits=JointLimits(-1.0, 1.5, 0.5, 1.0), dt_s=0.01, excitation_m=0.2, move_m=0.5,
+        command=JointCommand(
+            "trolley", ("trolley", "hoist"), "commands", "mujoco_plant", "/joint_states", 0.01
+        ),
+        limits=JointLimits(-1.0, 1.5, 0.5, 1.0), excitation_m=0.2, move_m=0.5,
         quiet_s=20.0, window_s=10.0, settle_s=None, shapers=("zvd", "zv"), tolerance=0.05,
         umax_n=math.inf, max_wn=20.0, min_segment_s=1.0,
     )  # fmt: skip

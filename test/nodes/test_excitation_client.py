@@ -17,8 +17,8 @@ from sensor_msgs.msg import JointState
 
 from shaped_control.bag.reader import open_bag
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.excitation import JointLimits, excitation_plan
-from shaped_control.nodes.excitation_client import ClientSpec, RobotSession
+from shaped_control.core.excitation import JointCommand, JointLimits, excitation_plan
+from shaped_control.nodes.excitation_client import RobotSession
 from shaped_control.nodes.mujoco_messages import read_commands
 from shaped_control.nodes.trajectory_cdr import decode_trajectory
 
@@ -48,7 +48,7 @@ class FakeRobot(Node):
 
 
 def session(interface: str, joints: tuple[str, ...]) -> RobotSession:
-    spec = ClientSpec("arm", joints, interface, "ctrl", "/joint_states", DT_S)
+    spec = JointCommand("arm", joints, interface, "ctrl", "/joint_states", DT_S)
     robot = RobotSession(spec, timeout_s=20.0)
     robot.process.add(FakeRobot(context=robot.process.context))
     return robot

@@ -12,18 +12,20 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from shaped_control.bag.joint_states import JOINT_STATES
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.commission.robot_compute import (
     PARAMS_FILE,
+    RobotCommissioning,
     RobotRequest,
     commission_robot,
 )
 from shaped_control.commands.commission.robot_report import robot_markdown, robot_table
 from shaped_control.core.errors import ConfigError, ShapedControlError, require_positive
-from shaped_control.core.excitation import JointLimits
+from shaped_control.core.excitation import JointCommand, JointLimits
 from shaped_control.core.identify import MIN_SEGMENT_S
 from shaped_control.core.joint_shapers import require_joints
 
@@ -173,13 +175,15 @@ def robot_request(args: argparse.Namespace) -> RobotRequest:
     width = limits.high - limits.low
     interface = args.interface or "commands"
     return RobotRequest(
-        joint=args.joint,
-        joints=joints,
-        interface=interface,
-        controller=args.controller or CONTROLLERS[interface],
-        state_topic=args.state_topic,
+        command=JointCommand(
+            args.joint,
+            joints,
+            interface,
+            args.controller or CONTROLLERS[interface],
+            args.state_topic,
+            args.sample_period,
+        ),
         limits=limits,
-        dt_s=args.sample_period,
         excitation_m=_distance("--excitation-distance", args.excitation_distance, 0.1 * width),
         move_m=_distance("--move-distance", args.move_distance, 0.4 * width),
         quiet_s=args.quiet_s,
@@ -193,32 +197,29 @@ def robot_request(args: argparse.Namespace) -> RobotRequest:
     )
 
 
-def run_robot(args: argparse.Namespace) -> int:
-    """Commission the robot's joint of ``args`` into a new run folder; print the verification."""
-    request = robot_request(args)
-    check_out(Path(args.out))
-    from shaped_control.nodes.excitation_client import (  # noqa: PLC0415 (rclpy: --robot only)
-        ClientSpec,
-        RobotSession,
-    )
-
-    spec = ClientSpec(
-        request.joint,
-        request.joints,
-        request.interface,
-        request.controller,
-        request.state_topic,
-        request.dt_s,
-    )
-    folder = new_run_folder(Path(args.out), "commission-robot")
-    session = RobotSession(spec, args.timeout_s)
+def _commissioned(request: RobotRequest, session: Any, folder: Path) -> RobotCommissioning:
+    """``commission_robot``; what stops it is said in ``folder``/INCOMPLETE.txt, then raised."""
     try:
-        done = commission_robot(request, session, folder)
+        return commission_robot(request, session, folder)
     except (ShapedControlError, KeyboardInterrupt) as error:
         why = "interrupted" if isinstance(error, KeyboardInterrupt) else str(error)
         (folder / "INCOMPLETE.txt").write_text(f"The commissioning stopped: {why}\n")
         print(f"{folder} keeps what was done; see INCOMPLETE.txt", file=sys.stderr)
         raise
+
+
+def run_robot(args: argparse.Namespace) -> int:
+    """Commission the robot's joint of ``args`` into a new run folder; print the verification."""
+    request = robot_request(args)
+    check_out(Path(args.out))
+    from shaped_control.nodes.excitation_client import (  # noqa: PLC0415 (rclpy: --robot only)
+        RobotSession,
+    )
+
+    session = RobotSession(request.command, args.timeout_s)
+    try:
+        folder = new_run_folder(Path(args.out), "commission-robot")
+        done = _commissioned(request, session, folder)
     finally:
         session.close()
     (folder / "summary.json").write_text(json_text(done.summary) + "\n")

@@ -30,6 +30,7 @@ from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.discrete import DiscreteShaper
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.excitation import (
+    JointCommand,
     JointLimits,
     VerifyTiming,
     excitation_plan,
@@ -59,15 +60,10 @@ TRUTH_MARGIN_S = 0.5
 
 @dataclass(frozen=True)
 class RobotRequest:
-    """What the user said: the joint, its interface and limits, the plan's sizes."""
+    """What the user said: the joint and its interface, its limits, the plan's sizes."""
 
-    joint: str
-    joints: tuple[str, ...]
-    interface: str
-    controller: str
-    state_topic: str
+    command: JointCommand
     limits: JointLimits
-    dt_s: float
     excitation_m: float
     move_m: float
     quiet_s: float
@@ -87,15 +83,15 @@ def shaper_section(request: RobotRequest, mode: IdentifiedMode, name: str) -> di
         own["tolerance"] = request.tolerance
     values: dict[str, Any] = {
         "mode": "realtime",
-        "input": request.interface,
+        "input": request.command.interface,
         "interface": "position",
-        "controller": request.controller,
-        "joints": list(request.joints),
-        "sample_period_s": request.dt_s,
-        "state_topic": request.state_topic,
+        "controller": request.command.controller,
+        "joints": list(request.command.joints),
+        "sample_period_s": request.command.dt_s,
+        "state_topic": request.command.state_topic,
     }
-    for joint in request.joints:
-        values[joint] = own if joint == request.joint else {"type": "none"}
+    for joint in request.command.joints:
+        values[joint] = own if joint == request.command.joint else {"type": "none"}
     return values
 
 
@@ -161,18 +157,21 @@ def excite_and_identify(
     request: RobotRequest, session: Any, folder: Path
 ) -> tuple[Identification, IdentifiedMode, dict[str, Any], float]:
     """Steps 1 and 2; the identification, its mode, the summary's part and the position."""
-    start = session.start_positions()[request.joint]
+    start = session.start_positions()[request.command.joint]
     plan = excitation_plan(
-        start, request.limits, request.dt_s, request.excitation_m, request.quiet_s
+        start, request.limits, request.command.dt_s, request.excitation_m, request.quiet_s
     )
     progress(
         f"[1/4] excitation: {start:.4g} to {plan.end:.4g} then {request.quiet_s:g} s quiet "
-        f"({plan.length} samples) on {session.spec.command_topic}"
+        f"({plan.length} samples) on {request.command.command_topic}"
     )
     run = session.run(plan.positions(), folder / "excitation")
-    end_s = run.start_s + plan.marks["end"] * request.dt_s
-    progress(f"[2/4] identifying {request.joint} from its effort and position after {end_s:.3f} s")
-    source = JointSource(request.joint, end_s, request.state_topic, request.umax_n)
+    end_s = run.start_s + plan.marks["end"] * request.command.dt_s
+    progress(
+        f"[2/4] identifying {request.command.joint} from its effort and position after "
+        f"{end_s:.3f} s"
+    )
+    source = JointSource(request.command.joint, end_s, request.command.state_topic, request.umax_n)
     found = identify_joint(run.bag, source, None, request.max_wn, request.min_segment_s)
     mode = dominant_mode(found)
     identified = mode_dict(mode)
@@ -198,13 +197,13 @@ def write_params(request: RobotRequest, mode: IdentifiedMode, folder: Path) -> d
     for name, section in sections.items():
         (shaper,) = (
             s
-            for j, s in zip(request.joints, checked_shapers(section), strict=True)
-            if j == request.joint
+            for j, s in zip(request.command.joints, checked_shapers(section), strict=True)
+            if j == request.command.joint
         )
         shapers[name] = shaper
     first = request.shapers[0]
     comment = (
-        f"Commissioned by shaped-control commission --robot: joint {request.joint}, mode "
+        f"Commissioned by shaped-control commission --robot: joint {request.command.joint}, mode "
         f"{mode.wn_rad_s:.4f} +- {mode.wn_std:.4f} rad/s, zeta {mode.zeta:.4f} +- "
         f"{mode.zeta_std:.4f} (from its effort and position)\n"
         f"Use: ros2 run shaped_control command_shaper --ros-args --params-file {PARAMS_FILE}"
@@ -232,9 +231,10 @@ def verify(
     )
     run = session.run(plan.positions(), folder / "verification")
     names = (*shapers, "unshaped")
-    starts = {name: run.start_s + plan.marks[name] * request.dt_s for name in names}
+    starts = {name: run.start_s + plan.marks[name] * request.command.dt_s for name in names}
     window = Window(
-        plan.marks["window_start"] * request.dt_s, plan.marks["window_length"] * request.dt_s
+        plan.marks["window_start"] * request.command.dt_s,
+        plan.marks["window_length"] * request.command.dt_s,
     )
     t_s, signal, what = _vibration(run.bag, request)
     measured = residuals(t_s, signal, starts, window)
@@ -254,8 +254,12 @@ def _vibration(bag: Path, request: RobotRequest) -> tuple[np.ndarray, np.ndarray
     if PAYLOAD_TRUTH in open_bag(bag).topics():
         t_s, payload = read_payload(bag)
         return t_s, payload[:, :2], "payload horizontal position (truth) [m]"
-    series = read_joint(bag, request.joint, request.state_topic)
-    return series.t_s, series.effort, f"effort of {request.joint} (no payload truth recorded)"
+    series = read_joint(bag, request.command.joint, request.command.state_topic)
+    return (
+        series.t_s,
+        series.effort,
+        f"effort of {request.command.joint} (no payload truth recorded)",
+    )
 
 
 def commission_robot(request: RobotRequest, session: Any, folder: Path) -> RobotCommissioning:
@@ -271,12 +275,12 @@ def commission_robot(request: RobotRequest, session: Any, folder: Path) -> Robot
     )
     summary = {
         "robot": {
-            "joint": request.joint,
-            "joints": list(request.joints),
-            "interface": request.interface,
-            "command_topic": session.spec.command_topic,
-            "state_topic": request.state_topic,
-            "sample_period_s": request.dt_s,
+            "joint": request.command.joint,
+            "joints": list(request.command.joints),
+            "interface": request.command.interface,
+            "command_topic": request.command.command_topic,
+            "state_topic": request.command.state_topic,
+            "sample_period_s": request.command.dt_s,
             "limits": {
                 "span": [request.limits.low, request.limits.high],
                 "max_velocity": request.limits.max_velocity,

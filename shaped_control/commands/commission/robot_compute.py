@@ -168,8 +168,8 @@ def excite_and_identify(
     run = session.run(plan.positions(), folder / "excitation")
     end_s = run.start_s + plan.marks["end"] * request.command.dt_s
     progress(
-        f"[2/4] identifying {request.command.joint} from its effort and position after "
-        f"{end_s:.3f} s"
+        f"[2/4] identifying {request.command.joint} from its effort and position, "
+        f"{end_s - run.start_s:.3f} s after the first sample on"
     )
     source = JointSource(request.command.joint, end_s, request.command.state_topic, request.umax_n)
     found = identify_joint(run.bag, source, None, request.max_wn, request.min_segment_s)

@@ -65,7 +65,8 @@ def robot_markdown(summary: Mapping[str, Any], identification: Identification) -
         "## Excitation and identification",
         "",
         f"One move from {excitation['from']:.4g} to {excitation['to']:.4g}, then quiet; the "
-        f"free response after {excitation['end_s']:.3f} s was identified from the joint's "
+        f"free response from {excitation['end_s'] - excitation['start_s']:.3f} s after the "
+        "first sample on was identified from the joint's "
         f"effort and position (bag `{excitation['bag']}`).",
         "",
         "```",

@@ -18,6 +18,7 @@ from shaped_control.commands.commission.robot_compute import (
     settle_s,
     shaper_section,
 )
+from shaped_control.commands.commission.robot_report import robot_table
 from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.excitation import JointCommand, JointLimits
@@ -118,3 +119,23 @@ def test_the_settling_wait_follows_the_damping_found_or_the_option():
     assert settle_s(request(settle_s=3.0), MODE) == 3.0
     undamped = IdentifiedMode(3.11, 0.0, 0.0, 0.0, "structural", None, {})
     assert settle_s(request(), undamped) == 600.0  # MAX_SETTLE_S
+
+
+def test_the_table_puts_each_shapers_delay_beside_its_reduction():
+    mode = {"wn_rad_s": 3.1122, "wn_std_rad_s": 1e-5, "zeta": 0.0087, "zeta_std": 2e-6,
+            "wd_rad_s": 3.1120}  # fmt: skip
+    summary = {
+        "excitation": {"identified": mode, "truth_wd_rad_s": 3.1092, "wd_error": 0.0009},
+        "verification": {
+            "signal": "payload horizontal position (truth) [m]",
+            "window": {"offset_s": 4.04, "length_s": 10.0},
+            "rows": [
+                {"run": "zvd", "delay_s": 2.02, "residual": 0.00157, "reduction": 0.9933},
+                {"run": "unshaped", "delay_s": 0.0, "residual": 0.2348, "reduction": 0.0},
+            ],
+        },
+    }
+    lines = robot_table(summary).splitlines()
+    assert "identified +0.09%" in lines[1]
+    assert "window 4.04 s to 14.04 s after each move's start" in lines[2]
+    assert lines[-2].split() == ["zvd", "2.020", "0.00157", "99.3", "%"]

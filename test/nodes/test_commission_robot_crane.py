@@ -6,8 +6,9 @@ on its own /clock at 100 Hz: it steps once per command, so the run is determinis
 given, identifies the swing from the trolley's effort and position, writes the command
 shaper's params and verifies them on the same move. Checked: the frequency against the
 payload truth (issue 20: within 2 %), the residual swing cut (>= 90 %, one window), every
-command the bags recorded on the command topic within the limits, and the params file
-taken by a real command shaper node.
+command the bags recorded on the command topic within the limits (and, by the plant's step
+count, no command reached it unrecorded), and the params file taken by a real command
+shaper node.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
+from shaped_control.bag.joint_states import read_joint
 from shaped_control.bag.reader import open_bag
 from shaped_control.config import ROS_PARAMETERS
 from shaped_control.core.joint_shapers import COMMAND_SHAPER
@@ -76,7 +78,11 @@ def test_the_crane_is_commissioned_from_the_trolley_within_its_limits(tmp_path):
 
     sent = np.concatenate([commands(excitation["bag"]), commands(verification["bag"])])
     trolley, hoist = sent[:, 0], sent[:, 1]
-    assert len(sent) == excitation["samples"] + len(commands(verification["bag"]))
+    assert len(commands(excitation["bag"])) == excitation["samples"]
+    # the plant steps once per command it takes: its last state's time counts every command
+    # that reached it, so none reached it outside the bags checked here
+    last_s = read_joint(verification["bag"], "trolley").t_s[-1]
+    assert round(last_s / DT_S) == len(sent)
     assert SPAN[0] <= trolley.min() and trolley.max() <= SPAN[1]
     assert np.max(np.abs(np.diff(trolley))) / DT_S <= V_MAX
     assert np.max(np.abs(np.diff(trolley, 2))) / DT_S**2 <= A_MAX * (1 + 1e-9)

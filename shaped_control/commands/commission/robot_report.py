@@ -55,7 +55,7 @@ def robot_markdown(summary: Mapping[str, Any], identification: Identification) -
     lines = [
         f"# Commissioning of joint {robot['joint']}",
         "",
-        f"Commands: {robot['interface']} on `{robot['command_topic']}` (joints "
+        f"Commands: interface `{robot['interface']}` on `{robot['command_topic']}` (joints "
         f"{', '.join(robot['joints'])}), every {robot['sample_period_s']:g} s, paced by "
         f"`{robot['state_topic']}`. Limits given: span {limits['span'][0]:g} to "
         f"{limits['span'][1]:g}, velocity {limits['max_velocity']:g}, acceleration "
@@ -73,7 +73,8 @@ def robot_markdown(summary: Mapping[str, Any], identification: Identification) -
         identified_modes_table({"excitation": identification}),
         "```",
         "",
-        f"Commissioned: {commissioned['type']} for wn {mode['wn_rad_s']:.4f} rad/s, zeta "
+        "Commissioned, for the structural mode the effort shows largest: "
+        f"{commissioned['type']} for wn {mode['wn_rad_s']:.4f} rad/s, zeta "
         f"{mode['zeta']:.4f} (wd {mode['wd_rad_s']:.4f} rad/s), in "
         f"`{commissioned['params_file']}` (a `command_shaper:` section).",
     ]

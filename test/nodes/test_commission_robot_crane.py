@@ -88,7 +88,11 @@ def test_the_crane_is_commissioned_from_the_trolley_within_its_limits(tmp_path):
     assert np.max(np.abs(np.diff(trolley, 2))) / DT_S**2 <= A_MAX * (1 + 1e-9)
     assert np.ptp(hoist) == 0.0  # the other joint held where it was
 
-    text = (tmp_path / next(tmp_path.iterdir()) / "commissioned_shaper.yaml").read_text()
+    (folder,) = tmp_path.iterdir()
+    report = (folder / "report.md").read_text()
+    assert "## Verification" in report and "| zvd | 2.020 |" in report
+    assert json.loads((folder / "summary.json").read_text()) == summary
+    text = (folder / "commissioned_shaper.yaml").read_text()
     section = yaml.safe_load(text)[COMMAND_SHAPER][ROS_PARAMETERS]
     flat = {k: v for k, v in section.items() if not isinstance(v, dict)}
     flat.update({f"{j}.{k}": v for j in section["joints"] for k, v in section[j].items()})

@@ -11,12 +11,15 @@ import math
 import pytest
 import yaml
 
+from shaped_control.bag.cdr_layouts import joint_state_layout
+from shaped_control.bag.writer import BagWriter
 from shaped_control.cli import main
 from shaped_control.commands.commission.robot_compute import (
     RobotRequest,
     checked_shapers,
     settle_s,
     shaper_section,
+    vibration,
 )
 from shaped_control.commands.commission.robot_report import robot_table
 from shaped_control.config import ROS_PARAMETERS, params_file_text
@@ -139,3 +142,16 @@ def test_the_table_puts_each_shapers_delay_beside_its_reduction():
     assert "identified +0.09%" in lines[1]
     assert "window 4.04 s to 14.04 s after each move's start" in lines[2]
     assert lines[-2].split() == ["zvd", "2.020", "0.00157", "99.3", "%"]
+
+
+def test_without_a_payload_truth_the_joints_effort_is_the_vibration_measured(tmp_path):
+    layout = joint_state_layout(("trolley", "hoist"), 2, 2, 2)
+    with BagWriter(tmp_path / "bag") as writer:
+        writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        for k in range(5):
+            stamp_ns = k * 10_000_000
+            writer.write("/joint_states", layout.pack(stamp_ns, [0, 1, 0, 0, 0.5 * k, 9]), stamp_ns)
+    t_s, signal, what = vibration(tmp_path / "bag", request())
+    assert t_s.tolist() == [0.0, 0.01, 0.02, 0.03, 0.04]
+    assert signal.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]
+    assert what == "effort of trolley (no payload truth recorded)"

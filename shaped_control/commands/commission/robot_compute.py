@@ -236,7 +236,7 @@ def verify(
         plan.marks["window_start"] * request.command.dt_s,
         plan.marks["window_length"] * request.command.dt_s,
     )
-    t_s, signal, what = _vibration(run.bag, request)
+    t_s, signal, what = vibration(run.bag, request)
     measured = residuals(t_s, signal, starts, window)
     delays = {name: float(s.delays[-1]) * s.dt_s for name, s in shapers.items()}
     return {
@@ -249,7 +249,7 @@ def verify(
     }
 
 
-def _vibration(bag: Path, request: RobotRequest) -> tuple[np.ndarray, np.ndarray, str]:
+def vibration(bag: Path, request: RobotRequest) -> tuple[np.ndarray, np.ndarray, str]:
     """Stamps, the vibration measured and its name: the payload truth, else the effort."""
     if PAYLOAD_TRUTH in open_bag(bag).topics():
         t_s, payload = read_payload(bag)

@@ -1,8 +1,13 @@
 """The ``mujoco_plant`` node: a MuJoCo model as the plant, behind ros2_control's interfaces.
 
-Commands come in as ``std_msgs/Float64MultiArray`` on ``~/commands`` (as
-forward_command_controller takes them: one value per actuator, in ``actuators`` order;
-position setpoints of servos or efforts of motors, by ``command_interface``); the joints go
+Commands come in by ``input``: ``commands``, a ``std_msgs/Float64MultiArray`` on
+``~/commands`` (as forward_command_controller takes them: one value per actuator, in
+``actuators`` order; position setpoints of servos or efforts of motors, by
+``command_interface``), or ``joint_trajectory``, a ``trajectory_msgs/JointTrajectory`` on
+``~/joint_trajectory`` tracked by a built-in follower that behaves like a
+JointTrajectoryController with a PID on effort (nodes/mujoco_follow: the controller's
+interpolation, a stamp of zero is now, a new trajectory replaces the running one from the
+measured state, points in the past are dropped; servos get the desired position). The joints go
 out as ``sensor_msgs/JointState`` on ``/joint_states`` (as joint_state_broadcaster
 publishes them: position, velocity and actuator effort of each of ``joints``), and the
 payload body's world pose and velocity as ``nav_msgs/Odometry`` on ``/payload/truth``
@@ -14,10 +19,15 @@ states, the truth and /clock, then waits for one command, holds it for the perio
 for bit to any other with the same commands. A command late by more than
 ``step_timeout_s`` (wall time) is warned about and still waited for: the state is not
 re-sent, since a Float64MultiArray has no stamp and a second answer would be taken as the
-next step's command. Realtime: a wall-clock timer at the
-control period publishes the state and steps with the latest command. A command of the
-wrong length or not finite is dropped and counted. An unstable physics step stops the
-plant with an error; nothing non-finite is ever published.
+next step's command. With a trajectory input the plant has no one to wait for: in lockstep
+it steps itself (up to ``LOCKSTEP_BATCH`` steps per executor turn, so messages are taken
+between steps) and a trajectory stamped ahead of sim time starts exactly at its stamp.
+Realtime: a wall-clock timer at the control period publishes the state and steps with the
+latest command (or the follower's); a tick later than half a period is counted. A command
+of the wrong length or not finite, or a trajectory that cannot be followed, is dropped and
+counted. An unstable physics step stops the plant with an error; nothing non-finite is
+ever published. ``/diagnostics`` (every second, stamped with sim time in lockstep): steps,
+drops by reason, late commands, the fault, realtime lateness, the follower's goal.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
@@ -37,16 +48,18 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.bag.cdr_layouts import joint_state_layout
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel, node_parameters
 from shaped_control.core.scenario import fixed_steps, period_ns
-from shaped_control.nodes import messages
+from shaped_control.nodes import diagnostics, messages
+from shaped_control.nodes.mujoco_follow import FOLLOWER_PARAMETERS, TrajectoryInput
 from shaped_control.nodes.mujoco_messages import odometry_layout, read_commands
 from shaped_control.nodes.params import NodeParameters, refuse_undeclared, values_as_overrides
-from shaped_control.nodes.qos import CHAIN_QOS
+from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 from shaped_control.nodes.spin import RosProcess, run_executable
 from shaped_control.nodes.usage import Topic, Usage, describe_parameters, topic
 from shaped_control.physics.mujoco_plant import (
@@ -60,6 +73,15 @@ NODE = "mujoco_plant"
 JOINT_STATES = "/joint_states"
 TRUTH = "/payload/truth"
 COMMANDS = "~/commands"
+JOINT_TRAJECTORY = "~/joint_trajectory"
+#: The inputs: a forward_command_controller's commands, or a JointTrajectoryController's.
+INPUTS = ("commands", "joint_trajectory")
+#: Lockstep with a trajectory input: most steps per turn of a wall-clock timer of
+#: LOCKSTEP_TURN_S (messages are taken between turns).
+LOCKSTEP_BATCH = 20
+LOCKSTEP_TURN_S = 0.001
+#: Wall-clock period of /diagnostics (s).
+DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall-clock period of the lockstep watchdog: start when ready, re-send on a late command (s).
 WATCHDOG_PERIOD_S = 0.05
 #: Exit status of a run the physics stopped (bad input is 2).
@@ -73,6 +95,8 @@ def _spec(name: str, default: Any, description: str, **kw: Any) -> ParamSpec:
 #: The node's parameters: the graph's mode and control period, then its own.
 PARAMETERS = (
     *(dataclasses.replace(spec, node=NODE) for spec in node_parameters("plant") if spec.shared),
+    _spec("input", "commands", "Commands in: Float64MultiArray, or a JointTrajectory followed.",
+          choices=INPUTS, read_only=True),
     _spec("model", "crane", "MJCF file, or a shipped model's name (crane, arm).", read_only=True),
     _spec("joints", "trolley,swing,hoist", "Joints published, comma-separated.", read_only=True),
     _spec(
@@ -93,6 +117,7 @@ PARAMETERS = (
           unit="s", low=0.0, high=1e6, read_only=True),
     _spec("step_timeout_s", 1.0, "Lockstep: warn after this wall time without a command.",
           unit="s", low=1e-3, high=3600.0),
+    *FOLLOWER_PARAMETERS,
 )  # fmt: skip
 
 
@@ -106,7 +131,7 @@ def build_plant(values: NodeValues) -> MujocoPlant:
     for name in ("joints", "actuators"):
         if not names(values[name]):
             raise ConfigError(f"{NODE}.{name}={values[name]!r} names nothing: expected a,b,...")
-    return MujocoPlant(
+    plant = MujocoPlant(
         shipped_model(str(values["model"])),
         names(values["joints"]),
         names(values["actuators"]),
@@ -115,6 +140,9 @@ def build_plant(values: NodeValues) -> MujocoPlant:
         interface=CommandInterface(values["command_interface"]),
         payload=str(values["payload"]),
     )
+    if values["input"] == "joint_trajectory":
+        TrajectoryInput(values, plant)  # the follower's parameters checked
+    return plant
 
 
 class MujocoPlantNode(Node):
@@ -145,6 +173,12 @@ class MujocoPlantNode(Node):
         self.step_timeouts = 0
         self.drops = dict.fromkeys(("malformed", "wrong_length", "non_finite", "early"), 0)
         self.history: list[tuple[float, ...]] | None = [] if record_history else None
+        #: With ``record_history`` and a payload: (x, y, z) of the payload at every state.
+        self.payload_history: list[tuple[float, ...]] = []
+        self.late_ticks = self.missed_ticks = 0
+        self.max_lateness_s = 0.0
+        self.refused_trajectories = 0
+        self.last_refusal = ""
         #: Called after every step (a composed graph looks at its end rule there).
         self.on_step: Callable[[], None] | None = None
         self._command = self.plant.initial_command()
@@ -157,27 +191,53 @@ class MujocoPlantNode(Node):
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._states_pub = self.create_publisher(JointState, JOINT_STATES, CHAIN_QOS)
         self._truth_pub = self.create_publisher(Odometry, TRUTH, CHAIN_QOS)
-        self._commands_sub = self.create_subscription(
-            Float64MultiArray, COMMANDS, self._on_command, CHAIN_QOS, raw=True
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
+        self.trajectory = self._subscribe(values)
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
         if self._lockstep:
             self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
-            steady = RosClock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
+            if self.trajectory is not None:
+                self.create_timer(LOCKSTEP_TURN_S, self._on_lockstep_turn, clock=steady)
         else:
+            self._tick_zero: float | None = None
+            self._ticks = 0
             self.create_timer(float(values["control_period_s"]), self._on_tick)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+
+    def _subscribe(self, values: NodeValues) -> TrajectoryInput | None:
+        """Subscribe to the input: commands, or trajectories for the follower (returned)."""
+        if values["input"] == "commands":
+            self._commands_sub = self.create_subscription(
+                Float64MultiArray, COMMANDS, self._on_command, CHAIN_QOS, raw=True
+            )
+            return None
+        self._commands_sub = self.create_subscription(
+            JointTrajectory, JOINT_TRAJECTORY, self._on_trajectory, CHAIN_QOS, raw=True
+        )
+        return TrajectoryInput(values, self.plant)
 
     @property
     def time_ns(self) -> int:
         """Sim time of the current state (ns)."""
         return self.step_index * self.period_ns
 
+    def now_ns(self) -> int:
+        """The plant's time: sim time in lockstep, the node's clock in realtime (ns)."""
+        return self.time_ns if self._lockstep else self.get_clock().now().nanoseconds
+
     def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
         """Only step_timeout_s may change at runtime; it is read where it is used."""
 
+    def commanded(self) -> bool:
+        """Whether a publisher of the input (commands or trajectories) is matched."""
+        return self._commands_sub.get_publisher_count() > 0
+
     def ready(self) -> bool:
         """Lockstep: whether a commander and a joint-state subscriber are matched."""
-        return self._commands_sub.get_publisher_count() > 0 and self.state_subscribers() > 0
+        return self.commanded() and self.state_subscribers() > 0
 
     def state_subscribers(self) -> int:
         """How many subscribers of the joint states are matched."""
@@ -195,6 +255,7 @@ class MujocoPlantNode(Node):
         if fault is not None and self.fault is None:
             self.fault = fault
             self.get_logger().error(fault)
+            self.publish_diagnostics()
 
     def _publish_state(self, time_ns: int) -> None:
         """Publish the joint states, the payload truth and (lockstep) the clock at ``time_ns``."""
@@ -202,6 +263,8 @@ class MujocoPlantNode(Node):
         values = np.concatenate((sample.position, sample.velocity, sample.effort))
         if self.history is not None:
             self.history.append((time_ns / messages.NS_PER_S, *values.tolist()))
+            if self.plant.has_payload:
+                self.payload_history.append(tuple(self.plant.payload().position.tolist()))
         self._states_pub.publish(self._layout.pack(time_ns, values.tolist()))
         if self.plant.has_payload:
             self._publish_truth(time_ns)
@@ -241,6 +304,32 @@ class MujocoPlantNode(Node):
         if not self.done:
             self._publish_state(self.time_ns)
 
+    def _on_trajectory(self, data: bytes) -> None:
+        """A trajectory for the follower: it replaces the running one from now."""
+        assert self.trajectory is not None
+        if self.done:
+            return
+        try:
+            self.trajectory.take(data, self.now_ns())
+        except ConfigError as error:
+            self.refused_trajectories += 1
+            self.last_refusal = str(error)
+            self.get_logger().warn(
+                f"refused a trajectory on {self._commands_sub.topic_name}: {error}",
+                throttle_duration_sec=1.0,
+            )
+
+    def _on_lockstep_turn(self) -> None:
+        """Lockstep with the follower: step (a batch), publishing each state."""
+        assert self.trajectory is not None
+        for _ in range(LOCKSTEP_BATCH):
+            if not self.started or self.done:
+                return
+            self._command = self.trajectory.command(self.time_ns)
+            self._step()
+            if not self.done:
+                self._publish_state(self.time_ns)
+
     def _drop(self, reason: str, why: str) -> None:
         self.drops[reason] += 1
         self.get_logger().warn(
@@ -269,7 +358,11 @@ class MujocoPlantNode(Node):
                 self.start()
             return
         timeout_s = float(self.parameters.values["step_timeout_s"])
-        if not self.done and time.monotonic() - self._sent_wall > timeout_s:
+        if (
+            self.trajectory is None
+            and not self.done
+            and time.monotonic() - self._sent_wall > timeout_s
+        ):
             self.step_timeouts += 1
             self._sent_wall = time.monotonic()  # warn once per timeout
             self.get_logger().warn(
@@ -278,10 +371,63 @@ class MujocoPlantNode(Node):
             )
 
     def _on_tick(self) -> None:
-        """Realtime: publish the state now, then step with the latest command."""
+        """Realtime: publish the state now, then step with the command (or the follower's)."""
+        self._count_lateness()
         if not self.done:
-            self._publish_state(self.get_clock().now().nanoseconds)
+            now_ns = self.get_clock().now().nanoseconds
+            self._publish_state(now_ns)
+            if self.trajectory is not None:
+                self._command = self.trajectory.command(now_ns)
             self._step()
+
+    def _count_lateness(self) -> None:
+        """Realtime: how late this tick is against the schedule of the first one."""
+        period_s = self.period_ns / messages.NS_PER_S
+        now = time.monotonic()
+        if self._tick_zero is None:
+            self._tick_zero = now
+            return
+        self._ticks += 1
+        late_s = now - (self._tick_zero + self._ticks * period_s)
+        if late_s >= period_s:  # the timer skipped ticks: count them, keep the schedule
+            skipped = int(late_s // period_s)
+            self._ticks += skipped
+            self.missed_ticks += skipped
+            late_s -= skipped * period_s
+        self.max_lateness_s = max(self.max_lateness_s, late_s)
+        self.late_ticks += late_s > 0.5 * period_s
+
+    def status(self) -> tuple[bytes, str, dict[str, object]]:
+        """The diagnostics: level, message and values (see the module docstring)."""
+        values: dict[str, object] = {
+            "mode": self.parameters.mode.value,
+            "input": str(self.parameters.values["input"]),
+            "steps": self.step_index,
+            "sim_time_s": self.time_ns / messages.NS_PER_S,
+            **{f"dropped_{reason}": count for reason, count in self.drops.items()},
+            "dropped_trajectories": self.refused_trajectories,
+            "step_timeouts": self.step_timeouts,
+            "unstable": self.fault is not None,
+        }
+        if not self._lockstep:
+            values.update(late_ticks=self.late_ticks, missed_ticks=self.missed_ticks,
+                          max_lateness_s=self.max_lateness_s)  # fmt: skip
+        if self.trajectory is not None:
+            values.update(self.trajectory.goal(self.now_ns()))
+        if self.last_refusal:
+            values["last_refusal"] = self.last_refusal
+        if self.fault is not None:
+            return diagnostics.ERROR, self.fault, values
+        troubles = sum(self.drops.values()) + self.refused_trajectories + self.step_timeouts
+        troubles += self.late_ticks + self.missed_ticks
+        state = "stopped" if self.done else "stepping" if self.started else "waiting"
+        return (diagnostics.WARN if troubles else diagnostics.OK), state, values
+
+    def publish_diagnostics(self) -> None:
+        """Publish the status on /diagnostics (stamped with sim time in lockstep)."""
+        level, message, values = self.status()
+        stamp = self.time_ns if self._lockstep else None
+        diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
 
 
 def _usage() -> Usage:
@@ -296,9 +442,19 @@ def _usage() -> Usage:
             Topic(JOINT_STATES, "sensor_msgs/msg/JointState", "position, velocity, effort"),
             Topic(TRUTH, "nav_msgs/msg/Odometry", "the payload's world pose and velocity"),
             topic(messages.CLOCK, "lockstep: sim time"),
+            topic(messages.DIAGNOSTICS, "steps, drops, faults, lateness, the goal"),
         ),
         subscribes=(
-            Topic(f"/{NODE}/commands", "std_msgs/msg/Float64MultiArray", "one per actuator"),
+            Topic(
+                f"/{NODE}/commands",
+                "std_msgs/msg/Float64MultiArray",
+                "input commands: one per actuator",
+            ),
+            Topic(
+                f"/{NODE}/joint_trajectory",
+                "trajectory_msgs/msg/JointTrajectory",
+                "input joint_trajectory: followed as a JointTrajectoryController, PID on effort",
+            ),
         ),
         parameters="\n".join(parts),
         parameter_names=tuple(sorted(spec.name for spec in PARAMETERS)),

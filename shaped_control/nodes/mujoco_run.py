@@ -5,7 +5,10 @@ joint states at t_k, the ``Commander`` answers each with the command of a schedu
 function of t_k and the joint states: an open-loop move, an excitation, a shaped
 trajectory), and the plant steps. With a recorder, /joint_states and /payload/truth are
 recorded to a bag, and the first step waits until the recorder has subscribed to both.
-Used by the tests and by bench/ to run real MuJoCo plants through real topics.
+``run_trajectories`` runs the plant with its JointTrajectory input: a ``Sender`` publishes
+a user's trajectories (to the plant, or to a command shaper in front of it), each at a
+given sim time. Used by the tests and by bench/ to run real MuJoCo plants through real
+topics.
 """
 
 from __future__ import annotations
@@ -21,9 +24,11 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.core.errors import ConfigError
+from shaped_control.nodes.command_shaper import CommandShaperNode
 from shaped_control.nodes.mujoco_messages import pack_commands
 from shaped_control.nodes.mujoco_plant import JOINT_STATES, NODE, TRUTH, MujocoPlantNode
 from shaped_control.nodes.params import values_as_overrides
@@ -113,9 +118,15 @@ def run_mujoco(
     )
 
 
-def _spin_run(process: RosProcess, node: MujocoPlantNode, wall_timeout_s: float) -> float:
+def _spin_run(
+    process: RosProcess,
+    node: MujocoPlantNode,
+    wall_timeout_s: float,
+    each_step: Callable[[], None] | None = None,
+) -> float:
     """Start the plant and spin until it is done (or the deadline); return the wall time (s).
 
+    ``each_step`` is called after every step.
     The executor spins in C++ until the plant's step callback ends the run, as the
     package's graph does: no Python loop runs between two events.
     """
@@ -124,6 +135,8 @@ def _spin_run(process: RosProcess, node: MujocoPlantNode, wall_timeout_s: float)
     deadline = started + wall_timeout_s
 
     def after_step() -> None:
+        if each_step is not None:
+            each_step()
         if (node.done or time.monotonic() > deadline) and not end.done():
             end.set_result(None)
 
@@ -162,3 +175,95 @@ def _wait_ready(process: RosProcess, node: MujocoPlantNode, recorder: Any) -> No
     process.spin(lambda: ready() or time.monotonic() > deadline)
     if not ready():
         raise ConfigError(f"the nodes did not discover each other in {DISCOVERY_TIMEOUT_S} s")
+
+
+class Sender(Node):
+    """Publishes a user's JointTrajectory messages on ``topic``, each when sim time is due."""
+
+    def __init__(
+        self, topic: str, trajectories: Sequence[tuple[float, JointTrajectory]], **kwargs: Any
+    ) -> None:
+        super().__init__("trajectory_sender", **kwargs)
+        self._publisher = self.create_publisher(JointTrajectory, topic, CHAIN_QOS)
+        self._pending = sorted(trajectories, key=lambda item: item[0])
+        self.sent = 0
+
+    @property
+    def matched(self) -> bool:
+        """Whether the receiver has subscribed."""
+        return self._publisher.get_subscription_count() > 0
+
+    def send_due(self, t_s: float) -> None:
+        """Publish every trajectory due at or before ``t_s``."""
+        while self._pending and self._pending[0][0] <= t_s:
+            self._publisher.publish(self._pending.pop(0)[1])
+            self.sent += 1
+
+
+@dataclass(frozen=True)
+class FollowedRun:
+    """A run of the plant's trajectory input: what it published, and its node's counts."""
+
+    run: MujocoRun
+    payload: np.ndarray  # (steps, 3) the payload's world position at every state
+    status: dict[str, object]  # the plant's diagnostics values at the end
+
+
+def run_trajectories(
+    plant: Mapping[str, Any],
+    trajectories: Sequence[tuple[float, JointTrajectory]],
+    *,
+    shaper_params: Path | None = None,
+    wall_timeout_s: float = 600.0,
+) -> FollowedRun:
+    """Run the plant (``plant``: parameters, duration_s set) following ``trajectories``.
+
+    Each is (sim time to send it at, message); those due at 0 are taken before the first
+    step. ``shaper_params``: a params file with a ``command_shaper`` section; the messages
+    then go to the command shaper, whose shaped output feeds the plant.
+    """
+    values = {"mode": "lockstep", "input": "joint_trajectory", **plant}
+    argv = ["mujoco_run"]
+    if shaper_params is not None:
+        argv += ["--ros-args", "--params-file", str(shaper_params)]
+    process = RosProcess(argv)
+    try:
+        node = process.add(MujocoPlantNode(
+            context=process.context, parameter_overrides=values_as_overrides(values),
+            autostart=False, record_history=True,
+        ))  # fmt: skip
+        topic = f"/{NODE}/joint_trajectory"
+        if shaper_params is not None:
+            process.add(CommandShaperNode(context=process.context))
+            topic = "/command_shaper/joint_trajectory"
+        sender = process.add(Sender(topic, trajectories, context=process.context))
+        _wait_followed(process, node, sender)
+        wall_s = _spin_run(
+            process, node, wall_timeout_s, lambda: sender.send_due(node.time_ns / NS_PER_S)
+        )
+        status = node.status()[2]
+    finally:
+        process.close()
+    run = MujocoRun(
+        np.array(node.history, dtype=float), node.plant.joint_names, wall_s, node.fault, None
+    )
+    return FollowedRun(run, np.array(node.payload_history, dtype=float), status)
+
+
+def _wait_followed(process: RosProcess, node: MujocoPlantNode, sender: Sender) -> None:
+    """Spin until the chain is matched and the plant took the trajectories due at 0."""
+    deadline = time.monotonic() + DISCOVERY_TIMEOUT_S
+    process.spin(lambda: (node.commanded() and sender.matched) or time.monotonic() > deadline)
+    if not (node.commanded() and sender.matched):
+        raise ConfigError(f"the nodes did not discover each other in {DISCOVERY_TIMEOUT_S} s")
+    sender.send_due(0.0)
+    assert node.trajectory is not None
+
+    def taken() -> bool:
+        return node.trajectory.received + node.refused_trajectories >= sender.sent
+
+    process.spin(lambda: taken() or time.monotonic() > deadline)
+    if not taken():
+        raise ConfigError(
+            f"the plant did not get the first trajectories in {DISCOVERY_TIMEOUT_S} s"
+        )

@@ -1,12 +1,15 @@
 """A joint trajectory follower, as a JointTrajectoryController with a PID on effort tracks.
 
-The trajectory is a list of points (time from start, positions, optionally velocities)
-per joint; between points it is interpolated as the controller does: linearly when the
-points carry positions only, by cubic Hermite splines when they carry velocities too.
-Before the first point the desired state is the first point, after the last it is held.
-Each joint's effort is a PID on the position error with the velocity error as its
-derivative: u = kp e + ki integral(e) + kd (v_desired - v), clipped to +-effort_limit.
-No ROS import.
+The trajectory is a list of points (time from start, positions, optionally velocities and
+accelerations) per joint, interpolated by the controller's own rules (core/
+jtc_interpolation: linear with positions only, cubic with velocities, quintic with
+accelerations too); before the first point the desired state is the first point, after the
+last it is held. Each joint's effort is a PID on the position error with the velocity error
+as its derivative: u = kp e + ki integral(e) + kd (v_desired - v), clipped to
++-effort_limit. ``replace`` takes a new trajectory while one runs as the controller does:
+the points due before now are dropped, and the segment to the first point left starts
+from the measured state (the controller's default, not interpolating from the desired
+state). No ROS import.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shaped_control.core.errors import ConfigError
+from shaped_control.core.jtc_interpolation import JointSamples, Knots, sample
 
 
 @dataclass(frozen=True)
@@ -27,14 +31,6 @@ class PidGains:
     kd: float
     ki: float = 0.0
     effort_limit: float = np.inf
-
-
-def _hermite(s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Cubic Hermite basis (p0, h v0, p1, h v1) at s in [0, 1], and its derivative in s."""
-    s2, s3 = s * s, s * s * s
-    basis = (2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2)
-    slope = (6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s)
-    return basis, slope
 
 
 class TrajectoryFollower:
@@ -48,9 +44,7 @@ class TrajectoryFollower:
         self._ki = np.array([g.ki for g in self.gains])
         self._limit = np.array([g.effort_limit for g in self.gains])
         self._integral = np.zeros(len(self.gains))
-        self._times = np.zeros(1)
-        self._positions = np.zeros((1, len(self.gains)))
-        self._velocities: np.ndarray | None = None
+        self._knots = Knots(np.zeros(1), np.zeros((1, len(self.gains))))
 
     def set_trajectory(
         self,
@@ -66,32 +60,49 @@ class TrajectoryFollower:
                 f"trajectory of shape {points.shape} at times {times.size}: expected one "
                 f"position per joint ({len(self.gains)}) and strictly increasing times"
             )
-        self._times, self._positions = times, points
-        self._velocities = None if velocities is None else np.asarray(velocities, float)
+        self._knots = Knots(times, points, velocities)
+
+    def replace(self, knots: Knots, start_s: float, now_s: float, state: JointSamples) -> int:
+        """Follow ``knots`` (times from ``start_s``) from ``now_s`` on, as the controller does.
+
+        ``state``: the measured positions and velocities (J,) now. The points due before
+        max(now, start) are dropped; if the first point left is later, the segment to it
+        starts from ``state`` there. Returns how many points were dropped; ConfigError if
+        every point is in the past (the controller rejects such a trajectory).
+        """
+        begin_s = max(now_s, start_s)
+        due_s = start_s + knots.times_s
+        kept = np.flatnonzero(due_s >= begin_s)
+        if kept.size == 0:
+            raise ConfigError(
+                f"the last point is due at t={due_s[-1]:.6f} s, before now (t={now_s:.6f} s): "
+                "every point is in the past, the trajectory is rejected"
+            )
+
+        def part(values: np.ndarray | None) -> np.ndarray | None:
+            return None if values is None else values[kept]
+
+        future = Knots(due_s[kept], knots.positions[kept], part(knots.velocities),
+                       part(knots.accelerations))  # fmt: skip
+        if future.times_s[0] > begin_s:
+            future = future.with_anchor(begin_s, state)
+        self._knots = future
+        return int(kept[0])
 
     @property
     def final_positions(self) -> np.ndarray:
         """The trajectory's last point."""
-        return self._positions[-1].copy()
+        return self._knots.positions[-1].copy()
+
+    @property
+    def end_s(self) -> float:
+        """When the trajectory's last point is due (s)."""
+        return float(self._knots.times_s[-1])
 
     def desired(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Desired positions and velocities at ``t_s``."""
-        times, points = self._times, self._positions
-        if t_s <= times[0] or len(times) == 1:
-            return points[0].copy(), np.zeros(points.shape[1])
-        if t_s >= times[-1]:
-            return points[-1].copy(), np.zeros(points.shape[1])
-        i = int(np.searchsorted(times, t_s, side="right")) - 1
-        h = times[i + 1] - times[i]
-        s = (t_s - times[i]) / h
-        if self._velocities is None:
-            return points[i] + s * (points[i + 1] - points[i]), (points[i + 1] - points[i]) / h
-        basis, slope = _hermite(s)
-        p0, p1 = points[i], points[i + 1]
-        v0, v1 = self._velocities[i] * h, self._velocities[i + 1] * h
-        position = basis[0] * p0 + basis[1] * v0 + basis[2] * p1 + basis[3] * v1
-        velocity = (slope[0] * p0 + slope[1] * v0 + slope[2] * p1 + slope[3] * v1) / h
-        return position, velocity
+        samples = sample(self._knots, np.array([t_s]))
+        return samples.positions[0], samples.velocities[0]
 
     def effort(self, t_s: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """The efforts (one per joint) for the measured ``position`` and ``velocity`` at ``t_s``."""

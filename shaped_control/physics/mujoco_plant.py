@@ -142,6 +142,14 @@ def _check_actuator(model: mujoco.MjModel, index: int, interface: CommandInterfa
         )
 
 
+def _driven_joint(model: mujoco.MjModel, index: int) -> int:
+    """The joint actuator ``index`` drives; ModelError unless it drives a joint."""
+    if int(model.actuator_trntype[index]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, index)
+        raise ModelError(f"actuator {name!r} does not drive a joint (a tendon or a site)")
+    return int(model.actuator_trnid[index, 0])
+
+
 @dataclass(frozen=True)
 class JointSample:
     """The named joints at one instant, as joint_state_broadcaster reports them (SI units)."""
@@ -164,7 +172,8 @@ class PayloadSample:
 class MujocoPlant:
     """One MuJoCo model stepped at the control period with the command held (see module doc).
 
-    ``joints`` are read, ``actuators`` commanded (one value each, in that order);
+    ``joints`` are read, ``actuators`` commanded (one value each, in that order; each
+    drives one joint, named in ``actuated_joints``);
     ``timestep_s`` replaces the model's own timestep (None: keep it). The state starts at
     the model's first keyframe if it has one (its ``ctrl`` too), else at the model's rest.
     Raises ModelError for a model that does not load or lacks a name, ConfigError for a
@@ -203,6 +212,12 @@ class MujocoPlant:
         )
         for index in self._ctrl:
             _check_actuator(self.model, int(index), interface)
+        driven = [_driven_joint(self.model, int(index)) for index in self._ctrl]
+        self.actuated_joints = tuple(
+            mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in driven
+        )
+        self._driven_qpos = np.array([self.model.jnt_qposadr[i] for i in driven], dtype=np.intp)
+        self._driven_dof = np.array([self.model.jnt_dofadr[i] for i in driven], dtype=np.intp)
         self._payload = -1
         if payload:
             (self._payload,) = _ids(self.model, mujoco.mjtObj.mjOBJ_BODY, [payload], "body")
@@ -279,6 +294,10 @@ class MujocoPlant:
             self.data.qvel[self._dof].copy(),
             self.data.qfrc_actuator[self._dof].copy(),
         )
+
+    def actuated(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity of the joint each actuator drives (``actuated_joints``), now."""
+        return self.data.qpos[self._driven_qpos].copy(), self.data.qvel[self._driven_dof].copy()
 
     def payload(self) -> PayloadSample:
         """World pose and velocity of the payload body (ConfigError if none was named)."""

@@ -1,0 +1,59 @@
+"""The arm through ROS: a user's JointTrajectory, the command shaper, the MuJoCo plant's follower.
+
+A multi-point trajectory for the shoulder and the elbow is sent once to the plant's
+~/joint_trajectory (unshaped) and once to the command shaper (per-joint ZV x ZV from a
+params file, for the two swing modes that test/physics/test_arm.py identifies from the
+shoulder: 3.464 rad/s, zeta 0.0040 and 3.519 rad/s, zeta 0.0258), whose shaped trajectory
+goes to the plant's ~/joint_trajectory. Real nodes over DDS, lockstep; the residual payload
+swing is compared in one shared window.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_mujoco_trajectory import trajectory
+
+from shaped_control.nodes.mujoco_run import run_trajectories
+from shaped_control.physics.swing import residual_swing
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+JOINTS = ["shoulder", "elbow"]
+ARM = {
+    "model": "arm", "joints": "shoulder,elbow", "actuators": "shoulder_motor,elbow_motor",
+    "command_interface": "effort", "kp": "600,300", "kd": "60,30",
+    "effort_limit": "300,200", "duration_s": 12.0,
+}  # fmt: skip
+#: The user's move: from rest at t = 0.5 s, through a via point, to the goal (rad).
+USER = trajectory(JOINTS, 0.5, [(0.0, [0.0, 0.0]), (1.0, [0.8, -0.6]), (2.0, [1.4, -1.2])])
+GOAL = np.array([1.4, -1.2])
+MODES = "wn_rad_s: 3.4636\n      zeta: 0.0040\n      extra_modes_wn_rad_s: [3.5189]\n" \
+        "      extra_modes_zeta: [0.0258]\n"  # fmt: skip
+
+
+def params_file(tmp_path, kind: str):
+    joints = "".join(f"    {joint}:\n      type: {kind}\n      {MODES}" for joint in JOINTS)
+    path = tmp_path / f"{kind}.yaml"
+    path.write_text(
+        "command_shaper:\n  ros__parameters:\n    input: joint_trajectory\n"
+        "    controller: mujoco_plant\n    joints: [shoulder, elbow]\n" + joints
+    )
+    return path
+
+
+def test_the_shaped_trajectory_cuts_the_arms_swing_by_80_percent_and_ends_on_the_goal(tmp_path):
+    unshaped = run_trajectories(ARM, [(0.0, USER)])
+    shaped = run_trajectories(ARM, [(0.0, USER)], shaper_params=params_file(tmp_path, "zv"))
+    t_s = unshaped.run.history[:, 0]
+    window = t_s >= 6.0  # after the shaped move (2.5 s + the shaper's 1.8 s) has settled
+    before = residual_swing(unshaped.payload[:, :2], window)
+    after = residual_swing(shaped.payload[:, :2], window)
+    cut = 1.0 - after / before
+    print(f"arm through ROS: unshaped {before:.4f} m, ZV x ZV {after:.4f} m, cut {cut:.1%}")
+    assert before > 0.05
+    assert cut >= 0.80
+    for run in (unshaped, shaped):
+        final = np.array([run.run.column("position", joint)[-1] for joint in JOINTS])
+        assert np.abs(final - GOAL).max() < 1e-3  # the follower's goal_tolerance
+        assert run.status["at_goal"] and run.status["trajectories"] == 1

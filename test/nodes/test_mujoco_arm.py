@@ -36,7 +36,7 @@ def params_file(tmp_path, kind: str):
     joints = "".join(f"    {joint}:\n      type: {kind}\n      {MODES}" for joint in JOINTS)
     path = tmp_path / f"{kind}.yaml"
     path.write_text(
-        "command_shaper:\n  ros__parameters:\n    input: joint_trajectory\n"
+        "command_shaper:\n  ros__parameters:\n    mode: lockstep\n    input: joint_trajectory\n"
         "    controller: mujoco_plant\n    joints: [shoulder, elbow]\n" + joints
     )
     return path
@@ -44,16 +44,15 @@ def params_file(tmp_path, kind: str):
 
 def test_the_shaped_trajectory_cuts_the_arms_swing_by_80_percent_and_ends_on_the_goal(tmp_path):
     unshaped = run_trajectories(ARM, [(0.0, USER)])
-    shaped = run_trajectories(ARM, [(0.0, USER)], shaper_params=params_file(tmp_path, "zv"))
     t_s = unshaped.run.history[:, 0]
-    window = t_s >= 6.0  # after the shaped move (2.5 s + the shaper's 1.8 s) has settled
+    window = t_s >= 6.0  # after the shaped moves (2.5 s + the shapers' <= 3.6 s) have settled
     before = residual_swing(unshaped.payload[:, :2], window)
-    after = residual_swing(shaped.payload[:, :2], window)
-    cut = 1.0 - after / before
-    print(f"arm through ROS: unshaped {before:.4f} m, ZV x ZV {after:.4f} m, cut {cut:.1%}")
     assert before > 0.05
-    assert cut >= 0.80
-    for run in (unshaped, shaped):
-        final = np.array([run.run.column("position", joint)[-1] for joint in JOINTS])
+    for kind, needed in (("zv", 0.80), ("zvd", 0.90)):
+        shaped = run_trajectories(ARM, [(0.0, USER)], shaper_params=params_file(tmp_path, kind))
+        cut = 1.0 - residual_swing(shaped.payload[:, :2], window) / before
+        print(f"arm through ROS: unshaped {before:.4f} m, {kind} x {kind} cut {cut:.1%}")
+        assert cut >= needed
+        final = np.array([shaped.run.column("position", joint)[-1] for joint in JOINTS])
         assert np.abs(final - GOAL).max() < 1e-3  # the follower's goal_tolerance
-        assert run.status["at_goal"] and run.status["trajectories"] == 1
+        assert shaped.status["at_goal"] and shaped.status["trajectories"] == 1

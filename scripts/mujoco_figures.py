@@ -11,8 +11,9 @@
 4. Robustness: the crane's residual swing per shaper over payload mass and cable length,
    each shaper designed once at the commissioned point.
 
-Writes crane.png, hoisting.png, arm.png, robustness.png and numbers.json to
-runs/<UTC time>-mujoco/ (or --out). Run with the project's environment:
+Writes crane.png, hoisting.png, arm.png, robustness.png (a heat map per shaper),
+robustness.md (the table) and numbers.json to runs/<UTC time>-mujoco/ (or --out, e.g.
+docs/figures/mujoco for the docs). Run with the project's environment:
 ``source scripts/env.sh && python scripts/mujoco_figures.py``.
 """
 
@@ -24,7 +25,6 @@ import sys
 import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -39,6 +39,8 @@ from shaped_control.core.shapers import Shaper, convolve_shapers, design_shaper
 from shaped_control.nodes.mujoco_run import run_mujoco
 from shaped_control.physics.follower import PidGains, TrajectoryFollower
 from shaped_control.physics.mujoco_plant import CommandInterface, MujocoPlant, shipped_model
+from shaped_control.physics.robustness import Robustness, crane_robustness
+from shaped_control.physics.robustness import crane as robust_crane
 from shaped_control.physics.runs import Recorded, ramp, run_commands, run_followed, shaped
 from shaped_control.physics.swing import (
     LengthFollowingShaper,
@@ -49,22 +51,15 @@ from shaped_control.physics.swing import (
 
 ROOT = Path(__file__).resolve().parents[1]
 DT_S = 0.001
-CRANE_JOINTS = ["trolley", "swing", "hoist"]
-CRANE_ACTUATORS = ["trolley_servo", "hoist_servo"]
+MASSES_KG = (2.5, 5.0, 10.0)
+LENGTHS_M = (0.75, 1.0, 1.25, 1.5)
 MOVE_S = 16.0
 SHAPERS = ("zv", "zvd")
 
 
-def crane(length_m: float = 1.0, payload_kg: float | None = None) -> MujocoPlant:
-    """The shipped crane at rest with a cable of ``length_m`` (and another payload mass)."""
-    plant = MujocoPlant(shipped_model("crane"), CRANE_JOINTS, CRANE_ACTUATORS, DT_S,
-                        payload="payload")  # fmt: skip
-    if payload_kg is not None:
-        body = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, "payload")
-        plant.model.body_mass[body] = payload_kg
-    plant.data.qpos[2] = length_m
-    mujoco.mj_forward(plant.model, plant.data)
-    return plant
+def crane(length_m: float = 1.0) -> MujocoPlant:
+    """The shipped crane at rest with a cable of ``length_m``."""
+    return robust_crane(DT_S, length_m)
 
 
 def commission_crane(out: Path) -> dict:
@@ -167,24 +162,9 @@ def arm() -> tuple[dict, dict]:
     return numbers, curves
 
 
-def robustness(wn: float, zeta: float) -> dict:
-    """Residual swing (% of unshaped) per shaper over payload mass and cable length."""
-    t_s = np.arange(int(12.0 / DT_S)) * DT_S
-    window = (t_s >= 5.0) & (t_s < 12.0)
-    move = ramp(t_s, 0.5, 1.0, 1.0)
-    shapers = {name: design_shaper(name, wn, zeta) for name in ("zv", "zvd", "ei")}
-    table = {}
-    for mass in (2.5, 5.0, 10.0):
-        for length in (0.75, 1.0, 1.25, 1.5):
-            swings = {}
-            for name, shaper in {"unshaped": None, **shapers}.items():
-                command = np.column_stack((shaped(shaper, move, DT_S), np.full_like(t_s, length)))
-                recorded = run_commands(crane(length, mass), command, DT_S)
-                swings[name] = residual_swing(recorded.payload[:, :2], window)
-            table[f"{mass:g} kg, {length:g} m"] = {
-                name: swings[name] / swings["unshaped"] for name in shapers
-            }
-    return table
+def robustness(wn: float, zeta: float) -> Robustness:
+    """Residual swing per shaper over payload mass and cable length (physics/robustness)."""
+    return crane_robustness(wn, zeta, masses_kg=MASSES_KG, lengths_m=LENGTHS_M, dt_s=DT_S)
 
 
 def _figures(out: Path, moves: tuple, hoist: tuple, arm_curves: dict, robust: dict) -> None:
@@ -204,6 +184,7 @@ def _figures(out: Path, moves: tuple, hoist: tuple, arm_curves: dict, robust: di
         for kind in ("unshaped", "ZV following"):
             t, swing = hoist[1][(label, kind)]
             axes.plot(t, swing, linewidth=0.8, label=kind)
+        axes.axvspan(5.0, 15.0, color="grey", alpha=0.15)  # the shared window
         axes.set_ylabel(label, fontsize=8)
     grid[0].legend(fontsize=8)
     grid[-1].set_xlabel("t (s)")
@@ -214,22 +195,33 @@ def _figures(out: Path, moves: tuple, hoist: tuple, arm_curves: dict, robust: di
     for name, recorded in arm_curves.items():
         offset = recorded.payload[:, :2] - recorded.payload[-1, :2]
         axes.plot(recorded.t_s, np.linalg.norm(offset, axis=1), label=name, linewidth=0.9)
+    axes.axvspan(8.0, recorded.t_s[-1], color="grey", alpha=0.15, label="shared window")
     axes.set(xlabel="t (s)", ylabel="payload's distance from its rest (m)", title="Arm")
     axes.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(out / "arm.png", dpi=110)
-    figure = Figure(figsize=(9, 4))
-    axes = figure.subplots()
-    cases = list(robust)
-    for i, name in enumerate(("zv", "zvd", "ei")):
-        values = [100.0 * robust[case][name] for case in cases]
-        axes.bar(np.arange(len(cases)) + 0.27 * (i - 1), values, width=0.27, label=name)
-    axes.set_xticks(range(len(cases)), cases, rotation=60, fontsize=7)
-    axes.set(
-        ylabel="residual swing, % of unshaped", title="Crane robustness (designed at 5 kg, 1 m)"
-    )
-    axes.legend(fontsize=8)
-    figure.tight_layout()
+    _robustness_figure(out, robust)
+
+
+def _robustness_figure(out: Path, robust: Robustness) -> None:
+    """One heat map per shaper: residual swing (% of unshaped) over mass x length."""
+    names = list(robust.ratios)
+    figure = Figure(figsize=(4 * len(names), 3.6))
+    grid = figure.subplots(1, len(names), sharey=True)
+    top = max(100.0 * float(ratio.max()) for ratio in robust.ratios.values())
+    for axes, name in zip(grid, names, strict=True):
+        values = 100.0 * robust.ratios[name]
+        image = axes.imshow(values, origin="lower", cmap="viridis", vmin=0.0, vmax=top,
+                            aspect="auto")  # fmt: skip
+        for (i, j), value in np.ndenumerate(values):
+            axes.text(j, i, f"{value:.1f}", ha="center", va="center", fontsize=8,
+                      color="white" if value < 0.6 * top else "black")  # fmt: skip
+        axes.set_xticks(range(len(robust.lengths_m)), [f"{v:g}" for v in robust.lengths_m])
+        axes.set_yticks(range(len(robust.masses_kg)), [f"{v:g}" for v in robust.masses_kg])
+        axes.set(xlabel="cable length (m)", title=name.upper())
+    grid[0].set_ylabel("payload mass (kg)")
+    figure.colorbar(image, ax=list(grid), label="residual swing, % of unshaped")
+    figure.suptitle("Crane robustness: each shaper designed once at 5 kg, 1 m")
     figure.savefig(out / "robustness.png", dpi=110)
 
 
@@ -247,8 +239,12 @@ def main(argv: list[str]) -> int:
     arm_numbers, arm_curves = arm()
     robust = robustness(found["wn_rad_s"], found["zeta"])
     _figures(out, moves, hoist, arm_curves, robust)
+    table = {name: ratio.tolist() for name, ratio in robust.ratios.items()}
     numbers = {"crane_identified": found, "crane_moves": moves[0], "hoisting": hoist[0],
-               "arm": arm_numbers, "robustness": robust}  # fmt: skip
+               "arm": arm_numbers, "robustness": {"masses_kg": robust.masses_kg,
+               "lengths_m": robust.lengths_m, "window_s": robust.window_s,
+               "unshaped_m": robust.unshaped_m.tolist(), "ratio": table}}  # fmt: skip
+    (out / "robustness.md").write_text(robust.table() + "\n", encoding="utf-8")
     (out / "numbers.json").write_text(json.dumps(numbers, indent=2) + "\n", encoding="utf-8")
     print(json.dumps(numbers, indent=2))
     print(f"figures and numbers: {out}", file=sys.stderr)

@@ -32,20 +32,21 @@ MAX_POINTS = 100_000
 NS_PER_S = 1_000_000_000
 
 
-def _spec(name: str, default: Any, description: str, **kw: Any) -> ParamSpec:
+def plant_spec(name: str, default: Any, description: str, **kw: Any) -> ParamSpec:
+    """One parameter of the mujoco_plant node."""
     return ParamSpec(node=NODE, name=name, default=default, description=description, **kw)
 
 
 #: The follower's parameters (read when ``input`` is joint_trajectory).
 FOLLOWER_PARAMETERS = (
-    _spec("kp", "", "Follower: proportional gain per actuator, comma-separated (effort).",
+    plant_spec("kp", "", "Follower: proportional gain per actuator, comma-separated (effort).",
           read_only=True),
-    _spec("ki", "", "Follower: integral gain per actuator ('' for none).", read_only=True),
-    _spec("kd", "", "Follower: gain on the velocity error per actuator ('' for none).",
+    plant_spec("ki", "", "Follower: integral gain per actuator ('' for none).", read_only=True),
+    plant_spec("kd", "", "Follower: gain on the velocity error per actuator ('' for none).",
           read_only=True),
-    _spec("effort_limit", "", "Follower: effort clip per actuator ('' for none).",
+    plant_spec("effort_limit", "", "Follower: effort clip per actuator ('' for none).",
           read_only=True),
-    _spec("goal_tolerance", 0.001, "Follower: largest final position error that is the goal.",
+    plant_spec("goal_tolerance", 0.001, "Follower: largest final position error that is the goal.",
           unit="rad or m", low=0.0, high=1e3),
 )  # fmt: skip
 

@@ -53,10 +53,11 @@ from trajectory_msgs.msg import JointTrajectory
 from shaped_control.bag.cdr_layouts import joint_state_layout
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.parameters import NodeValues, ParamSpec, TimeModel, node_parameters
+from shaped_control.core.parameters import NodeValues, TimeModel, node_parameters
 from shaped_control.core.scenario import fixed_steps, period_ns
 from shaped_control.nodes import diagnostics, messages
-from shaped_control.nodes.mujoco_follow import FOLLOWER_PARAMETERS, TrajectoryInput
+from shaped_control.nodes.mujoco_follow import FOLLOWER_PARAMETERS, NODE, TrajectoryInput
+from shaped_control.nodes.mujoco_follow import plant_spec as _spec
 from shaped_control.nodes.mujoco_messages import odometry_layout, read_commands
 from shaped_control.nodes.params import NodeParameters, refuse_undeclared, values_as_overrides
 from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
@@ -69,7 +70,6 @@ from shaped_control.physics.mujoco_plant import (
     shipped_model,
 )
 
-NODE = "mujoco_plant"
 JOINT_STATES = "/joint_states"
 TRUTH = "/payload/truth"
 COMMANDS = "~/commands"
@@ -86,10 +86,6 @@ DIAGNOSTICS_PERIOD_S = 1.0
 WATCHDOG_PERIOD_S = 0.05
 #: Exit status of a run the physics stopped (bad input is 2).
 EXIT_UNSTABLE = 1
-
-
-def _spec(name: str, default: Any, description: str, **kw: Any) -> ParamSpec:
-    return ParamSpec(node=NODE, name=name, default=default, description=description, **kw)
 
 
 #: The node's parameters: the graph's mode and control period, then its own.
@@ -181,6 +177,9 @@ class MujocoPlantNode(Node):
         self.last_refusal = ""
         #: Called after every step (a composed graph looks at its end rule there).
         self.on_step: Callable[[], None] | None = None
+        #: Lockstep with a trajectory input: while it returns True no step is taken (a
+        #: composed graph waits there for a trajectory it sent, so runs are equal bit for bit).
+        self.hold: Callable[[], bool] | None = None
         self._command = self.plant.initial_command()
         self._autostart = autostart
         self._sent_wall = 0.0
@@ -323,7 +322,7 @@ class MujocoPlantNode(Node):
         """Lockstep with the follower: step (a batch), publishing each state."""
         assert self.trajectory is not None
         for _ in range(LOCKSTEP_BATCH):
-            if not self.started or self.done:
+            if not self.started or self.done or (self.hold is not None and self.hold()):
                 return
             self._command = self.trajectory.command(self.time_ns)
             self._step()

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,7 @@ class MujocoRun:
     wall_s: float  # from the first step to the end
     fault: str | None
     bag: Path | None
+    status: dict[str, object] = field(default_factory=dict)  # the plant's diagnostics at the end
 
     @property
     def steps(self) -> int:
@@ -111,11 +112,11 @@ def run_mujoco(
         if recorder is not None:
             drain = time.monotonic() + DRAIN_S
             process.spin(lambda: time.monotonic() > drain)
+        status = node.status()[2]
     finally:
         process.close()
-    return MujocoRun(
-        np.array(node.history, dtype=float), node.plant.joint_names, wall_s, node.fault, record_to
-    )
+    history = np.array(node.history, dtype=float)
+    return MujocoRun(history, node.plant.joint_names, wall_s, node.fault, record_to, status)
 
 
 def _spin_run(
@@ -206,7 +207,11 @@ class FollowedRun:
 
     run: MujocoRun
     payload: np.ndarray  # (steps, 3) the payload's world position at every state
-    status: dict[str, object]  # the plant's diagnostics values at the end
+
+    @property
+    def status(self) -> dict[str, object]:
+        """The plant's diagnostics values at the end."""
+        return self.run.status
 
 
 def run_trajectories(
@@ -219,8 +224,9 @@ def run_trajectories(
     """Run the plant (``plant``: parameters, duration_s set) following ``trajectories``.
 
     Each is (sim time to send it at, message); those due at 0 are taken before the first
-    step. ``shaper_params``: a params file with a ``command_shaper`` section; the messages
-    then go to the command shaper, whose shaped output feeds the plant.
+    step, and the plant holds after sending one until it has taken it (equal runs).
+    ``shaper_params``: a params file with a ``command_shaper`` section; the messages then
+    go to the command shaper, whose shaped output feeds the plant.
     """
     values = {"mode": "lockstep", "input": "joint_trajectory", **plant}
     argv = ["mujoco_run"]
@@ -238,16 +244,22 @@ def run_trajectories(
             topic = "/command_shaper/joint_trajectory"
         sender = process.add(Sender(topic, trajectories, context=process.context))
         _wait_followed(process, node, sender)
+        node.hold = lambda: _taken(node) < sender.sent
         wall_s = _spin_run(
             process, node, wall_timeout_s, lambda: sender.send_due(node.time_ns / NS_PER_S)
         )
         status = node.status()[2]
     finally:
         process.close()
-    run = MujocoRun(
-        np.array(node.history, dtype=float), node.plant.joint_names, wall_s, node.fault, None
-    )
-    return FollowedRun(run, np.array(node.payload_history, dtype=float), status)
+    history = np.array(node.history, dtype=float)
+    run = MujocoRun(history, node.plant.joint_names, wall_s, node.fault, None, status)
+    return FollowedRun(run, np.array(node.payload_history, dtype=float))
+
+
+def _taken(node: MujocoPlantNode) -> int:
+    """How many trajectories the plant has taken or refused."""
+    assert node.trajectory is not None
+    return node.trajectory.received + node.refused_trajectories
 
 
 def _wait_followed(process: RosProcess, node: MujocoPlantNode, sender: Sender) -> None:
@@ -257,13 +269,8 @@ def _wait_followed(process: RosProcess, node: MujocoPlantNode, sender: Sender) -
     if not (node.commanded() and sender.matched):
         raise ConfigError(f"the nodes did not discover each other in {DISCOVERY_TIMEOUT_S} s")
     sender.send_due(0.0)
-    assert node.trajectory is not None
-
-    def taken() -> bool:
-        return node.trajectory.received + node.refused_trajectories >= sender.sent
-
-    process.spin(lambda: taken() or time.monotonic() > deadline)
-    if not taken():
+    process.spin(lambda: _taken(node) >= sender.sent or time.monotonic() > deadline)
+    if _taken(node) < sender.sent:
         raise ConfigError(
             f"the plant did not get the first trajectories in {DISCOVERY_TIMEOUT_S} s"
         )

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from shaped_control.bag.joint_states import read_joint
+from shaped_control.nodes import diagnostics
 from shaped_control.nodes.mujoco_plant import MujocoPlantNode
 from shaped_control.nodes.mujoco_run import Commander, run_mujoco
 from shaped_control.nodes.params import values_as_overrides
@@ -30,6 +31,8 @@ def test_two_lockstep_runs_are_equal_bit_for_bit():
     assert np.array_equal(first.history, second.history)
     assert first.column("position", "trolley")[-1] > 0.2  # it moved
     assert np.all(np.diff(first.history[:, 0]) > 0)
+    assert first.status["steps"] == 2000 and first.status["dropped_wrong_length"] == 0
+    assert first.status["step_timeouts"] == 0 and first.status["unstable"] is False
 
 
 def test_a_control_period_of_several_physics_steps_runs(tmp_path):
@@ -52,6 +55,7 @@ def test_an_unstable_step_stops_the_plant_publishes_nothing_non_finite_and_the_b
     assert run.fault is not None and "went unstable" in run.fault
     assert 1 <= run.steps < 500  # the state at t_0 went out, then the step blew up
     assert np.isfinite(run.history).all()
+    assert run.status["unstable"] is True and run.status["steps"] == run.steps - 1
     recorded = read_joint(tmp_path / "bag", "trolley")
     assert len(recorded.t_s) == run.steps
     assert np.isfinite(recorded.position).all() and np.isfinite(recorded.effort).all()
@@ -106,3 +110,23 @@ def test_realtime_steps_on_the_wall_clock_with_the_latest_command():
     history = np.array(node.history)
     assert np.all(np.diff(history[:, 0]) > 0)  # stamped by the wall clock, increasing
     assert history[-1, 1] > 0.0  # the trolley moved toward the commanded 0.05 m
+
+
+def test_realtime_counts_a_command_of_the_wrong_length_and_warns_on_diagnostics():
+    process = RosProcess(["realtime_drops"])
+    try:
+        node = process.add(
+            MujocoPlantNode(
+                context=process.context,
+                parameter_overrides=values_as_overrides({"mode": "realtime"}),
+            )
+        )
+        process.add(Commander(lambda t: [0.05], context=process.context))  # one value short
+        node.start()  # realtime steps anyway; the commander answers every state
+        deadline = time.monotonic() + 30.0
+        process.spin(lambda: node.drops["wrong_length"] >= 5 or time.monotonic() > deadline)
+    finally:
+        process.close()
+    level, _, values = node.status()
+    assert values["dropped_wrong_length"] >= 5 and level == diagnostics.WARN
+    assert abs(node.plant.joints().position[0]) < 1e-9  # the initial command held: nothing moved

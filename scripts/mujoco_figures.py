@@ -5,9 +5,12 @@
    and is recorded; the swing is identified from the trolley's effort and position read
    back from the bag, and checked against the payload truth; ZV and ZVD from it run the
    same 1 m move as unshaped (one shared window).
-2. Hoisting: the length-following ZV at 0.75, 1 and 1.5 m, and while hoisting 2:1.
-3. Arm: the two swing modes identified from the shoulder, a two-point trajectory shaped per
-   joint (ZV x ZV, ZVD x ZVD) and followed.
+2. Hoisting (offline, physics/swing): the length-following ZV at 0.75, 1 and 1.5 m, and
+   while hoisting 2:1 (test/nodes/test_mujoco_hoisting.py runs it through ROS).
+3. Arm: the two swing modes identified from the shoulder of an offline unshaped run; the
+   user's multi-point JointTrajectory then runs through ROS: straight to the mujoco_plant's
+   follower (unshaped), and through the command shaper (ZV x ZV, ZVD x ZVD per joint from
+   a params file) into it. The figure shows the runs through ROS.
 4. Robustness: the crane's residual swing per shaper over payload mass and cable length,
    each shaper designed once at the commissioned point.
 
@@ -36,7 +39,13 @@ from shaped_control.bag.joint_states import (
 )
 from shaped_control.core.identify import MassModel, identify
 from shaped_control.core.shapers import Shaper, convolve_shapers, design_shaper
-from shaped_control.nodes.mujoco_run import run_mujoco
+from shaped_control.nodes.mujoco_run import (
+    FollowedRun,
+    joint_trajectory,
+    run_mujoco,
+    run_trajectories,
+    write_shaper_params,
+)
 from shaped_control.physics.follower import PidGains, TrajectoryFollower
 from shaped_control.physics.mujoco_plant import CommandInterface, MujocoPlant, shipped_model
 from shaped_control.physics.robustness import Robustness, crane_robustness
@@ -139,8 +148,8 @@ def arm_run(shaper: Shaper | None, steps: int) -> Recorded:
     return run_followed(plant, follower, steps, 2)
 
 
-def arm() -> tuple[dict, dict]:
-    """Identify the arm's swing modes from the shoulder, shape, follow, compare."""
+def arm() -> dict:
+    """Identify the arm's swing modes from the shoulder, shape, follow, compare (offline)."""
     steps = int(17.0 / DT_S)
     unshaped = arm_run(None, steps)
     series = JointSeries("shoulder", unshaped.t_s, unshaped.position[:, 0], np.zeros(steps),
@@ -149,17 +158,47 @@ def arm() -> tuple[dict, dict]:
     window = unshaped.t_s >= 8.0
     before = residual_swing(unshaped.payload[:, :2], window)
     numbers = {"modes": [[m.wn_rad_s, m.zeta] for m in modes], "unshaped_m": before}
-    curves = {"unshaped": unshaped}
     for name in SHAPERS:
         shaper = convolve_shapers(*(design_shaper(name, m.wn_rad_s, m.zeta) for m in modes))
         after = arm_run(shaper, steps)
-        curves[f"{name} x {name}"] = after
         numbers[name] = {
             "delay_s": shaper.duration_s,
             "cut": 1.0 - residual_swing(after.payload[:, :2], window) / before,
             "final_error_rad": float(np.abs(after.position[-1, :2] - ARM_POINTS[1][-1]).max()),
         }
-    return numbers, curves
+    return numbers
+
+
+ARM_JOINTS = ["shoulder", "elbow"]
+ARM_PLANT = {
+    "model": "arm", "joints": "shoulder,elbow", "actuators": "shoulder_motor,elbow_motor",
+    "command_interface": "effort", "kp": "600,300", "kd": "60,30",
+    "effort_limit": "300,200", "duration_s": 13.0,
+}  # fmt: skip
+ARM_WINDOW_S = (7.0, 13.0)  # after the longest shaped move (2.5 s + ZVD x ZVD 3.6 s)
+
+
+def arm_ros(modes: list[list[float]], out: Path) -> tuple[dict, dict]:
+    """The user's trajectory through ROS: to the plant, and through the command shaper."""
+    points = [(t - 0.5, p) for t, p in zip(ARM_POINTS[0], ARM_POINTS[1].tolist(), strict=True)]
+    user = joint_trajectory(ARM_JOINTS, 0.5, points)
+    runs = {"unshaped": run_trajectories(ARM_PLANT, [(0.0, user)])}
+    for name in SHAPERS:
+        params = write_shaper_params(out / f"arm_{name}.yaml", ARM_JOINTS, name,
+                                     [(wn, zeta) for wn, zeta in modes])  # fmt: skip
+        runs[f"{name} x {name}"] = run_trajectories(ARM_PLANT, [(0.0, user)],
+                                                    shaper_params=params)  # fmt: skip
+    window = runs["unshaped"].run.history[:, 0] >= ARM_WINDOW_S[0]
+    before = residual_swing(runs["unshaped"].payload[:, :2], window)
+    numbers: dict = {"window_s": ARM_WINDOW_S, "unshaped_m": before}
+    for label, run in runs.items():
+        numbers[label] = {
+            "residual_m": residual_swing(run.payload[:, :2], window),
+            "cut": 1.0 - residual_swing(run.payload[:, :2], window) / before,
+            "goal_error_rad": run.status["goal_error"], "at_goal": run.status["at_goal"],
+            "wall_s": run.run.wall_s,
+        }  # fmt: skip
+    return numbers, runs
 
 
 def robustness(wn: float, zeta: float) -> Robustness:
@@ -167,7 +206,7 @@ def robustness(wn: float, zeta: float) -> Robustness:
     return crane_robustness(wn, zeta, masses_kg=MASSES_KG, lengths_m=LENGTHS_M, dt_s=DT_S)
 
 
-def _figures(out: Path, moves: tuple, hoist: tuple, arm_curves: dict, robust: dict) -> None:
+def _crane_figure(out: Path, moves: tuple) -> None:
     figure = Figure(figsize=(9, 4))
     axes = figure.subplots()
     for name, (t, swing) in moves[1].items():
@@ -178,6 +217,9 @@ def _figures(out: Path, moves: tuple, hoist: tuple, arm_curves: dict, robust: di
     axes.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(out / "crane.png", dpi=110)
+
+
+def _hoisting_figure(out: Path, hoist: tuple) -> None:
     figure = Figure(figsize=(10, 6))
     grid = figure.subplots(len(hoist[0]), 1, sharex=True)
     for axes, label in zip(grid, hoist[0], strict=True):
@@ -188,19 +230,25 @@ def _figures(out: Path, moves: tuple, hoist: tuple, arm_curves: dict, robust: di
         axes.set_ylabel(label, fontsize=8)
     grid[0].legend(fontsize=8)
     grid[-1].set_xlabel("t (s)")
-    figure.suptitle("Crane hoisting: payload x - trolley x (m)")
+    figure.suptitle("Crane hoisting: payload x - trolley x (m); shared window shaded")
     figure.savefig(out / "hoisting.png", dpi=110)
+
+
+def _arm_figure(out: Path, runs: dict[str, FollowedRun]) -> None:
+    """The payload's distance from where it hangs at the goal (its mean in the window)."""
     figure = Figure(figsize=(9, 4))
     axes = figure.subplots()
-    for name, recorded in arm_curves.items():
-        offset = recorded.payload[:, :2] - recorded.payload[-1, :2]
-        axes.plot(recorded.t_s, np.linalg.norm(offset, axis=1), label=name, linewidth=0.9)
-    axes.axvspan(8.0, recorded.t_s[-1], color="grey", alpha=0.15, label="shared window")
-    axes.set(xlabel="t (s)", ylabel="payload's distance from its rest (m)", title="Arm")
+    for name, run in runs.items():
+        t_s = run.run.history[:, 0]
+        window = t_s >= ARM_WINDOW_S[0]
+        offset = run.payload[:, :2] - run.payload[window, :2].mean(axis=0)
+        axes.plot(t_s, np.linalg.norm(offset, axis=1), label=name, linewidth=0.9)
+    axes.axvspan(*ARM_WINDOW_S, color="grey", alpha=0.15, label="shared window")
+    axes.set(xlabel="t (s)", ylabel="payload's distance from its rest at the goal (m)",
+             title="Arm through ROS: user -> command shaper -> mujoco_plant")  # fmt: skip
     axes.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(out / "arm.png", dpi=110)
-    _robustness_figure(out, robust)
 
 
 def _robustness_figure(out: Path, robust: Robustness) -> None:
@@ -236,14 +284,19 @@ def main(argv: list[str]) -> int:
     found = commission_crane(out)
     moves = crane_moves(found["wn_rad_s"], found["zeta"])
     hoist = hoisting(found["wn_rad_s"], found["zeta"])
-    arm_numbers, arm_curves = arm()
+    arm_numbers = arm()
+    arm_through_ros, arm_runs = arm_ros(arm_numbers["modes"], out)
     robust = robustness(found["wn_rad_s"], found["zeta"])
-    _figures(out, moves, hoist, arm_curves, robust)
+    _crane_figure(out, moves)
+    _hoisting_figure(out, hoist)
+    _arm_figure(out, arm_runs)
+    _robustness_figure(out, robust)
     table = {name: ratio.tolist() for name, ratio in robust.ratios.items()}
     numbers = {"crane_identified": found, "crane_moves": moves[0], "hoisting": hoist[0],
-               "arm": arm_numbers, "robustness": {"masses_kg": robust.masses_kg,
-               "lengths_m": robust.lengths_m, "window_s": robust.window_s,
-               "unshaped_m": robust.unshaped_m.tolist(), "ratio": table}}  # fmt: skip
+               "arm_offline": arm_numbers, "arm_through_ros": arm_through_ros,
+               "robustness": {"masses_kg": robust.masses_kg, "lengths_m": robust.lengths_m,
+                              "window_s": robust.window_s, "ratio": table,
+                              "unshaped_m": robust.unshaped_m.tolist()}}  # fmt: skip
     (out / "robustness.md").write_text(robust.table() + "\n", encoding="utf-8")
     (out / "numbers.json").write_text(json.dumps(numbers, indent=2) + "\n", encoding="utf-8")
     print(json.dumps(numbers, indent=2))

@@ -20,11 +20,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.core.errors import ConfigError
@@ -176,6 +177,44 @@ def _wait_ready(process: RosProcess, node: MujocoPlantNode, recorder: Any) -> No
     process.spin(lambda: ready() or time.monotonic() > deadline)
     if not ready():
         raise ConfigError(f"the nodes did not discover each other in {DISCOVERY_TIMEOUT_S} s")
+
+
+def joint_trajectory(
+    joints: Sequence[str], stamp_s: float, points: Sequence[tuple[float, Sequence[float]]]
+) -> JointTrajectory:
+    """A user's JointTrajectory of (time from start (s), positions), stamped ``stamp_s``.
+
+    A stamp of 0 means "now", as for a JointTrajectoryController.
+    """
+    message = JointTrajectory(joint_names=list(joints))
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(round(stamp_s * 1e9), 10**9)
+    for at_s, positions in points:
+        sec, nanosec = divmod(round(at_s * 1e9), 10**9)
+        point = JointTrajectoryPoint(positions=[float(value) for value in positions])
+        point.time_from_start = Duration(sec=sec, nanosec=nanosec)
+        message.points.append(point)
+    return message
+
+
+def write_shaper_params(
+    path: Path, joints: Sequence[str], kind: str, modes: Sequence[tuple[float, float]]
+) -> Path:
+    """A params file for a lockstep command shaper in front of the plant's trajectory input.
+
+    Every joint gets a ``kind`` shaper for all ``modes`` ((wn_rad_s, zeta), convolved).
+    """
+    (wn, zeta), *extra = modes
+    rows = [f"type: {kind}", f"wn_rad_s: {wn!r}", f"zeta: {zeta!r}"]
+    if extra:
+        rows += [f"extra_modes_wn_rad_s: {[m[0] for m in extra]!r}",
+                 f"extra_modes_zeta: {[m[1] for m in extra]!r}"]  # fmt: skip
+    own = "".join(f"    {joint}:\n" + "".join(f"      {row}\n" for row in rows) for joint in joints)
+    path.write_text(
+        "command_shaper:\n  ros__parameters:\n    mode: lockstep\n    input: joint_trajectory\n"
+        f"    controller: {NODE}\n    joints: [{', '.join(joints)}]\n" + own,
+        encoding="utf-8",
+    )
+    return path
 
 
 class Sender(Node):

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_mujoco_trajectory import trajectory
 
-from shaped_control.nodes.mujoco_run import run_trajectories
+from shaped_control.nodes.mujoco_run import joint_trajectory as trajectory
+from shaped_control.nodes.mujoco_run import run_trajectories, write_shaper_params
 from shaped_control.physics.swing import residual_swing
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -23,33 +23,27 @@ JOINTS = ["shoulder", "elbow"]
 ARM = {
     "model": "arm", "joints": "shoulder,elbow", "actuators": "shoulder_motor,elbow_motor",
     "command_interface": "effort", "kp": "600,300", "kd": "60,30",
-    "effort_limit": "300,200", "duration_s": 12.0,
+    "effort_limit": "300,200", "duration_s": 13.0,
 }  # fmt: skip
 #: The user's move: from rest at t = 0.5 s, through a via point, to the goal (rad).
 USER = trajectory(JOINTS, 0.5, [(0.0, [0.0, 0.0]), (1.0, [0.8, -0.6]), (2.0, [1.4, -1.2])])
 GOAL = np.array([1.4, -1.2])
-MODES = "wn_rad_s: 3.4636\n      zeta: 0.0040\n      extra_modes_wn_rad_s: [3.5189]\n" \
-        "      extra_modes_zeta: [0.0258]\n"  # fmt: skip
-
-
-def params_file(tmp_path, kind: str):
-    joints = "".join(f"    {joint}:\n      type: {kind}\n      {MODES}" for joint in JOINTS)
-    path = tmp_path / f"{kind}.yaml"
-    path.write_text(
-        "command_shaper:\n  ros__parameters:\n    mode: lockstep\n    input: joint_trajectory\n"
-        "    controller: mujoco_plant\n    joints: [shoulder, elbow]\n" + joints
-    )
-    return path
+#: The arm's two swing modes (wn_rad_s, zeta) as test/physics/test_arm.py identifies them.
+MODES = [(3.4636, 0.0040), (3.5189, 0.0258)]
 
 
 def test_the_shaped_trajectory_cuts_the_arms_swing_by_80_percent_and_ends_on_the_goal(tmp_path):
     unshaped = run_trajectories(ARM, [(0.0, USER)])
     t_s = unshaped.run.history[:, 0]
-    window = t_s >= 6.0  # after the shaped moves (2.5 s + the shapers' <= 3.6 s) have settled
+    window = t_s >= 7.0  # after the longest shaped move (2.5 s + ZVD x ZVD 3.6 s), settled
     before = residual_swing(unshaped.payload[:, :2], window)
     assert before > 0.05
     for kind, needed in (("zv", 0.80), ("zvd", 0.90)):
-        shaped = run_trajectories(ARM, [(0.0, USER)], shaper_params=params_file(tmp_path, kind))
+        shaped = run_trajectories(
+            ARM,
+            [(0.0, USER)],
+            shaper_params=write_shaper_params(tmp_path / f"{kind}.yaml", JOINTS, kind, MODES),
+        )
         cut = 1.0 - residual_swing(shaped.payload[:, :2], window) / before
         print(f"arm through ROS: unshaped {before:.4f} m, {kind} x {kind} cut {cut:.1%}")
         assert cut >= needed

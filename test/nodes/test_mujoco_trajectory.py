@@ -8,34 +8,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from shaped_control.nodes.mujoco_plant import MujocoPlantNode
 from shaped_control.nodes.mujoco_run import Sender, run_trajectories
+from shaped_control.nodes.mujoco_run import joint_trajectory as trajectory
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.qos import DIAGNOSTICS_QOS
 from shaped_control.nodes.spin import RosProcess
 
 pytestmark = pytest.mark.ros
-
-
-def trajectory(
-    joints: list[str], stamp_s: float, points: list[tuple[float, list[float]]]
-) -> JointTrajectory:
-    """A user's JointTrajectory: positions only, stamped ``stamp_s`` (0: now)."""
-    message = JointTrajectory(joint_names=joints)
-    message.header.stamp.sec, message.header.stamp.nanosec = divmod(round(stamp_s * 1e9), 10**9)
-    for at_s, positions in points:
-        sec, nanosec = divmod(round(at_s * 1e9), 10**9)
-        message.points.append(
-            JointTrajectoryPoint(
-                positions=positions, time_from_start=Duration(sec=sec, nanosec=nanosec)
-            )
-        )
-    return message
 
 
 class Listener(Node):

@@ -20,8 +20,9 @@ for bit to any other with the same commands. A command late by more than
 ``step_timeout_s`` (wall time) is warned about and still waited for: the state is not
 re-sent, since a Float64MultiArray has no stamp and a second answer would be taken as the
 next step's command. With a trajectory input the plant has no one to wait for: in lockstep
-it steps itself (up to ``LOCKSTEP_BATCH`` steps per executor turn, so messages are taken
-between steps) and a trajectory stamped ahead of sim time starts exactly at its stamp.
+it steps itself (``LOCKSTEP_BATCH`` steps per 1 ms turn of a wall-clock timer at most,
+so messages are taken between turns) and a trajectory stamped ahead of sim time starts
+exactly at its stamp.
 Realtime: a wall-clock timer at the control period publishes the state and steps with the
 latest command (or the follower's); a tick later than half a period is counted. A command
 of the wrong length or not finite, or a trajectory that cannot be followed, is dropped and

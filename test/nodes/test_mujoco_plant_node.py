@@ -75,6 +75,22 @@ def executable(*ros_args: str) -> subprocess.CompletedProcess:
         (["-p", "timestep_s:=0.0003"], "timestep_s=0.0003 does not divide control_period_s"),
         (["-p", "command_interface:=effort"], "'trolley_servo' is not a motor"),
         (["-p", "modell:=crane"], "mujoco_plant.modell is not a parameter of mujoco_plant"),
+        (
+            [
+                "-p",
+                "model:=arm",
+                "-p",
+                "joints:=shoulder",
+                "-p",
+                "actuators:=shoulder_motor",
+                "-p",
+                "command_interface:=effort",
+                "-p",
+                "input:=joint_trajectory",
+            ],
+            "mujoco_plant.kp='' is invalid: expected 1 finite values >= 0",
+        ),
+        (["-p", "input:=trajectory"], "mujoco_plant.input"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args, message):

@@ -7,7 +7,9 @@ and /payload/truth; the quantity is the real-time factor (sim seconds per wall s
 The floor beside it: ``mj_step`` alone on the same model and timestep (no ROS, no
 Python around a step but the loop), and the package's ROS-free wrapper
 (``MujocoPlant.step`` with the joints read), both as real-time factors. Each run of ours
-has a fresh context of its own, in the bench's process.
+has a fresh context of its own, in the bench's process. The JointTrajectory input: the
+plant follows a trajectory with its built-in follower and steps itself (at most
+LOCKSTEP_BATCH steps per 1 ms turn: an RTF of 20 at most), no commander in the loop.
 """
 
 from __future__ import annotations
@@ -22,7 +24,10 @@ DT_S = 0.001
 
 
 def _rtf(kind: str, steps: int, record: bool = False) -> tuple[float, dict[str, float]]:
-    result = _ours(steps, record) if kind == "ours" else _floor(steps, kind == "wrapper")
+    if kind == "trajectory":
+        result = _followed(steps)
+    else:
+        result = _ours(steps, record) if kind == "ours" else _floor(steps, kind == "wrapper")
     return result["rtf"], {k: v for k, v in result.items() if k != "rtf"}
 
 
@@ -50,6 +55,13 @@ def comparisons(steps: int) -> list[Comparison]:
             references=floors,
             notes="with a recorder of /joint_states and /payload/truth",
         ),
+        Comparison(
+            name="MuJoCo crane, lockstep, JointTrajectory followed, 1 kHz",
+            unit="RTF",
+            ours=lambda: _rtf("trajectory", steps),
+            references=floors,
+            notes="input joint_trajectory: the plant's follower, 20 steps per 1 ms turn at most",
+        ),
     ]
 
 
@@ -59,6 +71,14 @@ def _ours(steps: int, record: bool) -> dict[str, float]:
     with tempfile.TemporaryDirectory(prefix="bench-mujoco-") as folder:
         bag = Path(folder) / "run" if record else None
         run = run_mujoco({"duration_s": steps * DT_S}, lambda t: [0.2, 1.0], record_to=bag)
+    return {"rtf": run.steps * DT_S / run.wall_s, "steps_per_s": run.steps / run.wall_s}
+
+
+def _followed(steps: int) -> dict[str, float]:
+    from shaped_control.nodes.mujoco_run import joint_trajectory, run_trajectories
+
+    move = joint_trajectory(["trolley", "hoist"], 0.0, [(1.0, [0.2, 1.0])])
+    run = run_trajectories({"duration_s": steps * DT_S}, [(0.0, move)]).run
     return {"rtf": run.steps * DT_S / run.wall_s, "steps_per_s": run.steps / run.wall_s}
 
 

@@ -40,6 +40,7 @@ from shaped_control.bag.joint_states import (
 from shaped_control.core.identify import MassModel, identify
 from shaped_control.core.shapers import Shaper, convolve_shapers, design_shaper
 from shaped_control.nodes.mujoco_run import (
+    ARM_PLANT,
     FollowedRun,
     joint_trajectory,
     run_mujoco,
@@ -170,11 +171,7 @@ def arm() -> dict:
 
 
 ARM_JOINTS = ["shoulder", "elbow"]
-ARM_PLANT = {
-    "model": "arm", "joints": "shoulder,elbow", "actuators": "shoulder_motor,elbow_motor",
-    "command_interface": "effort", "kp": "600,300", "kd": "60,30",
-    "effort_limit": "300,200", "duration_s": 13.0,
-}  # fmt: skip
+ARM = {**ARM_PLANT, "duration_s": 13.0}
 ARM_WINDOW_S = (7.0, 13.0)  # after the longest shaped move (2.5 s + ZVD x ZVD 3.6 s)
 
 
@@ -182,11 +179,11 @@ def arm_ros(modes: list[list[float]], out: Path) -> tuple[dict, dict]:
     """The user's trajectory through ROS: to the plant, and through the command shaper."""
     points = [(t - 0.5, p) for t, p in zip(ARM_POINTS[0], ARM_POINTS[1].tolist(), strict=True)]
     user = joint_trajectory(ARM_JOINTS, 0.5, points)
-    runs = {"unshaped": run_trajectories(ARM_PLANT, [(0.0, user)])}
+    runs = {"unshaped": run_trajectories(ARM, [(0.0, user)])}
     for name in SHAPERS:
         params = write_shaper_params(out / f"arm_{name}.yaml", ARM_JOINTS, name,
                                      [(wn, zeta) for wn, zeta in modes])  # fmt: skip
-        runs[f"{name} x {name}"] = run_trajectories(ARM_PLANT, [(0.0, user)],
+        runs[f"{name} x {name}"] = run_trajectories(ARM, [(0.0, user)],
                                                     shaper_params=params)  # fmt: skip
     window = runs["unshaped"].run.history[:, 0] >= ARM_WINDOW_S[0]
     before = residual_swing(runs["unshaped"].payload[:, :2], window)

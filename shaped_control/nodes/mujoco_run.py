@@ -38,6 +38,11 @@ from shaped_control.nodes.recorder import Recorder
 from shaped_control.nodes.spin import SPIN_TIMEOUT_S, RosProcess
 from shaped_control.wire import NS_PER_S
 
+#: The shipped arm behind the trajectory input: its joints, its motors, the follower's PIDs.
+ARM_PLANT = {
+    "model": "arm", "joints": "shoulder,elbow", "actuators": "shoulder_motor,elbow_motor",
+    "command_interface": "effort", "kp": "600,300", "kd": "60,30", "effort_limit": "300,200",
+}  # fmt: skip
 #: A schedule: the command (one value per actuator) for sim time t_k (s).
 Schedule = Callable[[float], Sequence[float]]
 #: Longest wall time (s) for the nodes (and the recorder) to discover each other.

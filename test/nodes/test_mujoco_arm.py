@@ -13,18 +13,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from shaped_control.nodes.mujoco_run import ARM_PLANT, run_trajectories, write_shaper_params
 from shaped_control.nodes.mujoco_run import joint_trajectory as trajectory
-from shaped_control.nodes.mujoco_run import run_trajectories, write_shaper_params
 from shaped_control.physics.swing import residual_swing
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 JOINTS = ["shoulder", "elbow"]
-ARM = {
-    "model": "arm", "joints": "shoulder,elbow", "actuators": "shoulder_motor,elbow_motor",
-    "command_interface": "effort", "kp": "600,300", "kd": "60,30",
-    "effort_limit": "300,200", "duration_s": 13.0,
-}  # fmt: skip
+ARM = {**ARM_PLANT, "duration_s": 13.0}
 #: The user's move: from rest at t = 0.5 s, through a via point, to the goal (rad).
 USER = trajectory(JOINTS, 0.5, [(0.0, [0.0, 0.0]), (1.0, [0.8, -0.6]), (2.0, [1.4, -1.2])])
 GOAL = np.array([1.4, -1.2])

@@ -107,21 +107,24 @@ def test_a_model_that_is_not_xml_names_mujocos_reason(tmp_path):
     assert done.returncode == 2 and "does not load: XML parse error" in done.stderr
 
 
-def test_realtime_steps_on_the_wall_clock_with_the_latest_command():
+def realtime_run(command: list[float], done) -> MujocoPlantNode:
+    """A realtime plant and a commander sending ``command``, spun until ``done(node)``."""
     process = RosProcess(["realtime"])
     try:
+        given = values_as_overrides({"mode": "realtime"})
         node = process.add(
-            MujocoPlantNode(
-                context=process.context,
-                parameter_overrides=values_as_overrides({"mode": "realtime"}),
-                record_history=True,
-            )
+            MujocoPlantNode(context=process.context, parameter_overrides=given, record_history=True)
         )
-        process.add(Commander(lambda t: [0.05, 1.0], context=process.context))
+        process.add(Commander(lambda t: command, context=process.context))
         deadline = time.monotonic() + 30.0
-        process.spin(lambda: node.step_index >= 200 or time.monotonic() > deadline)
+        process.spin(lambda: done(node) or time.monotonic() > deadline)
     finally:
         process.close()
+    return node
+
+
+def test_realtime_steps_on_the_wall_clock_with_the_latest_command():
+    node = realtime_run([0.05, 1.0], lambda node: node.step_index >= 200)
     assert node.step_index >= 200
     history = np.array(node.history)
     assert np.all(np.diff(history[:, 0]) > 0)  # stamped by the wall clock, increasing
@@ -129,20 +132,7 @@ def test_realtime_steps_on_the_wall_clock_with_the_latest_command():
 
 
 def test_realtime_counts_a_command_of_the_wrong_length_and_warns_on_diagnostics():
-    process = RosProcess(["realtime_drops"])
-    try:
-        node = process.add(
-            MujocoPlantNode(
-                context=process.context,
-                parameter_overrides=values_as_overrides({"mode": "realtime"}),
-            )
-        )
-        process.add(Commander(lambda t: [0.05], context=process.context))  # one value short
-        node.start()  # realtime steps anyway; the commander answers every state
-        deadline = time.monotonic() + 30.0
-        process.spin(lambda: node.drops["wrong_length"] >= 5 or time.monotonic() > deadline)
-    finally:
-        process.close()
+    node = realtime_run([0.05], lambda node: node.drops["wrong_length"] >= 5)  # one value short
     level, _, values = node.status()
     assert values["dropped_wrong_length"] >= 5 and level == diagnostics.WARN
     assert abs(node.plant.joints().position[0]) < 1e-9  # the initial command held: nothing moved

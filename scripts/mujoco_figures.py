@@ -251,8 +251,9 @@ def _arm_figure(out: Path, runs: dict[str, FollowedRun]) -> None:
 def _robustness_figure(out: Path, robust: Robustness) -> None:
     """One heat map per shaper: residual swing (% of unshaped) over mass x length."""
     names = list(robust.ratios)
-    figure = Figure(figsize=(4 * len(names), 3.6))
+    figure = Figure(figsize=(4 * len(names), 4.2))
     grid = figure.subplots(1, len(names), sharey=True)
+    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.15, top=0.82)
     top = max(100.0 * float(ratio.max()) for ratio in robust.ratios.values())
     for axes, name in zip(grid, names, strict=True):
         values = 100.0 * robust.ratios[name]

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from bench import harness
+from bench.figure import figure_title, ratio_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What each size measures: offline batches and plant steps a run, writer steps, analysis
@@ -129,35 +130,6 @@ def _comparisons(
     return found
 
 
-def _figure(outcomes: list[harness.Outcome], path: Path) -> None:
-    """A bar per comparison and reference: the ratio, with the target marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    labels, ratios, targets = [], [], []
-    for outcome in outcomes:
-        for i, ref in enumerate(outcome.comparison.references):
-            labels.append(f"{outcome.comparison.name}\nvs {ref}")
-            ratios.append(outcome.ratio(ref))
-            targets.append(outcome.comparison.target_ratio if i == 0 else None)
-    figure = Figure(figsize=(10, 0.55 * len(labels) + 1.5))
-    axes = figure.subplots()
-    rows = range(len(labels))
-    axes.barh(rows, ratios, color=["tab:green" if r >= 1 else "tab:orange" for r in ratios])
-    for row, target in zip(rows, targets, strict=True):
-        if target is not None:
-            axes.plot([target, target], [row - 0.4, row + 0.4], color="black", linewidth=2)
-    axes.set_yticks(list(rows), labels, fontsize=7)
-    axes.invert_yaxis()
-    axes.set_xscale("log")
-    axes.axvline(1.0, color="grey", linewidth=0.8)
-    axes.set_xlabel("ratio, ours against the reference (> 1: ours is better; black: target)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-
-
 def main(argv: list[str]) -> int:
     """Run the benchmarks: 0 when done (the targets met or not are in the output); 2: bad usage."""
     options = _parser().parse_args(argv)
@@ -200,7 +172,7 @@ def main(argv: list[str]) -> int:
         "comparisons": [o.to_dict() for o in outcomes],
     }  # fmt: skip
     (out / "bench.json").write_text(json_text(result) + "\n", encoding="utf-8")
-    _figure(outcomes, out / "ratios.png")
+    ratio_figure(result["comparisons"], out / "ratios.png", figure_title(result))
     if options.json:
         print(json_text(result))
     else:

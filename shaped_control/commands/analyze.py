@@ -18,7 +18,7 @@ from shaped_control.commands._shared.options import (
 from shaped_control.commands._shared.output import file_name, json_text, plot_folder
 from shaped_control.commands._shared.run_figures import plot_comparison, plot_run
 from shaped_control.core.errors import BagError, ConfigError, ShapedControlError
-from shaped_control.core.metrics import RunSignals, compare_metrics, compute_metrics
+from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics, compute_metrics
 from shaped_control.core.parameters import parameter
 
 DESCRIPTION = (
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         metrics = compare_metrics(signals, settle_s=args.settle_s)
     except ShapedControlError as error:
         raise BagError(f"bags {', '.join(args.bags)}: {error}") from None
-    written = [] if folder is None else _figures(signals, folder)
+    written = [] if folder is None else _figures(signals, metrics, folder)
     if args.json:
         keys = numbered(args.bags)
         print(
@@ -105,12 +105,16 @@ def _signals(bag: str, args: argparse.Namespace) -> RunSignals:
     return recorded.signals
 
 
-def _figures(signals: Mapping[str, RunSignals], folder: Path) -> list[Path]:
-    """Each bag's figure and, for several, their comparison, written into ``folder``."""
+def _figures(
+    signals: Mapping[str, RunSignals], metrics: Mapping[str, Metrics], folder: Path
+) -> list[Path]:
+    """Each bag's figure and, for several, their comparison, in the window the table uses."""
     written = []
     for label, run_signals in signals.items():
         path = folder / f"{file_name(label)}_analysis.png"
-        written.append(plot_run(run_signals, f"{label} (from the bag)", path))
+        window = metrics[label].residual.window_s
+        written.append(plot_run(run_signals, f"{label} (from the bag)", path, window))
     if len(signals) > 1:
-        written.append(plot_comparison(signals, folder / f"{COMPARISON}_analysis.png"))
+        path = folder / f"{COMPARISON}_analysis.png"
+        written.append(plot_comparison(signals, path, metrics, "analyze"))
     return written

@@ -13,7 +13,7 @@ from shaped_control.commands._shared.options import (
     add_settle_option,
 )
 from shaped_control.commands._shared.output import figure_path, json_text
-from shaped_control.commands._shared.run_figures import plot_run
+from shaped_control.commands._shared.run_figures import plot_run, scenario_title
 from shaped_control.config import command_run, scenario_names
 from shaped_control.core.metrics import compute_metrics
 from shaped_control.core.simulation import simulate
@@ -47,7 +47,9 @@ def run(args: argparse.Namespace) -> int:
     result = simulate(config.scenario)
     metrics = compute_metrics(result.signals(), settle_s=args.settle_s)
     if plot is not None:
-        plot_run(result.signals(), f"{name} (offline simulation)", plot)
+        title = scenario_title(name, config.scenario, [f"-p {p}" for p in args.param or ()])
+        plot_run(result.signals(), f"{title} (offline simulation)", plot,
+                 metrics.residual.window_s)  # fmt: skip
     if args.json:
         print(json_text(metrics.to_dict()))
     else:

@@ -13,8 +13,11 @@ from shaped_control.core.modes import REAL
 
 def plot_poles(result: Study, path: Path) -> Path:
     plt = pyplot()
+    from matplotlib.ticker import MaxNLocator  # noqa: PLC0415 (after pyplot: matplotlib is slow)
 
-    fig, (ax_s, ax_z) = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    fig, (ax_s, ax_z) = plt.subplots(
+        1, 2, figsize=(12, 5.6), constrained_layout=True, gridspec_kw={"width_ratios": [1.7, 1]}
+    )
     shaped = [m for m in result.modes if m.kind != REAL] + [
         m for m in result.modes if m.kind == REAL and m.wn_rad_s < 50.0
     ]
@@ -36,6 +39,7 @@ def plot_poles(result: Study, path: Path) -> Path:
             ax_s.annotate(f"{m.kind}\n{m.wn_rad_s:.2f} rad/s, zeta {m.zeta:.3f}",
                           (m.pole.real, m.pole.imag), textcoords="offset points", xytext=(6, 4),
                           fontsize="small")  # fmt: skip
+    ax_s.margins(x=0.08, y=0.12)  # room for the labels
     ax_s.axvline(0.0, color="k", linewidth=0.6)
     ax_s.axhline(0.0, color="k", linewidth=0.6)
     ax_s.set_xlabel("Re s [1/s]")
@@ -49,15 +53,18 @@ def plot_poles(result: Study, path: Path) -> Path:
     ax_z.scatter([z.real for z in values], [z.imag for z in values], marker="x", s=60)
     low = min(z.real for z in values)
     high = max([z.real for z in values] + [1.0])
-    pad = max(0.08 * (high - low), 5e-4)
-    tall = max(abs(z.imag) for z in values) + pad
-    ax_z.set_xlim(low - pad, high + pad)
-    ax_z.set_ylim(-tall, tall)
-    ax_z.set_aspect("equal")
+    half = max(0.5 * (high - low), *(abs(z.imag) for z in values)) * 1.15 + 5e-4
+    middle = 0.5 * (low + high)
+    ax_z.set_xlim(middle - half, middle + half)  # a square view: no sliver of a panel
+    ax_z.set_ylim(-half, half)
+    for axis in (ax_z.xaxis, ax_z.yaxis):
+        axis.set_major_locator(MaxNLocator(4))
+    ax_z.tick_params(axis="x", labelrotation=30)
+    ax_z.set_box_aspect(1.0)  # equal scales: the limits are square
     ax_z.set_xlabel("Re z")
     ax_z.set_ylabel("Im z")
     ax_z.set_title(
-        f"z-plane (unit circle): the loop's eigenvalues at dt = {result.run.scenario.dt_s:g} s"
+        f"z-plane (unit circle):\nthe loop's eigenvalues at dt = {result.run.scenario.dt_s:g} s"
     )
     for ax in (ax_s, ax_z):
         ax.grid(True, alpha=0.3)
@@ -87,8 +94,8 @@ def plot_responses(result: Study, path: Path) -> Path:
                 inside = (s.t_s >= start) & (s.t_s <= end)
                 axes[row, 1].plot(s.t_s[inside], y[inside], **style)
         axes[row, 0].axvspan(start, end, color="tab:green", alpha=0.08)
-        axes[row, 0].set_ylabel(label)
         for ax in axes[row]:
+            ax.set_ylabel(label)
             ax.grid(True, alpha=0.3)
     axes[0, 0].set_title("whole run (shaded: the shared residual window)")
     axes[0, 1].set_title(f"residual window {start:.2f} to {end:.2f} s (shaped designs)")

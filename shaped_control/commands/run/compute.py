@@ -26,7 +26,11 @@ from shaped_control import __version__
 from shaped_control.bag.analysis import load_run
 from shaped_control.commands._shared.metrics_report import shaping_effect, summary_table
 from shaped_control.commands._shared.output import json_text
-from shaped_control.commands._shared.run_figures import plot_comparison, plot_run
+from shaped_control.commands._shared.run_figures import (
+    plot_comparison,
+    plot_run,
+    scenario_title,
+)
 from shaped_control.commands._shared.run_folder import new_run_folder, unique_names
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics, compute_metrics
@@ -173,14 +177,14 @@ def run_scenarios(
         try:
             done = offline[stem] if args.offline else None
             signals[stem] = _run_one(path, folder / stem, f"[{index}/{len(paths)}]", done, live,
-                                     scenarios[index - 1].dt_s)  # fmt: skip
+                                     scenarios[index - 1])  # fmt: skip
         except BaseException as error:
             abandon_run(folder, stem, signals, args.settle_s, error)
             raise
     metrics = compare_metrics(signals, args.settle_s)
     _write_metrics(folder, metrics)
     report, as_json = _write_summary(folder, how, paths, metrics, args.settle_s)
-    plot_comparison(signals, folder / "comparison.png")
+    plot_comparison(signals, folder / "comparison.png", metrics, f"{label} ({how})")
     if args.json:
         print(json_text(as_json["scenarios"]))
     else:
@@ -195,7 +199,7 @@ def _run_one(  # noqa: PLR0917 (the report's inputs, named at the call)
     counter: str,
     done: Measured | None,
     live: LiveServer | None,
-    dt_s: float,
+    scenario: Scenario,
 ) -> RunSignals:
     """One scenario into its folder ``sub``: run over the graph (unless ``done``), plotted."""
     sub.mkdir()
@@ -205,10 +209,10 @@ def _run_one(  # noqa: PLR0917 (the report's inputs, named at the call)
         done = _measured_graph(path, sub, live)
     steps = len(done.signals.t_s)
     print(
-        f" {steps} steps ({steps * dt_s:.2f} s of sim time) in {done.wall_s:.1f} s",
+        f" {steps} steps ({steps * scenario.dt_s:.2f} s of sim time) in {done.wall_s:.1f} s",
         file=sys.stderr,
     )
-    plot_run(done.signals, stem, sub / f"{stem}.png")
+    plot_run(done.signals, scenario_title(stem, scenario), sub / f"{stem}.png")
     return done.signals
 
 

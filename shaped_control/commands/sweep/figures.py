@@ -106,43 +106,88 @@ def _grid_figure(arm: Arm, records: Sequence[Mapping[str, Any]], numeric: Sequen
     ]
 
 
+def _cells(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str, *, name: str,
+           suffix: str, scale: float, members: Sequence[int]) -> np.ndarray:  # fmt: skip
+    """The (y, x) grid of one panel: each cell the worst of its members' values."""
+    xs = sorted({r[xkey] for r in records})
+    ys = sorted({r[ykey] for r in records})
+    cells = np.full((len(ys), len(xs)), math.nan)
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            values = [_value(records[m], name, scale) for m in members
+                      if records[m][xkey] == x and records[m][ykey] == y]  # fmt: skip
+            cells[i, j] = _worst(values, suffix)
+    return cells
+
+
+def _is_constant(cells: np.ndarray) -> bool:
+    """No finite cell, or all the same to 1e-9 of their size: a panel that says nothing."""
+    finite = cells[np.isfinite(cells)]
+    return finite.size == 0 or np.ptp(finite) <= 1e-9 * max(float(np.max(np.abs(finite))), 1e-300)
+
+
+def _grid_ticks(ax: Any, xs: Sequence[float], ys: Sequence[float]) -> None:
+    """Ticks at the grid's values (every other one, or fewer, on a crowded axis)."""
+    for values, set_ticks in ((xs, ax.set_xticks), (ys, ax.set_yticks)):
+        every = max(1, math.ceil(len(values) / 10))
+        kept = list(values)[::every]
+        set_ticks(kept, [f"{v:.3g}" for v in kept], fontsize="x-small")
+
+
 def _heat_maps(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str,
                panels: Sequence[tuple[tuple[str, str, float, str], str, Sequence[int]]],
                *, title: str, path: Path) -> Path:  # fmt: skip
-    """One figure of heat maps: (metric, panel title, record indices) per panel."""
+    """One figure of heat maps: (metric, panel title, record indices) per panel.
+
+    Panels of one metric share one colour scale; panels of different metrics (units
+    differ) have one each. A constant panel is left out and named in the title.
+    """
     plt = pyplot()
     xs = sorted({r[xkey] for r in records})
     ys = sorted({r[ykey] for r in records})
-    cols = min(4, len(panels)) if len(panels) != 4 else 2
-    rows_n = math.ceil(len(panels) / cols)
-    fig, axes = plt.subplots(rows_n, cols, figsize=(max(4.6 * cols, 7), 3.8 * rows_n),
-                             squeeze=False)  # fmt: skip
-    for ax, ((suffix, _, scale, name), panel_title, members) in zip(axes.flat, panels,
-                                                                   strict=False):  # fmt: skip
-        cells = np.full((len(ys), len(xs)), math.nan)
-        for i, y in enumerate(ys):
-            for j, x in enumerate(xs):
-                values = [_value(records[m], name, scale) for m in members
-                          if records[m][xkey] == x and records[m][ykey] == y]  # fmt: skip
-                cells[i, j] = _worst(values, suffix)
-        image = ax.pcolormesh(_edges(xs), _edges(ys), cells, shading="flat", cmap="viridis")
-        fig.colorbar(image, ax=ax)
-        if len(xs) * len(ys) <= 64:
-            bright = image.norm(cells) > 0.6  # dark text on the bright end of the map
-            for i, y in enumerate(ys):
-                for j, x in enumerate(xs):
-                    ax.text(x, y, f"{cells[i, j]:.3g}", ha="center", va="center",
-                            fontsize="x-small", color="k" if bright[i, j] else "w")  # fmt: skip
+    drawn, flat = [], []
+    for (suffix, label, scale, name), panel_title, members in panels:
+        cells = _cells(records, xkey, ykey, name=name, suffix=suffix, scale=scale, members=members)
+        (flat if _is_constant(cells) else drawn).append((cells, panel_title, label))
+    shared = len({label for _, _, label in drawn}) == 1 and len(drawn) > 1
+    finite = [c[np.isfinite(c)] for c, _, _ in drawn if np.isfinite(c).any()]
+    scale_range = (min(map(np.min, finite)), max(map(np.max, finite))) if finite else (0, 1)
+    cols = min(4, len(drawn)) if len(drawn) != 4 else 2
+    rows_n = max(1, math.ceil(len(drawn) / max(cols, 1)))
+    fig, axes = plt.subplots(rows_n, max(cols, 1), figsize=(max(4.6 * cols, 7), 3.8 * rows_n + 0.6),
+                             squeeze=False, constrained_layout=True)  # fmt: skip
+    for ax, (cells, panel_title, label) in zip(axes.flat, drawn, strict=False):
+        norm = {"vmin": scale_range[0], "vmax": scale_range[1]} if shared else {}
+        image = ax.pcolormesh(_edges(xs), _edges(ys), cells, shading="flat", cmap="viridis",
+                              **norm)  # fmt: skip
+        if not shared:
+            fig.colorbar(image, ax=ax, label=label)
+        _annotate_cells(ax, image, cells, xs, ys)
+        _grid_ticks(ax, xs, ys)
         ax.set_xlabel(xkey)
         ax.set_ylabel(ykey)
         ax.set_title(panel_title, fontsize="small")
-    for ax in list(axes.flat)[len(panels) :]:
+    if shared:
+        fig.colorbar(image, ax=list(axes.flat[: len(drawn)]), label=drawn[0][2])
+    for ax in list(axes.flat)[len(drawn) :]:
         ax.set_visible(False)
-    fig.suptitle(title)
-    fig.tight_layout()
+    left_out = f"\nleft out, constant: {', '.join(t for _, t, _ in flat)}" if flat else ""
+    fig.suptitle(title + left_out, fontsize="medium")
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _annotate_cells(ax: Any, image: Any, cells: np.ndarray, xs: Sequence[float],
+                    ys: Sequence[float]) -> None:  # fmt: skip
+    """Each cell's value written on it (a grid of at most 64 cells)."""
+    if len(xs) * len(ys) > 64:
+        return
+    bright = image.norm(cells) > 0.6  # dark text on the bright end of the map
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            ax.text(x, y, f"{cells[i, j]:.3g}", ha="center", va="center",
+                    fontsize="x-small", color="k" if bright[i, j] else "w")  # fmt: skip
 
 
 def _edges(values: Sequence[float]) -> np.ndarray:

@@ -8,6 +8,7 @@ writes ``bench/results/realtime.png``.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -25,6 +26,8 @@ def _rows(comparisons: Sequence[Mapping[str, Any]]) -> list[tuple[str, float, st
             targeted = i == 0 and c.get("target") is not None and c.get("met") is not None
             colour = (MET if c["met"] else NOT_MET) if targeted else NO_TARGET
             note = f"target {c['target']}: {'met' if c['met'] else 'NOT met'}" if targeted else ""
+            if targeted and c.get("target_value") is not None and "median" in c:
+                note += f" (ours {c['median']['ours']:.4g} {c.get('unit', '')})"
             rows.append((f"{c['name']}\nvs {ref}", float(ratio), colour, note))
     return rows
 
@@ -37,6 +40,7 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
+    from matplotlib.ticker import FuncFormatter
 
     rows = _rows(comparisons)
     figure = Figure(figsize=(11, 0.55 * len(rows) + 2.2), layout="constrained")
@@ -52,8 +56,10 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
     axes.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=7)
     axes.invert_yaxis()
     axes.set_xscale("log")
-    low, high = axes.get_xlim()
-    axes.set_xlim(low, high * 6.0)  # room for the notes
+    ratios = [r[1] for r in rows]
+    axes.set_xlim(min(0.5, min(ratios) / 2.0), max(4.0, 6.0 * max(ratios)))  # room for notes
+    axes.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axes.xaxis.set_minor_formatter(FuncFormatter(_minor_label))
     axes.axvline(1.0, color="grey", linewidth=0.8)
     axes.set_xlabel("ratio, ours against the reference (medians; > 1: ours is better)")
     axes.set_title(title)
@@ -69,6 +75,12 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
     )  # fmt: skip
     figure.savefig(path, dpi=120)
     return path
+
+
+def _minor_label(value: float, _: int) -> str:
+    """2 and 5 of each decade labelled, the other minor ticks not: a readable log axis."""
+    leading = round(value / 10 ** math.floor(math.log10(value))) if value > 0 else 0
+    return f"{value:g}" if leading in {2, 5} else ""
 
 
 def _first_rows(comparisons: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any] | None]:

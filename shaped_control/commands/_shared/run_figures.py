@@ -67,6 +67,8 @@ def _inside(signals: RunSignals, window_s: tuple[float, float]) -> np.ndarray:
 
 def _zoom(ax: Any, runs: Mapping[str, RunSignals], window_s: tuple[float, float]) -> None:
     """|x2 - x1| in the window on a log scale, each run's largest (its residual) dashed."""
+    from matplotlib.ticker import NullFormatter  # noqa: PLC0415 (loaded with pyplot already)
+
     largest = []
     for index, (name, s) in enumerate(runs.items()):
         colour = f"C{index}"
@@ -76,7 +78,8 @@ def _zoom(ax: Any, runs: Mapping[str, RunSignals], window_s: tuple[float, float]
         ax.semilogy(s.t_s[inside], magnitude, color=colour, linewidth=0.8,
                     label=f"{name}: {largest[-1]:.3g} mm")  # fmt: skip
         ax.axhline(largest[-1], color=colour, linestyle="--", linewidth=0.8)
-    ax.set_ylim(max(min(largest), 1e-9) / 20.0, 2.0 * max(largest))
+    ax.set_ylim(max(min(largest), 1e-9) / 100.0, 2.0 * max(largest))
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlim(*window_s)
     ax.set_title(f"zoom on the {WINDOW_LABEL}, {window_s[0]:.2f} to {window_s[1]:.2f} s\n"
                  "(dashed: each run's largest, its residual)", fontsize="medium")  # fmt: skip
@@ -137,7 +140,7 @@ def plot_run(
                       label="x2 - x1")  # fmt: skip
     axes["defl"].set_ylabel("deflection\nx2 - x1 [mm]")
     axes["defl"].set_xlabel("time [s]")
-    _zoom(axes["zoom"], {"this run": signals}, window)
+    _zoom(axes["zoom"], {"residual": signals}, window)
     _effort(axes["u"], {"|effort|": signals})
     for key in ("err", "fb", "defl"):
         _shade(axes[key], window, WINDOW_LABEL)

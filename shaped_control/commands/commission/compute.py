@@ -205,7 +205,7 @@ def _verify(
     without = None
     if "structural_only" in shapers:  # the window the others would share without the longest
         without = verification_rows({k: v for k, v in runs.items() if k != "commissioned"}, shapers)
-    plot_comparison(runs, folder / "comparison.png", title="commission: verification")
+    plot_comparison(runs, folder / "comparison.png", title="commission, verification runs")
     return rows, without
 
 

@@ -184,6 +184,10 @@ def run_scenarios(
     metrics = compare_metrics(signals, args.settle_s)
     _write_metrics(folder, metrics)
     report, as_json = _write_summary(folder, how, paths, metrics, args.settle_s)
+    for stem, scenario in zip(stems, scenarios, strict=True):  # again, in the shared window
+        window = metrics[stem].residual.window_s
+        plot_run(signals[stem], scenario_title(stem, scenario), folder / stem / f"{stem}.png",
+                 window)  # fmt: skip
     plot_comparison(signals, folder / "comparison.png", metrics, f"{label} ({how})")
     if args.json:
         print(json_text(as_json["scenarios"]))
@@ -201,7 +205,11 @@ def _run_one(  # noqa: PLR0917 (the report's inputs, named at the call)
     live: LiveServer | None,
     scenario: Scenario,
 ) -> RunSignals:
-    """One scenario into its folder ``sub``: run over the graph (unless ``done``), plotted."""
+    """One scenario into its folder ``sub``: run over the graph (unless ``done``), plotted.
+
+    Its figure shades its own residual window: what an interrupted run keeps. A finished
+    run's figures are drawn again in the window the scenarios share.
+    """
     sub.mkdir()
     stem = sub.name
     print(f"{counter} {stem}: running ...", end="", file=sys.stderr, flush=True)

@@ -171,8 +171,9 @@ def _heat_maps(records: Sequence[Mapping[str, Any]], xkey: str, ykey: str,
         fig.colorbar(image, ax=list(axes.flat[: len(drawn)]), label=drawn[0][2])
     for ax in list(axes.flat)[len(drawn) :]:
         ax.set_visible(False)
+    own = "; a colour scale per panel: their units differ" if len(drawn) > 1 and not shared else ""
     left_out = f"\nleft out, constant: {', '.join(t for _, t, _ in flat)}" if flat else ""
-    fig.suptitle(title + left_out, fontsize="medium")
+    fig.suptitle(title + own + left_out, fontsize="medium")
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

@@ -110,10 +110,10 @@ def test_a_run_that_fails_keeps_what_finished_and_says_so(tmp_path, capsys, monk
 
     real_plot = main_job.plot_run
 
-    def plot_run(signals, title, path):
-        if title == "smc_zvd":
+    def plot_run(signals, title, path, *window):
+        if title.startswith("smc_zvd:"):
             raise OSError(28, "No space left on device", str(path))
-        return real_plot(signals, title, path)
+        return real_plot(signals, title, path, *window)
 
     monkeypatch.setattr(main_job, "plot_run", plot_run)
     assert main(["run", "--offline", "pid_zv", "smc_zvd", "--out", str(tmp_path)]) == 2

@@ -47,6 +47,8 @@ UNEXPLAINED_THRESHOLD = 0.2
 MAX_ZETA = 0.7
 #: Shortest quiet segment used (s): a free response needs a few periods.
 MIN_SEGMENT_S = 1.0
+#: A wait of which at least this share is left out (the effort at the limit) is named.
+NOTED_SHARE = 0.05
 #: Default top of the band searched (rad/s): 16 Hz, above the commissioning move's
 #: useful excitation; raise it for stiffer machines.
 DEFAULT_MAX_WN_RAD_S = 100.0
@@ -59,9 +61,11 @@ MAX_ORDER = 16
 #: distorts a ringing mode, and a distortion product is not a mode of the machine.
 HARMONIC_TOLERANCE = 0.01
 MAX_HARMONIC = 6
+#: ... or within this many standard errors of k times it (the two frequencies' errors).
+HARMONIC_SIGMAS = 3.0
 #: Most evaluations of one refinement (it converges in tens when the poles are real ones).
 MAX_EVALUATIONS = 200
-#: Bound of the fit's log decays (and frequencies): far beyond any mode, short of overflow.
+#: Bound of the fit's log decays: far beyond any mode, short of overflow.
 LOG_DECAY_LIMIT = 30.0
 #: A mode whose frequency is known worse than this (relative standard error) is not one.
 MAX_RELATIVE_STD = 0.05
@@ -103,6 +107,7 @@ class IdentificationSignals:
     umax_n: float
     mass: MassModel
     imu: np.ndarray | None = None
+    notes: tuple[str, ...] = ()  # what reading the signals changed (resampled, say)
 
     @classmethod
     def of_simulation(cls, result: SimResult, scenario: Scenario) -> IdentificationSignals:
@@ -201,8 +206,44 @@ class ChannelReport:
 
 
 @dataclass(frozen=True)
+class Harmonic:
+    """A fitted pair at an integer multiple of an identified mode: a distortion product."""
+
+    wn_rad_s: float
+    zeta: float
+    wn_std: float
+    multiple: int
+    of: IdentifiedMode
+
+    def statement(self) -> str:
+        """One sentence: what it is a harmonic of, and how close."""
+        return (
+            f"harmonic at {self.wn_rad_s:.3f} +- {self.wn_std:.3f} rad/s (zeta {self.zeta:.4f}): "
+            f"{self.multiple} x the {self.of.kind} mode at {self.of.wn_rad_s:.3f} +- "
+            f"{self.of.wn_std:.3f} rad/s (= {self.multiple * self.of.wn_rad_s:.3f}), a "
+            "distortion product of the nonlinear feedback (switching terms, a clamp), no mode"
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON layout of one harmonic."""
+        return {
+            "wn_rad_s": self.wn_rad_s,
+            "zeta": self.zeta,
+            "wn_std_rad_s": self.wn_std,
+            "multiple": self.multiple,
+            "of_wn_rad_s": self.of.wn_rad_s,
+            "of_kind": self.of.kind,
+        }
+
+
+@dataclass(frozen=True)
 class Identification:
-    """The modes found in a run and how they were found."""
+    """The modes found in a run and how they were found.
+
+    ``band_rad_s`` is the band searched (two periods of the longest quiet segment up to
+    the top asked for); ``notes`` say what of the run was left out or changed, and why;
+    ``dropped`` the lightly damped pairs fitted in the band but too weak to count.
+    """
 
     modes: list[IdentifiedMode]
     rejected: list[tuple[float, str]]  # (wn, why): oscillations found that are not modes
@@ -210,6 +251,9 @@ class Identification:
     channels: dict[str, ChannelReport]
     band_rad_s: tuple[float, float]
     sample_s: float  # the decimated period the fit ran at
+    harmonics: list[Harmonic] = field(default_factory=list)
+    dropped: list[tuple[float, float, str]] = field(default_factory=list)  # wn, score, why
+    notes: list[str] = field(default_factory=list)
     fit: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = field(
         default_factory=dict, repr=False
     )  # per signal, per segment: (t, decimated data, fitted model), for the figure
@@ -221,7 +265,7 @@ class Identification:
 
     def statements(self) -> list[str]:
         """Plain sentences: what was found, what was not, with the numbers that show it."""
-        lines = []
+        lines = list(self.notes)
         for mode in self.modes:
             seen = ", ".join(mode.seen_in)
             hidden = [
@@ -236,7 +280,11 @@ class Identification:
             if hidden:
                 line += "; not detectable in " + ", ".join(hidden)
             lines.append(line)
+        lines += [h.statement() for h in self.harmonics]
         lines += [f"{wn:.3f} rad/s is not a mode: {why}" for wn, why in self.rejected]
+        if not self.structural and self.dropped:
+            wn, _, why = max(self.dropped, key=lambda d: d[1])
+            lines.append(f"strongest pair fitted in the band and dropped: {wn:.3f} rad/s, {why}")
         if not self.structural:
             limits = ", ".join(
                 f"{name} {r.detection_limit:.3g} {UNITS[name]}"
@@ -244,9 +292,11 @@ class Identification:
                 for name, r in self.channels.items()
             )
             low, high = self.band_rad_s
+            longest = max(b - a for a, b in self.segments_s)
             lines.append(
-                f"no structural mode detectable between {low:.2f} and {high:.1f} rad/s: a mode "
-                f"needs an amplitude of at least {limits} to stand out of the noise"
+                f"no structural mode detectable between {low:.2f} and {high:.1f} rad/s (the "
+                f"band searched: from two periods of the longest quiet segment, {longest:.2f} "
+                f"s): a mode needs an amplitude of at least {limits} to stand out of the noise"
             )
         return lines
 
@@ -255,6 +305,12 @@ class Identification:
         return {
             "modes": [m.to_dict() for m in self.modes],
             "rejected": [{"wn_rad_s": wn, "why": why} for wn, why in self.rejected],
+            "harmonics": [h.to_dict() for h in self.harmonics],
+            "dropped": [
+                {"wn_rad_s": wn, "detectability": score, "why": why}
+                for wn, score, why in self.dropped
+            ],
+            "notes": list(self.notes),
             "structural": [m.to_dict() for m in self.structural],
             "segments_s": [list(s) for s in self.segments_s],
             "band_rad_s": list(self.band_rad_s),
@@ -273,13 +329,18 @@ class Identification:
         }
 
 
-def quiet_segments(
-    signals: IdentificationSignals, min_segment_s: float = MIN_SEGMENT_S
-) -> list[slice]:
-    """The free responses of a run: constant shaped reference, effort inside the limit.
+def _runs(mask: np.ndarray) -> list[slice]:
+    """The stretches where ``mask`` is True, as slices."""
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return [slice(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
-    Only segments after the reference first moves count (the rest before it is not a
-    response to anything). Raises IdentifyError if the run has none long enough.
+
+def _waits_and_free(signals: IdentificationSignals) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample: whether it is in a wait, and whether it is free.
+
+    A wait: the reference constant after its first move; free: in a wait with the effort
+    inside the limit. Raises IdentifyError if the reference never moves.
     """
     t, ref = np.asarray(signals.t_s, float), np.asarray(signals.shaped_pos, float)
     if t.size < 3:
@@ -291,12 +352,22 @@ def quiet_segments(
             "the reference never moves: nothing excited the machine (run a move, e.g. "
             "the commissioning scenario)"
         )
-    effort = np.asarray(signals.effort, float)
-    free = np.concatenate(([False], ~moving)) & (np.abs(effort) < signals.umax_n * (1.0 - 1e-9))
-    free[: int(np.argmax(moving)) + 1] = False
-    padded = np.concatenate(([False], free, [False])).astype(np.int8)
-    edges = np.flatnonzero(np.diff(padded))
-    runs = [slice(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    still = np.concatenate(([False], ~moving))
+    still[: int(np.argmax(moving)) + 1] = False
+    inside = np.abs(np.asarray(signals.effort, float)) < signals.umax_n * (1.0 - 1e-9)
+    return still, still & inside
+
+
+def quiet_segments(
+    signals: IdentificationSignals, min_segment_s: float = MIN_SEGMENT_S
+) -> list[slice]:
+    """The free responses of a run: constant shaped reference, effort inside the limit.
+
+    Only segments after the reference first moves count (the rest before it is not a
+    response to anything). Raises IdentifyError if the run has none long enough.
+    """
+    t = np.asarray(signals.t_s, float)
+    runs = _runs(_waits_and_free(signals)[1])
     dt = float(np.median(np.diff(t)))
     long_enough = [r for r in runs if (r.stop - r.start) * dt >= min_segment_s]
     if not long_enough:
@@ -313,6 +384,39 @@ def quiet_segments(
             f"move, and {found}"
         )
     return long_enough
+
+
+def left_out(
+    signals: IdentificationSignals, used: Sequence[slice], min_segment_s: float = MIN_SEGMENT_S
+) -> list[str]:
+    """One sentence per wait (constant reference, at least ``min_segment_s``) not used whole.
+
+    A wait is cut where the effort reaches the actuator's limit (the loop is not free
+    there); the sentence says how much of it was used, how often the effort was at the
+    limit, and that the stretches between were too short. A wait of which less than
+    NOTED_SHARE is left out (a sample at the limit as the next move starts) is not named.
+    """
+    t = np.asarray(signals.t_s, float)
+    dt = float(np.median(np.diff(t)))
+    still, free = _waits_and_free(signals)
+    notes = []
+    for number, wait in enumerate(_runs(still), start=1):
+        length = wait.stop - wait.start
+        kept = sum(s.stop - s.start for s in used if wait.start <= s.start < wait.stop)
+        if length * dt < min_segment_s or kept >= (1.0 - NOTED_SHARE) * length:
+            continue
+        limited = np.flatnonzero(~free[wait]) + wait.start
+        bursts = len(_runs(~free[wait]))
+        where = f"wait {number} (t = {t[wait.start]:.3f}-{t[wait.stop - 1]:.3f} s)"
+        why = (
+            f"the effort is at the limit ({signals.umax_n:g} N) {100 * limited.size / length:.1f} "
+            f"% of its samples, in {bursts} burst{'s' if bursts != 1 else ''} (the last at t = "
+            f"{t[limited[-1]]:.3f} s): no free response there, and the stretches between are "
+            f"shorter than {min_segment_s:g} s"
+        )
+        share = f"{kept * dt:.2f} s of its {length * dt:.2f} s used"
+        notes.append(f"{where} left out: {why}" if kept == 0 else f"{where}: {share}; {why}")
+    return notes
 
 
 def _decimation(dt_s: float, max_wn_rad_s: float) -> tuple[int, np.ndarray]:
@@ -369,7 +473,9 @@ class _Model:
     @classmethod
     def from_vector(cls, x: np.ndarray, n_pairs: int) -> _Model:
         """The model of a parameter vector (see ``vector``)."""
-        x = np.clip(x, -LOG_DECAY_LIMIT, LOG_DECAY_LIMIT)  # a wild step cannot overflow
+        x = np.array(x, dtype=float)
+        logs = np.r_[np.arange(0, 2 * n_pairs, 2), np.arange(2 * n_pairs, x.size)]
+        x[logs] = np.clip(x[logs], -LOG_DECAY_LIMIT, LOG_DECAY_LIMIT)  # cannot overflow
         pairs = [(math.exp(x[2 * i]), float(x[2 * i + 1])) for i in range(n_pairs)]
         return cls(pairs, [math.exp(v) for v in x[2 * n_pairs :]])
 
@@ -535,6 +641,19 @@ def _wn_zeta(sigma: float, omega: float, cov: np.ndarray) -> tuple[float, float,
     return wn, zeta, wn_std, zeta_std
 
 
+def _names(signals: IdentificationSignals, use: Sequence[str] | None) -> list[str]:
+    """The signals to fit: ``use``, or every one present; IdentifyError names one missing."""
+    available = signals.channels()
+    names = list(available) if use is None else list(use)
+    unknown = [n for n in names if n not in available]
+    if unknown or not names:
+        raise IdentifyError(
+            f"signal(s) {', '.join(unknown) or '(none)'} not in the run: it holds "
+            + ", ".join(available)
+        )
+    return names
+
+
 def identify(
     signals: IdentificationSignals,
     *,
@@ -544,26 +663,21 @@ def identify(
 ) -> Identification:
     """The lightly damped modes of a run (see the module docstring for the method).
 
-    ``use``: the signals to fit (default: every one present). Raises IdentifyError if
-    the run has no quiet segment long enough, or no signal moves in them.
+    ``use``: the signals to fit (default: every one present). The band searched starts at
+    two periods of the longest quiet segment (a mode needs them there to be told from a
+    trend). Raises IdentifyError if the run has no quiet segment long enough, or no signal
+    moves in them.
     """
     require_positive("max_wn_rad_s", max_wn_rad_s, "identification")
-    available = signals.channels()
-    names = list(available) if use is None else list(use)
-    unknown = [n for n in names if n not in available]
-    if unknown or not names:
-        raise IdentifyError(
-            f"signal(s) {', '.join(unknown) or '(none)'} not in the run: it holds "
-            + ", ".join(available)
-        )
+    names = _names(signals, use)
     t = np.asarray(signals.t_s, dtype=float)
     segments = quiet_segments(signals, min_segment_s)
     dt = float(np.median(np.diff(t)))
     factor, taps = _decimation(dt, max_wn_rad_s)
     dt_d = dt * factor
-    shortest = min(s.stop - s.start for s in segments) * dt
-    band = (min(4.0 * math.pi / shortest, max_wn_rad_s / 2), max_wn_rad_s)
-    data, flat = _series(available, names, segments, (factor, taps, dt_d))
+    longest = max(s.stop - s.start for s in segments) * dt
+    band = (min(4.0 * math.pi / longest, max_wn_rad_s / 2), max_wn_rad_s)
+    data, flat = _series(signals.channels(), names, segments, (factor, taps, dt_d))
     fit = _Fit(data, band)
     moving = [
         y * fit.weights[name] - np.mean(y * fit.weights[name])
@@ -572,17 +686,17 @@ def identify(
         for _, y in series
     ]
     model = _poles_to_model(_pencil_poles(moving, MAX_ORDER), dt_d, band)
-    model, cov, amplitudes = _prune(fit, model)
-    noise = fit.noise(model)
-    spread = _segment_spread(fit, model)
-    modes, rejected = _harmonics(_modes(model, cov, amplitudes, signals.mass, spread))
+    dropped: list[tuple[float, float, str]] = []
+    model, cov, amplitudes = _prune(fit, model, dropped)
+    found = _modes(model, cov, amplitudes, signals.mass, _segment_spread(fit, model))
+    modes, harmonics = _harmonics(found[0])
     curves = fit.curves(model)
     offsets = [float(t[s.start]) for s in segments]
     return Identification(
         modes=sorted(modes, key=lambda m: m.wn_rad_s),
-        rejected=rejected,
+        rejected=sorted(found[1]),
         segments_s=[(float(t[s.start]), float(t[s.stop - 1])) for s in segments],
-        channels=_channel_reports(data, noise, flat),
+        channels=_channel_reports(data, fit.noise(model), flat),
         band_rad_s=band,
         sample_s=dt_d,
         fit={
@@ -592,6 +706,9 @@ def identify(
             ]
             for name in names
         },
+        harmonics=harmonics,
+        dropped=sorted(dropped),
+        notes=[*signals.notes, *left_out(signals, segments, min_segment_s)],
     )
 
 
@@ -648,11 +765,43 @@ def _channel_reports(
     }
 
 
-def _prune(fit: _Fit, model: _Model) -> tuple[_Model, np.ndarray, Amplitudes]:
+def _dropped(
+    pair: tuple[float, float],
+    detections: Mapping[str, Detection],
+    omega_std: float,
+    band: tuple[float, float],
+) -> str | None:
+    """Why a decaying, lightly damped pair in the band that stood out a little was dropped.
+
+    None for the others: noise, trends, sustained oscillations (zeta below MIN_ZETA) and
+    pairs outside the band are no modes the run could have shown.
+    """
+    sigma, omega = pair
+    wn = math.hypot(sigma, omega)
+    best = max(detections, key=lambda name: detections[name].detectability)
+    score = detections[best].detectability
+    lightly_damped = MIN_ZETA <= sigma / wn <= MAX_ZETA and band[0] <= wn <= band[1]
+    if not lightly_damped or score < DETECTABILITY_THRESHOLD / 3:
+        return None
+    if score >= DETECTABILITY_THRESHOLD:
+        return (
+            f"zeta {sigma / wn:.3f}, its frequency known to +-{omega_std:.3g} rad/s only, "
+            f"more than {100 * MAX_RELATIVE_STD:g} %"
+        )
+    return (
+        f"zeta {sigma / wn:.3f}, detectability {score:.1f} < {DETECTABILITY_THRESHOLD:g} in "
+        f"every signal (best in {best}): too weak to count as a mode, and not ruled out"
+    )
+
+
+def _prune(
+    fit: _Fit, model: _Model, dropped: list[tuple[float, float, str]]
+) -> tuple[_Model, np.ndarray, Amplitudes]:
     """Refine; drop the least detectable pair while one is detected in no signal; repeat.
 
     The signals are weighted by their noise floor (estimated from a first fit) so that
-    each counts by what it really shows.
+    each counts by what it really shows. Each lightly damped pair dropped that stood out
+    at least a third of the threshold goes to ``dropped``, with why.
     """
     model, _ = fit.refine(model)
     noise = fit.noise(model)
@@ -673,6 +822,11 @@ def _prune(fit: _Fit, model: _Model) -> tuple[_Model, np.ndarray, Amplitudes]:
             return model, cov, amplitudes
         hopeless = {i for i in weak if scores[i] < DETECTABILITY_THRESHOLD / 3}
         drop = hopeless or {min(weak, key=lambda i: scores[i])}
+        for i in sorted(drop):
+            omega_std = math.sqrt(max(cov[2 * i + 1, 2 * i + 1], 0.0))
+            if (why := _dropped(model.pairs[i], detections[i], omega_std, fit.band)) is not None:
+                score = max(d.detectability for d in detections[i].values())
+                dropped.append((math.hypot(*model.pairs[i]), score, why))
         model = _Model([p for i, p in enumerate(model.pairs) if i not in drop], model.reals)
 
 
@@ -722,37 +876,50 @@ def _segment_spread(fit: _Fit, model: _Model) -> list[tuple[float, float]]:
     return [tuple(v) for v in np.std(table, axis=0, ddof=1) / math.sqrt(count)]
 
 
-def _harmonics(
-    found: tuple[list[IdentifiedMode], list[tuple[float, str]]],
-) -> tuple[list[IdentifiedMode], list[tuple[float, str]]]:
-    """The modes without the harmonics of stronger ones; those join the rejected."""
-    modes, rejected = found
+def _harmonic_of(mode: IdentifiedMode, base: IdentifiedMode) -> int | None:
+    """The multiple k (2 to MAX_HARMONIC) of ``base``'s frequency ``mode`` is at, or None.
+
+    Within the frequency uncertainty: HARMONIC_TOLERANCE of k wn, or HARMONIC_SIGMAS
+    standard errors of the difference, whichever is wider, but never more than
+    MAX_RELATIVE_STD of k wn (a frequency known that badly is no harmonic of anything).
+    """
+    for k in range(2, MAX_HARMONIC + 1):
+        sigma = HARMONIC_SIGMAS * math.hypot(mode.wn_std, k * base.wn_std)
+        near = k * base.wn_rad_s
+        tolerance = min(max(HARMONIC_TOLERANCE * near, sigma), MAX_RELATIVE_STD * near)
+        if abs(mode.wn_rad_s - k * base.wn_rad_s) <= tolerance:
+            return k
+    return None
+
+
+def _harmonics(modes: list[IdentifiedMode]) -> tuple[list[IdentifiedMode], list[Harmonic]]:
+    """The modes without the harmonics of others, and those harmonics.
+
+    A mode is a harmonic of a lower one it is a multiple of when it is the weaker of the
+    two, or when it is a loop mode of a structural one (the loop has no pole there: the
+    law's switching terms distort the structural ringing).
+    """
 
     def strength(mode: IdentifiedMode) -> float:
         return max(d.detectability for d in mode.detections.values())
 
     kept: list[IdentifiedMode] = []
-    for mode in sorted(modes, key=strength, reverse=True):
-        base = next(
-            (
-                (b, k)
-                for b in kept
-                for k in range(2, MAX_HARMONIC + 1)
-                if abs(mode.wn_rad_s / b.wn_rad_s - k) <= HARMONIC_TOLERANCE * k
-            ),
-            None,
-        )
-        if base is None:
-            kept.append(mode)
-        else:
-            rejected.append(
-                (
-                    mode.wn_rad_s,
-                    f"{base[1]} x the mode at {base[0].wn_rad_s:.3f} rad/s, a harmonic of it "
-                    "(nonlinear feedback distorts the ringing)",
-                )
+    harmonics: list[Harmonic] = []
+    for mode in sorted(modes, key=lambda m: m.wn_rad_s):
+        bases = [
+            (base, k)
+            for base in kept
+            if (k := _harmonic_of(mode, base)) is not None
+            and (
+                strength(mode) < strength(base) or (mode.kind, base.kind) == ("loop", "structural")
             )
-    return kept, sorted(rejected)
+        ]
+        if not bases:
+            kept.append(mode)
+            continue
+        base, k = max(bases, key=lambda bk: strength(bk[0]))
+        harmonics.append(Harmonic(mode.wn_rad_s, mode.zeta, mode.wn_std, k, base))
+    return kept, harmonics
 
 
 def _no_mode(wn: float, zeta: float, wn_std: float, effort: Detection | None) -> str | None:

@@ -56,11 +56,12 @@ DEFAULT_MAX_WN_RAD_S = 100.0
 OVERSAMPLING = 5.0
 #: Most poles a fit starts from.
 MAX_ORDER = 16
-#: A pair within this relative distance of k times a stronger mode's frequency (k = 2 to
-#: MAX_HARMONIC) is a harmonic of it: nonlinear feedback (the SMC's |x~'| term, a clamp)
-#: distorts a ringing mode, and a distortion product is not a mode of the machine.
+#: A pair within this relative distance of k times a mode's frequency (k = 2 to
+#: MAX_HARMONIC; the pair weaker, or a loop pair of a structural mode) is a harmonic of it:
+#: nonlinear feedback (the SMC's switching terms, a clamp) distorts a ringing mode, and a
+#: distortion product is not a mode of the machine.
 HARMONIC_TOLERANCE = 0.01
-MAX_HARMONIC = 6
+MAX_HARMONIC = 10
 #: ... or within this many standard errors of k times it (the two frequencies' errors).
 HARMONIC_SIGMAS = 3.0
 #: Most evaluations of one refinement (it converges in tens when the poles are real ones).

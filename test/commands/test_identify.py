@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
@@ -259,3 +260,67 @@ def test_commission_refuses_bad_input_before_anything_runs(tmp_path):
     ):
         assert_refused(["commission", "--offline", *argv], why)
     assert not out.exists()  # no run folder for a chain that never started
+
+
+def write_joint_states_bag(bag: Path, gap_s: tuple[float, float] | None = None) -> float:
+    """/joint_states as a broadcaster at an uneven 100 Hz publishes it, and a tip Imu (y).
+
+    The run: the SMC commissioning scenario offline (1 kHz); each message carries the loop's
+    sample it was taken at, 10 +- 4 ms after the last (``gap_s``: none in that span).
+    Returns the closed loop's structural frequency (rad/s), by core.modes.
+    """
+    scenario = resolve_run([CONFIG / "commissioning_smc.yaml"]).scenario
+    result = simulate(scenario)
+    accel = IdentificationSignals.of_simulation(result, scenario).imu
+    rng = np.random.default_rng(3)
+    picks = np.arange(0, result.t_s.size - 5, 10) + rng.integers(
+        -4, 5, (result.t_s.size - 5) // 10 + 1
+    )
+    picks = np.unique(np.clip(picks, 0, result.t_s.size - 1))
+    if gap_s is not None:
+        picks = picks[(result.t_s[picks] < gap_s[0]) | (result.t_s[picks] > gap_s[1])]
+    with BagWriter(bag) as writer:
+        writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        writer.add_topic("/tip/imu", "sensor_msgs/msg/Imu")
+        for k in picks:
+            ns = round(result.t_s[k] * wire.NS_PER_S)
+            state = JointState(
+                name=["m1"],
+                position=[result.measured[k, 0]],
+                velocity=[result.measured[k, 1]],
+                effort=[result.effort_n[k]],
+            )
+            reading = Imu()
+            reading.linear_acceleration.y = float(accel[k])
+            for msg in (state, reading):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, wire.NS_PER_S)
+            writer.write("/joint_states", serialize_message(state), ns, ns)
+            writer.write("/tip/imu", serialize_message(reading), ns, ns)
+    (mode,) = [m for m in closed_loop_modes(scenario) if m.kind == "structural"]
+    return mode.wn_rad_s
+
+
+JOINT = ["--joint", "m1", "--excitation-end", "4.8", "--no-plots"]
+
+
+def test_jittered_joint_states_are_resampled_and_the_imu_read(tmp_path, capsys):
+    bag = tmp_path / "jittered"
+    wn = write_joint_states_bag(bag)
+    argv = ["identify", str(bag), *JOINT, "--imu-topic", "/tip/imu", "--imu-axis", "y"]
+    assert main([*argv, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)[str(bag)]
+    (note,) = result["notes"]
+    assert note.startswith("joint m1's stamps are jittered (periods 2.") and "resampled" in note
+    mode = min(result["structural"], key=lambda m: abs(m["wn_rad_s"] - wn))
+    assert mode["wn_rad_s"] == pytest.approx(wn, rel=0.01)
+    assert {"effort", "imu"} <= set(mode["seen_in"])
+    assert main(argv) == 0
+    assert "stamps are jittered" in capsys.readouterr().out  # the text report says it too
+
+
+def test_a_gap_in_the_joint_states_is_refused_naming_the_bound(tmp_path, capsys):
+    bag = tmp_path / "gap"
+    write_joint_states_bag(bag, gap_s=(6.0, 6.2))
+    assert main(["identify", str(bag), *JOINT]) == 2
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if x.startswith("error:")]
+    assert "joint='m1': a gap of 0.2" in line and "max_gap_periods=5 periods" in line

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from shaped_control.bag.cdr_layouts import joint_state_layout
-from shaped_control.bag.joint_states import identification_signals, read_joint
+from shaped_control.bag.joint_states import (
+    JointSeries,
+    identification_signals,
+    read_joint,
+    resampled,
+)
 from shaped_control.bag.writer import BagWriter
 from shaped_control.core.errors import BagError
 
@@ -45,3 +50,24 @@ def test_the_reference_moves_until_the_excitation_ends(tmp_path):
     assert np.diff(signals.shaped_pos[:5]).min() > 0 and np.ptp(signals.shaped_pos[5:]) == 0
     with pytest.raises(BagError, match=r"excitation_end_s=0\.5 is outside the recording of a"):
         identification_signals(series, 0.5)
+
+
+def test_jittered_stamps_are_resampled_onto_a_uniform_grid_and_gaps_refused():
+    rng = np.random.default_rng(0)
+    stamps = 0.01 * np.arange(300) + rng.uniform(-0.004, 0.004, 300)
+    signal = np.sin(10.0 * stamps)
+    series = JointSeries("a", stamps, signal, 10.0 * np.cos(10.0 * stamps), -signal)
+    even, note = resampled(series)
+    assert np.ptp(np.diff(even.t_s)) < 1e-12 and even.t_s[0] == stamps[0]
+    assert even.t_s[-1] <= stamps[-1] and abs(np.diff(even.t_s)[0] - 0.01) < 1e-3
+    assert np.max(np.abs(even.position - np.sin(10.0 * even.t_s))) < 0.01  # (w dt)^2 / 8
+    assert note.startswith("joint a's stamps are jittered (periods ") and "onto a uniform" in note
+    uniform = JointSeries("a", 0.01 * np.arange(5), *np.zeros((3, 5)))
+    same, no_note = resampled(uniform)
+    assert same is uniform and no_note is None
+    gap = JointSeries("a", np.r_[0.01 * np.arange(5), 0.2], *np.zeros((3, 6)))
+    with pytest.raises(BagError, match=r"joint='a': a gap of 0\.1600 s .* max_gap_periods=5"):
+        resampled(gap)
+    twice = JointSeries("a", np.array([0.0, 0.01, 0.01, 0.02]), *np.zeros((3, 4)))
+    with pytest.raises(BagError, match=r"two messages share the stamp t=0\.010000 s"):
+        resampled(twice)

@@ -13,7 +13,7 @@ import argparse
 import math
 import sys
 
-from shaped_control.bag.joint_states import JOINT_STATES
+from shaped_control.bag.joint_states import IMU_AXES, JOINT_STATES
 from shaped_control.commands._shared.labels import bag_labels
 from shaped_control.commands._shared.options import (
     add_json_option,
@@ -72,13 +72,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --joint: the actuator's effort limit (default: unknown, no sample is taken "
         "as saturated)",
     )  # fmt: skip
+    robot.add_argument(
+        "--imu-topic", metavar="TOPIC",
+        help="with --joint: a sensor_msgs/Imu on the tip or payload, if recorded: its "
+        "acceleration is fitted too (signal imu), taken at the joint's stamps",
+    )  # fmt: skip
+    robot.add_argument(
+        "--imu-axis", choices=IMU_AXES, default="x",
+        help="with --imu-topic: the axis of its linear acceleration (default x)",
+    )  # fmt: skip
 
 
 def joint_source(args: argparse.Namespace, use: list[str] | None) -> JointSource | None:
     """The joint of ``--joint`` with what the bag cannot say, checked; None without it."""
     if args.joint is None:
-        for given, name in ((args.excitation_end, "--excitation-end"), (args.topic, "--topic")):
-            if given not in (None, JOINT_STATES):
+        given = (
+            (args.excitation_end, "--excitation-end"),
+            (args.topic, "--topic"),
+            (args.imu_topic, "--imu-topic"),
+        )
+        for value, name in given:
+            if value not in (None, JOINT_STATES):
                 raise ConfigError(f"{name} goes with --joint NAME (a JointState topic)")
         return None
     if args.excitation_end is None:
@@ -86,11 +100,14 @@ def joint_source(args: argparse.Namespace, use: list[str] | None) -> JointSource
             "--joint needs --excitation-end S: a JointState bag holds no reference, so say "
             "when the excitation ended (the free response after it is fitted)"
         )
-    if use is not None and "imu" in use:
-        raise ConfigError("--signals imu: a JointState topic carries effort and position only")
+    if use is not None and "imu" in use and args.imu_topic is None:
+        raise ConfigError(
+            "--signals imu: a JointState topic carries effort and position only (give "
+            "--imu-topic TOPIC, a sensor_msgs/Imu)"
+        )
     end_s = require_finite("--excitation-end", args.excitation_end)
     umax_n = math.inf if args.umax is None else require_positive("--umax", args.umax)
-    return JointSource(args.joint, end_s, args.topic, umax_n)
+    return JointSource(args.joint, end_s, args.topic, umax_n, args.imu_topic, args.imu_axis)
 
 
 def parse_signals(text: str | None) -> list[str] | None:

@@ -8,7 +8,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shaped_control.bag.identification import load_identification
-from shaped_control.bag.joint_states import JOINT_STATES, identification_signals, read_joint
+from shaped_control.bag.joint_states import (
+    JOINT_STATES,
+    identification_signals,
+    read_imu,
+    read_joint,
+)
 from shaped_control.core.errors import ConfigError, ShapedControlError
 from shaped_control.core.identify import Identification, IdentificationSignals, identify
 
@@ -19,13 +24,17 @@ class JointSource:
 
     ``excitation_end_s``: when the excitation ended (the free response after it is
     fitted; a JointState bag holds no reference). ``umax_n``: the actuator's limit
-    (infinite: unknown, so no sample is taken as saturated).
+    (infinite: unknown, so no sample is taken as saturated). ``imu_topic``: a
+    ``sensor_msgs/Imu`` on the tip or payload, if recorded, and which axis of its linear
+    acceleration to fit.
     """
 
     joint: str
     excitation_end_s: float
     topic: str = JOINT_STATES
     umax_n: float = math.inf
+    imu_topic: str | None = None
+    imu_axis: str = "x"
 
 
 def identify_bag(
@@ -50,12 +59,18 @@ def identify_joint(
 ) -> Identification:
     """Identify one joint of a JointState topic (any robot's ``/joint_states``).
 
-    Its effort and position are fitted (``x1`` is the joint's position); the joint's own
-    model is unknown, so every mode found is counted structural. One line per failure.
+    Its effort and position are fitted (``x1`` is the joint's position), and the Imu's
+    axis if one is given; the joint's own model is unknown, so every mode found is counted
+    structural. Jittered stamps are resampled (the report says so). One line per failure.
     """
     try:
         series = read_joint(bag, source.joint, source.topic)
-        signals = identification_signals(series, source.excitation_end_s, umax_n=source.umax_n)
+        imu = None
+        if source.imu_topic is not None:
+            imu = read_imu(bag, source.imu_topic, source.imu_axis)
+        signals = identification_signals(
+            series, source.excitation_end_s, umax_n=source.umax_n, imu=imu
+        )
     except ShapedControlError as error:
         raise ConfigError(f"bag {bag}: {error}") from None
     return _identified(bag, signals, use, max_wn, min_segment_s)

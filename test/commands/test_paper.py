@@ -338,3 +338,58 @@ def test_a_graph_run_that_fails_keeps_the_runs_that_finished(matrix, tmp_path, c
     (folder,) = tmp_path.iterdir()
     assert sorted(p.name for p in folder.iterdir()) == ["INCOMPLETE.txt", "pid_zv"]
     assert "stopped during smc_zvd" in (folder / "INCOMPLETE.txt").read_text()
+
+
+def test_each_verdict_states_its_margin_from_its_numbers(report):
+    _, data, out, _ = report
+    claims = {c["key"]: c for c in data["claims"]}
+    conclusion = claims["conclusion"]
+    margin = conclusion["margins"]["raw"]  # the reduction nearest its 90 % line
+    reductions = {k: v for k, v in conclusion["numbers"].items() if k.endswith("reduction [%]")}
+    assert margin["value"] == min(reductions.values()) and margin["line"] == 90.0
+    assert margin["margin"] == pytest.approx(margin["value"] - 90.0)
+    assert (margin["margin"] >= 0) == (conclusion["verdict"] == "holds")
+    for claim in data["claims"]:  # a margin's sign is its reference's verdict
+        for ref, holds in (
+            ("raw", "holds_vs_raw_reference"),
+            ("shaped", "holds_vs_shaped_reference"),
+        ):
+            assert (claim["margins"][ref]["margin"] >= 0) == claim[holds], claim["key"]
+    assert f"against the 90 % line: {margin['margin']:+.3g} points" in out
+
+
+def test_a_claim_the_references_disagree_on_says_so_in_its_verdict_line(report):
+    folder, data, out, _ = report
+    table2 = next(c for c in data["claims"] if c["key"] == "table2_robust")
+    split = [
+        c for c in data["claims"] if c["holds_vs_raw_reference"] != c["holds_vs_shaped_reference"]
+    ]
+    assert table2 in split  # holds against the unshaped reference, not against the shaped one
+    worst = table2["numbers"]["worst end / nominal rms error vs shaped"]
+    assert worst > 1.5 and table2["margins"]["shaped"]["value"] == worst
+    line = next(x for x in out.splitlines() if x.strip().startswith("holds against the unshaped"))
+    assert (
+        f"fails against the shaped reference (worst end / nominal rms error vs shaped {worst:.4g} x"
+        in line
+    )
+    assert "fails against the shaped reference" in (folder / "report.md").read_text()
+
+
+def test_the_window_start_that_flips_a_verdict_is_found(matrix, report):
+    runs, outcomes = matrix
+    _, data, out, _ = report
+    signals = {name: outcome.signals for name, outcome in outcomes.items()}
+    groups = list(paper.GROUPS)
+    claims = {c["key"]: c for c in data["claims"]}
+    flip = claims["conclusion"]["window_flip"]  # 89 % against 90 %: a knife edge
+    assert 0 < flip["later_s"] < paper.FLIP_SCAN_S and flip["earlier_s"] is None
+    before = paper._verdicts(signals, groups, flip["later_s"] - paper.FLIP_RESOLUTION_S, runs)
+    after = paper._verdicts(signals, groups, flip["later_s"], runs)
+    assert before["conclusion"] == claims["conclusion"]["verdict"] != after["conclusion"]
+    assert after["conclusion"] == flip["verdict_later"]
+    assert (
+        f'flips to "{flip["verdict_later"]}" if the window opens {flip["later_s"]:.3f} s later'
+        in out
+    )
+    steady = claims["pid_effort"]["window_flip"]  # the command's peak is not in the window
+    assert steady["later_s"] is None and steady["scanned_later_s"] == paper.FLIP_SCAN_S

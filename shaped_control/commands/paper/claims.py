@@ -14,7 +14,7 @@ report beside the numbers.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from itertools import pairwise
 
@@ -51,12 +51,51 @@ class Verdict(str, Enum):
 
 
 @dataclass(frozen=True)
+class Margin:
+    """A claim's tightest comparison: a number against the line the criterion draws."""
+
+    what: str  # the number, e.g. "pid_zv reduction"
+    value: float
+    line: float
+    unit: str  # "%" (the margin in points), "x", "N", "ms"
+    above: bool  # the claim needs value >= line (else value <= line)
+
+    @property
+    def signed(self) -> float:
+        """How far the value is on the holding side of the line (negative: it fails)."""
+        return self.value - self.line if self.above else self.line - self.value
+
+    def text(self) -> str:
+        """E.g. ``pid_zv reduction 89.1 % against the 90 % line: -0.9 points``."""
+        gap = "points" if self.unit == "%" else self.unit
+        return (
+            f"{self.what} {self.value:.4g} {self.unit} against the {self.line:.4g} {self.unit} "
+            f"line: {self.signed:+.3g} {gap}"
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON layout of a margin."""
+        return {"what": self.what, "value": self.value, "line": self.line, "unit": self.unit,
+                "needs": ">=" if self.above else "<=", "margin": self.signed}  # fmt: skip
+
+
+def tightest(*margins: Margin) -> Margin:
+    """The margin closest to failing (relative to its line), or the worst failure."""
+    return min(margins, key=lambda m: m.signed / max(abs(m.line), 1e-12))
+
+
+@dataclass(frozen=True)
 class Reading:
-    """A claim's predicate evaluated: the numbers it used and what they say."""
+    """A claim's predicate evaluated: the numbers it used and what they say.
+
+    ``margins``: the tightest comparison against each reference (``raw``, ``shaped``), so
+    that a verdict can say how near its line it is.
+    """
 
     numbers: dict[str, float]  # label (with its unit) -> value
     raw: bool  # holds measured against the unshaped reference (the paper's measure)
     shaped: bool  # holds measured against the shaped reference
+    margins: dict[str, Margin] = field(default_factory=dict)  # "raw", "shaped" -> tightest
 
 
 def verdict_of(reading: Reading) -> Verdict:
@@ -102,6 +141,7 @@ class Finding:
             "numbers": dict(self.reading.numbers),
             "holds_vs_raw_reference": self.reading.raw,
             "holds_vs_shaped_reference": self.reading.shaped,
+            "margins": {ref: m.to_dict() for ref, m in self.reading.margins.items()},
             "verdict": self.verdict.value,
         }
 
@@ -145,17 +185,33 @@ def _peak_command(metrics: Metrics, run: str) -> float:
     return peak
 
 
+#: The two references, by the name the margins use, and whether each is the shaped one.
+_REFERENCES = (("raw", False), ("shaped", True))
+
+
+def _agreeing(numbers: dict[str, float], margin: Margin, ok: bool | None = None) -> Reading:
+    """A reading whose numbers need no reference (both agree); ``ok`` defaults to the margin's."""
+    holds = margin.signed >= 0 if ok is None else ok
+    return Reading(numbers, holds, holds, {"raw": margin, "shaped": margin})
+
+
 # -- the predicates -------------------------------------------------------------------------
 
 
 def _m2_worse_than_m1(runs: Mapping[str, Metrics], name: str) -> Reading:
     """m2's RMS error at least FACTOR times m1's (the unshaped runs: both references agree)."""
     numbers = _errors(runs, (name,))
-    ok = [
-        _rms(runs[name].m2, shaped) >= FACTOR * _rms(runs[name].m1, shaped)
-        for shaped in (False, True)
-    ]
-    return Reading(numbers, *ok)
+    margins = {
+        ref: Margin(
+            f"{name} m2 / m1 rms error",
+            _rms(runs[name].m2, shaped) / _rms(runs[name].m1, shaped),
+            FACTOR,
+            "x",
+            above=True,
+        )
+        for ref, shaped in _REFERENCES
+    }
+    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
 
 
 def _pid_fig6(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -165,12 +221,18 @@ def _pid_fig6(groups: Groups, _: Mapping[str, float]) -> Reading:
 def _both_small(runs: Mapping[str, Metrics], shaped_run: str, unshaped_run: str) -> Reading:
     """Both masses of ``shaped_run`` track as well as m1 does without shaping."""
     numbers = _errors(runs, (unshaped_run, shaped_run))
-    ok = [
-        max(_rms(runs[shaped_run].m1, s), _rms(runs[shaped_run].m2, s))
-        <= _rms(runs[unshaped_run].m1, s)
-        for s in (False, True)
-    ]
-    return Reading(numbers, *ok)
+    margins = {
+        ref: Margin(
+            f"{shaped_run} larger rms error / {unshaped_run} m1's",
+            max(_rms(runs[shaped_run].m1, s), _rms(runs[shaped_run].m2, s))
+            / _rms(runs[unshaped_run].m1, s),
+            1.0,
+            "x",
+            above=False,
+        )
+        for ref, s in _REFERENCES
+    }
+    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
 
 
 def _pid_fig7(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -180,11 +242,17 @@ def _pid_fig7(groups: Groups, _: Mapping[str, float]) -> Reading:
 def _pid_m2_reduced(groups: Groups, _: Mapping[str, float]) -> Reading:
     runs = groups["pid"]
     numbers = _errors(runs, ("pid_unshaped", "pid_zv"))
-    ok = [
-        FACTOR * _rms(runs["pid_zv"].m2, s) <= _rms(runs["pid_unshaped"].m2, s)
-        for s in (False, True)
-    ]
-    return Reading(numbers, *ok)
+    margins = {
+        ref: Margin(
+            "pid_unshaped / pid_zv m2 rms error",
+            _rms(runs["pid_unshaped"].m2, s) / _rms(runs["pid_zv"].m2, s),
+            FACTOR,
+            "x",
+            above=True,
+        )
+        for ref, s in _REFERENCES
+    }
+    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
 
 
 def _smc_fig8(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -194,29 +262,37 @@ def _smc_fig8(groups: Groups, _: Mapping[str, float]) -> Reading:
 def _smc_beats_pid(groups: Groups, _: Mapping[str, float]) -> Reading:
     runs = groups["shaped"]
     numbers = _errors(runs, ("pid_zv", "smc_zvd"))
-    ok = [
-        all(
-            FACTOR * _rms(getattr(runs["smc_zvd"], m), s) <= _rms(getattr(runs["pid_zv"], m), s)
-            for m in ("m1", "m2")
+    margins = {
+        ref: tightest(
+            *(
+                Margin(
+                    f"pid_zv / smc_zvd {m} rms error",
+                    _rms(getattr(runs["pid_zv"], m), s) / _rms(getattr(runs["smc_zvd"], m), s),
+                    FACTOR,
+                    "x",
+                    above=True,
+                )
+                for m in ("m1", "m2")
+            )
         )
-        for s in (False, True)
-    ]
-    return Reading(numbers, *ok)
+        for ref, s in _REFERENCES
+    }
+    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
 
 
 def _command_within(runs: Mapping[str, Metrics], names: tuple[str, ...]) -> Reading:
     """Every run's command, before the clamp, within the paper's limit."""
     numbers: dict[str, float] = {}
-    ok = True
+    margins = []
     for name in names:
         effort = runs[name].effort
         peak = _peak_command(runs[name], name)
         numbers[f"{name} peak command before the clamp [N]"] = peak
         numbers[f"{name} peak effort applied [N]"] = effort.peak
         numbers[f"{name} time at the limit [ms]"] = effort.saturated_ms
-        ok = ok and peak <= PAPER_UMAX_N
+        margins.append(Margin(f"{name} peak command", peak, PAPER_UMAX_N, "N", above=False))
     numbers["limit (Table I) [N]"] = PAPER_UMAX_N
-    return Reading(numbers, ok, ok)
+    return _agreeing(numbers, tightest(*margins))
 
 
 def _smc_fig9(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -243,15 +319,16 @@ def _lambda_m1(groups: Groups, lambdas: Mapping[str, float]) -> Reading:
         f"m1 rms error at lambda={lam:g} [mm]": _mm(e)
         for (lam, _), e in zip(order, errors, strict=True)
     }
-    ok = all(later < earlier for earlier, later in pairwise(errors))
-    return Reading(numbers, ok, ok)  # unshaped runs: both references agree
+    fall = min(100 * _reduction(earlier, later) for earlier, later in pairwise(errors))
+    margin = Margin("smallest fall of m1's rms error to the next lambda", fall, 0.0, "%", True)
+    return _agreeing(numbers, margin, fall > 0.0)  # unshaped runs: both references agree
 
 
 def _lambda_m2(groups: Groups, lambdas: Mapping[str, float]) -> Reading:
     runs = groups["lambda"]
     order = _lambda_runs(groups, lambdas)
     numbers: dict[str, float] = {}
-    ok = True
+    margins = []
     for what, get in (
         ("m2 rms error", lambda m: m.m2.rms_error),
         ("m2 residual deflection", lambda m: m.residual.residual_vibration),
@@ -265,8 +342,10 @@ def _lambda_m2(groups: Groups, lambdas: Mapping[str, float]) -> Reading:
         )
         best_gain = max(_reduction(values[0], v) for v in values[1:])
         numbers[f"{what}: largest reduction over lambda={order[0][0]:g} [%]"] = 100 * best_gain
-        ok = ok and best_gain < NO_IMPROVEMENT
-    return Reading(numbers, ok, ok)
+        line = 100 * NO_IMPROVEMENT
+        margins.append(Margin(f"{what}: largest reduction", 100 * best_gain, line, "%", False))
+    worst = tightest(*margins)
+    return _agreeing(numbers, worst, all(m.value < m.line for m in margins))
 
 
 def _smc_fig12(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -280,13 +359,21 @@ def _smc_fig12(groups: Groups, _: Mapping[str, float]) -> Reading:
         "smc_unshaped m2 residual deflection [mm]": _mm(unshaped),
         "smc_zvd m2 residual deflection [mm]": _mm(shaped),
     }
-    return Reading(numbers, base.raw and oscillates, base.shaped and oscillates)
+    ratio = Margin(
+        "smc_unshaped / smc_zvd m2 residual deflection",
+        unshaped / shaped if shaped > 0.0 else float("inf"),
+        (1.0 - ELIMINATED) ** -1,
+        "x",
+        above=True,
+    )
+    margins = {ref: tightest(m, ratio) for ref, m in base.margins.items()}
+    return Reading(numbers, base.raw and oscillates, base.shaped and oscillates, margins)
 
 
 def _reductions(groups: Groups, pairs: tuple[tuple[str, str, str], ...]) -> Reading:
     """Residual deflection of m2 cut by ELIMINATED in every (group, unshaped, shaped) pair."""
     numbers: dict[str, float] = {}
-    ok = True
+    margins = []
     for group, before_run, after_run in pairs:
         runs = groups[group]
         before = runs[before_run].residual.residual_vibration
@@ -294,8 +381,9 @@ def _reductions(groups: Groups, pairs: tuple[tuple[str, str, str], ...]) -> Read
         numbers[f"{before_run} m2 residual deflection [mm]"] = _mm(before)
         numbers[f"{after_run} m2 residual deflection [mm]"] = _mm(after)
         numbers[f"{after_run} reduction [%]"] = 100 * _reduction(before, after)
-        ok = ok and _reduction(before, after) >= ELIMINATED
-    return Reading(numbers, ok, ok)  # the deflection x2 - x1 needs no reference
+        cut = 100 * _reduction(before, after)
+        margins.append(Margin(f"{after_run} reduction", cut, 100 * ELIMINATED, "%", above=True))
+    return _agreeing(numbers, tightest(*margins))  # the deflection x2 - x1 needs no reference
 
 
 def _conclusion(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -329,21 +417,24 @@ def _table2(groups: Groups, _: Mapping[str, float]) -> Reading:
     numbers = _errors(runs, ("smc_zvd", *TABLE_II_ENDS))
     unshaped = runs["smc_unshaped"].residual.residual_vibration
     numbers["smc_unshaped m2 residual deflection [mm]"] = _mm(unshaped)
-    eliminated = True
+    cuts = []
     for end in TABLE_II_ENDS:
         deflection = runs[end].residual.residual_vibration
         numbers[f"{end} m2 residual deflection [mm]"] = _mm(deflection)
-        eliminated = eliminated and _reduction(unshaped, deflection) >= ELIMINATED
-    ok = []
-    for shaped in (False, True):
+        cut = 100 * _reduction(unshaped, deflection)
+        cuts.append(Margin(f"{end} reduction", cut, 100 * ELIMINATED, "%", above=True))
+    margins, holds = {}, []
+    for ref, shaped in _REFERENCES:
         worst = max(
             _rms(getattr(runs[end], m), shaped) / _rms(getattr(nominal, m), shaped)
             for end in TABLE_II_ENDS
             for m in ("m1", "m2")
         )
-        numbers[f"worst end / nominal rms error vs {'shaped' if shaped else 'raw'}"] = worst
-        ok.append(eliminated and worst <= ROBUST_FACTOR)
-    return Reading(numbers, *ok)
+        numbers[f"worst end / nominal rms error vs {ref}"] = worst
+        factor = Margin(f"worst end / nominal rms error vs {ref}", worst, ROBUST_FACTOR, "x", False)
+        margins[ref] = tightest(factor, *cuts)
+        holds.append(all(m.signed >= 0 for m in (*cuts, factor)))
+    return Reading(numbers, *holds, margins)
 
 
 def _pid_effort(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -360,7 +451,13 @@ def _shaper_delay(groups: Groups, _: Mapping[str, float]) -> Reading:
         "eq. 16 ZVD duration [s]": PAPER_ZVD_S,
     }
     ok = abs(zv - PAPER_ZV_S) <= DELAY_TOLERANCE_S and abs(zvd - PAPER_ZVD_S) <= DELAY_TOLERANCE_S
-    return Reading(numbers, ok, ok)
+    worst = tightest(
+        Margin("|pid_zv delay - eq. 8|", 1e3 * abs(zv - PAPER_ZV_S), 1e3 * DELAY_TOLERANCE_S,
+               "ms", above=False),
+        Margin("|smc_zvd delay - eq. 16|", 1e3 * abs(zvd - PAPER_ZVD_S), 1e3 * DELAY_TOLERANCE_S,
+               "ms", above=False),
+    )  # fmt: skip
+    return _agreeing(numbers, worst, ok)
 
 
 _ELIM = f"{100 * ELIMINATED:.0f} %"

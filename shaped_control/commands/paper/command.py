@@ -31,6 +31,7 @@ from shaped_control.commands.paper.compute import (
     measure,
     plan,
     simulate_all,
+    window_flips,
 )
 from shaped_control.commands.paper.figures import write_figures
 from shaped_control.commands.paper.report import claims_table, report_markdown
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json_text(as_json))
         return 0
-    print(claims_table(list(result.findings)))
+    print(claims_table(list(result.findings), result.flips))
     if result.graph_vs_offline is not None:
         print(f"graph vs offline simulator: largest difference {result.graph_vs_offline:.1e}")
     print(f"\nwritten: {folder}/ (report.md, report.json, {len(figures)} figures"
@@ -122,5 +123,8 @@ def _run_matrix(
         findings=tuple(judge(metrics, runs)),
         left_out=tuple(claims_for(groups)[1]),
         graph_vs_offline=None if args.offline else largest_difference(metrics, offline_metrics),
+        flips=window_flips(
+            {n: o.signals for n, o in outcomes.items()}, groups, args.settle_s, runs
+        ),
     )
     return folder, result

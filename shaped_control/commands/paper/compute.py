@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -223,6 +223,129 @@ def largest_difference(
     return max(abs(left[k] - right[k]) for k in left)
 
 
+# -- how far the window can move -----------------------------------------------------------
+
+#: The residual window's opening is slid up to this much later (s) to find where each
+#: verdict flips, in steps of FLIP_STEP_S, each flip then bisected to FLIP_RESOLUTION_S.
+FLIP_SCAN_S = 2.0
+FLIP_STEP_S = 0.05
+FLIP_RESOLUTION_S = 0.001
+
+
+@dataclass(frozen=True)
+class WindowFlip:
+    """How far the residual window's opening can move before a claim's verdict changes.
+
+    ``later_s``/``earlier_s``: the smallest move (s) that changes it, opening later or
+    earlier (earlier at most down to settle_s = 0: the shaper's end); None if none within
+    ``scanned`` (s, later and earlier). Moves are resolved to FLIP_RESOLUTION_S.
+    """
+
+    later_s: float | None
+    earlier_s: float | None
+    scanned: tuple[float, float]
+    flipped_to: tuple[str | None, str | None]  # the verdict past each flip
+
+    def text(self) -> str:
+        """E.g. ``flips to "holds" if the window opens 0.031 s later; none ...``."""
+        parts = []
+        for move, span, verdict, way in zip(
+            (self.later_s, self.earlier_s), self.scanned, self.flipped_to, ("later", "earlier"),
+            strict=True,
+        ):  # fmt: skip
+            if move is not None:
+                parts.append(f'flips to "{verdict}" if the window opens {move:.3f} s {way}')
+            elif span > 0.0:
+                parts.append(
+                    f"does not flip with the window opening up to {span:.2f} s {way} (tried "
+                    f"every {1e3 * FLIP_STEP_S:g} ms)"
+                )
+        return "; ".join(parts)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON layout: the moves (s) and the spans scanned."""
+        return {
+            "later_s": self.later_s,
+            "earlier_s": self.earlier_s,
+            "scanned_later_s": self.scanned[0],
+            "scanned_earlier_s": self.scanned[1],
+            "verdict_later": self.flipped_to[0],
+            "verdict_earlier": self.flipped_to[1],
+        }
+
+
+def _verdicts(
+    signals: Mapping[str, RunSignals],
+    groups: Sequence[str],
+    settle_s: float,
+    runs: Sequence[PlannedRun],
+) -> dict[str, str] | None:
+    """Each claim's verdict, the window opening ``settle_s`` after the shapers (None: empty)."""
+    try:
+        metrics = measure(signals, groups, settle_s)
+    except ConfigError:
+        return None
+    return {f.claim.key: f.verdict.value for f in judge(metrics, runs)}
+
+
+def _first_flip(
+    at: Callable[[float], dict[str, str] | None], key: str, base: str, grid: Sequence[float]
+) -> tuple[float, str] | None:
+    """The smallest move on ``grid`` (then bisected) where ``key``'s verdict is not ``base``."""
+    before = 0.0
+    for move in grid:
+        verdicts = at(move)
+        if verdicts is None:
+            return None
+        if verdicts[key] != base:
+            low, high, past = before, move, verdicts[key]
+            while high - low > FLIP_RESOLUTION_S:
+                middle = 0.5 * (low + high)
+                mid = at(middle)
+                if mid is not None and mid[key] != base:
+                    high, past = middle, mid[key]
+                else:
+                    low = middle
+            return high, past
+        before = move
+    return None
+
+
+def window_flips(
+    signals: Mapping[str, RunSignals],
+    groups: Sequence[str],
+    settle_s: float,
+    runs: Sequence[PlannedRun],
+) -> dict[str, WindowFlip]:
+    """Per claim: how far the window's opening can move (later, earlier) before it flips."""
+    cache: dict[float, dict[str, str] | None] = {}
+
+    def at(move: float) -> dict[str, str] | None:
+        key = round(move, 9)
+        if key not in cache:
+            cache[key] = _verdicts(signals, groups, settle_s + move, runs)
+        return cache[key]
+
+    base = at(0.0)
+    if base is None:
+        return {}
+    spans = (FLIP_SCAN_S, settle_s)
+    grids = [
+        [sign * FLIP_STEP_S * k for k in range(1, int(span / FLIP_STEP_S + 1e-9) + 1)]
+        + [sign * span]
+        for sign, span in ((1.0, spans[0]), (-1.0, spans[1]))
+    ]
+    out = {}
+    for key, verdict in base.items():
+        found = [_first_flip(at, key, verdict, grid) if grid[-1] else None for grid in grids]
+        out[key] = WindowFlip(
+            *(None if f is None else abs(f[0]) for f in found),
+            spans,
+            tuple(None if f is None else f[1] for f in found),
+        )
+    return out
+
+
 # -- the report ----------------------------------------------------------------------------
 
 
@@ -244,6 +367,7 @@ class PaperRun:
     findings: tuple[Finding, ...]
     left_out: tuple[str, ...]
     graph_vs_offline: float | None  # largest |difference| of any metric; None: offline
+    flips: Mapping[str, WindowFlip] = field(default_factory=dict)  # claim key -> its flip
 
     def to_dict(self) -> dict[str, Any]:
         """report.json."""
@@ -255,7 +379,17 @@ class PaperRun:
             "units": "SI (m, N, s) in groups; claims' numbers carry their unit in the label",
             "graph_vs_offline_max_abs_diff": self.graph_vs_offline,
             "verdicts": verdict_counts(self.findings),
-            "claims": [finding.to_dict() for finding in self.findings],
+            "claims": [
+                {
+                    **finding.to_dict(),
+                    **(
+                        {"window_flip": self.flips[finding.claim.key].to_dict()}
+                        if finding.claim.key in self.flips
+                        else {}
+                    ),
+                }
+                for finding in self.findings
+            ],
             "claims_left_out": list(self.left_out),
             "groups": {
                 group: {name: m.to_dict() for name, m in runs.items()}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -10,7 +10,12 @@ from shaped_control import __version__
 from shaped_control.commands._shared.metrics_report import summary_table
 from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.paper.claims import Finding
-from shaped_control.commands.paper.compute import GROUP_TITLES, PaperRun, verdict_counts
+from shaped_control.commands.paper.compute import (
+    GROUP_TITLES,
+    PaperRun,
+    WindowFlip,
+    verdict_counts,
+)
 
 
 def _cell(text: str) -> str:
@@ -21,7 +26,32 @@ def _number(value: float) -> str:
     return f"{value:.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
 
 
-def claims_markdown(findings: Sequence[Finding]) -> str:
+def verdict_detail(finding: Finding, flip: WindowFlip | None = None) -> str:
+    """What a verdict rests on: its margin, and how far the window moves before it flips.
+
+    Where the two references disagree, each one's margin and whether the claim holds there.
+    """
+    reading, margins = finding.reading, finding.reading.margins
+    parts = []
+    if margins and reading.raw != reading.shaped:
+        sides = [
+            f"{'holds' if ok else 'fails'} against the {name} reference ({margins[ref].text()})"
+            for ok, name, ref in (
+                (reading.raw, "unshaped", "raw"),
+                (reading.shaped, "shaped", "shaped"),
+            )
+        ]
+        parts.append(", ".join(sides))
+    elif margins:
+        parts.append(f"margin: {margins['raw'].text()}")
+    if flip is not None and flip.text():
+        parts.append(flip.text())
+    return "; ".join(parts)
+
+
+def claims_markdown(
+    findings: Sequence[Finding], flips: Mapping[str, WindowFlip] | None = None
+) -> str:
     """The claims table of report.md: words, place, reading, numbers, verdict."""
     rows = []
     for i, finding in enumerate(findings, start=1):
@@ -29,22 +59,27 @@ def claims_markdown(findings: Sequence[Finding]) -> str:
         numbers = "<br>".join(
             f"{_cell(label)} = {_number(value)}" for label, value in finding.reading.numbers.items()
         )
+        detail = verdict_detail(finding, (flips or {}).get(claim.key))
+        verdict = f"**{finding.verdict.value}**" + (f"<br>{_cell(detail)}" if detail else "")
         rows.append((i, claim.source, f"“{_cell(claim.quote)}”", _cell(claim.criterion), numbers,
-                     f"**{finding.verdict.value}**"))  # fmt: skip
+                     verdict))  # fmt: skip
     header = ("#", "where", "the paper says", "read as", "numbers", "verdict")
     lines = markdown_table(header, rows)
     return "\n".join(lines)
 
 
-def claims_table(findings: Sequence[Finding]) -> str:
-    """The plain-text summary printed at the end: one line per claim."""
+def claims_table(findings: Sequence[Finding], flips: Mapping[str, WindowFlip] | None = None) -> str:
+    """The plain-text summary printed at the end: one line per claim, then its detail."""
     rows = [(str(i), f.claim.key, f.claim.source, f.verdict.value)
             for i, f in enumerate(findings, start=1)]  # fmt: skip
     head = ("#", "claim", "where", "verdict")
     widths = [max(len(r[c]) for r in [head, *rows]) for c in range(4)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
     lines.append("-" * len(lines[0]))
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    for row, finding in zip(rows, findings, strict=True):
+        lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
+        if detail := verdict_detail(finding, (flips or {}).get(finding.claim.key)):
+            lines.append(f"    {detail}")
     return "\n".join([*lines, "", f"{tally(findings)}"])
 
 
@@ -86,7 +121,7 @@ def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> st
         "",
         "## Claims",
         "",
-        claims_markdown(result.findings),
+        claims_markdown(result.findings, result.flips),
     ]
     if result.left_out:
         lines += ["", "Not checked (their runs were not in this matrix): "

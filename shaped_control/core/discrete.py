@@ -3,7 +3,10 @@
 ``discretize`` moves each impulse onto the grid without losing the cancellation: an impulse
 between two samples is split between them so that its vibration vector at the design mode
 is kept exactly (then the amplitudes are renormalised to sum 1), so V stays 0 at the mode
-and the gain stays 1. ``round_to_grid`` is the naive rounding, kept for comparison.
+and the gain stays 1 (placement ``modal``, the default). Placement ``linear`` splits it
+linearly instead, keeping its sum and its time (the first moment): the continuous-time
+impulse train, sampled, which leaves V a little above 0 at the mode. ``round_to_grid`` is
+the naive rounding, kept for comparison.
 ``shape_signal`` shapes a whole signal offline; ``StreamingShaper`` does the same sample
 by sample (equal to it up to floating-point rounding) and can switch shaper at runtime without a
 jump. Plain numpy: no ROS import.
@@ -22,6 +25,9 @@ from shaped_control.core.shapers import Mode, Shaper
 
 #: An impulse within this fraction of a sample of a grid point is taken as on the grid.
 ON_GRID_FRACTION = 1e-9
+#: How an impulse between two samples is split between them (parameter shaper.placement):
+#: modal keeps its vibration vector at the design mode, linear its sum and its time.
+PLACEMENTS = ("modal", "linear")
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,8 +128,8 @@ def _split_on_mode(
     return float(target.real - upper * step.real), float(upper)
 
 
-def _discretize_primitive(shaper: Shaper, dt_s: float) -> DiscreteShaper:
-    """Discretize a non-convolved shaper: split on its mode, or linearly without one."""
+def _discretize_primitive(shaper: Shaper, dt_s: float, placement: str) -> DiscreteShaper:
+    """Discretize a non-convolved shaper: split on its mode, or linearly (without one)."""
     if len(shaper.modes) > 1:
         raise ConfigError(
             f"shaper {shaper.name!r} has {len(shaper.modes)} modes but no factors: "
@@ -138,7 +144,7 @@ def _discretize_primitive(shaper: Shaper, dt_s: float) -> DiscreteShaper:
             amplitudes.append(amplitude)
             delays.append(below)
             continue
-        if mode is None:
+        if mode is None or placement == "linear":
             parts = (amplitude * (1.0 - fraction), amplitude * fraction)
         else:
             _require_resolvable(mode, dt_s)
@@ -155,18 +161,24 @@ def _convolve(first: DiscreteShaper, second: DiscreteShaper) -> DiscreteShaper:
     return _accumulate(amplitudes, delays, first.dt_s)
 
 
-def discretize(shaper: Shaper, dt_s: float) -> DiscreteShaper:
+def discretize(shaper: Shaper, dt_s: float, placement: str = "modal") -> DiscreteShaper:
     """Put ``shaper`` on the grid of period dt_s (s), keeping V = 0 at its design mode(s).
 
     An impulse on the grid stays; one between samples n and n+1 is split between them so
-    that its vibration vector at the design mode is unchanged (a linear split, which keeps
-    the sum and the first moment, for a shaper without a mode); then the amplitudes are
-    renormalised to sum 1. A convolved shaper is discretized factor by factor and the
-    results convolved, so every mode keeps its V. Raises ConfigError if a split is needed
-    and wd * dt_s >= pi for its mode.
+    that its vibration vector at the design mode is unchanged (``placement`` modal) or
+    linearly, keeping its sum and first moment (``linear``, and for a shaper without a
+    mode); then the amplitudes are renormalised to sum 1. A convolved shaper is
+    discretized factor by factor and the results convolved, so every mode keeps its V.
+    Raises ConfigError for an unknown placement, or if a modal split is needed and
+    wd * dt_s >= pi for its mode.
     """
     step = require_positive("dt_s", dt_s, "discretize")
-    parts = [_discretize_primitive(part, step) for part in (shaper.factors or (shaper,))]
+    if placement not in PLACEMENTS:
+        raise ConfigError(
+            f"placement={placement!r} is not a shaper placement: expected one of "
+            + ", ".join(PLACEMENTS)
+        )
+    parts = [_discretize_primitive(part, step, placement) for part in (shaper.factors or (shaper,))]
     result = parts[0]
     for part in parts[1:]:
         result = _convolve(result, part)

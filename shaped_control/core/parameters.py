@@ -15,6 +15,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from shaped_control.core.discrete import PLACEMENTS
 from shaped_control.core.errors import ConfigError, clip, shown
 from shaped_control.core.shapers import SHAPERS, Interval
 from shaped_control.core.trajectory import MIN_DURATION_S
@@ -326,6 +327,14 @@ _SHAPER = (
         "Band of the si shaper: V <= tolerance for wn_rad_s (1 +- si_width/2).",
         low=SHAPERS["si"].width_range.low,
         high=SHAPERS["si"].width_range.high,
+    ),
+    _p(
+        "shaper",
+        "placement",
+        "modal",
+        "How an impulse between two samples is split between them: modal keeps its "
+        "vibration at the mode (V = 0 on the grid), linear its sum and time.",
+        choices=PLACEMENTS,
     ),
     _p(
         "shaper",

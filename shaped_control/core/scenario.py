@@ -218,7 +218,7 @@ def _extra_modes(values: NodeValues) -> list[tuple[float, float]]:
 
 def build_discrete_shaper(values: NodeValues) -> DiscreteShaper:
     """The shaper of the shaper node's section, realised at the control period."""
-    return discretize(build_shaper(values), values["control_period_s"])
+    return discretize(build_shaper(values), values["control_period_s"], values["placement"])
 
 
 def build_controller(values: NodeValues) -> ControllerConfig:
@@ -285,6 +285,7 @@ class Scenario:
     initial_position_m: float = 0.0  # both masses at rest here at t = 0
     time_model: TimeModel = TimeModel.LOCKSTEP
     imu: ImuModel = field(default_factory=ImuModel)  # an accelerometer on the tool
+    placement: str = "modal"  # how the shaper's impulses are put on the grid (PLACEMENTS)
 
     @classmethod
     def from_values(cls, values: Mapping[str, NodeValues]) -> Scenario:
@@ -303,6 +304,7 @@ class Scenario:
             initial_position_m=plant["initial_position_m"],
             time_model=TimeModel(plant["mode"]),
             imu=build_imu(plant),
+            placement=values["shaper"]["placement"],
         )
 
     @classmethod

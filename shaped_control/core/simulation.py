@@ -277,14 +277,14 @@ class _Loop:
         batch, dt = len(scenarios), first.dt_s
         self.scenarios, self.plan, self.base = scenarios, plan, 0
         # a sweep shares its references: each distinct one is computed and kept once
-        keys = [(s.trajectory, s.shaper) for s in scenarios]
+        keys = [(s.trajectory, s.shaper, s.placement) for s in scenarios]
         distinct = list(dict.fromkeys(keys))
         self.rows = np.array([distinct.index(key) for key in keys], dtype=np.int64)  # (B,)
-        self.reference = np.stack([trajectory.sample(plan.t_s) for trajectory, _ in distinct])
+        self.reference = np.stack([trajectory.sample(plan.t_s) for trajectory, _, _ in distinct])
         self.shaped = np.stack(
             [
-                shape_signal(discretize(shaper, dt), reference)
-                for (_, shaper), reference in zip(distinct, self.reference, strict=True)
+                shape_signal(discretize(shaper, dt, placement), reference)
+                for (_, shaper, placement), reference in zip(distinct, self.reference, strict=True)
             ]
         )  # (distinct, capacity, 3), the row of element b is rows[b]
         self.plant = TwoMassPlant([s.plant for s in scenarios], dt, first.substeps)
@@ -485,7 +485,9 @@ def shared_residual_window(
         steps = n_steps if n_steps is not None else scenario.n_steps
         t_s = sample_times_ns(steps, scenario.period_ns) / NS_PER_S
         reference = scenario.trajectory.sample(t_s)
-        shaped = shape_signal(discretize(scenario.shaper, scenario.dt_s), reference)
+        shaped = shape_signal(
+            discretize(scenario.shaper, scenario.dt_s, scenario.placement), reference
+        )
         signals.append(_stand_in(t_s, reference[:, 0], shaped[:, 0]))
     return shared_window(signals, settle_s).residual_s
 

@@ -89,7 +89,9 @@ class TuningProblem:
         n = steps_for(scenario.planned_end_s, self.dt_s)
         self.t_s = sample_times_ns(n, scenario.period_ns) / NS_PER_S
         raw = scenario.trajectory.sample(self.t_s)
-        self.reference = shape_signal(discretize(scenario.shaper, self.dt_s), raw)
+        self.reference = shape_signal(
+            discretize(scenario.shaper, self.dt_s, scenario.placement), raw
+        )
         if model is TuningModel.REDUCED:
             a, b = reduced_order_matrices(scenario.plant)
         else:

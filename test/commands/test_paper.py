@@ -393,3 +393,9 @@ def test_the_window_start_that_flips_a_verdict_is_found(matrix, report):
     )
     steady = claims["pid_effort"]["window_flip"]  # the command's peak is not in the window
     assert steady["later_s"] is None and steady["scanned_later_s"] == paper.FLIP_SCAN_S
+
+
+def test_the_report_states_the_impulse_placement(report):
+    folder, _, out, _ = report
+    line = "Shaper impulse placement (`shaper.placement`) modal: modal: each impulse between"
+    assert line in out and line in (folder / "report.md").read_text()

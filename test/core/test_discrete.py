@@ -241,3 +241,19 @@ def test_every_registry_shaper_discretizes():
     for name in SHAPERS:
         grid = discretize(design_shaper(name, WN, ZETA, order=3), 1e-3)
         assert math.fsum(grid.amplitudes) == pytest.approx(1.0, abs=1e-14)
+
+
+@pytest.mark.parametrize("name", ["zv", "zvd", "ei2"])
+def test_linear_placement_keeps_sum_and_first_moment_and_nearly_zero_vibration(name):
+    shaper = convolve_shapers(design_shaper(name, WN, ZETA), design_shaper(name, 31.7, 0.02))
+    modal, linear = (discretize(shaper, 1e-3, placement) for placement in ("modal", "linear"))
+    moment = float(np.dot(shaper.amplitudes, shaper.times_s))  # moments of a convolution add
+    assert linear.amplitudes.sum() == pytest.approx(1.0, abs=1e-12)
+    assert float(np.dot(linear.amplitudes, linear.times_s)) == pytest.approx(moment, abs=1e-12)
+    assert _level(modal) < 1e-9 < _level(linear) < 1e-3  # the split's V: small, not 0
+    assert not np.allclose(modal.amplitudes, linear.amplitudes, rtol=0, atol=1e-12)
+
+
+def test_an_unknown_placement_is_refused():
+    with pytest.raises(ConfigError, match=r"placement='grid' is not a shaper placement: .*modal"):
+        discretize(design_shaper("zv", WN, ZETA), 1e-3, "grid")

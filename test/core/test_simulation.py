@@ -1,12 +1,17 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from shaped_control.config import resolve_run
 from shaped_control.core import metrics as metrics_module
 from shaped_control.core import simulation
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals, compare_metrics, compute_metrics
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate, simulate_batch, simulate_metrics
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def scenario(controller="pid", shaper="zv", gains=None, **plant):
@@ -256,3 +261,19 @@ def test_reduced_metrics_in_a_window_shared_with_a_twin():
     _assert_same_metrics(reduced[0], compute_metrics(simulate(row).signals(), settle_s=0.1))
     with pytest.raises(ConfigError, match="residual_s has 1 windows for 2 scenarios"):
         simulate_metrics([row, twin], residual_s=[shared])
+
+
+def test_impulse_placement_is_a_parameter_and_barely_moves_the_residual():
+    # SMC + ZVD, nominal plant: the modal split (default) and the linear one (each impulse's
+    # sum and time kept) differ by O((wn dt)^2) in the shaper, and the residual with them
+    residuals = {}
+    for placement in ("modal", "linear"):
+        scenario = resolve_run(
+            [CONFIG / "smc_zvd.yaml"], values={"shaper": {"placement": placement}}
+        ).scenario
+        assert scenario.placement == placement
+        residuals[placement] = compute_metrics(simulate(scenario).signals()).residual
+    modal, linear = (residuals[p].residual_vibration for p in ("modal", "linear"))
+    assert abs(linear / modal - 1) < 0.01 and 1e-3 < modal < 0.01
+    with pytest.raises(ConfigError, match="placement"):
+        resolve_run([CONFIG / "smc_zvd.yaml"], values={"shaper": {"placement": "grid"}})

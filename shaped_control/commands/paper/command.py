@@ -34,7 +34,7 @@ from shaped_control.commands.paper.compute import (
     window_flips,
 )
 from shaped_control.commands.paper.figures import write_figures
-from shaped_control.commands.paper.report import claims_table, report_markdown
+from shaped_control.commands.paper.report import claims_table, placement_line, report_markdown
 from shaped_control.commands.run.compute import GRAPH_ENGINE
 from shaped_control.core.errors import require_non_negative
 
@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         print(json_text(as_json))
         return 0
     print(claims_table(list(result.findings), result.flips))
+    print(placement_line(result))
     if result.graph_vs_offline is not None:
         print(f"graph vs offline simulator: largest difference {result.graph_vs_offline:.1e}")
     print(f"\nwritten: {folder}/ (report.md, report.json, {len(figures)} figures"

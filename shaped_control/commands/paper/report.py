@@ -89,6 +89,22 @@ def tally(findings: Sequence[Finding]) -> str:
     return f"{len(findings)} claim{'' if len(findings) == 1 else 's'}: {counts}"
 
 
+#: What each shaper.placement does, as the report says it.
+_PLACEMENT = {
+    "modal": "each impulse between two samples split between them so that its vibration at "
+    "the design mode is kept (V = 0 on the grid)",
+    "linear": "each impulse between two samples split linearly between them, keeping its sum "
+    "and its time (the first moment)",
+}
+
+
+def placement_line(result: PaperRun) -> str:
+    """How the runs' shaper impulses were put on the control grid (shaper.placement)."""
+    used = sorted({str(run.config.values["shaper"]["placement"]) for run in result.runs})
+    said = "; ".join(f"{name}: {_PLACEMENT[name]}" for name in used)
+    return f"Shaper impulse placement (`shaper.placement`) {', '.join(used)}: {said}."
+
+
 def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> str:
     """report.md: the claims with their numbers and verdicts, then the figures."""
     lines = [
@@ -99,6 +115,7 @@ def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> st
         f"in one shared window (the residual window opens {result.settle_s:g} s after the "
         "longest shaper of the group has finished).",
     ]
+    lines.append(placement_line(result))
     if result.overrides:
         lines.append("Set on every run: " + ", ".join(f"`{t}`" for t in result.overrides) + ".")
     if result.graph_vs_offline is not None:

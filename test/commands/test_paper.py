@@ -397,5 +397,5 @@ def test_the_window_start_that_flips_a_verdict_is_found(matrix, report):
 
 def test_the_report_states_the_impulse_placement(report):
     folder, _, out, _ = report
-    line = "Shaper impulse placement (`shaper.placement`) modal: modal: each impulse between"
+    line = "Shaper impulse placement (`shaper.placement`): modal (each impulse between two"
     assert line in out and line in (folder / "report.md").read_text()

@@ -101,8 +101,8 @@ _PLACEMENT = {
 def placement_line(result: PaperRun) -> str:
     """How the runs' shaper impulses were put on the control grid (shaper.placement)."""
     used = sorted({str(run.config.values["shaper"]["placement"]) for run in result.runs})
-    said = "; ".join(f"{name}: {_PLACEMENT[name]}" for name in used)
-    return f"Shaper impulse placement (`shaper.placement`) {', '.join(used)}: {said}."
+    said = "; ".join(f"{name} ({_PLACEMENT[name]})" for name in used)
+    return f"Shaper impulse placement (`shaper.placement`): {said}."
 
 
 def report_markdown(result: PaperRun, figures: Sequence[tuple[str, Path]]) -> str:

@@ -330,19 +330,19 @@ _SHAPER = (
     ),
     _p(
         "shaper",
-        "placement",
-        "modal",
-        "How an impulse between two samples is split between them: modal keeps its "
-        "vibration at the mode (V = 0 on the grid), linear its sum and time.",
-        choices=PLACEMENTS,
-    ),
-    _p(
-        "shaper",
         "si_zeta_spread",
         0.0,
         "Band of the si shaper in damping: V <= tolerance for zeta +- si_zeta_spread (>= 0).",
         low=SHAPERS["si"].spread_range.low,
         high=SHAPERS["si"].spread_range.high,
+    ),
+    _p(
+        "shaper",
+        "placement",
+        "modal",
+        "How an impulse between two samples is split between them: modal keeps its "
+        "vibration at the mode (V = 0 on the grid), linear its sum and time.",
+        choices=PLACEMENTS,
     ),
 )
 

@@ -23,7 +23,6 @@ theoretical residual vibration V there.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 import re
@@ -34,11 +33,11 @@ from typing import Any
 import numpy as np
 
 from shaped_control.core.errors import ConfigError, clip
-from shaped_control.core.metrics import Metrics, compare_metrics, compute_metrics, reduction
+from shaped_control.core.metrics import Metrics, reduction
 from shaped_control.core.parameters import OTHER_SECTIONS, PARAMETERS, ParamSpec
-from shaped_control.core.scenario import MAX_SETTLE_S, Scenario, is_settled, steps_for
+from shaped_control.core.scenario import Scenario
 from shaped_control.core.shapers import residual_vibration
-from shaped_control.core.simulation import SimResult
+from shaped_control.core.simulation import shared_residual_window, simulate_metrics
 
 #: Most rows in one sweep (each costs a simulation of about 10,000 steps and its twin).
 MAX_ROWS = 100_000
@@ -211,32 +210,6 @@ def batch_key(scenario: Scenario) -> tuple[int, int, str]:
     return (scenario.period_ns, scenario.substeps, type(scenario.controller).__name__)
 
 
-def own_steps(result: SimResult, scenario: Scenario) -> int:
-    """The steps ``simulate(scenario)`` alone takes, found in a longer batch's ``result``.
-
-    A batch runs until its last member has settled; alone, the scenario stops at the first
-    step k >= n_steps whose state (the state after k steps) is settled, or at its time-out.
-    """
-    total = len(result.t_s)
-    if not scenario.until_settled:
-        return min(scenario.n_steps, total)
-    last = min(scenario.n_steps + steps_for(MAX_SETTLE_S, scenario.dt_s), total)
-    settled = np.flatnonzero(is_settled(result.state[scenario.n_steps : last]))
-    return scenario.n_steps + int(settled[0]) if settled.size else last
-
-
-def truncated(result: SimResult, steps: int) -> SimResult:
-    """``result`` cut to its first ``steps`` samples (every per-sample array)."""
-    total = len(result.t_s)
-    cut = {
-        field.name: value[:steps]
-        for field in dataclasses.fields(result)
-        if isinstance(value := getattr(result, field.name), np.ndarray)
-        and value.shape[:1] == (total,)
-    }
-    return dataclasses.replace(result, **cut)
-
-
 def flat_metrics(metrics: Metrics) -> dict[str, Any]:
     """``metrics.to_dict()`` flattened for a CSV: ``m1.rms_error``, ``residual.window_s.0``."""
     out: dict[str, Any] = {}
@@ -255,13 +228,39 @@ def flat_metrics(metrics: Metrics) -> dict[str, Any]:
     return out
 
 
-def row_record(
-    scenario: Scenario, result: SimResult, twin: SimResult, settle_s: float
-) -> dict[str, Any]:
-    """The metrics of one row (see the module's doc), flat, from its run and its twin's."""
-    own = compute_metrics(result.signals(), settle_s=settle_s)
-    paired = compare_metrics({"row": result.signals(), "twin": twin.signals()}, settle_s=settle_s)
-    unshaped = paired["twin"].residual.residual_vibration
+def pair_metrics(
+    scenarios: Sequence[Scenario], pairs: Sequence[tuple[int, int]], settle_s: float
+) -> list[tuple[Metrics, float]]:
+    """Per (row, twin) pair of indices: the row's metrics, its twin's residual vibration.
+
+    The row is measured in its own residual window, the twin in the window the two share,
+    as ``compute_metrics`` and ``compare_metrics`` of their runs alone, reduced as one batch
+    runs (``simulate_metrics``): no trace is kept. A run needed twice (a twin in one window
+    for several rows) runs once; the windows are found once per pair of references.
+    """
+    windows: dict[tuple[Any, ...], tuple[float, float]] = {}
+    runs: dict[tuple[int, tuple[float, float] | None], int] = {}  # (scenario, window) -> run
+    chosen = []
+    for row, twin in pairs:
+        pair = [scenarios[row], scenarios[twin]]
+        decides = tuple((s.trajectory, s.shaper, s.n_steps, s.period_ns) for s in pair)
+        if decides not in windows:
+            windows[decides] = shared_residual_window(pair, settle_s=settle_s)
+        own, paired = (row, None), (twin, windows[decides])
+        chosen.append((runs.setdefault(own, len(runs)), runs.setdefault(paired, len(runs))))
+    measured = simulate_metrics(
+        [scenarios[index] for index, _ in runs], settle_s=settle_s,
+        residual_s=[window for _, window in runs],
+    )  # fmt: skip
+    return [(measured[own], measured[paired].residual.residual_vibration) for own, paired in chosen]
+
+
+def row_record(scenario: Scenario, own: Metrics, unshaped: float) -> dict[str, Any]:
+    """One row's record (see the module's doc), flat, from its metrics and its twin's residual.
+
+    ``own``: the row's metrics in its own window; ``unshaped``: its twin's residual
+    vibration in the window the two share (``pair_metrics`` gives both).
+    """
     mode = scenario.plant.second_mode
     shaper = scenario.shaper
     theory = residual_vibration(shaper.amplitudes, shaper.times_s, mode.wn_rad_s, mode.zeta)

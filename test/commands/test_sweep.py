@@ -40,7 +40,7 @@ def test_a_sweeps_rows_equal_individual_simulate_runs_exactly():
         twin_row = [t for t in row if not t.startswith("shaper.")] + ["shaper.type=none"]
         twin = simulate(resolve_run(base, [cli_override(t) for t in twin_row]).scenario)
         expected = flat_metrics(compute_metrics(alone.signals()))
-        assert {k: record[k] for k in expected} == expected  # exact, not approximately
+        assert_same_record(record, expected)
         paired = compare_metrics({"row": alone.signals(), "twin": twin.signals()})
         unshaped = paired["twin"].residual.residual_vibration
         assert record["unshaped_residual_vibration"] == unshaped
@@ -48,6 +48,20 @@ def test_a_sweeps_rows_equal_individual_simulate_runs_exactly():
         assert record["plant.m1_kg"] == float(row[0].partition("=")[2])
     # the zvd rows keep less vibration than the zv rows at the nominal mode
     assert records[1]["reduction"] > records[0]["reduction"] > 0.3
+
+
+#: The reduced root mean squares are summed in step order, the trace's pairwise: a few
+#: ulps apart (see test_simulation); every other column is the trace's, bit for bit.
+RMS_TOLERANCE = 1e-12
+
+
+def assert_same_record(record, expected):
+    """``record`` holds the columns of ``expected``: bit for bit, the rms to a few ulps."""
+    for name, value in expected.items():
+        if ".rms_" in name:
+            assert record[name] == pytest.approx(value, rel=RMS_TOLERANCE, abs=0.0), name
+        else:
+            assert record[name] == value, name  # exact, not approximately
 
 
 def expected_residual(flat):

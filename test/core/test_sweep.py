@@ -1,18 +1,13 @@
-"""The sweep's spec (grid, lists, random sample), twins, batch cutting and worst cases."""
+"""The sweep's spec (grid, lists, random sample), twins and worst cases."""
 
-import numpy as np
 import pytest
 
-from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.simulation import simulate, simulate_batch
 from shaped_control.core.sweep import (
     MAX_ROWS,
     grid_rows,
-    own_steps,
     parse_axis,
     random_rows,
-    truncated,
     twin_row,
     worst_cases,
 )
@@ -105,33 +100,6 @@ def test_the_twin_replaces_the_shaper_type_by_none():
         "shaper.type=none",
     )
     assert twin_row(("plant.m1_kg=2.0",)) == ("plant.m1_kg=2.0", "shaper.type=none")
-
-
-def _scenario(*texts):
-    quick = ("control_period_s=0.002", "trajectory.wait_s=1.5", "trajectory.hold_s=0.3")
-    overrides = [cli_override(t) for t in (*quick, *texts)]
-    return resolve_run([scenario_path("pid_zv")], overrides).scenario
-
-
-def test_a_batch_cut_to_each_members_own_end_equals_that_member_run_alone():
-    # m1 = 2 kg settles first, 8 kg last: the batch runs until the last has settled
-    scenarios = [_scenario(f"plant.m1_kg={m}") for m in (2.0, 8.0, 5.0)]
-    batch = simulate_batch(scenarios)
-    lengths = set()
-    for scenario, result in zip(scenarios, batch, strict=True):
-        alone = simulate(scenario)
-        mine = truncated(result, own_steps(result, scenario))
-        lengths.add(len(alone.t_s))
-        assert len(mine.t_s) == len(alone.t_s)
-        for name in ("t_s", "reference", "shaped", "state", "measured", "effort_n", "saturated"):
-            assert np.array_equal(getattr(mine, name), getattr(alone, name)), name
-    assert len(lengths) == 3  # the three really end at different steps
-
-
-def test_a_fixed_duration_is_cut_at_that_duration():
-    scenarios = [_scenario("plant.duration_s=2.0"), _scenario("plant.duration_s=3.0")]
-    batch = simulate_batch(scenarios)
-    assert [own_steps(r, s) for r, s in zip(batch, scenarios, strict=True)] == [1000, 1500]
 
 
 def test_worst_cases_take_the_largest_but_the_smallest_reduction():

@@ -10,9 +10,11 @@ out) that imports its dependencies when called, so that any engine can drive it:
     records = dask.delayed(run_batch)(files, rows).compute()      # Dask
     records = ray.get(ray.remote(run_batch).remote(files, rows))  # Ray
 
-``run_batches`` takes any ``concurrent.futures.Executor`` (a Dask client's
-``get_executor()`` too) and collects the records with progress. The worker needs the
-params files at the same paths and this package installed wherever it runs.
+``run_batches`` takes any ``concurrent.futures.Executor`` and collects the records with
+progress; ``batch_executor`` gives the one the options ask for: here, ``-j`` worker
+processes, or a ``dask.distributed`` cluster (``--scheduler ADDRESS``, or ``local:N`` for
+N worker processes started for the run). The worker needs the params files at the same
+paths and this package installed wherever it runs.
 
 A batch must be simulable in one vectorised loop (one control period, one number of
 plant sub-steps, one kind of controller); ``plan`` groups a sweep's rows that way.
@@ -20,8 +22,11 @@ plant sub-steps, one kind of controller); ``plan`` groups a sweep's rows that wa
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
 import math
 import os
+import re
 import signal
 import sys
 import time
@@ -29,6 +34,17 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
+
+from shaped_control.core.errors import ConfigError
+
+#: ``--scheduler local:N``: a LocalCluster of N worker processes started for the run.
+LOCAL_CLUSTER = "local:"
+#: Most workers of a local cluster.
+MAX_LOCAL_WORKERS = 256
+#: A scheduler's address: ``[tcp://]host:port`` (or another Dask protocol).
+_ADDRESS = re.compile(r"(?:[a-z]+://)?[^\s:/]+(?::[0-9]+)?")
+#: Seconds to wait for a scheduler before giving up.
+CONNECT_TIMEOUT_S = 30
 
 #: Most rows per batch: one batch steps its rows together (a wider batch amortises the
 #: per-step overhead, a narrower one balances the workers, shows progress sooner and
@@ -41,32 +57,30 @@ def run_batch(
 ) -> list[dict[str, Any]]:
     """Simulate ``rows`` (each a list of ``-p`` texts on top of ``base_files``) in one batch.
 
-    Each row's twin (the same with ``shaper.type=none``) is simulated in the same batch
-    (once for rows that share it). Returns one record per row, in order: the value of each
-    swept parameter as the table resolved it, then ``core.sweep.row_record``. Every row
-    must resolve (``plan`` checks them) and share one period, sub-steps and controller kind.
+    Each row's twin (the same with ``shaper.type=none``) runs in the same batch, measured
+    in the residual window it shares with the row (once for rows that share both). The
+    batch reduces its metrics as it runs (``simulate_metrics``): no trace is kept, so a
+    row's memory does not grow with its steps. Returns one record per row, in order: the
+    value of each swept parameter as the table resolved it, then ``core.sweep.row_record``.
+    Every row must resolve (``plan`` checks them) and share one period, sub-steps and
+    controller kind.
     """
     from shaped_control.config import cli_override, resolve_run  # noqa: PLC0415 (the worker imports numpy here)
-    from shaped_control.core.simulation import simulate_batch  # noqa: PLC0415 (the worker imports numpy here)
-    from shaped_control.core.sweep import own_steps, row_record, truncated, twin_row  # noqa: PLC0415 (the worker imports numpy here)
+    from shaped_control.core.sweep import pair_metrics, row_record, twin_row  # noqa: PLC0415 (the worker imports numpy here)
 
-    runs: dict[tuple[str, ...], Any] = {}  # row -> its RunConfig, twins included
+    configs: dict[tuple[str, ...], Any] = {}  # row -> its RunConfig, twins included
     for row in rows:
         for needed in (tuple(row), twin_row(tuple(row))):
-            if needed not in runs:
-                runs[needed] = resolve_run(base_files, [cli_override(text) for text in needed])
-    scenarios = [config.scenario for config in runs.values()]
-    results = {
-        row: truncated(result, own_steps(result, scenario))
-        for row, scenario, result in zip(runs, scenarios, simulate_batch(scenarios), strict=True)
-    }
+            if needed not in configs:
+                configs[needed] = resolve_run(base_files, [cli_override(t) for t in needed])
+    at = {row: index for index, row in enumerate(configs)}
+    pairs = [(at[tuple(row)], at[twin_row(tuple(row))]) for row in rows]
+    measured = pair_metrics([config.scenario for config in configs.values()], pairs, settle_s)
     records = []
-    for row in rows:
-        key = tuple(row)
-        config = runs[key]
-        swept = {text.partition("=")[0]: resolved_value(config.values, text) for text in key}
-        record = row_record(config.scenario, results[key], results[twin_row(key)], settle_s)
-        records.append({**swept, **record})
+    for row, (own, unshaped) in zip(rows, measured, strict=True):
+        config = configs[tuple(row)]
+        swept = {text.partition("=")[0]: resolved_value(config.values, text) for text in row}
+        records.append({**swept, **row_record(config.scenario, own, unshaped)})
     return records
 
 
@@ -101,7 +115,6 @@ def plan(
     what a batch needs equal, in order, then cut into batches of ``batch_rows``.
     """
     from shaped_control.config import cli_override, resolve_run  # noqa: PLC0415 (the worker imports numpy here)
-    from shaped_control.core.errors import ConfigError  # noqa: PLC0415 (the worker imports numpy here)
     from shaped_control.core.sweep import batch_key, twin_row  # noqa: PLC0415 (the worker imports numpy here)
 
     groups: dict[tuple[int, int, str], list[int]] = {}
@@ -163,19 +176,20 @@ class Progress:
         )
 
 
-def _completed(
-    batches: Sequence[Batch], settle_s: float, executor: Executor | None
-) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
-    """Each batch with its records, as they complete (in this process without ``executor``).
+def completed_calls(
+    function: Callable[..., Any], calls: Sequence[tuple[Any, ...]], executor: Executor | None
+) -> Iterator[tuple[int, Any]]:
+    """``function(*call)`` for each of ``calls``: its index and result, as each completes.
 
-    On an error or Ctrl-C the batches not started yet are cancelled.
+    In this process one after another without ``executor``; on an error or Ctrl-C the
+    calls not started yet are cancelled.
     """
     if executor is None:
-        for batch in batches:
-            yield batch, run_batch(batch.base_files, batch.rows, settle_s)
+        for index, call in enumerate(calls):
+            yield index, function(*call)
         return
-    pending: dict[Future[list[dict[str, Any]]], Batch] = {
-        executor.submit(run_batch, b.base_files, b.rows, settle_s): b for b in batches
+    pending: dict[Future[Any], int] = {
+        executor.submit(function, *call): index for index, call in enumerate(calls)
     }
     try:
         while pending:
@@ -210,7 +224,9 @@ def run_batches(
     """
     by_arm: dict[str, dict[int, dict[str, Any]]] = {batch.arm: {} for batch in batches}
     done = 0
-    for batch, records in _completed(batches, settle_s, executor):
+    calls = [(batch.base_files, batch.rows, settle_s) for batch in batches]
+    for finished, records in completed_calls(run_batch, calls, executor):
+        batch = batches[finished]
         slot = by_arm[batch.arm]
         for index, record in zip(batch.index, records, strict=True):
             slot[index] = record
@@ -228,3 +244,71 @@ def default_jobs() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def local_workers(scheduler: str) -> int | None:
+    """The N of ``local:N``, None for a scheduler's address.
+
+    ConfigError for neither, or when dask's distributed is not installed (it is optional).
+    """
+    where = f"--scheduler {scheduler!r}"
+    if importlib.util.find_spec("distributed") is None:
+        raise ConfigError(
+            f"{where}: dask's distributed is not installed (pip install dask distributed; "
+            "versions in requirements.lock)"
+        )
+    if scheduler.startswith(LOCAL_CLUSTER):
+        count = scheduler.removeprefix(LOCAL_CLUSTER)
+        if not count.isdigit() or not 1 <= int(count) <= MAX_LOCAL_WORKERS:
+            raise ConfigError(
+                f"{where}: local:N takes a whole number of workers, 1 to {MAX_LOCAL_WORKERS}"
+            )
+        return int(count)
+    if not _ADDRESS.fullmatch(scheduler):
+        raise ConfigError(f"{where}: expected a scheduler's address (tcp://host:8786) or local:N")
+    return None
+
+
+@contextlib.contextmanager
+def dask_executor(scheduler: str) -> Iterator[Executor]:
+    """An Executor over a ``dask.distributed`` cluster: at ``scheduler``, or ``local:N``.
+
+    A local cluster has N worker processes of one thread each (numba's loops on one
+    thread too: a worker is a core), started for the run and stopped after it.
+    """
+    workers = local_workers(scheduler)
+    import distributed  # noqa: PLC0415 (optional, seconds to import: only --scheduler needs it)
+
+    with contextlib.ExitStack() as stack:
+        target: Any = scheduler
+        if workers is not None:
+            stack.enter_context(dask_config(distributed))
+            target = stack.enter_context(
+                distributed.LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None, worker_dashboard_address=None,
+                )
+            )  # fmt: skip
+        try:
+            client = stack.enter_context(distributed.Client(target, timeout=CONNECT_TIMEOUT_S))
+        except OSError as error:
+            raise ConfigError(f"--scheduler {scheduler}: no scheduler answered ({error})") from None
+        yield client.get_executor(pure=False)
+
+
+def dask_config(distributed: Any) -> contextlib.AbstractContextManager[Any]:
+    """Dask's settings for a local cluster: each worker's numba on one thread."""
+    return distributed.config.set({"distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1})
+
+
+@contextlib.contextmanager
+def batch_executor(jobs: int, scheduler: str | None, batches: int) -> Iterator[Executor | None]:
+    """Where the batches run: a Dask cluster, ``jobs`` worker processes, or here (None)."""
+    if scheduler is not None:
+        with dask_executor(scheduler) as executor:
+            yield executor
+    elif jobs == 1 or batches == 1:
+        yield None
+    else:
+        with worker_pool(min(jobs, batches)) as executor:
+            yield executor

@@ -60,6 +60,8 @@ COMMANDS = (
             "the closed loop's modes, a multi-mode shaper for them and what it buys"),
     Command("sweep", f"{_HERE}.sweep.command",
             "batched offline sweeps over the parameter table (grid, random, ready studies)"),
+    Command("montecarlo", f"{_HERE}.montecarlo.command",
+            "a Monte Carlo robustness study: residual vibration over random plants, per shaper"),
     Command("params", f"{_HERE}.params",
             "list every node parameter with unit, default and meaning"),
 )  # fmt: skip

@@ -14,6 +14,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from shaped_control.commands._shared.options import (
     add_json_option,
@@ -26,12 +27,14 @@ from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.sweep.compute import (
     MAX_BATCH_ROWS,
+    Batch,
     Progress,
+    batch_executor,
     batch_size,
     default_jobs,
+    local_workers,
     plan,
     run_batches,
-    worker_pool,
 )
 from shaped_control.commands.sweep.report import (
     WINDOW_NOTE,
@@ -88,6 +91,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "-j", "--jobs", type=int, default=None, metavar="N",
         help="worker processes (default: the CPUs this process may use)",
     )  # fmt: skip
+    add_scheduler_option(parser)
     parser.add_argument(
         "--batch-rows", type=int, default=None, metavar="N",
         help=f"rows simulated together in one batch (default: {MAX_BATCH_ROWS}, fewer only to "
@@ -100,6 +104,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_settle_option(
         parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
     )
+
+
+def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
+    """``--scheduler``: the batches on a dask.distributed cluster instead of ``-j``."""
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="run the batches on a dask.distributed cluster: a scheduler's address "
+        "(tcp://host:8786) or local:N (N worker processes started for the run); needs dask "
+        "and distributed installed (instead of -j)",
+    )  # fmt: skip
 
 
 DESCRIPTION = (
@@ -134,10 +148,24 @@ def _arms(args: argparse.Namespace) -> list[Arm]:
     return [from_specs(name, base, args.param, args.random, args.seed or 0)]
 
 
-def _check_numbers(args: argparse.Namespace) -> int:
-    """The number of jobs (default: the usable CPUs); ConfigError for a bad number."""
+def check_jobs(args: argparse.Namespace) -> int:
+    """The workers: ``-j`` (default: the usable CPUs) or ``--scheduler local:N``'s N.
+
+    ConfigError for a bad number, or both options. A remote scheduler's workers are not
+    known before it answers: ``MAX_BATCH_ROWS`` rows a batch, as for as many jobs.
+    """
+    if args.scheduler is not None:
+        if args.jobs is not None:
+            raise ConfigError("-j and --scheduler both choose the workers: give one")
+        return local_workers(args.scheduler) or 256
     jobs = default_jobs() if args.jobs is None else args.jobs
     require_range("--jobs", jobs, 1, 256)
+    return int(jobs)
+
+
+def _check_numbers(args: argparse.Namespace) -> int:
+    """The number of jobs (see ``check_jobs``); ConfigError for a bad number."""
+    jobs = check_jobs(args)
     if args.batch_rows is not None:
         require_range("--batch-rows", args.batch_rows, 1, 10_000)
     if args.random is not None:
@@ -147,7 +175,31 @@ def _check_numbers(args: argparse.Namespace) -> int:
     if args.name is not None and (not args.name or "/" in args.name or args.name in (".", "..")):
         raise ConfigError(f"--name {args.name!r}: expected one folder name (no '/')")
     require_range("--settle-s", args.settle_s, 0.0, 3600.0)
-    return int(jobs)
+    return jobs
+
+
+def _run_in_folder(
+    args: argparse.Namespace, batches: list[Batch], jobs: int, total: int
+) -> tuple[Path, dict[str, list[dict[str, Any]]]]:
+    """A new run folder and the records of every batch; the folder is removed if they fail.
+
+    The executor comes first: a scheduler that does not answer is refused before a folder
+    is made.
+    """
+    with batch_executor(jobs, args.scheduler, len(batches)) as pool:
+        label = args.name or args.study or "grid"
+        folder = new_run_folder(Path(args.out), f"sweep-{label}")
+        print(
+            f"run folder: {folder}\n{total} rows in {len(batches)} batches on "
+            + (f"--scheduler {args.scheduler}" if args.scheduler else f"{jobs} job(s)"),
+            file=sys.stderr,
+        )
+        try:
+            return folder, run_batches(batches, args.settle_s, pool, Progress("sweep", total))
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            print(f"removed {folder}: the sweep did not finish", file=sys.stderr)
+            raise
 
 
 def run(args: argparse.Namespace) -> int:
@@ -167,22 +219,7 @@ def run(args: argparse.Namespace) -> int:
             lambda done, _n, base=done_before: checking.update(base + done),
         )  # fmt: skip
         checked += len(arm.rows)
-    label = args.name or args.study or "grid"
-    folder = new_run_folder(Path(args.out), f"sweep-{label}")
-    print(
-        f"run folder: {folder}\n{total} rows in {len(batches)} batches on {jobs} job(s)",
-        file=sys.stderr,
-    )
-    try:
-        if jobs == 1 or len(batches) == 1:
-            records = run_batches(batches, args.settle_s, None, Progress("sweep", total))
-        else:
-            with worker_pool(min(jobs, len(batches))) as pool:
-                records = run_batches(batches, args.settle_s, pool, Progress("sweep", total))
-    except BaseException:
-        shutil.rmtree(folder, ignore_errors=True)
-        print(f"removed {folder}: the sweep did not finish", file=sys.stderr)
-        raise
+    folder, records = _run_in_folder(args, batches, jobs, total)
     wall_s = time.monotonic() - started
     document = rows_document(args, arms, records)
     write_rows_csv(folder / "rows.csv", arms, records)

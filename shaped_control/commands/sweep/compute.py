@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import logging
 import math
 import os
 import re
@@ -282,13 +283,20 @@ def dask_executor(scheduler: str) -> Iterator[Executor]:
     with contextlib.ExitStack() as stack:
         target: Any = scheduler
         if workers is not None:
-            stack.enter_context(dask_config(distributed))
-            target = stack.enter_context(
-                distributed.LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, worker_dashboard_address=None,
-                )
-            )  # fmt: skip
+            stack.enter_context(one_numba_thread())
+            # the workers start with Ctrl-C ignored (kept across their exec): this process
+            # handles it, as with -j, and no worker prints a traceback
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                target = stack.enter_context(
+                    distributed.LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None, worker_dashboard_address=None,
+                        silence_logs=logging.ERROR,  # not the nanny's notes on a loaded machine
+                    )
+                )  # fmt: skip
+            finally:
+                signal.signal(signal.SIGINT, previous)
         try:
             client = stack.enter_context(distributed.Client(target, timeout=CONNECT_TIMEOUT_S))
         except OSError as error:
@@ -296,9 +304,11 @@ def dask_executor(scheduler: str) -> Iterator[Executor]:
         yield client.get_executor(pure=False)
 
 
-def dask_config(distributed: Any) -> contextlib.AbstractContextManager[Any]:
-    """Dask's settings for a local cluster: each worker's numba on one thread."""
-    return distributed.config.set({"distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1})
+def one_numba_thread() -> contextlib.AbstractContextManager[Any]:
+    """Dask's setting for a local cluster's workers: numba on one thread in each."""
+    import dask  # noqa: PLC0415 (optional: only --scheduler needs it)
+
+    return dask.config.set({"distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1})
 
 
 @contextlib.contextmanager

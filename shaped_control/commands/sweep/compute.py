@@ -292,6 +292,8 @@ def dask_executor(scheduler: str) -> Iterator[Executor]:
                     distributed.LocalCluster(
                         n_workers=workers, threads_per_worker=1, processes=True,
                         dashboard_address=None, worker_dashboard_address=None,
+                        # no dashboard; its HTTP routes on a free local port, not 8787
+                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                         silence_logs=logging.ERROR,  # not the nanny's notes on a loaded machine
                     )
                 )  # fmt: skip

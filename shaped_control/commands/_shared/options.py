@@ -63,3 +63,17 @@ def add_max_wn_option(parser: argparse.ArgumentParser) -> None:
         "--max-wn", type=float, default=DEFAULT_MAX_WN_RAD_S, metavar="RAD_S",
         help=f"top of the band searched [rad/s] (default {DEFAULT_MAX_WN_RAD_S:g})",
     )  # fmt: skip
+
+
+def add_workers_options(parser: argparse.ArgumentParser) -> None:
+    """``-j N`` worker processes, or ``--scheduler ADDRESS``: a dask.distributed cluster."""
+    parser.add_argument(
+        "-j", "--jobs", type=int, default=None, metavar="N",
+        help="worker processes (default: the CPUs this process may use)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="run the batches on a dask.distributed cluster: a scheduler's address "
+        "(tcp://host:8786) or local:N (N worker processes started for the run); needs dask "
+        "and distributed installed (instead of -j)",
+    )  # fmt: skip

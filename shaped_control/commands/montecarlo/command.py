@@ -26,6 +26,7 @@ from shaped_control.commands._shared.options import (
     add_param_option,
     add_params_file_option,
     add_settle_option,
+    add_workers_options,
     shaper_names,
 )
 from shaped_control.commands._shared.output import json_text
@@ -41,8 +42,12 @@ from shaped_control.commands.montecarlo.compute import (
     type_summary,
 )
 from shaped_control.commands.montecarlo.report import summary_markdown, write_rows_csv
-from shaped_control.commands.sweep.command import add_scheduler_option, check_jobs
-from shaped_control.commands.sweep.compute import Progress, batch_executor, completed_calls
+from shaped_control.commands.sweep.compute import (
+    Progress,
+    batch_executor,
+    check_jobs,
+    completed_calls,
+)
 from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError, require_range
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
@@ -73,11 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"(default {DEFAULT_SHARE:g}: +-{100 * DEFAULT_SHARE:g} %%)",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
-    parser.add_argument(
-        "-j", "--jobs", type=int, default=None, metavar="N",
-        help="worker processes (default: the CPUs this process may use)",
-    )  # fmt: skip
-    add_scheduler_option(parser)
+    add_workers_options(parser)
     add_out_option(parser)
     parser.add_argument("--no-plots", action="store_true", help="write no figure")
     add_json_option(parser, "print the montecarlo.json document")
@@ -97,7 +98,7 @@ DESCRIPTION = (
 
 def _checked(args: argparse.Namespace) -> tuple[int, list[str], list[str], list[float]]:
     """Workers, shaper types, base files and the nominal plant; ConfigError if bad."""
-    workers = check_jobs(args)
+    workers = check_jobs(args.jobs, args.scheduler)
     require_range("--rows", args.rows, 1, MAX_ROWS)
     if not (math.isfinite(args.share) and 0.0 <= args.share < 1.0):
         raise ConfigError(f"--share {args.share}: expected 0 <= S < 1 (a share of nominal)")

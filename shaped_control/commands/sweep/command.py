@@ -22,6 +22,7 @@ from shaped_control.commands._shared.options import (
     add_param_option,
     add_params_file_option,
     add_settle_option,
+    add_workers_options,
 )
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
@@ -31,8 +32,7 @@ from shaped_control.commands.sweep.compute import (
     Progress,
     batch_executor,
     batch_size,
-    default_jobs,
-    local_workers,
+    check_jobs,
     plan,
     run_batches,
 )
@@ -87,11 +87,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seed", type=int, default=None, help="seed of --random (default 0: reproducible)"
     )
-    parser.add_argument(
-        "-j", "--jobs", type=int, default=None, metavar="N",
-        help="worker processes (default: the CPUs this process may use)",
-    )  # fmt: skip
-    add_scheduler_option(parser)
+    add_workers_options(parser)
     parser.add_argument(
         "--batch-rows", type=int, default=None, metavar="N",
         help=f"rows simulated together in one batch (default: {MAX_BATCH_ROWS}, fewer only to "
@@ -104,16 +100,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_settle_option(
         parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
     )
-
-
-def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
-    """``--scheduler``: the batches on a dask.distributed cluster instead of ``-j``."""
-    parser.add_argument(
-        "--scheduler", default=None, metavar="ADDRESS",
-        help="run the batches on a dask.distributed cluster: a scheduler's address "
-        "(tcp://host:8786) or local:N (N worker processes started for the run); needs dask "
-        "and distributed installed (instead of -j)",
-    )  # fmt: skip
 
 
 DESCRIPTION = (
@@ -148,24 +134,9 @@ def _arms(args: argparse.Namespace) -> list[Arm]:
     return [from_specs(name, base, args.param, args.random, args.seed or 0)]
 
 
-def check_jobs(args: argparse.Namespace) -> int:
-    """The workers: ``-j`` (default: the usable CPUs) or ``--scheduler local:N``'s N.
-
-    ConfigError for a bad number, or both options. A remote scheduler's workers are not
-    known before it answers: ``MAX_BATCH_ROWS`` rows a batch, as for as many jobs.
-    """
-    if args.scheduler is not None:
-        if args.jobs is not None:
-            raise ConfigError("-j and --scheduler both choose the workers: give one")
-        return local_workers(args.scheduler) or 256
-    jobs = default_jobs() if args.jobs is None else args.jobs
-    require_range("--jobs", jobs, 1, 256)
-    return int(jobs)
-
-
 def _check_numbers(args: argparse.Namespace) -> int:
     """The number of jobs (see ``check_jobs``); ConfigError for a bad number."""
-    jobs = check_jobs(args)
+    jobs = check_jobs(args.jobs, args.scheduler)
     if args.batch_rows is not None:
         require_range("--batch-rows", args.batch_rows, 1, 10_000)
     if args.random is not None:

@@ -36,7 +36,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from dataclasses import dataclass
 from typing import Any
 
-from shaped_control.core.errors import ConfigError
+from shaped_control.core.errors import ConfigError, require_range
 
 #: ``--scheduler local:N``: a LocalCluster of N worker processes started for the run.
 LOCAL_CLUSTER = "local:"
@@ -245,6 +245,21 @@ def default_jobs() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def check_jobs(jobs: int | None, scheduler: str | None) -> int:
+    """The workers: ``-j`` (default: the usable CPUs) or ``--scheduler local:N``'s N.
+
+    ConfigError for a bad number, or both options. A remote scheduler's workers are not
+    known before it answers: 256, so that every batch holds MAX_BATCH_ROWS rows at most.
+    """
+    if scheduler is not None:
+        if jobs is not None:
+            raise ConfigError("-j and --scheduler both choose the workers: give one")
+        return local_workers(scheduler) or MAX_LOCAL_WORKERS
+    chosen = default_jobs() if jobs is None else jobs
+    require_range("--jobs", chosen, 1, MAX_LOCAL_WORKERS)
+    return int(chosen)
 
 
 def local_workers(scheduler: str) -> int | None:

@@ -77,3 +77,13 @@ def add_workers_options(parser: argparse.ArgumentParser) -> None:
         "(tcp://host:8786) or local:N (N worker processes started for the run); needs dask "
         "and distributed installed (instead of -j)",
     )  # fmt: skip
+
+
+def add_study_outputs(parser: argparse.ArgumentParser, document: str) -> None:
+    """A batch study's outputs: --out, --no-plots, --json (``document``), --settle-s."""
+    add_out_option(parser)
+    parser.add_argument("--no-plots", action="store_true", help="write no figures")
+    add_json_option(parser, f"print the {document} document")
+    add_settle_option(
+        parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
+    )

@@ -21,11 +21,9 @@ from typing import Any
 import numpy as np
 
 from shaped_control.commands._shared.options import (
-    add_json_option,
-    add_out_option,
     add_param_option,
     add_params_file_option,
-    add_settle_option,
+    add_study_outputs,
     add_workers_options,
     shaper_names,
 )
@@ -50,7 +48,6 @@ from shaped_control.commands.sweep.compute import (
 )
 from shaped_control.config import cli_override, resolve_run, scenario_path
 from shaped_control.core.errors import ConfigError, require_range
-from shaped_control.core.metrics import DEFAULT_SETTLE_S
 
 #: Most rows of one study (plants x shaper types).
 MAX_ROWS = 10_000_000
@@ -79,12 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
     add_workers_options(parser)
-    add_out_option(parser)
-    parser.add_argument("--no-plots", action="store_true", help="write no figure")
-    add_json_option(parser, "print the montecarlo.json document")
-    add_settle_option(
-        parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
-    )
+    add_study_outputs(parser, "montecarlo.json")
 
 
 DESCRIPTION = (

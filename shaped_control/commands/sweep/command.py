@@ -17,11 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from shaped_control.commands._shared.options import (
-    add_json_option,
-    add_out_option,
     add_param_option,
     add_params_file_option,
-    add_settle_option,
+    add_study_outputs,
     add_workers_options,
 )
 from shaped_control.commands._shared.output import json_text
@@ -53,7 +51,6 @@ from shaped_control.commands.sweep.studies import (
 )
 from shaped_control.config import scenario_path
 from shaped_control.core.errors import ConfigError, require_range
-from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.sweep import MAX_ROWS
 
 
@@ -94,12 +91,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "give every job a batch)",
     )  # fmt: skip
     parser.add_argument("--name", help="name of the run folder (default: the study, or 'grid')")
-    add_out_option(parser)
-    parser.add_argument("--no-plots", action="store_true", help="write no figures")
-    add_json_option(parser, "print the rows.json document")
-    add_settle_option(
-        parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
-    )
+    add_study_outputs(parser, "rows.json")
 
 
 DESCRIPTION = (

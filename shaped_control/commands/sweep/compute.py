@@ -48,8 +48,8 @@ _ADDRESS = re.compile(r"(?:[a-z]+://)?[^\s:/]+(?::[0-9]+)?")
 CONNECT_TIMEOUT_S = 30
 
 #: Most rows per batch: one batch steps its rows together (a wider batch amortises the
-#: per-step overhead, a narrower one balances the workers, shows progress sooner and
-#: holds less: a batch of 16 rows and their twins allocates about 150 MB at 1 ms).
+#: per-step overhead, a narrower one balances the workers and shows progress sooner; the
+#: metrics are reduced as it runs, so a batch holds a chunk of steps, not its runs' traces).
 MAX_BATCH_ROWS = 16
 
 

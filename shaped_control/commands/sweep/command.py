@@ -14,24 +14,25 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from shaped_control.commands._shared.options import (
-    add_json_option,
-    add_out_option,
     add_param_option,
     add_params_file_option,
-    add_settle_option,
+    add_study_outputs,
+    add_workers_options,
 )
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.sweep.compute import (
     MAX_BATCH_ROWS,
+    Batch,
     Progress,
+    batch_executor,
     batch_size,
-    default_jobs,
+    check_jobs,
     plan,
     run_batches,
-    worker_pool,
 )
 from shaped_control.commands.sweep.report import (
     WINDOW_NOTE,
@@ -50,7 +51,6 @@ from shaped_control.commands.sweep.studies import (
 )
 from shaped_control.config import scenario_path
 from shaped_control.core.errors import ConfigError, require_range
-from shaped_control.core.metrics import DEFAULT_SETTLE_S
 from shaped_control.core.sweep import MAX_ROWS
 
 
@@ -84,22 +84,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seed", type=int, default=None, help="seed of --random (default 0: reproducible)"
     )
-    parser.add_argument(
-        "-j", "--jobs", type=int, default=None, metavar="N",
-        help="worker processes (default: the CPUs this process may use)",
-    )  # fmt: skip
+    add_workers_options(parser)
     parser.add_argument(
         "--batch-rows", type=int, default=None, metavar="N",
         help=f"rows simulated together in one batch (default: {MAX_BATCH_ROWS}, fewer only to "
         "give every job a batch)",
     )  # fmt: skip
     parser.add_argument("--name", help="name of the run folder (default: the study, or 'grid')")
-    add_out_option(parser)
-    parser.add_argument("--no-plots", action="store_true", help="write no figures")
-    add_json_option(parser, "print the rows.json document")
-    add_settle_option(
-        parser, f"open each residual window S s after the shaper ends (default {DEFAULT_SETTLE_S})"
-    )
+    add_study_outputs(parser, "rows.json")
 
 
 DESCRIPTION = (
@@ -135,9 +127,8 @@ def _arms(args: argparse.Namespace) -> list[Arm]:
 
 
 def _check_numbers(args: argparse.Namespace) -> int:
-    """The number of jobs (default: the usable CPUs); ConfigError for a bad number."""
-    jobs = default_jobs() if args.jobs is None else args.jobs
-    require_range("--jobs", jobs, 1, 256)
+    """The number of jobs (see ``check_jobs``); ConfigError for a bad number."""
+    jobs = check_jobs(args.jobs, args.scheduler)
     if args.batch_rows is not None:
         require_range("--batch-rows", args.batch_rows, 1, 10_000)
     if args.random is not None:
@@ -147,7 +138,31 @@ def _check_numbers(args: argparse.Namespace) -> int:
     if args.name is not None and (not args.name or "/" in args.name or args.name in (".", "..")):
         raise ConfigError(f"--name {args.name!r}: expected one folder name (no '/')")
     require_range("--settle-s", args.settle_s, 0.0, 3600.0)
-    return int(jobs)
+    return jobs
+
+
+def _run_in_folder(
+    args: argparse.Namespace, batches: list[Batch], jobs: int, total: int
+) -> tuple[Path, dict[str, list[dict[str, Any]]]]:
+    """A new run folder and the records of every batch; the folder is removed if they fail.
+
+    The executor comes first: a scheduler that does not answer is refused before a folder
+    is made.
+    """
+    with batch_executor(jobs, args.scheduler, len(batches)) as pool:
+        label = args.name or args.study or "grid"
+        folder = new_run_folder(Path(args.out), f"sweep-{label}")
+        print(
+            f"run folder: {folder}\n{total} rows in {len(batches)} batches on "
+            + (f"--scheduler {args.scheduler}" if args.scheduler else f"{jobs} job(s)"),
+            file=sys.stderr,
+        )
+        try:
+            return folder, run_batches(batches, args.settle_s, pool, Progress("sweep", total))
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            print(f"removed {folder}: the sweep did not finish", file=sys.stderr)
+            raise
 
 
 def run(args: argparse.Namespace) -> int:
@@ -167,22 +182,7 @@ def run(args: argparse.Namespace) -> int:
             lambda done, _n, base=done_before: checking.update(base + done),
         )  # fmt: skip
         checked += len(arm.rows)
-    label = args.name or args.study or "grid"
-    folder = new_run_folder(Path(args.out), f"sweep-{label}")
-    print(
-        f"run folder: {folder}\n{total} rows in {len(batches)} batches on {jobs} job(s)",
-        file=sys.stderr,
-    )
-    try:
-        if jobs == 1 or len(batches) == 1:
-            records = run_batches(batches, args.settle_s, None, Progress("sweep", total))
-        else:
-            with worker_pool(min(jobs, len(batches))) as pool:
-                records = run_batches(batches, args.settle_s, pool, Progress("sweep", total))
-    except BaseException:
-        shutil.rmtree(folder, ignore_errors=True)
-        print(f"removed {folder}: the sweep did not finish", file=sys.stderr)
-        raise
+    folder, records = _run_in_folder(args, batches, jobs, total)
     wall_s = time.monotonic() - started
     document = rows_document(args, arms, records)
     write_rows_csv(folder / "rows.csv", arms, records)

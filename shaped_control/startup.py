@@ -10,7 +10,9 @@ ends the process at once with ``interrupted`` and status 130 while a module is b
 imported (nothing is open then that would need closing), and raises KeyboardInterrupt as
 Python does elsewhere; and a ``sys.excepthook`` that turns an uncaught Ctrl-C or a missing
 ROS 2 environment into one line. Only in a process that is one of this package's
-executables (a library user's handlers and hooks are left alone). Modules already loaded
+executables (a library user's handlers and hooks are left alone). An executable started
+straight from the venv's ``bin`` (without scripts/env.sh) also sets up its own ROS 2
+environment (``set_up_environment``), before rclpy is imported. Modules already loaded
 only (no ``__future__``, no pathlib): the earlier it is installed, the shorter the start
 that a Ctrl-C can still catch unguarded (Python's own start, before the package is
 imported, stays Python's).
@@ -29,6 +31,8 @@ EXIT_USAGE = 2
 #: Top-level modules whose import fails when the ROS 2 environment is missing.
 ROS_MODULES = ("rclpy", "rosidl", "rcl", "rmw", "ament_index_python", "builtin_interfaces")
 _MSG_PACKAGE_SUFFIXES = ("_msgs", "_interfaces")
+#: The middleware that scripts/env.sh chooses (the one the wheels ship), unless one is set.
+DEFAULT_RMW = "rmw_fastrtps_cpp"
 
 
 def program() -> str:
@@ -146,11 +150,31 @@ def _hook(kind: type[BaseException], error: BaseException, trace: TracebackType 
     _exit(message, status)
 
 
+def set_up_environment(prefix: str = sys.prefix) -> bool:
+    """Set what scripts/env.sh sets, for an executable started without it; True if it did.
+
+    The venv that holds the ROS 2 wheels is an ament prefix (``share/ament_index``): with
+    AMENT_PREFIX_PATH unset, rcl finds no middleware and no message definitions. Set here,
+    in the process's own environment before rclpy is imported, it is what rcl reads. An
+    environment already set up (env.sh, a ROS 2 setup.bash) is left as it is.
+    """
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        return False
+    if not os.path.isdir(os.path.join(prefix, "share", "ament_index")):
+        return False  # not an ament prefix: the hook's one line says what to set up
+    os.environ["AMENT_PREFIX_PATH"] = prefix
+    os.environ.setdefault("RMW_IMPLEMENTATION", DEFAULT_RMW)
+    # the matrices are small: BLAS threads only contend for the cores (numpy not loaded yet)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return True
+
+
 def guard_executable() -> None:
     """Install the hook and the SIGINT handler if this is one of the package's executables.
 
-    Both go in first (finding the console scripts takes a while) and are taken back out
-    if this process is not one of them.
+    The hook and the handler go in first (finding the console scripts takes a while) and
+    are taken back out if this process is not one of them; an executable then sets up its
+    ROS 2 environment (``set_up_environment``).
     """
     if sys.excepthook is not sys.__excepthook__:
         return
@@ -162,3 +186,5 @@ def guard_executable() -> None:
         sys.excepthook = sys.__excepthook__
         if guarded:
             _signal.signal(_signal.SIGINT, _signal.default_int_handler)
+        return
+    set_up_environment()

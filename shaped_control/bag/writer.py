@@ -34,11 +34,29 @@ from shaped_control.bag import salvage, schemas
 from shaped_control.bag.rosbag2 import ROSBAG2_RECORD, SERIALIZED_METADATA, OfferedQos, qos_to_yaml
 from shaped_control.core.errors import BagError, require_choice, require_non_negative
 
-__all__ = ["BagWriteError", "BagWriter", "Compression"]
+__all__ = ["BagWriteError", "BagWriter", "Compression", "fresh_directory"]
 
 METADATA_VERSION = 9  # rosbag2 metadata.yaml version written by Jazzy
 ROS_DISTRO = "jazzy"
 LIBRARY = f"shaped_control/{__version__}"
+
+
+def fresh_directory(parent: Path, name: str) -> Path:
+    """Create and return ``parent/name``, or ``name-2``, ``name-3``, ... if it exists.
+
+    Each folder is claimed by its ``mkdir``: two processes started in the same second (so
+    with the same time-stamped name) get one folder each, never the same.
+    """
+    parent.mkdir(parents=True, exist_ok=True)
+    suffix = 1
+    while True:
+        folder = parent / (name if suffix == 1 else f"{name}-{suffix}")
+        try:
+            folder.mkdir()
+        except FileExistsError:
+            suffix += 1
+        else:
+            return folder
 
 
 class BagWriteError(BagError):

@@ -42,8 +42,8 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import StateHistory
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
-from shaped_control.nodes.live import LiveBridge, LiveServer
-from shaped_control.nodes.live_options import add_live_argument
+from shaped_control.nodes.live import LiveBridge, LiveServer, await_client
+from shaped_control.nodes.live_options import add_live_argument, add_wait_argument
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.recorder import Recorder
@@ -207,7 +207,7 @@ class Graph:
             )
         )
 
-    def _add_live(self, server: LiveServer) -> Node:
+    def _add_live(self, server: LiveServer) -> LiveBridge:
         return self.process.add(LiveBridge(server, context=self.context))
 
     @property
@@ -546,6 +546,7 @@ def _parser(usage: Usage) -> argparse.ArgumentParser:
     )
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
     add_live_argument(parser)
+    add_wait_argument(parser)
     parser.add_argument(
         "--wait-for-recorder",
         action="store_true",
@@ -567,6 +568,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         options, _ = parse_command_line(argv, usage, _parser(usage))
     except SystemExit as done:  # --help (0) or an unknown argument (2)
         return int(done.code or 0)
+    if options.wait_for_client is not None and options.live is None:
+        return report("--wait-for-client waits for a client of the live view: add --live")
     recorder = None if options.record is None else {"output_dir": options.record}
     stop = stop_on_signals()
     with ExitStack() as stack:
@@ -575,8 +578,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             graph = Graph(args=argv[1:], recorder=recorder, stop=stop, live=live)
         except ShapedControlError as error:
             return report(error)
-        if live is not None:
+        if live is not None and options.wait_for_client is None:
             print(f"live view: {live.url} (Foxglove: Open connection)", file=sys.stderr)
+        elif live is not None:
+            await_client(graph.live, graph.spin_once, options.wait_for_client, stop.is_set)
         try:
             result = graph.run(
                 keep_running=options.keep_running, wait_for_recorder=options.wait_for_recorder

@@ -20,7 +20,7 @@ import argparse
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import ModuleType
 from typing import Any
 
@@ -45,7 +45,7 @@ from shaped_control.nodes.qos import TOPIC_QOS
 from shaped_control.nodes.spin import RosProcess, run_executable
 from shaped_control.nodes.usage import Usage, graph_parameter_names, make_parser, topic
 
-__all__ = ["LiveBridge", "LiveServer", "main"]
+__all__ = ["LiveBridge", "LiveServer", "await_client", "main"]
 
 #: How often (wall-clock s) the bridge follows the clients' subscriptions.
 SYNC_PERIOD_S = 0.05
@@ -218,6 +218,27 @@ class LiveBridge(Node):
         for name in sorted(self._served.keys() - wanted):
             self.destroy_subscription(self._served.pop(name))
 
+    def wait_for_client(
+        self,
+        spin_once: Callable[[], None],
+        timeout_s: float,
+        stop: Callable[[], bool] = lambda: False,
+    ) -> bool:
+        """Spin until a client subscribes to a topic and it is served; False after ``timeout_s``.
+
+        ``spin_once`` spins the executor this bridge is on (its timer follows the clients);
+        ``stop``: give up at once (a signal). Wall-clock bound: it waits for a person.
+        """
+        deadline = time.monotonic() + timeout_s
+        while not stop():
+            wanted = self.server.wanted()
+            if wanted and wanted <= self.serving:
+                return True
+            if time.monotonic() > deadline:
+                return False
+            spin_once()
+        return False
+
     def _subscribe(self, name: str) -> Subscription:
         log = self.server.channels[name].log
         type_name = self.server.types[name]
@@ -231,6 +252,29 @@ class LiveBridge(Node):
         return self.create_subscription(
             schemas.message_class(type_name), name, forward, TOPIC_QOS[name], raw=True
         )
+
+
+def await_client(
+    bridge: LiveBridge,
+    spin_once: Callable[[], None],
+    timeout_s: float,
+    stop: Callable[[], bool] = lambda: False,
+) -> bool:
+    """``--wait-for-client``: say where to connect, wait for a client, say how it ended."""
+    url = bridge.server.url
+    print(
+        f"live view: waiting up to {timeout_s:g} s for a client to subscribe at {url} "
+        "(Foxglove: Open connection, Foxglove WebSocket)",
+        file=sys.stderr,
+        flush=True,
+    )
+    if bridge.wait_for_client(spin_once, timeout_s, stop):
+        served = ", ".join(sorted(bridge.serving))
+        print(f"live view: a client subscribed ({served}): starting", file=sys.stderr)
+        return True
+    if not stop():
+        print(f"live view: no client in {timeout_s:g} s: starting without one", file=sys.stderr)
+    return False
 
 
 def _usage() -> Usage:

@@ -25,7 +25,7 @@ import sys
 import time
 from collections.abc import Callable, Collection
 from contextlib import suppress
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -47,7 +47,7 @@ from shaped_control.bag import schemas
 from shaped_control.bag.analysis import run_info_record
 from shaped_control.bag.cdr import leading_stamp_ns
 from shaped_control.bag.rosbag2 import OfferedQos
-from shaped_control.bag.writer import BagWriteError, BagWriter
+from shaped_control.bag.writer import BagWriteError, BagWriter, fresh_directory
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import (
     BagError,
@@ -314,6 +314,9 @@ class Recorder(Node):
         if shared is not None:
             refuse_undeclared(self, USAGE.parameter_names, shared)
         try:
+            if not self.get_parameter("run_name").value:  # a time-stamped name: never shared
+                bag_dir = fresh_directory(self.settings.output_dir, self.settings.run_name)
+                self.settings = replace(self.settings, run_name=bag_dir.name)
             self._writer = BagWriter(
                 self.settings.bag_dir,
                 compression=self.settings.compression,

@@ -7,8 +7,17 @@ re-sending a step, answered again) are taken; a tick off the grid, ahead or behi
 refused, until the clock has really moved (a restarted plant, a looped replay).
 Realtime: a wall-clock timer at the control period, time counted from the first tick; a
 clock that goes back restarts the count.
-The publisher keeps the last samples for late joiners (``RAW_HISTORY_QOS``): a restarted
-shaper rebuilds its history from them.
+The publisher keeps the last 10 s of samples for late joiners: a restarted shaper rebuilds
+its history from them.
+
+Move again: the service ~/move (std_srvs/srv/Trigger) starts the reference once more at
+the next tick, once the current move is over (during one it is refused, with the time
+left), so that a gain or a shaper changed at runtime can be watched acting:
+
+  ros2 param set /controller kp 300
+  ros2 service call /trajectory/move std_srvs/srv/Trigger
+
+Example: trajectory --ros-args --params-file config/pid_zv.yaml
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.freshness import StampVerdict, StepGate
@@ -52,6 +62,10 @@ class TrajectoryNode(Node):
         )
         self.drops = DropCounter(self.get_logger())
         self.samples = 0
+        #: Runs of the reference started: the first at start-up, one more per ~/move.
+        self.moves = 1
+        self._move_asked = False
+        self._elapsed_ns = 0  # time into the current move at the last sample
         self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
@@ -63,10 +77,13 @@ class TrajectoryNode(Node):
         )
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._last_ns = -1  # lockstep: the tick answered last (the node's sim time)
+        # where the current move's t=0 lies: lockstep, sim time 0 until ~/move; realtime, the
+        # first tick (None: none yet)
+        self._origin_ns: int | None = 0 if self._lockstep else None
+        self.create_service(Trigger, "~/move", self._on_move)
         if self._lockstep:  # driven by /clock's stamps: the node's own clock is unused
             self.create_subscription(Clock, messages.CLOCK, self._on_clock, CHAIN_QOS, raw=True)
         else:
-            self._start_ns: int | None = None
             self.create_timer(self.parameters.values["control_period_s"], self._on_timer)
 
     @property
@@ -77,10 +94,32 @@ class TrajectoryNode(Node):
     def _apply(self, values: NodeValues, changed: frozenset[str]) -> None:
         self.trajectory = build_trajectory(values)
 
-    def _publish(self, time_ns: int, elapsed_ns: int) -> None:
-        sample = self.trajectory.sample_one(elapsed_ns / messages.NS_PER_S)
+    def _publish(self, time_ns: int) -> None:
+        """Publish the sample of ``time_ns``: a move asked for, or a clock gone back, starts."""
+        if self._move_asked:
+            self._origin_ns, self._move_asked = time_ns, False
+            self.moves += 1
+        elif self._origin_ns is None or time_ns < self._origin_ns:
+            self._origin_ns = 0 if self._lockstep else time_ns
+        self._elapsed_ns = time_ns - self._origin_ns
+        sample = self.trajectory.sample_one(self._elapsed_ns / messages.NS_PER_S)
         self._publisher.publish(self._writer.fill(time_ns, sample))
         self.samples += 1
+
+    def _on_move(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """~/move: start the reference again at the next tick, unless a move is under way."""
+        left_s = self.duration_s - self._elapsed_ns / messages.NS_PER_S
+        response.success = self._move_asked or (self.samples > 0 and left_s <= 0.0)
+        if self._move_asked:
+            response.message = f"move {self.moves + 1} is asked for already: next tick"
+        elif not self.samples:
+            response.message = "no tick yet: the first move starts with the first tick"
+        elif left_s > 0.0:
+            response.message = f"move {self.moves} is under way: it ends in {left_s:.3f} s"
+        else:
+            self._move_asked = True
+            response.message = f"move {self.moves + 1} starts at the next tick"
+        return response
 
     def publish_diagnostics(self) -> None:
         """Publish the trajectory's status on /diagnostics: samples and drops."""
@@ -91,6 +130,7 @@ class TrajectoryNode(Node):
         values = {
             "mode": self.parameters.values["mode"],
             "samples": self.samples,
+            "moves": self.moves,
             "duration_s": self.duration_s,
             **self.drops.by_reason(),
             **self.drops.by_topic(),
@@ -113,13 +153,10 @@ class TrajectoryNode(Node):
                 "from the current step: following it"
             )
         self._last_ns = time_ns
-        self._publish(time_ns, time_ns)
+        self._publish(time_ns)
 
     def _on_timer(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        if self._start_ns is None or now_ns < self._start_ns:
-            self._start_ns = now_ns
-        self._publish(now_ns, now_ns - self._start_ns)
+        self._publish(self.get_clock().now().nanoseconds)
 
 
 USAGE = node_usage(

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 
+from shaped_control.bag.writer import fresh_directory
 from shaped_control.core.errors import ConfigError
 
 
@@ -17,15 +18,9 @@ def check_out(out: Path) -> None:
 
 
 def new_run_folder(parent: Path, label: str) -> Path:
-    """A fresh, clearly named folder for one run (UTC time, never reused)."""
+    """A fresh, clearly named folder for one run (UTC time, never reused: ``-2`` added)."""
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
-    folder = parent / f"{stamp}-{label}"
-    suffix = 1
-    while folder.exists():
-        suffix += 1
-        folder = parent / f"{stamp}-{label}-{suffix}"
-    folder.mkdir(parents=True)
-    return folder
+    return fresh_directory(parent, f"{stamp}-{label}")
 
 
 def unique_names(paths: Sequence[Path]) -> list[str]:

@@ -325,3 +325,48 @@ def test_a_parameter_for_live_is_refused_it_has_none():
     assert done.stderr == (
         "error: live.port is not a parameter of live: it has none; its options are --port and --address\n"
     )
+
+
+def test_graph_waits_for_a_client_and_it_sees_the_run_from_step_0(tmp_path):
+    params = write_params(tmp_path / "short.yaml", VALUES)
+    command = [sys.executable, "-m", "shaped_control.nodes.graph", "--live", "0"]
+    command += ["--wait-for-client", str(WAIT_S), "--ros-args", "--params-file", str(params)]
+    graph = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = graph.stderr.readline()
+        assert line.startswith("live view: waiting up to 300 s for a client to subscribe at"), line
+        client = Client(int(re.search(r"ws://localhost:(\d+)", line)[1]), (wire.CLOCK,))
+        assert client.subscribed.wait(WAIT_S)
+        said = [graph.stderr.readline() for _ in range(2)]  # the bridge's log line, then this
+        assert "live view: a client subscribed (/clock): starting\n" in said, said
+        out, err = graph.communicate(timeout=WAIT_S)
+        client.wait_for(STEPS, timeout_s=WAIT_S)
+        client.close()
+    finally:
+        graph.kill()
+        graph.wait()
+    assert graph.returncode == 0, err
+    assert out.startswith(f"{STEPS} steps to t=1.499 s"), out
+    decode = decoder(client.channels[wire.CLOCK])
+    first = decode(client.frames[0][2]).clock
+    assert (first.sec, first.nanosec) == (0, 0)  # the client saw the first step
+    assert len(client.frames) >= STEPS
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--live", "0", "--wait-for-client", "0.2"], "no client in 0.2 s: starting without one"),
+        (["--wait-for-client"], "error: --wait-for-client waits for a client of the live view"),
+        (["--live", "0", "--wait-for-client", "-1"], "'-1' is out of range: expected 0 < seconds"),
+    ],
+)
+def test_wait_for_client_is_bounded_and_checked(tmp_path, argv, message):
+    params = write_params(tmp_path / "short.yaml", VALUES)
+    command = [sys.executable, "-m", "shaped_control.nodes.graph", *argv]
+    done = subprocess.run(
+        [*command, "--ros-args", "--params-file", str(params)],
+        capture_output=True, text=True, timeout=WAIT_S, check=False,
+    )  # fmt: skip
+    assert message in done.stderr, done.stderr
+    assert done.returncode == (0 if "starting" in message else 2), done.stderr

@@ -92,7 +92,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--clock", type=float, nargs="?", const=100.0, default=0.0, metavar="HZ",
         help=f"publish /clock with the bag time at HZ, up to {CLOCK_HZ_MAX:g} "
-        "(default 100 when given)",
+        "(default 100 when given), best effort with depth 1 as ros2 bag play --clock",
     )  # fmt: skip
     parser.add_argument(
         "--wait-for-subscribers", type=float, default=0.0, metavar="S",

@@ -392,7 +392,7 @@ USAGE = node_usage(
     publishes=[
         topic(messages.MEASURED, "m1 as the sensor reports it"),
         topic(messages.TRUTH, "m1 and m2, exact (analysis only)"),
-        topic(messages.CLOCK, "lockstep: sim time"),
+        topic(messages.CLOCK, "lockstep: sim time, reliable: every tick is a step"),
         topic(messages.IMU, "with imu_enabled: the tool's acceleration (commissioning)"),
         topic(messages.DIAGNOSTICS),
     ],

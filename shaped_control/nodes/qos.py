@@ -17,7 +17,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from shaped_control import wire
 from shaped_control.bag.rosbag2 import EndpointQos, OfferedQos, matching_qos
 
-#: /clock, references, measured state, truth and effort.
+#: /clock, references, measured state, truth and effort. /clock too is reliable, not the
+#: best-effort depth-1 clock QoS of rclcpp's ClockQoS: in lockstep each tick is a step
+#: that the trajectory must answer, so a lost tick would stall the loop until the plant's
+#: step timeout. rclpy's own time source subscribes best effort, depth 1, which a reliable
+#: publisher serves too (so use_sim_time works).
 CHAIN_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
@@ -36,6 +40,15 @@ RAW_HISTORY_QOS = QoSProfile(
     depth=RAW_HISTORY_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: A /clock that nothing steps by (replay's generated one): rclcpp's ClockQoS, the QoS of
+#: ``ros2 bag play --clock``: best effort, the latest tick only.
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
 )
 
 #: /diagnostics, as diagnostic_aggregator and rqt_robot_monitor expect it.

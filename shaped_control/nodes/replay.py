@@ -29,7 +29,7 @@ from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.bag.replay import ClockTicker, Playback, ReplayOptions
 from shaped_control.bag.replay_options import add_arguments, parse_remaps
 from shaped_control.config import RosArguments
-from shaped_control.nodes.qos import replay_qos
+from shaped_control.nodes.qos import CLOCK_QOS, replay_qos
 from shaped_control.nodes.spin import RosProcess, ros_process, run_executable, stop_on_signals
 from shaped_control.nodes.usage import Topic, Usage, make_parser
 from shaped_control.wire import CLOCK, NS_PER_S
@@ -72,7 +72,7 @@ class Replayer(Node):
         }
         self._ticker: ClockTicker | None = None
         if self.options.clock_hz:
-            self._clock_pub = self.create_publisher(Clock, CLOCK, 10)
+            self._clock_pub = self.create_publisher(Clock, CLOCK, CLOCK_QOS)
             self._ticker = ClockTicker(self._publish_clock, 1.0 / self.options.clock_hz)
 
     @property

@@ -2,6 +2,9 @@
 
 Lockstep: one reference sample per /clock tick, stamped with the tick, from a reliable
 subscription of its own (the time source's /clock subscription is best effort, depth 1).
+/clock is reliable, not ROS's best-effort clock QoS, because each tick is a step that
+must be answered: ``ros2 topic echo /clock`` warns "A message was lost" when it cannot
+keep up with a lockstep run (thousands of ticks per second); the loop loses none.
 Ticks are judged by the step gate (core/freshness): the next step and a repeat (the plant
 re-sending a step, answered again) are taken; a tick off the grid, ahead or behind is
 refused, until the clock has really moved (a restarted plant, a looped replay).
@@ -163,7 +166,7 @@ USAGE = node_usage(
     "trajectory",
     __doc__,
     publishes=[topic(messages.REFERENCE_RAW, "the reference at t_k"), topic(messages.DIAGNOSTICS)],
-    subscribes=[topic(messages.CLOCK, "lockstep: one sample per tick")],
+    subscribes=[topic(messages.CLOCK, "lockstep: one sample per tick, reliable (see below)")],
 )
 
 

@@ -24,6 +24,7 @@ from shaped_control.bag.reader import open_bag
 from shaped_control.bag.replay import Playback, ReplayOptions
 from shaped_control.bag.writer import BagWriter
 from shaped_control.core.errors import BagError, ConfigError
+from shaped_control.nodes.qos import CLOCK_QOS
 from shaped_control.nodes.replay import Replayer
 
 pytestmark = pytest.mark.ros
@@ -50,24 +51,29 @@ def bag_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 class Listener:
     """Raw subscriptions that note what arrives, and when."""
 
-    def __init__(self, node: Node, topics: dict[str, type]) -> None:
+    def __init__(
+        self, node: Node, topics: dict[str, type], qos: dict[str, QoSProfile] | None = None
+    ) -> None:
         self.received: dict[str, list[tuple[float, bytes]]] = {t: [] for t in topics}
         for topic, message_type in topics.items():
-            node.create_subscription(
-                message_type, topic, self._callback(topic), QoSProfile(depth=1000), raw=True
-            )
+            profile = (qos or {}).get(topic, QoSProfile(depth=1000))
+            node.create_subscription(message_type, topic, self._callback(topic), profile, raw=True)
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         return lambda data: self.received[topic].append((time.monotonic(), data))
 
 
 def replay(
-    bag_dir: Path, options: ReplayOptions, topics: dict[str, type], expect: dict[str, int]
+    bag_dir: Path,
+    options: ReplayOptions,
+    topics: dict[str, type],
+    expect: dict[str, int],
+    qos: dict[str, QoSProfile] | None = None,
 ) -> tuple[Listener, dict[str, int]]:
     """Replay in a thread until the listener has ``expect`` messages per topic."""
     with ros_context() as ctx:
         node = Node("listener", context=ctx)
-        listener = Listener(node, topics)
+        listener = Listener(node, topics, qos)
         replayer = Replayer(open_bag(bag_dir), options, context=ctx)
         executor = EventsExecutor(context=ctx)
         executor.add_node(node)
@@ -144,7 +150,9 @@ def test_each_message_leaves_at_its_log_time_over_the_rate(bag_dir, rate, queue,
 def test_replay_publishes_the_bag_time_on_clock(bag_dir: Path) -> None:
     options = ReplayOptions(rate=2.0, clock_hz=100.0, wait_for_subscribers_s=WAIT_S)
     topics = {"/plant/measured": JointState, "/clock": Clock}
-    listener, counts = replay(bag_dir, options, topics, {"/plant/measured": STEPS, "/clock": 20})
+    expect = {"/plant/measured": STEPS, "/clock": 20}
+    # the generated /clock is best effort (ros2 bag play's): a reliable subscriber gets none
+    listener, counts = replay(bag_dir, options, topics, expect, {"/clock": CLOCK_QOS})
     assert counts == {"/plant/measured": STEPS}
     clocks = [deserialize_message(d, Clock).clock for _, d in listener.received["/clock"]]
     times = [c.sec * 10**9 + c.nanosec for c in clocks]

@@ -7,18 +7,19 @@ from setuptools import find_packages, setup
 PACKAGE = "shaped_control"
 
 # Each ROS executable: `ros2 run shaped_control <name>` finds it in lib/shaped_control/.
+# Each node executable starts through nodes.entry, which answers --help without ROS.
 EXECUTABLES = {
     "shaped-control": "shaped_control.cli:main",
-    "recorder": "shaped_control.nodes.recorder:main",
-    "replay": "shaped_control.nodes.replay:main",
-    "trajectory": "shaped_control.nodes.trajectory:main",
-    "shaper": "shaped_control.nodes.shaper:main",
-    "controller": "shaped_control.nodes.controller:main",
-    "plant": "shaped_control.nodes.plant:main",
-    "graph": "shaped_control.nodes.graph:main",
-    "live": "shaped_control.nodes.live:main",
-    "mujoco_plant": "shaped_control.nodes.mujoco_plant:main",
-    "command_shaper": "shaped_control.nodes.command_shaper:main",
+    "recorder": "shaped_control.nodes.entry:recorder",
+    "replay": "shaped_control.nodes.entry:replay",
+    "trajectory": "shaped_control.nodes.entry:trajectory",
+    "shaper": "shaped_control.nodes.entry:shaper",
+    "controller": "shaped_control.nodes.entry:controller",
+    "plant": "shaped_control.nodes.entry:plant",
+    "graph": "shaped_control.nodes.entry:graph",
+    "live": "shaped_control.nodes.entry:live",
+    "mujoco_plant": "shaped_control.nodes.entry:mujoco_plant",
+    "command_shaper": "shaped_control.nodes.entry:command_shaper",
 }
 
 setup(

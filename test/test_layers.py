@@ -21,7 +21,11 @@ CORE = [
     "si_shapers", "recommend", "sensor_cost", "tuning",
 ]  # fmt: skip
 #: Modules of nodes/ that must import without rclpy: the CLI builds their options.
-ROS_FREE_NODES = ["shaped_control.nodes.live_options"]
+ROS_FREE_NODES = [
+    "shaped_control.nodes.live_options",
+    "shaped_control.nodes.entry",  # --help without ROS
+    "shaped_control.nodes.help_texts",
+]
 #: Layer of each room, lowest first: a module may import only from its layer or below.
 LAYERS = {
     "startup": 0, "wire": 0, "core": 1, "config": 2, "bag": 3, "physics": 3, "nodes": 4,

@@ -47,12 +47,11 @@ def fresh_directory(parent: Path, name: str) -> Path:
     Each folder is claimed by its ``mkdir``: two processes started in the same second (so
     with the same time-stamped name) get one folder each, never the same.
     """
-    parent.mkdir(parents=True, exist_ok=True)
     suffix = 1
     while True:
         folder = parent / (name if suffix == 1 else f"{name}-{suffix}")
         try:
-            folder.mkdir()
+            folder.mkdir(parents=True)
         except FileExistsError:
             suffix += 1
         else:

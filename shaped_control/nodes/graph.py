@@ -520,6 +520,27 @@ def summary(graph: Graph, result: GraphResult) -> str:
     return line
 
 
+#: What ``graph --help`` says it does (the module's docstring is for the code's readers).
+HELP = """\
+The whole control loop in one process: trajectory, shaper, controller and plant (and a
+recorder with --record, a live view with --live). One params file (--ros-args --params-file
+FILE, a section per node and one for every node, '/**') configures every node, the same
+file a single node takes.
+
+The run ends by itself when the plant reaches duration_s, or, with duration_s = 0, when
+the shaped reference is over and the plant has settled; it then prints one line: steps,
+time, controller, shaper and peak effort. With --keep-running it runs until Ctrl-C: change
+a gain or the shaper while it runs and move again, from another terminal:
+
+  ros2 param set /controller kp 300
+  ros2 service call /trajectory/move std_srvs/srv/Trigger
+
+Before the first step it waits for the subscribers it has discovered (a recorder of
+another process) to match. In lockstep (the default) a run takes a few seconds; with
+--live, add --wait-for-client so that Foxglove sees it from the start.
+"""
+
+
 def _usage() -> Usage:
     shared = [spec for spec in node_parameters(NODES[0]) if spec.shared]
     parts = [
@@ -535,7 +556,7 @@ def _usage() -> Usage:
         "  recorder (with --record): see `recorder --help`; a 'recorder:' section sets them."
     )
     topics = tuple(topic(name) for name in messages.TOPICS)
-    return Usage("graph", __doc__ or "", publishes=topics, parameters="\n".join(parts))
+    return Usage("graph", HELP, publishes=topics, parameters="\n".join(parts))
 
 
 def _parser(usage: Usage) -> argparse.ArgumentParser:

@@ -313,21 +313,7 @@ class Recorder(Node):
         self.settings = self._read_settings()
         if shared is not None:
             refuse_undeclared(self, USAGE.parameter_names, shared)
-        try:
-            if not self.get_parameter("run_name").value:  # a time-stamped name: never shared
-                bag_dir = fresh_directory(self.settings.output_dir, self.settings.run_name)
-                self.settings = replace(self.settings, run_name=bag_dir.name)
-            self._writer = BagWriter(
-                self.settings.bag_dir,
-                compression=self.settings.compression,
-                split_size_bytes=int(self.settings.split_size_mb * 1_000_000),
-                split_duration_ns=int(self.settings.split_duration_s * wire.NS_PER_S),
-            )
-        except OSError as error:
-            raise ConfigError(
-                f"cannot record to {_unusable(self.settings.bag_dir, error)}: "
-                f"{error.strerror or error}"
-            ) from None
+        self._writer = self._open_bag()
         self._started = datetime.now(timezone.utc).isoformat()
         self._by_topic: dict[str, Any] = {}  # topic -> subscription, None if refused
         self._types: dict[str, str] = {}  # topic -> type of its subscription
@@ -603,6 +589,24 @@ class Recorder(Node):
             self._writer.flush()
         except BagWriteError as error:
             self._stop_writing(error)
+
+    def _open_bag(self) -> BagWriter:
+        """The bag's writer; a time-stamped name (run_name unset) gets ``-2`` if it is taken."""
+        try:
+            if not self.get_parameter("run_name").value:  # two recorders in the same second
+                bag_dir = fresh_directory(self.settings.output_dir, self.settings.run_name)
+                self.settings = replace(self.settings, run_name=bag_dir.name)
+            return BagWriter(
+                self.settings.bag_dir,
+                compression=self.settings.compression,
+                split_size_bytes=int(self.settings.split_size_mb * 1_000_000),
+                split_duration_ns=int(self.settings.split_duration_s * wire.NS_PER_S),
+            )
+        except OSError as error:
+            raise ConfigError(
+                f"cannot record to {_unusable(self.settings.bag_dir, error)}: "
+                f"{error.strerror or error}"
+            ) from None
 
     def _read_settings(self) -> RecorderSettings:
         values: dict[str, Any] = {}

@@ -4,15 +4,14 @@ One shaped sample per raw sample, with the raw sample's stamp. A multi-mode desi
 (``extra_modes_wn_rad_s`` and ``extra_modes_zeta``: further modes, each shaped with the same
 type and convolved with the primary design) is built by ``scenario.build_shaper`` like a
 single one. A runtime change of the shaper (type, wn_rad_s, zeta, tolerance, order, the
-extra modes, which change together) goes through ``StreamingShaper.retarget``, which keeps
-the shaped reference free of jumps. In lockstep a repeated stamp (the plant
-re-sending a step) is answered with the same shaped sample, so the shaper never steps
-twice for one t_k; the step gate (core/freshness) refuses any other stamp but the next
-step. Realtime: a raw sample is taken while fresh on the node's clock (at most
-``REALTIME_MAX_AGE_S`` old, one control period ahead) and newer than the last.
+extra modes, which change together) keeps the shaped reference free of jumps. In
+lockstep a repeated stamp (the plant re-sending a step) is answered with the same shaped
+sample, so the shaper never steps twice for one t_k; the step gate (core/freshness)
+refuses any other stamp but the next step. Realtime: a raw sample is taken while fresh on
+the node's clock (at most 1 s old, one control period ahead) and newer than the last.
 
-A restarted shaper resumes without a jump: the trajectory keeps its last
-``RAW_HISTORY_DEPTH`` samples for late joiners (transient-local), and the shaper, which
+A restarted shaper resumes without a jump: the trajectory keeps its last 10 s of samples
+for late joiners (transient-local), and the shaper, which
 subscribes once it has discovered the publishers (with their durability), rebuilds its
 history from them before it answers the current step. The samples of that history were
 used by the loop already: it publishes none of them (its rebuilt values may differ from

@@ -20,7 +20,7 @@ left), so that a gain or a shaper changed at runtime can be watched acting:
   ros2 param set /controller kp 300
   ros2 service call /trajectory/move std_srvs/srv/Trigger
 
-Example: trajectory --ros-args --params-file config/pid_zv.yaml
+In the composed graph, give it --keep-running: the run ends with the first move otherwise.
 """
 
 from __future__ import annotations

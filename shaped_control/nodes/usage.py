@@ -45,6 +45,26 @@ def rcl_message(error: BaseException) -> str:
 
 # -- help ---------------------------------------------------------------------------------
 
+#: A command line to start from, per executable (run from the repository's root; an
+#: install has the files under share/shaped_control/).
+EXAMPLES = {
+    "trajectory": "trajectory --ros-args --params-file config/pid_zv.yaml\n"
+    "  ros2 service call /trajectory/move std_srvs/srv/Trigger   # move again",
+    "shaper": "shaper --ros-args --params-file config/pid_zv.yaml\n"
+    "  ros2 param set /shaper type zvd   # at runtime",
+    "controller": "controller --ros-args --params-file config/pid_zv.yaml\n"
+    "  ros2 param set /controller kp 300   # at runtime",
+    "plant": "plant --ros-args --params-file config/pid_zv.yaml -p plant:duration_s:=20.0",
+    "graph": "graph --keep-running --live --wait-for-client --ros-args "
+    "--params-file config/pid_zv.yaml\n"
+    "  graph --record runs --ros-args --params-file config/smc_zvd.yaml -p controller:kp:=300",
+    "recorder": "recorder --ros-args -p output_dir:=runs -p compression:=zstd",
+    "replay": "replay runs/run_20260101_120000 --rate 0.5 --clock",
+    "live": "live --port 8765   # then: graph --keep-running, in another terminal",
+    "mujoco_plant": "mujoco_plant --ros-args -p model:=crane -p duration_s:=10.0",
+    "command_shaper": "command_shaper --ros-args --params-file config/robots/arm_jtc.yaml",
+}
+
 
 @dataclass(frozen=True)
 class Topic:
@@ -116,11 +136,13 @@ def _topics_text(title: str, topics: Sequence[Topic]) -> str:
 
 
 def epilog(usage: Usage) -> str:
-    """Topics and parameters, for the end of ``--help``."""
+    """Topics, parameters and an example, for the end of ``--help``."""
+    example = EXAMPLES.get(usage.prog, "")
     parts = [
         _topics_text("publishes", usage.publishes),
         _topics_text("subscribes", usage.subscribes),
         usage.parameters,
+        f"Example:\n  {example}" if example else "",
     ]
     return "\n\n".join(part for part in parts if part)
 

@@ -75,7 +75,8 @@ def test_help_says_what_the_node_does_its_topics_and_parameters_and_starts_nothi
     assert not list(tmp_path.iterdir())  # the recorder made no bag
     text = done.stdout
     module = __import__(f"shaped_control.nodes.{name}", fromlist=["__doc__"])
-    assert module.__doc__.splitlines()[0] in text
+    said = getattr(module, "HELP", module.__doc__)  # the graph's help is for its users
+    assert said.splitlines()[0] in text
     for topic in TOPICS[name]:
         assert topic in text, topic
     if name in LOOP_NODES:

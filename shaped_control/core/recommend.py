@@ -255,7 +255,10 @@ def _ei_tolerances(name: str, tolerance: float) -> list[dict[str, Any]]:
 def si_designs(band: Band, tolerance: float) -> list[Design]:
     """The SI designs searched for ``band`` (none if the band is wider than SI takes)."""
     spec = SHAPERS["si"]
-    width, spread = band.width, 0.5 * (band.zeta_high - band.zeta_low)
+    # to 12 decimals: the written params file says 0.4 where the band's arithmetic made
+    # 0.3999999999999999, and 0 for a spread of 1.5e-16 (a design at these is the same)
+    width = round(band.width, 12)
+    spread = round(0.5 * (band.zeta_high - band.zeta_low), 12)
     fits = (
         width <= spec.width_range.high
         and spread <= spec.spread_range.high

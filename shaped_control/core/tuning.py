@@ -247,7 +247,7 @@ class _LocalSearch:
         iterations = len(self.history) - 1
         message = str(outcome.message)
         if "StopIteration" in message:
-            message = f"J changed < {STALL:g} over 3 iterations"
+            message = f"J changed by less than {100 * STALL:g} % over 3 iterations"
         end = self.best[1] if self.best is not None else np.asarray(outcome.x)
         return end, iterations, message
 
@@ -367,8 +367,8 @@ def _local_searches(
         found.append(Start(start, end, 0.0, 0.0, iterations, message, history))
         say(
             f"start {index}/{len(points)}: kp={point[0]:.4g} ki={point[1]:.4g} kd={point[2]:.4g} "
-            f"-> kp={end[0]:.4g} ki={end[1]:.4g} kd={end[2]:.4g}, J={history[-1]:.4g} "
-            f"in {iterations} iterations ({message})"
+            f"-> kp={end[0]:.4g} ki={end[1]:.4g} kd={end[2]:.4g}, J={1e6 * history[-1]:.4g} "
+            f"mm^2 s in {iterations} iterations ({message})"
         )
     return found
 

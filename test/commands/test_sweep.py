@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from shaped_control.cli import main
+from shaped_control.commands._shared.output import number
 from shaped_control.commands.sweep.compute import plan, run_batch
 from shaped_control.commands.sweep.figures import mismatch_figure
 from shaped_control.commands.sweep.studies import TABLE2_BOX, mismatch, table2
@@ -95,7 +96,7 @@ def test_parallel_equals_serial_and_the_folder_holds_every_output(tmp_path, caps
     summary = (folder / "summary.md").read_text()
     worst = parallel["arms"]["defaults"]["worst"]["reduction"]
     assert worst["value"] == min(r["reduction"] for r in rows)
-    assert f"| reduction | {worst['value']:.6g} |  | {worst['row']} |" in summary
+    assert f"| reduction | {number(worst['value'])} |  | {worst['row']} |" in summary
     pngs = sorted(p.name for p in folder.glob("*.png"))
     assert pngs == ["curves_defaults.png"]
     assert (folder / pngs[0]).stat().st_size > 10_000

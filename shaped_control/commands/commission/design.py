@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from shaped_control.commands._shared.output import estimate
 from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.identify import IdentifiedMode
@@ -150,12 +151,13 @@ def commissioned_params_text(
     """The commissioned shaper as a params file (a ``shaper:`` section)."""
     comment = [
         "Commissioned by shaped-control commission: the shaper for the identified modes,",
-        f"structural {structural.wn_rad_s:.4f} +- {structural.wn_std:.4f} rad/s, zeta "
-        f"{structural.zeta:.4f} +- {structural.zeta_std:.4f} (from {source})",
+        f"structural {estimate(structural.wn_rad_s, structural.wn_std)} rad/s, zeta "
+        f"{estimate(structural.zeta, structural.zeta_std)} (from {source})",
         *[
             f"and the loop's own {mode.wn_rad_s:.4f} rad/s, zeta {mode.zeta:.4f} (an extra mode)"
             for mode in loops
         ],
         "Use: --params-file <scenario> --params-file commissioned_shaper.yaml",
+        "The values keep every digit: they rebuild the very shaper that was verified.",
     ]
     return params_file_text({"shaper": {ROS_PARAMETERS: dict(params)}}, "\n".join(comment))

@@ -6,6 +6,7 @@ import argparse
 from collections.abc import Mapping
 from typing import Any
 
+from shaped_control.commands._shared.output import parameters_text
 from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.commission.design import MultiModeDesign
 from shaped_control.commands.identify.report import identified_modes_table
@@ -61,17 +62,17 @@ def report_markdown(
         f"For the structural mode {mode['wn_rad_s']:.4f} rad/s, zeta {mode['zeta']:.4f}: band "
         f"{band['wn_rad_s'][0]:.3f} to {band['wn_rad_s'][1]:.3f} rad/s, zeta "
         f"{band['zeta'][0]:.4f} to {band['zeta'][1]:.4f}, tolerance {args.tolerance:g}: "
-        f"`{recommended['params']}` ({recommended['duration_s']:.3f} s, worst vibration in "
-        f"the band {100 * recommended['worst_vibration']:.2f} %).",
+        f"{parameters_text(recommended['params'])} ({recommended['duration_s']:.3f} s, worst "
+        f"vibration in the band {100 * recommended['worst_vibration']:.2f} %).",
         "",
         *_multimode_lines(recommended_type, recommended["duration_s"], multimode),
-        f"Written to `commissioned_shaper.yaml`: `{summary['commissioned']}`.",
+        f"Written to `commissioned_shaper.yaml`: {parameters_text(summary['commissioned'])}.",
         "",
         "## Verification (the paper's move, same machine)",
         "",
         f"Residual window shared by the {len(rows)} runs: {window[0]:.3f} to {window[1]:.3f} s "
         "(it opens when the longest shaper has finished). "
-        f"Nominal: `{summary['nominal']}`.",
+        f"Nominal: {parameters_text(summary['nominal'])}.",
         "",
         "```",
         verification_table(rows),

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from shaped_control.commands._shared.output import legend
 from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.config import ROS_PARAMETERS, load_params_file, params_file_text
 from shaped_control.core.recommend import Candidate, Recommendation
@@ -39,6 +40,17 @@ def percent(value: float) -> str:
     return "-" if not math.isfinite(value) else f"{100 * value:.3f}"
 
 
+#: What the columns of the candidates' table mean, printed under it.
+CANDIDATE_COLUMNS = {
+    "*": "the type recommended",
+    "worst V": "the largest residual vibration over the band's frequencies and dampings",
+    "meets": "whether worst V is within the tolerance",
+    "searched": "the designs of the type tried (its best is shown)",
+    "design": "the best design: wn [rad/s], zeta, Vtol (the design tolerance of EI and "
+    "SI), order (zvdn), width and spread (SI's band of wn, relative, and of zeta)",
+}
+
+
 def _design_text(candidate: Candidate) -> str:
     """The design of a candidate in a few words (what differs from the band's middle)."""
     params = candidate.params
@@ -65,7 +77,7 @@ def candidates_table(recommendation: Recommendation) -> str:
             f"{c.type + mark:<6} {duration:>12} {percent(c.worst_vibration):>11} "
             f"{'yes' if c.meets else 'no':>5} {c.designs_searched:>8}  {_design_text(c)}"
         )
-    return "\n".join(lines)
+    return "\n".join([*lines, "", legend(CANDIDATE_COLUMNS)])
 
 
 def summary_line(recommendation: Recommendation) -> str:

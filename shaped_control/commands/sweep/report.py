@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from shaped_control.commands._shared.output import number
 from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.sweep.studies import (
     Arm,
@@ -86,12 +87,18 @@ def _cell(value: Any) -> Any:
 
 
 def worst_table(worst: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    """A Markdown table: each metric's worst value and the parameters where it occurs."""
-    rows = [
-        (column, _short(found["value"]), unit(column), found["row"],
-         ", ".join(f"{k}={_short(v)}" for k, v in found["parameters"].items()))
-        for column, found in worst.items()
-    ]  # fmt: skip
+    """A Markdown table: each metric's worst value and the parameters where it occurs.
+
+    Lengths in mm, as every other report shows them (rows.json and rows.csv stay SI).
+    """
+    rows = []
+    for column, found in worst.items():
+        shown, shown_unit = found["value"], unit(column)
+        if shown_unit == "m" and isinstance(shown, float):
+            shown, shown_unit = 1e3 * shown, "mm"
+        where = ", ".join(f"{k}={_short(v)}" for k, v in found["parameters"].items())
+        value = number(shown) if isinstance(shown, float) else str(shown)
+        rows.append((column, value, shown_unit, found["row"], where))
     return markdown_table(("metric", "worst", "unit", "row", "where"), rows)
 
 

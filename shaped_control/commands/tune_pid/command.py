@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     reference = f"shaped by {args.shaped}" if args.shaped else "unshaped"
     header = (
         f"PID gains of eq. 7 (tune-pid) on the {args.plant} model against the {reference} "
-        f"reference of {args.params_file}: J = {result.cost:.6g} m^2 s, peak |F| = "
+        f"reference of {args.params_file}: J = {1e6 * result.cost:.4g} mm^2 s, peak |F| = "
         f"{result.peak_n:.4f} N of {result.umax_n:g} N.\n"
         "Run: ros2 run shaped_control graph --ros-args --params-file tuned.yaml"
     )

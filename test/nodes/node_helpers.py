@@ -93,3 +93,17 @@ def stop_when(done: Callable[[], bool]) -> threading.Event:
 
     threading.Thread(target=watch, daemon=True).start()
     return stop
+
+
+def call(graph: Any, client: Any, request: Any, timeout_s: float = WAIT_S) -> Any:
+    """Call a service from a node spun by ``graph``'s executor; return the response.
+
+    A lockstep graph steps on while it waits.
+    """
+    assert client.wait_for_service(timeout_sec=timeout_s)
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout_s
+    while not future.done():
+        assert time.monotonic() < deadline, "no response from the service"
+        graph.spin_once(0.01)
+    return future.result()

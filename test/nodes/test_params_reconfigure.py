@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
-from node_helpers import SHORT_TRAJECTORY, WAIT_S
+from node_helpers import SHORT_TRAJECTORY, call
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import (
     DescribeParameters,
@@ -24,17 +23,6 @@ from shaped_control.nodes.graph import Graph
 from shaped_control.nodes.qos import CHAIN_QOS
 
 pytestmark = pytest.mark.ros
-
-
-def call(graph: Graph, client, request, timeout_s: float = WAIT_S):
-    """Call a service from a node spun by the graph's executor; return the response."""
-    assert client.wait_for_service(timeout_sec=timeout_s)
-    future = client.call_async(request)
-    deadline = time.monotonic() + timeout_s
-    while not future.done():
-        assert time.monotonic() < deadline, "no response from the parameter service"
-        graph.spin_once(0.01)
-    return future.result()
 
 
 class Tuner:

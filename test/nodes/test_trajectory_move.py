@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from node_helpers import SHORT_TRAJECTORY, WAIT_S
+from node_helpers import SHORT_TRAJECTORY, WAIT_S, call
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -23,17 +23,6 @@ pytestmark = pytest.mark.ros
 #: Steps of one move of SHORT_TRAJECTORY (2.6 s at 1 kHz), and a settling margin after it.
 MOVE_STEPS = 2600
 MARGIN_STEPS = 400
-
-
-def call(graph: Graph, client, request):
-    """Call a service, spinning the graph (which steps on meanwhile); its response."""
-    assert client.wait_for_service(timeout_sec=WAIT_S)
-    future = client.call_async(request)
-    deadline = time.monotonic() + WAIT_S
-    while not future.done():
-        assert time.monotonic() < deadline, "no response"
-        graph.spin_once(0.01)
-    return future.result()
 
 
 def spin_to_step(graph: Graph, step: int) -> None:

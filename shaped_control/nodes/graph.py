@@ -42,8 +42,8 @@ from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import StateHistory
 from shaped_control.nodes import messages
 from shaped_control.nodes.controller import ControllerNode
-from shaped_control.nodes.live import LiveBridge, LiveServer
-from shaped_control.nodes.live_options import add_live_argument
+from shaped_control.nodes.live import LiveBridge, LiveServer, await_client
+from shaped_control.nodes.live_options import add_live_argument, add_wait_argument
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
 from shaped_control.nodes.recorder import Recorder
@@ -207,7 +207,7 @@ class Graph:
             )
         )
 
-    def _add_live(self, server: LiveServer) -> Node:
+    def _add_live(self, server: LiveServer) -> LiveBridge:
         return self.process.add(LiveBridge(server, context=self.context))
 
     @property
@@ -520,6 +520,27 @@ def summary(graph: Graph, result: GraphResult) -> str:
     return line
 
 
+#: What ``graph --help`` says it does (the module's docstring is for the code's readers).
+HELP = """\
+The whole control loop in one process: trajectory, shaper, controller and plant (and a
+recorder with --record, a live view with --live). One params file (--ros-args --params-file
+FILE, a section per node and one for every node, '/**') configures every node, the same
+file a single node takes.
+
+The run ends by itself when the plant reaches duration_s, or, with duration_s = 0, when
+the shaped reference is over and the plant has settled; it then prints one line: steps,
+time, controller, shaper and peak effort. With --keep-running it runs until Ctrl-C: change
+a gain or the shaper while it runs and move again, from another terminal:
+
+  ros2 param set /controller kp 300
+  ros2 service call /trajectory/move std_srvs/srv/Trigger
+
+Before the first step it waits for the subscribers it has discovered (a recorder of
+another process) to match. In lockstep (the default) a run takes a few seconds; with
+--live, add --wait-for-client so that Foxglove sees it from the start.
+"""
+
+
 def _usage() -> Usage:
     shared = [spec for spec in node_parameters(NODES[0]) if spec.shared]
     parts = [
@@ -535,7 +556,7 @@ def _usage() -> Usage:
         "  recorder (with --record): see `recorder --help`; a 'recorder:' section sets them."
     )
     topics = tuple(topic(name) for name in messages.TOPICS)
-    return Usage("graph", __doc__ or "", publishes=topics, parameters="\n".join(parts))
+    return Usage("graph", HELP, publishes=topics, parameters="\n".join(parts))
 
 
 def _parser(usage: Usage) -> argparse.ArgumentParser:
@@ -546,6 +567,7 @@ def _parser(usage: Usage) -> argparse.ArgumentParser:
     )
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
     add_live_argument(parser)
+    add_wait_argument(parser)
     parser.add_argument(
         "--wait-for-recorder",
         action="store_true",
@@ -567,6 +589,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         options, _ = parse_command_line(argv, usage, _parser(usage))
     except SystemExit as done:  # --help (0) or an unknown argument (2)
         return int(done.code or 0)
+    if options.wait_for_client is not None and options.live is None:
+        return report("--wait-for-client waits for a client of the live view: add --live")
     recorder = None if options.record is None else {"output_dir": options.record}
     stop = stop_on_signals()
     with ExitStack() as stack:
@@ -575,8 +599,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             graph = Graph(args=argv[1:], recorder=recorder, stop=stop, live=live)
         except ShapedControlError as error:
             return report(error)
-        if live is not None:
+        if live is not None and options.wait_for_client is None:
             print(f"live view: {live.url} (Foxglove: Open connection)", file=sys.stderr)
+        elif live is not None:
+            await_client(graph.live, graph.spin_once, options.wait_for_client, stop.is_set)
         try:
             result = graph.run(
                 keep_running=options.keep_running, wait_for_recorder=options.wait_for_recorder

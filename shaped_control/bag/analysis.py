@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shaped_control import __version__, wire
-from shaped_control.bag.columns import Columns, Wanted, decode_block, joined
+from shaped_control.bag.columns import Columns, Wanted, decode_block, joined, require_types
 from shaped_control.bag.reader import BagReader, TruncatedBagWarning, open_bag
 from shaped_control.core.errors import BagError, ShapedControlError, require_positive
 from shaped_control.core.metrics import RunSignals
@@ -278,6 +278,7 @@ def _open(path: str | Path) -> tuple[BagReader, bool]:
             f"bag {path} lacks {', '.join(missing)}: it is not a recording of the "
             "shaped_control graph (record at least " + ", ".join(_TOPICS) + ")"
         )
+    require_types(path, reader.topics(), {topic: wire.TOPIC_TYPES[topic] for topic in _WANTED})
     return reader, truncated
 
 

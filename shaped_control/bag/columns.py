@@ -11,18 +11,19 @@ stamp and the values; a block that does not match is decoded message by message 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
 
+from shaped_control.bag import schemas
 from shaped_control.bag.cdr import (
     StampedJoints,
     decode_joint_state,
     decode_joint_trajectory_point,
 )
-from shaped_control.bag.reader import MessageBlock
-from shaped_control.core.errors import BagError
+from shaped_control.bag.reader import MessageBlock, TopicInfo
+from shaped_control.core.errors import BagError, clip
 from shaped_control.wire import NS_PER_S
 
 #: The two message kinds the analysis reads, by type name.
@@ -52,6 +53,46 @@ class Columns(NamedTuple):
     stamp_ns: np.ndarray  # (n,) int64
     values: np.ndarray  # (n, wanted) float64
     missing: np.ndarray  # (n, wanted) bool
+
+
+def require_types(
+    path: object, topics: Mapping[str, TopicInfo], expected: Mapping[str, str]
+) -> None:
+    """Raise BagError unless each expected topic present in ``topics`` has its expected type.
+
+    The decoders read the bytes as the expected type, so a topic of another type (a bag of
+    another project), a type name that is not one, or a definition other than the installed
+    one (its recorded type hash differs) would be decoded as garbage or fail deep inside.
+    """
+    for topic, wanted in expected.items():
+        info = topics.get(topic)
+        if info is None:
+            continue
+        try:
+            found = schemas.normalize_type(info.type_name)
+        except BagError:
+            found = ""
+        if found != wanted:
+            shown = clip(info.type_name) if found else f"{clip(info.type_name)!r} (not a type name)"
+            raise BagError(
+                f"bag {path}: topic {topic} has type {shown}, expected {wanted}: "
+                "it is not a recording of the shaped_control graph"
+            )
+        installed = _installed_hash(wanted)
+        if info.type_hash and installed and info.type_hash != installed:
+            raise BagError(
+                f"bag {path}: topic {topic} has type {wanted} with another definition (type "
+                f"hash {clip(info.type_hash)}, expected {installed}): its messages cannot "
+                "be read as the installed type"
+            )
+
+
+def _installed_hash(type_name: str) -> str:
+    """The installed type's hash; '' if its description cannot be read (then not checked)."""
+    try:
+        return schemas.type_hash(type_name)
+    except BagError:
+        return ""
 
 
 def _strings_end(data: bytes, at: int, order: str, count: int) -> int:
@@ -105,7 +146,12 @@ def _skeleton(length: int, fields: dict[str, tuple[int, int]], type_name: str) -
 
 def decode_block(block: MessageBlock, wanted: Sequence[Wanted]) -> Columns:
     """The wanted columns of every message in ``block`` (see the module docstring)."""
-    decode = _DECODERS[block.type_name]
+    decode = _DECODERS.get(block.type_name)
+    if decode is None:  # a type the caller did not check with require_types
+        raise BagError(
+            f"{block.topic} has type {clip(block.type_name)}, expected one of "
+            + ", ".join(_DECODERS)
+        )
     n = len(block.start)
     if n == 0:
         return Columns(

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from shaped_control.bag.cdr import decode_joint_state
+from shaped_control.bag.columns import JOINT_STATE, require_types
 from shaped_control.bag.reader import open_bag
 from shaped_control.core.errors import BagError, require_finite
 from shaped_control.core.identify import IdentificationSignals, MassModel
@@ -53,6 +54,7 @@ def read_joint(bag: str | Path, joint: str, topic: str = JOINT_STATES) -> JointS
     reader = open_bag(bag)
     if topic not in reader.topics():
         raise BagError(f"topic={topic} is not in bag {reader.path}")
+    require_types(reader.path, reader.topics(), {topic: JOINT_STATE})
     rows = []
     for raw in reader.messages([topic]):
         sample = decode_joint_state(raw.data)
@@ -94,6 +96,7 @@ def read_payload(bag: str | Path, topic: str = PAYLOAD_TRUTH) -> tuple[np.ndarra
     reader = open_bag(bag)
     if topic not in reader.topics():
         raise BagError(f"topic={topic} is not in bag {reader.path}")
+    require_types(reader.path, reader.topics(), {topic: "nav_msgs/msg/Odometry"})
     rows = sorted(_odometry_position(raw.data) for raw in reader.messages([topic]))
     stamps = np.array([stamp for stamp, _ in rows], dtype=float) / NS_PER_S
     return stamps, np.array([position for _, position in rows], dtype=float).reshape(-1, 3)

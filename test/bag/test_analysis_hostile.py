@@ -215,3 +215,83 @@ def test_a_bag_that_misses_the_first_steps_says_so(tmp_path, capsys, run):
     write_run_bag(tmp_path / "whole", run, params=resolve(SHORT))
     code, _, err = analyze(capsys, tmp_path / "whole")
     assert code == 0 and "does not begin" not in err
+
+
+def _foreign_bag(path, truth_type, *, definition=b"float64 data\n", type_hash="", truth=None):
+    """An MCAP file of another project: /plant/truth of ``truth_type`` (its messages
+    ``truth(t_ns)``), the references as the graph's, at two steps."""
+    from mcap.writer import Writer
+
+    from shaped_control.bag import schemas
+
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2")
+        channels = {}
+        for topic, type_name in (
+            ("/reference/raw", "trajectory_msgs/msg/JointTrajectory"),
+            ("/reference/shaped", "trajectory_msgs/msg/JointTrajectory"),
+            ("/plant/truth", truth_type),
+        ):
+            own = topic != "/plant/truth"
+            text = schemas.message_definition(type_name).encode() if own else definition
+            schema = writer.register_schema(type_name, "ros2msg", text)
+            metadata = {"topic_type_hash": type_hash} if not own and type_hash else {}
+            channels[topic] = writer.register_channel(topic, "cdr", schema, metadata)
+        for t_ns in (0, 1_000_000):
+            for topic, channel in channels.items():
+                if topic != "/plant/truth":
+                    data = recorded._reference(t_ns, [0.0, 0.0, 0.0])
+                else:
+                    data = truth(t_ns) if truth else b"\x00\x01\x00\x00" + bytes(8)
+                writer.add_message(channel, t_ns, data, t_ns)
+        writer.finish()
+
+
+@pytest.mark.parametrize(
+    ("type_name", "shown"),
+    [
+        (
+            "std_msgs/msg/Float64",
+            "has type std_msgs/msg/Float64, expected sensor_msgs/msg/JointState",
+        ),
+        ("not a type!", "has type 'not a type!' (not a type name), expected sensor_msgs"),
+        ("", "has type '' (not a type name)"),
+    ],
+)
+def test_a_topic_of_another_type_is_named_with_both_types(tmp_path, capsys, type_name, shown):
+    _foreign_bag(tmp_path / "other.mcap", type_name)
+    code, _, err = analyze(capsys, tmp_path / "other.mcap", "--umax", 75)
+    assert_refused(code, err, "/plant/truth", shown)
+
+
+def test_the_right_type_name_with_another_definition_is_refused(tmp_path, capsys):
+    _foreign_bag(
+        tmp_path / "fork.mcap",
+        "sensor_msgs/msg/JointState",
+        type_hash="RIHS01_" + "0" * 64,
+        truth=lambda t: recorded._joints(t, ["m1", "m2"], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]),
+    )
+    code, _, err = analyze(capsys, tmp_path / "fork.mcap", "--umax", 75)
+    assert_refused(code, err, "/plant/truth has type sensor_msgs/msg/JointState with another")
+
+
+@pytest.mark.parametrize(
+    ("joints", "missing"),
+    [
+        ((["m1"], [0.0], [0.0], [0.0]), "no position for joint m2"),
+        ((["m1", "m2"], [0.0, 0.0], [], []), "no effort for joint m1"),
+    ],
+)
+def test_a_message_without_a_wanted_field_is_named(tmp_path, capsys, joints, missing):
+    truth = lambda t: recorded._joints(t, *joints)  # noqa: E731
+    _foreign_bag(tmp_path / "short.mcap", "sensor_msgs/msg/JointState", truth=truth)
+    code, _, err = analyze(capsys, tmp_path / "short.mcap", "--umax", 75)
+    assert_refused(code, err, "/plant/truth", missing)
+
+
+def test_truth_bytes_that_are_not_a_joint_state_are_one_line(tmp_path, capsys):
+    junk = b"\x00\x01\x00\x00\xff"
+    _foreign_bag(tmp_path / "junk.mcap", "sensor_msgs/msg/JointState", truth=lambda t: junk)
+    code, _, err = analyze(capsys, tmp_path / "junk.mcap", "--umax", 75)
+    assert_refused(code, err, "/plant/truth at log time 0 ns")

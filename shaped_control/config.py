@@ -10,6 +10,7 @@ simulator, the graph and a single node can never read one file two ways.
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import re
@@ -24,6 +25,8 @@ import yaml
 
 from shaped_control.core.errors import ConfigError, clip, shown
 from shaped_control.core.parameters import (
+    NODES,
+    OTHER_SECTIONS,
     PARAMETERS,
     ROS_PARAMETERS,
     WILDCARD,
@@ -38,6 +41,13 @@ from shaped_control.core.scenario import Scenario
 ROS_ARGS = "--ros-args"
 PARAMS_FILE_FLAGS = ("--params-file",)
 PARAM_FLAGS = ("-p", "--param")
+REMAP_FLAGS = ("-r", "--remap")
+#: The nodes of this package a params-file section may be meant for: a section whose name
+#: is close to one of them, but is none of them, gets a "did you mean" warning.
+PACKAGE_NODES = (*NODES, *sorted(OTHER_SECTIONS))
+_NAMES = frozenset(spec.name for spec in PARAMETERS)
+#: How close (difflib's ratio) a section's name must be to a node's to be taken as a typo.
+TYPO_RATIO = 0.8
 #: Parameters every node declares: ``-p mode=realtime`` needs no node name.
 SHARED_NAMES = frozenset(spec.name for spec in PARAMETERS if spec.shared)
 
@@ -53,7 +63,10 @@ PathLike = str | os.PathLike[str]
 # ``ros__parameters`` is a parameter namespace (``pid: {kp: 1}`` sets ``pid.kp``), and a
 # repeated key is applied twice. This reader follows those rules on PyYAML's events and
 # refuses what rcl would read otherwise (tags, anchors, repeated keys, more than one
-# document), so the simulator, the graph and each node read a file one way.
+# document), so the simulator, the graph and each node read a file one way. One exception:
+# rcl reads ``[]`` as no value (the parameter is left unset), where ``ros2 param dump``
+# writes it for an empty array; it is read as the empty list, for the table to check, so
+# that a dump of the running graph feeds back into it.
 
 #: Largest params file read (bytes): a bigger one, or a device like /dev/zero, is refused.
 MAX_FILE_BYTES = 16 * 2**20
@@ -163,12 +176,8 @@ class _Builder:
         elif isinstance(event, yaml.SequenceStartEvent):
             self._open([], line)
         elif isinstance(event, yaml.MappingEndEvent | yaml.SequenceEndEvent):
-            value, info = self.stack.pop()
-            if isinstance(value, list) and not value:
-                raise _RefusedError(
-                    f"gives{self._path()} an empty list: ROS cannot tell its type", info[0]
-                )
-            self._put(value, line)
+            value, _ = self.stack.pop()
+            self._put(value, line)  # [] (rcl: no value) is the empty list, as dumps mean it
 
     def _path(self) -> str:
         """`` 'controller/ros__parameters/kp'``: where the event is ('' at the top)."""
@@ -252,7 +261,7 @@ def parse_ros_yaml(text: str) -> Any:
     """The value of YAML ``text`` read with rcl's rules; raise ConfigError naming the line.
 
     Raises ConfigError for a syntax error and for what rcl would read otherwise: aliases,
-    anchors, tags, repeated keys, lists of mixed or no type or inside lists, empty values,
+    anchors, tags, repeated keys, lists of mixed type or inside lists, empty values,
     nesting deeper than MAX_DEPTH, more than one document.
     """
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -373,9 +382,21 @@ def check_params_file(path: PathLike) -> dict[str, Any]:
                 f"{where}: sections {clip(key[1:])!r} and {clip(key)!r} configure one node: "
                 "merge them"
             )
-    for key in list(sections):
-        sections[key] = _check_section(where, str(key), sections[key])
-    return sections
+    return {
+        section_name(str(key)): _check_section(where, str(key), section)
+        for key, section in sections.items()
+    }
+
+
+def section_name(key: str) -> str:
+    """A section's name as one node is named: ``/controller`` is ``controller``.
+
+    rcl (rclpy) puts a ``/`` before every section name that lacks one, so the two forms
+    configure one node; ``ros2 param dump`` writes the first. Wildcards and namespaced
+    names are kept as they are.
+    """
+    rest = key[1:]
+    return rest if key.startswith("/") and rest and "/" not in rest and "*" not in rest else key
 
 
 def _check_section(where: str, name: str, section: Any) -> dict[str, Any]:
@@ -428,11 +449,84 @@ def section_values(sections: Mapping[str, Any], section: str) -> dict[str, Any]:
 
 def given_to(sections: Mapping[str, Any], node: str) -> dict[str, Any]:
     """The values a merged mapping gives the node named ``node``: ``/**``, then its own."""
-    return {
-        **section_values(sections, WILDCARD),
-        **section_values(sections, node),
-        **section_values(sections, f"/{node}"),
-    }
+    return {**section_values(sections, WILDCARD), **section_values(sections, node)}
+
+
+def rcl_applies(section: str, fqn: str) -> bool:
+    """Whether rcl applies params-file section ``section`` to the node named ``fqn``.
+
+    rclpy's rule (``_populate_node_parameters_from_rcl_params``): a ``/`` is put before a
+    name that lacks one, then ``/*`` stands for one path segment (a word), so ``/**``
+    for any number of them, and the whole fully qualified name must match.
+    """
+    name = section if section.startswith("/") else "/" + section
+    try:
+        return re.fullmatch(name.replace("/*", r"(/\w+)"), fqn) is not None
+    except re.error:  # not a pattern rcl could match either
+        return False
+
+
+def node_fqn(name: str, remaps: Sequence[str]) -> str:
+    """The fully qualified name of node ``name`` (in ``/``) after rcl's remap rules.
+
+    ``[node:]__node:=new`` (or ``__name``) renames it, ``[node:]__ns:=/ns`` moves it; a rule
+    with a node prefix applies only to the node of that name; the first rule of each kind
+    that applies wins, as in rcl's ``rcl_remap_node_name`` and ``rcl_remap_node_namespace``.
+    """
+    renamed: str | None = None
+    namespace: str | None = None
+    for rule in remaps:
+        key, sep, value = rule.partition(":=")
+        prefix, colon, what = key.rpartition(":")
+        if not sep or (colon and prefix != name):
+            continue
+        if what in ("__node", "__name") and renamed is None:
+            renamed = value
+        elif what == "__ns" and namespace is None:
+            namespace = value
+    return f"{(namespace or '/').rstrip('/')}/{renamed or name}"
+
+
+def rcl_values(sections: Mapping[str, Any], fqn: str) -> dict[str, Any]:
+    """The values rcl gives node ``fqn`` from a merged mapping (``merge_sections``).
+
+    Each section that applies, in the mapping's order (rcl's: a section's first
+    appearance), the later winning.
+    """
+    given: dict[str, Any] = {}
+    for name, values in _node_sections(sections):
+        if rcl_applies(name, fqn):
+            given.update(values)
+    return given
+
+
+def _node_sections(sections: Mapping[str, Any], prefix: str = "") -> Iterable[tuple[str, Any]]:
+    """``(node name, values)`` of every section, a namespace's as rcl names it (``ns/node``)."""
+    for key, section in sections.items():
+        if isinstance(section, Mapping) and ROS_PARAMETERS not in section:
+            yield from _node_sections(section, f"{prefix}{key}/")
+        else:
+            yield f"{prefix}{key}", section_values(sections, str(key))
+
+
+def typo_warnings(sections: Mapping[str, Any]) -> list[str]:
+    """A warning for each section whose last name is close to, but not, a node of this package.
+
+    A section for another package's node is normal in a shared file and is applied to none
+    of ours, silently; ``controler:`` is most likely a typo that runs a node on its defaults.
+    """
+    found = []
+    for key, _ in _node_sections(sections):
+        last = key.rpartition("/")[2]
+        if "*" in last or last in PACKAGE_NODES:
+            continue
+        close = difflib.get_close_matches(last, PACKAGE_NODES, n=1, cutoff=TYPO_RATIO)
+        if close:
+            found.append(
+                f"params section {clip(key)!r} applies to no node of shaped_control; "
+                f"did you mean {close[0]}?"
+            )
+    return found
 
 
 # -- scenario files -----------------------------------------------------------------------
@@ -505,6 +599,12 @@ def ros_override(text: str) -> Override:
     if not sep or not key.rpartition(":")[2]:
         raise ConfigError(f"-p {shown(text)} is not of the form name:=value (e.g. -p kp:=200)")
     node, colon, name = key.rpartition(":")
+    owner, dot, own_name = name.partition(".")
+    if not colon and dot and owner in PACKAGE_NODES and own_name in _NAMES:
+        raise ConfigError(
+            f"-p {shown(text)} sets a parameter named {clip(name)!r} on every node: a "
+            f"parameter of one node is node:name:=value; did you mean -p {owner}:{own_name}:={raw}?"
+        )
     return _override(text, node if colon else WILDCARD, name, raw)
 
 
@@ -515,7 +615,7 @@ def _override(text: str, section: str, name: str, raw: str) -> Override:
     except ConfigError as error:
         raise ConfigError(f"-p {shown(text)}: {error}") from None
     check_ros_native(f"-p {clip(section)}: ", name, value)
-    return Override(section, name, value)
+    return Override(section_name(section), name, value)
 
 
 def merge_sections(
@@ -568,6 +668,25 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     return own, ros
 
 
+def ros_arguments_outside(own: Sequence[str]) -> str:
+    """Why ``own`` (a program's arguments before ``--ros-args``) holds a ROS argument; '' if not.
+
+    rcl reads ``--params-file``, ``-p name:=value`` and ``-r from:=to`` only after
+    ``--ros-args``; before it they are the program's, and would be refused as unknown.
+    """
+    for i, token in enumerate(own):
+        following = own[i + 1] if i + 1 < len(own) else ""
+        ros_form = token in PARAMS_FILE_FLAGS or (
+            token in (*PARAM_FLAGS, *REMAP_FLAGS) and ":=" in following
+        )
+        if ros_form:
+            shown_args = clip(f"{token} {following}".strip())
+            return (
+                f"{shown_args} is a ROS argument: put it after --ros-args (--ros-args {shown_args})"
+            )
+    return ""
+
+
 def _values_after(ros: Sequence[str], flags: Sequence[str]) -> list[str]:
     return [ros[i + 1] for i, token in enumerate(ros[:-1]) if token in flags]
 
@@ -578,15 +697,24 @@ class RosArguments:
 
     files: tuple[tuple[str, dict[str, Any]], ...]  # (path, sections), in order
     overrides: tuple[Override, ...]
+    remaps: tuple[str, ...] = ()  # the -r rules, for the node's real name
+    layers: tuple[dict[str, Any], ...] = ()  # files and -p as sections, in argument order
 
     @classmethod
     def parse(cls, ros: Sequence[str]) -> RosArguments:
-        """Read ``--params-file`` and ``-p`` of ``ros``; raise ConfigError for a bad one."""
-        files = tuple(
-            (path, check_params_file(path)) for path in _values_after(ros, PARAMS_FILE_FLAGS)
-        )
-        overrides = tuple(ros_override(text) for text in _values_after(ros, PARAM_FLAGS))
-        return cls(files, overrides)
+        """Read ``--params-file``, ``-p`` and ``-r`` of ``ros``; raise ConfigError for a bad one."""
+        files: list[tuple[str, dict[str, Any]]] = []
+        overrides: list[Override] = []
+        layers: list[dict[str, Any]] = []
+        for i, token in enumerate(ros[:-1]):
+            if token in PARAMS_FILE_FLAGS:
+                files.append((ros[i + 1], check_params_file(ros[i + 1])))
+                layers.append(files[-1][1])
+            elif token in PARAM_FLAGS:
+                overrides.append(override := ros_override(ros[i + 1]))
+                layers.append({override.section: {ROS_PARAMETERS: {override.name: override.value}}})
+        remaps = tuple(_values_after(ros, REMAP_FLAGS))
+        return cls(tuple(files), tuple(overrides), remaps, tuple(layers))
 
     @property
     def sections(self) -> dict[str, Any]:
@@ -603,8 +731,15 @@ class RosArguments:
         return names
 
     def node_values(self, node: str) -> dict[str, Any]:
-        """The values given to the node named ``node`` (see ``given_to``)."""
-        return given_to(self.sections, node)
+        """The values rcl gives node ``node`` under its real name (``-r __node:=``, ``__ns``).
+
+        Exactly the sections rcl applies to that name, files and ``-p`` merged in argument
+        order as rcl merges them; a section that looks like a typo of one of this package's
+        nodes is warned about (see ``typo_warnings``).
+        """
+        merged = merge_sections(self.layers)
+        _warn(typo_warnings(merged))
+        return rcl_values(merged, node_fqn(node, self.remaps))
 
 
 # -- the resolved run ---------------------------------------------------------------------

@@ -59,7 +59,6 @@ def _refusal(tmp_path: Path, content: bytes) -> str:
         ((SECTION + "    kp: !!str 5\n").encode(), "has a tag"),
         ((SECTION + "    smc_m1_bounds_kg: [2, 8.0]\n").encode(),
          "mixes int and float in the list 'controller/ros__parameters/smc_m1_bounds_kg'"),
-        ((SECTION + "    smc_m1_bounds_kg: []\n").encode(), "an empty list"),
         (SECTION.encode(), "gives 'controller/ros__parameters' no value: ROS refuses"),
         ((SECTION + "    kp:\n").encode(), "gives 'controller/ros__parameters/kp' no value"),
         (b"a: 1\n---\nb: 2\n", "more than one YAML document"),
@@ -69,6 +68,18 @@ def _refusal(tmp_path: Path, content: bytes) -> str:
 )  # fmt: skip
 def test_a_file_rcl_would_read_otherwise_is_refused_in_one_line(tmp_path, content, expected):
     assert expected in _refusal(tmp_path, content)
+
+
+def test_an_empty_list_is_read_as_one_and_checked_by_the_table(tmp_path):
+    # rcl leaves a parameter set to [] unset; ros2 param dump writes [] for an empty array,
+    # and a dump must feed back: the empty list is read, and the table says if it fits
+    path = tmp_path / "empty.yaml"
+    path.write_text(SECTION + "    smc_m1_bounds_kg: []\n")
+    assert check_params_file(path)["controller"]["ros__parameters"] == {"smc_m1_bounds_kg": []}
+    with pytest.raises(ConfigError, match=r"smc_m1_bounds_kg=\[\] has 0 values: expected 2"):
+        resolve_run([path])
+    path.write_text("shaper:\n  ros__parameters:\n    extra_modes_wn_rad_s: []\n")
+    assert resolve_run([path]).values["shaper"]["extra_modes_wn_rad_s"] == ()
 
 
 def test_a_parameter_namespace_is_a_dotted_name_as_in_rcl(tmp_path):

@@ -650,6 +650,39 @@ _PLANT = (
 PARAMETERS: tuple[ParamSpec, ...] = _SHARED + _TRAJECTORY + _SHAPER + _CONTROLLER + _PLANT
 
 
+#: The recorder's parameters (a node outside the loop, not in the table above; all
+#: read-only): name: (default, description, valid values).
+RECORDER_PARAMETERS: dict[str, tuple[Any, str, str]] = {
+    "topics": (
+        None,
+        "topics to record (unset: see topic_regex)",
+        "topic names",
+    ),
+    "topic_regex": (
+        "",
+        "record topics fully matching this regex; both empty: all topics but /rosout and "
+        "/parameter_events",
+        "a Python regular expression",
+    ),
+    "output_dir": ("runs", "directory that receives the bag directory", "a directory"),
+    "run_name": (
+        "",
+        "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)",
+        "one directory name: no '/', not '.' or '..'",
+    ),
+    "compression": ("none", "chunk compression", "one of none / zstd / lz4"),
+    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never", "0 or x >= 1"),
+    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never", "0 or x >= 1"),
+    "queue_depth": (
+        1000,
+        "history depth of a best-effort subscription (reliable ones keep every message)",
+        "integer x > 0",
+    ),
+    "discovery_period_s": (0.2, "period of the topic discovery, s", "x > 0"),
+    "flush_period_s": (1.0, "write the chunk in progress at least this often, s", "x > 0"),
+}
+
+
 def node_parameters(node: str) -> tuple[ParamSpec, ...]:
     """The parameters that ``node`` declares: the shared ones, then its own."""
     if node not in NODES:

@@ -56,7 +56,7 @@ from shaped_control.core.errors import (
     require_non_negative,
     require_positive,
 )
-from shaped_control.core.parameters import NODES, node_parameters
+from shaped_control.core.parameters import NODES, RECORDER_PARAMETERS, node_parameters
 from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
 from shaped_control.nodes.qos import TOPIC_QOS, recording_qos
 from shaped_control.nodes.spin import RosProcess, run_executable
@@ -117,41 +117,9 @@ def _descriptor(description: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=True, dynamic_typing=True)
 
 
-#: name: (default, description, valid values)
-_PARAMETERS: dict[str, tuple[Any, str, str]] = {
-    "topics": (
-        None,
-        "topics to record (unset: see topic_regex)",
-        "topic names",
-    ),
-    "topic_regex": (
-        "",
-        "record topics fully matching this regex; both empty: all topics but /rosout and "
-        "/parameter_events",
-        "a Python regular expression",
-    ),
-    "output_dir": ("runs", "directory that receives the bag directory", "a directory"),
-    "run_name": (
-        "",
-        "bag directory name; empty: run_YYYYmmdd_HHMMSS (UTC)",
-        "one directory name: no '/', not '.' or '..'",
-    ),
-    "compression": ("none", "chunk compression", "one of none / zstd / lz4"),
-    "split_size_mb": (0.0, "start a new file at this size, MB; 0: never", "0 or x >= 1"),
-    "split_duration_s": (0.0, "start a new file after this duration, s; 0: never", "0 or x >= 1"),
-    "queue_depth": (
-        1000,
-        "history depth of a best-effort subscription (reliable ones keep every message)",
-        "integer x > 0",
-    ),
-    "discovery_period_s": (0.2, "period of the topic discovery, s", "x > 0"),
-    "flush_period_s": (1.0, "write the chunk in progress at least this often, s", "x > 0"),
-}
-
-
 def _parameters_text() -> str:
     lines = ["parameters (--ros-args -p name:=value, or a 'recorder:' section), all read-only:"]
-    for name, (default, description, valid) in _PARAMETERS.items():
+    for name, (default, description, valid) in RECORDER_PARAMETERS.items():
         shown = "unset" if default is None else repr(default)
         lines.append(f"  {name} = {shown}  ({valid})")
         lines.append(f"      {description}")
@@ -167,7 +135,7 @@ USAGE = Usage(
         ),
     ),
     parameters=_parameters_text(),
-    parameter_names=tuple(sorted(_PARAMETERS)),
+    parameter_names=tuple(sorted(RECORDER_PARAMETERS)),
 )
 
 
@@ -603,7 +571,7 @@ class Recorder(Node):
 
     def _read_settings(self) -> RecorderSettings:
         values: dict[str, Any] = {}
-        for name, (default, description, _) in _PARAMETERS.items():
+        for name, (default, description, _) in RECORDER_PARAMETERS.items():
             value = self.declare_parameter(name, default, _descriptor(description)).value
             values[name] = _typed(name, value, default)
         regex = values["topic_regex"]

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any, NoReturn
 
 from shaped_control import wire
-from shaped_control.config import split_ros_args
+from shaped_control.config import ros_arguments_outside, split_ros_args
 from shaped_control.core.errors import ShapedControlError, one_line
 from shaped_control.core.parameters import (
     WILDCARD,
@@ -152,5 +152,8 @@ def parse_command_line(
     ``--help`` prints the help and exits 0; an unknown argument exits 2 with one line.
     """
     own, ros = split_ros_args(list(argv)[1:])
-    options = (parser or make_parser(usage)).parse_args(own)
+    parser = parser or make_parser(usage)
+    if misplaced := ros_arguments_outside(own):
+        parser.error(misplaced)
+    options = parser.parse_args(own)
     return options, ros

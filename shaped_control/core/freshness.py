@@ -7,14 +7,17 @@ bound, so that no stamp, however wrong, can freeze a node or make it act on old 
   on the node's clock. Older is stale; further ahead is refused (a stamp from the future
   would otherwise hide every later real sample behind it).
 - Lockstep (``classify_step``, ``StepGate``): time advances on the grid ``k * period`` one
-  step at a time. ``classify_step`` places a stamp against a node's current step: off the
-  grid, behind, the current step again (a re-send), the next step, or further ahead. Every
-  lockstep input is judged by it: the step gate accepts the next step and repeats, the
-  plant the effort of the state it sent, the controller a reference up to the next step.
-  A stream that really moved (a restarted plant, a looped replay, a lost step) is told
-  from one stray message by persistence: ``RESYNC_AFTER`` refused messages in a row that
-  follow each other (same step or the next) make the gate accept the stream's step as its
-  new one.
+  step at a time, from step 0 (t = 0). ``classify_step`` places a stamp against a node's
+  current step: off the grid, behind, the current step again (a re-send), the next step,
+  or further ahead. Before any step the current one is "before step 0", so the next is
+  step 0: a stray message that comes before the run starts is ahead, and refused, not
+  taken as the run's first step. Every lockstep input is judged by it: the step gate
+  accepts the next step and repeats, the plant the effort of the state it sent, the
+  controller a reference up to the next step. A stream that really moved (a restarted
+  plant, a looped replay, a lost step, a node that joins a running loop) is told from one
+  stray message by persistence: ``RESYNC_AFTER`` refused messages in a row that follow
+  each other (same step or the next) make the gate accept the stream's step as its new
+  one.
 
 The rules are pure (integers in, verdicts out): the nodes own the clocks and the logging.
 Both rules say what they found in one enum, :class:`StampVerdict`; its refusing verdicts
@@ -51,14 +54,16 @@ class StampVerdict(enum.Enum):
 def classify_step(stamp_ns: int, current_ns: int | None, period_ns: int) -> StampVerdict:
     """Where ``stamp_ns`` lies on the grid ``k * period_ns`` against the step ``current_ns``.
 
-    OFF_STEP off the grid; FRESH for the next step (for any step on the grid while there
-    is no current step, None); REPEAT for the current step; AHEAD beyond the next step;
-    STALE behind the current one. A ``current_ns`` off the grid (the controller's -1: no
-    step answered yet) has no repeat and no next step: only STALE and AHEAD around it.
+    OFF_STEP off the grid; FRESH for the next step; REPEAT for the current step; AHEAD
+    beyond the next step; STALE behind the current one. No current step (None) is the step
+    before step 0: step 0 is the next. A ``current_ns`` off the grid (the controller's -1:
+    no step answered yet) has no repeat and no next step: only STALE and AHEAD around it.
     """
     if stamp_ns % period_ns:
         return StampVerdict.OFF_STEP
-    if current_ns is None or stamp_ns == current_ns + period_ns:
+    if current_ns is None:
+        current_ns = -period_ns
+    if stamp_ns == current_ns + period_ns:
         return StampVerdict.FRESH
     if stamp_ns == current_ns:
         return StampVerdict.REPEAT
@@ -108,8 +113,8 @@ class Window:
 class StepGate:
     """Lockstep: accepts the next step of the grid ``k * period_ns`` and repeats of the last.
 
-    ``current_ns`` is the last accepted step (None before the first: any step on the grid
-    is accepted then). See the module docstring for the rule and the re-synchronisation.
+    ``current_ns`` is the last accepted step (None before the first: step 0 is accepted at
+    once, another step only by re-synchronisation). See the module docstring for the rule.
     """
 
     def __init__(self, period_ns: int, resync_after: int = RESYNC_AFTER) -> None:
@@ -125,7 +130,7 @@ class StepGate:
         self._refused_run = 0  # refused stamps in a row that follow each other
 
     def reset(self) -> None:
-        """Forget the current step: the next step on the grid is accepted as the first."""
+        """Forget the current step: as before the first (step 0 next)."""
         self.current_ns = None
         self._refused_ns, self._refused_run = None, 0
 

@@ -18,7 +18,9 @@ history from them before it answers the current step. The samples of that histor
 used by the loop already: it publishes none of them (its rebuilt values may differ from
 those the loop used, when the kept samples do not reach back to t = 0). A lockstep shaper
 whose first sample is not t = 0 has joined a running loop: it publishes from the step the
-plant re-sends (``step_timeout_s``), which the trajectory answers again.
+plant re-sends (``step_timeout_s``), which the trajectory answers again. Its gate follows
+that history only once it persists (a lone stray sample before step 0 is refused), and the
+samples it took to tell are kept and taken first.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from rclpy.qos import DurabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from shaped_control.core.discrete import StreamingShaper
-from shaped_control.core.freshness import StampVerdict, StepGate, Window
+from shaped_control.core.freshness import RESYNC_AFTER, StampVerdict, StepGate, Window
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.scenario import build_discrete_shaper, period_ns
 from shaped_control.nodes import diagnostics, messages
@@ -80,6 +82,8 @@ class ShaperNode(Node):
         #: Samples taken into the history but not published (their steps were used).
         self.withheld = 0
         self._last_raw = 0.0  # raw position of the last sample taken while rebuilding
+        #: Lockstep, before the first step: the last samples the gate refused (see _judge_step).
+        self._held: list[tuple[int, tuple[float, ...]]] = []
         # lockstep: the stamps are the time; the node's clock is unused
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
         self._gate = StepGate(period_ns(self.parameters.values["control_period_s"]))
@@ -127,13 +131,37 @@ class ShaperNode(Node):
             return
         time_ns, sample = read
         if self._lockstep:
-            verdict = self._gate.judge(time_ns)
+            verdict = self._judge_step(time_ns, sample)
         else:
             kept = self._last_ns if self._last_ns >= 0 else None
             verdict = self._window.admit(time_ns, kept, self.get_clock().now().nanoseconds)
         if not verdict.accepted:
             self.drops.drop(messages.REFERENCE_RAW, verdict)
             return
+        self._take(time_ns, sample, verdict)
+
+    def _judge_step(self, time_ns: int, sample: tuple[float, ...]) -> StampVerdict:
+        """Lockstep: the gate's verdict; before the first step, a refused sample is held.
+
+        Before step 0 the gate takes another step only once a stream of them persists
+        (core/freshness: a stray is refused); the samples it took to follow the stream
+        (a history handed to a late joiner) are then taken first, so none is lost.
+        """
+        starting = self._gate.current_ns is None
+        verdict = self._gate.judge(time_ns)
+        if not starting:
+            return verdict
+        if verdict is StampVerdict.RESYNC:
+            for held_ns, held in self._held:
+                self._take(held_ns, held, StampVerdict.FRESH)
+        if verdict in (StampVerdict.AHEAD, StampVerdict.STALE):  # the gate's refused run
+            self._held = [*self._held, (time_ns, sample)][-(RESYNC_AFTER - 1) :]
+        elif verdict.accepted:
+            self._held = []
+        return verdict
+
+    def _take(self, time_ns: int, sample: tuple[float, ...], verdict: StampVerdict) -> None:
+        """Step (or answer a re-send, or rebuild the history) with an accepted sample."""
         if self._lockstep and self._joining(time_ns, verdict):
             shaped = self.streaming.step(sample)  # a step the loop used already: history only
             self._last_ns, self._last_sample, self._last_raw = time_ns, shaped, sample[0]

@@ -64,8 +64,9 @@ def test_window_and_gate_refuse_invalid_bounds():
 @pytest.mark.parametrize(
     ("stamp", "current", "verdict"),
     [
-        (7 * MS, None, StampVerdict.FRESH),  # no current step: any step on the grid
-        (-3 * MS, None, StampVerdict.FRESH),
+        (0, None, StampVerdict.FRESH),  # no current step: before step 0, so 0 is the next
+        (7 * MS, None, StampVerdict.AHEAD),  # a stray before the run starts
+        (-3 * MS, None, StampVerdict.STALE),
         (7 * MS + 1, None, StampVerdict.OFF_STEP),
         (8 * MS, 7 * MS, StampVerdict.FRESH),  # the next step
         (7 * MS, 7 * MS, StampVerdict.REPEAT),  # the current step again
@@ -94,10 +95,7 @@ def test_classify_step_agrees_with_step_indices(period, k, offset, current):
     if offset % period:
         assert verdict is StampVerdict.OFF_STEP
         return
-    if current is None:
-        assert verdict is StampVerdict.FRESH
-        return
-    steps = stamp // period - current
+    steps = stamp // period - (-1 if current is None else current)  # None: before step 0
     expected = {0: StampVerdict.REPEAT, 1: StampVerdict.FRESH}.get(steps)
     assert verdict is (expected or (StampVerdict.AHEAD if steps > 1 else StampVerdict.STALE))
 
@@ -119,7 +117,9 @@ def test_the_gate_says_what_the_classifier_says_until_it_resynchronises(stamps):
 
 def test_step_gate_takes_the_next_step_and_repeats_only():
     gate = StepGate(MS)
-    assert gate.judge(7 * MS) is StampVerdict.FRESH  # the first step on the grid
+    for k in range(7):
+        assert gate.judge(k * MS) is StampVerdict.FRESH  # from step 0, one at a time
+    assert gate.judge(7 * MS) is StampVerdict.FRESH
     assert gate.judge(7 * MS) is StampVerdict.REPEAT
     assert gate.judge(8 * MS) is StampVerdict.FRESH
     assert gate.judge(8 * MS + 1) is StampVerdict.OFF_STEP
@@ -150,10 +150,34 @@ def test_step_gate_follows_a_stream_that_really_moved():
 )
 def test_fewer_stray_stamps_than_the_resync_count_never_move_the_gate(current, strays):
     gate = StepGate(MS)
-    gate.judge(current * MS)
+    gate.current_ns = current * MS  # a run at step ``current``
     for stray in strays:
         assert not gate.judge(max(0, current * MS + stray)).accepted or stray < -current * MS
     assert gate.judge(current * MS + MS) is StampVerdict.FRESH
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    strays=st.lists(
+        st.integers(min_value=-(10**12), max_value=10**12).filter(lambda d: d != 0),
+        max_size=RESYNC_AFTER - 1,
+    )
+)
+def test_stray_stamps_before_step_0_are_refused_and_the_run_starts_at_once(strays):
+    """Issue 21: a stray /clock or raw reference before the run was taken as its first step,
+    and the start stalled until the real stream re-synchronised the gate (about 4 s)."""
+    gate = StepGate(MS)
+    assert [gate.judge(stray).accepted for stray in strays] == [False] * len(strays)
+    assert gate.current_ns is None
+    assert [gate.judge(k * MS) for k in range(3)] == [StampVerdict.FRESH] * 3
+
+
+def test_a_node_that_joins_a_running_loop_follows_it_once_it_persists():
+    """A node started mid-run sees step k re-sent (or a history from k): taken as a stream."""
+    gate = StepGate(MS)
+    verdicts = [gate.judge(500 * MS) for _ in range(RESYNC_AFTER)]
+    assert verdicts == [StampVerdict.AHEAD] * (RESYNC_AFTER - 1) + [StampVerdict.RESYNC]
+    assert gate.judge(501 * MS) is StampVerdict.FRESH
 
 
 HOSTILE = [np.nan, np.inf, -np.inf, 1.7e308, -1.7e308, 2 * SIGNAL_LIMIT]

@@ -14,12 +14,12 @@ from shaped_control.commands._shared.options import (
     add_json_option,
     add_plots_options,
     add_settle_option,
+    check_table_options,
 )
 from shaped_control.commands._shared.output import file_name, json_text, plot_folder
 from shaped_control.commands._shared.run_figures import plot_comparison, plot_run
 from shaped_control.core.errors import BagError, ConfigError, ShapedControlError
 from shaped_control.core.metrics import RunSignals, compare_metrics, compute_metrics
-from shaped_control.core.parameters import parameter
 
 DESCRIPTION = (
     "Compute, from each bag alone, the tracking errors of m1 and m2 against the unshaped "
@@ -62,10 +62,14 @@ def _warn_about(run: RecordedRun) -> None:
         _warn(f"{bag}: {note}")
 
 
+#: The options that name a parameter of the table, checked by its row (--umax 1e308
+#: broke the figures).
+TABLE_OPTIONS = {"--umax": ("controller", "umax_n")}
+
+
 def run(args: argparse.Namespace) -> int:
     """Measure the bags of ``args``; print the metrics, write the figures."""
-    if args.umax is not None:  # as the controller's limit (1e308 broke the figures)
-        parameter("controller", "umax_n").coerce(args.umax, "--umax")
+    check_table_options(args, TABLE_OPTIONS)
     folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
     signals = {label: _signals(bag, args) for bag, label in zip(args.bags, labels, strict=True)}

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 
 from shaped_control.core.identify import DEFAULT_MAX_WN_RAD_S
 from shaped_control.core.metrics import DEFAULT_SETTLE_S
+from shaped_control.core.parameters import parameter
 from shaped_control.core.shapers import SHAPERS
 
 #: The default help of ``--settle-s``.
@@ -63,3 +65,23 @@ def add_max_wn_option(parser: argparse.ArgumentParser) -> None:
         "--max-wn", type=float, default=DEFAULT_MAX_WN_RAD_S, metavar="RAD_S",
         help=f"top of the band searched [rad/s] (default {DEFAULT_MAX_WN_RAD_S:g})",
     )  # fmt: skip
+
+
+def check_table_options(args: argparse.Namespace, rows: Mapping[str, tuple[str, str]]) -> None:
+    """Check each given option that names a table parameter by that parameter's row.
+
+    ``rows``: option (``--wn``) -> (node, parameter) of the table. A value the row refuses
+    (out of its range, not finite) raises ConfigError naming the option, before the command
+    computes anything with it; an option of two values (``--wn-range LOW HIGH``) is
+    checked value by value. An option not given (None) is left to the command's default.
+    """
+    for option, (node, name) in rows.items():
+        value = getattr(args, option.lstrip("-").replace("-", "_"))
+        if value is None:
+            continue
+        row = parameter(node, name)
+        if isinstance(value, list | tuple):
+            for edge, item in zip(("LOW", "HIGH"), value, strict=True):
+                row.coerce(item, f"{option} {edge}")
+        else:
+            row.coerce(value, option)

@@ -33,6 +33,7 @@ from shaped_control.commands._shared.options import (
     add_out_option,
     add_param_option,
     add_params_file_option,
+    check_table_options,
 )
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import (
@@ -92,8 +93,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_json_option(parser, "print the summary as JSON")
 
 
+#: The options that name a parameter of the table, checked by its row.
+TABLE_OPTIONS = {"--max-wn": ("shaper", "wn_rad_s")}
+
+
 def run(args: argparse.Namespace) -> int:
     """Commission the machine of ``args`` into a new run folder; print the verification."""
+    check_table_options(args, TABLE_OPTIONS)
     require_range("--tolerance", args.tolerance, 0.0, 1.0, low_open=True, high_open=True)
     require_range("--wn-fraction", args.wn_fraction, 0.0, 0.5, high_open=True)
     runner = Runner([scenario_path(args.params_file)], args.param, args.offline)

@@ -19,6 +19,7 @@ from shaped_control.commands._shared.options import (
     add_json_option,
     add_max_wn_option,
     add_plots_options,
+    check_table_options,
 )
 from shaped_control.commands._shared.output import file_name, json_text, plot_folder
 from shaped_control.commands.identify.compute import JointSource, identify_bag, identify_joint
@@ -107,10 +108,14 @@ def parse_signals(text: str | None) -> list[str] | None:
     return names
 
 
+#: The options that name a parameter of the table, checked by its row.
+TABLE_OPTIONS = {"--max-wn": ("shaper", "wn_rad_s"), "--umax": ("plant", "umax_n")}
+
+
 def run(args: argparse.Namespace) -> int:
     """Identify the modes of each bag of ``args``; print them, write the figures."""
+    check_table_options(args, TABLE_OPTIONS)
     use = parse_signals(args.signals)
-    require_positive("--max-wn", args.max_wn)
     require_positive("--min-segment-s", args.min_segment_s)
     source = joint_source(args, use)
     if source is not None:

@@ -17,6 +17,7 @@ from shaped_control.commands._shared.options import (
     add_json_option,
     add_out_option,
     add_params_file_option,
+    check_table_options,
     shaper_names,
 )
 from shaped_control.commands._shared.output import json_text, progress
@@ -30,7 +31,7 @@ from shaped_control.commands.recommend.report import (
     summary_line,
 )
 from shaped_control.config import resolve_run, scenario_path
-from shaped_control.core.errors import ConfigError, require_positive, require_range
+from shaped_control.core.errors import ConfigError, require_range
 from shaped_control.core.parameters import parameter
 from shaped_control.core.recommend import Band, recommend_shaper
 
@@ -92,8 +93,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_json_option(parser, "print the recommendation as JSON")
 
 
+#: The options that name a parameter of the table, checked by its row.
+TABLE_OPTIONS = {
+    "--wn": ("shaper", "wn_rad_s"),
+    "--wn-range": ("shaper", "wn_rad_s"),
+    "--zeta": ("shaper", "zeta"),
+    "--zeta-range": ("shaper", "zeta"),
+    "--dt": ("controller", "control_period_s"),
+}
+
+
 def band_from(args: argparse.Namespace) -> Band:
     """The band the options describe; ConfigError naming the option that is missing or bad."""
+    check_table_options(args, TABLE_OPTIONS)
     if args.wn_range is not None:
         if args.wn is not None or args.wn_band is not None:
             raise ConfigError("--wn-range replaces --wn and --wn-band: give one or the other")
@@ -101,22 +113,19 @@ def band_from(args: argparse.Namespace) -> Band:
     else:
         if args.wn is None or args.wn_band is None:
             raise ConfigError("the band needs --wn and --wn-band (or --wn-range LOW HIGH)")
-        wn = require_positive("--wn", args.wn)
+        wn = args.wn
         fraction = require_range("--wn-band", args.wn_band, 0.0, 1.0, high_open=True)
         low, high = wn * (1.0 - fraction), wn * (1.0 + fraction)
-    require_positive("--wn-range LOW" if args.wn_range else "--wn", low)
     if high < low:
         raise ConfigError(f"--wn-range {low:g} {high:g}: HIGH is below LOW")
     if args.zeta_range is not None:
         zeta_low, zeta_high = args.zeta_range
-        require_range("--zeta-range LOW", zeta_low, 0.0, 1.0, high_open=True)
-        require_range("--zeta-range HIGH", zeta_high, 0.0, 1.0, high_open=True)
         if zeta_high < zeta_low:
             raise ConfigError(f"--zeta-range {zeta_low:g} {zeta_high:g}: HIGH is below LOW")
     elif args.zeta is None:
         raise ConfigError("the band needs --zeta (or --zeta-range LOW HIGH)")
     else:
-        zeta_low = zeta_high = require_range("--zeta", args.zeta, 0.0, 1.0, high_open=True)
+        zeta_low = zeta_high = args.zeta
     return Band(low, high, zeta_low, zeta_high)
 
 
@@ -125,9 +134,7 @@ def _period(args: argparse.Namespace, scenario_dt_s: float | None) -> float | No
     if args.continuous:
         return None
     if args.dt is not None:
-        period = parameter("controller", "control_period_s")
-        assert period.low is not None and period.high is not None
-        return require_range("--dt", args.dt, period.low, period.high, low_open=period.low_open)
+        return args.dt  # checked by band_from, with the other table options
     return DEFAULT_DT_S if scenario_dt_s is None else scenario_dt_s
 
 

@@ -7,7 +7,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from shaped_control.commands._shared.options import add_json_option, shaper_names
+from shaped_control.commands._shared.options import (
+    add_json_option,
+    check_table_options,
+    shaper_names,
+)
 from shaped_control.commands._shared.output import figure_path, json_text
 from shaped_control.commands.shaper.compute import (
     DEFAULT_ORDER,
@@ -20,7 +24,6 @@ from shaped_control.commands.shaper.compute import (
 )
 from shaped_control.commands.shaper.figures import plot_sensitivity_overlay
 from shaped_control.core.errors import ConfigError, require_range
-from shaped_control.core.parameters import parameter
 from shaped_control.core.shapers import SHAPERS, Shaper, insensitivity_band
 
 DESCRIPTION = "Design an input shaper for one mode and print its impulse sequence."
@@ -74,8 +77,21 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     }  # fmt: skip
 
 
+#: The options that name a parameter of the table, checked by its row.
+TABLE_OPTIONS = {
+    "--wn": ("shaper", "wn_rad_s"),
+    "--zeta": ("shaper", "zeta"),
+    "--tolerance": ("shaper", "tolerance"),
+    "--order": ("shaper", "order"),
+    "--si-width": ("shaper", "si_width"),
+    "--si-zeta-spread": ("shaper", "si_zeta_spread"),
+    "--dt": ("controller", "control_period_s"),
+}
+
+
 def run(args: argparse.Namespace) -> int:
     """Design the shaper of ``args``; print its impulses (and write the overlay figure)."""
+    check_table_options(args, TABLE_OPTIONS)
     if args.type is None:
         if not (args.plot and args.types):
             raise ConfigError("give a shaper type, or --plot FILE with --types zv,zvd,...")
@@ -85,8 +101,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.types and not args.plot:
         raise ConfigError("--types needs --plot FILE (it chooses the curves of the figure)")
-    parameter("shaper", "wn_rad_s").coerce(args.wn, "--wn")  # checked by its table row
-    parameter("shaper", "zeta").coerce(args.zeta, "--zeta")
     name = args.type.lower()
     spec = SHAPERS.get(name)
     if spec is not None and args.order is not None and not spec.uses_order:

@@ -125,6 +125,8 @@ def _check_options(args: argparse.Namespace) -> None:
         raise ConfigError(f"--max-iterations {args.max_iterations}: expected at least 1")
     if args.samples < 1:
         raise ConfigError(f"--samples {args.samples}: expected at least 1 sample")
+    if args.seed < 0:  # the Sobol sample's generator refuses it with a traceback
+        raise ConfigError(f"--seed {args.seed}: expected a seed >= 0")
     require_non_negative("--settle-s", args.settle_s)
     check_out(Path(args.out))
 

@@ -741,9 +741,11 @@ def resolve(sections: Mapping[str, Any] | None = None) -> dict[str, NodeValues]:
     sections = dict(sections or {})
     unknown = set(map(str, sections)) - set(NODES) - {WILDCARD} - OTHER_SECTIONS
     if unknown:
+        first = sorted(unknown)[0]
         raise ConfigError(
-            f"section {shown(sorted(unknown)[0])} is not a node of the graph: expected "
+            f"section {shown(first)} is not a node of the graph: expected "
             + ", ".join((WILDCARD, *NODES, *sorted(OTHER_SECTIONS)))
+            + suggest(first.rpartition("/")[2], (*NODES, *OTHER_SECTIONS))
         )
     common = _section_values(sections, WILDCARD)
     _check_wildcard(common)

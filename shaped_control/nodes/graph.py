@@ -281,11 +281,22 @@ class Graph:
         return not loop and not others
 
     def _recorder_seen(self) -> bool:
-        """Whether a node named ``recorder`` (of any process) subscribes to a graph topic."""
+        """Whether a node named ``recorder`` (any process) subscribes to every graph topic.
+
+        Every topic the graph publishes: a recorder subscribes to them one by one as it
+        discovers them, and one that has some of them only would miss the first steps of
+        the others.
+        """
+        wanted = {
+            publisher.topic_name
+            for node in self.loop_nodes
+            for publisher in node.publishers
+            if publisher.topic_name in messages.TOPICS
+        }
         for name, namespace in self.plant.get_node_names_and_namespaces():
             if name == "recorder":
                 topics = self.plant.get_subscriber_names_and_types_by_node(name, namespace)
-                if any(topic in messages.TOPICS for topic, _ in topics):
+                if wanted <= {topic for topic, _ in topics}:
                     return True
         return False
 
@@ -299,8 +310,8 @@ class Graph:
 
         Other subscribers are waited for SUBSCRIBER_WAIT_S at most (then the run starts,
         with a warning); ``wait_for_recorder`` first waits up to RECORDER_WAIT_S for a
-        recorder to appear. Raises ConfigError if the loop's own links take over
-        ``timeout_s``.
+        recorder to appear and subscribe to every topic. Raises ConfigError if the loop's
+        own links take over ``timeout_s``.
         """
         logger = self.plant.get_logger()
         started = time.monotonic()
@@ -310,7 +321,9 @@ class Graph:
             loop, others = self.unmatched()
             if wait_for_recorder and self.recorder is None and not self._recorder_seen():
                 if now - started > RECORDER_WAIT_S:
-                    logger.warning(f"no recorder appeared in {RECORDER_WAIT_S:g} s: starting")
+                    logger.warning(
+                        f"no recorder subscribed to every topic in {RECORDER_WAIT_S:g} s: starting"
+                    )
                     wait_for_recorder = False
                 elif "recorder" not in told:
                     told.add("recorder")

@@ -54,7 +54,7 @@ def test_integers_for_floats_are_accepted_and_wildcard_applies_to_all():
             {"plant": {"ros__parameters": {"substeps": 1.5}}},
             r"plant.substeps=1.5 is not an integer",
         ),
-        ({"plnt": {}}, r"section 'plnt' is not a node of the graph"),
+        ({"plnt": {}}, r"section 'plnt' is not a node of the graph: .*; did you mean plant\?"),
         ({"plant": {"ros__parameters": {"m1_kg": float("nan")}}}, r"plant.m1_kg=nan is not finite"),
         (
             {"controller": {"ros__parameters": {"smc_m1_bounds_kg": [2.0]}}},

@@ -33,6 +33,7 @@ from shaped_control.commands._shared.options import (
     add_out_option,
     add_param_option,
     add_params_file_option,
+    check_table_options,
 )
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import (
@@ -99,8 +100,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_robot_arguments(parser)
 
 
+#: The options that name a parameter of the table, checked by its row.
+TABLE_OPTIONS = {"--max-wn": ("shaper", "wn_rad_s")}
+
+
 def run(args: argparse.Namespace) -> int:
     """Commission the machine of ``args`` into a new run folder; print the verification."""
+    check_table_options(args, TABLE_OPTIONS)
     if args.robot:
         return run_robot(args)
     check_robot_only(args)

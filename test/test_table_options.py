@@ -39,7 +39,12 @@ OWN_RULE = {
     "analyze": {"--settle-s"},
     "replay": {"-r", "--read-ahead-queue-size", "--start-offset", "--clock", "--wait-for-subscribers"},
     "identify": {"--min-segment-s", "--excitation-end"},
-    "commission": {"--tolerance", "--wn-fraction"},
+    "commission": {
+        "--tolerance", "--wn-fraction", "--span", "--max-velocity", "--max-acceleration",
+        "--excitation-distance", "--move-distance", "--quiet-s", "--sample-period",
+        "--window-s", "--settle-s", "--timeout-s",
+    },
+    "montecarlo": {"--rows", "--seed", "--settle-s", "--share", "-j"},
     "tune-pid": {"--starts", "--samples", "--max-iterations", "--seed", "--settle-s"},
     "modes": {"--settle-s"},
     "sweep": {"--points", "--random", "--seed", "-j", "--batch-rows", "--settle-s"},

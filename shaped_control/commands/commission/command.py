@@ -101,7 +101,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 #: The options that name a parameter of the table, checked by its row.
-TABLE_OPTIONS = {"--max-wn": ("shaper", "wn_rad_s")}
+TABLE_OPTIONS = {"--max-wn": ("shaper", "wn_rad_s"), "--umax": ("controller", "umax_n")}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -27,7 +27,7 @@ from shaped_control.commands.commission.robot_report import robot_markdown, robo
 from shaped_control.core.errors import ConfigError, ShapedControlError, require_positive
 from shaped_control.core.excitation import JointCommand, JointLimits
 from shaped_control.core.identify import MIN_SEGMENT_S
-from shaped_control.core.joint_shapers import require_joints
+from shaped_control.core.joint_shapers import NODE_ROWS, require_joints
 
 #: The interfaces and the controller each usually has.
 CONTROLLERS = {
@@ -142,12 +142,28 @@ def _required(args: argparse.Namespace) -> None:
             raise ConfigError(f"--robot needs {option} ({why}): nothing is sent without it")
 
 
-def _distance(name: str, value: float | None, default: float) -> float:
+#: The longest wait, window or time-out an option may ask for (s): an hour.
+LONGEST_S = 3600.0
+
+
+def _distance(
+    name: str, value: float | None, default: float | None, high: float = math.inf
+) -> float | None:
+    """``value`` (``default`` if not given), finite, > 0 and at most ``high``; else ConfigError."""
     if value is None:
         return default
     if not math.isfinite(value):
         raise ConfigError(f"{name} {value!r} is not finite")
-    return require_positive(name, value)
+    require_positive(name, value)
+    if value > high:
+        raise ConfigError(f"{name}={value!r} is out of range: expected {name} <= {high:g}")
+    return value
+
+
+def _sample_period(value: float) -> float:
+    """The plan's sample period, checked by the command shaper's own row (its output period)."""
+    (row,) = (row for row in NODE_ROWS if row.name == "sample_period_s")
+    return row.coerce(value, "--sample-period")
 
 
 def robot_request(args: argparse.Namespace) -> RobotRequest:
@@ -169,9 +185,10 @@ def robot_request(args: argparse.Namespace) -> RobotRequest:
             + ", ".join(POSITIVE_SHAPERS)
             + " (positive impulses only)"
         )
-    for name in ("sample_period", "quiet_s", "window_s", "timeout_s"):
-        _distance(f"--{name.replace('_', '-')}", getattr(args, name), 1.0)
-    settle = None if args.settle_s is None else _distance("--settle-s", args.settle_s, 0.0)
+    _sample_period(args.sample_period)
+    for name in ("quiet_s", "window_s", "timeout_s"):
+        _distance(f"--{name.replace('_', '-')}", getattr(args, name), 1.0, LONGEST_S)
+    settle = _distance("--settle-s", args.settle_s, None, LONGEST_S)
     width = limits.high - limits.low
     interface = args.interface or "commands"
     return RobotRequest(
@@ -184,8 +201,10 @@ def robot_request(args: argparse.Namespace) -> RobotRequest:
             args.sample_period,
         ),
         limits=limits,
-        excitation_m=_distance("--excitation-distance", args.excitation_distance, 0.1 * width),
-        move_m=_distance("--move-distance", args.move_distance, 0.4 * width),
+        excitation_m=_distance(
+            "--excitation-distance", args.excitation_distance, 0.1 * width, width
+        ),
+        move_m=_distance("--move-distance", args.move_distance, 0.4 * width, width),
         quiet_s=args.quiet_s,
         window_s=args.window_s,
         settle_s=settle,

@@ -43,7 +43,7 @@ def plot_identification(result: Identification, title: str, path: Path) -> Path:
     spectrum.set_ylim(FLOOR, 3.0)
     spectrum.axvspan(0.0, low, color="0.9",
                      label=f"not searched (< {low:.2f} rad/s: under two periods\n"
-                     "in the shortest quiet segment)")  # fmt: skip
+                     "in the longest quiet segment)")  # fmt: skip
     spectrum.set_xlabel("frequency [rad/s]")
     spectrum.set_ylabel("power (each signal\nto its peak)")
     spectrum.set_title(title)

@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -37,8 +38,20 @@ FIGURES = DOCS / "figures"
 
 #: ``<!-- num:KEY -->TEXT<!-- /num -->``, KEY optionally ``*SCALE``.
 NUM = re.compile(r"<!-- num:([\w.\-]+)(?:\*([0-9.e+\-]+))? -->(.*?)<!-- /num -->")
-#: ``<!-- output:NAME -->`` then a fenced block.
-OUTPUT = re.compile(r"(<!-- output:([\w\-]+) -->\n```\w*\n)(.*?)(^```)", re.S | re.M)
+#: ``<!-- output:NAME -->`` then a fenced block, or ``<!-- table:NAME -->`` then a
+#: Markdown table a command printed.
+OUTPUT = re.compile(
+    r"(<!-- output:([\w\-]+) -->\n```\w*\n)(.*?)(^```)"
+    r"|(<!-- table:([\w\-]+) -->\n)((?:\|.*\n)+)()",
+    re.S | re.M,
+)
+
+
+def _groups(match: re.Match[str]) -> tuple[str, str, str, str]:
+    """(head, name, shown, tail) of an output block or table."""
+    if match.group(1) is not None:
+        return match.group(1), match.group(2), match.group(3), match.group(4)
+    return match.group(5), match.group(6), match.group(7), match.group(8)
 
 
 def markdown_files() -> list[Path]:
@@ -69,6 +82,9 @@ def marked_value(numbers: Mapping[str, Any], key: str, scale: str | None) -> flo
 def check_marker(numbers: Mapping[str, Any], match: re.Match[str]) -> str | None:
     """What is wrong with one marker, or None."""
     key, scale, shown = match.group(1), match.group(2), match.group(3)
+    if isinstance(numbers.get(key), str) and scale is None:
+        kept = numbers[key]
+        return None if kept == shown else f"{key}: the text says {shown!r}, the run gave {kept!r}"
     try:
         want = formatted(marked_value(numbers, key, scale), shown)
     except KeyError as error:
@@ -79,20 +95,23 @@ def check_marker(numbers: Mapping[str, Any], match: re.Match[str]) -> str | None
 def outputs_in(text: str) -> Iterator[tuple[str, str]]:
     """(name, shown block text) of every output block."""
     for match in OUTPUT.finditer(text):
-        yield match.group(2), match.group(3)
+        _, name, shown, _ = _groups(match)
+        yield name, shown
 
 
 def filled(text: str, numbers: Mapping[str, Any]) -> str:
     """``text`` with every marker and output block written from the committed files."""
 
     def number(match: re.Match[str]) -> str:
-        value = marked_value(numbers, match.group(1), match.group(2))
         head = match.group(0)[: match.start(3) - match.start(0)]
+        if isinstance(numbers.get(match.group(1)), str) and match.group(2) is None:
+            return f"{head}{numbers[match.group(1)]}<!-- /num -->"
+        value = marked_value(numbers, match.group(1), match.group(2))
         return f"{head}{formatted(value, match.group(3))}<!-- /num -->"
 
     def block(match: re.Match[str]) -> str:
-        shown = (OUTPUTS / f"{match.group(2)}.txt").read_text(encoding="utf-8")
-        return match.group(1) + shown + match.group(4)
+        head, name, _, tail = _groups(match)
+        return head + (OUTPUTS / f"{name}.txt").read_text(encoding="utf-8") + tail
 
     return OUTPUT.sub(block, NUM.sub(number, text))
 
@@ -117,8 +136,11 @@ def flat(value: Any, prefix: str) -> dict[str, Any]:
     return {prefix: value}
 
 
-def command(where: Path, *argv: str, output: str | None = None) -> str:
-    """Run ``shaped-control ARGV`` (or an executable) in ``where``; its stdout (and stderr)."""
+def command(where: Path, *argv: str, output: str | None = None, stderr: bool = True) -> str:
+    """Run ``shaped-control ARGV`` (or ``graph``) in ``where``; return its stdout.
+
+    ``output``: keep what it printed (stderr first, unless not ``stderr``) as that output.
+    """
     full = [sys.executable, "-m", "shaped_control", *argv] if argv[0] != "graph" else list(argv)
     print(f"doc_numbers: {' '.join(argv)}", file=sys.stderr, flush=True)
     done = subprocess.run(
@@ -129,7 +151,7 @@ def command(where: Path, *argv: str, output: str | None = None) -> str:
         sys.exit(f"error: {' '.join(argv)} failed ({done.returncode}): {done.stderr[-2000:]}")
     if output is not None:
         OUTPUTS.mkdir(parents=True, exist_ok=True)
-        text = _shown(done.stderr + done.stdout)
+        text = _shown((done.stderr if stderr else "") + done.stdout)
         (OUTPUTS / f"{output}.txt").write_text(text, encoding="utf-8")
     return done.stdout
 
@@ -154,8 +176,10 @@ def job_run(where: Path) -> dict[str, Any]:
     shutil.copyfile(folder / "comparison.png", FIGURES / "run_comparison.png")
     numbers = flat(summary, "run")
     numbers["run.window_s.0"], numbers["run.window_s.1"] = summary["pid_zv"]["m2"]["window_s"]
-    bags = [folder / name / f"{name}_bag" for name in ("pid_unshaped", "pid_zv")]
-    analysed = json.loads(command(where, "analyze", *map(str, bags), "--json"))
+    relative = folder.relative_to(where)
+    bags = [str(relative / name / f"{name}_bag") for name in ("pid_unshaped", "pid_zv")]
+    command(where, "analyze", bags[1], "--json", output="analyze-json", stderr=False)
+    analysed = json.loads(command(where, "analyze", *bags, "--json"))
     for path, metrics in analysed.items():
         numbers.update(flat(metrics, "analyze." + Path(path).name.removesuffix("_bag")))
     return numbers
@@ -171,9 +195,14 @@ def job_graph(where: Path) -> dict[str, Any]:
 def job_modes(where: Path) -> dict[str, Any]:
     """``modes`` for the PID and the SMC scenarios: poles and the four designs."""
     numbers: dict[str, Any] = {}
-    for name, scenario in (("pid", "pid_zv"), ("smc", "smc_zvd")):
-        study = json.loads(command(where, "modes", "--params-file", scenario, "--json",
-                                   "--out", "runs"))  # fmt: skip
+    variants = (
+        ("pid", ["--params-file", "pid_zv"]),
+        ("smc", ["--params-file", "smc_zvd"]),
+        ("pid_zvd", ["--params-file", "pid_zv", "--type", "zvd"]),
+        ("smc_umax_1e5", ["--params-file", "smc_zvd", "-p", "controller.umax_n=1e5"]),
+    )
+    for name, argv in variants:
+        study = json.loads(command(where, "modes", *argv, "--json", "--out", "runs"))
         for kind in ("closed_loop", "open_loop"):
             for mode in study[kind]:
                 numbers.update(flat(mode, f"modes.{name}.{kind}.{mode['kind']}"))
@@ -188,12 +217,52 @@ def job_paper(where: Path) -> dict[str, Any]:
     return flat(report, "paper")
 
 
+def job_paper_settle(where: Path) -> dict[str, Any]:
+    """``paper --offline --settle-s 0.5``: the close calls with the window 0.5 s later."""
+    report = json.loads(command(where, "paper", "--offline", "--settle-s", "0.5", "--json",
+                                "--out", "runs"))  # fmt: skip
+    report["claims"] = {claim["key"]: claim for claim in report["claims"]}
+    return flat(report["claims"], "paper_settle")
+
+
 def _study(where: Path, name: str, *argv: str) -> dict[str, Any]:
-    """A sweep study: its worst cases and the size of each arm."""
+    """A sweep study: each arm's size, its worst cases and, by shaper type, the design point."""
     document = json.loads(command(where, "sweep", *argv, "--json", "--out", "runs"))
-    document.pop("rows", None)
-    document.pop("folder", None)
-    return flat(document, name)
+    numbers: dict[str, Any] = {}
+    for arm, data in document["arms"].items():
+        rows = data["rows"]
+        numbers.update(flat(data["worst"], f"{name}.{arm}.worst"))
+        numbers[f"{name}.{arm}.rows"] = len(rows)
+        numbers.update(_by_type(rows, f"{name}.{arm}"))
+    return numbers
+
+
+def _by_type(rows: list[dict[str, Any]], prefix: str) -> dict[str, Any]:
+    """The mismatch study's numbers by shaper type, for the rows of one arm.
+
+    Each type's reduction at the design mode, and how the closed loop's remainder
+    1 - reduction compares with the shaper's open-loop V.
+    """
+    types = sorted({row.get("shaper.type") for row in rows} - {None})
+    if not types:
+        return {}
+    gaps = sorted(1 - row["reduction"] - row["shaper_v"] for row in rows)
+    numbers: dict[str, Any] = {
+        f"{prefix}.types": len(types),
+        f"{prefix}.twins": len({(r["plant.k2_n_m"], r["plant.m2_kg"]) for r in rows}),
+        f"{prefix}.median_gap": gaps[len(gaps) // 2],
+        f"{prefix}.rows_above_v": sum(gap > 0 for gap in gaps),
+        f"{prefix}.rows_above_v_by_0_2": sum(gap > 0.2 for gap in gaps),
+        f"{prefix}.largest_shortfall": max(0.0, -gaps[0]),
+    }
+    ratios = [row["frequency_ratio"] for row in rows]
+    numbers[f"{prefix}.ratio_min"], numbers[f"{prefix}.ratio_max"] = min(ratios), max(ratios)
+    for row in rows:
+        if row["plant.k2_n_m"] == 10.0 and row["plant.m2_kg"] == 0.1:
+            design = f"{prefix}.design.{row['shaper.type']}"
+            numbers[f"{design}.reduction"] = row["reduction"]
+            numbers[f"{design}.window_s"] = row["m2.window_s.0"]
+    return numbers
 
 
 def job_table2(where: Path) -> dict[str, Any]:
@@ -211,17 +280,41 @@ def job_mismatch_smc(where: Path) -> dict[str, Any]:
     return _study(where, "mismatch_smc", "--study", "mismatch", "--params-file", "smc_zvd")
 
 
+def job_recommend(where: Path) -> dict[str, Any]:
+    """``recommend`` for the paper's mode, +-30 %: its table is shown."""
+    command(where, "recommend", "--wn", "10", "--zeta", "0.05", "--wn-band", "0.3", "--out",
+            "runs", output="recommend", stderr=False)  # fmt: skip
+    return {}
+
+
+def job_sensor_cost(where: Path) -> dict[str, Any]:
+    """``scripts/sensor_cost.py``: what noise and resolution on m1 cost (its table)."""
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "sensor_cost.py"), "--json", "--out", "runs"],
+        cwd=where, capture_output=True, text=True, check=True, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    markdown = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "sensor_cost.py"), "--markdown", "--out", "runs"],
+        cwd=where, capture_output=True, text=True, check=True, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    (OUTPUTS / "sensor-cost.txt").write_text(_shown(markdown.stdout), encoding="utf-8")
+    return flat(json.loads(done.stdout), "sensor_cost")
+
+
 JOBS: dict[str, Callable[[Path], dict[str, Any]]] = {
+    "sensor_cost": job_sensor_cost,
+    "recommend": job_recommend,
     "run": job_run,
     "graph": job_graph,
     "modes": job_modes,
     "paper": job_paper,
+    "paper_settle": job_paper_settle,
     "table2": job_table2,
     "mismatch_pid": job_mismatch_pid,
     "mismatch_smc": job_mismatch_smc,
 }
 #: What a plain run does; the studies take minutes each.
-CHEAP = ("run", "graph", "modes", "paper")
+CHEAP = ("run", "graph", "modes", "paper", "paper_settle", "recommend", "sensor_cost")
 
 
 def fill() -> int:
@@ -251,8 +344,10 @@ def main(argv: list[str] | None = None) -> int:
         return fill()
     numbers = json.loads(NUMBERS.read_text(encoding="utf-8")) if NUMBERS.exists() else {}
     for name in args.only or CHEAP:
+        started = time.monotonic()
         with tempfile.TemporaryDirectory(prefix=f"doc-numbers-{name}-") as where:
             fresh = JOBS[name](Path(where))
+        fresh[f"{name}.wall_s"] = time.monotonic() - started
         stale = {name} | {key.split(".", 1)[0] for key in fresh}
         numbers = {k: v for k, v in numbers.items() if k.split(".", 1)[0] not in stale} | fresh
         NUMBERS.write_text(json.dumps(numbers, indent=1, sort_keys=True) + "\n", encoding="utf-8")

@@ -9,13 +9,14 @@ SKIP with the reason it cannot be run here.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import io
 import json
 import os
 import re
 import shlex
 import subprocess
-import sys
 from functools import cache
 from pathlib import Path
 
@@ -56,12 +57,28 @@ SKIP = {
 #: Commands run in full by a test here, by how they start.
 RUN_IN_FULL = {
     start: "test_record_analyse_and_replay_as_the_docs_show"
-    for start in ("RT=", "recorder --ros-args", "plant --ros-args", "controller --ros-args",
-                  "replay runs/", "kill -INT", "sleep ", "wait")
+    for start in (
+        "RT=",
+        "recorder --ros-args",
+        "plant --ros-args",
+        "controller --ros-args",
+        "replay runs/",
+        "kill -INT",
+        "sleep ",
+        "wait",
+    )
 }
 #: What the --help forms check: the package's own executables.
-RUNNABLE = ("shaped-control ", "graph ", "mujoco_plant ", "bench/run", "recorder ", "plant ",
-            "controller ", "replay ")
+RUNNABLE = (
+    "shaped-control ",
+    "graph ",
+    "mujoco_plant ",
+    "bench/run",
+    "recorder ",
+    "plant ",
+    "controller ",
+    "replay ",
+)
 
 
 def fenced(text: str, languages: str = "bash") -> list[str]:
@@ -79,10 +96,8 @@ def shell_commands(block: str) -> list[str]:
             current = current[:-1].rstrip() + " "
             continue
         command = "" if current.lstrip().startswith("#") else re.sub(r"\s+#.*$", "", current)
-        for part in command.split(" && "):
-            part = part.strip().removesuffix("&").strip()
-            if part:
-                commands.append(re.sub(r"\s+", " ", part))
+        parts = (part.strip().removesuffix("&").strip() for part in command.split(" && "))
+        commands += [re.sub(r"\s+", " ", part) for part in parts if part]
         current = ""
     return commands
 
@@ -116,9 +131,6 @@ def help_text(executable: str, subcommand: str | None) -> str:
 
 def _cli_help(subcommand: str | None) -> str:
     """``shaped-control SUBCOMMAND --help`` through the CLI's own main."""
-    import contextlib  # noqa: PLC0415 (only this helper needs it)
-    import io  # noqa: PLC0415
-
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit) as done:
         main([subcommand, "--help"] if subcommand else ["--help"])
@@ -138,7 +150,9 @@ def used_options(command: str) -> list[str]:
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
 def test_every_marked_number_is_the_runs(path):
     text = path.read_text(encoding="utf-8")
-    wrong = [w for m in doc_numbers.NUM.finditer(text) if (w := doc_numbers.check_marker(numbers(), m))]
+    wrong = [
+        w for m in doc_numbers.NUM.finditer(text) if (w := doc_numbers.check_marker(numbers(), m))
+    ]
     assert not wrong, "\n".join(wrong) + "\n(scripts/doc_numbers.py --fill writes the runs')"
 
 

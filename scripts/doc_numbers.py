@@ -42,7 +42,7 @@ NUM = re.compile(r"<!-- num:([\w.\-]+)(?:\*([0-9.e+\-]+))? -->(.*?)<!-- /num -->
 #: Markdown table a command printed.
 OUTPUT = re.compile(
     r"(<!-- output:([\w\-]+) -->\n```\w*\n)(.*?)(^```)"
-    r"|(<!-- table:([\w\-]+) -->\n)((?:\|.*\n)+)()",
+    r"|(<!-- table:([\w\-]+) -->\n)((?:\|[^\n]*\n)+)()",
     re.S | re.M,
 )
 
@@ -99,19 +99,33 @@ def outputs_in(text: str) -> Iterator[tuple[str, str]]:
         yield name, shown
 
 
-def filled(text: str, numbers: Mapping[str, Any]) -> str:
-    """``text`` with every marker and output block written from the committed files."""
+def filled(text: str, numbers: Mapping[str, Any], missing: list[str] | None = None) -> str:
+    """``text`` with every marker and output block written from the committed files.
+
+    A marker whose key is not in ``numbers`` (an output whose file is missing) is left as
+    it is, and its key (its file) appended to ``missing``.
+    """
 
     def number(match: re.Match[str]) -> str:
         head = match.group(0)[: match.start(3) - match.start(0)]
-        if isinstance(numbers.get(match.group(1)), str) and match.group(2) is None:
-            return f"{head}{numbers[match.group(1)]}<!-- /num -->"
-        value = marked_value(numbers, match.group(1), match.group(2))
-        return f"{head}{formatted(value, match.group(3))}<!-- /num -->"
+        key, scale, shown = match.group(1), match.group(2), match.group(3)
+        if isinstance(numbers.get(key), str) and scale is None:
+            return f"{head}{numbers[key]}<!-- /num -->"
+        try:
+            return f"{head}{formatted(marked_value(numbers, key, scale), shown)}<!-- /num -->"
+        except KeyError:
+            if missing is not None:
+                missing.append(key)
+            return match.group(0)
 
     def block(match: re.Match[str]) -> str:
         head, name, _, tail = _groups(match)
-        return head + (OUTPUTS / f"{name}.txt").read_text(encoding="utf-8") + tail
+        kept = OUTPUTS / f"{name}.txt"
+        if not kept.exists():
+            if missing is not None:
+                missing.append(f"docs/outputs/{name}.txt")
+            return match.group(0)
+        return head + kept.read_text(encoding="utf-8") + tail
 
     return OUTPUT.sub(block, NUM.sub(number, text))
 
@@ -197,9 +211,21 @@ def job_modes(where: Path) -> dict[str, Any]:
     numbers: dict[str, Any] = {}
     variants = (
         ("pid", ["--params-file", "pid_zv"]),
-        ("smc", ["--params-file", "smc_zvd"]),
+        ("smc", ["--params-file", "smc_zvd", "--type", "zvd"]),
         ("pid_zvd", ["--params-file", "pid_zv", "--type", "zvd"]),
-        ("smc_umax_1e5", ["--params-file", "smc_zvd", "-p", "controller.umax_n=1e5"]),
+        (
+            "smc_umax_1e5",
+            [
+                "--params-file",
+                "smc_zvd",
+                "--type",
+                "zvd",
+                "-p",
+                "controller.umax_n=1e5",
+                "-p",
+                "plant.umax_n=1e5",
+            ],
+        ),
     )
     for name, argv in variants:
         study = json.loads(command(where, "modes", *argv, "--json", "--out", "runs"))
@@ -287,6 +313,26 @@ def job_recommend(where: Path) -> dict[str, Any]:
     return {}
 
 
+#: The mistuned machines of the commissioning page: (name, commission's arguments).
+MACHINES = (
+    ("smc_k2_half", ("--params-file", "commissioning_smc", "-p", "plant.k2_n_m=5")),
+    ("smc_m2_1_5", ("--params-file", "commissioning_smc", "-p", "plant.m2_kg=0.15")),
+    ("pid_k2_half", ("-p", "plant.k2_n_m=5")),
+    ("pid_m2_1_5", ("-p", "plant.m2_kg=0.15")),
+)
+
+
+def job_commission(where: Path) -> dict[str, Any]:
+    """``commission --offline`` on each mistuned machine (a minute or so each)."""
+    numbers: dict[str, Any] = {}
+    for name, argv in MACHINES:
+        result = json.loads(command(where, "commission", "--offline", *argv, "--json",
+                                    "--out", "runs"))  # fmt: skip
+        result.pop("excitation", None)
+        numbers.update(flat(result, f"commission.{name}"))
+    return numbers
+
+
 def job_sensor_cost(where: Path) -> dict[str, Any]:
     """``scripts/sensor_cost.py``: what noise and resolution on m1 cost (its table)."""
     done = subprocess.run(
@@ -302,6 +348,7 @@ def job_sensor_cost(where: Path) -> dict[str, Any]:
 
 
 JOBS: dict[str, Callable[[Path], dict[str, Any]]] = {
+    "commission": job_commission,
     "sensor_cost": job_sensor_cost,
     "recommend": job_recommend,
     "run": job_run,
@@ -320,17 +367,17 @@ CHEAP = ("run", "graph", "modes", "paper", "paper_settle", "recommend", "sensor_
 def fill() -> int:
     """Write the committed numbers and outputs into README.md and docs/*.md."""
     numbers = json.loads(NUMBERS.read_text(encoding="utf-8"))
+    missing: list[str] = []
     for path in markdown_files():
         text = path.read_text(encoding="utf-8")
-        try:
-            new = filled(text, numbers)
-        except KeyError as error:
-            print(f"error: {path.relative_to(ROOT)}: {error.args[0]} is not in {NUMBERS.name}",
-                  file=sys.stderr)  # fmt: skip
-            return 2
+        new = filled(text, numbers, missing)
         if new != text:
             path.write_text(new, encoding="utf-8")
             print(f"filled {path.relative_to(ROOT)}", file=sys.stderr)
+    if missing:
+        print(f"error: {len(missing)} numbers or outputs are not kept yet (run their jobs): "
+              + ", ".join(sorted(set(missing))), file=sys.stderr)  # fmt: skip
+        return 2
     return 0
 
 

@@ -16,7 +16,9 @@ import json
 import os
 import re
 import shlex
+import signal
 import subprocess
+import time
 from functools import cache
 from pathlib import Path
 
@@ -274,3 +276,59 @@ def test_record_analyse_and_replay_as_the_docs_show(tmp_path):
     done = bash(replay.replace("runs/replayed/<new bag>", "runs/replayed/*"), tmp_path)
     assert done.returncode == 0, done.stderr
     assert "residual deflection" in done.stdout, done.stderr
+
+
+def _set_parameter(node, executor, target: str, name: str, text: str) -> None:
+    """``ros2 param set /target name text``, through the node's parameter service."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    client = node.create_client(SetParameters, f"{target}/set_parameters")
+    assert client.wait_for_service(timeout_sec=60), target
+    try:
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(text))
+    except ValueError:
+        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=text)
+    future = client.call_async(
+        SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+    )
+    executor.spin_until_future_complete(future, timeout_sec=60)
+    assert future.result().results[0].successful, (target, name, future.result())
+
+
+@pytest.mark.slow
+def test_the_runtime_changes_of_the_front_page_act(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from trajectory_msgs.msg import JointTrajectory
+
+    readme = ROOT / "README.md"
+    start = shell_commands(block_after(readme, "**Change a gain at runtime"))[0]
+    changes = shell_commands(block_after(readme, "While it waits"))
+    argv = shlex.split(start.replace("--live ", "").replace("config/", f"{ROOT}/config/"))
+    graph = subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("doc_runtime_check", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        shaped = []
+        node.create_subscription(JointTrajectory, "/reference/shaped",
+                                 lambda m: shaped.append(m.points[0].positions[0]), 10)  # fmt: skip
+        for change in changes:
+            _, _, _, target, name, text = change.split()
+            _set_parameter(node, executor, target, name, text)
+            if name == "amplitude_m":
+                deadline = time.monotonic() + 120  # a generous bound on a hang only
+                while time.monotonic() < deadline:  # until the shaped move is at the target
+                    executor.spin_once(timeout_sec=0.1)
+                    if shaped and abs(shaped[-1] - float(text)) < 1e-9:
+                        break
+                assert shaped and abs(shaped[-1] - float(text)) < 1e-9, (change, shaped[-3:])
+    finally:
+        rclpy.shutdown(context=context)
+        graph.send_signal(signal.SIGINT)
+        out, _ = graph.communicate(timeout=60)
+    assert graph.returncode == 130, out.decode()

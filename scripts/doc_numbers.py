@@ -347,7 +347,24 @@ def job_sensor_cost(where: Path) -> dict[str, Any]:
     return flat(json.loads(done.stdout), "sensor_cost")
 
 
+def job_bench(where: Path) -> dict[str, Any]:
+    """The committed benchmark results, ``bench/results/*.json``, by comparison name.
+
+    ``bench/run`` made them (about 35 minutes); this job reads them and runs nothing.
+    """
+    del where  # nothing is run
+    numbers: dict[str, Any] = {}
+    for path in sorted((ROOT / "bench" / "results").glob("*.json")):
+        document = json.loads(path.read_text(encoding="utf-8"))
+        for comparison in document.get("comparisons", []):
+            prefix = f"bench.{path.stem}.{slug(comparison['name'])}"
+            numbers.update(flat({k: comparison[k] for k in ("median", "ratio")}, prefix))
+        numbers[f"bench.{path.stem}.started_utc"] = document.get("started_utc", "")
+    return numbers
+
+
 JOBS: dict[str, Callable[[Path], dict[str, Any]]] = {
+    "bench": job_bench,
     "commission": job_commission,
     "sensor_cost": job_sensor_cost,
     "recommend": job_recommend,
@@ -361,7 +378,7 @@ JOBS: dict[str, Callable[[Path], dict[str, Any]]] = {
     "mismatch_smc": job_mismatch_smc,
 }
 #: What a plain run does; the studies take minutes each.
-CHEAP = ("run", "graph", "modes", "paper", "paper_settle", "recommend", "sensor_cost")
+CHEAP = ("run", "graph", "modes", "paper", "paper_settle", "recommend", "sensor_cost", "bench")
 
 
 def fill() -> int:

@@ -80,6 +80,7 @@ RUNNABLE = (
     "plant ",
     "controller ",
     "replay ",
+    "command_shaper ",
 )
 
 

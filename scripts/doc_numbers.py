@@ -9,7 +9,7 @@ makes those files from runs, and ``--fill`` writes them into the Markdown:
 
     source scripts/env.sh
     python scripts/doc_numbers.py                  # the cheap jobs (a few minutes)
-    python scripts/doc_numbers.py --only table2 mismatch_pid mismatch_smc   # the studies
+    python scripts/doc_numbers.py --only table2 mismatch_pid mismatch_smc commission tune_pid
     python scripts/doc_numbers.py --fill           # write the numbers into the Markdown
 
 Each job runs the command the documentation shows, in a scratch folder, and merges its
@@ -333,6 +333,32 @@ def job_commission(where: Path) -> dict[str, Any]:
     return numbers
 
 
+#: The three problems of the tuning page: (name, tune-pid's arguments).
+TUNINGS = (("reduced", ()), ("shaped_zv", ("--shaped", "zv")), ("full", ("--plant", "full")))
+
+
+def job_tune_pid(where: Path) -> dict[str, Any]:
+    """``tune-pid`` on each problem of the tuning page, side by side (minutes each)."""
+    print("doc_numbers: tune-pid x3 (side by side)", file=sys.stderr, flush=True)
+    runs = {}
+    for name, argv in TUNINGS:
+        runs[name] = subprocess.Popen(
+            [sys.executable, "-m", "shaped_control", "tune-pid", *argv, "--json",
+             "--out", f"runs-{name}"],
+            cwd=where, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+            stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+    numbers: dict[str, Any] = {}
+    for name, process in runs.items():
+        out, _ = process.communicate()
+        if process.returncode != 0:
+            sys.exit(f"error: tune-pid {name} failed ({process.returncode})")
+        result = json.loads(out)
+        result.pop("starts", None)
+        numbers.update(flat(result, f"tune_pid.{name}"))
+    return numbers
+
+
 def job_sensor_cost(where: Path) -> dict[str, Any]:
     """``scripts/sensor_cost.py``: what noise and resolution on m1 cost (its table)."""
     done = subprocess.run(
@@ -364,6 +390,7 @@ def job_bench(where: Path) -> dict[str, Any]:
 
 
 JOBS: dict[str, Callable[[Path], dict[str, Any]]] = {
+    "tune_pid": job_tune_pid,
     "bench": job_bench,
     "commission": job_commission,
     "sensor_cost": job_sensor_cost,

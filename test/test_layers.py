@@ -18,7 +18,7 @@ CORE = [
     "trajectory_shaping",
     "plant",
     "scenario", "shapers", "simulation", "sweep", "trajectory",
-    "si_shapers", "recommend", "sensor_cost", "tuning", "excitation",
+    "si_shapers", "recommend", "sensor_cost", "tuning", "excitation", "formatting",
 ]  # fmt: skip
 #: Modules of nodes/ that must import without rclpy: the CLI builds their options.
 ROS_FREE_NODES = [

@@ -33,6 +33,7 @@ import scipy.optimize
 import scipy.signal
 
 from shaped_control.core.errors import ConfigError, require_positive
+from shaped_control.core.formatting import estimate, number
 from shaped_control.core.imu import Accelerometer
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import SimResult
@@ -219,9 +220,10 @@ class Harmonic:
     def statement(self) -> str:
         """One sentence: what it is a harmonic of, and how close."""
         return (
-            f"harmonic at {self.wn_rad_s:.3f} +- {self.wn_std:.3f} rad/s (zeta {self.zeta:.4f}): "
-            f"{self.multiple} x the {self.of.kind} mode at {self.of.wn_rad_s:.3f} +- "
-            f"{self.of.wn_std:.3f} rad/s (= {self.multiple * self.of.wn_rad_s:.3f}), a "
+            f"harmonic at {estimate(self.wn_rad_s, self.wn_std)} rad/s (zeta {self.zeta:.4f}): "
+            f"{self.multiple} x the {self.of.kind} mode at "
+            f"{estimate(self.of.wn_rad_s, self.of.wn_std)} rad/s "
+            f"(= {number(self.multiple * self.of.wn_rad_s)}), a "
             "distortion product of the nonlinear feedback (switching terms, a clamp), no mode"
         )
 
@@ -275,8 +277,8 @@ class Identification:
                 if not d.detected
             ]
             line = (
-                f"{mode.kind} mode at {mode.wn_rad_s:.3f} +- {mode.wn_std:.3f} rad/s, zeta "
-                f"{mode.zeta:.4f} +- {mode.zeta_std:.4f}, seen in {seen}"
+                f"{mode.kind} mode at {estimate(mode.wn_rad_s, mode.wn_std)} rad/s, zeta "
+                f"{estimate(mode.zeta, mode.zeta_std)}, seen in {seen}"
             )
             if hidden:
                 line += "; not detectable in " + ", ".join(hidden)
@@ -401,14 +403,14 @@ def left_out(
     dt = float(np.median(np.diff(t)))
     still, free = _waits_and_free(signals)
     notes = []
-    for number, wait in enumerate(_runs(still), start=1):
+    for order, wait in enumerate(_runs(still), start=1):
         length = wait.stop - wait.start
         kept = sum(s.stop - s.start for s in used if wait.start <= s.start < wait.stop)
         if length * dt < min_segment_s or kept >= (1.0 - NOTED_SHARE) * length:
             continue
         limited = np.flatnonzero(~free[wait]) + wait.start
         bursts = len(_runs(~free[wait]))
-        where = f"wait {number} (t = {t[wait.start]:.3f}-{t[wait.stop - 1]:.3f} s)"
+        where = f"wait {order} (t = {t[wait.start]:.3f}-{t[wait.stop - 1]:.3f} s)"
         why = (
             f"the effort is at the limit ({signals.umax_n:g} N) {100 * limited.size / length:.1f} "
             f"% of its samples, in {bursts} burst{'s' if bursts != 1 else ''} (the last at t = "

@@ -6,13 +6,8 @@ import math
 
 import pytest
 
-from shaped_control.commands._shared.output import (
-    UNDETERMINED,
-    estimate,
-    legend,
-    number,
-    parameters_text,
-)
+from shaped_control.commands._shared.output import legend, parameters_text
+from shaped_control.core.formatting import UNDETERMINED, estimate, number
 
 
 @pytest.mark.parametrize(

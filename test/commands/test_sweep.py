@@ -9,11 +9,11 @@ import sys
 import pytest
 
 from shaped_control.cli import main
-from shaped_control.commands._shared.output import number
 from shaped_control.commands.sweep.compute import plan, run_batch
 from shaped_control.commands.sweep.figures import mismatch_figure
 from shaped_control.commands.sweep.studies import TABLE2_BOX, mismatch, table2
 from shaped_control.config import cli_override, resolve_run, scenario_path
+from shaped_control.core.formatting import number
 from shaped_control.core.metrics import compare_metrics, compute_metrics
 from shaped_control.core.shapers import SHAPERS
 from shaped_control.core.simulation import simulate

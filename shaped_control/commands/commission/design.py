@@ -18,9 +18,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from shaped_control.commands._shared.output import estimate
 from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.errors import ConfigError
+from shaped_control.core.formatting import estimate
 from shaped_control.core.identify import IdentifiedMode
 from shaped_control.core.recommend import Band, Recommendation, worst_vibration
 from shaped_control.core.shapers import Shaper

@@ -37,6 +37,7 @@ from shaped_control.core.excitation import (
     target,
     verification_plan,
 )
+from shaped_control.core.formatting import estimate
 from shaped_control.core.identify import Identification, IdentifiedMode
 from shaped_control.core.joint_shapers import (
     COMMAND_SHAPER,
@@ -204,8 +205,8 @@ def write_params(request: RobotRequest, mode: IdentifiedMode, folder: Path) -> d
     first = request.shapers[0]
     comment = (
         f"Commissioned by shaped-control commission --robot: joint {request.command.joint}, mode "
-        f"{mode.wn_rad_s:.4f} +- {mode.wn_std:.4f} rad/s, zeta {mode.zeta:.4f} +- "
-        f"{mode.zeta_std:.4f} (from its effort and position)\n"
+        f"{estimate(mode.wn_rad_s, mode.wn_std)} rad/s, zeta {estimate(mode.zeta, mode.zeta_std)} "
+        "(from its effort and position)\n"
         f"Use: ros2 run shaped_control command_shaper --ros-args --params-file {PARAMS_FILE}"
     )
     text = params_file_text({COMMAND_SHAPER: {ROS_PARAMETERS: sections[first]}}, comment)

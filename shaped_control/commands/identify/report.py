@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from shaped_control.commands._shared.output import UNDETERMINED, estimate, legend, number
+from shaped_control.commands._shared.output import legend
+from shaped_control.core.formatting import UNDETERMINED, estimate, number
 from shaped_control.core.identify import DETECTABILITY_THRESHOLD, Identification
 
 #: What the columns of the table mean, printed under it.

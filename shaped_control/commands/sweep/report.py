@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from shaped_control.commands._shared.output import number
 from shaped_control.commands._shared.tables import markdown_table
 from shaped_control.commands.sweep.studies import (
     Arm,
 )
+from shaped_control.core.formatting import number
 from shaped_control.core.sweep import metric_columns, worst_cases
 
 WINDOW_NOTE = (

@@ -54,6 +54,8 @@ SKIP = {
     ".venv/bin/ruff": "./test.sh runs ruff before pytest",
     "source scripts/env.sh": "the environment these tests run in",
     "bench/run --size tiny": "test/test_bench.py runs it",
+    "dask ": "starts a dask.distributed scheduler on machines of a cluster",
+    "NUMBA_NUM_THREADS=1 dask": "starts dask.distributed workers on machines of a cluster",
 }
 
 #: Commands run in full by a test here, by how they start.

@@ -53,6 +53,7 @@ SKIP = {
     "./test.sh": "the test suite itself (.ci/run runs it)",
     ".venv/bin/ruff": "./test.sh runs ruff before pytest",
     "source scripts/env.sh": "the environment these tests run in",
+    "export PATH=": "puts .venv/bin on PATH: these tests run with it there",
     "bench/run --size tiny": "test/test_bench.py runs it",
     "dask ": "starts a dask.distributed scheduler on machines of a cluster",
     "NUMBA_NUM_THREADS=1 dask": "starts dask.distributed workers on machines of a cluster",
@@ -299,6 +300,27 @@ def _set_parameter(node, executor, target: str, name: str, text: str) -> None:
     assert future.result().results[0].successful, (target, name, future.result())
 
 
+def _move_again(node, executor, shaped: list[float]) -> None:
+    """``ros2 service call /trajectory/move``, asked until the move under way is over."""
+    from std_srvs.srv import Trigger
+
+    client = node.create_client(Trigger, "/trajectory/move")
+    assert client.wait_for_service(timeout_sec=60)
+    deadline = time.monotonic() + 120  # a generous bound on a hang only
+    while True:
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=60)
+        answer = future.result()
+        if answer.success:
+            break
+        assert "is under way" in answer.message and time.monotonic() < deadline, answer.message
+        executor.spin_once(timeout_sec=0.5)
+    del shaped[:]
+    while not (shaped and shaped[-1] > 0.999):  # the move again: the shaped reference rises
+        assert time.monotonic() < deadline, shaped[-3:]
+        executor.spin_once(timeout_sec=0.1)
+
+
 @pytest.mark.slow
 def test_the_runtime_changes_of_the_front_page_act(tmp_path):
     import rclpy
@@ -308,7 +330,7 @@ def test_the_runtime_changes_of_the_front_page_act(tmp_path):
 
     readme = ROOT / "README.md"
     start = shell_commands(block_after(readme, "**Change a gain at runtime"))[0]
-    changes = shell_commands(block_after(readme, "While it waits"))
+    changes = shell_commands(block_after(readme, "Once the first move is over"))
     argv = shlex.split(start.replace("--live ", "").replace("config/", f"{ROOT}/config/"))
     graph = subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     context = Context()
@@ -321,15 +343,11 @@ def test_the_runtime_changes_of_the_front_page_act(tmp_path):
         node.create_subscription(JointTrajectory, "/reference/shaped",
                                  lambda m: shaped.append(m.points[0].positions[0]), 10)  # fmt: skip
         for change in changes:
+            if change.startswith("ros2 service call /trajectory/move "):
+                _move_again(node, executor, shaped)
+                continue
             _, _, _, target, name, text = change.split()
             _set_parameter(node, executor, target, name, text)
-            if name == "amplitude_m":
-                deadline = time.monotonic() + 120  # a generous bound on a hang only
-                while time.monotonic() < deadline:  # until the shaped move is at the target
-                    executor.spin_once(timeout_sec=0.1)
-                    if shaped and abs(shaped[-1] - float(text)) < 1e-9:
-                        break
-                assert shaped and abs(shaped[-1] - float(text)) < 1e-9, (change, shaped[-3:])
     finally:
         rclpy.shutdown(context=context)
         graph.send_signal(signal.SIGINT)

@@ -95,6 +95,7 @@ def test_the_comparison_shows_the_reported_residual_in_its_shaded_window(figures
     plot_comparison(runs, Path("unused.png"), metrics, "run")
     (fig,) = figures
     check_axes(fig)
+    assert fig.get_suptitle() == "run"
     window = metrics["pid_zv"].residual.window_s
     by_label = {ax.get_ylabel().split("[")[0].strip(): ax for ax in fig.axes}
     deflection = by_label["deflection x2 - x1"]

@@ -180,7 +180,8 @@ def plot_comparison(
         axes["m2"].plot(s.t_s, 1e3 * (s.x2 - s.shaped_pos), **style)
     axes["defl"].set_ylabel("deflection x2 - x1 [mm]")
     axes["defl"].set_xlabel("time [s]")
-    axes["defl"].set_title(f"{title}: deflection of m2, the residual window shaded")
+    fig.suptitle(title)  # the figure's, not an axis': a long title is not clipped
+    axes["defl"].set_title("deflection of m2, the residual window shaded")
     axes["m2"].set_ylabel("m2 vs its own shaped\nreference x2 - xs [mm]")
     _zoom(axes["zoom"], runs, window)
     _effort(axes["u"], runs)

@@ -9,7 +9,10 @@ The client commands one joint through the robot's own interface: ``commands``
 "now"). Time is the robot's: the stamps of its ``sensor_msgs/JointState`` messages. Each
 joint state message is answered with the plan at its stamp (linear between samples; a
 lockstep plant such as ``mujoco_plant`` then steps once per answer, so a run is
-deterministic), and the plan ends at the first state one period past its last sample.
+deterministic), and the plan ends at the first state one period past its last sample. A
+plant behind a trajectory interface steps on without waiting for answers, so each of its
+plans starts from a live state: the states queued while the client did not spin (during
+an identification) are dropped with the subscription that queued them.
 Each plan is recorded by the package's recorder (the joint states, ``/payload/truth`` if
 something publishes it, and the command topic) into a bag of its own.
 """
@@ -51,13 +54,29 @@ class ExcitationClient(Node):
         self.spec = spec
         kind = Float64MultiArray if spec.interface == "commands" else JointTrajectory
         self._publisher = self.create_publisher(kind, spec.command_topic, CHAIN_QOS)
-        self.create_subscription(JointState, spec.state_topic, self._on_state, CHAIN_QOS, raw=True)
+        self._subscription = self._subscribe()
         self.held: dict[str, float] | None = None  # every joint where the first state had it
         self.fault: str | None = None
         self.sent = 0
         self._plan: np.ndarray | None = None
         self.start_ns: int | None = None  # the stamp of the running plan's first sample
         self._pending: int | None = None  # the stamp of a state no plan has answered
+
+    def _subscribe(self) -> Any:
+        return self.create_subscription(
+            JointState, self.spec.state_topic, self._on_state, CHAIN_QOS, raw=True
+        )
+
+    def fresh_states(self) -> None:
+        """Drop the states queued so far: the next plan answers a state published from now on."""
+        self.destroy_subscription(self._subscription)
+        self._pending = None
+        self._subscription = self._subscribe()
+
+    @property
+    def live(self) -> bool:
+        """Whether a state no plan has answered is at hand (a plan can start from it)."""
+        return self._pending is not None
 
     @property
     def running(self) -> bool:
@@ -154,9 +173,11 @@ class RobotSession:
     def run(self, samples: np.ndarray, bag: Path) -> PlanRun:
         """Send ``samples`` and record them into ``bag``; the stamp of the first sample."""
         recorder = self.process.add(self._recorder(bag))
+        if self.spec.interface == "joint_trajectory":
+            self.client.fresh_states()
         try:
             self._spin_until(
-                lambda: self._recording(recorder),
+                lambda: self._recording(recorder) and self.client.live,
                 f"the recorder did not subscribe to {self.spec.state_topic}",
             )
             self.client.begin(samples)

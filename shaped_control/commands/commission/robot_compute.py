@@ -2,9 +2,10 @@
 
 1. Excite: from where the joint is, one bounded move and a quiet wait (core/excitation),
    sent on the robot's command interface and recorded (nodes/excitation_client).
-2. Identify the joint's mode from its effort and position after the move, as ``identify
-   --joint`` does (commands/identify/compute); where the bag holds a payload truth, its
-   own swing frequency is measured beside it (never used for the identification).
+2. Identify the joint's modes from its effort and position after the move, as ``identify
+   --joint`` does (commands/identify/compute), and take the one that lasts (``lasting_mode``:
+   not a servo loop's well-damped transient, however large); where the bag holds a payload
+   truth, its own swing frequency is measured beside it (never used for the identification).
 3. Write ``commissioned_shaper.yaml``: a ``command_shaper:`` section for that joint,
    checked by the command shaper node's own parameter rows.
 4. Verify: after a settling wait, the same move with each shaper (the command shaper's
@@ -45,7 +46,7 @@ from shaped_control.core.joint_shapers import (
     joint_rows,
     require_joints,
 )
-from shaped_control.physics.swing import damped_frequency, dominant_mode
+from shaped_control.physics.swing import damped_frequency
 from shaped_control.physics.verification import Window, comparison, residuals
 
 #: The params file written into the run folder.
@@ -133,6 +134,26 @@ def truth_frequency(bag: Path, quiet_from_s: float) -> float | None:
     return damped_frequency(t_s[quiet], horizontal[:, axis])
 
 
+def lasting_mode(identification: Identification, signal: str = "effort") -> IdentifiedMode:
+    """The structural mode in ``signal`` whose vibration lasts most: the swing to cancel.
+
+    Each mode is weighed by its amplitude times its decay time 1 / (zeta wn), the area under
+    its envelope: a joint under a stiff trajectory follower shows the follower's own
+    well-damped mode largest just after a move (the MuJoCo arm: 10.9 rad/s, zeta 0.48, four
+    times the payload swing's amplitude), though it is gone in half a second and no shaper
+    is needed for it. An undamped mode outweighs every damped one. ConfigError if none.
+    """
+    modes = [mode for mode in identification.structural if signal in mode.detections]
+    if not modes:
+        raise ConfigError(f"no structural mode was identified in {signal}: nothing to shape")
+
+    def weight(mode: IdentifiedMode) -> float:
+        rate = mode.zeta * mode.wn_rad_s
+        return math.inf if rate <= 0.0 else mode.detections[signal].amplitude / rate
+
+    return max(modes, key=weight)
+
+
 def mode_dict(mode: IdentifiedMode) -> dict[str, float]:
     """The identified mode with its damped frequency."""
     return {
@@ -173,7 +194,7 @@ def excite_and_identify(
     )
     source = JointSource(request.command.joint, end_s, request.command.state_topic, request.umax_n)
     found = identify_joint(run.bag, source, None, request.max_wn, request.min_segment_s)
-    mode = dominant_mode(found)
+    mode = lasting_mode(found)
     identified = mode_dict(mode)
     truth = truth_frequency(run.bag, end_s + TRUTH_MARGIN_S)
     part = {

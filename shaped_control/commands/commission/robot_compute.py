@@ -266,6 +266,7 @@ def verify(
         "settle_s": settle,
         "move": {"from": start, "to": target(start, request.move_m, request.limits)},
         "window": {"offset_s": window.offset_s, "length_s": window.length_s},
+        "starts_s": starts,
         "rows": comparison(measured, delays),
     }
 

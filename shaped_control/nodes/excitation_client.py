@@ -5,14 +5,18 @@ The client commands one joint through the robot's own interface: ``commands``
 (``std_msgs/Float64MultiArray`` on ``/<controller>/commands``, one value per joint of
 ``joints``, the other joints held where the first joint state found them) or
 ``joint_trajectory`` (one ``trajectory_msgs/JointTrajectory`` on
-``/<controller>/joint_trajectory`` per plan, its points the plan's samples, stamped zero:
-"now"). Time is the robot's: the stamps of its ``sensor_msgs/JointState`` messages. Each
-joint state message is answered with the plan at its stamp (linear between samples; a
-lockstep plant such as ``mujoco_plant`` then steps once per answer, so a run is
-deterministic), and the plan ends at the first state one period past its last sample. A
-plant behind a trajectory interface steps on without waiting for answers, so each of its
-plans starts from a live state: the states queued while the client did not spin (during
-an identification) are dropped with the subscription that queued them.
+``/<controller>/joint_trajectory`` per plan, its points the plan's samples, stamped
+``TRAJECTORY_LEAD_S`` past the latest joint state: a JointTrajectoryController starts it
+exactly at its stamp, so the plan's first sample is at a time of the robot's clock that the
+client knows, however long the message took). Time is the robot's: the stamps of its
+``sensor_msgs/JointState`` messages. Each joint state message is answered with the plan
+at its stamp (linear between samples; a lockstep plant such as ``mujoco_plant`` then steps
+once per answer, so a run is deterministic), and the plan ends at the first state one
+period past its last sample. A plant behind a trajectory interface steps on without
+waiting for answers, so each of its plans starts from a live state: the states queued
+while the client did not spin (during an identification) are dropped with the
+subscription that queued them, and the plan waits for two states of a fresh subscription
+with rising stamps (the robot is stepping).
 Each plan is recorded by the package's recorder (the joint states, ``/payload/truth`` if
 something publishes it, and the command topic) into a bag of its own.
 """
@@ -44,6 +48,9 @@ from shaped_control.wire import NS_PER_S
 
 #: Wall time (s) to keep spinning after a plan, so the last messages reach the recorder.
 DRAIN_S = 0.3
+#: A trajectory's stamp past the latest joint state (robot time, s): the message must reach
+#: the controller before it, even from a simulator stepping faster than real time.
+TRAJECTORY_LEAD_S = 2.0
 
 
 class ExcitationClient(Node):
@@ -61,6 +68,7 @@ class ExcitationClient(Node):
         self._plan: np.ndarray | None = None
         self.start_ns: int | None = None  # the stamp of the running plan's first sample
         self._pending: int | None = None  # the stamp of a state no plan has answered
+        self._rising = 0  # states with a stamp above the one before, since subscribing
 
     def _subscribe(self) -> Any:
         return self.create_subscription(
@@ -70,12 +78,14 @@ class ExcitationClient(Node):
     def fresh_states(self) -> None:
         """Drop the states queued so far: the next plan answers a state published from now on."""
         self.destroy_subscription(self._subscription)
-        self._pending = None
+        self._pending, self._rising = None, 0
         self._subscription = self._subscribe()
 
     @property
     def live(self) -> bool:
-        """Whether a state no plan has answered is at hand (a plan can start from it)."""
+        """Whether a plan can start: an unanswered state (a trajectory: the robot stepping)."""
+        if self.spec.interface == "joint_trajectory":
+            return self._pending is not None and self._rising >= 2
         return self._pending is not None
 
     @property
@@ -87,7 +97,9 @@ class ExcitationClient(Node):
         """Send ``samples`` (every ``dt_s``) from the next joint state (or the pending one)."""
         self._plan, self.start_ns = np.asarray(samples, dtype=float), None
         if self.spec.interface == "joint_trajectory":
-            self._send_trajectory(self._plan)
+            assert self._pending is not None
+            self.start_ns = self._pending + round(TRAJECTORY_LEAD_S * NS_PER_S)
+            self._send_trajectory(self._plan, self.start_ns)
         if self._pending is not None:
             self._answer(self._pending)
 
@@ -104,6 +116,8 @@ class ExcitationClient(Node):
             self.held = {
                 name: float(sample.position[sample.names.index(name)]) for name in sample.names
             }
+        if self._pending is not None and sample.stamp_ns > self._pending:
+            self._rising += 1
         self._pending = sample.stamp_ns
         if self._plan is not None:
             self._answer(sample.stamp_ns)
@@ -114,6 +128,8 @@ class ExcitationClient(Node):
         if self.start_ns is None:
             self.start_ns = stamp_ns
         at = (stamp_ns - self.start_ns) / (self.spec.dt_s * NS_PER_S)
+        if at < 0.0:  # a trajectory stamped ahead: not started yet
+            return
         if at >= len(self._plan):
             self._plan = None
             return
@@ -128,8 +144,8 @@ class ExcitationClient(Node):
         assert self.held is not None
         return [value if name == self.spec.joint else self.held[name] for name in self.spec.joints]
 
-    def _send_trajectory(self, samples: np.ndarray) -> None:
-        """The plan as one trajectory: every sample where the motion changes, stamped now."""
+    def _send_trajectory(self, samples: np.ndarray, stamp_ns: int) -> None:
+        """The plan as one trajectory from ``stamp_ns``: every sample where the motion changes."""
         change = np.flatnonzero(np.diff(samples) != 0.0)  # samples[k + 1] != samples[k]
         keep = np.union1d(np.union1d(change, change + 1), [len(samples) - 1])
         keep = keep[keep >= 1] if len(samples) > 1 else keep
@@ -139,7 +155,7 @@ class ExcitationClient(Node):
         velocities[:, self.spec.joints.index(self.spec.joint)] = velocity
         times_ns = np.rint(keep * self.spec.dt_s * NS_PER_S).astype(np.int64)
         values = (positions, velocities, np.zeros_like(positions))
-        self._publisher.publish(encode_trajectory(0, "", self.spec.joints, times_ns, values))
+        self._publisher.publish(encode_trajectory(stamp_ns, "", self.spec.joints, times_ns, values))
         self.sent += 1
 
 

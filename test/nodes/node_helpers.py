@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -107,3 +108,26 @@ def call(graph: Any, client: Any, request: Any, timeout_s: float = WAIT_S) -> An
         assert time.monotonic() < deadline, "no response from the service"
         graph.spin_once(0.01)
     return future.result()
+
+
+def commission_plant(plant_params: list[str], options: list[str]) -> dict[str, Any]:
+    """``commission --robot OPTIONS --json`` against a ``mujoco_plant`` process: its summary.
+
+    The plant is started with ``-p`` of each of ``plant_params`` and ended after the command;
+    the command must succeed, its progress on stderr and the JSON on stdout.
+    """
+    argv = [sys.executable, "-m", "shaped_control.nodes.mujoco_plant", "--ros-args"]
+    for value in plant_params:
+        argv += ["-p", value]
+    plant = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "shaped_control", "commission", "--robot", *options, "--json"],
+            capture_output=True, text=True, timeout=1200, check=False,
+        )  # fmt: skip
+    finally:
+        plant.terminate()
+        plant.wait(timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "[4/4] verification" in done.stderr
+    return json.loads(done.stdout)

@@ -17,14 +17,13 @@ test_mujoco_arm.py is shaped by the commissioned mode on both joints and followe
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 import yaml
+from node_helpers import commission_plant
 
 from shaped_control.bag.joint_states import read_joint
 from shaped_control.config import ROS_PARAMETERS
@@ -41,40 +40,22 @@ SPAN, V_MAX, A_MAX = (-1.5, 1.5), 1.0, 2.0
 #: The follower's goal_tolerance (rad): the largest final error that is the goal.
 GOAL_TOLERANCE = 1e-3
 PLANT_ARGS = [f"{name}:={value}" for name, value in ARM_PLANT.items()]
-#: The offline identification of test/physics/test_arm.py (its multi-point move), for the record.
-OFFLINE_MODES = [(3.4636, 0.0040), (3.5189, 0.0258)]
 
 
 @pytest.fixture(scope="module")
 def commissioned(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """One commissioning of the arm's shoulder: the summary the command printed."""
     out = tmp_path_factory.mktemp("arm")
-    plant_argv = [sys.executable, "-m", "shaped_control.nodes.mujoco_plant", "--ros-args"]
-    for value in [
-        "mode:=lockstep",
-        "input:=joint_trajectory",
-        f"control_period_s:={DT_S}",
-        *PLANT_ARGS,
-    ]:
-        plant_argv += ["-p", value]
-    plant = subprocess.Popen(plant_argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        done = subprocess.run(
-            [sys.executable, "-m", "shaped_control", "commission", "--robot",
-             "--interface", "joint_trajectory", "--controller", "mujoco_plant",
-             "--joint", "shoulder", "--joints", "shoulder,elbow",
-             "--span", *map(str, SPAN), "--max-velocity", str(V_MAX),
-             "--max-acceleration", str(A_MAX), "--sample-period", "0.01",
-             "--excitation-distance", "0.2", "--move-distance", "1.0", "--settle-s", "20",
-             "--window-s", "8", "--umax", "300", "--max-wn", "20", "--out", str(out),
-             "--json"],
-            capture_output=True, text=True, timeout=1200, check=False,
-        )  # fmt: skip
-    finally:
-        plant.terminate()
-        plant.wait(timeout=60)
-    assert done.returncode == 0, done.stderr
-    return json.loads(done.stdout)
+    plant = ["mode:=lockstep", "input:=joint_trajectory", f"control_period_s:={DT_S}", *PLANT_ARGS]
+    return commission_plant(
+        plant,
+        ["--interface", "joint_trajectory", "--controller", "mujoco_plant",
+         "--joint", "shoulder", "--joints", "shoulder,elbow",
+         "--span", *map(str, SPAN), "--max-velocity", str(V_MAX),
+         "--max-acceleration", str(A_MAX), "--sample-period", "0.01",
+         "--excitation-distance", "0.2", "--move-distance", "1.0", "--settle-s", "20",
+         "--window-s", "8", "--umax", "300", "--max-wn", "20", "--out", str(out)],
+    )  # fmt: skip
 
 
 def test_the_arm_is_commissioned_from_its_shoulder_and_the_shaper_cuts_the_swing(commissioned):

@@ -14,12 +14,11 @@ shaper node.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import yaml
+from node_helpers import commission_plant
 
 from shaped_control.bag.joint_states import read_joint
 from shaped_control.bag.reader import open_bag
@@ -38,27 +37,14 @@ COMMANDS = "/mujoco_plant/commands"
 
 
 def commission(tmp_path) -> dict:
-    plant = subprocess.Popen(
-        [sys.executable, "-m", "shaped_control.nodes.mujoco_plant", "--ros-args",
-         "-p", "mode:=lockstep", "-p", f"control_period_s:={DT_S}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    return commission_plant(
+        ["mode:=lockstep", f"control_period_s:={DT_S}"],
+        ["--joint", "trolley", "--joints", "trolley,hoist", "--controller", "mujoco_plant",
+         "--span", *map(str, SPAN), "--max-velocity", str(V_MAX),
+         "--max-acceleration", str(A_MAX), "--sample-period", str(DT_S),
+         "--excitation-distance", "0.2", "--move-distance", "0.5", "--umax", "400",
+         "--max-wn", "20", "--out", str(tmp_path)],
     )  # fmt: skip
-    try:
-        done = subprocess.run(
-            [sys.executable, "-m", "shaped_control", "commission", "--robot",
-             "--joint", "trolley", "--joints", "trolley,hoist", "--controller", "mujoco_plant",
-             "--span", *map(str, SPAN), "--max-velocity", str(V_MAX),
-             "--max-acceleration", str(A_MAX), "--sample-period", str(DT_S),
-             "--excitation-distance", "0.2", "--move-distance", "0.5", "--umax", "400",
-             "--max-wn", "20", "--out", str(tmp_path), "--json"],
-            capture_output=True, text=True, timeout=1200, check=False,
-        )  # fmt: skip
-    finally:
-        plant.terminate()
-        plant.wait(timeout=60)
-    assert done.returncode == 0, done.stderr
-    assert "[4/4] verification" in done.stderr  # progress on stderr, the JSON on stdout
-    return json.loads(done.stdout)
 
 
 def commands(bag: str) -> np.ndarray:

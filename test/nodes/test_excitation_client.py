@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from shaped_control.bag.reader import open_bag
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.excitation import JointCommand, JointLimits, excitation_plan
-from shaped_control.nodes.excitation_client import RobotSession
+from shaped_control.nodes.excitation_client import TRAJECTORY_LEAD_S, RobotSession
 from shaped_control.nodes.mujoco_messages import read_commands
 from shaped_control.nodes.trajectory_cdr import decode_trajectory
 
@@ -81,7 +81,9 @@ def test_a_joint_trajectory_carries_the_plan_within_the_limits(tmp_path):
         robot.close()
     (message,) = open_bag(run.bag).messages(["/ctrl/joint_trajectory"])
     fields = decode_trajectory(message.data, 100_000)
-    assert fields.stamp_ns == 0 and fields.joint_names == ["arm", "wrist"]
+    # stamped ahead of the robot's clock, at the plan's first sample
+    assert fields.stamp_ns == round(run.start_s * 1e9) and fields.joint_names == ["arm", "wrist"]
+    assert fields.stamp_ns >= round(TRAJECTORY_LEAD_S * 1e9)
     times_ns, positions, velocities, _ = fields.points
     t_s = np.array(times_ns) / 1e9
     assert np.all(np.diff(t_s) > 0) and t_s[0] > 0

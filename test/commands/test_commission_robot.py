@@ -17,6 +17,7 @@ from shaped_control.cli import main
 from shaped_control.commands.commission.robot_compute import (
     RobotRequest,
     checked_shapers,
+    lasting_mode,
     settle_s,
     shaper_section,
     vibration,
@@ -25,7 +26,7 @@ from shaped_control.commands.commission.robot_report import robot_table
 from shaped_control.config import ROS_PARAMETERS, params_file_text
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.excitation import JointCommand, JointLimits
-from shaped_control.core.identify import IdentifiedMode
+from shaped_control.core.identify import Detection, Identification, IdentifiedMode
 from shaped_control.core.joint_shapers import COMMAND_SHAPER
 
 LIMITS = ["--span", "-1", "1.5", "--max-velocity", "0.5", "--max-acceleration", "1"]
@@ -128,6 +129,26 @@ def test_the_settling_wait_follows_the_damping_found_or_the_option():
     assert settle_s(request(settle_s=3.0), MODE) == 3.0
     undamped = IdentifiedMode(3.11, 0.0, 0.0, 0.0, "structural", None, {})
     assert settle_s(request(), undamped) == 600.0  # MAX_SETTLE_S
+
+
+def _mode(wn: float, zeta: float, amplitude: float) -> IdentifiedMode:
+    return IdentifiedMode(
+        wn, zeta, 0.0, 0.0, "structural", None, {"effort": Detection(amplitude, 0.01)}
+    )
+
+
+def test_the_mode_written_is_the_one_that_lasts_not_the_largest():
+    # the MuJoCo arm's shoulder just after a move: its follower's own mode four times the
+    # payload swing's amplitude, gone in half a second (as the arm's bag shows them)
+    follower, swing = _mode(10.88, 0.476, 37.5), _mode(3.428, 0.0102, 5.77)
+    found = Identification([follower, swing], [], [], {}, (1.0, 20.0), 0.01)
+    assert lasting_mode(found) is swing
+    undamped = _mode(5.0, 0.0, 0.1)
+    assert (
+        lasting_mode(Identification([swing, undamped], [], [], {}, (1.0, 20.0), 0.01)) is undamped
+    )
+    with pytest.raises(ConfigError, match="no structural mode was identified in effort"):
+        lasting_mode(Identification([], [], [], {}, (1.0, 20.0), 0.01))
 
 
 def test_the_table_puts_each_shapers_delay_beside_its_reduction():

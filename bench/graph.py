@@ -8,8 +8,11 @@ answers the shaped reference and the state of step k with the effort, and the ef
 starts step k + 1. Its recording variant adds a node that subscribes to the six topics
 raw and writes the bytes with the ``mcap`` Writer. The bare ring builds its messages as
 rclpy objects, preallocated and overwritten in place, as rclpy users do; the ring "on CDR
-bytes" publishes and takes serialised bytes from the package's layouts, as the graph's
-nodes do, so it is the floor of what the graph's own messages cost. Each run is a
+bytes" publishes and takes serialised bytes (raw subscriptions) from the package's
+layouts, as the graph's nodes do. The **floor** is that ring spun exactly as the graph
+spins (``spin_until_future_complete`` on the EventsExecutor, in C++ until the last step)
+instead of a Python ``spin_once`` loop: what the graph's own messages and executor cost
+with no package work at all, so the graph's target is a share of it. Each run is a
 process of its own (a fresh context, a DDS domain of its own), timed from the first step
 to the last.
 """
@@ -35,6 +38,8 @@ LOOP_TOPICS = (
     "/clock", "/reference/raw", "/reference/shaped", "/plant/measured", "/plant/truth",
     "/plant/effort",
 )  # fmt: skip
+#: The real-time factor the recorded graph reaches at least, at 1 kHz (issue 23).
+RECORDED_RTF = 5.0
 
 
 def _child(args: list[str]) -> dict[str, float]:
@@ -63,24 +68,28 @@ def comparisons(steps: int) -> list[Comparison]:
             unit="steps/s",
             ours=lambda: _rate(["ours", n]),
             references={
+                "floor": lambda: _rate(["ring", n, "raw", "spun"]),
                 "bare rclpy ring": lambda: _rate(["ring", n]),
                 "ring, use_sim_time": lambda: _rate(["ring", n, "sim_time"]),
                 "ring on CDR bytes": lambda: _rate(["ring", n, "raw"]),
             },
-            target=">= 0.7 x bare ring",
+            target=">= 0.7 x floor",
             target_ratio=0.7,
-            notes=f"{steps} steps of pid_zv (plant.duration_s fixed)",
+            notes=f"{steps} steps of pid_zv (plant.duration_s fixed); floor: the ring on CDR "
+            "bytes spun as the graph spins (spin_until_future_complete)",
         ),
         Comparison(
             name="lockstep graph, composed, recorded",
             unit="steps/s",
             ours=lambda: _rate(["ours", n, "record"]),
             references={
+                "floor + mcap": lambda: _rate(["ring", n, "record", "raw", "spun"]),
                 "ring + raw mcap subscriber": lambda: _rate(["ring", n, "record"]),
                 "ring on CDR bytes + mcap": lambda: _rate(["ring", n, "record", "raw"]),
             },
-            target=">= 0.7 x ring + mcap, RTF >= 3 at 1 kHz",
+            target=f">= 0.7 x floor + mcap, RTF >= {RECORDED_RTF:g} at 1 kHz",
             target_ratio=0.7,
+            target_value=RECORDED_RTF * 1000.0,  # steps/s of a 1 kHz loop
             notes="ours: the graph's recorder node; ring: a raw subscriber writing mcap",
         ),
     ]
@@ -199,15 +208,18 @@ def _raw_messages() -> _Fill:
     )
 
 
-def _ring(steps: int, record: bool, sim_time: bool, raw: bool) -> dict[str, float]:
+def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> dict[str, float]:
+    """The ring over ``steps`` steps; ``spun``: spun as the graph spins, else by spin_once."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from rclpy.task import Future
 
     from shaped_control import wire
     from shaped_control.bag import schemas
     from shaped_control.nodes.qos import CHAIN_QOS
+    from shaped_control.nodes.spin import SPIN_TIMEOUT_S
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -258,10 +270,14 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool) -> dict[str, floa
         if step["shaped"] == step["measured"]:
             pub[wire.EFFORT].publish(fill.effort(step["shaped"]))
 
+    end = Future()
+
     def on_effort(_: object) -> None:
         step["k"] += 1
         if step["k"] < steps:
             publish_step()
+        elif not end.done():
+            end.set_result(None)
 
     subscriptions = [
         subscribe(trajectory, wire.CLOCK, on_clock),
@@ -322,7 +338,10 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool) -> dict[str, floa
     started = time.monotonic()
     publish_step()
     while step["k"] < steps and time.monotonic() - started < 600:
-        executor.spin_once(timeout_sec=0.1)
+        if spun:  # as Graph._spin_until: in C++ until the last step, back when idle
+            executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
+        else:
+            executor.spin_once(timeout_sec=0.1)
     wall = time.monotonic() - started
     out: dict[str, float] = {"steps_per_s": step["k"] / wall, "steps": step["k"]}
     if record:
@@ -341,12 +360,12 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool) -> dict[str, floa
 
 
 def main(argv: list[str]) -> None:
-    """Child process: ``ours|ring STEPS [record] [sim_time] [raw]``; prints its JSON result."""
+    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun]``; prints its JSON."""
     side, steps, flags = argv[0], int(argv[1]), set(argv[2:])
     if side == "ours":
         result = _ours(steps, "record" in flags)
     else:
-        result = _ring(steps, "record" in flags, "sim_time" in flags, "raw" in flags)
+        result = _ring(steps, *(flag in flags for flag in ("record", "sim_time", "raw", "spun")))
     print(json.dumps(result))
 
 

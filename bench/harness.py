@@ -33,6 +33,8 @@ class Comparison:
     target: str = ""  # what the issue asks, in words
     target_ratio: float | None = None  # ratio to the first reference that meets it
     target_value: float | None = None  # and the least median of ours, if the target has one
+    target_worst: bool = False  # target_value holds for ours's worst round, not its median
+    limits: Mapping[str, float] = field(default_factory=dict)  # most of an extra of ours, any round
     notes: str = ""
 
 
@@ -49,6 +51,11 @@ class Outcome:
         """Median over the rounds of ``who`` (``ours`` or a reference's name)."""
         return statistics.median(r[who] for r in self.rounds)
 
+    def worst(self, who: str) -> float:
+        """The worst round of ``who``: the lowest of a rate, the highest of a cost."""
+        values = [r[who] for r in self.rounds]
+        return min(values) if self.comparison.higher_is_better else max(values)
+
     def ratio(self, reference: str) -> float:
         """Ours against ``reference``, medians; above 1: ours is better."""
         ours, ref = self.median("ours"), self.median(reference)
@@ -62,8 +69,14 @@ class Outcome:
         c = self.comparison
         if c.target_ratio is None:
             return None
-        value_met = c.target_value is None or self.median("ours") >= c.target_value
-        return value_met and self.ratio(next(iter(c.references))) >= c.target_ratio
+        ours = self.worst("ours") if c.target_worst else self.median("ours")
+        value_met = c.target_value is None or ours >= c.target_value
+        limits_met = all(
+            e.get("ours", {}).get(key, float("inf")) <= most
+            for e in self.extras
+            for key, most in c.limits.items()
+        )
+        return value_met and limits_met and self.ratio(next(iter(c.references))) >= c.target_ratio
 
     def to_dict(self) -> dict[str, object]:
         """Everything measured, for the JSON output."""
@@ -84,7 +97,10 @@ class Outcome:
             "target_value": c.target_value,
             "met": self.met,
             "notes": c.notes,
+            "target_worst": c.target_worst,
+            "limits": dict(c.limits),
             "median": {who: self.median(who) for who in ["ours", *c.references]},
+            "worst": {who: self.worst(who) for who in ["ours", *c.references]},
             "ratio": {ref: self.ratio(ref) for ref in c.references},
             "median_extras": extras,
             "rounds": self.rounds,
@@ -134,6 +150,8 @@ def table(outcomes: list[Outcome]) -> str:
             target = ""
             if i == 0 and c.target_ratio is not None:
                 target = f"{c.target} ({'met' if outcome.met else 'NOT met'})"
+            if c.target_worst:
+                target += f" worst {outcome.worst('ours'):.4g}/{outcome.worst(ref):.4g}"
             lines.append(
                 f"{name:<44} {outcome.median('ours'):>12,.4g} {outcome.median(ref):>12,.4g} "
                 f"{outcome.ratio(ref):>7.2f}  vs {ref} [{c.unit}] {target}"

@@ -22,13 +22,21 @@ import threading
 import time
 from pathlib import Path
 
+import numpy
+
 from bench.harness import Comparison
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: float) -> float:
-    """One run: start ``side``'s processes, count efforts, stop them; the share served."""
+def _served(
+    side: str, rate_hz: float, domain: int, warmup_s: float, window_s: float
+) -> tuple[float, dict[str, float]]:
+    """One run: start ``side``'s processes, count efforts, stop them.
+
+    Returns the share served and the lateness of the efforts after their states (µs:
+    p50, p99, max).
+    """
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     period = f"{1.0 / rate_hz:.9f}"
     bin_dir = Path(sys.executable).parent
@@ -44,10 +52,14 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
         roles = ("ring-plant", "ring-controller") if side == "ring" else ("ring-both",)
         commands = [[sys.executable, "-m", "bench.realtime", role, period] for role in roles]
     counter = [sys.executable, "-m", "bench.realtime", "count", str(warmup_s), str(window_s)]
-    return min(1.0, count_beside(commands, counter, env) / (window_s * rate_hz))
+    counted = count_beside(commands, counter, env)
+    share = min(1.0, counted.pop("count") / (window_s * rate_hz))
+    return share, counted
 
 
-def count_beside(commands: list[list[str]], counter: list[str], env: dict[str, str]) -> int:
+def count_beside(
+    commands: list[list[str]], counter: list[str], env: dict[str, str]
+) -> dict[str, float]:
     """Start ``commands``, run ``counter`` (its last line: JSON with a count), stop them."""
     processes = [
         subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -57,7 +69,7 @@ def count_beside(commands: list[list[str]], counter: list[str], env: dict[str, s
         done = subprocess.run(
             counter, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=True
         )
-        return json.loads(done.stdout.strip().splitlines()[-1])["count"]
+        return json.loads(done.stdout.strip().splitlines()[-1])
     finally:
         for process in processes:
             process.send_signal(signal.SIGINT)
@@ -74,6 +86,7 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
     sides = (("separate processes", "ours", "bare ring, 2 processes", "ring"),
              ("composed", "ours composed", "bare ring, 1 process", "ring composed"))  # fmt: skip
     for index, rate in enumerate(rates_hz):
+        half_us = 0.5e6 / rate
         for offset, (label, ours, reference, ring) in enumerate(sides):
             domain = 150 + index * 4 + offset * 2
             found.append(
@@ -86,11 +99,14 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
                             s, r, d, warmup_s, window_s
                         )
                     },
-                    target=">= 0.99 of periods",
+                    target=f">= 0.99 of periods every round, p99 lateness <= {half_us:g} us",
                     target_ratio=0.0,
                     target_value=0.99,
+                    target_worst=True,
+                    limits={"lateness_p99_us": half_us},
                     notes=f"efforts counted on /plant/effort over {window_s:g} s after "
-                    f"{warmup_s:g} s",
+                    f"{warmup_s:g} s; lateness: the effort's arrival at the counter after its "
+                    "state's stamp",
                 )
             )
     return found
@@ -151,12 +167,15 @@ def _count(warmup_s: float, window_s: float) -> None:
     from shaped_control.nodes.qos import CHAIN_QOS
 
     _, (node,), executor = _node("bench_counter")
-    stamps: set[int] = set()
+    stamps: dict[int, int] = {}  # the stamp of each state answered: its effort's lateness (ns)
+
+    def arrived(m: object) -> None:
+        stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        stamps.setdefault(stamp, time.time_ns() - stamp)  # the first effort for the state
+
     node.create_subscription(
-        schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT,
-        lambda m: stamps.add(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
-        CHAIN_QOS,
-    )  # fmt: skip
+        schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT, arrived, CHAIN_QOS
+    )
     deadline = time.monotonic() + 60.0
     while not stamps and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
@@ -166,7 +185,15 @@ def _count(warmup_s: float, window_s: float) -> None:
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
         if key:
-            print(json.dumps({"count": len(stamps)}))
+            print(json.dumps({"count": len(stamps), **_lateness_us(list(stamps.values()))}))
+
+
+def _lateness_us(late_ns: list[int]) -> dict[str, float]:
+    """The p50, p99 and maximum of the latenesses (µs); none without efforts."""
+    if not late_ns:
+        return {}
+    p50, p99 = numpy.percentile(late_ns, [50.0, 99.0]) / 1e3
+    return {"lateness_p50_us": p50, "lateness_p99_us": p99, "lateness_max_us": max(late_ns) / 1e3}
 
 
 def main(argv: list[str]) -> None:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from bench.harness import Comparison, Outcome
+
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "bench" / "run"
 
@@ -43,8 +45,11 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
     recorded = next(
         c for c in result["comparisons"] if c["name"] == "lockstep graph, composed, recorded"
     )
-    for who in ("ours", "ring + raw mcap subscriber"):  # every step of every loop topic in the bag
+    for who in ("ours", "floor + mcap", "ring + raw mcap subscriber"):  # every step, every topic
         assert recorded["median_extras"][who]["recorded_min_per_topic"] == 200
+    composed = next(c for c in result["comparisons"] if c["name"] == "lockstep graph, composed")
+    assert next(iter(composed["ratio"])) == "floor" and composed["target"] == ">= 0.7 x floor"
+    assert next(iter(recorded["ratio"])) == "floor + mcap" and recorded["target_value"] == 5000.0
     analysis = next(c for c in result["comparisons"] if c["name"].startswith("analyze a "))
     assert (
         analysis["median_extras"]["ours"]["samples"]
@@ -53,6 +58,12 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
     served = next(c for c in result["comparisons"] if c["name"].startswith("realtime, separate"))
     for value in served["median"].values():  # a share of the periods at 100 Hz
         assert 0.0 < value <= 1.0
+    assert served["worst"]["ours"] <= served["median"]["ours"]
+    assert served["limits"] == {"lateness_p99_us": 5000.0}  # half the period at 100 Hz
+    for extras in served["median_extras"].values():  # ours and the bare ring, the same run
+        assert (
+            0 < extras["lateness_p50_us"] <= extras["lateness_p99_us"] <= extras["lateness_max_us"]
+        )
     assert "offline simulate_batch, batch 1" in done.stderr  # progress on stderr
 
 
@@ -67,3 +78,20 @@ def test_bad_arguments_are_refused_in_one_line(tmp_path):
         [sys.executable, str(BENCH), "--help"], capture_output=True, text=True, check=True
     )
     assert "side by side" in helped.stdout and "--size" in helped.stdout
+
+
+def test_a_worst_round_target_and_a_limit_on_an_extra_decide_met():
+    comparison = Comparison(
+        name="realtime", unit="share", ours=lambda: 1.0, references={"ring": lambda: 1.0},
+        target_ratio=0.0, target_value=0.99, target_worst=True, limits={"late_us": 500.0},
+    )  # fmt: skip
+    outcome = Outcome(comparison)
+    outcome.rounds = [{"ours": 1.0, "ring": 1.0}, {"ours": 0.995, "ring": 0.98}]
+    outcome.extras = [{"ours": {"late_us": 100.0}}, {"ours": {"late_us": 400.0}}]
+    assert outcome.worst("ours") == 0.995 and outcome.worst("ring") == 0.98 and outcome.met
+    assert outcome.to_dict()["worst"] == {"ours": 0.995, "ring": 0.98}
+    outcome.extras[1]["ours"]["late_us"] = 600.0  # one round's p99 beyond the limit
+    assert not outcome.met
+    outcome.extras[1]["ours"]["late_us"] = 100.0
+    outcome.rounds.append({"ours": 0.98, "ring": 1.0})  # the median holds, the worst does not
+    assert not outcome.met

@@ -40,12 +40,13 @@ from shaped_control.core.metrics import RunSignals
 from shaped_control.core.parameters import NODES, WILDCARD, NodeValues, TimeModel, node_parameters
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import StateHistory
-from shaped_control.nodes import messages
+from shaped_control.nodes import messages, realtime_knobs
 from shaped_control.nodes.controller import ControllerNode
 from shaped_control.nodes.live import LiveBridge, LiveServer, await_client
 from shaped_control.nodes.live_options import add_live_argument, add_wait_argument
 from shaped_control.nodes.params import values_as_overrides
 from shaped_control.nodes.plant import PlantNode
+from shaped_control.nodes.realtime_knobs import LoopGc
 from shaped_control.nodes.recorder import Recorder
 from shaped_control.nodes.shaper import ShaperNode
 from shaped_control.nodes.spin import SPIN_TIMEOUT_S, RosProcess, SignalStop, stop_on_signals
@@ -421,6 +422,7 @@ class Graph:
         try:
             while not end.done() and not over() and self.context.ok():
                 self.process.executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
+                self.process.loop_gc.tick()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
@@ -581,6 +583,7 @@ def _parser(usage: Usage) -> argparse.ArgumentParser:
     parser.add_argument("--record", metavar="DIR", help="record every topic to a bag in DIR")
     add_live_argument(parser)
     add_wait_argument(parser)
+    realtime_knobs.add_arguments(parser)
     parser.add_argument(
         "--wait-for-recorder",
         action="store_true",
@@ -605,6 +608,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if options.wait_for_client is not None and options.live is None:
         return report("--wait-for-client waits for a client of the live view: add --live")
     recorder = None if options.record is None else {"output_dir": options.record}
+    try:
+        knobs = realtime_knobs.from_options(options)
+    except ShapedControlError as error:
+        return report(error)
     stop = stop_on_signals()
     with ExitStack() as stack:
         try:
@@ -617,12 +624,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif live is not None:
             await_client(graph.live, graph.spin_once, options.wait_for_client, stop.is_set)
         try:
+            realtime_knobs.apply(knobs)
+            graph.process.loop_gc = LoopGc(knobs.gc_off_loop)
+            graph.process.loop_gc.start()
             result = graph.run(
                 keep_running=options.keep_running, wait_for_recorder=options.wait_for_recorder
             )
         except ShapedControlError as error:
             return report(error)
         finally:
+            graph.process.loop_gc.stop()
             graph.close()
     print(summary(graph, result), flush=True)
     if stop.signum is not None:

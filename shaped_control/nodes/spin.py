@@ -31,10 +31,13 @@ from rclpy.node import Node
 from shaped_control.bag.schemas import ENVIRONMENT_HINT
 from shaped_control.config import RosArguments
 from shaped_control.core.errors import ConfigError, ShapedControlError
+from shaped_control.nodes import realtime_knobs
 from shaped_control.nodes.params import refuse_undeclared, values_as_overrides
+from shaped_control.nodes.realtime_knobs import LoopGc
 from shaped_control.nodes.usage import (
     Usage,
     graph_parameter_names,
+    make_parser,
     parse_command_line,
     rcl_message,
     report,
@@ -55,14 +58,19 @@ def make_executor(context: Context | None = None) -> Executor:
 
 
 def spin_until(
-    executor: Executor, context: Context, done: Callable[[], bool] = lambda: False
+    executor: Executor,
+    context: Context,
+    done: Callable[[], bool] = lambda: False,
+    between: Callable[[], None] = lambda: None,
 ) -> None:
     """Spin ``executor`` until ``done()`` or the context shuts down.
 
     A loop of ``spin_once``: ``EventsExecutor.spin()`` hangs with these wheels.
+    ``between``: called after each ``spin_once``, between callbacks (the GC's turn).
     """
     while context.ok() and not done():
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        between()
 
 
 class SignalStop(threading.Event):
@@ -166,6 +174,7 @@ class RosProcess:
         init_context(argv, self.context)
         self.executor = make_executor(self.context)
         self.nodes: list[Node] = []
+        self.loop_gc = LoopGc(enabled=False)  # run_node's --gc-off-loop replaces it
 
     def add(self, node: N) -> N:
         """Spin ``node`` on this process's executor; it is destroyed on ``close``."""
@@ -183,7 +192,9 @@ class RosProcess:
             raise KeyboardInterrupt
         self._spun = True
         with suppress(KeyboardInterrupt, ExternalShutdownException):
-            spin_until(self.executor, self.context, lambda: self.stop.is_set() or done())
+            spin_until(
+                self.executor, self.context, lambda: self.stop.is_set() or done(), self.loop_gc.tick
+            )
 
     def close(self) -> None:
         """Shut the executor down, destroy the nodes (last first) and the context; idempotent."""
@@ -255,10 +266,13 @@ def run_node(
     the simulator does) and refuses an override of a parameter it does not declare.
     ``options``: more keyword arguments of ``factory``, from the ROS arguments. ``done``:
     the node's run is over, and so is the process (its publishers' messages acknowledged
-    first, so that a recorder gets the last ones). Stopped by a signal, it exits 0.
+    first, so that a recorder gets the last ones). Stopped by a signal, it exits 0. The
+    realtime knobs (``--sched``, ``--cpu-affinity``, ``--gc-off-loop``) apply once the
+    node has started, before its first spin.
     """
 
-    def main(process: RosProcess, _: argparse.Namespace, arguments: RosArguments) -> int:
+    def main(process: RosProcess, parsed: argparse.Namespace, arguments: RosArguments) -> int:
+        knobs = realtime_knobs.from_options(parsed)
         given = arguments.node_values(usage.prog)
         extra = {} if options is None else options(arguments)
         node = process.add(
@@ -271,10 +285,18 @@ def run_node(
         shared = arguments.wildcard_names() & (graph_parameter_names() | set(usage.parameter_names))
         refuse_undeclared(node, usage.parameter_names, shared)
         over = (lambda: False) if done is None else (lambda: done(node))
-        process.spin(over)
+        realtime_knobs.apply(knobs)
+        process.loop_gc = LoopGc(knobs.gc_off_loop)
+        process.loop_gc.start()
+        try:
+            process.spin(over)
+        finally:
+            process.loop_gc.stop()
         if over():
             for publisher in node.publishers:
                 publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         return 0
 
-    return run_executable(args, usage, main)
+    parser = make_parser(usage)
+    realtime_knobs.add_arguments(parser)
+    return run_executable(args, usage, main, parser)

@@ -92,18 +92,46 @@ def comparisons(steps: int) -> list[Comparison]:
             target_value=RECORDED_RTF * 1000.0,  # steps/s of a 1 kHz loop
             notes="ours: the graph's recorder node; ring: a raw subscriber writing mcap",
         ),
+        *(_gc_off_loop(n, record) for record in (False, True)),
     ]
 
 
-def _ours(steps: int, record: bool) -> dict[str, float]:
+def _gc_off_loop(n: str, record: bool) -> Comparison:
+    """The graph with ``--gc-off-loop`` against its floor: what the knob gives, measured."""
+    flags = ["record"] if record else []
+    floor = "floor + mcap" if record else "floor"
+    return Comparison(
+        name=f"lockstep graph, composed{', recorded' if record else ''}, --gc-off-loop",
+        unit="steps/s",
+        ours=lambda: _rate(["ours", n, *flags, "gc_off"]),
+        references={
+            floor: lambda: _rate(["ring", n, *flags, "raw", "spun"]),
+            "ours, collector on": lambda: _rate(["ours", n, *flags]),
+        },
+        target=f">= 0.7 x {floor}" + (f", RTF >= {RECORDED_RTF:g} at 1 kHz" if record else ""),
+        target_ratio=0.7,
+        target_value=RECORDED_RTF * 1000.0 if record else None,
+        notes="the start-up heap frozen, no automatic collection during the run (young "
+        "generations once a second at the end of a step)",
+    )
+
+
+def _ours(steps: int, record: bool, gc_off: bool = False) -> dict[str, float]:
+    """The graph over ``steps`` steps; ``gc_off``: with the ``--gc-off-loop`` knob."""
     from shaped_control.bag.reader import open_bag
     from shaped_control.nodes.graph import Graph
+    from shaped_control.nodes.realtime_knobs import LoopGc
 
     with tempfile.TemporaryDirectory(prefix="bench-graph-") as folder:
         recorder = {"output_dir": folder, "run_name": "run"} if record else None
         values = {"plant": {"duration_s": steps / 1000.0}}
         with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
-            result = graph.run()
+            graph.process.loop_gc = LoopGc(gc_off)  # as the graph executable sets it
+            graph.process.loop_gc.start()
+            try:
+                result = graph.run()
+            finally:
+                graph.process.loop_gc.stop()
         done = result.steps_and_run_s[0]
         out = {"steps_per_s": done / result.wall_s, "steps": done}
         if record:
@@ -360,10 +388,10 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
 
 def main(argv: list[str]) -> None:
-    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun]``; prints its JSON."""
+    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun] [gc_off]``; its JSON."""
     side, steps, flags = argv[0], int(argv[1]), set(argv[2:])
     if side == "ours":
-        result = _ours(steps, "record" in flags)
+        result = _ours(steps, "record" in flags, "gc_off" in flags)
     else:
         result = _ring(steps, *(flag in flags for flag in ("record", "sim_time", "raw", "spun")))
     print(json.dumps(result))

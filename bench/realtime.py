@@ -7,8 +7,12 @@ every period and a controller that answers each state with an effort, no maths; 
 processes, or both nodes in one. Either way a counting process subscribes to
 ``/plant/effort`` and counts, after a warm-up, the efforts with distinct stamps that came
 in a window (each answers one state: an effort a controller repeats for a state it
-already answered does not count): served = count / (window x rate). Each run has a DDS
-domain of its own.
+already answered does not count): served = count / (window x rate). The counter also
+takes the lateness of each effort after its state: its arrival time less the stamp of the
+state it answers (the plant stamps the state with the wall clock when it measures it), so
+the state's publication, the controller and two DDS hops. Per rate, a third row runs ours,
+separate, with the realtime knobs KNOBS against ours without them. The harness keeps every
+round, so the worst round stands beside the median. Each run has a DDS domain of its own.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ import numpy
 from bench.harness import Comparison
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The realtime knobs the "knobs" rows give each node (a refused policy: a warning, no knob).
+KNOBS = ["--sched", "fifo:50", "--gc-off-loop"]
 
 
 def _served(
@@ -42,9 +48,11 @@ def _served(
     bin_dir = Path(sys.executable).parent
     args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
             "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
-    if side == "ours":
+    if side in ("ours", "ours knobs"):
+        knobs = KNOBS if side == "ours knobs" else []
         commands = [
-            [str(bin_dir / name), *args] for name in ("plant", "controller", "shaper", "trajectory")
+            [str(bin_dir / name), *knobs, *args]
+            for name in ("plant", "controller", "shaper", "trajectory")
         ]
     elif side == "ours composed":
         commands = [[str(bin_dir / "graph"), "--keep-running", *args]]
@@ -84,11 +92,13 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
     """Per control rate: ours as separate processes against the ring, and both composed."""
     found = []
     sides = (("separate processes", "ours", "bare ring, 2 processes", "ring"),
-             ("composed", "ours composed", "bare ring, 1 process", "ring composed"))  # fmt: skip
+             ("composed", "ours composed", "bare ring, 1 process", "ring composed"),
+             (f"separate processes, {' '.join(KNOBS)}", "ours knobs", "ours, no knobs",
+              "ours"))  # fmt: skip
     for index, rate in enumerate(rates_hz):
         half_us = 0.5e6 / rate
         for offset, (label, ours, reference, ring) in enumerate(sides):
-            domain = 150 + index * 4 + offset * 2
+            domain = 150 + index * 6 + offset * 2
             found.append(
                 Comparison(
                     name=f"realtime, {label}, {rate:g} Hz",

@@ -417,12 +417,12 @@ class Graph:
                 self._first_t_s = self.plant.history[0][0] / messages.NS_PER_S
             if over() and not end.done():
                 end.set_result(None)
+            self.process.loop_gc.tick()  # --gc-off-loop: the executor stays in C++ all run
 
         self.plant.on_step = after_step
         try:
             while not end.done() and not over() and self.context.ok():
                 self.process.executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
-                self.process.loop_gc.tick()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:

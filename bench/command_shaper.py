@@ -155,7 +155,7 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
             shaper = [sys.executable, "-m", "bench.command_shaper", "relay", str(period)]
         commands = [shaper, [sys.executable, "-m", "bench.command_shaper", "feed", str(period)]]
         counter = [sys.executable, "-m", "bench.command_shaper", "count", str(warmup_s)]
-        count = count_beside(commands, [*counter, str(window_s)], env)
+        count = count_beside(commands, [*counter, str(window_s)], env)["count"]
     return min(1.0, count / (window_s * rate_hz))
 
 

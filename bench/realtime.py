@@ -68,7 +68,7 @@ def _served(
 def count_beside(
     commands: list[list[str]], counter: list[str], env: dict[str, str]
 ) -> dict[str, float]:
-    """Start ``commands``, run ``counter`` (its last line: JSON with a count), stop them."""
+    """Start ``commands``, run ``counter``, stop them; its last line, JSON with a count."""
     processes = [
         subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         for c in commands

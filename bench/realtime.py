@@ -7,8 +7,12 @@ every period and a controller that answers each state with an effort, no maths; 
 processes, or both nodes in one. Either way a counting process subscribes to
 ``/plant/effort`` and counts, after a warm-up, the efforts with distinct stamps that came
 in a window (each answers one state: an effort a controller repeats for a state it
-already answered does not count): served = count / (window x rate). Each run has a DDS
-domain of its own.
+already answered does not count): served = count / (window x rate). The counter also
+takes the lateness of each effort after its state: its arrival time less the stamp of the
+state it answers (the plant stamps the state with the wall clock when it measures it), so
+the state's publication, the controller and two DDS hops. Per rate, a third row runs ours,
+separate, with the realtime knobs KNOBS against ours without them. The harness keeps every
+round, so the worst round stands beside the median. Each run has a DDS domain of its own.
 """
 
 from __future__ import annotations
@@ -22,21 +26,33 @@ import threading
 import time
 from pathlib import Path
 
+import numpy
+
 from bench.harness import Comparison
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The realtime knobs the "knobs" rows give each node (a refused policy: a warning, no knob).
+KNOBS = ["--sched", "fifo:50", "--gc-off-loop"]
 
 
-def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: float) -> float:
-    """One run: start ``side``'s processes, count efforts, stop them; the share served."""
+def _served(
+    side: str, rate_hz: float, domain: int, warmup_s: float, window_s: float
+) -> tuple[float, dict[str, float]]:
+    """One run: start ``side``'s processes, count efforts, stop them.
+
+    Returns the share served and the lateness of the efforts after their states (µs:
+    p50, p99, max).
+    """
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     period = f"{1.0 / rate_hz:.9f}"
     bin_dir = Path(sys.executable).parent
     args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
             "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
-    if side == "ours":
+    if side in ("ours", "ours knobs"):
+        knobs = KNOBS if side == "ours knobs" else []
         commands = [
-            [str(bin_dir / name), *args] for name in ("plant", "controller", "shaper", "trajectory")
+            [str(bin_dir / name), *knobs, *args]
+            for name in ("plant", "controller", "shaper", "trajectory")
         ]
     elif side == "ours composed":
         commands = [[str(bin_dir / "graph"), "--keep-running", *args]]
@@ -44,11 +60,15 @@ def _served(side: str, rate_hz: float, domain: int, warmup_s: float, window_s: f
         roles = ("ring-plant", "ring-controller") if side == "ring" else ("ring-both",)
         commands = [[sys.executable, "-m", "bench.realtime", role, period] for role in roles]
     counter = [sys.executable, "-m", "bench.realtime", "count", str(warmup_s), str(window_s)]
-    return min(1.0, count_beside(commands, counter, env) / (window_s * rate_hz))
+    counted = count_beside(commands, counter, env)
+    share = min(1.0, counted.pop("count") / (window_s * rate_hz))
+    return share, counted
 
 
-def count_beside(commands: list[list[str]], counter: list[str], env: dict[str, str]) -> int:
-    """Start ``commands``, run ``counter`` (its last line: JSON with a count), stop them."""
+def count_beside(
+    commands: list[list[str]], counter: list[str], env: dict[str, str]
+) -> dict[str, float]:
+    """Start ``commands``, run ``counter``, stop them; its last line, JSON with a count."""
     processes = [
         subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         for c in commands
@@ -57,7 +77,7 @@ def count_beside(commands: list[list[str]], counter: list[str], env: dict[str, s
         done = subprocess.run(
             counter, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=True
         )
-        return json.loads(done.stdout.strip().splitlines()[-1])["count"]
+        return json.loads(done.stdout.strip().splitlines()[-1])
     finally:
         for process in processes:
             process.send_signal(signal.SIGINT)
@@ -72,10 +92,13 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
     """Per control rate: ours as separate processes against the ring, and both composed."""
     found = []
     sides = (("separate processes", "ours", "bare ring, 2 processes", "ring"),
-             ("composed", "ours composed", "bare ring, 1 process", "ring composed"))  # fmt: skip
+             ("composed", "ours composed", "bare ring, 1 process", "ring composed"),
+             (f"separate processes, {' '.join(KNOBS)}", "ours knobs", "ours, no knobs",
+              "ours"))  # fmt: skip
     for index, rate in enumerate(rates_hz):
+        half_us = 0.5e6 / rate
         for offset, (label, ours, reference, ring) in enumerate(sides):
-            domain = 150 + index * 4 + offset * 2
+            domain = 150 + index * 6 + offset * 2
             found.append(
                 Comparison(
                     name=f"realtime, {label}, {rate:g} Hz",
@@ -86,11 +109,14 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
                             s, r, d, warmup_s, window_s
                         )
                     },
-                    target=">= 0.99 of periods",
+                    target=f">= 0.99 of periods every round, p99 lateness <= {half_us:g} us",
                     target_ratio=0.0,
                     target_value=0.99,
+                    target_worst=True,
+                    limits={"lateness_p99_us": half_us},
                     notes=f"efforts counted on /plant/effort over {window_s:g} s after "
-                    f"{warmup_s:g} s",
+                    f"{warmup_s:g} s; lateness: the effort's arrival at the counter after its "
+                    "state's stamp",
                 )
             )
     return found
@@ -151,12 +177,15 @@ def _count(warmup_s: float, window_s: float) -> None:
     from shaped_control.nodes.qos import CHAIN_QOS
 
     _, (node,), executor = _node("bench_counter")
-    stamps: set[int] = set()
+    stamps: dict[int, int] = {}  # the stamp of each state answered: its effort's lateness (ns)
+
+    def arrived(m: object) -> None:
+        stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        stamps.setdefault(stamp, time.time_ns() - stamp)  # the first effort for the state
+
     node.create_subscription(
-        schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT,
-        lambda m: stamps.add(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
-        CHAIN_QOS,
-    )  # fmt: skip
+        schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT, arrived, CHAIN_QOS
+    )
     deadline = time.monotonic() + 60.0
     while not stamps and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
@@ -166,7 +195,15 @@ def _count(warmup_s: float, window_s: float) -> None:
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
         if key:
-            print(json.dumps({"count": len(stamps)}))
+            print(json.dumps({"count": len(stamps), **_lateness_us(list(stamps.values()))}))
+
+
+def _lateness_us(late_ns: list[int]) -> dict[str, float]:
+    """The p50, p99 and maximum of the latenesses (µs); none without efforts."""
+    if not late_ns:
+        return {}
+    p50, p99 = numpy.percentile(late_ns, [50.0, 99.0]) / 1e3
+    return {"lateness_p50_us": p50, "lateness_p99_us": p99, "lateness_max_us": max(late_ns) / 1e3}
 
 
 def main(argv: list[str]) -> None:

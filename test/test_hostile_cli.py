@@ -16,6 +16,9 @@ from shaped_control.cli import main
 from shaped_control.commands._shared.labels import bag_labels
 from shaped_control.commands._shared.output import figure_path, json_text
 
+#: A commissioning of a robot's joint, every limit given (nothing runs before the checks).
+ROBOT = ["commission", "--robot", "--joint", "j", "--span", "0", "1", "--max-velocity", "1"]
+ROBOT += ["--max-acceleration", "1"]
 # FILE and DIR stand for a file and a folder of the test; BAG for a file that is no bag.
 HOSTILE = [
     (["simulate", "--plot", "x.txt"], "'.txt' is not a figure format: expected one of "),
@@ -53,6 +56,11 @@ HOSTILE = [
     (["run", "--offline", "pid_zv", "no_such"], "scenario 'no_such'"),
     (["params", "nonode"], "node='nonode' is not a node of the graph"),
     (["nosuchcommand"], "invalid choice: 'nosuchcommand'"),
+    (
+        [*ROBOT, "--state-topic", "bad topic"],
+        "--state-topic '/bad topic' is not a topic name",
+    ),
+    ([*ROBOT, "--controller", "a b"], "--controller '/a b/commands' is not a topic name"),
 ]
 
 

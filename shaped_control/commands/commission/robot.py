@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from shaped_control.bag.joint_states import JOINT_STATES
+from shaped_control.bag.replay_options import require_topic_name
 from shaped_control.commands._shared.output import json_text
 from shaped_control.commands._shared.run_folder import check_out, new_run_folder
 from shaped_control.commands.commission.robot_compute import (
@@ -186,6 +187,9 @@ def robot_request(args: argparse.Namespace) -> RobotRequest:
             + " (positive impulses only)"
         )
     _sample_period(args.sample_period)
+    command_topic = f"/{args.controller or CONTROLLERS[args.interface or 'commands']}/commands"
+    for option, topic in (("--state-topic", args.state_topic), ("--controller", command_topic)):
+        require_topic_name(topic if topic.startswith("/") else f"/{topic}", option)
     for name in ("quiet_s", "window_s", "timeout_s"):
         _distance(f"--{name.replace('_', '-')}", getattr(args, name), 1.0, LONGEST_S)
     settle = _distance("--settle-s", args.settle_s, None, LONGEST_S)

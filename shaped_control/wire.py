@@ -43,5 +43,8 @@ TOPIC_TYPES: dict[str, str] = {
 #: MCAP metadata record that holds a run's information: every loop node's parameter
 #: values (JSON under ``params``), from which the analysis rebuilds the run's Scenario.
 RUN_INFO = "shaped_control"
+#: MCAP metadata record of the recorder itself: what it lost or could not write (the
+#: last record of a bag is the recorder's final word).
+RECORDER_INFO = "shaped_control.recorder"
 #: Key of the run information that holds the parameter values (JSON ``{node: {name: v}}``).
 RUN_INFO_PARAMS = "params"

@@ -359,6 +359,18 @@ def _late_start(joined: _Joined, time_model: TimeModel, scenario: Scenario | Non
     ]
 
 
+def _recording_failure(reader: BagReader) -> list[str]:
+    """A note if the recorder could not write the whole run (a full disk): why, and how much."""
+    record = reader.metadata().get(wire.RECORDER_INFO, {})
+    failure = record.get("write_failure", "")
+    if not failure:
+        return []
+    return [
+        f"the recording stopped early ({failure}): {record.get('not_written', '?')} messages "
+        "the recorder received are not in the bag, so the metrics cover the written part only"
+    ]
+
+
 def _signals(
     path: str | Path, joined: _Joined, series: dict[str, _Series], limit: float, lockstep: bool
 ) -> tuple[RunSignals, str]:
@@ -416,7 +428,7 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
             f"reference and the truth together ({time_model.value} time model): nothing to analyse"
         )
     limit = _limit(path, umax_n, scenario, lacking)
-    notes += _late_start(joined, time_model, scenario)
+    notes += _late_start(joined, time_model, scenario) + _recording_failure(reader)
     lockstep = time_model is TimeModel.LOCKSTEP
     signals, unknown = _signals(path, joined, series, limit, lockstep)
     return RecordedRun(

@@ -64,8 +64,7 @@ from shaped_control.nodes.usage import Topic, Usage, graph_parameter_names
 
 __all__ = ["Recorder", "RecorderSettings", "main"]
 
-#: MCAP metadata record of the recorder itself (the graph's run information is another).
-RECORDER_INFO = "shaped_control.recorder"
+RECORDER_INFO = wire.RECORDER_INFO
 #: Topics of the ROS infrastructure that "record everything" leaves out.
 INFRASTRUCTURE_TOPICS = frozenset({"/rosout", "/parameter_events"})
 #: Smallest split size (MB) and duration (s) but 0: smaller ones make thousands of files.

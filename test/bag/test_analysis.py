@@ -17,7 +17,7 @@ from shaped_control.core.metrics import compute_metrics
 from shaped_control.core.parameters import resolve
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
-from shaped_control.wire import RUN_INFO
+from shaped_control.wire import RECORDER_INFO, RUN_INFO
 
 pytestmark = pytest.mark.slow  # seconds each: bags recorded and analysed
 
@@ -47,7 +47,7 @@ def _joints(t_ns, names, position=(), velocity=(), effort=()):
 
 def write_run_bag(
     bag_dir, result, *, umax_n=75.0, with_info=True, skip_shaped_after=None, params=None,
-    truth_delay_ns=0, steps=None, first_step=0, shaped_again=None,
+    truth_delay_ns=0, steps=None, first_step=0, shaped_again=None, recorder_info=None,
 ):  # fmt: skip
     """``first_step``: the steps before it are not in the bag (a late recorder);
     ``shaped_again``: (first, stop, offset m): those steps' shaped references published
@@ -66,6 +66,8 @@ def write_run_bag(
                 {**SMC_SECTIONS, "plant": {"ros__parameters": {"umax_n": umax_n}}}
             )
             writer.add_metadata(RUN_INFO, {"params": json.dumps(info)})
+        if recorder_info is not None:  # the recorder's own record (what it could not write)
+            writer.add_metadata(RECORDER_INFO, recorder_info)
         for k, t in enumerate(result.t_s[:steps]):
             if k < first_step:
                 continue

@@ -217,6 +217,19 @@ def test_a_bag_that_misses_the_first_steps_says_so(tmp_path, capsys, run):
     assert code == 0 and "does not begin" not in err
 
 
+def test_a_recording_stopped_by_a_full_disk_says_why_and_how_much(tmp_path, capsys, run):
+    """The recorder's final record names the write failure: analyze repeats it, with the count."""
+    failure = "cannot write x.mcap: No space left on device"
+    info = {"write_failure": failure, "not_written": "40619", "lost": "{}"}
+    write_run_bag(tmp_path / "full", run, params=resolve(SHORT), steps=1500, recorder_info=info)
+    code, _, err = analyze(capsys, tmp_path / "full")
+    assert code == 0, err
+    assert f"the recording stopped early ({failure}): 40619 messages the recorder" in err
+    write_run_bag(tmp_path / "whole", run, params=resolve(SHORT), recorder_info={"lost": "{}"})
+    code, _, err = analyze(capsys, tmp_path / "whole")
+    assert code == 0 and "stopped early" not in err
+
+
 def _foreign_bag(path, truth_type, *, definition=b"float64 data\n", type_hash="", truth=None):
     """An MCAP file of another project: /plant/truth of ``truth_type`` (its messages
     ``truth(t_ns)``), the references as the graph's, at two steps."""

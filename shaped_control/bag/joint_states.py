@@ -27,7 +27,7 @@ from shaped_control.bag.columns import JOINT_STATE, require_types
 from shaped_control.bag.reader import open_bag
 from shaped_control.core.errors import BagError, require_finite
 from shaped_control.core.identify import IdentificationSignals, MassModel
-from shaped_control.wire import NS_PER_S
+from shaped_control.wire import IMU, NS_PER_S, TOPIC_TYPES
 
 #: The topic joint_state_broadcaster publishes.
 JOINT_STATES = "/joint_states"
@@ -88,13 +88,15 @@ def read_joint(bag: str | Path, joint: str, topic: str = JOINT_STATES) -> JointS
 def read_imu(bag: str | Path, topic: str, axis: str = "x") -> tuple[np.ndarray, np.ndarray]:
     """Header stamps (s) and one axis (m/s^2) of the linear acceleration of an Imu topic.
 
-    In stamp order; BagError if the topic is not in the bag or holds no message.
+    In stamp order; BagError if the topic is not in the bag, is of another type (a
+    JointState decoded as an Imu would be garbage) or holds no message.
     """
     if axis not in IMU_AXES:
         raise BagError(f"imu axis={axis!r} is not one of {', '.join(IMU_AXES)}")
     reader = open_bag(bag)
     if topic not in reader.topics():
         raise BagError(f"topic={topic} is not in bag {reader.path}")
+    require_types(reader.path, reader.topics(), {topic: TOPIC_TYPES[IMU]})
     index = IMU_AXES.index(axis)
     rows = sorted(
         (sample.stamp_ns, float(sample.linear_acceleration[index]))

@@ -318,6 +318,15 @@ def test_jittered_joint_states_are_resampled_and_the_imu_read(tmp_path, capsys):
     assert "stamps are jittered" in capsys.readouterr().out  # the text report says it too
 
 
+def test_an_imu_topic_of_another_type_is_refused_naming_both_types(tmp_path, capsys):
+    """A JointState topic given as --imu-topic: both types named, not 'not CDR'."""
+    bag = tmp_path / "states"
+    write_joint_states_bag(bag)
+    assert main(["identify", str(bag), *JOINT, "--imu-topic", "/joint_states"]) == 2
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if x.startswith("error:")]
+    assert "sensor_msgs/msg/JointState" in line and "sensor_msgs/msg/Imu" in line, line
+
+
 def test_a_gap_in_the_joint_states_is_refused_naming_the_bound(tmp_path, capsys):
     bag = tmp_path / "gap"
     write_joint_states_bag(bag, gap_s=(6.0, 6.2))

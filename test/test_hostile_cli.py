@@ -85,6 +85,17 @@ def test_hostile_input_is_one_line_and_status_2(places, capsys, argv, expected):
     assert not any(places.glob("*.png")) and not any((places / "DIR").iterdir())
 
 
+def test_a_robot_time_out_is_said_as_given(tmp_path):
+    """No robot: the time-out is said as given (0.5 s was said '0 s'), its folder kept."""
+    done = subprocess.run(
+        [sys.executable, "-m", "shaped_control", *ROBOT, "--timeout-s", "0.5"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    last = done.stderr.splitlines()[-1]
+    assert last == "error: no message on /joint_states within 0.5 s (wall time)", done.stderr
+
+
 @pytest.mark.parametrize(
     "argv",
     [["simulate", "--plot", "x.txt"], ["replay", "nowhere", "--rate", "1e-300"], ["bogus"]],

@@ -211,4 +211,4 @@ class RobotSession:
         if self.process.stop.is_set():
             raise KeyboardInterrupt  # SIGINT or SIGTERM: the robot keeps its last command
         if not done():
-            raise ConfigError(f"{why} within {self.timeout_s + extra_s:.0f} s (wall time)")
+            raise ConfigError(f"{why} within {self.timeout_s + extra_s:g} s (wall time)")

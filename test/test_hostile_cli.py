@@ -16,6 +16,9 @@ from shaped_control.cli import main
 from shaped_control.commands._shared.labels import bag_labels
 from shaped_control.commands._shared.output import figure_path, json_text
 
+#: A commissioning of a robot's joint, every limit given (nothing runs before the checks).
+ROBOT = ["commission", "--robot", "--joint", "j", "--span", "0", "1", "--max-velocity", "1"]
+ROBOT += ["--max-acceleration", "1"]
 # FILE and DIR stand for a file and a folder of the test; BAG for a file that is no bag.
 HOSTILE = [
     (["simulate", "--plot", "x.txt"], "'.txt' is not a figure format: expected one of "),
@@ -53,6 +56,11 @@ HOSTILE = [
     (["run", "--offline", "pid_zv", "no_such"], "scenario 'no_such'"),
     (["params", "nonode"], "node='nonode' is not a node of the graph"),
     (["nosuchcommand"], "invalid choice: 'nosuchcommand'"),
+    (
+        [*ROBOT, "--state-topic", "bad topic"],
+        "--state-topic '/bad topic' is not a topic name",
+    ),
+    ([*ROBOT, "--controller", "a b"], "--controller '/a b/commands' is not a topic name"),
 ]
 
 
@@ -75,6 +83,17 @@ def test_hostile_input_is_one_line_and_status_2(places, capsys, argv, expected):
     assert len(lines) == 1 and lines[0].startswith("error: "), captured.err
     assert expected in lines[0]
     assert not any(places.glob("*.png")) and not any((places / "DIR").iterdir())
+
+
+def test_a_robot_time_out_is_said_as_given(tmp_path):
+    """No robot: the time-out is said as given (0.5 s was said '0 s'), its folder kept."""
+    done = subprocess.run(
+        [sys.executable, "-m", "shaped_control", *ROBOT, "--timeout-s", "0.5"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    last = done.stderr.splitlines()[-1]
+    assert last == "error: no message on /joint_states within 0.5 s (wall time)", done.stderr
 
 
 @pytest.mark.parametrize(

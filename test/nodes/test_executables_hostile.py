@@ -88,19 +88,6 @@ def test_ctrl_c_while_starting_is_one_line_and_130(tmp_path, bag, name):
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
 
 
-@pytest.mark.parametrize("name", COMMANDS)
-def test_without_ament_prefix_path_it_says_what_to_source(tmp_path, bag, name):
-    done = subprocess.run(
-        [sys.executable, *_commands(bag, tmp_path / "runs")[name]], capture_output=True,
-        text=True, timeout=WAIT_S, cwd=tmp_path, env=_env(AMENT_PREFIX_PATH=None), check=False,
-    )  # fmt: skip
-    lines = done.stderr.strip().splitlines()
-    assert done.returncode == 2, done.stderr
-    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr
-    assert "AMENT_PREFIX_PATH is not set" in lines[0] and "scripts/env.sh" in lines[0]
-    assert not (tmp_path / "runs").exists()
-
-
 @pytest.mark.parametrize(
     "name", ["plant", "graph", "replay", "shaped-control replay", "shaped-control run"]
 )

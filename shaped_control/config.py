@@ -791,8 +791,60 @@ def command_run(params_file: str | None, overrides: Sequence[str]) -> RunConfig:
 def resolve_ros_arguments(
     arguments: RosArguments, values: Mapping[str, Mapping[str, Any]] | None = None
 ) -> RunConfig:
-    """The run that a program's ROS arguments (files, then ``-p``) and ``values`` describe."""
-    return _resolve(arguments.files, arguments.overrides, values)
+    """The run that a program's ROS arguments (files, then ``-p``) and ``values`` describe.
+
+    Under ``-r __ns:=/NS`` the nodes are ``/NS/<node>``, and the sections are those rcl
+    applies to those names (``in_namespace``).
+    """
+    namespace = node_fqn("", [rule for rule in arguments.remaps if "__ns:=" in rule])[:-1]
+    if not namespace:
+        return _resolve(arguments.files, arguments.overrides, values)
+    files = [(path, in_namespace(sections, namespace)) for path, sections in arguments.files]
+    overrides = [
+        Override(section, o.name, o.value)
+        for o in arguments.overrides
+        for section in in_namespace({o.section: None}, namespace)
+    ]
+    return _resolve(files, overrides, values)
+
+
+def in_namespace(sections: Mapping[str, Any], namespace: str) -> dict[str, Any]:
+    """The sections of a graph whose nodes are ``NAMESPACE/<node>``, by their bare names.
+
+    A section that rcl applies to every node's name (``/**``, ``NAMESPACE/*``) is the
+    graph's ``/**``; one that it applies to one node is that node's. A section named for
+    a node of this package that rcl applies to none (``controller`` or ``/controller``
+    when the node is ``/ns/controller``) raises ConfigError, as a typo does; others stay
+    for ``parameters.resolve`` to judge.
+    """
+    placed: dict[str, Any] = {}
+    for key, section in sections.items():
+        found = [name for name in PACKAGE_NODES if rcl_applies(key, f"{namespace}/{name}")]
+        if key == WILDCARD or set(NODES) <= set(found):
+            _place(placed, WILDCARD, section)
+        elif len(found) == 1:
+            _place(placed, found[0], section)
+        elif key.rpartition("/")[2] in PACKAGE_NODES:
+            node = key.rpartition("/")[2]
+            raise ConfigError(
+                f"section {shown(key)} applies to no node of the graph: under -r "
+                f"__ns:={namespace} its nodes are {namespace}/<node>, and rcl applies it to "
+                f"/{key.lstrip('/')} only (name it {namespace}/{node}, or /**/{node} for any "
+                "namespace)"
+            )
+        else:
+            placed[key] = section
+    return placed
+
+
+def _place(placed: dict[str, Any], target: str, section: Any) -> None:
+    """Put ``section`` under ``target``, on top of what is there (a later section wins)."""
+    current = placed.get(target)
+    if isinstance(current, Mapping) and isinstance(section, Mapping):
+        given = {**(current.get(ROS_PARAMETERS) or {}), **(section.get(ROS_PARAMETERS) or {})}
+        placed[target] = {ROS_PARAMETERS: given}
+    else:
+        placed[target] = section
 
 
 def _resolve(

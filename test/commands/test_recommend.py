@@ -169,4 +169,4 @@ def test_shaper_designs_si_from_the_command_line(capsys):
     shaper = custom_shaper(data["amplitudes"], data["times"])
     assert worst_vibration(shaper, band) <= 0.05
     assert main(["shaper", "si", "--wn", "10", "--zeta", "0.05", "--si-width", "3"]) == 2
-    assert "si_width=3.0 is out of range" in capsys.readouterr().err
+    assert "--si-width=3.0 is out of range" in capsys.readouterr().err

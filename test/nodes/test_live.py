@@ -340,7 +340,7 @@ def test_graph_waits_for_a_client_and_it_sees_the_run_from_step_0(tmp_path):
         said = [graph.stderr.readline() for _ in range(2)]  # the bridge's log line, then this
         assert "live view: a client subscribed (/clock): starting\n" in said, said
         out, err = graph.communicate(timeout=WAIT_S)
-        client.wait_for(STEPS, timeout_s=WAIT_S)
+        client.wait_for(1, timeout_s=WAIT_S)
         client.close()
     finally:
         graph.kill()
@@ -348,9 +348,13 @@ def test_graph_waits_for_a_client_and_it_sees_the_run_from_step_0(tmp_path):
     assert graph.returncode == 0, err
     assert out.startswith(f"{STEPS} steps to t=1.499 s"), out
     decode = decoder(client.channels[wire.CLOCK])
-    first = decode(client.frames[0][2]).clock
-    assert (first.sec, first.nanosec) == (0, 0)  # the client saw the first step
-    assert len(client.frames) >= STEPS
+    ticks = [decode(frame[2]).clock for frame in client.frames]
+    # the client saw the run from its first step on, every tick in order: a prefix of the
+    # run (the graph may end before its last frames reach a client: the tail is not judged)
+    assert [(t.sec, t.nanosec) for t in ticks] == [
+        divmod(k * 1_000_000, 1_000_000_000) for k in range(len(ticks))
+    ]
+    assert 0 < len(ticks) <= STEPS + 1
 
 
 @pytest.mark.parametrize(

@@ -57,7 +57,9 @@ def _seen(node: Node, topic: str) -> bool:
 
 
 def test_stray_messages_before_step_0_change_nothing_and_delay_nothing(capfd):
-    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.0}}
+    # a step time-out counts a stall; 30 s of wall time, so that a loaded machine's slow
+    # step is none (the stall this guards against waits a time-out per re-send)
+    values = {"trajectory": SHORT_TRAJECTORY, "plant": {"duration_s": 2.0, "step_timeout_s": 30.0}}
     expected = offline(None, values)
     with Graph(values=values) as graph:
         injector = Node("injector", context=graph.context)

@@ -25,8 +25,9 @@ def move(t_s: float) -> list[float]:
 
 
 def test_two_lockstep_runs_are_equal_bit_for_bit():
-    first = run_mujoco({"duration_s": 2.0}, move)
-    second = run_mujoco({"duration_s": 2.0}, move)
+    values = {"duration_s": 2.0, "step_timeout_s": 60.0}  # a loaded machine's slow step: none
+    first = run_mujoco(values, move)
+    second = run_mujoco(values, move)
     assert first.steps == second.steps == 2000
     assert np.array_equal(first.history, second.history)
     assert first.column("position", "trolley")[-1] > 0.2  # it moved

@@ -24,8 +24,9 @@ from shaped_control.nodes.qos import CHAIN_QOS
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STRAY_NS = 5_000_000_000  # on the step grid, well inside the run
-#: Graph spins to let a message through DDS: generous, and counted, not timed.
-SPINS = 5000
+#: Graph spins (of at most 10 ms each) to let a message through DDS: generous (as WAIT_S),
+#: counted, not timed.
+SPINS = int(WAIT_S / 0.01)
 
 
 def _strays() -> dict[str, object]:

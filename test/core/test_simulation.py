@@ -1,3 +1,5 @@
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -222,31 +224,42 @@ def test_reduction_without_numba_folds_as_compiled():
     assert [m.to_dict() for m in plain] == [m.to_dict() for m in compiled]
 
 
-@pytest.mark.parametrize("controller", ["pid", "smc"])
-def test_the_parallel_loop_gives_the_serial_and_numpy_bits(controller, monkeypatch):
+def parallel_check(controller: str) -> None:
     """Spread over two threads or run on one, the compiled loop gives the numpy loop's bits.
 
     simulate_metrics, a thread per slice of the batch, gives the metrics of one thread.
     """
-    numba = pytest.importorskip("numba")
-    monkeypatch.setattr(simulation, "PARALLEL_MIN_BATCH", 2)
+    import numba  # the caller skips without it
+
+    simulation.PARALLEL_MIN_BATCH = 2  # a process of its own: nothing to restore
     runs = _mixed(controller) * 3  # more runs than threads, in several slices
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        serial = simulate_batch(runs, 4000, compiled=True)
-        serial_metrics = simulate_metrics(runs, compiled=True)
-        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-        parallel = simulate_batch(runs, 4000, compiled=True)
-        parallel_metrics = simulate_metrics(runs, compiled=True)  # a thread per slice
-    finally:
-        numba.set_num_threads(before)
+    numba.set_num_threads(1)
+    serial = simulate_batch(runs, 4000, compiled=True)
+    serial_metrics = simulate_metrics(runs, compiled=True)
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    parallel = simulate_batch(runs, 4000, compiled=True)
+    parallel_metrics = simulate_metrics(runs, compiled=True)  # a thread per slice
     assert [m.to_dict() for m in serial_metrics] == [m.to_dict() for m in parallel_metrics]
     plain = simulate_batch(runs, 4000, compiled=False)
     for one, two, three in zip(serial, parallel, plain, strict=True):
         for name in ("state", "measured", "effort_n", "command_n", "saturated"):
             assert np.array_equal(getattr(one, name), getattr(two, name)), name
             assert np.array_equal(getattr(one, name), getattr(three, name)), name
+
+
+def test_the_parallel_loop_gives_the_serial_and_numpy_bits():
+    """``parallel_check`` for both laws, in a fresh process: numba sizes its thread pool
+    once per process, and a long test session may have launched it at one thread.
+    """
+    pytest.importorskip("numba")
+    code = (
+        f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import test_simulation "
+        "as t; t.parallel_check('pid'); t.parallel_check('smc')"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=900, check=False
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
 
 
 def test_reduced_metrics_in_a_window_shared_with_a_twin():

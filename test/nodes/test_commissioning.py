@@ -84,6 +84,9 @@ def test_lockstep_excitation_is_recorded_and_identified_as_offline(tmp_path, cap
 
 
 @pytest.mark.slow
+# a realtime run: what it records depends on the machine's timing (late ticks integrate
+# several periods); under a loaded CI run it once gave a bag too poor to find the mode in
+@pytest.mark.flaky(reruns=2)
 def test_realtime_excitation_is_recorded_and_identified(tmp_path, capfd):
     values = {
         "/**": {"mode": "realtime", "control_period_s": 0.005},

@@ -8,7 +8,7 @@ one for its delay alone.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -142,14 +142,7 @@ def plot_run(
     axes["defl"].set_xlabel("time [s]")
     _zoom(axes["zoom"], {"residual": signals}, window)
     _effort(axes["u"], {"|effort|": signals})
-    for key in ("err", "fb", "defl"):
-        _shade(axes[key], window, WINDOW_LABEL)
-        axes[key].legend(loc="upper right", fontsize="small")
-    for ax in axes.values():
-        ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, axes, ("err", "fb", "defl"), window, path)
 
 
 def plot_comparison(
@@ -185,11 +178,22 @@ def plot_comparison(
     axes["m2"].set_ylabel("m2 vs its own shaped\nreference x2 - xs [mm]")
     _zoom(axes["zoom"], runs, window)
     _effort(axes["u"], runs)
-    for key in ("defl", "m2"):
+    return _finish(fig, axes, ("defl", "m2"), window, path)
+
+
+def _finish(
+    fig: Any,
+    axes: Mapping[str, Any],
+    shaded: Sequence[str],
+    window: tuple[float, float],
+    path: Path,
+) -> Path:
+    """Shade the residual window on ``shaded`` (with their legends), grid every axis, save."""
+    for key in shaded:
         _shade(axes[key], window, WINDOW_LABEL)
         axes[key].legend(loc="upper right", fontsize="small")
     for ax in axes.values():
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    pyplot().close(fig)
     return path

@@ -97,6 +97,12 @@ class Reading:
     shaped: bool  # holds measured against the shaped reference
     margins: dict[str, Margin] = field(default_factory=dict)  # "raw", "shaped" -> tightest
 
+    @classmethod
+    def from_margins(cls, numbers: dict[str, float], margins: dict[str, Margin]) -> Reading:
+        """The reading whose verdict per reference is its margin's: holds at or over 0."""
+        held = (margins[ref].signed >= 0 for ref, _ in _REFERENCES)
+        return cls(numbers, *held, margins)
+
 
 def verdict_of(reading: Reading) -> Verdict:
     """The verdict: the paper's own measure first, then the shaped reference."""
@@ -211,7 +217,7 @@ def _m2_worse_than_m1(runs: Mapping[str, Metrics], name: str) -> Reading:
         )
         for ref, shaped in _REFERENCES
     }
-    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
+    return Reading.from_margins(numbers, margins)
 
 
 def _pid_fig6(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -232,7 +238,7 @@ def _both_small(runs: Mapping[str, Metrics], shaped_run: str, unshaped_run: str)
         )
         for ref, s in _REFERENCES
     }
-    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
+    return Reading.from_margins(numbers, margins)
 
 
 def _pid_fig7(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -252,7 +258,7 @@ def _pid_m2_reduced(groups: Groups, _: Mapping[str, float]) -> Reading:
         )
         for ref, s in _REFERENCES
     }
-    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
+    return Reading.from_margins(numbers, margins)
 
 
 def _smc_fig8(groups: Groups, _: Mapping[str, float]) -> Reading:
@@ -277,7 +283,7 @@ def _smc_beats_pid(groups: Groups, _: Mapping[str, float]) -> Reading:
         )
         for ref, s in _REFERENCES
     }
-    return Reading(numbers, *(margins[ref].signed >= 0 for ref, _ in _REFERENCES), margins)
+    return Reading.from_margins(numbers, margins)
 
 
 def _command_within(runs: Mapping[str, Metrics], names: tuple[str, ...]) -> Reading:

@@ -10,6 +10,7 @@ ours: above 1 is always better for us). Trust the ratios: the machine is shared.
 
 from __future__ import annotations
 
+import math
 import os
 import statistics
 import sys
@@ -22,6 +23,35 @@ Measured = float | tuple[float, Mapping[str, float]]
 
 
 @dataclass(frozen=True)
+class Check:
+    """One part of a target: what is asked, the bound, what was measured."""
+
+    what: str
+    want: float
+    got: float
+    at_least: bool  # the bound is a least value (a rate), else a most (a cost, a limit)
+
+    @property
+    def met(self) -> bool:
+        """Whether the measured value is within the bound."""
+        return self.got >= self.want if self.at_least else self.got <= self.want
+
+    def __str__(self) -> str:
+        bound = ">=" if self.at_least else "<="
+        return f"{self.what} {self.got:,.4g} ({bound} {self.want:,.4g}: {_yes(self.met)})"
+
+    def to_dict(self) -> dict[str, object]:
+        """The check as the JSON holds it."""
+        return {"what": self.what, "want": self.want, "got": self.got,
+                "at_least": self.at_least, "met": self.met}  # fmt: skip
+
+
+def _yes(met: bool | None) -> str:
+    """``yes``, ``no``, or empty for no target."""
+    return "" if met is None else "yes" if met else "no"
+
+
+@dataclass(frozen=True)
 class Comparison:
     """One row of the benchmark: ours against each reference."""
 
@@ -31,8 +61,8 @@ class Comparison:
     references: Mapping[str, Callable[[], Measured]]
     higher_is_better: bool = True
     target: str = ""  # what the issue asks, in words
-    target_ratio: float | None = None  # ratio to the first reference that meets it
-    target_value: float | None = None  # and the least median of ours, if the target has one
+    target_ratio: float | None = None  # least ratio to the first reference (0: none)
+    target_value: float | None = None  # least median of ours for a rate, most for a cost
     target_worst: bool = False  # target_value holds for ours's worst round, not its median
     limits: Mapping[str, float] = field(default_factory=dict)  # most of an extra of ours, any round
     notes: str = ""
@@ -63,20 +93,36 @@ class Outcome:
             return ours / ref if ref else float("inf")
         return ref / ours if ours else float("inf")
 
+    def checks(self) -> dict[str, Check]:
+        """Each part of the target, measured: the ratio, the value, each limit on an extra.
+
+        ``ratio``: against the first reference, at least ``target_ratio`` (none for 0);
+        ``value``: ours's median (its worst round with ``target_worst``) at least
+        ``target_value`` for a rate, at most for a cost; each key of ``limits``: the most
+        of that extra of ours over the rounds (a round without it counts as infinite).
+        """
+        c = self.comparison
+        found: dict[str, Check] = {}
+        if c.target_ratio:
+            first = next(iter(c.references))
+            found["ratio"] = Check(f"ratio vs {first}", c.target_ratio, self.ratio(first), True)
+        if c.target_value is not None:
+            which = "worst round" if c.target_worst else "median"
+            got = self.worst("ours") if c.target_worst else self.median("ours")
+            found["value"] = Check(f"{which} of ours [{c.unit}]", c.target_value, got,
+                                   c.higher_is_better)  # fmt: skip
+        for key, most in c.limits.items():
+            got = max(e.get("ours", {}).get(key, math.inf) for e in self.extras or [{}])
+            found[key] = Check(f"{key} of ours, every round", most, got, False)
+        return found
+
     @property
     def met(self) -> bool | None:
-        """Whether the target ratio is met against the first reference (None: no target)."""
+        """Whether every part of the target holds (None: the comparison has no target)."""
         c = self.comparison
-        if c.target_ratio is None:
+        if c.target_ratio is None and c.target_value is None and not c.limits:
             return None
-        ours = self.worst("ours") if c.target_worst else self.median("ours")
-        value_met = c.target_value is None or ours >= c.target_value
-        limits_met = all(
-            e.get("ours", {}).get(key, float("inf")) <= most
-            for e in self.extras
-            for key, most in c.limits.items()
-        )
-        return value_met and limits_met and self.ratio(next(iter(c.references))) >= c.target_ratio
+        return all(check.met for check in self.checks().values())
 
     def to_dict(self) -> dict[str, object]:
         """Everything measured, for the JSON output."""
@@ -102,8 +148,10 @@ class Outcome:
             "median": {who: self.median(who) for who in ["ours", *c.references]},
             "worst": {who: self.worst(who) for who in ["ours", *c.references]},
             "ratio": {ref: self.ratio(ref) for ref in c.references},
+            "checks": {key: check.to_dict() for key, check in self.checks().items()},
             "median_extras": extras,
             "rounds": self.rounds,
+            "round_extras": self.extras,
             "load_1min": self.loads,
         }
 
@@ -138,22 +186,24 @@ def run(comparison: Comparison, rounds: int) -> Outcome:
 
 
 def table(outcomes: list[Outcome]) -> str:
-    """The summary: medians, ratios and targets, one line per reference."""
+    """The summary: medians and ratios, one line per reference; then each target's checks."""
     lines = [
-        f"{'comparison':<44} {'ours':>12} {'reference':>12} {'ratio':>7}  target",
+        f"{'comparison':<44} {'ours':>12} {'reference':>12} {'ratio':>7} {'met':>4}  vs",
         "-" * 100,
     ]
     for outcome in outcomes:
         c = outcome.comparison
         for i, ref in enumerate(c.references):
-            name = c.name if i == 0 else ""
-            target = ""
-            if i == 0 and c.target_ratio is not None:
-                target = f"{c.target} ({'met' if outcome.met else 'NOT met'})"
-            if c.target_worst:
-                target += f" worst {outcome.worst('ours'):.4g}/{outcome.worst(ref):.4g}"
+            first = i == 0
             lines.append(
-                f"{name:<44} {outcome.median('ours'):>12,.4g} {outcome.median(ref):>12,.4g} "
-                f"{outcome.ratio(ref):>7.2f}  vs {ref} [{c.unit}] {target}"
+                f"{c.name if first else '':<44} {outcome.median('ours'):>12,.4g} "
+                f"{outcome.median(ref):>12,.4g} {outcome.ratio(ref):>7.2f} "
+                f"{_yes(outcome.met) if first else '':>4}  {ref} [{c.unit}]"
             )
+    lines += ["", "targets (met: every check holds):"]
+    for outcome in outcomes:
+        if outcome.met is not None:
+            c = outcome.comparison
+            lines.append(f"  {c.name}: {c.target}: {'met' if outcome.met else 'NOT met'}")
+            lines += [f"    {check}" for check in outcome.checks().values()]
     return "\n".join(lines)

@@ -26,7 +26,10 @@ def _rows(comparisons: Sequence[Mapping[str, Any]]) -> list[tuple[str, float, st
             targeted = i == 0 and c.get("target") is not None and c.get("met") is not None
             colour = (MET if c["met"] else NOT_MET) if targeted else NO_TARGET
             note = f"target {c['target']}: {'met' if c['met'] else 'NOT met'}" if targeted else ""
-            if targeted and c.get("target_value") is not None and "median" in c:
+            failed = [f"{k} {x['got']:.4g}" for k, x in c.get("checks", {}).items() if not x["met"]]
+            if targeted and failed:
+                note += f" ({', '.join(failed)})"
+            elif targeted and c.get("target_value") is not None and "median" in c:
                 note += f" (ours {c['median']['ours']:.4g} {c.get('unit', '')})"
             rows.append((f"{c['name']}\nvs {ref}", float(ratio), colour, note))
     return rows
@@ -43,7 +46,7 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
     from matplotlib.ticker import FuncFormatter
 
     rows = _rows(comparisons)
-    figure = Figure(figsize=(11, 0.55 * len(rows) + 2.2), layout="constrained")
+    figure = Figure(figsize=(13, 0.55 * len(rows) + 2.2), layout="constrained")
     axes = figure.subplots()
     axes.barh(range(len(rows)), [r[1] for r in rows], color=[r[2] for r in rows])
     for row, c in enumerate(_first_rows(comparisons)):
@@ -52,7 +55,7 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
     for row, (_, ratio, _, note) in enumerate(rows):
         if note:
             axes.annotate(note, (ratio, row), xytext=(4, 0), textcoords="offset points",
-                          va="center", fontsize=7)  # fmt: skip
+                          va="center", fontsize=7).set_in_layout(False)  # fmt: skip
     axes.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=7)
     axes.invert_yaxis()
     axes.set_xscale("log")
@@ -63,7 +66,7 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
     axes.axvline(1.0, color="grey", linewidth=0.8)
     axes.set_xlabel("ratio, ours against the reference (medians; > 1: ours is better)")
     axes.set_title(title)
-    axes.legend(
+    figure.legend(  # below the axes: inside, it hid the last bars' notes
         handles=[
             Patch(color=MET, label="target met"),
             Patch(color=NOT_MET, label="target not met"),
@@ -71,7 +74,7 @@ def ratio_figure(comparisons: Sequence[Mapping[str, Any]], path: Path, title: st
             Line2D([], [], color="k", linewidth=2, label="target ratio"),
             Line2D([], [], color="grey", linewidth=0.8, label="ratio 1: as good as the reference"),
         ],
-        loc="lower right", fontsize="small",
+        loc="outside lower center", ncols=3, fontsize="small",
     )  # fmt: skip
     figure.savefig(path, dpi=120)
     return path

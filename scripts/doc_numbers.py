@@ -11,22 +11,27 @@ makes those files from runs, and ``--fill`` writes them into the Markdown:
     python scripts/doc_numbers.py                  # the cheap jobs (a few minutes)
     python scripts/doc_numbers.py --only table2 mismatch_pid mismatch_smc commission tune_pid
     python scripts/doc_numbers.py --fill           # write the numbers into the Markdown
+    python scripts/doc_numbers.py --only bench --fill   # after committing bench/results/*.json
 
 Each job runs the command the documentation shows, in a scratch folder, and merges its
-numbers into ``docs/numbers.json`` (a job not run keeps its numbers from before).
+numbers into ``docs/numbers.json`` (a job not run keeps its numbers from before). The
+``bench`` job runs nothing: it reads the committed ``bench/results/*.json`` (what
+``bench/run`` wrote) into ``bench.*`` keys and the performance page's tables
+(``docs/outputs/bench-*.txt``); see :func:`bench_numbers`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -373,19 +378,240 @@ def job_sensor_cost(where: Path) -> dict[str, Any]:
     return flat(json.loads(done.stdout), "sensor_cost")
 
 
+#: The committed benchmark results: each a ``bench.json`` that ``bench/run`` wrote.
+RESULTS = ROOT / "bench" / "results"
+
+
+def bench_documents() -> list[tuple[str, dict[str, Any]]]:
+    """(file stem, document) of every committed bench result, oldest run first."""
+    found = [(p.stem, json.loads(p.read_text(encoding="utf-8"))) for p in RESULTS.glob("*.json")]
+    return sorted(found, key=lambda item: (item[1].get("started_utc", ""), item[0]))
+
+
+def _yes(met: Any) -> str:
+    """A verdict as the docs show it: yes, no, or empty for no target."""
+    return "" if met is None else "yes" if met else "no"
+
+
+def _comparison_numbers(comparison: Mapping[str, Any]) -> dict[str, Any]:
+    """One comparison's keys below its prefix: medians, worst rounds, ratios, extras, checks.
+
+    Verdicts are strings (``yes``, ``no``, empty), a run's loads its least and most.
+    """
+    worst = comparison.get("worst") or {
+        who: (min if comparison["higher_is_better"] else max)(r[who] for r in comparison["rounds"])
+        for who in comparison["median"]
+    }
+    numbers = flat({"median": comparison["median"], "worst": worst, "ratio": comparison["ratio"],
+                    "median_extras": comparison.get("median_extras", {})}, "")  # fmt: skip
+    numbers[".met"] = _yes(comparison.get("met"))
+    numbers[".target"] = comparison.get("target") or ""
+    for key, check in comparison.get("checks", {}).items():
+        base = f".checks.{slug(key)}"
+        numbers |= {f"{base}.got": check["got"], f"{base}.want": check["want"],
+                    f"{base}.met": _yes(check["met"])}  # fmt: skip
+    loads = comparison.get("load_1min") or [float("nan")]
+    numbers[".load_min"], numbers[".load_max"] = min(loads), max(loads)
+    return numbers
+
+
+def run_facts(stem: str, document: Mapping[str, Any]) -> dict[str, str]:
+    """A run as the docs name it: its date, machine, size and rounds, load range."""
+    machine = document.get("machine", {})
+    stamp = document.get("started_utc", "")
+    date = (
+        f"{stamp[:4]}-{stamp[4:6]}-{stamp[6:8]} {stamp[9:11]}:{stamp[11:13]} UTC" if stamp else ""
+    )
+    memory = f", {machine['memory_gb']:g} GB" if "memory_gb" in machine else ""
+    cpu = machine.get("cpu_model") or machine.get("processor")
+    loads = [x for c in document.get("comparisons", []) for x in c.get("load_1min", [])]
+    return {
+        "run": stem,
+        "date": date,
+        "machine": f"{machine.get('cpus')} CPUs ({cpu}){memory}, {machine.get('platform')}, "
+        f"Python {machine.get('python')}",
+        "size": f"{document.get('size')}, {document.get('rounds')} round"
+        + ("s" if document.get("rounds") != 1 else ""),
+        "load": f"{min(loads):.1f} to {max(loads):.1f}" if loads else "",
+    }
+
+
+def bench_numbers() -> tuple[dict[str, Any], dict[str, str]]:
+    """The keys and tables of the committed bench results; reads files, runs nothing.
+
+    ``bench.FILE.COMPARISON.FIELD`` per file and comparison (FIELD: ``median.WHO``,
+    ``worst.WHO``, ``ratio.REFERENCE``, ``met``, ``checks.CHECK.got|want|met``,
+    ``median_extras.WHO.EXTRA``, ``load_min``, ``load_max``), ``bench.FILE.date|machine|
+    size|load``; ``bench.latest.COMPARISON.FIELD`` the same from the newest run that has
+    the comparison (and ``.run``, its file), ``bench.newest.date|machine|load`` the newest
+    run's. Names are :func:`slug`-ged. Tables: ``bench-runs``, ``bench-targets`` (issue
+    23's, from bench/cli.py's ISSUE_TARGETS), ``bench-all``, ``bench-dask``, ``bench-realtime``.
+    """
+    documents = bench_documents()
+    numbers: dict[str, Any] = {}
+    latest: dict[str, dict[str, Any]] = {}
+    for stem, document in documents:
+        facts = run_facts(stem, document)
+        numbers |= {f"bench.{stem}.{k}": v for k, v in facts.items() if k != "run"}
+        numbers[f"bench.{stem}.started_utc"] = document.get("started_utc", "")
+        for comparison in document.get("comparisons", []):
+            name = slug(comparison["name"])
+            own = _comparison_numbers(comparison)
+            numbers |= {f"bench.{stem}.{name}{k}": v for k, v in own.items()}
+            latest[name] = own | {".run": stem, ".date": facts["date"]}
+    for name, own in latest.items():
+        numbers |= {f"bench.latest.{name}{k}": v for k, v in own.items()}
+    if documents:
+        newest = run_facts(*documents[-1])
+        numbers |= {f"bench.newest.{k}": newest[k] for k in ("date", "machine", "load")}
+    return numbers, bench_tables(documents)
+
+
+def shown_number(value: Any) -> str:
+    """A measured number in a generated table: 4 significant digits, thousands separated."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return "–"
+    if not math.isfinite(value):
+        return f"{value}"
+    if abs(value) >= 1e6:  # 17.5M rather than 17,500,000
+        return f"{value / 1e6:.3g}M"
+    return f"{value:,.0f}" if abs(value) >= 1000 else f"{value:.4g}"
+
+
+def _markdown(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A Markdown table; a cell's ``|`` escaped."""
+    lines = [head, ["---"] * len(head), *rows]
+    return "".join("| " + " | ".join(str(c).replace("|", "\\|") for c in line) + " |\n"
+                   for line in lines)  # fmt: skip
+
+
+def _issue_rows(documents: Sequence[tuple[str, Mapping[str, Any]]]) -> list[list[str]]:
+    """Issue 23's targets against the committed runs, the newest run deciding each."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from bench.cli import issue_targets
+
+    comparisons = [{**c, "run": stem} for stem, d in documents for c in d.get("comparisons", [])]
+    rows = []
+    for row in issue_targets(comparisons):
+        if row["met"] is None:
+            how = f"`bench/run {row['how']}`".replace(" `", "`") if row["how"] else "`bench/run`"
+            rows.append([row["target"], row["comparison"], f"not measured yet ({how})", "", "", ""])
+            continue
+        bound = f"{'>=' if row['at_least'] else '<='} {shown_number(row['want'])}"
+        rows.append([row["target"], row["comparison"], f"{row['what']}: {shown_number(row['got'])}",
+                     bound, _yes(row["met"]), f"`{row['run']}`"])  # fmt: skip
+    return rows
+
+
+def _all_rows(documents: Sequence[tuple[str, Mapping[str, Any]]]) -> list[list[str]]:
+    """Every comparison and reference of every committed run, the newest run first."""
+    rows = []
+    for stem, document in reversed(documents):
+        for comparison in document.get("comparisons", []):
+            median, unit = comparison["median"], comparison["unit"]
+            for index, (reference, ratio) in enumerate(comparison["ratio"].items()):
+                first = index == 0
+                rows.append([
+                    f"`{stem}`" if first else "", comparison["name"] if first else "",
+                    f"{shown_number(median['ours'])} {unit}" if first else "", reference,
+                    shown_number(median[reference]), f"{ratio:.2f}",
+                    comparison.get("target") or "" if first else "",
+                    _yes(comparison.get("met")) if first else "",
+                ])  # fmt: skip
+    return rows
+
+
+def _latest(
+    documents: Sequence[tuple[str, Mapping[str, Any]]], start: str
+) -> list[tuple[str, Mapping[str, Any]]]:
+    """(file stem, comparison) of the newest run with comparisons named ``start...``."""
+    for stem, document in reversed(documents):
+        found = [(stem, c) for c in document.get("comparisons", []) if c["name"].startswith(start)]
+        if found:
+            return found
+    return []
+
+
+#: The Dask table's extras: (extra, column).
+DASK_EXTRAS = (
+    ("rows_per_s_per_worker", "rows/s per worker"),
+    ("cluster_start_s", "cluster start, s"),
+    ("warm_up_s", "warm-up, s"),
+    ("workers_for_1e8_rows_hour", "workers for 1e8 rows in an hour"),
+)
+
+
+def _dask_table(documents: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
+    """The Monte Carlo study on local:2 and local:1: rates, starts, workers for 1e8 rows/h."""
+    head = ["side", "rows/s (median)", "worst round", *(column for _, column in DASK_EXTRAS), "run"]
+    found = _latest(documents, "Monte Carlo on Dask")
+    if not found:
+        return _markdown(
+            head, [["not measured yet (`bench/run --only dask`)", *[""] * (len(head) - 1)]]
+        )
+    stem, comparison = found[0]
+    rows = [
+        [who, shown_number(comparison["median"][who]),
+         shown_number(comparison.get("worst", {}).get(who)),
+         *(shown_number(comparison["median_extras"].get(who, {}).get(k)) for k, _ in DASK_EXTRAS),
+         f"`{stem}`"]
+        for who in comparison["median"]
+    ]  # fmt: skip
+    return _markdown(head, rows)
+
+
+def _realtime_table(documents: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
+    """Per rate and side: the share of periods served, its worst round, the lateness."""
+    head = ["comparison", "side", "median share", "worst round", "lateness p50 / p99 / max, µs",
+            "met", "run"]  # fmt: skip
+    rows = []
+    for stem, comparison in _latest(documents, "realtime, "):
+        for index, who in enumerate(comparison["median"]):
+            extras = comparison.get("median_extras", {}).get(who, {})
+            late = " / ".join(
+                shown_number(extras.get(f"lateness_{q}_us")) for q in ("p50", "p99", "max")
+            )
+            worst = comparison.get("worst", {}).get(who)
+            if worst is None:
+                worst = min(r[who] for r in comparison["rounds"])
+            rows.append([comparison["name"] if index == 0 else "", "ours" if who == "ours" else who,
+                         f"{comparison['median'][who]:.3f}", f"{worst:.3f}", late,
+                         _yes(comparison.get("met")) if index == 0 else "",
+                         f"`{stem}`"])  # fmt: skip
+    return _markdown(head, rows or [["not measured yet (`bench/run --only realtime`)", *[""] * 6]])
+
+
+def bench_tables(documents: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[str, str]:
+    """The generated tables of the performance page, from the committed runs."""
+    runs = [[f"[`{f['run']}`](../bench/results/{f['run']}.json)", f["date"], f["machine"],
+             f["size"],
+             f["load"]] for f in (run_facts(*item) for item in reversed(documents))]  # fmt: skip
+    return {
+        "bench-runs": _markdown(["run", "started", "machine", "size", "load (1 min)"], runs),
+        "bench-targets": _markdown(
+            ["issue 23's target", "comparison", "measured", "bound", "met", "run"],
+            _issue_rows(documents),
+        ),
+        "bench-all": _markdown(
+            ["run", "comparison", "ours", "reference", "reference's", "ratio", "target", "met"],
+            _all_rows(documents),
+        ),
+        "bench-dask": _dask_table(documents),
+        "bench-realtime": _realtime_table(documents),
+    }
+
+
 def job_bench(where: Path) -> dict[str, Any]:
-    """The committed benchmark results, ``bench/results/*.json``, by comparison name.
+    """The committed benchmark results, ``bench/results/*.json``: keys and tables.
 
     ``bench/run`` made them (about 35 minutes); this job reads them and runs nothing.
     """
     del where  # nothing is run
-    numbers: dict[str, Any] = {}
-    for path in sorted((ROOT / "bench" / "results").glob("*.json")):
-        document = json.loads(path.read_text(encoding="utf-8"))
-        for comparison in document.get("comparisons", []):
-            prefix = f"bench.{path.stem}.{slug(comparison['name'])}"
-            numbers.update(flat({k: comparison[k] for k in ("median", "ratio")}, prefix))
-        numbers[f"bench.{path.stem}.started_utc"] = document.get("started_utc", "")
+    numbers, tables = bench_numbers()
+    OUTPUTS.mkdir(parents=True, exist_ok=True)
+    for name, table in tables.items():
+        (OUTPUTS / f"{name}.txt").write_text(table, encoding="utf-8")
     return numbers
 
 
@@ -426,15 +652,24 @@ def fill() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the jobs asked for, merge their numbers into docs/numbers.json; or fill."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """Run the jobs asked for, merge their numbers into docs/numbers.json; then fill if asked."""
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        epilog="After committing fresh bench results (bench/results/*.json): "
+        "`python scripts/doc_numbers.py --only bench --fill` reads them (it runs nothing) and "
+        "writes their numbers and tables into the docs.",
+    )
     parser.add_argument("--only", nargs="+", choices=sorted(JOBS), help="these jobs")
-    parser.add_argument("--fill", action="store_true", help="write the files into the docs")
+    parser.add_argument(
+        "--fill",
+        action="store_true",
+        help="write the committed numbers and outputs into the docs (after the --only jobs, "
+        "none without --only)",
+    )
     args = parser.parse_args(argv)
-    if args.fill:
-        return fill()
+    jobs = args.only or ([] if args.fill else CHEAP)
     numbers = json.loads(NUMBERS.read_text(encoding="utf-8")) if NUMBERS.exists() else {}
-    for name in args.only or CHEAP:
+    for name in jobs:
         started = time.monotonic()
         with tempfile.TemporaryDirectory(prefix=f"doc-numbers-{name}-") as where:
             fresh = JOBS[name](Path(where))
@@ -442,7 +677,7 @@ def main(argv: list[str] | None = None) -> int:
         stale = {name} | {key.split(".", 1)[0] for key in fresh}
         numbers = {k: v for k, v in numbers.items() if k.split(".", 1)[0] not in stale} | fresh
         NUMBERS.write_text(json.dumps(numbers, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    return 0
+    return fill() if args.fill else 0
 
 
 if __name__ == "__main__":

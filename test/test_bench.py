@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from bench.cli import ISSUE_TARGETS, issue_targets, targets_text
 from bench.harness import Comparison, Outcome
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,6 +65,15 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
         assert (
             0 < extras["lateness_p50_us"] <= extras["lateness_p99_us"] <= extras["lateness_max_us"]
         )
+    dask = next(c for c in result["comparisons"] if c["name"].startswith("Monte Carlo on Dask"))
+    assert dask["checks"]["ratio"]["what"] == "ratio vs local:1" and dask["target_ratio"] == 1.6
+    for who, workers in (("ours", 2), ("local:1", 1)):  # the same rows on each side
+        extras = dask["median_extras"][who]
+        assert extras["workers"] == workers and extras["rows"] == 3000
+        assert extras["cluster_start_s"] > 0 and extras["warm_up_s"] > 0
+        assert extras["workers_for_1e8_rows_hour"] >= 1e8 / 3600 / extras["rows_per_s_per_worker"]
+    assert result["machine"]["cpus"] >= 1 and "cpu_model" in result["machine"]
+    assert [t["target"] for t in result["issue_targets"]] == [t[0] for t in ISSUE_TARGETS]
     assert "offline simulate_batch, batch 1" in done.stderr  # progress on stderr
 
 
@@ -95,3 +105,56 @@ def test_a_worst_round_target_and_a_limit_on_an_extra_decide_met():
     outcome.extras[1]["ours"]["late_us"] = 100.0
     outcome.rounds.append({"ours": 0.98, "ring": 1.0})  # the median holds, the worst does not
     assert not outcome.met
+
+
+def test_a_value_target_is_a_least_rate_or_a_most_cost_and_no_target_is_none():
+    def outcome(higher: bool, **target) -> Outcome:
+        comparison = Comparison(name="x", unit="MB" if not higher else "steps/s",
+                                ours=lambda: 1.0, references={"ref": lambda: 1.0},
+                                higher_is_better=higher, **target)  # fmt: skip
+        found = Outcome(comparison)
+        found.rounds = [{"ours": 200.0, "ref": 400.0}, {"ours": 250.0, "ref": 400.0}]
+        found.extras = [{"ours": {"peak_mb": 280.0}}, {"ours": {"peak_mb": 310.0}}]
+        return found
+
+    assert outcome(False).met is None and outcome(False).to_dict()["checks"] == {}
+    assert outcome(False, target_value=300.0).met  # a cost: at most
+    assert not outcome(True, target_value=300.0).met  # a rate: at least
+    assert outcome(True, target_value=200.0, target_worst=True).met
+    limited = outcome(False, target_ratio=1.5, limits={"peak_mb": 300.0})
+    checks = limited.to_dict()["checks"]
+    assert checks["ratio"] == {"what": "ratio vs ref", "want": 1.5, "got": pytest.approx(400 / 225),
+                               "at_least": True, "met": True}  # fmt: skip
+    assert checks["peak_mb"]["got"] == 310.0 and not checks["peak_mb"]["met"]
+    assert not limited.met  # one round's peak beyond the limit
+    assert limited.to_dict()["round_extras"][1]["ours"]["peak_mb"] == 310.0
+
+
+def _graph(first_reference: str, ratio: float) -> dict:
+    """A ``lockstep graph, composed`` comparison as bench.json holds it."""
+    check = {"what": f"ratio vs {first_reference}", "want": 0.7, "got": ratio, "at_least": True,
+             "met": ratio >= 0.7}  # fmt: skip
+    return {"name": "lockstep graph, composed", "checks": {"ratio": check}}
+
+
+def test_issue_targets_are_decided_by_the_last_comparison_with_the_check():
+    rows = issue_targets([_graph("floor", 0.4), _graph("bare rclpy ring", 1.9)])
+    graph = next(row for row in rows if row["target"] == "graph >= 0.7 x floor")
+    assert graph["met"] is False and graph["got"] == 0.4  # not the older reference's 1.9
+    rows = issue_targets([_graph("floor", 0.4), _graph("floor", 0.8)])
+    assert next(row for row in rows if row["comparison"] == "lockstep graph, composed")["met"]
+    unmeasured = [row for row in rows if row["met"] is None]
+    assert len(unmeasured) == len(ISSUE_TARGETS) - 1
+    text = targets_text(rows)
+    assert "graph >= 0.7 x floor: met: ratio vs floor 0.8 (>= 0.7)" in text
+    assert "Dask: local:2 >= 1.6 x local:1 (2 idle cores): not measured in this run " \
+           "(bench/run --only dask)" in text  # fmt: skip
+
+
+def test_bad_dask_rows_are_refused_in_one_line(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(BENCH), "--only", "dask", "--dask-rows", "10", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == "error: --dask-rows=10 is out of range: expected 300 to 10000000"

@@ -169,6 +169,53 @@ def test_every_output_block_is_the_runs(path):
         assert shown == kept, f"{path.name}: output {name} differs from docs/outputs/{name}.txt"
 
 
+def test_the_bench_numbers_and_tables_are_the_committed_results():
+    fresh, tables = doc_numbers.bench_numbers()
+    kept = {k: v for k, v in numbers().items() if k.startswith("bench.") and k != "bench.wall_s"}
+    stale = sorted(k for k in fresh.keys() | kept.keys() if fresh.get(k) != kept.get(k))
+    assert not stale, f"{stale[:5]}: run python scripts/doc_numbers.py --only bench --fill"
+    for name, table in tables.items():
+        kept_table = (doc_numbers.OUTPUTS / f"{name}.txt").read_text(encoding="utf-8")
+        assert kept_table == table, f"docs/outputs/{name}.txt: run doc_numbers.py --only bench"
+
+
+def _bench_document(tmp_path, monkeypatch, **target) -> tuple[dict, dict]:
+    """bench_numbers of one result, written as bench/run writes it, in a scratch results folder."""
+    from bench.harness import Comparison, Outcome
+
+    comparison = Comparison(name="Monte Carlo on Dask, local:2 vs local:1", unit="rows/s",
+                            ours=float, references={"local:1": float}, **target)  # fmt: skip
+    outcome = Outcome(comparison, rounds=[{"ours": 1200.0, "local:1": 700.0}], loads=[0.5])
+    outcome.extras = [{"ours": {"workers_for_1e8_rows_hour": 47}, "local:1": {"rows": 3000}}]
+    document = {"machine": {"cpus": 2, "cpu_model": "AMD EPYC", "memory_gb": 23.5,
+                            "platform": "Linux", "python": "3.11.7"},
+                "size": "tiny", "rounds": 1, "started_utc": "20261218T190000Z",
+                "comparisons": [outcome.to_dict()]}  # fmt: skip
+    (tmp_path / "dask.json").write_text(json.dumps(document), encoding="utf-8")
+    monkeypatch.setattr(doc_numbers, "RESULTS", tmp_path)
+    return doc_numbers.bench_numbers()
+
+
+def test_the_bench_job_reads_any_result_by_comparison_side_and_field(tmp_path, monkeypatch):
+    keys, tables = _bench_document(tmp_path, monkeypatch, target="x", target_ratio=1.6)
+    latest = "bench.latest.Monte_Carlo_on_Dask_local_2_vs_local_1"
+    assert keys[f"{latest}.median.ours"] == keys["bench.dask.Monte_Carlo_on_Dask_local_2_vs_local_1.median.ours"] == 1200.0  # fmt: skip
+    assert keys[f"{latest}.ratio.local_1"] == pytest.approx(1200 / 700)
+    assert keys[f"{latest}.met"] == "yes" and keys[f"{latest}.checks.ratio.met"] == "yes"
+    assert keys[f"{latest}.median_extras.ours.workers_for_1e8_rows_hour"] == 47
+    assert keys[f"{latest}.run"] == "dask" and keys[f"{latest}.worst.local_1"] == 700.0
+    assert keys["bench.newest.machine"] == "2 CPUs (AMD EPYC), 23.5 GB, Linux, Python 3.11.7"
+    assert keys["bench.newest.date"] == "2026-12-18 19:00 UTC"
+    assert keys["bench.newest.load"] == "0.5 to 0.5"
+    assert "| ratio vs local:1: 1.714 | >= 1.6 | yes | `dask` |" in tables["bench-targets"]
+    assert "| ours | 1,200 | 1,200 | – | – | – | 47 | `dask` |" in tables["bench-dask"]
+    assert "not measured yet (`bench/run --only realtime`)" in tables["bench-realtime"]
+    text = "<!-- num:bench.latest.Monte_Carlo_on_Dask_local_2_vs_local_1.met -->no<!-- /num -->"
+    assert doc_numbers.filled(text, keys) == text.replace(">no<", ">yes<")
+    keys, _ = _bench_document(tmp_path, monkeypatch, target="x", target_ratio=2.0)
+    assert keys[f"{latest}.met"] == "no"
+
+
 #: Numbers in the headline and the claims that are definitions, not measurements.
 NOT_MEASURED = re.compile(
     r"ROS 2|Jazzy|10 rad/s|5 % damping|Python 3\.1[0-3]|3\.10 to 3\.13|Figs?\. ?[\d-]+|"

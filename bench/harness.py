@@ -187,16 +187,17 @@ def run(comparison: Comparison, rounds: int) -> Outcome:
 
 def table(outcomes: list[Outcome]) -> str:
     """The summary: medians and ratios, one line per reference; then each target's checks."""
+    width = max([44, *(len(o.comparison.name) for o in outcomes)])
     lines = [
-        f"{'comparison':<44} {'ours':>12} {'reference':>12} {'ratio':>7} {'met':>4}  vs",
-        "-" * 100,
+        f"{'comparison':<{width}} {'ours':>12} {'reference':>12} {'ratio':>7} {'met':>4}  vs",
+        "-" * (width + 56),
     ]
     for outcome in outcomes:
         c = outcome.comparison
         for i, ref in enumerate(c.references):
             first = i == 0
             lines.append(
-                f"{c.name if first else '':<44} {outcome.median('ours'):>12,.4g} "
+                f"{c.name if first else '':<{width}} {outcome.median('ours'):>12,.4g} "
                 f"{outcome.median(ref):>12,.4g} {outcome.ratio(ref):>7.2f} "
                 f"{_yes(outcome.met) if first else '':>4}  {ref} [{c.unit}]"
             )

@@ -4,15 +4,18 @@ Ours, separate: the four node executables, each a process of its own, in realtim
 the control rate (pid_zv's parameters); composed: the ``graph`` executable, the four nodes
 in one process. The ring: a plant whose wall-clock timer publishes the measured state
 every period and a controller that answers each state with an effort, no maths; two
-processes, or both nodes in one. Either way a counting process subscribes to
-``/plant/effort`` and counts, after a warm-up, the efforts with distinct stamps that came
-in a window (each answers one state: an effort a controller repeats for a state it
-already answered does not count): served = count / (window x rate). The counter also
-takes the lateness of each effort after its state: its arrival time less the stamp of the
-state it answers (the plant stamps the state with the wall clock when it measures it), so
-the state's publication, the controller and two DDS hops. Per rate, a third row runs ours,
-separate, with the realtime knobs KNOBS against ours without them. The harness keeps every
-round, so the worst round stands beside the median. Each run has a DDS domain of its own.
+processes, or both nodes in one. Either way a counting process (at a real-time priority
+above the nodes', COUNTER_SCHED, where permitted) subscribes to ``/plant/measured`` and
+``/plant/effort`` and counts, after a warm-up, the states answered by an effort that came
+in a window (an effort whose stamp is no state's, such as a controller's zero effort at a
+time-out, and a repeat for a state already answered do not count): served = count /
+(window x rate). The counter also takes the lateness of each effort after its state: its
+arrival time less the stamp of the state it answers (the plant stamps the state with the
+wall-clock time its tick was scheduled for, and so does the ring), so the tick's own
+lateness, the state's publication, the controller and two DDS hops. Per rate, two more
+rows run ours with the realtime knobs KNOBS against ours without them, separate and
+composed. The harness keeps every round, so the worst round stands beside the median.
+Each run has a DDS domain of its own.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy
 
@@ -33,6 +37,9 @@ from bench.harness import Comparison
 ROOT = Path(__file__).resolve().parents[1]
 #: The realtime knobs the "knobs" rows give each node (a refused policy: a warning, no knob).
 KNOBS = ["--sched", "fifo:50", "--gc-off-loop"]
+#: The counting process's policy, above the nodes' (where the platform permits it): the
+#: instrument must not be the process the load starves, as it was under SCHED_OTHER.
+COUNTER_SCHED = ("fifo", 60)
 
 
 def _served(
@@ -48,14 +55,14 @@ def _served(
     bin_dir = Path(sys.executable).parent
     args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
             "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
+    knobs = KNOBS if side.endswith(" knobs") else []
     if side in ("ours", "ours knobs"):
-        knobs = KNOBS if side == "ours knobs" else []
         commands = [
             [str(bin_dir / name), *knobs, *args]
             for name in ("plant", "controller", "shaper", "trajectory")
         ]
-    elif side == "ours composed":
-        commands = [[str(bin_dir / "graph"), "--keep-running", *args]]
+    elif side in ("ours composed", "ours composed knobs"):
+        commands = [[str(bin_dir / "graph"), "--keep-running", *knobs, *args]]
     else:
         roles = ("ring-plant", "ring-controller") if side == "ring" else ("ring-both",)
         commands = [[sys.executable, "-m", "bench.realtime", role, period] for role in roles]
@@ -94,11 +101,13 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
     sides = (("separate processes", "ours", "bare ring, 2 processes", "ring"),
              ("composed", "ours composed", "bare ring, 1 process", "ring composed"),
              (f"separate processes, {' '.join(KNOBS)}", "ours knobs", "ours, no knobs",
-              "ours"))  # fmt: skip
+              "ours"),
+             (f"composed, {' '.join(KNOBS)}", "ours composed knobs", "ours composed, no knobs",
+              "ours composed"))  # fmt: skip
     for index, rate in enumerate(rates_hz):
         half_us = 0.5e6 / rate
         for offset, (label, ours, reference, ring) in enumerate(sides):
-            domain = 150 + index * 6 + offset * 2
+            domain = 150 + index * 8 + offset * 2
             found.append(
                 Comparison(
                     name=f"realtime, {label}, {rate:g} Hz",
@@ -150,11 +159,14 @@ def _ring(role: str, period_s: float) -> None:
         publisher = nodes[0].create_publisher(JointState, wire.MEASURED, CHAIN_QOS)
         state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
 
-        def tick() -> None:
-            state.header.stamp.sec, state.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+        period_ns = round(period_s * 1e9)
+
+        def tick() -> None:  # stamped with its scheduled time, as the plant stamps its ticks
+            scheduled = time.time_ns() + timer.time_until_next_call() - period_ns
+            state.header.stamp.sec, state.header.stamp.nanosec = divmod(scheduled, 10**9)
             publisher.publish(state)
 
-        nodes[0].create_timer(period_s, tick)
+        timer = nodes[0].create_timer(period_s, tick)
     if both or role == "ring-controller":
         node = nodes[-1]
         effort_pub = node.create_publisher(JointState, wire.EFFORT, CHAIN_QOS)
@@ -171,31 +183,51 @@ def _ring(role: str, period_s: float) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+def counter_node(name: str) -> tuple[Any, Any]:
+    """The counting process's node and executor, its threads at COUNTER_SCHED if permitted."""
+    from shaped_control.nodes import realtime_knobs
+
+    _, (node,), executor = _node(name)
+    policy, priority = COUNTER_SCHED
+    realtime_knobs.apply(realtime_knobs.Knobs(policy=policy, priority=priority))
+    return node, executor
+
+
 def _count(warmup_s: float, window_s: float) -> None:
+    """Count the efforts that answer a state, arrived in the window, and their lateness.
+
+    The counter reads the states too: an effort counts if its stamp is a state's (the
+    controller's zero efforts, stamped when it times out, answer none), once per state.
+    """
     from shaped_control import wire
     from shaped_control.bag import schemas
     from shaped_control.nodes.qos import CHAIN_QOS
 
-    _, (node,), executor = _node("bench_counter")
-    stamps: dict[int, int] = {}  # the stamp of each state answered: its effort's lateness (ns)
+    node, executor = counter_node("bench_counter")
+    states: set[int] = set()  # the stamps of the states published
+    efforts: dict[int, int] = {}  # stamp: the lateness (ns) of its first effort
+
+    def stamp_ns(m: object) -> int:
+        return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
     def arrived(m: object) -> None:
-        stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-        stamps.setdefault(stamp, time.time_ns() - stamp)  # the first effort for the state
+        stamp = stamp_ns(m)
+        efforts.setdefault(stamp, time.time_ns() - stamp)
 
-    node.create_subscription(
-        schemas.message_class(wire.TOPIC_TYPES[wire.EFFORT]), wire.EFFORT, arrived, CHAIN_QOS
-    )
+    for topic, callback in ((wire.MEASURED, lambda m: states.add(stamp_ns(m))),
+                            (wire.EFFORT, arrived)):  # fmt: skip
+        kind = schemas.message_class(wire.TOPIC_TYPES[topic])
+        node.create_subscription(kind, topic, callback, CHAIN_QOS)
     deadline = time.monotonic() + 60.0
-    while not stamps and time.monotonic() < deadline:
+    while states.isdisjoint(efforts) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    for window, key in ((warmup_s, None), (window_s, "count")):
-        stamps.clear()
+    for window in (warmup_s, window_s):
+        efforts.clear()
         end = time.monotonic() + window
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
-        if key:
-            print(json.dumps({"count": len(stamps), **_lateness_us(list(stamps.values()))}))
+    answered = [late for stamp, late in efforts.items() if stamp in states]
+    print(json.dumps({"count": len(answered), **_lateness_us(answered)}))
 
 
 def _lateness_us(late_ns: list[int]) -> dict[str, float]:

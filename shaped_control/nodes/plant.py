@@ -7,8 +7,10 @@ integrates to t_k+1 (exact zero-order hold). If the effort has not come within
 ``step_timeout_s`` (wall time) it warns, re-sends the same state and keeps waiting.
 Realtime: a wall-clock timer at the control period applies the latest effort; an effort
 stamped more than ``step_timeout_s`` before the node's clock, or more than one period
-after it, counts as none (zero force). A late tick integrates the periods that passed,
-up to ``step_timeout_s``; a longer gap is a clock jump, and is not integrated.
+after it, counts as none (zero force). The state is stamped with the time the timer
+scheduled the tick for; a tick after skipped periods integrates the periods that passed
+(counted in the diagnostics' ``skipped_periods``), up to ``step_timeout_s``; a longer gap
+is a clock jump, and is not integrated.
 Efforts are clamped to +-umax_n (the plant's own actuator limit); non-finite,
 out-of-range, mis-named, stale, early and off-step ones are dropped and counted.
 """
@@ -103,6 +105,7 @@ class PlantNode(Node):
         self.clamped_steps = 0
         self._clamped_reported = 0  # clamped_steps at the last status
         self.step_timeouts = 0
+        self.skipped_periods = 0  # realtime: control periods the timer gave no tick
         #: Called after every step (the composed graph looks at its end rule there)
         self.on_step: Callable[[], None] | None = None
         self._autostart = autostart
@@ -145,7 +148,7 @@ class PlantNode(Node):
             self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
             self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
         else:
-            self.create_timer(values["control_period_s"], self._on_tick)
+            self._tick_timer = self.create_timer(values["control_period_s"], self._on_tick)
             self._jump_handle = self.get_clock().create_jump_callback(
                 JumpThreshold(
                     min_forward=Duration(seconds=values["step_timeout_s"]),
@@ -318,34 +321,40 @@ class PlantNode(Node):
             self._send_state()
 
     def _on_tick(self) -> None:
-        """Realtime: measure and publish the state now, then integrate to the next tick.
+        """Realtime: measure and publish the state at the tick's time, then integrate on.
 
-        A late tick (a busy executor, a skipped timer period) does not stop the physics:
-        the plant integrates every period that has passed since the time it has
-        integrated to, with the effort it held; a tick before half a period has passed
-        integrates nothing. A gap beyond step_timeout_s, or a clock that went back, is a
-        jump: the count starts again at the tick, with one period.
+        The tick's time is the one the timer scheduled it for, not the wall time it ran
+        at: the stamp is on the grid of control periods. A timer that skipped periods (a
+        busy executor, the CPU given to another process) does not stop the physics: the
+        plant integrates every period since the last tick's time with the effort it held,
+        and counts the periods that had no tick of their own in ``skipped_periods``. A gap
+        beyond step_timeout_s, or a clock that went back, is a jump: the count starts
+        again at the tick, with one period.
         """
         if self.done:
             return
         now_ns = self.get_clock().now().nanoseconds
+        until_next_ns = self._tick_timer.time_until_next_call()  # the timer has been called
+        scheduled_ns = now_ns if until_next_ns is None else min(
+            now_ns, now_ns + until_next_ns - self.period_ns
+        )  # fmt: skip
         window = self._window_rule()
-        elapsed = None if self._tick_ns is None else now_ns - self._tick_ns
-        if elapsed is None or not 0 <= elapsed <= window.max_age_ns:
-            self._tick_ns, periods = now_ns, 1
-        else:
-            periods = round(elapsed / self.period_ns)
-            if periods < 1:
-                return  # the timer fired again too soon: no time to integrate
-            self._tick_ns += periods * self.period_ns
+        elapsed = None if self._tick_ns is None else scheduled_ns - self._tick_ns
+        if elapsed is None or not 0 < elapsed <= window.max_age_ns:
+            tick_ns, periods = scheduled_ns, 1
+        else:  # on the grid of the first tick: whole periods, read jitter rounded off
+            periods = max(1, round(elapsed / self.period_ns))
+            tick_ns = self._tick_ns + periods * self.period_ns
+            self.skipped_periods += periods - 1
+        self._tick_ns = tick_ns
         fresh = self._effort_ns >= 0 and window.judge(self._effort_ns, now_ns) is StampVerdict.FRESH
         effort = self._effort_n if fresh else 0.0
         self.step_timeouts += not fresh and self.step_index > 0
         measured = self.sensor.measure_one(self.state)
-        self._measured_pub.publish(self._measured_writer.fill(now_ns, measured))
+        self._measured_pub.publish(self._measured_writer.fill(tick_ns, measured))
         if self._imu is not None:
-            self._publish_imu(now_ns)
-        self._advance(now_ns, effort, periods)
+            self._publish_imu(tick_ns)
+        self._advance(tick_ns, effort, periods)
 
     def publish_diagnostics(self) -> None:
         """Publish the plant's status on /diagnostics and start a new rate window."""
@@ -381,6 +390,7 @@ class PlantNode(Node):
             "umax_n": self.umax_n,
             "clamped_steps": self.clamped_steps,
             "step_timeouts": self.step_timeouts,
+            "skipped_periods": self.skipped_periods,
             **drops,
             **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),

@@ -20,6 +20,8 @@ import gc
 import os
 import sys
 import time
+from collections.abc import Callable
+from contextlib import suppress
 from dataclasses import dataclass
 
 from shaped_control.core.errors import ConfigError
@@ -122,19 +124,39 @@ def _refused(knobs: Knobs, text: str) -> None:
     print(f"warning: {text}; going on without it", file=sys.stderr, flush=True)
 
 
+def _on_every_thread(set_one: Callable[[int], None]) -> None:
+    """``set_one(tid)`` for each thread of the process (Linux; elsewhere the calling one).
+
+    A thread that ended meanwhile is skipped; any other OSError is raised.
+    """
+    try:
+        threads = sorted(int(tid) for tid in os.listdir("/proc/self/task"))
+    except OSError:
+        threads = [0]
+    for tid in threads:
+        with suppress(ProcessLookupError):
+            set_one(tid)
+
+
 def apply(knobs: Knobs) -> None:
-    """Set the process's policy and affinity as asked; a refusal is reported (``_refused``)."""
+    """Set the policy and affinity of every thread of the process; a refusal is reported.
+
+    Linux keeps both per thread, and the threads that ROS started before this call (the
+    DDS receivers, the executor's timers) would keep the defaults: those threads wake
+    the loop, so each thread there now is set, and threads started later inherit it.
+    """
     if knobs.cpus is not None:
+        cpus = knobs.cpus
         try:
-            os.sched_setaffinity(0, knobs.cpus)
+            _on_every_thread(lambda tid: os.sched_setaffinity(tid, cpus))
         except OSError as error:
-            cpus = ",".join(map(str, sorted(knobs.cpus)))
-            _refused(knobs, f"--cpu-affinity={cpus} refused: {error.strerror}")
+            listed = ",".join(map(str, sorted(cpus)))
+            _refused(knobs, f"--cpu-affinity={listed} refused: {error.strerror}")
     if knobs.policy is None:
         return
-    policy = getattr(os, POLICIES[knobs.policy])
+    policy, param = getattr(os, POLICIES[knobs.policy]), os.sched_param(knobs.priority)
     try:
-        os.sched_setscheduler(0, policy, os.sched_param(knobs.priority))
+        _on_every_thread(lambda tid: os.sched_setscheduler(tid, policy, param))
     except OSError as error:
         asked = f"--sched={knobs.policy}:{knobs.priority}"
         hint = f": {RTPRIO_HINT}" if error.errno == errno.EPERM else ""

@@ -49,7 +49,7 @@ def test_cpu_affinity_is_applied_where_permitted():
         apply(Knobs(cpus=frozenset({0})))
         assert os.sched_getaffinity(0) == {0}
     finally:
-        os.sched_setaffinity(0, before)
+        apply(Knobs(cpus=frozenset(before)))  # every thread, as apply set them
 
 
 def _refuse(*_: object) -> None:
@@ -72,13 +72,19 @@ def test_strict_makes_a_refusal_an_error(monkeypatch):
         apply(Knobs(policy="fifo", priority=10, strict=True))
 
 
-def test_fifo_is_set_where_the_platform_allows_it():
-    # in a process of its own: a real-time policy must not leak into the test process
+def test_fifo_is_set_where_the_platform_allows_it_on_every_thread():
+    # in a process of its own: a real-time policy must not leak into the test process;
+    # a thread started before the knob (as ROS starts its DDS threads) gets it too
     code = (
-        "import os, sys\n"
+        "import os, threading\n"
         "from shaped_control.nodes.realtime_knobs import Knobs, apply\n"
+        "stop = threading.Event()\n"
+        "thread = threading.Thread(target=stop.wait)\n"
+        "thread.start()\n"
         "apply(Knobs(policy='fifo', priority=1))\n"
-        "print(os.sched_getscheduler(0) == os.SCHED_FIFO)\n"
+        "tids = (0, thread.native_id)\n"
+        "print(all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in tids))\n"
+        "stop.set()\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     if done.stdout.strip() == "True":
@@ -134,7 +140,9 @@ def test_the_controller_runs_on_the_cpu_it_was_given():
             if os.sched_getaffinity(process.pid) == {0} or process.poll() is not None:
                 break
             time.sleep(0.05)
-        assert os.sched_getaffinity(process.pid) == {0}
+        threads = [int(t) for t in os.listdir(f"/proc/{process.pid}/task")]
+        assert len(threads) > 1  # the DDS threads, started before the knob: pinned too
+        assert all(os.sched_getaffinity(t) == {0} for t in threads)
     finally:
         process.terminate()
         _, err = process.communicate(timeout=30)

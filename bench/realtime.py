@@ -37,9 +37,23 @@ from bench.harness import Comparison
 ROOT = Path(__file__).resolve().parents[1]
 #: The realtime knobs the "knobs" rows give each node (a refused policy: a warning, no knob).
 KNOBS = ["--sched", "fifo:50", "--gc-off-loop"]
+#: Plant time (s) a realtime run of ours lasts: longer than any warm-up and window.
+RUN_S = 3600.0
 #: The counting process's policy, above the nodes' (where the platform permits it): the
 #: instrument must not be the process the load starves, as it was under SCHED_OTHER.
 COUNTER_SCHED = ("fifo", 60)
+
+
+def realtime_arguments(rate_hz: float) -> list[str]:
+    """The ROS arguments of ours in realtime at ``rate_hz``, for as long as the bench runs.
+
+    pid_zv's run ends when its move is over and the plant has settled (8,815 steps at
+    1 kHz): a plant of its own then stops ticking, and a window that a slow start-up
+    pushed past that end lost its last periods. RUN_S keeps the plant going.
+    """
+    return ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
+            "-p", "mode:=realtime", "-p", f"control_period_s:={1.0 / rate_hz:.9f}",
+            "-p", f"plant:duration_s:={RUN_S}"]  # fmt: skip
 
 
 def _served(
@@ -53,8 +67,7 @@ def _served(
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     period = f"{1.0 / rate_hz:.9f}"
     bin_dir = Path(sys.executable).parent
-    args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
-            "-p", "mode:=realtime", "-p", f"control_period_s:={period}"]  # fmt: skip
+    args = realtime_arguments(rate_hz)
     knobs = KNOBS if side.endswith(" knobs") else []
     if side in ("ours", "ours knobs"):
         commands = [

@@ -36,8 +36,11 @@ from typing import Any
 
 import numpy
 
-from bench.realtime import ROOT, count_beside
+from bench.realtime import count_beside, realtime_arguments
 
+#: Wall time (s) from the first effort to the window: the start-up (discovery, the first
+#: references) is over by then even on a loaded machine.
+WARMUP_S = 5.0
 #: The traced methods of the loop nodes: (module, class, method).
 CALLBACKS = (
     ("plant", "PlantNode", "_on_effort"),
@@ -169,15 +172,16 @@ def _count_main(warmup_s: float, window_s: float, out: str) -> None:
 def record(composed: bool, rate_hz: float, seconds: float, knobs: list[str], folder: Path) -> None:
     """Run ours traced, its traces and the counter's in ``folder``."""
     env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "131"))
-    args = ["--ros-args", "--params-file", str(ROOT / "config" / "pid_zv.yaml"),
-            "-p", "mode:=realtime", "-p", f"control_period_s:={1.0 / rate_hz:.9f}"]  # fmt: skip
+    args = realtime_arguments(rate_hz)
     me = [sys.executable, "-m", "bench.realtime_profile"]
     names = ["graph"] if composed else ["plant", "controller", "shaper", "trajectory"]
     extra = ["--keep-running"] if composed else []
     commands = [
         [*me, "node", name, str(folder / f"{name}.json"), *extra, *knobs, *args] for name in names
     ]
-    count_beside(commands, [*me, "count", "3", str(seconds), str(folder / "counter.json")], env)
+    count_beside(
+        commands, [*me, "count", str(WARMUP_S), str(seconds), str(folder / "counter.json")], env
+    )
 
 
 def _within(rows: Any, start: int, end: int, column: int = 0) -> Any:
@@ -240,8 +244,13 @@ def analyse(folder: Path, composed: bool, rate_hz: float) -> dict[str, Any]:
     published = {int(s): int(t) for t, s in controller["efforts"] if s in states}
     arrived = {int(s): int(t) for t, s in counter["arrivals"]}
     causes = _skip_causes(plant, period_ns, window)
-    causes["plant: other (the window's edges)"] = expected - len(states) - sum(causes.values())
+    causes["plant: none of the above (the window's edges)"] = (
+        expected - len(states) - sum(causes.values())
+    )
     causes["controller: a state with no effort"] = len(states) - len(published)
+    zero = sum(
+        1 for t, s in controller["efforts"] if window[0] <= t < window[1] and s not in states
+    )
     causes["on the way to the counter"] = len(set(published) - set(arrived))
     tick_rows = {int(r[2]): r for r in ticks}
     wake = [int(r[0]) - int(r[2]) for r in ticks if r[3] > 0]
@@ -251,6 +260,7 @@ def analyse(folder: Path, composed: bool, rate_hz: float) -> dict[str, Any]:
     gcs = {n: numpy.diff(_within(t["gcs"], *window), axis=1) for n, t in traces.items()}
     return {
         "expected": expected,
+        "controller_zero_efforts": zero,  # its timer's, at a time-out: stamps of no state
         "served": len(set(arrived) & states) / expected,
         "lost_by_cause": dict(causes),
         "lateness_us": {"tick after its stamp": _quantiles_us(wake),
@@ -268,6 +278,9 @@ def _table(profile: dict[str, Any]) -> str:
     lines = [head, "", "| lost periods: cause | periods | share of the lost |", "|---|---|---|"]
     for cause, count in profile["lost_by_cause"].items():
         lines.append(f"| {cause} | {count} | {count / lost if lost else 0:.0%} |")
+    lines.append(
+        f"(the controller's zero efforts at a time-out: {profile['controller_zero_efforts']})"
+    )
     lines += ["", "| lateness (µs) | p50 / p99 / max |", "|---|---|"]
     lines += [f"| {what} | {value} |" for what, value in profile["lateness_us"].items()]
     lines += ["", *(f"gc, {name}: {text}" for name, text in profile["gc"].items())]

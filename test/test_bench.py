@@ -64,6 +64,15 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
         assert (
             0 < extras["lateness_p50_us"] <= extras["lateness_p99_us"] <= extras["lateness_max_us"]
         )
+    knobbed = {c["name"]: c for c in result["comparisons"] if "--sched fifo:50" in c["name"]}
+    assert sorted(knobbed) == [  # the knobs against none, separate and composed
+        "realtime, composed, --sched fifo:50 --gc-off-loop, 100 Hz",
+        "realtime, separate processes, --sched fifo:50 --gc-off-loop, 100 Hz",
+    ]
+    assert [list(c["median"]) for c in knobbed.values()] == [
+        ["ours", "ours composed, no knobs"],
+        ["ours", "ours, no knobs"],
+    ]
     assert "offline simulate_batch, batch 1" in done.stderr  # progress on stderr
 
 
@@ -95,3 +104,29 @@ def test_a_worst_round_target_and_a_limit_on_an_extra_decide_met():
     outcome.extras[1]["ours"]["late_us"] = 100.0
     outcome.rounds.append({"ours": 0.98, "ring": 1.0})  # the median holds, the worst does not
     assert not outcome.met
+
+
+def test_the_realtime_profile_puts_each_lost_period_down_to_its_cause(tmp_path):
+    from bench.realtime_profile import analyse
+
+    period = 1_000_000
+    slots = [0, 1, 2, 5, 6, 9, 10, 13, 14, 15]  # gaps: a collection, the run queue, neither
+    waits = {9: 700_000, 10: 700_000, 13: 700_000, 14: 700_000, 15: 700_000}  # since 9
+    ticks = [(s * period, s * period + 50_000, s * period, 1, waits.get(s, 0)) for s in slots]
+    efforts = [(s * period + 100_000, s * period) for s in slots if s != 14]  # 14: unanswered
+    arrivals = [(s * period + 200_000, s * period) for s in slots if s not in (14, 15)]
+    plant = {"ticks": ticks, "calls": [], "efforts": [], "gcs": [(3 * period, 4 * period)]}
+    controller = {"ticks": [], "calls": [], "efforts": efforts, "gcs": []}
+    counter = {"window": [0, 16 * period], "arrivals": arrivals}
+    for name, trace in (("plant", plant), ("controller", controller), ("counter", counter)):
+        (tmp_path / f"{name}.json").write_text(json.dumps(trace))
+    profile = analyse(tmp_path, composed=False, rate_hz=1000.0)
+    assert profile["expected"] == 16 and profile["served"] == 8 / 16
+    assert profile["lost_by_cause"] == {
+        "gc in the plant process": 2,
+        "run queue (the CPU went to another process)": 2,
+        "timer late, none of these": 2,
+        "plant: none of the above (the window's edges)": 0,
+        "controller: a state with no effort": 1,
+        "on the way to the counter": 1,
+    }

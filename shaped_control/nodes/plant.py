@@ -344,6 +344,10 @@ class PlantNode(Node):
             tick_ns, periods = scheduled_ns, 1
         else:  # on the grid of the first tick: whole periods, read jitter rounded off
             periods = max(1, round(elapsed / self.period_ns))
+            if self._tick_ns + periods * self.period_ns > now_ns:  # never a time to come
+                periods = (now_ns - self._tick_ns) // self.period_ns
+                if periods < 1:
+                    return  # a timer event queued within the period of the last tick
             tick_ns = self._tick_ns + periods * self.period_ns
             self.skipped_periods += periods - 1
         self._tick_ns = tick_ns

@@ -79,3 +79,17 @@ def test_a_gap_beyond_the_step_timeout_is_a_jump_not_integrated(plant):
     node._on_tick()
     assert node.step_index == 2 and node.skipped_periods == 0
     assert int(node.history[-1][0]) == T0_NS + gap * PERIOD_NS
+
+
+def test_the_stamp_is_never_ahead_of_the_clock_nor_repeated(plant):
+    node, schedule = plant
+    schedule.at(0, 0)
+    node._on_tick()
+    schedule.at(1, 500_000)
+    schedule.time_until_next_call = lambda: 2 * PERIOD_NS  # a timer event queued early
+    node._on_tick()
+    schedule.at(1, 700_000)  # another one, still within slot 1
+    node._on_tick()
+    stamps = [int(row[0]) for row in node.history]
+    assert stamps == [T0_NS, T0_NS + PERIOD_NS]  # slot 1 once, not slot 2 ahead of time
+    assert node.step_index == 2 and node.skipped_periods == 0

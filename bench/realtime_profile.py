@@ -10,10 +10,10 @@ time and stamp) and every garbage collection (``gc.callbacks``). A counting proc
 records each effort's arrival and stamp over the window (at the bench counter's
 real-time priority, ``bench.realtime.COUNTER_SCHED``). The periods the window should
 have served that it did not are then split by where they were lost: at the plant (a
-tick came more than 1.5 periods after the last one: a timer skip, put down to a
-collection in the plant's process during the gap, else to the run queue if the thread
-waited there for more than half a period, else to the executor if other callbacks ran
-for more than half a period, else unexplained), at the controller (a state with no
+tick integrated more than one period: the timer skipped the others, put down to a
+collection in the plant's process since the tick before, else to the run queue if the
+thread waited there for more than half a period, else to the executor if other
+callbacks ran for more than half a period, else unexplained), at the controller (a state with no
 effort) or on the way to the counter. It prints the profile as a table (``--json``:
 JSON). KNOB: the realtime knobs, e.g. ``--sched fifo:50 --gc-off-loop``.
 """
@@ -203,15 +203,18 @@ def _overlap_ns(intervals: Any, start: int, end: int) -> int:
 
 
 def _skip_causes(plant: dict[str, Any], period_ns: int, window: list[int]) -> Counter[str]:
-    """The plant's lost periods in the window, by cause (see the module's docstring)."""
+    """The periods the plant's timer skipped in the window, by cause (see the docstring).
+
+    A tick that integrated n periods skipped n - 1; the cause is looked for between the
+    end of the tick before and the start of this one.
+    """
     ticks = _within(plant["ticks"], *window)
     ticks = ticks[ticks[:, 3] > 0]  # the ticks that published a state
     causes: Counter[str] = Counter()
     for before, tick in itertools.pairwise(ticks):
-        gap = int(tick[0] - before[0])
-        if gap <= 1.5 * period_ns:
+        lost = int(tick[3]) - 1
+        if lost < 1:
             continue
-        lost = round(gap / period_ns) - 1
         start, end = int(before[1]), int(tick[0])
         if _overlap_ns(plant["gcs"], start, end) > 0:
             causes["gc in the plant process"] += lost
@@ -220,7 +223,7 @@ def _skip_causes(plant: dict[str, Any], period_ns: int, window: list[int]) -> Co
         elif _overlap_ns(plant["calls"], start, end) > period_ns // 2:
             causes["executor busy with other callbacks"] += lost
         else:
-            causes["timer late, none of these"] += lost
+            causes["timer late, none of these (its thread or DDS's waited)"] += lost
     return causes
 
 

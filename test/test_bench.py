@@ -112,7 +112,10 @@ def test_the_realtime_profile_puts_each_lost_period_down_to_its_cause(tmp_path):
     period = 1_000_000
     slots = [0, 1, 2, 5, 6, 9, 10, 13, 14, 15]  # gaps: a collection, the run queue, neither
     waits = {9: 700_000, 10: 700_000, 13: 700_000, 14: 700_000, 15: 700_000}  # since 9
-    ticks = [(s * period, s * period + 50_000, s * period, 1, waits.get(s, 0)) for s in slots]
+    ticks = [
+        (s * period, s * period + 50_000, s * period, s - last, waits.get(s, 0))
+        for last, s in zip([-1, *slots], slots, strict=False)
+    ]  # each tick integrates the periods since the last
     efforts = [(s * period + 100_000, s * period) for s in slots if s != 14]  # 14: unanswered
     arrivals = [(s * period + 200_000, s * period) for s in slots if s not in (14, 15)]
     plant = {"ticks": ticks, "calls": [], "efforts": [], "gcs": [(3 * period, 4 * period)]}
@@ -125,7 +128,7 @@ def test_the_realtime_profile_puts_each_lost_period_down_to_its_cause(tmp_path):
     assert profile["lost_by_cause"] == {
         "gc in the plant process": 2,
         "run queue (the CPU went to another process)": 2,
-        "timer late, none of these": 2,
+        "timer late, none of these (its thread or DDS's waited)": 2,
         "plant: none of the above (the window's edges)": 0,
         "controller: a state with no effort": 1,
         "on the way to the counter": 1,

@@ -1,7 +1,8 @@
 """The realtime knobs of the loop nodes and the graph: scheduling, CPU affinity, the GC.
 
 ``--sched fifo:N`` (or ``rr:N``) asks the kernel for a real-time scheduling policy at
-priority N, ``--cpu-affinity 0,1`` pins the process to those CPUs, and ``--gc-off-loop``
+priority N, ``--cpu-affinity 0,1`` pins the process to those CPUs (both for every thread
+of the process, the DDS and executor threads ROS started included), and ``--gc-off-loop``
 freezes what start-up allocated (``gc.freeze``) and turns the automatic collector off
 while the loop runs, collecting the young generations at most once per
 GC_YOUNG_PERIOD_S, and everything once per GC_FULL_PERIOD_S, at a point the caller

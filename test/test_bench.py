@@ -69,7 +69,7 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
         "realtime, composed, --sched fifo:50 --gc-off-loop, 100 Hz",
         "realtime, separate processes, --sched fifo:50 --gc-off-loop, 100 Hz",
     ]
-    assert [list(c["median"]) for c in knobbed.values()] == [
+    assert sorted(list(c["median"]) for c in knobbed.values()) == [
         ["ours", "ours composed, no knobs"],
         ["ours", "ours, no knobs"],
     ]

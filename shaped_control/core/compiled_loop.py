@@ -24,6 +24,7 @@ import functools
 import math
 import types
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -145,15 +146,133 @@ def plant_step(  # noqa: PLR0917
     return x0, x1, x2, x3
 
 
+def deflection(x1: Any, x2: Any) -> Any:
+    """|x2 - x1|, the hidden mode's deflection (m); floats or arrays."""
+    return abs(x2 - x1)
+
+
+def deviation(x2: Any, target: float) -> Any:
+    """|x2 - target|, the tool's distance to the target (m); floats or arrays."""
+    return abs(x2 - target)
+
+
+def at_limit(effort: Any, umax: float) -> Any:
+    """Whether the effort applied is at the limit ``umax`` (a hair of rounding forgiven)."""
+    return abs(effort) >= umax * (1.0 - 1e-12)
+
+
+def settled(v1: float, v2: float, spread: float, tolerance: float) -> bool:
+    """``scenario.is_settled`` of one state: |v1|, |v2| and |x2 - x1| below ``tolerance``.
+
+    A NaN is not settled (as the maximum of the three, NaN, is not below it).
+    """
+    return abs(v1) < tolerance and abs(v2) < tolerance and abs(spread) < tolerance
+
+
+#: Columns of a running reduction of a run's metrics (``reduced_sample``), one row per
+#: run: for the errors of x1 and x2 against the raw and the shaped reference, the largest
+#: |error|, a power of two that scales it below 1 and the sum of the scaled squares; the
+#: peak effort and command; the samples at the limit; the largest deflection and deviation
+#: in the residual window; the samples in it; the samples.
+REDUCED_COLUMNS = 19
+
+#: The running reduction of one run, as the columns of REDUCED_COLUMNS.
+Reduced = tuple[float, ...]
+
+
+def folded(largest: float, scale: float, squares: float, value: float) -> Reduced:
+    """|value| folded into a running largest and sum of squares scaled by ``scale``.
+
+    The scale is a power of two (exact, no rounding) kept so that every scaled |value| is
+    below 1: the squares cannot overflow. NaN stays the largest once seen, as in np.max.
+    """
+    size = abs(value)
+    if size > largest or math.isnan(size):
+        largest = size
+        if size * scale >= 1.0 and math.isfinite(size):
+            wider = math.ldexp(1.0, -math.frexp(size)[1])
+            squares *= (wider / scale) ** 2
+            scale = wider
+    term = size * scale
+    return largest, scale, squares + term * term
+
+
+def largest_of(largest: float, value: float) -> float:
+    """The larger of the two, NaN as np.max has it: once seen, it stays."""
+    return value if value > largest or math.isnan(value) else largest
+
+
+def reduced_sample(  # noqa: PLR0917
+    acc: Reduced, x1: float, x2: float, u: float, command: float, raw: float, shaped: float,
+    umax: float, target: float, windowed: bool,
+) -> Reduced:  # fmt: skip
+    """``acc`` with one more sample of a run (in its residual window if ``windowed``)."""
+    deflected, deviated, inside = acc[15], acc[16], acc[17]
+    if windowed:
+        deflected = largest_of(deflected, deflection(x1, x2))
+        deviated = largest_of(deviated, deviation(x2, target))
+        inside += 1.0
+    return (
+        folded(acc[0], acc[1], acc[2], x1 - raw)
+        + folded(acc[3], acc[4], acc[5], x1 - shaped)
+        + folded(acc[6], acc[7], acc[8], x2 - raw)
+        + folded(acc[9], acc[10], acc[11], x2 - shaped)
+        + (largest_of(acc[12], abs(u)), largest_of(acc[13], abs(command)))
+        + (acc[14] + (1.0 if at_limit(u, umax) else 0.0), deflected, deviated, inside)
+        + (acc[18] + 1.0,)
+    )
+
+
+def reduction_row(reduced: Array, b: int) -> Reduced:
+    """Row b of ``reduced`` (runs, REDUCED_COLUMNS) as a running reduction."""
+    r = reduced[b]
+    return (
+        r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
+        r[13], r[14], r[15], r[16], r[17], r[18],
+    )  # fmt: skip
+
+
+def store_reduction(reduced: Array, b: int, acc: Reduced) -> None:
+    """Row b of ``reduced`` set to the running reduction ``acc``."""
+    for j in range(REDUCED_COLUMNS):
+        reduced[b, j] = acc[j]
+
+
+def _sensed_pair(  # noqa: PLR0917
+    b: int, x0: float, x1: float, n0: float, n1: float, std: Array, step: Array
+) -> tuple[float, float]:  # fmt: skip
+    """Element b's sensor reading of x1 and v1, given its two normals."""
+    return sensed(x0, std[b, 0], n0, step[b, 0]), sensed(x1, std[b, 1], n1, step[b, 1])
+
+
 def _sample(  # noqa: PLR0917
     b: int, k: int, k0: int, base: int, row: int, x0: float, x1: float, shaped: Array,
     normals: Array, std: Array, step: Array, measured: Array,
 ) -> Checked:  # fmt: skip
     """Step k of element b: the sensor's reading (stored at k - base), the law's sample."""
-    y0 = sensed(x0, std[b, 0], normals[b, k - k0, 0], step[b, 0])
-    y1 = sensed(x1, std[b, 1], normals[b, k - k0, 1], step[b, 1])
+    n0, n1 = normals[b, k - k0, 0], normals[b, k - k0, 1]
+    y0, y1 = _sensed_pair(b, x0, x1, n0, n1, std, step)
     measured[b, k - base, 0], measured[b, k - base, 1] = y0, y1
     return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+
+
+def _reading(  # noqa: PLR0917
+    b: int, k: int, k0: int, row: int, x0: float, x1: float, shaped: Array, normals: Array,
+    noisy: Array, std: Array, step: Array,
+) -> Checked:  # fmt: skip
+    """``_sample`` kept nowhere: the normals are row ``noisy[b]`` of a noisy sensor's, else 0."""
+    j = noisy[b]
+    n0 = normals[j, k - k0, 0] if j >= 0 else 0.0
+    n1 = normals[j, k - k0, 1] if j >= 0 else 0.0
+    y0, y1 = _sensed_pair(b, x0, x1, n0, n1, std, step)
+    return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+
+
+def _limited_actuated(command: float, umax: float, cap: float) -> tuple[float, float, bool]:
+    """The command made finite, the effort applied (both limits), and whether either clipped."""
+    finite, within, reached = limited(command, umax)
+    applied, clamped = actuated(within, cap)
+    return finite, applied, reached or clamped
 
 
 def _applied(  # noqa: PLR0917
@@ -161,9 +280,8 @@ def _applied(  # noqa: PLR0917
     saturated: Array,
 ) -> float:  # fmt: skip
     """Element b: the command limited and actuated (stored at i); the effort applied."""
-    finite, within, reached = limited(command, umax)
-    applied, clamped = actuated(within, cap)
-    commands[b, i], effort[b, i], saturated[b, i] = finite, applied, reached or clamped
+    finite, applied, clipped = _limited_actuated(command, umax, cap)
+    commands[b, i], effort[b, i], saturated[b, i] = finite, applied, clipped
     return applied
 
 
@@ -267,33 +385,156 @@ def smc_steps(  # noqa: PLR0917
         state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
 
 
+def _ended(
+    b: int, k: int, x: tuple[float, float, float, float], bounds: Array, tolerance: float
+) -> bool:
+    """Whether run b ends at step k: it runs until settled, has done its least steps, and has."""
+    return bool(bounds[b, 1]) and k >= bounds[b, 0] and settled(x[1], x[3], x[2] - x[0], tolerance)
+
+
+def _fold(  # noqa: PLR0917
+    acc: Reduced, b: int, k: int, row: int, x: tuple[float, float, float, float],
+    command: float, u: float, reference: Array, shaped: Array, bounds: Array, levels: Array,
+) -> Reduced:  # fmt: skip
+    """Step k of run b folded into its reduction (``reduced_sample`` of its reference row)."""
+    windowed = bounds[b, 2] <= k < bounds[b, 3]
+    return reduced_sample(
+        acc, x[0], x[2], u, command, reference[row, k, 0], shaped[row, k, 0], levels[b, 1],
+        levels[b, 0], windowed,
+    )  # fmt: skip
+
+
+def _pid_reduced(  # noqa: PLR0917
+    b: int, k0: int, k1: int, shaped: Array, reference: Array, rows: Array, normals: Array,
+    noisy: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
+    gains: Array, on_error: bool, dt: float, integral: Array, derivative: Array,
+    started: Array, state: Array, tolerance: float, bounds: Array, levels: Array,
+    ends: Array, reduced: Array,
+) -> None:  # fmt: skip
+    """Steps k0..k1-1 of PID run b, reduced as they run, to its end (``ends[b]``, updated)."""
+    law = (gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b])
+    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
+    x = (state[b, 0], state[b, 1], state[b, 2], state[b, 3])
+    held_integral, held_derivative, began = integral[b], derivative[b], started[b]
+    acc = reduction_row(reduced, b)
+    for k in range(k0, min(k1, ends[b])):
+        if _ended(b, k, x, bounds, tolerance):
+            ends[b] = k
+            break
+        sample = _reading(b, k, k0, row, x[0], x[1], shaped, normals, noisy, std, step)
+        command, held_integral, held_derivative, took = pid_law(
+            law, on_error, dt, began, held_integral, held_derivative, sample
+        )
+        began = began or took
+        finite, u, _ = _limited_actuated(command, law[5], cap)
+        acc = _fold(acc, b, k, row, x, finite, u, reference, shaped, bounds, levels)
+        x = plant_step(a, v, substeps, u, x[0], x[1], x[2], x[3])
+    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x
+    integral[b], derivative[b], started[b] = held_integral, held_derivative, began
+    store_reduction(reduced, b, acc)
+
+
+def _smc_reduced(  # noqa: PLR0917
+    b: int, k0: int, k1: int, shaped: Array, reference: Array, rows: Array, normals: Array,
+    noisy: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
+    gains: Array, umax: Array, saturating: bool, state: Array, tolerance: float,
+    bounds: Array, levels: Array, ends: Array, reduced: Array,
+) -> None:  # fmt: skip
+    """Steps k0..k1-1 of SMC run b, reduced as they run, to its end (``ends[b]``, updated)."""
+    law = (
+        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
+        gains[5, b], gains[6, b], gains[7, b], gains[8, b],
+    )  # fmt: skip
+    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
+    x = (state[b, 0], state[b, 1], state[b, 2], state[b, 3])
+    acc = reduction_row(reduced, b)
+    for k in range(k0, min(k1, ends[b])):
+        if _ended(b, k, x, bounds, tolerance):
+            ends[b] = k
+            break
+        sample = _reading(b, k, k0, row, x[0], x[1], shaped, normals, noisy, std, step)
+        finite, u, _ = _limited_actuated(smc_law(law, saturating, sample), umax[b], cap)
+        acc = _fold(acc, b, k, row, x, finite, u, reference, shaped, bounds, levels)
+        x = plant_step(a, v, substeps, u, x[0], x[1], x[2], x[3])
+    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x
+    store_reduction(reduced, b, acc)
+
+
+def pid_reduced_steps(  # noqa: PLR0917
+    k0: int, k1: int, shaped: Array, reference: Array, rows: Array, normals: Array,
+    noisy: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
+    gains: Array, on_error: bool, dt: float, integral: Array, derivative: Array,
+    started: Array, state: Array, tolerance: float, bounds: Array, levels: Array,
+    ends: Array, reduced: Array,
+) -> None:  # fmt: skip
+    """Steps k0..k1-1 of a PID batch, each run's metrics reduced as it runs (no trace).
+
+    As ``pid_steps``, but each run on its own (``started`` (B,): its own filter's past, as
+    run alone) and to its own end: ``bounds`` (B, 4) its least steps, whether it then runs
+    until settled (``tolerance``), and its residual window's first and past step;
+    ``levels`` (B, 2) its target and limit; ``ends`` (B,) its last step, lowered where it
+    settles; ``reduced`` (B, REDUCED_COLUMNS) its running reduction. ``reference`` and
+    ``shaped`` (R, n, 3): the raw and shaped references; ``normals`` (S, k1 - k0, 2) the
+    draws of the noisy sensors, run b's at row ``noisy[b]`` (-1: quiet).
+    """
+    for b in prange(state.shape[0]):
+        _pid_reduced(
+            b, k0, k1, shaped, reference, rows, normals, noisy, std, step, ad, bd, substeps,
+            limit, gains, on_error, dt, integral, derivative, started, state, tolerance,
+            bounds, levels, ends, reduced,
+        )  # fmt: skip
+
+
+def smc_reduced_steps(  # noqa: PLR0917
+    k0: int, k1: int, shaped: Array, reference: Array, rows: Array, normals: Array,
+    noisy: Array, std: Array, step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
+    gains: Array, umax: Array, saturating: bool, state: Array, tolerance: float,
+    bounds: Array, levels: Array, ends: Array, reduced: Array,
+) -> None:  # fmt: skip
+    """Steps k0..k1-1 of an SMC batch reduced as it runs: see ``pid_reduced_steps``."""
+    for b in prange(state.shape[0]):
+        _smc_reduced(
+            b, k0, k1, shaped, reference, rows, normals, noisy, std, step, ad, bd, substeps,
+            limit, gains, umax, saturating, state, tolerance, bounds, levels, ends, reduced,
+        )  # fmt: skip
+
+
 #: What numba compiles into the loops' code (inline, as one function: no call per step).
 _INLINED = (
     quantised, sensed, checked, sign, pid_law, smc_law, limited, actuated, plant_step,
-    _sample, _applied,
+    deflection, deviation, at_limit, settled, folded, largest_of, reduced_sample,
+    reduction_row, store_reduction, _sensed_pair, _sample, _reading, _limited_actuated,
+    _applied, _ended, _fold,
 )  # fmt: skip
+#: The functions over one element, compiled once each (the loops call them per element).
+_ELEMENTS = (_pid_element, _pid_reduced, _smc_reduced)
 
 
 @functools.cache
-def compiled(parallel: bool = True) -> tuple[Callable[..., None], Callable[..., None]]:
+def compiled(
+    parallel: bool = True, *, reduced: bool = False
+) -> tuple[Callable[..., None], Callable[..., None]]:
     """``pid_steps`` and ``smc_steps`` compiled by numba: once per process, cached on disk.
 
     numba compiles the very functions above, each looking up the others among the compiled
     ones (the module's own names stay plain Python for the nodes); no fastmath, so every
     operation rounds as in Python. ``parallel``: the loops over the batch run on numba's
     threads (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``); else on the caller's
-    thread, without the GIL (for threads over slices of a batch). The cache sits next to
-    this file (or in numba's user cache) and is renewed when this file changes.
+    thread, without the GIL. ``reduced``: ``pid_reduced_steps`` and ``smc_reduced_steps``
+    instead. The cache sits next to this file (or in numba's user cache) and is renewed
+    when this file changes.
     """
     import numba  # noqa: PLC0415 (seconds to import: only the batch loop needs it)
 
     names = {**globals(), "prange": numba.prange if parallel else range}
     for law in _INLINED:
         names[law.__name__] = numba.njit(inline="always")(_rebound(law, names))
-    names["_pid_element"] = numba.njit(nogil=True)(_rebound(_pid_element, names))
+    for element in _ELEMENTS:
+        names[element.__name__] = numba.njit(nogil=True)(_rebound(element, names))
     compile_loop = numba.njit(cache=True, **({"parallel": True} if parallel else {"nogil": True}))
     variant = "" if parallel else "_serial"  # its own name: its own entry in the cache
-    pid, smc = (compile_loop(_rebound(loop, names, variant)) for loop in (pid_steps, smc_steps))
+    loops = (pid_reduced_steps, smc_reduced_steps) if reduced else (pid_steps, smc_steps)
+    pid, smc = (compile_loop(_rebound(loop, names, variant)) for loop in loops)
     return pid, smc
 
 

@@ -20,15 +20,20 @@ no side information. ``compute_metrics`` measures one run alone (its own window)
 
 from __future__ import annotations
 
-import functools
-import math
-import types
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any
 
 import numpy as np
 
+from shaped_control.core.compiled_loop import (
+    REDUCED_COLUMNS,
+    at_limit,
+    deflection,
+    deviation,
+    reduced_sample,
+    reduction_row,
+    store_reduction,
+)
 from shaped_control.core.errors import ConfigError, require_non_negative
 
 #: Default wait after the longest shaper has finished before the residual window opens
@@ -224,21 +229,6 @@ def compute_metrics(signals: RunSignals, settle_s: float = DEFAULT_SETTLE_S) -> 
     return _measure(signals, shared_window([signals], settle_s))
 
 
-def deflection(x1: Any, x2: Any) -> Any:
-    """|x2 - x1|, the hidden mode's deflection (m); floats or arrays."""
-    return abs(x2 - x1)
-
-
-def deviation(x2: Any, target: float) -> Any:
-    """|x2 - target|, the tool's distance to the target (m); floats or arrays."""
-    return abs(x2 - target)
-
-
-def at_limit(effort: Any, umax: float) -> Any:
-    """Whether the effort applied is at the limit ``umax`` (a hair of rounding forgiven)."""
-    return abs(effort) >= umax * (1.0 - 1e-12)
-
-
 def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
     arrays = _arrays(signals)
     t, raw, shaped, p1, p2, u = arrays[:6]
@@ -298,60 +288,6 @@ def _rms(values: np.ndarray) -> float:
     return largest * float(np.sqrt(np.mean((values / largest) ** 2)))
 
 
-#: Columns of a running reduction (``reduce_steps``), one row per run: for the errors of
-#: x1 and x2 against the raw and the shaped reference, the largest |error|, a power of two
-#: that scales it below 1 and the sum of the scaled squares; the peak effort and command;
-#: the samples at the limit; the largest deflection and deviation in the residual window;
-#: the samples in it; the samples.
-REDUCED_COLUMNS = 19
-
-#: The running reduction of one run, as the columns of REDUCED_COLUMNS.
-Reduced = tuple[float, ...]
-
-
-def _folded(largest: float, scale: float, squares: float, value: float) -> Reduced:
-    """|value| folded into a running largest and sum of squares scaled by ``scale``.
-
-    The scale is a power of two (exact, no rounding) kept so that every scaled |value| is
-    below 1: the squares cannot overflow. NaN stays the largest once seen, as in np.max.
-    """
-    size = abs(value)
-    if size > largest or math.isnan(size):
-        largest = size
-        if size * scale >= 1.0 and math.isfinite(size):
-            wider = math.ldexp(1.0, -math.frexp(size)[1])
-            squares *= (wider / scale) ** 2
-            scale = wider
-    term = size * scale
-    return largest, scale, squares + term * term
-
-
-def _largest(largest: float, value: float) -> float:
-    """The larger of the two, NaN as np.max has it: once seen, it stays."""
-    return value if value > largest or math.isnan(value) else largest
-
-
-def _step(  # noqa: PLR0917
-    acc: Reduced, x1: float, x2: float, u: float, command: float, raw: float, shaped: float,
-    umax: float, target: float, windowed: bool,
-) -> Reduced:  # fmt: skip
-    """``acc`` with one more sample of a run (in its residual window if ``windowed``)."""
-    deflected, deviated, inside = acc[15], acc[16], acc[17]
-    if windowed:
-        deflected = _largest(deflected, deflection(x1, x2))
-        deviated = _largest(deviated, deviation(x2, target))
-        inside += 1.0
-    return (
-        _folded(acc[0], acc[1], acc[2], x1 - raw)
-        + _folded(acc[3], acc[4], acc[5], x1 - shaped)
-        + _folded(acc[6], acc[7], acc[8], x2 - raw)
-        + _folded(acc[9], acc[10], acc[11], x2 - shaped)
-        + (_largest(acc[12], abs(u)), _largest(acc[13], abs(command)))
-        + (acc[14] + (1.0 if at_limit(u, umax) else 0.0), deflected, deviated, inside)
-        + (acc[18] + 1.0,)
-    )
-
-
 def reduce_steps(  # noqa: PLR0917
     k0: int, k1: int, base: int, ends: np.ndarray, rows: np.ndarray, states: np.ndarray,
     effort: np.ndarray, command: np.ndarray, raw: np.ndarray, shaped: np.ndarray,
@@ -366,19 +302,15 @@ def reduce_steps(  # noqa: PLR0917
     in step order.
     """
     for b in range(states.shape[0]):
-        r, row, low, high = reduced[b], rows[b], residual[b, 0], residual[b, 1]
-        acc = (
-            r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
-            r[13], r[14], r[15], r[16], r[17], r[18],
-        )  # fmt: skip
+        row, low, high = rows[b], residual[b, 0], residual[b, 1]
+        acc = reduction_row(reduced, b)
         for k in range(k0, min(k1, ends[b])):
             i = k - base
-            acc = _step(
+            acc = reduced_sample(
                 acc, states[b, i, 0], states[b, i, 2], effort[b, i], command[b, i],
                 raw[row, k], shaped[row, k], umax[b], target[b], low <= k < high,
             )  # fmt: skip
-        for j in range(REDUCED_COLUMNS):
-            r[j] = acc[j]
+        store_reduction(reduced, b, acc)
 
 
 def new_reduction(runs: int) -> np.ndarray:
@@ -388,75 +320,59 @@ def new_reduction(runs: int) -> np.ndarray:
     return reduced
 
 
-@functools.cache
-def compiled_reduction() -> Callable[..., None]:
-    """``reduce_steps`` compiled by numba, or as it is without numba.
-
-    Without the GIL (threads over slices of a batch run it side by side), cached on disk
-    (renewed when this file changes), no fastmath; the metric functions above are compiled
-    into it, so each is written once.
-    """
-    try:
-        import numba  # noqa: PLC0415 (seconds to import: only a compiled reduction needs it)
-    except ImportError:
-        return reduce_steps
-    names = dict(globals())
-    for function in (_folded, _largest, _step, deflection, deviation, at_limit):
-        code = function.__code__
-        names[function.__name__] = numba.njit(inline="always")(
-            types.FunctionType(code, names, function.__name__)
-        )
-    function = types.FunctionType(reduce_steps.__code__, names, "reduce_steps")
-    return numba.njit(cache=True, nogil=True)(function)
+def _reduced_rms(
+    largest: np.ndarray, scale: np.ndarray, squares: np.ndarray, n: np.ndarray
+) -> list[float]:
+    """The root mean squares from running reductions, as ``_rms`` (to a few ulps)."""
+    with np.errstate(all="ignore"):
+        rms = np.sqrt(squares / n) / scale
+    return np.where((largest == 0.0) | ~np.isfinite(largest), largest, rms).tolist()
 
 
-def _reduced_rms(largest: float, scale: float, squares: float, n: float) -> float:
-    """The root mean square from a running reduction, as ``_rms`` (to a few ulps)."""
-    if largest == 0.0 or not np.isfinite(largest):
-        return largest
-    return math.sqrt(squares / n) / scale
+def _median_steps(t_s: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """For each end, the median step of ``t_s[:end]`` (as ``_measure`` takes it)."""
+    medians = {end: float(np.median(np.diff(t_s[:end]))) for end in set(ends.tolist())}
+    return np.array([medians[end] for end in ends.tolist()])
 
 
 def reduced_metrics(
     reduced: np.ndarray,
-    phase: WaitPhase,
-    residual_s: tuple[float, float],
+    phases: Sequence[WaitPhase],
+    residual_s: Sequence[tuple[float, float]],
     t_s: np.ndarray,
-    dt: float,
-) -> Metrics:
-    """The metrics of one run from its row of ``reduce_steps`` (its whole length measured).
+    ends: np.ndarray,
+) -> list[Metrics]:
+    """The metrics of each run from its row of ``reduce_steps`` (its whole length measured).
 
-    ``t_s``: the run's sample times, ``dt`` the median of their steps. Equal to
-    ``compute_metrics`` of the whole trace, the root mean squares to a few ulps (summed in
-    step order, not pairwise).
+    ``reduced`` (B, REDUCED_COLUMNS); ``phases``, ``residual_s``: each run's wait phase and
+    residual window (s); ``t_s`` the sample times, of which run b has the first
+    ``ends[b]``. Equal to ``compute_metrics`` of each whole trace, the root mean squares to
+    a few ulps (summed in step order, not pairwise). Computed over the batch at once.
     """
-    r, n = reduced, reduced[18]
-    if t_s.size < 2:
+    r, n = reduced, reduced[:, 18]
+    if ends.min() < 2:
         raise ConfigError("signals must be 1-D arrays of one length (at least 2 samples)")
-    if r[17] == 0:
+    empty = np.flatnonzero(r[:, 17] == 0)
+    if empty.size:
+        b = int(empty[0])
         raise ConfigError(
-            f"the run ({t_s[0]:.3f} to {t_s[-1]:.3f} s) has no sample in the shared window "
-            f"{residual_s[0]:.3f} to {residual_s[1]:.3f} s"
+            f"the run ({t_s[0]:.3f} to {t_s[ends[b] - 1]:.3f} s) has no sample in the shared "
+            f"window {residual_s[b][0]:.3f} to {residual_s[b][1]:.3f} s"
         )
-    masses = [
-        MassMetrics(
-            rms_error=_reduced_rms(r[j], r[j + 1], r[j + 2], n),
-            max_error=float(r[j]),
-            rms_error_shaped=_reduced_rms(r[j + 3], r[j + 4], r[j + 5], n),
-            max_error_shaped=float(r[j + 3]),
+    rms = [_reduced_rms(r[:, j], r[:, j + 1], r[:, j + 2], n) for j in (0, 3, 6, 9)]
+    peaks = [r[:, j].tolist() for j in (0, 3, 6, 9, 12, 13, 15, 16)]
+    saturated_ms = (1e3 * _median_steps(t_s, ends) * r[:, 14]).tolist()
+    fraction = (r[:, 14] / n).tolist()
+    last = t_s[ends - 1].tolist()
+    first = float(t_s[0])
+    return [
+        Metrics(
+            m1=MassMetrics(rms[0][b], peaks[0][b], rms[1][b], peaks[1][b]),
+            m2=MassMetrics(rms[2][b], peaks[2][b], rms[3][b], peaks[3][b]),
+            residual=ResidualMetrics(peaks[6][b], peaks[7][b], window_s=residual_s[b]),
+            effort=EffortMetrics(peaks[4][b], peaks[5][b], saturated_ms[b], fraction[b]),
+            shaper_delay_s=phases[b].finished_s - phases[b].arrived_s,
+            duration_s=(first, last[b]),
         )
-        for j in (0, 6)
+        for b in range(len(r))
     ]
-    return Metrics(
-        m1=masses[0],
-        m2=masses[1],
-        residual=ResidualMetrics(float(r[15]), float(r[16]), window_s=residual_s),
-        effort=EffortMetrics(
-            peak=float(r[12]),
-            peak_command=float(r[13]),
-            saturated_ms=1e3 * dt * int(r[14]),
-            saturated_fraction=float(r[14] / n),
-        ),
-        shaper_delay_s=phase.finished_s - phase.arrived_s,
-        duration_s=(float(t_s[0]), float(t_s[-1])),
-    )

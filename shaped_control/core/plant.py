@@ -231,12 +231,21 @@ class SensorBatch:
         self.step = np.array([[m.resolution_m, m.resolution_m_s] for m in models], dtype=float)
         noisy = self.std.any(axis=1)
         self._rngs = [(b, np.random.default_rng(models[b].seed)) for b in np.flatnonzero(noisy)]
+        #: each sensor's row of ``noisy_normals``: -1 for a quiet one (it draws nothing)
+        self.noisy = np.full(len(models), -1, dtype=np.int64)
+        self.noisy[noisy] = np.arange(len(self._rngs))
+
+    def noisy_normals(self, n_steps: int) -> np.ndarray:
+        """The noisy sensors' next standard normals, (noisy sensors, n_steps, 2), in order."""
+        out = np.empty((len(self._rngs), n_steps, 2))
+        for row, (_, rng) in enumerate(self._rngs):
+            out[row] = rng.standard_normal((n_steps, 2))
+        return out
 
     def normals(self, n_steps: int) -> np.ndarray:
         """Standard normals (B, n_steps, 2) for the next ``n_steps`` measurements."""
         out = np.zeros((len(self.std), n_steps, 2))
-        for b, rng in self._rngs:
-            out[b] = rng.standard_normal((n_steps, 2))
+        out[self.noisy >= 0] = self.noisy_normals(n_steps)
         return out
 
     def measure(self, state: np.ndarray, normals: np.ndarray) -> np.ndarray:

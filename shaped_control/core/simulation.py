@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import importlib.util
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +46,7 @@ from shaped_control.core.metrics import (
 from shaped_control.core.plant import SensorBatch, TwoMassPlant, actuate
 from shaped_control.core.scenario import (
     MAX_SETTLE_S,
+    SETTLED_TOLERANCE,
     Scenario,
     is_settled,
     run_complete,
@@ -208,22 +208,7 @@ def simulate_metrics(
     given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
     if len(given) != len(scenarios):
         raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
-    use_compiled = _use_compiled(compiled)
-    if not use_compiled:
-        return _reduced(scenarios, n_steps, settle_s, given, compiled=False)
-    import numba  # noqa: PLC0415 (seconds to import); the threads: as many as numba's
-
-    threads = numba.get_num_threads() if len(scenarios) >= PARALLEL_MIN_BATCH else 1
-    slices = np.array_split(np.arange(len(scenarios)), threads)
-    with ThreadPoolExecutor(len(slices)) as pool:
-        parts = pool.map(
-            lambda rows: _reduced(
-                [scenarios[b] for b in rows], n_steps, settle_s, [given[b] for b in rows],
-                compiled=True,
-            ),
-            slices,
-        )  # fmt: skip
-        return [metrics for part in parts for metrics in part]
+    return _reduced(scenarios, n_steps, settle_s, given, compiled=_use_compiled(compiled))
 
 
 def _reduced(
@@ -234,15 +219,21 @@ def _reduced(
     *,
     compiled: bool,
 ) -> list[Metrics]:
-    """``simulate_metrics`` of a slice of the batch, on this thread (the GIL released)."""
+    """``simulate_metrics`` of the batch: compiled, reduced in the loop, else chunk by chunk."""
     batch = _plan(scenarios, n_steps)
     low, until, ends = _own_ends(scenarios, n_steps)
     capacity = int(ends.max())
     t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
-    chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
-    loop = _Loop(scenarios, _Plan(batch.min_steps, False, capacity, t_s), chunk)
-    reduction = _Reduction(loop, (low, until, ends), settle_s, given)
-    loop.run_reduced(compiled, chunk, reduction)
+    plan = _Plan(batch.min_steps, False, capacity, t_s)
+    if compiled:
+        loop = _Loop(scenarios, plan, 0)  # no trace: the kernel reduces as it steps
+        reduction = _Reduction(loop, (low, until, ends), settle_s, given)
+        loop.run_compiled_reduced(reduction, len(scenarios) >= PARALLEL_MIN_BATCH)
+    else:
+        chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
+        loop = _Loop(scenarios, plan, chunk)
+        reduction = _Reduction(loop, (low, until, ends), settle_s, given)
+        loop.run_reduced(chunk, reduction)
     return reduction.metrics()
 
 
@@ -278,8 +269,9 @@ class _Loop:
         self.scenarios, self.plan, self.base = scenarios, plan, 0
         # a sweep shares its references: each distinct one is computed and kept once
         keys = [(s.trajectory, s.shaper, s.placement) for s in scenarios]
-        distinct = list(dict.fromkeys(keys))
-        self.rows = np.array([distinct.index(key) for key in keys], dtype=np.int64)  # (B,)
+        index = {key: row for row, key in enumerate(dict.fromkeys(keys))}
+        distinct = list(index)
+        self.rows = np.array([index[key] for key in keys], dtype=np.int64)  # (B,)
         self.reference = np.stack([trajectory.sample(plan.t_s) for trajectory, _, _ in distinct])
         self.shaped = np.stack(
             [
@@ -318,18 +310,41 @@ class _Loop:
             k = end
         return k
 
-    def run_reduced(self, compiled: bool, chunk: int, reduction: _Reduction) -> None:
-        """Run until every run has ended, each chunk stored from ``base`` and folded.
-
-        Compiled, the loop runs on this thread without the GIL (a thread per slice).
-        """
-        steps = self._kernel(parallel=False) if compiled else self._numpy_steps()
+    def run_reduced(self, chunk: int, reduction: _Reduction) -> None:
+        """The numpy loop until every run has ended, each chunk stored from ``base``, folded."""
+        steps = self._numpy_steps()
         k = 0
         while k < reduction.last():
             end = min(k + chunk, self.plan.capacity)
             self.base = k
             steps(k, end, self.sensors.normals(end - k))
             reduction.fold(k, end)
+            k = end
+
+    def run_compiled_reduced(self, reduction: _Reduction, parallel: bool) -> None:
+        """The compiled loop, each run reduced in it as it steps, until every run has ended.
+
+        Quiet sensors draw nothing: the whole run is one call; noisy ones draw their
+        normals a chunk at a time (at most REDUCED_CHUNK of them held).
+        """
+        pid, smc = compiled_loop.compiled(parallel, reduced=True)
+        is_pid, law = self._law()
+        batch, noisy = len(self.scenarios), self.sensors.noisy
+        if is_pid:  # each run's own integral, derivative and filter start
+            law = (*law, np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.bool_))
+        ad, bd = self.plant.substep_matrices
+        fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
+        tail = (self.state, SETTLED_TOLERANCE, *reduction.kernel_inputs)
+        drawing = int(np.count_nonzero(noisy >= 0))
+        chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // drawing)) if drawing else None
+        k = 0
+        while k < reduction.last():
+            end = self.plan.capacity if chunk is None else min(k + chunk, self.plan.capacity)
+            normals = self.sensors.noisy_normals(end - k)
+            (pid if is_pid else smc)(
+                k, end, self.shaped, self.reference, self.rows, normals, noisy, *fixed, *law,
+                *tail,
+            )  # fmt: skip
             k = end
 
     def _first_complete(self, low: int, end: int) -> int | None:
@@ -359,6 +374,18 @@ class _Loop:
 
         return steps
 
+    def _law(self) -> tuple[bool, tuple[object, ...]]:
+        """Whether the batch's law is PID, and its compiled loop's arguments for the law."""
+        configs = [s.controller for s in self.scenarios]
+        dt = self.scenarios[0].dt_s
+        make_controller(list(dict.fromkeys(configs)), dt)  # refuses what the numpy loop refuses
+        if isinstance(configs[0], PIDGains):
+            gains = np.array([pid_law_gains(c) for c in configs]).T.copy()
+            return True, (gains, configs[0].derivative_on is DerivativeOn.ERROR, dt)
+        gains = np.array([smc_law_gains(c) for c in configs]).T.copy()
+        umax = np.array([c.umax_n for c in configs], dtype=float)
+        return False, (gains, umax, configs[0].switching is Switching.SAT)
+
     def _kernel(self, parallel: bool = True) -> Callable[[int, int, np.ndarray], None]:
         """The compiled steps of this batch's controller, bound to its arrays.
 
@@ -368,31 +395,21 @@ class _Loop:
         ad, bd = self.plant.substep_matrices
         fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
         out = (self.state, self.states, self.measured, self.effort, self.command, self.saturated)
-        configs = [s.controller for s in self.scenarios]
-        dt = self.scenarios[0].dt_s
-        make_controller(list(dict.fromkeys(configs)), dt)  # refuses what the numpy loop refuses
-        if isinstance(configs[0], PIDGains):
-            gains = np.array([pid_law_gains(c) for c in configs]).T.copy()
-            on_error = configs[0].derivative_on is DerivativeOn.ERROR
-            integral, derivative = np.zeros(len(configs)), np.zeros(len(configs))
-            started = np.zeros(1, dtype=np.bool_)
+        is_pid, law = self._law()
+        if is_pid:
+            batch = len(self.scenarios)
+            state = (np.zeros(batch), np.zeros(batch), np.zeros(1, dtype=np.bool_))
 
             def pid(k0: int, k1: int, normals: np.ndarray) -> None:
                 pid_steps(
-                    k0, k1, self.base, self.shaped, self.rows, normals, *fixed,
-                    gains, on_error, dt, integral, derivative, started, *out,
+                    k0, k1, self.base, self.shaped, self.rows, normals, *fixed, *law, *state,
+                    *out,
                 )  # fmt: skip
 
             return pid
-        gains = np.array([smc_law_gains(c) for c in configs]).T.copy()
-        umax = np.array([c.umax_n for c in configs], dtype=float)
-        saturating = configs[0].switching is Switching.SAT
 
         def smc(k0: int, k1: int, normals: np.ndarray) -> None:
-            smc_steps(
-                k0, k1, self.base, self.shaped, self.rows, normals, *fixed,
-                gains, umax, saturating, *out,
-            )  # fmt: skip
+            smc_steps(k0, k1, self.base, self.shaped, self.rows, normals, *fixed, *law, *out)
 
         return smc
 
@@ -407,7 +424,7 @@ class _Reduction:
         settle_s: float,
         given: list[tuple[float, float] | None],
     ) -> None:
-        self.loop, self.reduce = loop, metrics.compiled_reduction()
+        self.loop = loop
         # each run ends at ``low``, or (``until``) at its first settled step from there
         self.low, self.until, self.ends = ends
         self.raw = np.ascontiguousarray(loop.reference[:, :, 0])
@@ -419,6 +436,14 @@ class _Reduction:
         self.residual = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
         self.target = np.array([phase.target for phase, _, _ in self.windows])
         self.reduced = metrics.new_reduction(len(loop.scenarios))
+        #: what the compiled loop reduces with: each run's least steps, whether it then
+        #: runs until settled, its window's steps; its target and limit; its end; its row
+        self.kernel_inputs = (
+            np.column_stack((self.low, self.until, self.residual)).astype(np.int64),
+            np.column_stack((self.target, self.umax)),
+            self.ends,
+            self.reduced,
+        )
 
     def last(self) -> int:
         """The steps the batch must run: to the last run's end as known so far."""
@@ -449,21 +474,16 @@ class _Reduction:
             )
             hit = ending.any(axis=1)
             self.ends[open_rows[hit]] = first + np.argmax(ending[hit], axis=1)
-        self.reduce(
+        metrics.reduce_steps(
             k, end, loop.base, self.ends, loop.rows, loop.states, loop.effort, loop.command,
             self.raw, self.shaped, self.umax, self.residual, self.target, self.reduced,
         )  # fmt: skip
 
     def metrics(self) -> list[Metrics]:
         """Each run's metrics from its reduction."""
-        t_s = self.loop.plan.t_s
-        steps = {end: float(np.median(np.diff(t_s[:end]))) for end in set(self.ends.tolist())}
-        return [
-            reduced_metrics(self.reduced[b], phase, residual_s, t_s[:end], steps[end])
-            for b, (end, (phase, residual_s, _)) in enumerate(
-                zip(self.ends.tolist(), self.windows, strict=True)
-            )
-        ]
+        phases = [phase for phase, _, _ in self.windows]
+        windows = [residual_s for _, residual_s, _ in self.windows]
+        return reduced_metrics(self.reduced, phases, windows, self.loop.plan.t_s, self.ends)
 
 
 def _stand_in(t_s: np.ndarray, raw: np.ndarray, shaped: np.ndarray) -> RunSignals:

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from shaped_control.config import resolve_run
-from shaped_control.core import metrics as metrics_module
 from shaped_control.core import simulation
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.metrics import RunSignals, compare_metrics, compute_metrics
+from shaped_control.core.plant import SensorBatch
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate, simulate_batch, simulate_metrics
 
@@ -199,29 +199,40 @@ def test_reduced_metrics_refuse_what_the_trace_refuses():
         simulate_metrics([scenario("pid", "zv")], settle_s=-1.0)
 
 
-def test_reduced_metrics_hold_a_chunk_per_run_whatever_the_steps(monkeypatch):
-    """The per-run buffers are one chunk long: they do not grow with the number of steps."""
-    lengths = []
-    original = simulation._Loop.__init__
+def test_reduced_metrics_hold_no_trace_whatever_the_steps(monkeypatch):
+    """Compiled, nothing per step is kept (noisy sensors draw a chunk at a time); the numpy
+    fallback keeps one chunk: neither grows with the number of steps."""
+    lengths, draws = [], []
+    original, drawn = simulation._Loop.__init__, SensorBatch.noisy_normals
 
     def recorded(self, scenarios, plan, length):
         original(self, scenarios, plan, length)
         lengths.append(self.states.shape[1])
 
+    def counted(self, n_steps):
+        draws.append(n_steps)
+        return drawn(self, n_steps)
+
     monkeypatch.setattr(simulation._Loop, "__init__", recorded)
+    monkeypatch.setattr(SensorBatch, "noisy_normals", counted)
+    monkeypatch.setattr(simulation, "REDUCED_CHUNK", 4096)
+    runs = [scenario("pid", "zv"), scenario("pid", "zv", **NOISY)]
     for steps in (3000, 30_000):
-        simulate_metrics([scenario("pid", "zv")] * 3, steps)
-    assert set(lengths) == {simulation.REDUCED_CHUNK_STEPS}  # a loop per slice of the batch
+        simulate_metrics(runs, steps, compiled=True)
+    assert set(lengths) == {0}
+    assert max(draws) == 4096 and sum(draws) == 33_000  # one sensor draws, a chunk a time
+    lengths.clear()
+    simulate_metrics(runs, 3000, compiled=False)
+    assert lengths == [2048]
 
 
 def test_reduction_without_numba_folds_as_compiled():
-    """The plain Python reduce_steps (the fallback without numba) gives the compiled bits."""
-    runs = _mixed("smc")[:2]
-    compiled = simulate_metrics(runs, 2500)
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(metrics_module, "compiled_reduction", lambda: metrics_module.reduce_steps)
-        plain = simulate_metrics(runs, 2500)
-    assert [m.to_dict() for m in plain] == [m.to_dict() for m in compiled]
+    """The numpy loop and plain Python reduce_steps (no numba) give the compiled bits."""
+    for controller in ("smc", "pid"):
+        runs = _mixed(controller)[:2]
+        compiled = simulate_metrics(runs, 2500, compiled=True)
+        plain = simulate_metrics(runs, 2500, compiled=False)
+        assert [m.to_dict() for m in plain] == [m.to_dict() for m in compiled]
 
 
 def parallel_check(controller: str) -> None:

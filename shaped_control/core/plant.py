@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from shaped_control.core.compiled_loop import actuated, plant_step, quantised, sensed
 from shaped_control.core.errors import ConfigError, require_non_negative, require_positive
@@ -44,42 +45,96 @@ class TwoMassParams:
 
     def state_matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """Continuous-time A (4x4) and B (4,) of x' = A x + B u."""
-        m1, m2, k1, k2 = self.m1_kg, self.m2_kg, self.k1_n_m, self.k2_n_m
-        b1, b2 = self.b1_n_s_m, self.b2_n_s_m
-        a = np.array(
-            [
-                [0.0, 1.0, 0.0, 0.0],
-                [-(k1 + k2) / m1, -(b1 + b2) / m1, k2 / m1, b2 / m1],
-                [0.0, 0.0, 0.0, 1.0],
-                [k2 / m2, b2 / m2, -k2 / m2, -b2 / m2],
-            ]
+        return state_matrices(
+            self.m1_kg, self.m2_kg, self.k1_n_m, self.k2_n_m, self.b1_n_s_m, self.b2_n_s_m
         )
-        return a, np.array([0.0, 1.0 / m1, 0.0, 0.0])
+
+
+def state_matrices(  # noqa: PLR0917
+    m1: ArrayLike, m2: ArrayLike, k1: ArrayLike, k2: ArrayLike, b1: ArrayLike, b2: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """A (..., 4, 4) and B (..., 4) of x' = A x + B u, for parameters as floats or arrays.
+
+    Each entry is the same float operation for one plant or for an array of them.
+    """
+    m1, m2, k1, k2, b1, b2 = (np.asarray(value, dtype=float) for value in (m1, m2, k1, k2, b1, b2))
+    zero, one = np.zeros_like(m1), np.ones_like(m1)
+    rows = (
+        (zero, one, zero, zero),
+        (-(k1 + k2) / m1, -(b1 + b2) / m1, k2 / m1, b2 / m1),
+        (zero, zero, zero, one),
+        (k2 / m2, b2 / m2, -k2 / m2, -b2 / m2),
+    )
+    a = np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+    return a, np.stack((zero, 1.0 / m1, zero, zero), axis=-1)
 
 
 def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential)."""
-    n = a.shape[0]
-    block = np.zeros((n + 1, n + 1))
-    block[:n, :n] = a
-    block[:n, n] = b
-    expm = scipy.linalg.expm(block * dt_s)
-    return expm[:n, :n], expm[:n, n]
+    """Exact zero-order-hold discretisation of (A, B) over dt_s (matrix exponential).
+
+    A (..., n, n) and B (..., n): one system, or a stack of them (``expm_each``).
+    """
+    n = a.shape[-1]
+    block = np.zeros((*a.shape[:-2], n + 1, n + 1))
+    block[..., :n, :n] = a
+    block[..., :n, n] = b
+    expm = expm_each(block * dt_s)
+    return expm[..., :n, :n], expm[..., :n, n]
+
+
+def expm_each(matrices: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm`` of a matrix or of each of a stack (..., m, m), bit for bit.
+
+    scipy loops over a stack in Python, tens of microseconds a matrix. This calls the
+    same two compiled steps of scipy's (the Pade structure, then U and V) on each matrix
+    and squares each group of equal scaling at once (numpy's stacked product is the same
+    product per matrix). What scipy treats apart (a triangular matrix), or a failure, goes
+    to ``scipy.linalg.expm`` itself, as does everything if those steps move in scipy.
+    """
+    try:
+        from scipy.linalg._matfuncs_expm import (  # noqa: PLC0415 (private to scipy, pinned)
+            pade_UV_calc,
+            pick_pade_structure,
+        )
+    except ImportError:
+        return scipy.linalg.expm(matrices)
+    stack = matrices.reshape(-1, *matrices.shape[-2:])
+    out, squarings = np.empty_like(stack), np.zeros(len(stack), dtype=np.int64)
+    general = np.tril(stack, -1).any(axis=(1, 2)) & np.triu(stack, 1).any(axis=(1, 2))
+    work = np.empty((5, *stack.shape[1:]))  # scipy's working memory, reused as scipy does
+    for i in np.flatnonzero(general):
+        work[0] = stack[i]
+        order, squarings[i] = pick_pade_structure(work)
+        if order < 0 or pade_UV_calc(work, order) != 0:
+            general[i] = False  # scipy raises its own error for it below
+        out[i] = work[0]
+    for count in set(squarings[general].tolist()):
+        group = np.flatnonzero(general & (squarings == count))
+        squared = out[group]
+        for _ in range(count):
+            squared = squared @ squared
+        out[group] = squared
+    if not general.all():
+        out[~general] = scipy.linalg.expm(stack[~general])
+    return out.reshape(matrices.shape)
 
 
 def _exact_steps(batch: Sequence[TwoMassParams], dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The exact (zero-order hold) steps of ``batch``: (B, 4, 4) and (B, 4).
 
     One matrix exponential per distinct parameter set (a sweep over gains shares one
-    plant; scipy's batched expm is slower than a loop over small matrices). Extreme values
+    plant), all at once (``expm_each``: the bits of one ``zoh`` per plant). Extreme values
     inside the table (a mass of 1e-70 kg: a mode of 1e35 rad/s) would step a state at rest
     to NaN, or make an exact step grow (eigenvalues beyond 1: the matrix exponential lost
     to round-off); they are refused here, by name, instead.
     """
     distinct = list(dict.fromkeys(batch))
+    columns = np.array(
+        [(p.m1_kg, p.m2_kg, p.k1_n_m, p.k2_n_m, p.b1_n_s_m, p.b2_n_s_m) for p in distinct],
+        dtype=float,
+    ).T
     with np.errstate(all="ignore"):
-        pairs = [zoh(*params.state_matrices(), dt_s) for params in distinct]
-        ad, bd = np.stack([a for a, _ in pairs]), np.stack([b for _, b in pairs])
+        ad, bd = (np.ascontiguousarray(m) for m in zoh(*state_matrices(*columns), dt_s))
         finite = np.isfinite(ad).all(axis=(1, 2)) & np.isfinite(bd).all(axis=1)
         # a passive plant never grows at rest: a step that does is round-off, not physics
         passive = finite.copy()
@@ -227,8 +282,11 @@ class SensorBatch:
     """
 
     def __init__(self, models: Sequence[SensorModel]) -> None:
-        self.std = np.array([[m.noise_pos_m, m.noise_vel_m_s] for m in models], dtype=float)
-        self.step = np.array([[m.resolution_m, m.resolution_m_s] for m in models], dtype=float)
+        values = [
+            (m.noise_pos_m, m.noise_vel_m_s, m.resolution_m, m.resolution_m_s) for m in models
+        ]
+        columns = np.array(values, dtype=float).reshape(len(models), 4)
+        self.std, self.step = columns[:, :2].copy(), columns[:, 2:].copy()
         noisy = self.std.any(axis=1)
         self._rngs = [(b, np.random.default_rng(models[b].seed)) for b in np.flatnonzero(noisy)]
         #: each sensor's row of ``noisy_normals``: -1 for a quiet one (it draws nothing)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +49,7 @@ from shaped_control.core.scenario import (
     SETTLED_TOLERANCE,
     Scenario,
     is_settled,
+    period_ns,
     run_complete,
     steps_for,
 )
@@ -142,9 +143,10 @@ def _plan(scenarios: Sequence[Scenario], n_steps: int | None) -> _Plan:
     if not scenarios:
         raise ConfigError("scenarios is empty: expected at least one scenario")
     first = scenarios[0]
-    _require_same(scenarios, "control_period_s", lambda s: s.period_ns)
-    _require_same(scenarios, "substeps", lambda s: s.substeps)
-    _require_same(scenarios, "the kind of controller", lambda s: type(s.controller))
+    periods = (period_ns(dt_s) for dt_s in dict.fromkeys(s.dt_s for s in scenarios))
+    _require_same("control_period_s", periods)
+    _require_same("substeps", (s.substeps for s in scenarios))
+    _require_same("the kind of controller", (type(s.controller) for s in scenarios))
     min_steps = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
     until_settled = n_steps is None and all(s.until_settled for s in scenarios)
     capacity = min_steps + (steps_for(MAX_SETTLE_S, first.dt_s) if until_settled else 0)
@@ -203,24 +205,27 @@ def simulate_metrics(
     own, e.g. ``shared_residual_window`` of it and another (its residual metrics are then
     those ``compare_metrics`` gives it beside the other's run; the rest stays its own).
     """
-    _plan(scenarios, n_steps)  # refuses what simulate_batch refuses
+    plan = _plan(scenarios, n_steps)  # refuses what simulate_batch refuses
     require_non_negative("settle_s", settle_s, "the residual window")
     given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
     if len(given) != len(scenarios):
         raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
-    return _reduced(scenarios, n_steps, settle_s, given, compiled=_use_compiled(compiled))
+    return _reduced(scenarios, plan, n_steps, settle_s, given, compiled=_use_compiled(compiled))
 
 
 def _reduced(
     scenarios: Sequence[Scenario],
+    batch: _Plan,
     n_steps: int | None,
     settle_s: float,
     given: list[tuple[float, float] | None],
     *,
     compiled: bool,
 ) -> list[Metrics]:
-    """``simulate_metrics`` of the batch: compiled, reduced in the loop, else chunk by chunk."""
-    batch = _plan(scenarios, n_steps)
+    """``simulate_metrics`` of a batch (``batch``: its plan), reduced in the compiled loop.
+
+    Without numba: the numpy loop, its chunks folded by ``reduce_steps``.
+    """
     low, until, ends = _own_ends(scenarios, n_steps)
     capacity = int(ends.max())
     t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
@@ -377,14 +382,17 @@ class _Loop:
     def _law(self) -> tuple[bool, tuple[object, ...]]:
         """Whether the batch's law is PID, and its compiled loop's arguments for the law."""
         configs = [s.controller for s in self.scenarios]
+        index = {config: row for row, config in enumerate(dict.fromkeys(configs))}
+        distinct, rows = list(index), [index[config] for config in configs]
         dt = self.scenarios[0].dt_s
-        make_controller(list(dict.fromkeys(configs)), dt)  # refuses what the numpy loop refuses
-        if isinstance(configs[0], PIDGains):
-            gains = np.array([pid_law_gains(c) for c in configs]).T.copy()
-            return True, (gains, configs[0].derivative_on is DerivativeOn.ERROR, dt)
-        gains = np.array([smc_law_gains(c) for c in configs]).T.copy()
-        umax = np.array([c.umax_n for c in configs], dtype=float)
-        return False, (gains, umax, configs[0].switching is Switching.SAT)
+        make_controller(distinct, dt)  # refuses what the numpy loop refuses
+        first = distinct[0]
+        if isinstance(first, PIDGains):
+            gains = np.array([pid_law_gains(c) for c in distinct])[rows].T.copy()
+            return True, (gains, first.derivative_on is DerivativeOn.ERROR, dt)
+        gains = np.array([smc_law_gains(c) for c in distinct])[rows].T.copy()
+        umax = np.array([c.umax_n for c in distinct], dtype=float)[rows]
+        return False, (gains, umax, first.switching is Switching.SAT)
 
     def _kernel(self, parallel: bool = True) -> Callable[[int, int, np.ndarray], None]:
         """The compiled steps of this batch's controller, bound to its arrays.
@@ -512,8 +520,7 @@ def shared_residual_window(
     return shared_window(signals, settle_s).residual_s
 
 
-def _require_same(
-    scenarios: Sequence[Scenario], what: str, key: Callable[[Scenario], object]
-) -> None:
-    if any(key(s) != key(scenarios[0]) for s in scenarios):
+def _require_same(what: str, values: Iterable[object]) -> None:
+    """Refuse a batch whose scenarios differ in ``what`` (``values``: each one's)."""
+    if len(set(values)) > 1:
         raise ConfigError(f"scenarios differ in {what}: a batch needs one")

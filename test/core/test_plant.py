@@ -1,8 +1,16 @@
 import numpy as np
 import pytest
+import scipy.linalg
 
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.plant import Sensor, SensorModel, TwoMassParams, TwoMassPlant, actuate
+from shaped_control.core.plant import (
+    Sensor,
+    SensorModel,
+    TwoMassParams,
+    TwoMassPlant,
+    actuate,
+    expm_each,
+)
 
 
 def test_static_gain_is_one_over_k1():
@@ -107,3 +115,35 @@ def test_the_actuator_clamps_at_its_limit_and_says_so():
     applied, clamped = actuate(np.array([80.0, -3.5, -90.0]), np.array([75.0, 75.0, 5.0]))
     np.testing.assert_array_equal(applied, [75.0, -3.5, -5.0])
     np.testing.assert_array_equal(clamped, [True, False, True])
+
+
+def _one_plant_step(params: TwoMassParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact step of one plant as ``zoh`` took it before the batch: scipy's expm alone."""
+    a, b = params.state_matrices()
+    block = np.zeros((5, 5))
+    block[:4, :4], block[:4, 4] = a, b
+    expm = scipy.linalg.expm(block * dt_s)
+    return expm[:4, :4], expm[:4, 4]
+
+
+@pytest.mark.parametrize("dt_s", [1e-4, 1e-3, 0.05, 0.4])  # the last two square (s > 0)
+def test_a_batch_of_random_plants_is_discretised_with_the_bits_of_each_alone(dt_s):
+    rng = np.random.default_rng(23)
+    nominal = np.array([5.0, 0.1, 5.5, 10.0, 0.9, 0.1])
+    batch = [TwoMassParams(*(nominal * rng.uniform(0.1, 3.0, 6))) for _ in range(300)]
+    batch += [TwoMassParams(k1_n_m=0.0, b1_n_s_m=0.0, b2_n_s_m=0.0), batch[0]]
+    ad, bd = TwoMassPlant(batch, dt_s).substep_matrices
+    assert ad.flags.c_contiguous and bd.flags.c_contiguous
+    for row, params in enumerate(batch):
+        one_ad, one_bd = _one_plant_step(params, dt_s)
+        assert np.array_equal(ad[row], one_ad) and np.array_equal(bd[row], one_bd), row
+
+
+def test_expm_each_gives_scipy_bits_for_what_it_treats_apart():
+    rng = np.random.default_rng(5)
+    stack = rng.normal(size=(6, 5, 5)) * [[[0.1]], [[3.0]], [[1.0]], [[0.5]], [[8.0]], [[1.0]]]
+    stack[2] = np.triu(stack[2])  # upper triangular, diagonal: scipy's own branches
+    stack[3] = np.diag(np.diag(stack[3]))
+    for matrix, each in zip(stack, expm_each(stack), strict=True):
+        assert np.array_equal(each, scipy.linalg.expm(matrix))
+    assert np.array_equal(expm_each(stack[4]), scipy.linalg.expm(stack[4]))

@@ -238,7 +238,8 @@ def test_reduction_without_numba_folds_as_compiled():
 def parallel_check(controller: str) -> None:
     """Spread over two threads or run on one, the compiled loop gives the numpy loop's bits.
 
-    simulate_metrics, a thread per slice of the batch, gives the metrics of one thread.
+    simulate_metrics over two threads gives the metrics of one thread, of the loop compiled
+    without prange and of the numpy loop with the Python fold, bit for bit.
     """
     import numba  # the caller skips without it
 
@@ -249,8 +250,14 @@ def parallel_check(controller: str) -> None:
     serial_metrics = simulate_metrics(runs, compiled=True)
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
     parallel = simulate_batch(runs, 4000, compiled=True)
-    parallel_metrics = simulate_metrics(runs, compiled=True)  # a thread per slice
-    assert [m.to_dict() for m in serial_metrics] == [m.to_dict() for m in parallel_metrics]
+    parallel_metrics = simulate_metrics(runs, compiled=True)  # prange over the batch
+    simulation.PARALLEL_MIN_BATCH = len(runs) + 1
+    serial_variant = simulate_metrics(runs, compiled=True)  # the loop compiled without prange
+    simulation.PARALLEL_MIN_BATCH = 2
+    numpy_metrics = simulate_metrics(runs, compiled=False)  # numpy loop, Python fold
+    expected = [m.to_dict() for m in serial_metrics]
+    for found in (parallel_metrics, serial_variant, numpy_metrics):
+        assert [m.to_dict() for m in found] == expected
     plain = simulate_batch(runs, 4000, compiled=False)
     for one, two, three in zip(serial, parallel, plain, strict=True):
         for name in ("state", "measured", "effort_n", "command_n", "saturated"):

@@ -337,15 +337,15 @@ def _median_steps(t_s: np.ndarray, ends: np.ndarray) -> np.ndarray:
 
 def reduced_metrics(
     reduced: np.ndarray,
-    phases: Sequence[WaitPhase],
+    shaper_delay_s: Sequence[float],
     residual_s: Sequence[tuple[float, float]],
     t_s: np.ndarray,
     ends: np.ndarray,
 ) -> list[Metrics]:
     """The metrics of each run from its row of ``reduce_steps`` (its whole length measured).
 
-    ``reduced`` (B, REDUCED_COLUMNS); ``phases``, ``residual_s``: each run's wait phase and
-    residual window (s); ``t_s`` the sample times, of which run b has the first
+    ``reduced`` (B, REDUCED_COLUMNS); ``shaper_delay_s``, ``residual_s``: each run's shaper
+    delay and residual window (s); ``t_s`` the sample times, of which run b has the first
     ``ends[b]``. Equal to ``compute_metrics`` of each whole trace, the root mean squares to
     a few ulps (summed in step order, not pairwise). Computed over the batch at once.
     """
@@ -363,16 +363,15 @@ def reduced_metrics(
     peaks = [r[:, j].tolist() for j in (0, 3, 6, 9, 12, 13, 15, 16)]
     saturated_ms = (1e3 * _median_steps(t_s, ends) * r[:, 14]).tolist()
     fraction = (r[:, 14] / n).tolist()
-    last = t_s[ends - 1].tolist()
-    first = float(t_s[0])
+    first, last = float(t_s[0]), t_s[ends - 1].tolist()
     return [
         Metrics(
-            m1=MassMetrics(rms[0][b], peaks[0][b], rms[1][b], peaks[1][b]),
-            m2=MassMetrics(rms[2][b], peaks[2][b], rms[3][b], peaks[3][b]),
-            residual=ResidualMetrics(peaks[6][b], peaks[7][b], window_s=residual_s[b]),
-            effort=EffortMetrics(peaks[4][b], peaks[5][b], saturated_ms[b], fraction[b]),
-            shaper_delay_s=phases[b].finished_s - phases[b].arrived_s,
-            duration_s=(first, last[b]),
+            MassMetrics(rms[0][b], peaks[0][b], rms[1][b], peaks[1][b]),
+            MassMetrics(rms[2][b], peaks[2][b], rms[3][b], peaks[3][b]),
+            ResidualMetrics(peaks[6][b], peaks[7][b], residual_s[b]),
+            EffortMetrics(peaks[4][b], peaks[5][b], saturated_ms[b], fraction[b]),
+            shaper_delay_s[b],
+            (first, last[b]),
         )
         for b in range(len(r))
     ]

@@ -439,10 +439,13 @@ class _Reduction:
         self.shaped = np.ascontiguousarray(loop.shaped[:, :, 0])
         self.umax = np.array([s.umax_n for s in loop.scenarios], dtype=float)
         keys = list(zip(loop.rows.tolist(), self.low.tolist(), given, strict=True))
-        windows = {key: self._window(*key, settle_s) for key in dict.fromkeys(keys)}
-        self.windows = [windows[key] for key in keys]
-        self.residual = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
-        self.target = np.array([phase.target for phase, _, _ in self.windows])
+        index = {key: row for row, key in enumerate(dict.fromkeys(keys))}
+        #: each run's row of ``windows``: one per distinct reference, length and window
+        self.which = np.array([index[key] for key in keys], dtype=np.int64)
+        self.windows = [self._window(*key, settle_s) for key in index]
+        steps = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
+        self.residual = steps.reshape(-1, 2)[self.which]
+        self.target = np.array([phase.target for phase, _, _ in self.windows])[self.which]
         self.reduced = metrics.new_reduction(len(loop.scenarios))
         #: what the compiled loop reduces with: each run's least steps, whether it then
         #: runs until settled, its window's steps; its target and limit; its end; its row
@@ -489,9 +492,13 @@ class _Reduction:
 
     def metrics(self) -> list[Metrics]:
         """Each run's metrics from its reduction."""
-        phases = [phase for phase, _, _ in self.windows]
+        which = self.which.tolist()
+        delays = [phase.finished_s - phase.arrived_s for phase, _, _ in self.windows]
         windows = [residual_s for _, residual_s, _ in self.windows]
-        return reduced_metrics(self.reduced, phases, windows, self.loop.plan.t_s, self.ends)
+        return reduced_metrics(
+            self.reduced, [delays[row] for row in which], [windows[row] for row in which],
+            self.loop.plan.t_s, self.ends,
+        )  # fmt: skip
 
 
 def _stand_in(t_s: np.ndarray, raw: np.ndarray, shaped: np.ndarray) -> RunSignals:

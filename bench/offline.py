@@ -11,8 +11,10 @@ The ``fresh process`` comparisons time one call in a process of its own (a subpr
 measurement: the first touch of every array is paid, as in a user's single sweep):
 ``simulate_metrics`` (metrics reduced as the batch runs, parallel over the batch) against
 the plain numpy loop keeping running maxima instead of the trace, and ``simulate_batch``
-(every sample kept) beside them. The compiled code is loaded from numba's disk cache by a
-call of 2 runs x 1,000 steps before the timed one.
+(every sample kept) beside them. The compiled code is loaded from numba's disk cache (the
+variant the timed call takes: over numba's threads from PARALLEL_MIN_BATCH runs) by a call
+of that many runs x 1,000 steps before the timed one; its time is the extra
+``cache_load_s``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from shaped_control.config import resolve_run
 from shaped_control.core.discrete import discretize, shape_signal
 from shaped_control.core.plant import TwoMassPlant
 from shaped_control.core.scenario import Scenario
-from shaped_control.core.simulation import simulate_batch, simulate_metrics
+from shaped_control.core.simulation import PARALLEL_MIN_BATCH, simulate_batch, simulate_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -178,7 +180,11 @@ def _fresh_main(what: str, batch: int, n_steps: int) -> None:
     if what == "numpy":
         measured = numpy_loop(_Inputs(scenarios, n_steps), keep=False)
     else:
-        simulate_metrics(_scenarios(2, run_s=1.0), 1000)  # load numba's cache: small arrays
+        # load numba's cache (the variant the timed call takes) and its threads: small arrays
+        loading = time.perf_counter()
+        warm = _scenarios(min(batch, PARALLEL_MIN_BATCH), run_s=1.0)
+        (simulate_metrics if what == "metrics" else simulate_batch)(warm, 1000)
+        loading = time.perf_counter() - loading
         started, cpu = time.perf_counter(), time.process_time()
         if what == "metrics":
             simulate_metrics(scenarios, n_steps)
@@ -186,6 +192,7 @@ def _fresh_main(what: str, batch: int, n_steps: int) -> None:
             simulate_batch(scenarios, n_steps)
         wall, cpu = time.perf_counter() - started, time.process_time() - cpu
         measured = _rates(batch * n_steps, wall, cpu)
+        measured[1]["cache_load_s"] = loading
     print(json.dumps(measured))
 
 

@@ -329,10 +329,22 @@ def _reduced_rms(
     return np.where((largest == 0.0) | ~np.isfinite(largest), largest, rms).tolist()
 
 
-def _median_steps(t_s: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """For each end, the median step of ``t_s[:end]`` (as ``_measure`` takes it)."""
-    medians = {end: float(np.median(np.diff(t_s[:end]))) for end in set(ends.tolist())}
-    return np.array([medians[end] for end in ends.tolist()])
+def median_steps(t_s: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """For each end, ``np.median(np.diff(t_s[:end]))`` (the step ``_measure`` takes), exactly.
+
+    The steps of sample times take a few distinct values (their rounding): the median of a
+    prefix is read from how many of each it holds, not by sorting it again for each of the
+    many lengths at which the runs of a batch end. ``ends`` are at least 2.
+    """
+    values, codes = np.unique(np.diff(t_s), return_inverse=True)
+    lengths, which = np.unique(ends - 1, return_inverse=True)
+    held = np.stack(
+        [np.searchsorted(np.flatnonzero(codes == v), lengths) for v in range(values.size)], axis=1
+    ).cumsum(axis=1)  # (lengths, values): how many of the smallest v+1 values each prefix holds
+    lower = values[np.argmax(held > (lengths[:, None] - 1) // 2, axis=1)]
+    upper = values[np.argmax(held > lengths[:, None] // 2, axis=1)]
+    # an even count: numpy's mean of the two middle values; odd: the middle one
+    return np.where(lengths % 2 == 0, (lower + upper) / 2, upper)[which]
 
 
 def reduced_metrics(
@@ -361,7 +373,7 @@ def reduced_metrics(
         )
     rms = [_reduced_rms(r[:, j], r[:, j + 1], r[:, j + 2], n) for j in (0, 3, 6, 9)]
     peaks = [r[:, j].tolist() for j in (0, 3, 6, 9, 12, 13, 15, 16)]
-    saturated_ms = (1e3 * _median_steps(t_s, ends) * r[:, 14]).tolist()
+    saturated_ms = (1e3 * median_steps(t_s, ends) * r[:, 14]).tolist()
     fraction = (r[:, 14] / n).tolist()
     first, last = float(t_s[0]), t_s[ends - 1].tolist()
     return [

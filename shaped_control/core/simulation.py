@@ -8,9 +8,10 @@ plant integrate to X_{k+1} with u_k held (zero-order hold).
 ``simulate_batch`` runs N scenarios in one vectorised loop (for sweeps): they must share
 the control period and the kind of controller, and may differ in everything else. Compiled
 (numba), the loop runs over the batch on every core. It keeps every sample of every run;
-``simulate_metrics`` runs the same loop but keeps each run's metrics only, reduced chunk by
-chunk as it runs, so that a sweep's memory does not grow with its runs' steps and a first
-call does not pay for touching a trace it never reads.
+``simulate_metrics`` runs the same laws but keeps each run's metrics only, folded inside
+the compiled loop at each step (the numpy fallback: chunk by chunk), so that a sweep's
+memory does not grow with its runs' steps and a first call does not pay for touching a
+trace it never reads.
 """
 
 from __future__ import annotations
@@ -117,8 +118,9 @@ CHUNK_STEPS = 1024
 #: The least batch the compiled loop spreads over numba's threads: below it, waking and
 #: joining the threads costs more than they give (on a loaded machine, a time slice each).
 PARALLEL_MIN_BATCH = 32
-#: Plant steps a chunk of ``simulate_metrics`` holds: its buffers (about 72 bytes a step)
-#: do not grow with the run, and fewer, longer chunks wait less for the threads to join.
+#: Plant steps a chunk of ``simulate_metrics`` holds: the numpy fallback's buffers (about
+#: 72 bytes a step), the compiled loop's noisy sensors' draws (16 bytes a step; quiet ones
+#: draw nothing, and their batch runs in one call). They do not grow with the run.
 REDUCED_CHUNK = 1 << 20
 #: The most steps a chunk of ``simulate_metrics`` spans (at least 16).
 REDUCED_CHUNK_STEPS = 8192
@@ -197,10 +199,10 @@ def simulate_metrics(
     Each is ``compute_metrics`` of the scenario's run alone (``simulate(scenario,
     n_steps)``: its own end rule, its own residual window), the maxima, counts and windows
     bit for bit, the root mean squares to a few ulps (summed in step order, not pairwise).
-    The batch steps as ``simulate_batch`` does, in chunks whose buffers stay the same size
-    whatever the number of steps: memory per run does not grow with the run. Compiled, the
-    batch is cut in slices, one per numba thread, each run on a thread of its own without
-    the GIL (no join between chunks); each run's numbers do not depend on its slice.
+    Compiled, each run's metrics are folded in the loop as it steps (no trace, no buffer
+    per step), the batch spread over numba's threads; each run steps alone (its own PID
+    filter start, its own end), so its numbers do not depend on its batch or the threads.
+    The plants are discretised, and the final metrics computed, for the batch at once.
     ``residual_s``: for each scenario, a residual window (s) to measure it in instead of its
     own, e.g. ``shared_residual_window`` of it and another (its residual metrics are then
     those ``compare_metrics`` gives it beside the other's run; the rest stays its own).

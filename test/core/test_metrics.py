@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 
 from shaped_control.core.errors import ConfigError
-from shaped_control.core.metrics import compare_metrics, compute_metrics, shared_window
+from shaped_control.core.metrics import (
+    compare_metrics,
+    compute_metrics,
+    median_steps,
+    shared_window,
+)
 from shaped_control.core.scenario import Scenario
 from shaped_control.core.simulation import simulate
 
@@ -100,3 +105,11 @@ def test_saturation_in_ms_and_the_command_before_the_clamp():
 def test_the_command_equals_the_effort_where_nothing_clamps():
     pid = simulate(scenario("pid", "zv"))
     np.testing.assert_array_equal(pid.command_n, pid.effort_n)
+
+
+@pytest.mark.parametrize("period_ns", [1_000_000, 333_333, 100_000])
+def test_median_steps_of_many_prefixes_are_numpys_medians(period_ns):
+    t_s = np.arange(40_000, dtype=np.int64) * period_ns / 1e9
+    ends = np.concatenate([np.random.default_rng(7).integers(2, 40_001, 500), [2, 3, 40_000]])
+    expected = [np.median(np.diff(t_s[:end])) for end in ends]
+    assert np.array_equal(median_steps(t_s, ends), expected)

@@ -8,17 +8,17 @@ plant integrate to X_{k+1} with u_k held (zero-order hold).
 ``simulate_batch`` runs N scenarios in one vectorised loop (for sweeps): they must share
 the control period and the kind of controller, and may differ in everything else. Compiled
 (numba), the loop runs over the batch on every core. It keeps every sample of every run;
-``simulate_metrics`` runs the same loop but keeps each run's metrics only, reduced chunk by
-chunk as it runs, so that a sweep's memory does not grow with its runs' steps and a first
-call does not pay for touching a trace it never reads.
+``simulate_metrics`` runs the same laws but keeps each run's metrics only, folded inside
+the compiled loop at each step (the numpy fallback: chunk by chunk), so that a sweep's
+memory does not grow with its runs' steps and a first call does not pay for touching a
+trace it never reads.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.util
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,8 +47,10 @@ from shaped_control.core.metrics import (
 from shaped_control.core.plant import SensorBatch, TwoMassPlant, actuate
 from shaped_control.core.scenario import (
     MAX_SETTLE_S,
+    SETTLED_TOLERANCE,
     Scenario,
     is_settled,
+    period_ns,
     run_complete,
     steps_for,
 )
@@ -116,8 +118,9 @@ CHUNK_STEPS = 1024
 #: The least batch the compiled loop spreads over numba's threads: below it, waking and
 #: joining the threads costs more than they give (on a loaded machine, a time slice each).
 PARALLEL_MIN_BATCH = 32
-#: Plant steps a chunk of ``simulate_metrics`` holds: its buffers (about 72 bytes a step)
-#: do not grow with the run, and fewer, longer chunks wait less for the threads to join.
+#: Plant steps a chunk of ``simulate_metrics`` holds: the numpy fallback's buffers (about
+#: 72 bytes a step), the compiled loop's noisy sensors' draws (16 bytes a step; quiet ones
+#: draw nothing, and their batch runs in one call). They do not grow with the run.
 REDUCED_CHUNK = 1 << 20
 #: The most steps a chunk of ``simulate_metrics`` spans (at least 16).
 REDUCED_CHUNK_STEPS = 8192
@@ -142,9 +145,10 @@ def _plan(scenarios: Sequence[Scenario], n_steps: int | None) -> _Plan:
     if not scenarios:
         raise ConfigError("scenarios is empty: expected at least one scenario")
     first = scenarios[0]
-    _require_same(scenarios, "control_period_s", lambda s: s.period_ns)
-    _require_same(scenarios, "substeps", lambda s: s.substeps)
-    _require_same(scenarios, "the kind of controller", lambda s: type(s.controller))
+    periods = (period_ns(dt_s) for dt_s in dict.fromkeys(s.dt_s for s in scenarios))
+    _require_same("control_period_s", periods)
+    _require_same("substeps", (s.substeps for s in scenarios))
+    _require_same("the kind of controller", (type(s.controller) for s in scenarios))
     min_steps = n_steps if n_steps is not None else max(s.n_steps for s in scenarios)
     until_settled = n_steps is None and all(s.until_settled for s in scenarios)
     capacity = min_steps + (steps_for(MAX_SETTLE_S, first.dt_s) if until_settled else 0)
@@ -195,54 +199,48 @@ def simulate_metrics(
     Each is ``compute_metrics`` of the scenario's run alone (``simulate(scenario,
     n_steps)``: its own end rule, its own residual window), the maxima, counts and windows
     bit for bit, the root mean squares to a few ulps (summed in step order, not pairwise).
-    The batch steps as ``simulate_batch`` does, in chunks whose buffers stay the same size
-    whatever the number of steps: memory per run does not grow with the run. Compiled, the
-    batch is cut in slices, one per numba thread, each run on a thread of its own without
-    the GIL (no join between chunks); each run's numbers do not depend on its slice.
+    Compiled, each run's metrics are folded in the loop as it steps (no trace, no buffer
+    per step), the batch spread over numba's threads; each run steps alone (its own PID
+    filter start, its own end), so its numbers do not depend on its batch or the threads.
+    The plants are discretised, and the final metrics computed, for the batch at once.
     ``residual_s``: for each scenario, a residual window (s) to measure it in instead of its
     own, e.g. ``shared_residual_window`` of it and another (its residual metrics are then
     those ``compare_metrics`` gives it beside the other's run; the rest stays its own).
     """
-    _plan(scenarios, n_steps)  # refuses what simulate_batch refuses
+    plan = _plan(scenarios, n_steps)  # refuses what simulate_batch refuses
     require_non_negative("settle_s", settle_s, "the residual window")
     given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
     if len(given) != len(scenarios):
         raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
-    use_compiled = _use_compiled(compiled)
-    if not use_compiled:
-        return _reduced(scenarios, n_steps, settle_s, given, compiled=False)
-    import numba  # noqa: PLC0415 (seconds to import); the threads: as many as numba's
-
-    threads = numba.get_num_threads() if len(scenarios) >= PARALLEL_MIN_BATCH else 1
-    slices = np.array_split(np.arange(len(scenarios)), threads)
-    with ThreadPoolExecutor(len(slices)) as pool:
-        parts = pool.map(
-            lambda rows: _reduced(
-                [scenarios[b] for b in rows], n_steps, settle_s, [given[b] for b in rows],
-                compiled=True,
-            ),
-            slices,
-        )  # fmt: skip
-        return [metrics for part in parts for metrics in part]
+    return _reduced(scenarios, plan, n_steps, settle_s, given, compiled=_use_compiled(compiled))
 
 
 def _reduced(
     scenarios: Sequence[Scenario],
+    batch: _Plan,
     n_steps: int | None,
     settle_s: float,
     given: list[tuple[float, float] | None],
     *,
     compiled: bool,
 ) -> list[Metrics]:
-    """``simulate_metrics`` of a slice of the batch, on this thread (the GIL released)."""
-    batch = _plan(scenarios, n_steps)
+    """``simulate_metrics`` of a batch (``batch``: its plan), reduced in the compiled loop.
+
+    Without numba: the numpy loop, its chunks folded by ``reduce_steps``.
+    """
     low, until, ends = _own_ends(scenarios, n_steps)
     capacity = int(ends.max())
     t_s = sample_times_ns(capacity, scenarios[0].period_ns) / NS_PER_S
-    chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
-    loop = _Loop(scenarios, _Plan(batch.min_steps, False, capacity, t_s), chunk)
-    reduction = _Reduction(loop, (low, until, ends), settle_s, given)
-    loop.run_reduced(compiled, chunk, reduction)
+    plan = _Plan(batch.min_steps, False, capacity, t_s)
+    if compiled:
+        loop = _Loop(scenarios, plan, 0)  # no trace: the kernel reduces as it steps
+        reduction = _Reduction(loop, (low, until, ends), settle_s, given)
+        loop.run_compiled_reduced(reduction, len(scenarios) >= PARALLEL_MIN_BATCH)
+    else:
+        chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // len(scenarios)))
+        loop = _Loop(scenarios, plan, chunk)
+        reduction = _Reduction(loop, (low, until, ends), settle_s, given)
+        loop.run_reduced(chunk, reduction)
     return reduction.metrics()
 
 
@@ -278,8 +276,9 @@ class _Loop:
         self.scenarios, self.plan, self.base = scenarios, plan, 0
         # a sweep shares its references: each distinct one is computed and kept once
         keys = [(s.trajectory, s.shaper, s.placement) for s in scenarios]
-        distinct = list(dict.fromkeys(keys))
-        self.rows = np.array([distinct.index(key) for key in keys], dtype=np.int64)  # (B,)
+        index = {key: row for row, key in enumerate(dict.fromkeys(keys))}
+        distinct = list(index)
+        self.rows = np.array([index[key] for key in keys], dtype=np.int64)  # (B,)
         self.reference = np.stack([trajectory.sample(plan.t_s) for trajectory, _, _ in distinct])
         self.shaped = np.stack(
             [
@@ -318,18 +317,41 @@ class _Loop:
             k = end
         return k
 
-    def run_reduced(self, compiled: bool, chunk: int, reduction: _Reduction) -> None:
-        """Run until every run has ended, each chunk stored from ``base`` and folded.
-
-        Compiled, the loop runs on this thread without the GIL (a thread per slice).
-        """
-        steps = self._kernel(parallel=False) if compiled else self._numpy_steps()
+    def run_reduced(self, chunk: int, reduction: _Reduction) -> None:
+        """The numpy loop until every run has ended, each chunk stored from ``base``, folded."""
+        steps = self._numpy_steps()
         k = 0
         while k < reduction.last():
             end = min(k + chunk, self.plan.capacity)
             self.base = k
             steps(k, end, self.sensors.normals(end - k))
             reduction.fold(k, end)
+            k = end
+
+    def run_compiled_reduced(self, reduction: _Reduction, parallel: bool) -> None:
+        """The compiled loop, each run reduced in it as it steps, until every run has ended.
+
+        Quiet sensors draw nothing: the whole run is one call; noisy ones draw their
+        normals a chunk at a time (at most REDUCED_CHUNK of them held).
+        """
+        pid, smc = compiled_loop.compiled(parallel, reduced=True)
+        is_pid, law = self._law()
+        batch, noisy = len(self.scenarios), self.sensors.noisy
+        if is_pid:  # each run's own integral, derivative and filter start
+            law = (*law, np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.bool_))
+        ad, bd = self.plant.substep_matrices
+        fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
+        tail = (self.state, SETTLED_TOLERANCE, *reduction.kernel_inputs)
+        drawing = int(np.count_nonzero(noisy >= 0))
+        chunk = max(16, min(REDUCED_CHUNK_STEPS, REDUCED_CHUNK // drawing)) if drawing else None
+        k = 0
+        while k < reduction.last():
+            end = self.plan.capacity if chunk is None else min(k + chunk, self.plan.capacity)
+            normals = self.sensors.noisy_normals(end - k)
+            (pid if is_pid else smc)(
+                k, end, self.shaped, self.reference, self.rows, normals, noisy, *fixed, *law,
+                *tail,
+            )  # fmt: skip
             k = end
 
     def _first_complete(self, low: int, end: int) -> int | None:
@@ -359,6 +381,21 @@ class _Loop:
 
         return steps
 
+    def _law(self) -> tuple[bool, tuple[object, ...]]:
+        """Whether the batch's law is PID, and its compiled loop's arguments for the law."""
+        configs = [s.controller for s in self.scenarios]
+        index = {config: row for row, config in enumerate(dict.fromkeys(configs))}
+        distinct, rows = list(index), [index[config] for config in configs]
+        dt = self.scenarios[0].dt_s
+        make_controller(distinct, dt)  # refuses what the numpy loop refuses
+        first = distinct[0]
+        if isinstance(first, PIDGains):
+            gains = np.array([pid_law_gains(c) for c in distinct])[rows].T.copy()
+            return True, (gains, first.derivative_on is DerivativeOn.ERROR, dt)
+        gains = np.array([smc_law_gains(c) for c in distinct])[rows].T.copy()
+        umax = np.array([c.umax_n for c in distinct], dtype=float)[rows]
+        return False, (gains, umax, first.switching is Switching.SAT)
+
     def _kernel(self, parallel: bool = True) -> Callable[[int, int, np.ndarray], None]:
         """The compiled steps of this batch's controller, bound to its arrays.
 
@@ -368,31 +405,21 @@ class _Loop:
         ad, bd = self.plant.substep_matrices
         fixed = (self.sensors.std, self.sensors.step, ad, bd, self.plant.substeps, self.limit)
         out = (self.state, self.states, self.measured, self.effort, self.command, self.saturated)
-        configs = [s.controller for s in self.scenarios]
-        dt = self.scenarios[0].dt_s
-        make_controller(list(dict.fromkeys(configs)), dt)  # refuses what the numpy loop refuses
-        if isinstance(configs[0], PIDGains):
-            gains = np.array([pid_law_gains(c) for c in configs]).T.copy()
-            on_error = configs[0].derivative_on is DerivativeOn.ERROR
-            integral, derivative = np.zeros(len(configs)), np.zeros(len(configs))
-            started = np.zeros(1, dtype=np.bool_)
+        is_pid, law = self._law()
+        if is_pid:
+            batch = len(self.scenarios)
+            state = (np.zeros(batch), np.zeros(batch), np.zeros(1, dtype=np.bool_))
 
             def pid(k0: int, k1: int, normals: np.ndarray) -> None:
                 pid_steps(
-                    k0, k1, self.base, self.shaped, self.rows, normals, *fixed,
-                    gains, on_error, dt, integral, derivative, started, *out,
+                    k0, k1, self.base, self.shaped, self.rows, normals, *fixed, *law, *state,
+                    *out,
                 )  # fmt: skip
 
             return pid
-        gains = np.array([smc_law_gains(c) for c in configs]).T.copy()
-        umax = np.array([c.umax_n for c in configs], dtype=float)
-        saturating = configs[0].switching is Switching.SAT
 
         def smc(k0: int, k1: int, normals: np.ndarray) -> None:
-            smc_steps(
-                k0, k1, self.base, self.shaped, self.rows, normals, *fixed,
-                gains, umax, saturating, *out,
-            )  # fmt: skip
+            smc_steps(k0, k1, self.base, self.shaped, self.rows, normals, *fixed, *law, *out)
 
         return smc
 
@@ -407,18 +434,29 @@ class _Reduction:
         settle_s: float,
         given: list[tuple[float, float] | None],
     ) -> None:
-        self.loop, self.reduce = loop, metrics.compiled_reduction()
+        self.loop = loop
         # each run ends at ``low``, or (``until``) at its first settled step from there
         self.low, self.until, self.ends = ends
         self.raw = np.ascontiguousarray(loop.reference[:, :, 0])
         self.shaped = np.ascontiguousarray(loop.shaped[:, :, 0])
         self.umax = np.array([s.umax_n for s in loop.scenarios], dtype=float)
         keys = list(zip(loop.rows.tolist(), self.low.tolist(), given, strict=True))
-        windows = {key: self._window(*key, settle_s) for key in dict.fromkeys(keys)}
-        self.windows = [windows[key] for key in keys]
-        self.residual = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
-        self.target = np.array([phase.target for phase, _, _ in self.windows])
+        index = {key: row for row, key in enumerate(dict.fromkeys(keys))}
+        #: each run's row of ``windows``: one per distinct reference, length and window
+        self.which = np.array([index[key] for key in keys], dtype=np.int64)
+        self.windows = [self._window(*key, settle_s) for key in index]
+        steps = np.array([steps for _, _, steps in self.windows], dtype=np.int64)
+        self.residual = steps.reshape(-1, 2)[self.which]
+        self.target = np.array([phase.target for phase, _, _ in self.windows])[self.which]
         self.reduced = metrics.new_reduction(len(loop.scenarios))
+        #: what the compiled loop reduces with: each run's least steps, whether it then
+        #: runs until settled, its window's steps; its target and limit; its end; its row
+        self.kernel_inputs = (
+            np.column_stack((self.low, self.until, self.residual)).astype(np.int64),
+            np.column_stack((self.target, self.umax)),
+            self.ends,
+            self.reduced,
+        )
 
     def last(self) -> int:
         """The steps the batch must run: to the last run's end as known so far."""
@@ -449,21 +487,20 @@ class _Reduction:
             )
             hit = ending.any(axis=1)
             self.ends[open_rows[hit]] = first + np.argmax(ending[hit], axis=1)
-        self.reduce(
+        metrics.reduce_steps(
             k, end, loop.base, self.ends, loop.rows, loop.states, loop.effort, loop.command,
             self.raw, self.shaped, self.umax, self.residual, self.target, self.reduced,
         )  # fmt: skip
 
     def metrics(self) -> list[Metrics]:
         """Each run's metrics from its reduction."""
-        t_s = self.loop.plan.t_s
-        steps = {end: float(np.median(np.diff(t_s[:end]))) for end in set(self.ends.tolist())}
-        return [
-            reduced_metrics(self.reduced[b], phase, residual_s, t_s[:end], steps[end])
-            for b, (end, (phase, residual_s, _)) in enumerate(
-                zip(self.ends.tolist(), self.windows, strict=True)
-            )
-        ]
+        which = self.which.tolist()
+        delays = [phase.finished_s - phase.arrived_s for phase, _, _ in self.windows]
+        windows = [residual_s for _, residual_s, _ in self.windows]
+        return reduced_metrics(
+            self.reduced, [delays[row] for row in which], [windows[row] for row in which],
+            self.loop.plan.t_s, self.ends,
+        )  # fmt: skip
 
 
 def _stand_in(t_s: np.ndarray, raw: np.ndarray, shaped: np.ndarray) -> RunSignals:
@@ -492,8 +529,7 @@ def shared_residual_window(
     return shared_window(signals, settle_s).residual_s
 
 
-def _require_same(
-    scenarios: Sequence[Scenario], what: str, key: Callable[[Scenario], object]
-) -> None:
-    if any(key(s) != key(scenarios[0]) for s in scenarios):
+def _require_same(what: str, values: Iterable[object]) -> None:
+    """Refuse a batch whose scenarios differ in ``what`` (``values``: each one's)."""
+    if len(set(values)) > 1:
         raise ConfigError(f"scenarios differ in {what}: a batch needs one")

@@ -14,6 +14,7 @@ from typing import Any
 
 from bench import harness
 from bench.figure import figure_title, ratio_figure
+from bench.realtime import COMPOSED_KNOBS, KNOBS
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What each size measures: offline batches and plant steps a run, writer steps, analysis
@@ -160,7 +161,8 @@ ISSUE_TARGETS = (
     *(
         (f"realtime 1 kHz {label}: {what}", f"realtime, {label}, 1000 Hz", check, None,
          "--size full")
-        for label in ("separate processes", "composed")
+        for label in ("separate processes", "composed", f"separate processes, {' '.join(KNOBS)}",
+                      f"composed, {' '.join(COMPOSED_KNOBS)}")
         for what, check in (("every round >= 99 %", "value"),
                             ("p99 lateness <= half a period", "lateness_p99_us"))
     ),

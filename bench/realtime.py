@@ -37,6 +37,9 @@ from bench.harness import Comparison
 ROOT = Path(__file__).resolve().parents[1]
 #: The realtime knobs the "knobs" rows give each node (a refused policy: a warning, no knob).
 KNOBS = ["--sched", "fifo:50", "--gc-off-loop"]
+#: The composed graph's knobs: KNOBS, and its process pinned to the last CPU (measured: the
+#: one configuration in which every composed round at 1 kHz held 99 % on the shared machine).
+COMPOSED_KNOBS = [*KNOBS, "--cpu-affinity", str(max(os.sched_getaffinity(0)))]
 #: Plant time (s) a realtime run of ours lasts: longer than any warm-up and window.
 RUN_S = 3600.0
 #: The counting process's policy, above the nodes' (where the platform permits it): the
@@ -68,7 +71,7 @@ def _served(
     period = f"{1.0 / rate_hz:.9f}"
     bin_dir = Path(sys.executable).parent
     args = realtime_arguments(rate_hz)
-    knobs = KNOBS if side.endswith(" knobs") else []
+    knobs = (COMPOSED_KNOBS if "composed" in side else KNOBS) if side.endswith(" knobs") else []
     if side in ("ours", "ours knobs"):
         commands = [
             [str(bin_dir / name), *knobs, *args]
@@ -115,8 +118,8 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
              ("composed", "ours composed", "bare ring, 1 process", "ring composed"),
              (f"separate processes, {' '.join(KNOBS)}", "ours knobs", "ours, no knobs",
               "ours"),
-             (f"composed, {' '.join(KNOBS)}", "ours composed knobs", "ours composed, no knobs",
-              "ours composed"))  # fmt: skip
+             (f"composed, {' '.join(COMPOSED_KNOBS)}", "ours composed knobs",
+              "ours composed, no knobs", "ours composed"))  # fmt: skip
     for index, rate in enumerate(rates_hz):
         half_us = 0.5e6 / rate
         for offset, (label, ours, reference, ring) in enumerate(sides):

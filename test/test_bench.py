@@ -13,6 +13,7 @@ import pytest
 
 from bench.cli import ISSUE_TARGETS, issue_targets, targets_text
 from bench.harness import Comparison, Outcome
+from bench.realtime import COMPOSED_KNOBS
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "bench" / "run"
@@ -76,7 +77,7 @@ def test_the_bench_runs_every_comparison_at_a_tiny_size(tmp_path):
     assert [t["target"] for t in result["issue_targets"]] == [t[0] for t in ISSUE_TARGETS]
     knobbed = {c["name"]: c for c in result["comparisons"] if "--sched fifo:50" in c["name"]}
     assert sorted(knobbed) == [  # the knobs against none, separate and composed
-        "realtime, composed, --sched fifo:50 --gc-off-loop, 100 Hz",
+        f"realtime, composed, {' '.join(COMPOSED_KNOBS)}, 100 Hz",
         "realtime, separate processes, --sched fifo:50 --gc-off-loop, 100 Hz",
     ]
     assert sorted(list(c["median"]) for c in knobbed.values()) == [

@@ -142,6 +142,57 @@ def _ours(steps: int, record: bool, gc_off: bool = False) -> dict[str, float]:
     return out
 
 
+#: Where a profiled function's time is counted, by the first of these its file path holds.
+_AREAS = (
+    ("spin_until_future_complete", "executor and DDS in C++ (the floor's too)"),
+    ("publish_raw", "DDS writes (publish_raw)"),
+    ("/rclpy/", "rclpy's Python (callback lookups; the floor's too)"),
+    ("/enum.py", "enum values the executor reads (the floor's too)"),
+    ("/mcap/", "mcap writer"),
+    ("shaped_control/nodes/", "package: nodes"),
+    ("shaped_control/core/", "package: core (laws, shaper, plant, freshness)"),
+    ("shaped_control/bag/", "package: bag (CDR layouts, bag writer)"),
+)
+
+
+def _profile(steps: int, record: bool, top: int = 25) -> str:
+    """The graph over ``steps`` steps under cProfile: where each step's microseconds go.
+
+    Per area (own time of its functions) and the ``top`` functions by own time, in µs per
+    step and calls per step. cProfile's own cost inflates every Python call (by about
+    half here), so compare the rows with each other, not with the unprofiled rate.
+    """
+    import cProfile
+    import pstats
+
+    from shaped_control.nodes.graph import Graph
+
+    profiler = cProfile.Profile()
+    with tempfile.TemporaryDirectory(prefix="bench-graph-") as folder:
+        recorder = {"output_dir": folder, "run_name": "run"} if record else None
+        values = {"plant": {"duration_s": steps / 1000.0}}
+        with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
+            profiler.enable()
+            result = graph.run()
+            profiler.disable()
+    done = result.steps_and_run_s[0]
+    rows = pstats.Stats(profiler).stats.items()  # type: ignore[attr-defined]
+    per_step = 1e6 / done
+    areas: dict[str, float] = {}
+    for (path, _, name), (_, _, own, _, _) in rows:
+        where = next((a for key, a in _AREAS if key in path or key in name), "other Python")
+        areas[where] = areas.get(where, 0.0) + own * per_step
+    lines = [f"{done} steps, {done / result.wall_s:.0f} steps/s under the profiler; µs/step:"]
+    lines += [f"{us:8.1f}  {area}" for area, us in sorted(areas.items(), key=lambda a: -a[1])]
+    lines.append(
+        f"{sum(areas.values()):8.1f}  in all\n\ntop functions by own time (µs/step, calls/step):"
+    )
+    for (path, line, name), (_, calls, own, _, _) in sorted(rows, key=lambda r: -r[1][2])[:top]:
+        where = f"{Path(path).name}:{line}" if line else "~"
+        lines.append(f"{own * per_step:8.1f}  {calls / done:5.1f}  {where} {name}")
+    return "\n".join(lines)
+
+
 class _Fill:
     """How a ring builds its messages and reads a stamp: rclpy objects or CDR bytes."""
 
@@ -220,17 +271,26 @@ def _rclpy_messages() -> _Fill:
 
 
 def _raw_messages() -> _Fill:
-    """The same messages as CDR bytes from the package's fixed layouts (what ours sends)."""
+    """The same messages as CDR bytes from the package's fixed layouts (what ours sends).
+
+    Each is packed as the nodes pack theirs: a packer of its own, bound once.
+    """
     from shaped_control.bag.cdr import leading_stamp_ns
     from shaped_control.nodes import messages
 
+    clock, measured, truth = (
+        layout.packer()
+        for layout in (messages.CLOCK_LAYOUT, messages.MEASURED_LAYOUT, messages.TRUTH_LAYOUT)
+    )
+    effort = messages.EFFORT_LAYOUT.packer()
+    raw, shaped = messages.REFERENCE_LAYOUT.packer(), messages.REFERENCE_LAYOUT.packer()
     return _Fill(
-        clock=messages.CLOCK_LAYOUT.pack,
-        measured=lambda t: messages.MEASURED_LAYOUT.pack(t, (0.0, 0.0)),
-        truth=lambda t: messages.TRUTH_LAYOUT.pack(t, (0.0,) * 6),
-        effort=lambda t: messages.EFFORT_LAYOUT.pack(t, (0.0,)),
-        raw=lambda t: messages.REFERENCE_LAYOUT.pack(t, (0.0, 0.0, 0.0)),
-        shaped=lambda t: messages.REFERENCE_LAYOUT.pack(t, (0.0, 0.0, 0.0)),
+        clock=clock,
+        measured=lambda t: measured(t, (0.0, 0.0)),
+        truth=lambda t: truth(t, (0.0,) * 6),
+        effort=lambda t: effort(t, (0.0,)),
+        raw=lambda t: raw(t, (0.0, 0.0, 0.0)),
+        shaped=lambda t: shaped(t, (0.0, 0.0, 0.0)),
         stamp=leading_stamp_ns,
         clock_stamp=leading_stamp_ns,
     )
@@ -246,6 +306,7 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
     from shaped_control import wire
     from shaped_control.bag import schemas
+    from shaped_control.nodes.messages import raw_publish
     from shaped_control.nodes.qos import CHAIN_QOS
     from shaped_control.nodes.spin import SPIN_TIMEOUT_S
 
@@ -273,6 +334,8 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
         topic: owner.create_publisher(msg(wire.TOPIC_TYPES[topic]), topic, CHAIN_QOS)
         for topic, owner in publishers.items()
     }
+    # on CDR bytes, published as the nodes publish them (rclpy's lowest layer, bound once)
+    send = {topic: raw_publish(p) if raw else p.publish for topic, p in pub.items()}
 
     def subscribe(owner: Node, topic: str, callback: object) -> object:
         return owner.create_subscription(
@@ -283,20 +346,20 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
     def publish_step() -> None:
         t = step["k"] * 1_000_000
-        pub[wire.MEASURED].publish(fill.measured(t))
-        pub[wire.TRUTH].publish(fill.truth(t))
-        pub[wire.CLOCK].publish(fill.clock(t))
+        send[wire.MEASURED](fill.measured(t))
+        send[wire.TRUTH](fill.truth(t))
+        send[wire.CLOCK](fill.clock(t))
 
     def on_clock(m: object) -> None:
-        pub[wire.REFERENCE_RAW].publish(fill.raw(fill.clock_stamp(m)))
+        send[wire.REFERENCE_RAW](fill.raw(fill.clock_stamp(m)))
 
     def on_raw(m: object) -> None:
-        pub[wire.REFERENCE_SHAPED].publish(fill.shaped(fill.stamp(m)))
+        send[wire.REFERENCE_SHAPED](fill.shaped(fill.stamp(m)))
 
     def answer(key: str, m: object) -> None:
         step[key] = fill.stamp(m)
         if step["shaped"] == step["measured"]:
-            pub[wire.EFFORT].publish(fill.effort(step["shaped"]))
+            send[wire.EFFORT](fill.effort(step["shaped"]))
 
     end = Future()
 
@@ -388,8 +451,14 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
 
 def main(argv: list[str]) -> None:
-    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun] [gc_off]``; its JSON."""
+    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun] [gc_off]``; its JSON.
+
+    ``profile STEPS [record]``: the graph under cProfile, its per-step table (see _profile).
+    """
     side, steps, flags = argv[0], int(argv[1]), set(argv[2:])
+    if side == "profile":
+        print(_profile(steps, "record" in flags))
+        return
     if side == "ours":
         result = _ours(steps, "record" in flags, "gc_off" in flags)
     else:

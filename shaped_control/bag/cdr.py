@@ -18,13 +18,16 @@ from shaped_control.wire import NS_PER_S
 
 _HEADER_SIZE = 4
 _ENDIANNESS = {0x00: ">", 0x01: "<"}  # CDR_BE, CDR_LE (second byte of the header)
+#: A leading stamp's reader by the header's second byte (the recorder reads one a message).
+_STAMP_FROM = {kind: struct.Struct(order + "iI").unpack_from for kind, order in _ENDIANNESS.items()}
 
 
 def leading_stamp_ns(data: bytes) -> int:
     """The stamp (ns) a message starts with (a Header or a Time), read straight from its CDR."""
-    if len(data) < _HEADER_SIZE + 8 or data[1] not in _ENDIANNESS:
+    read = _STAMP_FROM.get(data[1]) if len(data) >= _HEADER_SIZE + 8 else None
+    if read is None:
         raise BagError("message is not CDR or too short for a stamp")
-    seconds, nanoseconds = struct.unpack_from(_ENDIANNESS[data[1]] + "iI", data, _HEADER_SIZE)
+    seconds, nanoseconds = read(data, _HEADER_SIZE)
     return seconds * NS_PER_S + nanoseconds
 
 

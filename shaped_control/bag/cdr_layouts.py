@@ -106,25 +106,45 @@ class Layout:
             form.append(f"{self.size - cursor}s")
             args.append(template[cursor:])
         self._struct = struct.Struct("".join(form))
-        self._args = args
         self._stamp_slot = consts[0] + 1  # the encapsulation header first, the stamp next
-        self._value_slots = tuple(values)
+        #: the template with its padding zeroed: what ``pack`` overwrites the fields of
+        self._template = self._struct.pack(*args)
+        self._count = len(values_at)
+        self._runs = _runs(values_at)
         self._constant = itemgetter(*consts)
         self._constants = self._constant(args)
-        #: the values of unpacked fields, a tuple (``itemgetter`` of one item gives the item)
+        #: the values of unpacked fields, a tuple (``itemgetter`` of one item gives the
+        #: item, so none or one value is a slice of the fields)
+        few = slice(values[0], values[0] + 1) if values else slice(0, 0)
         self._values: Callable[[tuple], tuple[float, ...]] = (
-            itemgetter(*values)
-            if len(values) > 1
-            else lambda fields: tuple(fields[i] for i in values)
+            itemgetter(*values) if len(values) > 1 else itemgetter(few)
         )
 
     def pack(self, time_ns: int, values: Sequence[float] = ()) -> bytes:
         """The message stamped ``time_ns`` (integer ns) with ``values`` in wire order."""
-        args = self._args.copy()
-        args[self._stamp_slot], args[self._stamp_slot + 1] = divmod(time_ns, NS_PER_S)
-        for slot, value in zip(self._value_slots, values, strict=True):
-            args[slot] = value
-        return self._struct.pack(*args)
+        return self.packer()(time_ns, values)
+
+    def packer(self) -> Callable[[int, Sequence[float]], bytes]:
+        """``pack`` over a buffer of its own, for one writer to call once a step.
+
+        The template is copied once; each call writes the stamp and the values into it
+        in place (one ``pack_into`` per run of consecutive values) and returns a copy, so
+        no argument list is built and no constant byte is packed again. Not for two
+        threads at once: each writer takes its own.
+        """
+        buffer = bytearray(self._template)
+        stamp_into = _STAMP.pack_into
+        count, runs = self._count, self._runs
+
+        def pack(time_ns: int, values: Sequence[float] = ()) -> bytes:
+            if len(values) != count:
+                raise ValueError(f"expected {count} values, got {len(values)}")
+            stamp_into(buffer, self.STAMP_AT, *divmod(time_ns, NS_PER_S))
+            for values_into, at, run in runs:
+                values_into(buffer, at, *values[run])
+            return bytes(buffer)
+
+        return pack
 
     def unpack(self, data: bytes) -> tuple[int, tuple[float, ...]] | None:
         """``(stamp_ns, values)`` of a message of exactly this shape; None for any other."""
@@ -135,6 +155,24 @@ class Layout:
             return None
         stamp = fields[self._stamp_slot] * NS_PER_S + fields[self._stamp_slot + 1]
         return stamp, self._values(fields)
+
+
+#: A Time or a Duration: int32 seconds, uint32 nanoseconds.
+_STAMP = struct.Struct("<iI")
+
+
+def _runs(values_at: tuple[int, ...]) -> tuple[tuple[Callable[..., None], int, slice], ...]:
+    """The float64 values at ``values_at`` as runs of consecutive ones: (pack_into, at, slice)."""
+    runs: list[tuple[Callable[..., None], int, slice]] = []
+    start = 0
+    for index, at in enumerate(values_at):
+        last = index + 1 == len(values_at)
+        if last or values_at[index + 1] != at + 8:
+            first = values_at[start]
+            count = index + 1 - start
+            runs.append((struct.Struct(f"<{count}d").pack_into, first, slice(start, index + 1)))
+            start = index + 1
+    return tuple(runs)
 
 
 def clock_layout() -> Layout:

@@ -114,6 +114,8 @@ class ControllerNode(Node):
         """Publishers, subscriptions, timers and (realtime) the clock-jump callback."""
         self._writer = messages.EffortWriter()
         self._effort_pub = self.create_publisher(JointState, messages.EFFORT, CHAIN_QOS)
+        self._send_effort = messages.raw_publish(self._effort_pub)
+        self._fill_effort = self._writer.fill
         self._saturation_writer = messages.EffortWriter()
         self._saturation_pub = self.create_publisher(JointState, messages.SATURATION, CHAIN_QOS)
         self._diagnostics_pub = self.create_publisher(
@@ -335,7 +337,7 @@ class ControllerNode(Node):
         self._rate.tick()
 
     def _publish_effort(self, stamp_ns: int) -> None:
-        self._effort_pub.publish(self._writer.fill(stamp_ns, self._effort_n))
+        self._send_effort(self._fill_effort(stamp_ns, self._effort_n))
         if self._saturated:  # the rare step: what the law asked for beyond the limit
             self._saturation_pub.publish(self._saturation_writer.fill(stamp_ns, self._command_n))
             if self.history is not None:

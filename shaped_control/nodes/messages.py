@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -58,7 +59,7 @@ from shaped_control.wire import (
 __all__ = [  # the wire contract's names too, so that nodes need one import
     "CLOCK", "DIAGNOSTICS", "EFFORT", "IMU", "M1", "M2", "MEASURED", "NS_PER_S", "REFERENCE_RAW",
     "REFERENCE_SHAPED", "SATURATION", "TOPICS", "TRUTH", "ClockWriter", "EffortWriter", "ImuWriter",
-    "MeasuredWriter", "MessageFault", "ReferenceWriter", "TruthWriter", "read_clock",
+    "MeasuredWriter", "MessageFault", "ReferenceWriter", "TruthWriter", "raw_publish", "read_clock",
     "read_effort", "read_measured", "read_reference", "set_stamp", "stamp_ns",
 ]  # fmt: skip
 
@@ -83,16 +84,31 @@ def stamp_ns(stamp: Time) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
+def raw_publish(publisher: Publisher) -> Callable[[bytes], None]:
+    """Publish serialised bytes on ``publisher`` through rclpy's lowest layer, bound once.
+
+    ``Publisher.publish`` checks the message's type and holds the handle on each call;
+    a node that sends only the bytes of its own layouts, once a step, calls the handle's
+    ``publish_raw`` itself: the same rcl call, the same bytes over DDS. A destroyed
+    publisher's handle raises rclpy's InvalidHandle or RCLError as ``publish`` would.
+    """
+    return publisher.handle.publish_raw
+
+
 def set_stamp(stamp: Time, time_ns: int) -> None:
     """Overwrite ``stamp`` in place with ``time_ns`` (integer nanoseconds)."""
     stamp.sec, stamp.nanosec = divmod(time_ns, NS_PER_S)
 
 
-def _fault(*values: float) -> MessageFault | None:
+#: ``_WITHIN(abs(value))``: whether a value is within SIGNAL_LIMIT (False for NaN).
+_WITHIN = float(SIGNAL_LIMIT).__ge__
+
+
+def _fault(values: Sequence[float]) -> MessageFault | None:
     """NON_FINITE or OUT_OF_RANGE if a value is one, else None."""
-    if all(abs(value) <= SIGNAL_LIMIT for value in values):  # the usual case; NaN fails it
+    if all(map(_WITHIN, map(abs, values))):  # the usual case, in C; NaN fails it
         return None
-    if not all(math.isfinite(value) for value in values):
+    if not all(map(math.isfinite, values)):
         return MessageFault.NON_FINITE
     return MessageFault.OUT_OF_RANGE
 
@@ -106,44 +122,53 @@ EFFORT_LAYOUT = joint_state_layout((M1,), position=0, velocity=0, effort=1)
 
 
 class ClockWriter:
-    """``rosgraph_msgs/Clock`` for sim time t_k."""
+    """``rosgraph_msgs/Clock`` for sim time t_k: ``fill(time_ns)`` gives its bytes."""
 
-    def fill(self, time_ns: int) -> bytes:
-        """The message for ``time_ns``."""
-        return CLOCK_LAYOUT.pack(time_ns)
+    def __init__(self) -> None:
+        self.fill: Callable[[int], bytes] = CLOCK_LAYOUT.packer()
 
 
 class ReferenceWriter:
-    """``trajectory_msgs/JointTrajectory`` with one point: position, velocity, acceleration."""
+    """``trajectory_msgs/JointTrajectory`` with one point: position, velocity, acceleration.
 
-    def fill(self, time_ns: int, sample: Sequence[float]) -> bytes:
-        """The message for ``sample`` = (m, m/s, m/s^2) at ``time_ns``."""
-        return REFERENCE_LAYOUT.pack(time_ns, sample)
+    ``fill(time_ns, sample)`` gives the bytes for ``sample`` = (m, m/s, m/s^2).
+    """
+
+    def __init__(self) -> None:
+        self.fill: Callable[[int, Sequence[float]], bytes] = REFERENCE_LAYOUT.packer()
 
 
 class MeasuredWriter:
-    """``sensor_msgs/JointState`` of m1: the measured position (m) and velocity (m/s)."""
+    """``sensor_msgs/JointState`` of m1: the measured position (m) and velocity (m/s).
 
-    def fill(self, time_ns: int, measured: Sequence[float]) -> bytes:
-        """The message for ``measured`` = (x1, v1) at ``time_ns``."""
-        return MEASURED_LAYOUT.pack(time_ns, measured)
+    ``fill(time_ns, measured)`` gives the bytes for ``measured`` = (x1, v1).
+    """
+
+    def __init__(self) -> None:
+        self.fill: Callable[[int, Sequence[float]], bytes] = MEASURED_LAYOUT.packer()
 
 
 class TruthWriter:
     """``sensor_msgs/JointState`` of m1 and m2, exact, with the effort applied from t_k on."""
 
+    def __init__(self) -> None:
+        self._pack = TRUTH_LAYOUT.packer()
+
     def fill(self, time_ns: int, state: Sequence[float], effort_n: float) -> bytes:
         """The message for ``state`` = (x1, v1, x2, v2) and ``effort_n`` at ``time_ns``."""
         x1, v1, x2, v2 = state
-        return TRUTH_LAYOUT.pack(time_ns, (x1, x2, v1, v2, effort_n, 0.0))
+        return self._pack(time_ns, (x1, x2, v1, v2, effort_n, 0.0))
 
 
 class EffortWriter:
     """``sensor_msgs/JointState`` of m1 carrying the force (N); the stamp is the state's."""
 
+    def __init__(self) -> None:
+        self._pack = EFFORT_LAYOUT.packer()
+
     def fill(self, time_ns: int, effort_n: float) -> bytes:
         """The message for ``effort_n`` answering the state sampled at ``time_ns``."""
-        return EFFORT_LAYOUT.pack(time_ns, (effort_n,))
+        return self._pack(time_ns, (effort_n,))
 
 
 class ImuWriter:
@@ -180,22 +205,36 @@ def _read(
 ) -> Read:
     """The stamp and the first value of each of ``fields`` of a message for m1, or why not.
 
-    The graph's own shape is read with ``layout``; any other is decoded in general, and
-    must name the joint m1 only, with one value in each field (a trajectory: one point).
+    The graph's own shape is read with ``layout``; any other is decoded in general.
     """
     read = layout.unpack(data)
     if read is None:
-        try:
-            joints = decode(data)
-        except BagError:
-            return MessageFault.MALFORMED
-        if joints.names != (M1,):
-            return MessageFault.MISNAMED
-        arrays = [getattr(joints, field) for field in fields]
-        if joints.points != 1 or any(array.size != 1 for array in arrays):
-            return MessageFault.MALFORMED
-        read = joints.stamp_ns, tuple(float(array[0]) for array in arrays)
-    return _fault(*read[1]) or read
+        read = _decoded(data, decode, fields)
+        if isinstance(read, MessageFault):
+            return read
+    if all(map(_WITHIN, map(abs, read[1]))):  # the usual case: no call of _fault
+        return read
+    return _fault(read[1]) or read
+
+
+def _decoded(
+    data: bytes, decode: Callable[[bytes], StampedJoints], fields: tuple[str, ...]
+) -> Read:
+    """A message of another shape, decoded in general, or why it is dropped.
+
+    It must name the joint m1 only, with one value in each of ``fields`` (a trajectory:
+    one point).
+    """
+    try:
+        joints = decode(data)
+    except BagError:
+        return MessageFault.MALFORMED
+    if joints.names != (M1,):
+        return MessageFault.MISNAMED
+    arrays = [getattr(joints, field) for field in fields]
+    if joints.points != 1 or any(array.size != 1 for array in arrays):
+        return MessageFault.MALFORMED
+    return joints.stamp_ns, tuple(float(array[0]) for array in arrays)
 
 
 def read_reference(data: bytes) -> Read:

@@ -125,6 +125,9 @@ class PlantNode(Node):
         """Publishers, the effort's subscription and the timers (lockstep or realtime)."""
         self._measured_pub = self.create_publisher(JointState, messages.MEASURED, CHAIN_QOS)
         self._truth_pub = self.create_publisher(JointState, messages.TRUTH, CHAIN_QOS)
+        # lockstep, once a step: the bytes of the state, through rclpy's lowest layer
+        self._send_measured = messages.raw_publish(self._measured_pub)
+        self._send_truth = messages.raw_publish(self._truth_pub)
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
@@ -143,6 +146,7 @@ class PlantNode(Node):
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         if self._lockstep:  # the plant owns sim time: its own clock is not used
             self._clock_pub = self.create_publisher(Clock, messages.CLOCK, CHAIN_QOS)
+            self._send_clock = messages.raw_publish(self._clock_pub)
             self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady)
         else:
             self.create_timer(values["control_period_s"], self._on_tick)
@@ -213,8 +217,8 @@ class PlantNode(Node):
 
     def _send_state(self) -> None:
         time_ns = self.time_ns
-        self._measured_pub.publish(self._measured_writer.fill(time_ns, self._measured))
-        self._clock_pub.publish(self._clock_writer.fill(time_ns))
+        self._send_measured(self._measured_writer.fill(time_ns, self._measured))
+        self._send_clock(self._clock_writer.fill(time_ns))
         self._sent_wall = time.monotonic()
 
     def _on_effort(self, data: bytes) -> None:
@@ -272,7 +276,7 @@ class PlantNode(Node):
         applied, clamped = actuate(effort_n, self.umax_n)
         self.clamped_steps += clamped
         state = self.state
-        self._truth_pub.publish(self._truth_writer.fill(time_ns, state, applied))
+        self._send_truth(self._truth_writer.fill(time_ns, state, applied))
         if self.history is not None:
             self.history.append((time_ns, *state, applied, effort_n))
         for _ in range(periods):

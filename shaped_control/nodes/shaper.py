@@ -91,6 +91,8 @@ class ShaperNode(Node):
         self._publisher = self.create_publisher(
             JointTrajectory, messages.REFERENCE_SHAPED, CHAIN_QOS
         )
+        self._send = messages.raw_publish(self._publisher)
+        self._fill = self._writer.fill
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
@@ -176,7 +178,7 @@ class ShaperNode(Node):
             if self.history is not None:
                 self.history.append((time_ns, sample[0], shaped[0]))
         self.steps += 1
-        self._publisher.publish(self._writer.fill(time_ns, shaped))
+        self._send(self._fill(time_ns, shaped))
 
     def _joining(self, time_ns: int, verdict: StampVerdict) -> bool:
         """Lockstep: whether this sample rebuilds the history of a running loop (see above).

@@ -63,6 +63,8 @@ class TrajectoryNode(Node):
         self._publisher = self.create_publisher(
             JointTrajectory, messages.REFERENCE_RAW, RAW_HISTORY_QOS
         )
+        self._send = messages.raw_publish(self._publisher)
+        self._fill = self._writer.fill
         self.drops = DropCounter(self.get_logger())
         self.samples = 0
         #: Runs of the reference started: the first at start-up, one more per ~/move.
@@ -106,7 +108,7 @@ class TrajectoryNode(Node):
             self._origin_ns = 0 if self._lockstep else time_ns
         self._elapsed_ns = time_ns - self._origin_ns
         sample = self.trajectory.sample_one(self._elapsed_ns / messages.NS_PER_S)
-        self._publisher.publish(self._writer.fill(time_ns, sample))
+        self._send(self._fill(time_ns, sample))
         self.samples += 1
 
     def _on_move(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

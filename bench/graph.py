@@ -9,12 +9,14 @@ starts step k + 1. Its recording variant adds a node that subscribes to the six 
 raw and writes the bytes with the ``mcap`` Writer. The bare ring builds its messages as
 rclpy objects, preallocated and overwritten in place, as rclpy users do; the ring "on CDR
 bytes" publishes and takes serialised bytes (raw subscriptions) from the package's
-layouts, as the graph's nodes do. The **floor** is that ring spun exactly as the graph
-spins (``spin_until_future_complete`` on the EventsExecutor, in C++ until the last step)
-instead of a Python ``spin_once`` loop: what the graph's own messages and executor cost
-with no package work at all, so the graph's target is a share of it. Each run is a
-process of its own (a fresh context, a DDS domain of its own), timed from the first step
-to the last.
+layouts as the graph's nodes do: a packer per message, sent through the publisher
+handle's ``publish_raw`` bound once (rclpy's lowest layer over DDS). The **floor** is that
+ring spun exactly as the graph spins (``spin_until_future_complete`` on the
+EventsExecutor, in C++ until the last step) instead of a Python ``spin_once`` loop: what
+the graph's own messages and executor cost with no package work at all, so the graph's
+target is a share of it. Each run is a process of its own (a fresh context, a DDS domain
+of its own), timed from the first step to the last; ``cpu_us_per_step`` is the process's
+CPU time (every thread) per step, steadier than the rate on a loaded machine.
 """
 
 from __future__ import annotations
@@ -128,12 +130,19 @@ def _ours(steps: int, record: bool, gc_off: bool = False) -> dict[str, float]:
         with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
             graph.process.loop_gc = LoopGc(gc_off)  # as the graph executable sets it
             graph.process.loop_gc.start()
+            cpu = time.process_time()
             try:
                 result = graph.run()
             finally:
                 graph.process.loop_gc.stop()
+            cpu = time.process_time() - cpu
         done = result.steps_and_run_s[0]
-        out = {"steps_per_s": done / result.wall_s, "steps": done}
+        # CPU of every thread per step (with the start-up wait and the drain: an upper bound)
+        out = {
+            "steps_per_s": done / result.wall_s,
+            "steps": done,
+            "cpu_us_per_step": cpu / done * 1e6,
+        }
         if record:
             counts = {
                 topic: info.count for topic, info in open_bag(Path(folder) / "run").topics().items()
@@ -307,13 +316,17 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
     from shaped_control import wire
     from shaped_control.bag import schemas
     from shaped_control.nodes.messages import raw_publish
-    from shaped_control.nodes.qos import CHAIN_QOS
+    from shaped_control.nodes.qos import CHAIN_QOS, RAW_HISTORY_QOS
     from shaped_control.nodes.spin import SPIN_TIMEOUT_S
 
     context = rclpy.Context()
     rclpy.init(context=context)
     overrides = [Parameter("use_sim_time", value=True)] if sim_time else []
     msg = schemas.message_class
+
+    def qos(topic: str) -> object:
+        """The graph's QoS: /reference/raw keeps its last samples for a late joiner."""
+        return RAW_HISTORY_QOS if topic == wire.REFERENCE_RAW else CHAIN_QOS
 
     def node(name: str) -> Node:
         return Node(name, context=context, parameter_overrides=overrides)
@@ -331,7 +344,7 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
         wire.EFFORT: controller,
     }
     pub = {
-        topic: owner.create_publisher(msg(wire.TOPIC_TYPES[topic]), topic, CHAIN_QOS)
+        topic: owner.create_publisher(msg(wire.TOPIC_TYPES[topic]), topic, qos(topic))
         for topic, owner in publishers.items()
     }
     # on CDR bytes, published as the nodes publish them (rclpy's lowest layer, bound once)
@@ -339,7 +352,7 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
     def subscribe(owner: Node, topic: str, callback: object) -> object:
         return owner.create_subscription(
-            msg(wire.TOPIC_TYPES[topic]), topic, callback, CHAIN_QOS, raw=raw
+            msg(wire.TOPIC_TYPES[topic]), topic, callback, qos(topic), raw=raw
         )
 
     step = {"k": 0, "shaped": -1, "measured": -1}
@@ -426,15 +439,17 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
         for topic, publisher in pub.items()
     ):
         executor.spin_once(timeout_sec=0.05)
-    started = time.monotonic()
+    started, cpu = time.monotonic(), time.process_time()
     publish_step()
     while step["k"] < steps and time.monotonic() - started < 600:
         if spun:  # as Graph._spin_until: in C++ until the last step, back when idle
             executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
         else:
             executor.spin_once(timeout_sec=0.1)
-    wall = time.monotonic() - started
-    out: dict[str, float] = {"steps_per_s": step["k"] / wall, "steps": step["k"]}
+    wall, cpu = time.monotonic() - started, time.process_time() - cpu
+    out: dict[str, float] = {
+        "steps_per_s": step["k"] / wall, "steps": step["k"], "cpu_us_per_step": cpu / steps * 1e6
+    }  # fmt: skip
     if record:
         drain = time.monotonic() + 5.0  # until every message of the last step is written
         while time.monotonic() < drain and min(counts[t] for t in LOOP_TOPICS) < steps:

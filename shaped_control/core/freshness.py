@@ -48,7 +48,11 @@ class StampVerdict(enum.Enum):
     @property
     def accepted(self) -> bool:
         """Whether a node acts on the message (steps, or answers a re-send)."""
-        return self in (StampVerdict.FRESH, StampVerdict.REPEAT, StampVerdict.RESYNC)
+        return self in _ACCEPTED
+
+
+#: The verdicts a node acts on (a tuple built once: ``accepted`` is asked once a message).
+_ACCEPTED = (StampVerdict.FRESH, StampVerdict.REPEAT, StampVerdict.RESYNC)
 
 
 def classify_step(stamp_ns: int, current_ns: int | None, period_ns: int) -> StampVerdict:
@@ -136,7 +140,13 @@ class StepGate:
 
     def judge(self, stamp_ns: int) -> StampVerdict:
         """The verdict on ``stamp_ns``; an accepted stamp becomes the current step."""
-        verdict = classify_step(stamp_ns, self.current_ns, self.period_ns)
+        current = self.current_ns
+        if current is not None and stamp_ns == current + self.period_ns:
+            # the usual case, once a message: the next step (the current one is on the grid)
+            self.current_ns = stamp_ns
+            self._refused_ns, self._refused_run = None, 0
+            return StampVerdict.FRESH
+        verdict = classify_step(stamp_ns, current, self.period_ns)
         if verdict is StampVerdict.OFF_STEP:
             return verdict
         if verdict is StampVerdict.FRESH:

@@ -243,7 +243,9 @@ class ControllerNode(Node):
         self._reference.sample, self._reference.stamp_ns = reference, stamp
         self._control()
         self._answered_ns = stamp
-        self._references = {t: r for t, r in self._references.items() if t > stamp}
+        references = self._references
+        for used in [t for t in references if t <= stamp]:  # usually the one just used
+            del references[used]
         self._publish_effort(stamp)
 
     def _on_clock_jump(self, jump: TimeJump) -> None:

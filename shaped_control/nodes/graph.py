@@ -184,7 +184,8 @@ class Graph:
         except BaseException:
             self.close()
             raise
-        self._scenario: tuple[tuple[NodeValues, ...], Scenario] | None = None
+        #: the scenario of the nodes' current values, and its n_steps (read once a step)
+        self._scenario: tuple[tuple[NodeValues, ...], Scenario, int] | None = None
         self._started_wall = 0.0
         self._ended_wall = 0.0
         self._first_t_s: float | None = None  # t_0 of a bounded history, once stepped
@@ -217,6 +218,10 @@ class Graph:
 
         It says when the run ends and which actuator limit applies.
         """
+        return self._current()[1]
+
+    def _current(self) -> tuple[tuple[NodeValues, ...], Scenario, int]:
+        """The nodes' values, their scenario and its n_steps, rebuilt after a change."""
         trajectory, shaper, controller, plant = self.loop_nodes
         current = (
             trajectory.parameters.values,
@@ -227,8 +232,8 @@ class Graph:
         cached = self._scenario
         if cached is None or current != cached[0]:  # a tuple compares identical items first
             scenario = Scenario.from_values(dict(zip(NODES, current, strict=True)))
-            self._scenario = cached = (current, scenario)
-        return cached[1]
+            self._scenario = cached = (current, scenario, scenario.n_steps)
+        return cached
 
     def run_info(self) -> dict[str, str]:
         """What a bag of this run needs besides its topics: every node's values (JSON)."""
@@ -361,7 +366,12 @@ class Graph:
     def finished(self) -> bool:
         """Whether the run is over, by the Scenario's end rule (or the plant has stopped)."""
         plant = self.plant
-        return plant.done or self.scenario.is_complete(plant.step_index, plant.state)
+        if plant.done:
+            return True
+        _, scenario, n_steps = self._current()
+        # before n_steps no run is complete (run_complete's first rule), so the end rule is
+        # asked only from there on: the step callback looks at it once a step
+        return plant.step_index >= n_steps and scenario.is_complete(plant.step_index, plant.state)
 
     def run(
         self,

@@ -237,11 +237,13 @@ class PlantNode(Node):
             return
         if self.done:
             return  # the run is over: an answer still in flight is no fault
-        verdict = self._effort_verdict(stamp)
-        if verdict is not StampVerdict.FRESH:
-            self.drops.drop(messages.EFFORT, verdict)
-            return
-        self._advance(self.time_ns, effort)
+        time_ns = self.step_index * self.period_ns
+        if stamp != time_ns or not self.started:  # else the usual case: the state's effort
+            verdict = self._effort_verdict(stamp)
+            if verdict is not StampVerdict.FRESH:
+                self.drops.drop(messages.EFFORT, verdict)
+                return
+        self._advance(time_ns, effort)
         if not self.done:
             self._publish_state()
 

@@ -163,7 +163,8 @@ class ShaperNode(Node):
 
     def _take(self, time_ns: int, sample: tuple[float, ...], verdict: StampVerdict) -> None:
         """Step (or answer a re-send, or rebuild the history) with an accepted sample."""
-        if self._lockstep and self._joining(time_ns, verdict):
+        # rebuilding is False from the run's first sample on: no call, once a step
+        if self._lockstep and self.rebuilding is not False and self._joining(time_ns, verdict):
             shaped = self.streaming.step(sample)  # a step the loop used already: history only
             self._last_ns, self._last_sample, self._last_raw = time_ns, shaped, sample[0]
             self.withheld += 1

@@ -189,3 +189,23 @@ def test_a_fault_in_the_graphs_own_shape_is_refused_too():
     )
     bad = messages.ReferenceWriter().fill(1, (0.0, 2e6, 0.0))
     assert messages.read_reference(bad) is MessageFault.OUT_OF_RANGE
+
+
+@given(
+    first=st.tuples(st.integers(0, 2**31 * 10**9 - 1), st.lists(finite, min_size=6, max_size=6)),
+    second=st.tuples(st.integers(0, 2**31 * 10**9 - 1), st.lists(finite, min_size=6, max_size=6)),
+)
+def test_a_packer_reused_gives_each_message_its_own_bytes(first, second):
+    """A writer's packer overwrites one buffer in place: nothing of a message stays in the next."""
+    layout = messages.TRUTH_LAYOUT
+    packer = layout.packer()
+    kept = packer(first[0], first[1])
+    again = packer(second[0], second[1])
+    assert again == layout.packer()(second[0], second[1])  # as from a fresh buffer
+    assert kept == layout.packer()(first[0], first[1])  # the bytes given out do not change
+    assert layout.unpack(again) == (second[0], tuple(second[1]))
+
+
+def test_a_packer_refuses_the_wrong_number_of_values():
+    with pytest.raises(ValueError, match="expected 2 values, got 3"):
+        messages.MEASURED_LAYOUT.packer()(0, (1.0, 2.0, 3.0))

@@ -130,18 +130,16 @@ def _ours(steps: int, record: bool, gc_off: bool = False) -> dict[str, float]:
         with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
             graph.process.loop_gc = LoopGc(gc_off)  # as the graph executable sets it
             graph.process.loop_gc.start()
-            cpu = time.process_time()
+            cpu = _cpu_of_the_run(graph.plant)
             try:
                 result = graph.run()
             finally:
                 graph.process.loop_gc.stop()
-            cpu = time.process_time() - cpu
         done = result.steps_and_run_s[0]
-        # CPU of every thread per step (with the start-up wait and the drain: an upper bound)
         out = {
             "steps_per_s": done / result.wall_s,
             "steps": done,
-            "cpu_us_per_step": cpu / done * 1e6,
+            "cpu_us_per_step": (cpu[1] - cpu[0]) / done * 1e6,
         }
         if record:
             counts = {
@@ -149,6 +147,25 @@ def _ours(steps: int, record: bool, gc_off: bool = False) -> dict[str, float]:
             }
             out["recorded_min_per_topic"] = min(counts[t] for t in LOOP_TOPICS)
     return out
+
+
+def _cpu_of_the_run(plant: Any) -> list[float]:
+    """The process's CPU time (every thread) when the plant starts and when it stops.
+
+    What the ring's CPU counts too: from the first step to the last, without the wait
+    for discovery before it or the recorder's drain after it.
+    """
+    marks: list[float] = []
+
+    def marked(method: Callable[[], None]) -> Callable[[], None]:
+        def call() -> None:
+            method()
+            marks.append(time.process_time())
+
+        return call
+
+    plant.start, plant.stop = marked(plant.start), marked(plant.stop)
+    return marks
 
 
 #: Where a profiled function's time is counted, by the first of these its file path holds.

@@ -9,12 +9,14 @@ starts step k + 1. Its recording variant adds a node that subscribes to the six 
 raw and writes the bytes with the ``mcap`` Writer. The bare ring builds its messages as
 rclpy objects, preallocated and overwritten in place, as rclpy users do; the ring "on CDR
 bytes" publishes and takes serialised bytes (raw subscriptions) from the package's
-layouts, as the graph's nodes do. The **floor** is that ring spun exactly as the graph
-spins (``spin_until_future_complete`` on the EventsExecutor, in C++ until the last step)
-instead of a Python ``spin_once`` loop: what the graph's own messages and executor cost
-with no package work at all, so the graph's target is a share of it. Each run is a
-process of its own (a fresh context, a DDS domain of its own), timed from the first step
-to the last.
+layouts as the graph's nodes do: a packer per message, sent through the publisher
+handle's ``publish_raw`` bound once (rclpy's lowest layer over DDS). The **floor** is that
+ring spun exactly as the graph spins (``spin_until_future_complete`` on the
+EventsExecutor, in C++ until the last step) instead of a Python ``spin_once`` loop: what
+the graph's own messages and executor cost with no package work at all, so the graph's
+target is a share of it. Each run is a process of its own (a fresh context, a DDS domain
+of its own), timed from the first step to the last; ``cpu_us_per_step`` is the process's
+CPU time (every thread) per step, steadier than the rate on a loaded machine.
 """
 
 from __future__ import annotations
@@ -128,18 +130,93 @@ def _ours(steps: int, record: bool, gc_off: bool = False) -> dict[str, float]:
         with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
             graph.process.loop_gc = LoopGc(gc_off)  # as the graph executable sets it
             graph.process.loop_gc.start()
+            cpu = _cpu_of_the_run(graph.plant)
             try:
                 result = graph.run()
             finally:
                 graph.process.loop_gc.stop()
         done = result.steps_and_run_s[0]
-        out = {"steps_per_s": done / result.wall_s, "steps": done}
+        out = {
+            "steps_per_s": done / result.wall_s,
+            "steps": done,
+            "cpu_us_per_step": (cpu[1] - cpu[0]) / done * 1e6,
+        }
         if record:
             counts = {
                 topic: info.count for topic, info in open_bag(Path(folder) / "run").topics().items()
             }
             out["recorded_min_per_topic"] = min(counts[t] for t in LOOP_TOPICS)
     return out
+
+
+def _cpu_of_the_run(plant: Any) -> list[float]:
+    """The process's CPU time (every thread) when the plant starts and when it stops.
+
+    What the ring's CPU counts too: from the first step to the last, without the wait
+    for discovery before it or the recorder's drain after it.
+    """
+    marks: list[float] = []
+
+    def marked(method: Callable[[], None]) -> Callable[[], None]:
+        def call() -> None:
+            method()
+            marks.append(time.process_time())
+
+        return call
+
+    plant.start, plant.stop = marked(plant.start), marked(plant.stop)
+    return marks
+
+
+#: Where a profiled function's time is counted, by the first of these its file path holds.
+_AREAS = (
+    ("spin_until_future_complete", "executor and DDS in C++ (the floor's too)"),
+    ("publish_raw", "DDS writes (publish_raw)"),
+    ("/rclpy/", "rclpy's Python (callback lookups; the floor's too)"),
+    ("/enum.py", "enum values the executor reads (the floor's too)"),
+    ("/mcap/", "mcap writer"),
+    ("shaped_control/nodes/", "package: nodes"),
+    ("shaped_control/core/", "package: core (laws, shaper, plant, freshness)"),
+    ("shaped_control/bag/", "package: bag (CDR layouts, bag writer)"),
+)
+
+
+def _profile(steps: int, record: bool, top: int = 25) -> str:
+    """The graph over ``steps`` steps under cProfile: where each step's microseconds go.
+
+    Per area (own time of its functions) and the ``top`` functions by own time, in µs per
+    step and calls per step. cProfile's own cost inflates every Python call (by about
+    half here), so compare the rows with each other, not with the unprofiled rate.
+    """
+    import cProfile
+    import pstats
+
+    from shaped_control.nodes.graph import Graph
+
+    profiler = cProfile.Profile()
+    with tempfile.TemporaryDirectory(prefix="bench-graph-") as folder:
+        recorder = {"output_dir": folder, "run_name": "run"} if record else None
+        values = {"plant": {"duration_s": steps / 1000.0}}
+        with Graph(ROOT / "config" / "pid_zv.yaml", values=values, recorder=recorder) as graph:
+            profiler.enable()
+            result = graph.run()
+            profiler.disable()
+    done = result.steps_and_run_s[0]
+    rows = pstats.Stats(profiler).stats.items()  # type: ignore[attr-defined]
+    per_step = 1e6 / done
+    areas: dict[str, float] = {}
+    for (path, _, name), (_, _, own, _, _) in rows:
+        where = next((a for key, a in _AREAS if key in path or key in name), "other Python")
+        areas[where] = areas.get(where, 0.0) + own * per_step
+    lines = [f"{done} steps, {done / result.wall_s:.0f} steps/s under the profiler; µs/step:"]
+    lines += [f"{us:8.1f}  {area}" for area, us in sorted(areas.items(), key=lambda a: -a[1])]
+    lines.append(
+        f"{sum(areas.values()):8.1f}  in all\n\ntop functions by own time (µs/step, calls/step):"
+    )
+    for (path, line, name), (_, calls, own, _, _) in sorted(rows, key=lambda r: -r[1][2])[:top]:
+        where = f"{Path(path).name}:{line}" if line else "~"
+        lines.append(f"{own * per_step:8.1f}  {calls / done:5.1f}  {where} {name}")
+    return "\n".join(lines)
 
 
 class _Fill:
@@ -220,17 +297,26 @@ def _rclpy_messages() -> _Fill:
 
 
 def _raw_messages() -> _Fill:
-    """The same messages as CDR bytes from the package's fixed layouts (what ours sends)."""
+    """The same messages as CDR bytes from the package's fixed layouts (what ours sends).
+
+    Each is packed as the nodes pack theirs: a packer of its own, bound once.
+    """
     from shaped_control.bag.cdr import leading_stamp_ns
     from shaped_control.nodes import messages
 
+    clock, measured, truth = (
+        layout.packer()
+        for layout in (messages.CLOCK_LAYOUT, messages.MEASURED_LAYOUT, messages.TRUTH_LAYOUT)
+    )
+    effort = messages.EFFORT_LAYOUT.packer()
+    raw, shaped = messages.REFERENCE_LAYOUT.packer(), messages.REFERENCE_LAYOUT.packer()
     return _Fill(
-        clock=messages.CLOCK_LAYOUT.pack,
-        measured=lambda t: messages.MEASURED_LAYOUT.pack(t, (0.0, 0.0)),
-        truth=lambda t: messages.TRUTH_LAYOUT.pack(t, (0.0,) * 6),
-        effort=lambda t: messages.EFFORT_LAYOUT.pack(t, (0.0,)),
-        raw=lambda t: messages.REFERENCE_LAYOUT.pack(t, (0.0, 0.0, 0.0)),
-        shaped=lambda t: messages.REFERENCE_LAYOUT.pack(t, (0.0, 0.0, 0.0)),
+        clock=clock,
+        measured=lambda t: measured(t, (0.0, 0.0)),
+        truth=lambda t: truth(t, (0.0,) * 6),
+        effort=lambda t: effort(t, (0.0,)),
+        raw=lambda t: raw(t, (0.0, 0.0, 0.0)),
+        shaped=lambda t: shaped(t, (0.0, 0.0, 0.0)),
         stamp=leading_stamp_ns,
         clock_stamp=leading_stamp_ns,
     )
@@ -246,13 +332,18 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
     from shaped_control import wire
     from shaped_control.bag import schemas
-    from shaped_control.nodes.qos import CHAIN_QOS
+    from shaped_control.nodes.messages import raw_publish
+    from shaped_control.nodes.qos import CHAIN_QOS, RAW_HISTORY_QOS
     from shaped_control.nodes.spin import SPIN_TIMEOUT_S
 
     context = rclpy.Context()
     rclpy.init(context=context)
     overrides = [Parameter("use_sim_time", value=True)] if sim_time else []
     msg = schemas.message_class
+
+    def qos(topic: str) -> object:
+        """The graph's QoS: /reference/raw keeps its last samples for a late joiner."""
+        return RAW_HISTORY_QOS if topic == wire.REFERENCE_RAW else CHAIN_QOS
 
     def node(name: str) -> Node:
         return Node(name, context=context, parameter_overrides=overrides)
@@ -270,33 +361,35 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
         wire.EFFORT: controller,
     }
     pub = {
-        topic: owner.create_publisher(msg(wire.TOPIC_TYPES[topic]), topic, CHAIN_QOS)
+        topic: owner.create_publisher(msg(wire.TOPIC_TYPES[topic]), topic, qos(topic))
         for topic, owner in publishers.items()
     }
+    # on CDR bytes, published as the nodes publish them (rclpy's lowest layer, bound once)
+    send = {topic: raw_publish(p) if raw else p.publish for topic, p in pub.items()}
 
     def subscribe(owner: Node, topic: str, callback: object) -> object:
         return owner.create_subscription(
-            msg(wire.TOPIC_TYPES[topic]), topic, callback, CHAIN_QOS, raw=raw
+            msg(wire.TOPIC_TYPES[topic]), topic, callback, qos(topic), raw=raw
         )
 
     step = {"k": 0, "shaped": -1, "measured": -1}
 
     def publish_step() -> None:
         t = step["k"] * 1_000_000
-        pub[wire.MEASURED].publish(fill.measured(t))
-        pub[wire.TRUTH].publish(fill.truth(t))
-        pub[wire.CLOCK].publish(fill.clock(t))
+        send[wire.MEASURED](fill.measured(t))
+        send[wire.TRUTH](fill.truth(t))
+        send[wire.CLOCK](fill.clock(t))
 
     def on_clock(m: object) -> None:
-        pub[wire.REFERENCE_RAW].publish(fill.raw(fill.clock_stamp(m)))
+        send[wire.REFERENCE_RAW](fill.raw(fill.clock_stamp(m)))
 
     def on_raw(m: object) -> None:
-        pub[wire.REFERENCE_SHAPED].publish(fill.shaped(fill.stamp(m)))
+        send[wire.REFERENCE_SHAPED](fill.shaped(fill.stamp(m)))
 
     def answer(key: str, m: object) -> None:
         step[key] = fill.stamp(m)
         if step["shaped"] == step["measured"]:
-            pub[wire.EFFORT].publish(fill.effort(step["shaped"]))
+            send[wire.EFFORT](fill.effort(step["shaped"]))
 
     end = Future()
 
@@ -363,15 +456,17 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
         for topic, publisher in pub.items()
     ):
         executor.spin_once(timeout_sec=0.05)
-    started = time.monotonic()
+    started, cpu = time.monotonic(), time.process_time()
     publish_step()
     while step["k"] < steps and time.monotonic() - started < 600:
         if spun:  # as Graph._spin_until: in C++ until the last step, back when idle
             executor.spin_until_future_complete(end, SPIN_TIMEOUT_S)
         else:
             executor.spin_once(timeout_sec=0.1)
-    wall = time.monotonic() - started
-    out: dict[str, float] = {"steps_per_s": step["k"] / wall, "steps": step["k"]}
+    wall, cpu = time.monotonic() - started, time.process_time() - cpu
+    out: dict[str, float] = {
+        "steps_per_s": step["k"] / wall, "steps": step["k"], "cpu_us_per_step": cpu / steps * 1e6
+    }  # fmt: skip
     if record:
         drain = time.monotonic() + 5.0  # until every message of the last step is written
         while time.monotonic() < drain and min(counts[t] for t in LOOP_TOPICS) < steps:
@@ -388,8 +483,14 @@ def _ring(steps: int, record: bool, sim_time: bool, raw: bool, spun: bool) -> di
 
 
 def main(argv: list[str]) -> None:
-    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun] [gc_off]``; its JSON."""
+    """Child process: ``ours|ring STEPS [record] [sim_time] [raw] [spun] [gc_off]``; its JSON.
+
+    ``profile STEPS [record]``: the graph under cProfile, its per-step table (see _profile).
+    """
     side, steps, flags = argv[0], int(argv[1]), set(argv[2:])
+    if side == "profile":
+        print(_profile(steps, "record" in flags))
+        return
     if side == "ours":
         result = _ours(steps, "record" in flags, "gc_off" in flags)
     else:

@@ -91,6 +91,8 @@ class ShaperNode(Node):
         self._publisher = self.create_publisher(
             JointTrajectory, messages.REFERENCE_SHAPED, CHAIN_QOS
         )
+        self._send = messages.raw_publish(self._publisher)
+        self._fill = self._writer.fill
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, messages.DIAGNOSTICS, DIAGNOSTICS_QOS
         )
@@ -161,7 +163,8 @@ class ShaperNode(Node):
 
     def _take(self, time_ns: int, sample: tuple[float, ...], verdict: StampVerdict) -> None:
         """Step (or answer a re-send, or rebuild the history) with an accepted sample."""
-        if self._lockstep and self._joining(time_ns, verdict):
+        # rebuilding is False from the run's first sample on: no call, once a step
+        if self._lockstep and self.rebuilding is not False and self._joining(time_ns, verdict):
             shaped = self.streaming.step(sample)  # a step the loop used already: history only
             self._last_ns, self._last_sample, self._last_raw = time_ns, shaped, sample[0]
             self.withheld += 1
@@ -176,7 +179,7 @@ class ShaperNode(Node):
             if self.history is not None:
                 self.history.append((time_ns, sample[0], shaped[0]))
         self.steps += 1
-        self._publisher.publish(self._writer.fill(time_ns, shaped))
+        self._send(self._fill(time_ns, shaped))
 
     def _joining(self, time_ns: int, verdict: StampVerdict) -> bool:
         """Lockstep: whether this sample rebuilds the history of a running loop (see above).

@@ -14,9 +14,12 @@ show, and says so (``RecordedRun.notes``); its actuator limit must then be given
 
 from __future__ import annotations
 
+import functools
 import json
+import math
+import tempfile
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -50,22 +53,99 @@ _COMMAND_TOPICS = (wire.EFFORT, wire.SATURATION)
 _WANTED = {**_TOPICS, **dict.fromkeys(_COMMAND_TOPICS, (Wanted("effort", wire.M1),))}
 
 
+#: Truth samples gathered before the samples that every topic has passed are joined.
+_SEGMENT_SAMPLES = 65_536
+#: The store's columns: t_s, raw_pos, shaped_pos, x1, x2, effort_n, command_n.
+_STORED = ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n", "command_n")
+#: Rows of the store in one chunk read back (7 float64 a row: 3.7 MB).
+_CHUNK_ROWS = 65_536
+
+
 class MissingLimitError(BagError):
     """The bag does not say the actuator limit, and none was given."""
 
 
+class SignalStore:
+    """A run's joined signals in a temporary file, read back a chunk at a time.
+
+    Rows of seven float64 (``_STORED``), in sample order: 56 bytes a sample on disk, and in
+    memory only the chunk being read. A ``core.chunked_metrics.ChunkedSignals``.
+    """
+
+    def __init__(self, umax_n: float, has_command: bool) -> None:
+        self.umax_n = umax_n
+        self.has_command = has_command
+        self._file = tempfile.TemporaryFile()  # noqa: SIM115 (lives as long as the store)
+        self._rows = 0
+        self.first_s = self.last_s = math.nan
+
+    @classmethod
+    def of(cls, signals: RunSignals) -> SignalStore:
+        """A store holding ``signals``."""
+        store = cls(signals.umax_n, signals.command_n is not None)
+        store.append(signals)
+        return store
+
+    def __len__(self) -> int:
+        """The samples held."""
+        return self._rows
+
+    def append(self, signals: RunSignals) -> None:
+        """Add samples after those held (a missing command is stored as NaN)."""
+        n = len(signals.t_s)
+        if not n:
+            return
+        rows = np.empty((n, len(_STORED)))
+        for j, name in enumerate(_STORED[:-1]):
+            rows[:, j] = getattr(signals, name)
+        rows[:, -1] = np.nan if signals.command_n is None else signals.command_n
+        self._file.seek(self._rows * rows.itemsize * len(_STORED))
+        rows.tofile(self._file)
+        if not self._rows:
+            self.first_s = float(rows[0, 0])
+        self._rows += n
+        self.last_s = float(rows[-1, 0])
+
+    def chunks(self, rows: int = _CHUNK_ROWS) -> Iterator[RunSignals]:
+        """The samples, ``rows`` at a time, in order."""
+        for start in range(0, self._rows, rows):
+            self._file.seek(start * 8 * len(_STORED))
+            count = min(rows, self._rows - start) * len(_STORED)
+            yield self._signals(np.fromfile(self._file, count=count).reshape(-1, len(_STORED)))
+
+    def load(self) -> RunSignals:
+        """Every sample, as one RunSignals of contiguous arrays."""
+        self._file.seek(0)
+        rows = np.fromfile(self._file, count=self._rows * len(_STORED))
+        return self._signals(rows.reshape(-1, len(_STORED)).T.copy().T)
+
+    def _signals(self, rows: np.ndarray) -> RunSignals:
+        columns = dict(zip(_STORED, rows.T, strict=True))
+        if not self.has_command:
+            columns["command_n"] = None
+        return RunSignals(**columns, umax_n=self.umax_n)
+
+
 @dataclass(frozen=True)
 class RecordedRun:
-    """A bag's signals, joined on stamps, and what was learnt while reading it."""
+    """A bag's signals, joined on stamps, and what was learnt while reading it.
+
+    ``store`` holds the signals out of memory; ``signals`` reads them all into it.
+    """
 
     path: Path
-    signals: RunSignals
+    store: SignalStore
     truncated: bool
     run_info: dict[str, object]
     dropped_samples: int  # lockstep: stamps present on some needed topics but not on all
     time_model: TimeModel
     scenario: Scenario | None  # rebuilt from the run information (None: the bag has none)
     notes: tuple[str, ...] = field(default=())  # what was inferred, for the user to read
+
+    @functools.cached_property
+    def signals(self) -> RunSignals:
+        """Every signal of the run in memory (0.05 KB a sample: a long bag streams ``store``)."""
+        return self.store.load()
 
     @property
     def lockstep(self) -> bool:
@@ -81,7 +161,7 @@ class RecordedRun:
     def ends_early(self) -> bool:
         """Whether the recording stops before the end of the shaped trajectory."""
         end = self.planned_end_s
-        return end is not None and float(self.signals.t_s[-1]) < end - 1e-9
+        return end is not None and self.store.last_s < end - 1e-9
 
 
 def run_info_record(params: Mapping[str, Mapping[str, object]], **extra: str) -> dict[str, str]:
@@ -345,9 +425,8 @@ def _limit(
     raise MissingLimitError(f"bag {path} does not say the actuator limit ({lacking})")
 
 
-def _late_start(joined: _Joined, time_model: TimeModel, scenario: Scenario | None) -> list[str]:
-    """Lockstep: a note if the bag does not begin at the run's first step (t = 0)."""
-    first = int(joined.stamps[0])
+def _late_start(first: int, time_model: TimeModel, scenario: Scenario | None) -> list[str]:
+    """Lockstep: a note if the bag's first sample (stamp ``first``) is not the run's first step."""
     if time_model is not TimeModel.LOCKSTEP or first <= 0:
         return []
     step = f" (step {first // scenario.period_ns})" if scenario is not None else ""
@@ -371,10 +450,14 @@ def _recording_failure(reader: BagReader) -> list[str]:
     ]
 
 
-def _signals(
-    path: str | Path, joined: _Joined, series: dict[str, _Series], limit: float, lockstep: bool
-) -> tuple[RunSignals, str]:
-    """The metrics' signals from the joined samples, checked finite; and why no command."""
+def _signals(  # noqa: PLR0917
+    path: str | Path, joined: _Joined, series: dict[str, _Series], limit: float, lockstep: bool,
+    origin_ns: int,
+) -> tuple[RunSignals, str]:  # fmt: skip
+    """The metrics' signals from the joined samples, checked finite; and why no command.
+
+    Times are from the stamp ``origin_ns`` (the run's first joined sample).
+    """
     stamps = joined.stamps
     x1, x2, effort = series[wire.TRUTH].at(stamps, wire.TRUTH).T
     _require_finite(
@@ -390,7 +473,7 @@ def _signals(
         warnings.simplefilter("ignore", TruncatedBagWarning)
         command, unknown = _commands(series, stamps, lockstep)
     signals = RunSignals(
-        t_s=(stamps - int(stamps[0])) / wire.NS_PER_S,
+        t_s=(stamps - origin_ns) / wire.NS_PER_S,
         raw_pos=joined.raw_pos,
         shaped_pos=joined.shaped_pos,
         x1=x1,
@@ -409,8 +492,140 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
     the bag nor the caller gives one, BagError if the bag cannot be analysed. What was
     inferred or kept is said in ``notes``: a time model read from the stamps, a bag that
     begins after the run's first step, a stamp that carries two values.
+
+    A lockstep bag whose topics come in stamp order (as the graph records them) is joined
+    segment by segment as it is read (``_streamed``): its memory is a chunk's, whatever its
+    length. Any other bag, or one with something to say (a repeated stamp with another
+    value, a sample lacking a topic or a value), is read again and joined whole
+    (``_whole``): the same signals and notes, in memory.
     """
     reader, truncated = _open(path)
+    try:
+        return _streamed(reader, path, umax_n, truncated)
+    except _NotStreamedError:
+        return _whole(reader, path, umax_n, truncated)
+
+
+class _NotStreamedError(Exception):
+    """The bag cannot be joined segment by segment: it is joined whole instead."""
+
+
+class _Segments:
+    """The samples of a lockstep bag, joined a segment of stamps at a time into a store.
+
+    Every sample of a stamp below ``done`` is joined: a sample read later with such a stamp
+    means the topics do not come in stamp order (``_NotStreamedError``).
+    """
+
+    def __init__(self, path: str | Path, topics: tuple[str, ...], store: SignalStore) -> None:
+        self.path, self.store = path, store
+        self.pending: dict[str, list[Columns]] = {topic: [] for topic in topics}
+        dense = [t for t in topics if t != wire.SATURATION]  # a clamp's topic is sparse
+        self.latest: dict[str, int | None] = dict.fromkeys(dense)
+        self.done = -math.inf
+        self.waiting = 0  # truth samples not yet joined
+        self.origin: int | None = None  # the first joined stamp
+        self.unknown = ""
+
+    def add(self, topic: str, columns: Columns) -> None:
+        """One block's columns; joins what every topic has passed once enough is waiting."""
+        stamps = columns.stamp_ns
+        if not stamps.size:
+            return
+        if int(stamps.min()) < self.done:
+            raise _NotStreamedError
+        self.pending[topic].append(columns)
+        if topic in self.latest:
+            self.latest[topic] = max(self.latest[topic] or int(stamps[0]), int(stamps.max()))
+        self.waiting += stamps.size if topic == wire.TRUTH else 0
+        if self.waiting >= _SEGMENT_SAMPLES and None not in self.latest.values():
+            self.join(min(v for v in self.latest.values() if v is not None))
+
+    def join(self, cut: float) -> None:
+        """Join every pending sample stamped below ``cut`` into the store."""
+        segment: dict[str, Columns] = {}
+        for topic, parts in self.pending.items():
+            columns = joined(parts, len(_WANTED[topic]))
+            below = columns.stamp_ns < cut
+            segment[topic] = Columns(*(c[below] for c in columns))
+            self.pending[topic] = (
+                [Columns(*(c[~below] for c in columns))] if not below.all() else []
+            )
+        self.done = cut
+        self.waiting = sum(len(c.stamp_ns) for c in self.pending[wire.TRUTH])
+        self._store(segment)
+
+    def _store(self, segment: dict[str, Columns]) -> None:
+        series: dict[str, _Series] = {}
+        for topic in _TOPICS:
+            series[topic] = _by_stamp(segment[topic], keep_last=False)
+            if len(series[topic].stamp_ns) < len(segment[topic].stamp_ns) and _conflicts(
+                topic, segment[topic]
+            ):
+                raise _NotStreamedError
+        if wire.EFFORT in segment:
+            commands = [
+                segment[wire.EFFORT],
+                *([segment[wire.SATURATION]] if wire.SATURATION in segment else []),
+            ]
+            series[wire.EFFORT] = _by_stamp(joined(commands, 1), keep_last=True)
+        together = _join(series, TimeModel.LOCKSTEP)
+        if any(len(series[t].stamp_ns) != len(together.stamps) for t in _TOPICS):
+            raise _NotStreamedError  # a stamp lacks a topic: the whole bag counts them
+        if not len(together.stamps):
+            return
+        if self.origin is None:
+            self.origin = int(together.stamps[0])
+        limit = self.store.umax_n
+        signals, unknown = _signals(self.path, together, series, limit, True, self.origin)
+        if unknown and wire.EFFORT in segment:
+            raise _NotStreamedError
+        self.unknown = unknown
+        self.store.append(signals)
+
+
+def _streamed(
+    reader: BagReader, path: str | Path, umax_n: float | None, truncated: bool
+) -> RecordedRun:
+    """``load_run`` of a lockstep bag in stamp order, segment by segment; else _NotStreamedError."""
+    info = run_info(reader)
+    try:
+        scenario, lacking = scenario_from(info, path)
+        if scenario is None or scenario.time_model is not TimeModel.LOCKSTEP:
+            raise _NotStreamedError
+        limit = _limit(path, umax_n, scenario, lacking)
+    except BagError:
+        raise _NotStreamedError from None
+    topics = (*_TOPICS, *(t for t in _COMMAND_TOPICS if t in reader.topics()))
+    segments = _Segments(path, topics, SignalStore(limit, wire.EFFORT in topics))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedBagWarning)
+        try:
+            for block in reader.blocks(topics):
+                segments.add(block.topic, decode_block(block, _WANTED[block.topic]))
+            segments.join(math.inf)
+        except BagError:
+            raise _NotStreamedError from None
+    if len(segments.store) < 2 or segments.origin is None:
+        raise _NotStreamedError
+    notes = _late_start(segments.origin, scenario.time_model, scenario)
+    notes += _recording_failure(reader)
+    return RecordedRun(
+        path=Path(path),
+        store=segments.store,
+        truncated=truncated,
+        run_info=info,
+        dropped_samples=0,
+        time_model=scenario.time_model,
+        scenario=scenario,
+        notes=(*notes, *([segments.unknown] if segments.unknown else [])),
+    )
+
+
+def _whole(
+    reader: BagReader, path: str | Path, umax_n: float | None, truncated: bool
+) -> RecordedRun:
+    """``load_run`` with every topic read into memory and joined at once."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedBagWarning)
         series, notes = _read_series(reader)
@@ -428,12 +643,13 @@ def load_run(path: str | Path, umax_n: float | None = None) -> RecordedRun:
             f"reference and the truth together ({time_model.value} time model): nothing to analyse"
         )
     limit = _limit(path, umax_n, scenario, lacking)
-    notes += _late_start(joined, time_model, scenario) + _recording_failure(reader)
+    first = int(joined.stamps[0])
+    notes += _late_start(first, time_model, scenario) + _recording_failure(reader)
     lockstep = time_model is TimeModel.LOCKSTEP
-    signals, unknown = _signals(path, joined, series, limit, lockstep)
+    signals, unknown = _signals(path, joined, series, limit, lockstep, first)
     return RecordedRun(
         path=Path(path),
-        signals=signals,
+        store=SignalStore.of(signals),
         truncated=truncated,
         run_info=info,
         dropped_samples=joined.dropped,

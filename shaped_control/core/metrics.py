@@ -149,14 +149,14 @@ def wait_phase(t_s: np.ndarray, raw_pos: np.ndarray, shaped_pos: np.ndarray) -> 
     farthest = int(np.argmax(np.abs(raw_pos - start)))
     target = float(raw_pos[farthest])
     scale = max(abs(target - start), 1e-12)
-    at_target = np.abs(raw_pos - target) <= 1e-9 * scale
+    at_target = _near(raw_pos, target, scale)
     span = f"the signals span {t_s[0]:.3f} to {t_s[-1]:.3f} s"
     if not at_target.any() or abs(target - start) <= 1e-12:
         raise ConfigError(
             f"the reference never leaves its start ({span}): no wait phase to measure"
         )
     first, last = _longest_run(at_target)
-    arrived = np.abs(shaped_pos[first : last + 1] - target) <= 1e-9 * scale
+    arrived = _near(shaped_pos[first : last + 1], target, scale)
     if not arrived.any():
         raise ConfigError(
             f"the shaped reference never reaches the target during the wait phase ({span}; "
@@ -166,11 +166,21 @@ def wait_phase(t_s: np.ndarray, raw_pos: np.ndarray, shaped_pos: np.ndarray) -> 
     return WaitPhase(target, float(t_s[first]), float(t_s[finished]), float(t_s[last]))
 
 
-def _longest_run(mask: np.ndarray) -> tuple[int, int]:
-    """First and last index of the longest run of True in ``mask``."""
+def _near(values: np.ndarray, target: float, scale: float) -> np.ndarray:
+    """Whether each value sits at ``target``: within 1e-9 of the move's size ``scale``."""
+    return np.abs(values - target) <= 1e-9 * scale
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last index of each run of True in ``mask``, in order."""
     padded = np.concatenate(([False], mask, [False])).astype(np.int8)
     edges = np.flatnonzero(np.diff(padded))
-    starts, ends = edges[::2], edges[1::2] - 1
+    return edges[::2], edges[1::2] - 1
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """First and last index of the longest run of True in ``mask``."""
+    starts, ends = _runs(mask)
     longest = int(np.argmax(ends - starts))
     return int(starts[longest]), int(ends[longest])
 
@@ -198,6 +208,11 @@ def shared_window(runs: Sequence[RunSignals], settle_s: float = DEFAULT_SETTLE_S
     for run in runs:
         t, raw, shaped = _arrays(run)[:3]
         phases.append((wait_phase(t, raw, shaped), float(t[0]), float(t[-1])))
+    return _window(phases, settle_s)
+
+
+def _window(phases: Sequence[tuple[WaitPhase, float, float]], settle_s: float) -> SharedWindow:
+    """The shared window of runs given by their wait phase, first and last sample time."""
     opens = max(phase.finished_s for phase, _, _ in phases) + settle_s
     closes = min(phase.end_s for phase, _, _ in phases)
     if opens > closes + 1e-12:
@@ -239,15 +254,19 @@ def at_limit(effort: Any, umax: float) -> Any:
     return abs(effort) >= umax * (1.0 - 1e-12)
 
 
+def within(t_s: np.ndarray, span_s: tuple[float, float]) -> np.ndarray:
+    """The samples inside ``span_s`` (a window or duration), WINDOW_SLACK_S forgiven."""
+    return (t_s >= span_s[0] - WINDOW_SLACK_S) & (t_s <= span_s[1] + WINDOW_SLACK_S)
+
+
 def _measure(signals: RunSignals, window: SharedWindow) -> Metrics:
     arrays = _arrays(signals)
     t, raw, shaped, p1, p2, u = arrays[:6]
     phase = wait_phase(t, raw, shaped)
-    slack = WINDOW_SLACK_S
     opens, closes = window.residual_s
-    residual = (t >= opens - slack) & (t <= closes + slack)
+    residual = within(t, window.residual_s)
     first, last = window.duration_s
-    common = (t >= first - slack) & (t <= last + slack)
+    common = within(t, window.duration_s)
     if not residual.any() or not common.any():
         raise ConfigError(
             f"the run ({t[0]:.3f} to {t[-1]:.3f} s) has no sample in the shared window "

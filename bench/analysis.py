@@ -137,19 +137,20 @@ def comparisons(bag: Path, seconds: float) -> list[Comparison]:
             higher_is_better=False,
             target="faster than rosbags, flat memory",
             target_ratio=1.0,
-            notes="ours: load_run + compute_metrics; rosbags: AnyReader, deserialize the "
+            notes="ours: load_run + chunked_compute_metrics; rosbags: AnyReader, deserialize the "
             "three topics, collect stamp and positions; each in its own process",
         )
     ]
 
 
 def _ours(bag: Path) -> int:
+    """What ``analyze`` does with a long bag: ``load_run``, then its metrics a chunk at a time."""
     from shaped_control.bag.analysis import load_run
-    from shaped_control.core.metrics import compute_metrics
+    from shaped_control.core.chunked_metrics import chunked_compute_metrics
 
     run = load_run(bag)
-    compute_metrics(run.signals)
-    return len(run.signals.t_s)
+    chunked_compute_metrics(run.store)
+    return len(run.store)
 
 
 def _rosbags(bag: Path) -> int:

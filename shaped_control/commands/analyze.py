@@ -7,7 +7,9 @@ import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from shaped_control.bag.analysis import MissingLimitError, RecordedRun, load_run
+import numpy as np
+
+from shaped_control.bag.analysis import MissingLimitError, RecordedRun, SignalStore, load_run
 from shaped_control.commands._shared.labels import COMPARISON, bag_labels, numbered
 from shaped_control.commands._shared.metrics_report import summary_table
 from shaped_control.commands._shared.options import (
@@ -18,8 +20,16 @@ from shaped_control.commands._shared.options import (
 )
 from shaped_control.commands._shared.output import file_name, json_text, plot_folder
 from shaped_control.commands._shared.run_figures import plot_comparison, plot_run
+from shaped_control.core.chunked_metrics import chunked_compare_metrics, chunked_compute_metrics
 from shaped_control.core.errors import BagError, ConfigError, ShapedControlError
 from shaped_control.core.metrics import Metrics, RunSignals, compare_metrics, compute_metrics
+
+#: Beyond this many samples in a bag (200 s at 1 kHz), the bags are measured a chunk at a
+#: time (``core.chunked_metrics``) and their figures drawn from FIGURE_BUCKETS buckets.
+LONG_RUN_SAMPLES = 200_000
+#: A long run's figures keep, of each bucket of samples, its first and last sample and the
+#: ones where a plotted line (the errors, the deflection, |effort|) is lowest and highest.
+FIGURE_BUCKETS = 2_000
 
 DESCRIPTION = (
     "Compute, from each bag alone, the tracking errors of m1 and m2 against the unshaped "
@@ -49,7 +59,7 @@ def _warn(text: str) -> None:
 def _warn_about(run: RecordedRun) -> None:
     """Say what a user must know before trusting a bag's metrics."""
     bag = run.path
-    end = float(run.signals.t_s[-1])
+    end = run.store.last_s
     if run.truncated:
         _warn(f"{bag} was never finished (a killed recorder?): analysed up to its last "
               f"complete chunk, t = {end:.3f} s")  # fmt: skip
@@ -72,9 +82,17 @@ def run(args: argparse.Namespace) -> int:
     check_table_options(args, TABLE_OPTIONS)
     folder = None if args.no_plots else plot_folder(args.plots, args.bags)
     labels = bag_labels(args.bags)
-    signals = {label: _signals(bag, args) for bag, label in zip(args.bags, labels, strict=True)}
+    recorded = {label: _recorded(bag, args) for bag, label in zip(args.bags, labels, strict=True)}
+    long = max(len(r.store) for r in recorded.values()) > LONG_RUN_SAMPLES
     try:
-        metrics = compare_metrics(signals, settle_s=args.settle_s)
+        if long:  # streamed, and drawn from the samples that keep each line's extremes
+            metrics = chunked_compare_metrics(
+                {label: r.store for label, r in recorded.items()}, settle_s=args.settle_s
+            )
+            signals = {label: figure_signals(r.store) for label, r in recorded.items()}
+        else:
+            signals = {label: r.signals for label, r in recorded.items()}
+            metrics = compare_metrics(signals, settle_s=args.settle_s)
     except ShapedControlError as error:
         raise BagError(f"bags {', '.join(args.bags)}: {error}") from None
     written = [] if folder is None else _figures(signals, metrics, folder)
@@ -95,18 +113,56 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _signals(bag: str, args: argparse.Namespace) -> RunSignals:
-    """The signals of one bag, measurable alone; what a user must know said first."""
+def _recorded(bag: str, args: argparse.Namespace) -> RecordedRun:
+    """One bag's run, measurable alone; what a user must know about it said first."""
     try:
         recorded = load_run(bag, umax_n=args.umax)
     except MissingLimitError as error:
         raise ConfigError(f"{error}: give it with --umax N") from None
     _warn_about(recorded)
     try:
-        compute_metrics(recorded.signals, settle_s=args.settle_s)
+        if len(recorded.store) > LONG_RUN_SAMPLES:
+            chunked_compute_metrics(recorded.store, settle_s=args.settle_s)
+        else:
+            compute_metrics(recorded.signals, settle_s=args.settle_s)
     except ShapedControlError as error:
         raise BagError(f"bag {bag}: {error}") from None
-    return recorded.signals
+    return recorded
+
+
+def figure_signals(store: SignalStore, buckets: int = FIGURE_BUCKETS) -> RunSignals:
+    """The samples of a long run its figures draw (see FIGURE_BUCKETS), in order."""
+    size = max(1, -(-len(store) // buckets))
+    parts = []
+    for chunk in store.chunks(size * max(1, 65_536 // size)):  # no bucket across two chunks
+        lines = (
+            chunk.x1 - chunk.raw_pos, chunk.x2 - chunk.raw_pos, chunk.x1 - chunk.shaped_pos,
+            chunk.x2 - chunk.x1, chunk.x2 - chunk.shaped_pos, np.abs(chunk.effort_n),
+        )  # fmt: skip
+        n = len(chunk.t_s)
+        starts = np.arange(0, n, size)
+        picks = [starts, np.minimum(starts + size, n) - 1]
+        for line in lines:
+            picks += _extremes(line, size)
+        keep = np.unique(np.concatenate(picks))
+        parts.append({name: getattr(chunk, name)[keep] for name in _FIGURE_SIGNALS})
+    columns = {name: np.concatenate([part[name] for part in parts]) for name in _FIGURE_SIGNALS}
+    return RunSignals(**columns, umax_n=store.umax_n)
+
+
+_FIGURE_SIGNALS = ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n")
+
+
+def _extremes(line: np.ndarray, size: int) -> list[np.ndarray]:
+    """The index of the lowest and of the highest value in each bucket of ``size``."""
+    full = len(line) - len(line) % size
+    body = line[:full].reshape(-1, size)
+    base = np.arange(0, full, size)
+    found = [base + body.argmin(axis=1), base + body.argmax(axis=1)]
+    if full < len(line):
+        tail = line[full:]
+        found.append(full + np.array([tail.argmin(), tail.argmax()]))
+    return found
 
 
 def _figures(

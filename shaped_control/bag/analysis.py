@@ -54,11 +54,11 @@ _WANTED = {**_TOPICS, **dict.fromkeys(_COMMAND_TOPICS, (Wanted("effort", wire.M1
 
 
 #: Truth samples gathered before the samples that every topic has passed are joined.
-_SEGMENT_SAMPLES = 65_536
+_SEGMENT_SAMPLES = 16_384
 #: The store's columns: t_s, raw_pos, shaped_pos, x1, x2, effort_n, command_n.
 _STORED = ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n", "command_n")
-#: Rows of the store in one chunk read back (7 float64 a row: 3.7 MB).
-_CHUNK_ROWS = 65_536
+#: Rows of the store in one chunk read back (7 float64 a row: 0.9 MB).
+_CHUNK_ROWS = 16_384
 
 
 class MissingLimitError(BagError):

@@ -10,6 +10,11 @@ truth on their stamps. In realtime each node stamps with its own clock, so each 
 sample takes the latest reference stamped at or before it (the latest-value semantics of
 that mode). A bag without run information is analysed with the time model its stamps
 show, and says so (``RecordedRun.notes``); its actuator limit must then be given.
+
+The joined signals go to a ``SignalStore`` (a temporary file, read back a chunk at a
+time), not into memory: a lockstep bag whose topics come in stamp order, as the graph
+records them, is joined a segment of stamps at a time while it is read, so an hour at
+1 kHz is analysed in the memory of a chunk (``core.chunked_metrics`` measures the store).
 """
 
 from __future__ import annotations

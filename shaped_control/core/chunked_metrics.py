@@ -33,6 +33,7 @@ from shaped_control.core.metrics import (
     _near,
     _reduced_rms,
     _runs,
+    _widened,
     _window,
     at_limit,
     deflection,
@@ -135,19 +136,12 @@ def chunked_wait_phase(run: ChunkedSignals) -> tuple[WaitPhase, float, float]:
 def _squares(acc: tuple[float, float, float], values: np.ndarray) -> tuple[float, float, float]:
     """``acc`` (largest |value|, power-of-two scale, sum of scaled squares) with ``values``.
 
-    As ``metrics._folded`` a chunk at once: the scale keeps every scaled |value| below 1.
+    ``metrics._folded`` a chunk at once: the scale keeps every scaled |value| below 1.
     """
-    largest, scale, squares = acc
     if not values.size:
         return acc
     size = np.abs(values)
-    chunk_largest = float(np.max(size))
-    if chunk_largest > largest or math.isnan(chunk_largest):
-        largest = chunk_largest
-        if chunk_largest * scale >= 1.0 and math.isfinite(chunk_largest):
-            wider = math.ldexp(1.0, -math.frexp(chunk_largest)[1])
-            squares *= (wider / scale) ** 2
-            scale = wider
+    largest, scale, squares = _widened(*acc, float(np.max(size)))
     scaled = size * scale
     return largest, scale, squares + float(np.dot(scaled, scaled))
 

@@ -335,14 +335,24 @@ def _folded(largest: float, scale: float, squares: float, value: float) -> Reduc
     below 1: the squares cannot overflow. NaN stays the largest once seen, as in np.max.
     """
     size = abs(value)
+    largest, scale, squares = _widened(largest, scale, squares, size)
+    term = size * scale
+    return largest, scale, squares + term * term
+
+
+def _widened(largest: float, scale: float, squares: float, size: float) -> Reduced:
+    """The running largest, scale and scaled squares once a magnitude ``size`` is seen.
+
+    Its own square is not added. A larger ``size`` that the scale would bring to 1 or
+    more takes a power of two below it, and the squares are rescaled exactly.
+    """
     if size > largest or math.isnan(size):
         largest = size
         if size * scale >= 1.0 and math.isfinite(size):
             wider = math.ldexp(1.0, -math.frexp(size)[1])
             squares *= (wider / scale) ** 2
             scale = wider
-    term = size * scale
-    return largest, scale, squares + term * term
+    return largest, scale, squares
 
 
 def _largest(largest: float, value: float) -> float:
@@ -420,7 +430,7 @@ def compiled_reduction() -> Callable[..., None]:
     except ImportError:
         return reduce_steps
     names = dict(globals())
-    for function in (_folded, _largest, _step, deflection, deviation, at_limit):
+    for function in (_folded, _widened, _largest, _step, deflection, deviation, at_limit):
         code = function.__code__
         names[function.__name__] = numba.njit(inline="always")(
             types.FunctionType(code, names, function.__name__)

@@ -60,6 +60,8 @@ _WANTED = {**_TOPICS, **dict.fromkeys(_COMMAND_TOPICS, (Wanted("effort", wire.M1
 
 #: Truth samples gathered before the samples that every topic has passed are joined.
 _SEGMENT_SAMPLES = 16_384
+#: Steps by which the joined stamps trail the least advanced topic (late messages).
+_SLACK_STEPS = 64
 #: The store's columns: t_s, raw_pos, shaped_pos, x1, x2, effort_n, command_n.
 _STORED = ("t_s", "raw_pos", "shaped_pos", "x1", "x2", "effort_n", "command_n")
 #: Rows of the store in one chunk read back (7 float64 a row: 0.9 MB).
@@ -519,11 +521,15 @@ class _Segments:
     """The samples of a lockstep bag, joined a segment of stamps at a time into a store.
 
     Every sample of a stamp below ``done`` is joined: a sample read later with such a stamp
-    means the topics do not come in stamp order (``_NotStreamedError``).
+    means the topics do not come in stamp order (``_NotStreamedError``). ``done`` trails
+    the least advanced topic by ``slack_ns``: a message recorded a little after the next
+    step's (a clamp's, delivered late) is still in time.
     """
 
-    def __init__(self, path: str | Path, topics: tuple[str, ...], store: SignalStore) -> None:
-        self.path, self.store = path, store
+    def __init__(
+        self, path: str | Path, topics: tuple[str, ...], store: SignalStore, slack_ns: int
+    ) -> None:
+        self.path, self.store, self.slack_ns = path, store, slack_ns
         self.pending: dict[str, list[Columns]] = {topic: [] for topic in topics}
         dense = [t for t in topics if t != wire.SATURATION]  # a clamp's topic is sparse
         self.latest: dict[str, int | None] = dict.fromkeys(dense)
@@ -544,7 +550,7 @@ class _Segments:
             self.latest[topic] = max(self.latest[topic] or int(stamps[0]), int(stamps.max()))
         self.waiting += stamps.size if topic == wire.TRUTH else 0
         if self.waiting >= _SEGMENT_SAMPLES and None not in self.latest.values():
-            self.join(min(v for v in self.latest.values() if v is not None))
+            self.join(min(v for v in self.latest.values() if v is not None) - self.slack_ns)
 
     def join(self, cut: float) -> None:
         """Join every pending sample stamped below ``cut`` into the store."""
@@ -561,6 +567,7 @@ class _Segments:
         self._store(segment)
 
     def _store(self, segment: dict[str, Columns]) -> None:
+        """Join one segment's samples, as ``_whole`` would, and store them; else refuse."""
         series: dict[str, _Series] = {}
         for topic in _TOPICS:
             series[topic] = _by_stamp(segment[topic], keep_last=False)
@@ -602,7 +609,8 @@ def _streamed(
     except BagError:
         raise _NotStreamedError from None
     topics = (*_TOPICS, *(t for t in _COMMAND_TOPICS if t in reader.topics()))
-    segments = _Segments(path, topics, SignalStore(limit, wire.EFFORT in topics))
+    store = SignalStore(limit, wire.EFFORT in topics)
+    segments = _Segments(path, topics, store, _SLACK_STEPS * scenario.period_ns)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedBagWarning)
         try:

@@ -189,3 +189,21 @@ def test_the_memory_of_a_long_analysis_does_not_grow_with_the_bag(tmp_path):
     steps = len(run.store)
     assert steps == 200_000
     assert peak < 12e6 < steps * 250 / 4
+
+
+def _columns(stamps, width):
+    stamps = np.asarray(stamps, dtype=np.int64)
+    values = np.ones((len(stamps), width))
+    return analysis.Columns(stamps, values, np.zeros_like(values, dtype=bool))
+
+
+def test_a_sample_later_than_its_slack_makes_the_bag_joined_whole(monkeypatch):
+    monkeypatch.setattr(analysis, "_SEGMENT_SAMPLES", 10)
+    topics = (*analysis._TOPICS, "/plant/effort", "/controller/saturation")
+    segments = analysis._Segments("bag", topics, SignalStore(1.0, True), slack_ns=5)
+    for topic in topics[:-1]:
+        segments.add(topic, _columns(range(20), len(analysis._WANTED[topic])))
+    assert segments.done == 19 - 5 and len(segments.store) == 14
+    segments.add("/controller/saturation", _columns([16], 1))  # late, within the slack
+    with pytest.raises(analysis._NotStreamedError):
+        segments.add("/controller/saturation", _columns([13], 1))  # already joined

@@ -187,14 +187,24 @@ def folded(largest: float, scale: float, squares: float, value: float) -> Reduce
     below 1: the squares cannot overflow. NaN stays the largest once seen, as in np.max.
     """
     size = abs(value)
+    largest, scale, squares = widened(largest, scale, squares, size)
+    term = size * scale
+    return largest, scale, squares + term * term
+
+
+def widened(largest: float, scale: float, squares: float, size: float) -> Reduced:
+    """The running largest, scale and scaled squares once a magnitude ``size`` is seen.
+
+    Its own square is not added. A larger ``size`` that the scale would bring to 1 or
+    more takes a power of two below it, and the squares are rescaled exactly.
+    """
     if size > largest or math.isnan(size):
         largest = size
         if size * scale >= 1.0 and math.isfinite(size):
             wider = math.ldexp(1.0, -math.frexp(size)[1])
             squares *= (wider / scale) ** 2
             scale = wider
-    term = size * scale
-    return largest, scale, squares + term * term
+    return largest, scale, squares
 
 
 def largest_of(largest: float, value: float) -> float:
@@ -502,7 +512,7 @@ def smc_reduced_steps(  # noqa: PLR0917
 #: What numba compiles into the loops' code (inline, as one function: no call per step).
 _INLINED = (
     quantised, sensed, checked, sign, pid_law, smc_law, limited, actuated, plant_step,
-    deflection, deviation, at_limit, settled, folded, largest_of, reduced_sample,
+    deflection, deviation, at_limit, settled, widened, folded, largest_of, reduced_sample,
     reduction_row, store_reduction, _sensed_pair, _sample, _reading, _limited_actuated,
     _applied, _ended, _fold,
 )  # fmt: skip

@@ -93,6 +93,15 @@ def _parser() -> argparse.ArgumentParser:
         "tiny: 3000)",
     )
     parser.add_argument(
+        "--rates",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="HZ",
+        help="realtime: the control rates to measure, 10 to 5000 Hz each (default: 200 500 "
+        "700 1000, tiny: 100)",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="print the results as JSON instead of the table"
     )
     return parser
@@ -240,6 +249,9 @@ def _usage_error(options: argparse.Namespace) -> str | None:
         return f"--bag-seconds={options.bag_seconds:g} is out of range: expected 60 to 36000"
     if options.dask_rows is not None and not 300 <= options.dask_rows <= 10_000_000:
         return f"--dask-rows={options.dask_rows} is out of range: expected 300 to 10000000"
+    for rate in options.rates or []:
+        if not 10.0 <= rate <= 5000.0:
+            return f"--rates={rate:g} is out of range: expected 10 to 5000 Hz"
     if not os.environ.get("AMENT_PREFIX_PATH"):
         return (
             "AMENT_PREFIX_PATH is not set: run `source scripts/env.sh` first (the bench "
@@ -265,6 +277,8 @@ def main(argv: list[str]) -> int:
         size = {**size, "bag_s": options.bag_seconds}
     if options.dask_rows is not None:
         size = {**size, "dask_rows": options.dask_rows}
+    if options.rates is not None:
+        size = {**size, "rates_hz": options.rates}
     result: dict[str, Any] = {
         "machine": machine(), "size": options.size, "bag_s": size["bag_s"],
         "dask_rows": size["dask_rows"], "rounds": options.rounds, "started_utc": stamp,

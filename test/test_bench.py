@@ -170,6 +170,16 @@ def test_bad_dask_rows_are_refused_in_one_line(tmp_path):
     assert done.stderr.strip() == "error: --dask-rows=10 is out of range: expected 300 to 10000000"
 
 
+def test_a_bad_rate_is_refused_in_one_line(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(BENCH), "--only", "realtime", "--rates", "1000", "0", "--out",
+         str(tmp_path)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip() == "error: --rates=0 is out of range: expected 10 to 5000 Hz"
+
+
 def test_the_realtime_profile_puts_each_lost_period_down_to_its_cause(tmp_path):
     from bench.realtime_profile import analyse
 

@@ -11,6 +11,9 @@ after it, counts as none (zero force). The state is stamped with the time the ti
 scheduled the tick for; a tick after skipped periods integrates the periods that passed
 (counted in the diagnostics' ``skipped_periods``), up to ``step_timeout_s``; a longer gap
 is a clock jump, and is not integrated.
+In realtime the plant also measures the loop's lateness: each effort's arrival less the
+stamp of the state it answers (``core.lateness``), p50 / p99 / max over the efforts since
+the last status, in its diagnostics.
 Efforts are clamped to +-umax_n (the plant's own actuator limit); non-finite,
 out-of-range, mis-named, stale, early and off-step ones are dropped and counted.
 """
@@ -35,6 +38,7 @@ from shaped_control.config import RosArguments, resolve_ros_arguments
 from shaped_control.core.errors import ConfigError
 from shaped_control.core.freshness import StampVerdict, Window, classify_step
 from shaped_control.core.imu import Accelerometer
+from shaped_control.core.lateness import Lateness
 from shaped_control.core.parameters import NodeValues, TimeModel
 from shaped_control.core.plant import Sensor, TwoMassPlant, actuate
 from shaped_control.core.scenario import (
@@ -116,6 +120,11 @@ class PlantNode(Node):
         self._effort_ns = -1  # realtime: stamp of the effort held (-1: none)
         self._effort_wall = -math.inf
         self._rate = diagnostics.RateMeter()
+        #: Realtime: the efforts' lateness, room for two status periods' worth
+        self._lateness = Lateness(
+            2 * max(1, round(DIAGNOSTICS_PERIOD_S * messages.NS_PER_S / self.period_ns)),
+            self.period_ns,
+        )
         self._tick_ns: int | None = None  # realtime: the time the plant has integrated to
         self._waiting_logged = -math.inf  # wall time of the last "waiting for" log line
         self._lockstep = self.parameters.mode is TimeModel.LOCKSTEP
@@ -227,7 +236,10 @@ class PlantNode(Node):
             return
         stamp, (effort,) = read
         if not self._lockstep:
-            verdict = self._window_rule().judge(stamp, self.get_clock().now().nanoseconds)
+            now_ns = self.get_clock().now().nanoseconds
+            if self._tick_ns is not None:
+                self._lateness.arrived(stamp, now_ns, self._tick_ns)
+            verdict = self._window_rule().judge(stamp, now_ns)
             if verdict is not StampVerdict.FRESH:
                 self.drops.drop(messages.EFFORT, verdict)
             elif stamp >= self._effort_ns:
@@ -399,6 +411,8 @@ class PlantNode(Node):
             **self.drops.by_topic(),
             "loop_rate_hz": self._rate.read_hz(),
         }
+        if not self._lockstep:  # lockstep has no wall time: no lateness
+            values.update(self._lateness.summary_us())
         stamp = self.time_ns if self._lockstep else None
         diagnostics.publish(self, self._diagnostics_pub, level, message, values, stamp_ns=stamp)
 

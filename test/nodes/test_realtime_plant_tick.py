@@ -6,8 +6,10 @@ periods and never depends on the machine's timing.
 
 from __future__ import annotations
 
+import math
 import types
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -93,3 +95,33 @@ def test_the_stamp_is_never_ahead_of_the_clock_nor_repeated(plant):
     stamps = [int(row[0]) for row in node.history]
     assert stamps == [T0_NS, T0_NS + PERIOD_NS]  # slot 1 once, not slot 2 ahead of time
     assert node.step_index == 2 and node.skipped_periods == 0
+
+
+def test_the_diagnostics_carry_the_lateness_of_each_state_s_first_effort(plant, monkeypatch):
+    from shaped_control.nodes import diagnostics, messages
+
+    node, schedule = plant
+    published: list[dict] = []
+    monkeypatch.setattr(
+        diagnostics, "publish", lambda _n, _p, _l, _m, values, **_: published.append(values)
+    )
+    effort = messages.EffortWriter()
+    # (the tick's slot, its state's answer at + µs): slot 2's comes after slot 3's tick
+    for slot, late_us in ((0, 210), (1, 340), (2, 1_600)):
+        schedule.at(slot, 20_000)
+        node._on_tick()
+        if late_us > 1_000:
+            schedule.at(slot + 1, 20_000)
+            node._on_tick()
+        schedule.now_ns = T0_NS + slot * PERIOD_NS + late_us * 1000
+        for _ in range(2):  # the answer and its repeat (the controller's timer)
+            node._on_effort(effort.fill(T0_NS + slot * PERIOD_NS, 1.0))
+        node._on_effort(effort.fill(schedule.now_ns - 7, 0.0))  # a time-out's: no state's
+    node.publish_diagnostics()
+    node.publish_diagnostics()  # nothing since: no values
+    values = published[0]
+    assert values["lateness_efforts"] == 3
+    assert values["lateness_max_us"] == 1_600
+    assert values["lateness_p50_us"] == 340
+    assert values["lateness_p99_us"] == pytest.approx(float(np.percentile([210, 340, 1600], 99)))
+    assert published[1]["lateness_efforts"] == 0 and math.isnan(published[1]["lateness_p99_us"])

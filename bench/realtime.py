@@ -9,11 +9,19 @@ above the nodes', COUNTER_SCHED, where permitted) subscribes to ``/plant/measure
 ``/plant/effort`` and counts, after a warm-up, the states answered by an effort that came
 in a window (an effort whose stamp is no state's, such as a controller's zero effort at a
 time-out, and a repeat for a state already answered do not count): served = count /
-(window x rate). The counter also takes the lateness of each effort after its state: its
-arrival time less the stamp of the state it answers (the plant stamps the state with the
-wall-clock time its tick was scheduled for, and so does the ring), so the tick's own
-lateness, the state's publication, the controller and two DDS hops. Per rate, two more
-rows run ours with the realtime knobs KNOBS against ours without them, separate and
+(window x rate).
+The lateness is the plant's own: each state's first effort's arrival at the plant less
+the state's stamp (the plant stamps the state with the wall-clock time its tick was
+scheduled for, and so does the ring), so the tick's own lateness, the state's
+publication, the controller and both hops (``core.lateness``). Our plant publishes it
+in its /diagnostics, p50 / p99 / max over the efforts since its last status (one a
+second); the ring's plant measures it with the same code and publishes it the same way.
+The counter reads the statuses that cover part of the window: the p50 is their p50s'
+median, the p99 their worst p99 (an upper bound of the window's: if no second has more
+than 1 % of its efforts later than x, neither has the window), the max their max. The
+counter's own lateness (an effort's arrival at the counter less its state's stamp, one
+more hop and the counter's wake-up) stays as ``counter_lateness_p99_us``. Per rate, two
+more rows run ours with the realtime knobs KNOBS against ours without them, separate and
 composed. The harness keeps every round, so the worst round stands beside the median.
 Each run has a DDS domain of its own.
 """
@@ -23,6 +31,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import threading
@@ -33,6 +42,7 @@ from typing import Any
 import numpy
 
 from bench.harness import Comparison
+from shaped_control.core.lateness import KEYS as LATENESS_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The realtime knobs the "knobs" rows give each node (a refused policy: a warning, no knob).
@@ -45,6 +55,9 @@ RUN_S = 3600.0
 #: The counting process's policy, above the nodes' (where the platform permits it): the
 #: instrument must not be the process the load starves, as it was under SCHED_OTHER.
 COUNTER_SCHED = ("fifo", 60)
+#: Wall time (s) the counter waits, after its window, for the plant's status that covers
+#: the window's end (one a second; generous: a loaded machine delays it).
+STATUS_WAIT_S = 10.0
 
 
 def realtime_arguments(rate_hz: float) -> list[str]:
@@ -140,8 +153,9 @@ def comparisons(rates_hz: list[float], warmup_s: float, window_s: float) -> list
                     target_worst=True,
                     limits={"lateness_p99_us": half_us},
                     notes=f"efforts counted on /plant/effort over {window_s:g} s after "
-                    f"{warmup_s:g} s; lateness: the effort's arrival at the counter after its "
-                    "state's stamp",
+                    f"{warmup_s:g} s; lateness: each state's first effort's arrival at the "
+                    "plant after the state's stamp, from the plant's /diagnostics (p99: the "
+                    "worst status's, one a second); counter_lateness_p99_us: at the counter",
                 )
             )
     return found
@@ -172,17 +186,7 @@ def _ring(role: str, period_s: float) -> None:
     names = ["ring_plant", "ring_controller"] if both else [role.replace("-", "_")]
     context, nodes, executor = _node(*names)
     if both or role == "ring-plant":
-        publisher = nodes[0].create_publisher(JointState, wire.MEASURED, CHAIN_QOS)
-        state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
-
-        period_ns = round(period_s * 1e9)
-
-        def tick() -> None:  # stamped with its scheduled time, as the plant stamps its ticks
-            scheduled = time.time_ns() + timer.time_until_next_call() - period_ns
-            state.header.stamp.sec, state.header.stamp.nanosec = divmod(scheduled, 10**9)
-            publisher.publish(state)
-
-        timer = nodes[0].create_timer(period_s, tick)
+        _ring_plant(nodes[0], period_s)
     if both or role == "ring-controller":
         node = nodes[-1]
         effort_pub = node.create_publisher(JointState, wire.EFFORT, CHAIN_QOS)
@@ -199,6 +203,51 @@ def _ring(role: str, period_s: float) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+def _ring_plant(node: Any, period_s: float) -> None:
+    """The ring's plant: states on a timer; the efforts' lateness taken as our plant does.
+
+    As the plant's: the effort read raw on arrival, its lateness on the node's clock
+    (``core.lateness``), published in /diagnostics every DIAGNOSTICS_PERIOD_S.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.clock import Clock, ClockType
+    from sensor_msgs.msg import JointState
+
+    from shaped_control import wire
+    from shaped_control.core.lateness import Lateness
+    from shaped_control.nodes import diagnostics, messages
+    from shaped_control.nodes.plant import DIAGNOSTICS_PERIOD_S
+    from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
+
+    publisher = node.create_publisher(JointState, wire.MEASURED, CHAIN_QOS)
+    state = JointState(name=["m1"], position=[0.0], velocity=[0.0])
+    period_ns = round(period_s * 1e9)
+    lateness = Lateness(2 * max(1, round(DIAGNOSTICS_PERIOD_S * 1e9 / period_ns)), period_ns)
+    sent = [-1]  # the stamp of the latest state (-1: none yet)
+
+    def tick() -> None:  # stamped with its scheduled time, as the plant stamps its ticks
+        scheduled = time.time_ns() + timer.time_until_next_call() - period_ns
+        state.header.stamp.sec, state.header.stamp.nanosec = divmod(scheduled, 10**9)
+        sent[0] = scheduled
+        publisher.publish(state)
+
+    def arrived(data: bytes) -> None:
+        read = messages.read_effort(data)
+        if not isinstance(read, messages.MessageFault) and sent[0] >= 0:
+            lateness.arrived(read[0], node.get_clock().now().nanoseconds, sent[0])
+
+    timer = node.create_timer(period_s, tick)
+    node.create_subscription(JointState, wire.EFFORT, arrived, CHAIN_QOS, raw=True)
+    status_pub = node.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, DIAGNOSTICS_QOS)
+    node.create_timer(
+        DIAGNOSTICS_PERIOD_S,
+        lambda: diagnostics.publish(
+            node, status_pub, diagnostics.OK, "running", lateness.summary_us()
+        ),
+        clock=Clock(clock_type=ClockType.STEADY_TIME),
+    )
+
+
 def counter_node(name: str) -> tuple[Any, Any]:
     """The counting process's node and executor, its threads at COUNTER_SCHED if permitted."""
     from shaped_control.nodes import realtime_knobs
@@ -210,48 +259,75 @@ def counter_node(name: str) -> tuple[Any, Any]:
 
 
 def _count(warmup_s: float, window_s: float) -> None:
-    """Count the efforts that answer a state, arrived in the window, and their lateness.
+    """Count the efforts that answer a state, arrived in the window; read the lateness.
 
     The counter reads the states too: an effort counts if its stamp is a state's (the
     controller's zero efforts, stamped when it times out, answer none), once per state.
+    It reads the plant's lateness from the statuses on /diagnostics that cover part of
+    the window (waiting, after it, for the one that covers its end), and takes its own.
     """
     from shaped_control import wire
     from shaped_control.bag import schemas
-    from shaped_control.nodes.qos import CHAIN_QOS
+    from shaped_control.nodes.qos import CHAIN_QOS, DIAGNOSTICS_QOS
 
     node, executor = counter_node("bench_counter")
     states: set[int] = set()  # the stamps of the states published
     efforts: dict[int, int] = {}  # stamp: the lateness (ns) of its first effort
+    statuses: list[tuple[int, dict[str, float]]] = []  # the plant's lateness: stamp, values
 
-    def stamp_ns(m: object) -> int:
+    def stamp_ns(m: Any) -> int:
         return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
-    def arrived(m: object) -> None:
+    def arrived(m: Any) -> None:
         stamp = stamp_ns(m)
         efforts.setdefault(stamp, time.time_ns() - stamp)
 
+    def reported(m: Any) -> None:
+        for status in m.status:
+            values = {v.key: v.value for v in status.values}
+            if LATENESS_KEYS[0] in values:
+                statuses.append((stamp_ns(m), {k: float(values[k]) for k in LATENESS_KEYS}))
+
     for topic, callback in ((wire.MEASURED, lambda m: states.add(stamp_ns(m))),
-                            (wire.EFFORT, arrived)):  # fmt: skip
+                            (wire.EFFORT, arrived), (wire.DIAGNOSTICS, reported)):  # fmt: skip
         kind = schemas.message_class(wire.TOPIC_TYPES[topic])
-        node.create_subscription(kind, topic, callback, CHAIN_QOS)
+        qos = DIAGNOSTICS_QOS if topic == wire.DIAGNOSTICS else CHAIN_QOS
+        node.create_subscription(kind, topic, callback, qos)
     deadline = time.monotonic() + 60.0
     while states.isdisjoint(efforts) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     for window in (warmup_s, window_s):
         efforts.clear()
-        end = time.monotonic() + window
+        start_ns, end = time.time_ns(), time.monotonic() + window
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
-    answered = [late for stamp, late in efforts.items() if stamp in states]
-    print(json.dumps({"count": len(answered), **_lateness_us(answered)}))
+    end_ns, counted = time.time_ns(), dict(efforts)
+    deadline = time.monotonic() + STATUS_WAIT_S
+    while all(t < end_ns for t, _ in statuses) and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    answered = [late for stamp, late in counted.items() if stamp in states]
+    mine = {"counter_lateness_p99_us": numpy.percentile(answered, 99.0) / 1e3} if answered else {}
+    plant = _plant_lateness(statuses, start_ns, end_ns)
+    print(json.dumps({"count": len(answered), **plant, **mine}))
 
 
-def _lateness_us(late_ns: list[int]) -> dict[str, float]:
-    """The p50, p99 and maximum of the latenesses (µs); none without efforts."""
-    if not late_ns:
+def _plant_lateness(
+    statuses: list[tuple[int, dict[str, float]]], start_ns: int, end_ns: int
+) -> dict[str, float]:
+    """The lateness (µs) from the plant's statuses that cover part of [start_ns, end_ns).
+
+    A status stamped t covers the efforts since the one before, (t - its period, t]: p50
+    the median of their p50s, p99 the worst p99, max the max; none without statuses.
+    """
+    from shaped_control.nodes.plant import DIAGNOSTICS_PERIOD_S
+
+    span_ns = round(DIAGNOSTICS_PERIOD_S * 1e9)
+    covering = [v for t, v in statuses if start_ns < t < end_ns + span_ns and v[LATENESS_KEYS[3]]]
+    if not covering:
         return {}
-    p50, p99 = numpy.percentile(late_ns, [50.0, 99.0]) / 1e3
-    return {"lateness_p50_us": p50, "lateness_p99_us": p99, "lateness_max_us": max(late_ns) / 1e3}
+    p50, p99, top = ([v[key] for v in covering] for key in LATENESS_KEYS[:3])
+    return {"lateness_p50_us": statistics.median(p50), "lateness_p99_us": max(p99),
+            "lateness_max_us": max(top), "lateness_statuses": len(covering)}  # fmt: skip
 
 
 def main(argv: list[str]) -> None:

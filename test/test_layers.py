@@ -14,7 +14,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "shaped_control"
 CORE = [
     "compiled_loop", "controllers", "discrete", "ei_shapers", "errors", "freshness", "identify",
-    "imu", "metrics", "modes", "parameters", "jtc_interpolation", "joint_shapers",
+    "imu", "lateness", "metrics", "modes", "parameters", "jtc_interpolation", "joint_shapers",
     "trajectory_shaping",
     "plant",
     "scenario", "shapers", "simulation", "sweep", "trajectory",

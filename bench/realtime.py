@@ -317,7 +317,8 @@ def _plant_lateness(
     """The lateness (µs) from the plant's statuses that cover part of [start_ns, end_ns).
 
     A status stamped t covers the efforts since the one before, (t - its period, t]: p50
-    the median of their p50s, p99 the worst p99, max the max; none without statuses.
+    the median of their p50s, p99 the worst p99 (and the median one, a typical second's),
+    max the max; none without statuses.
     """
     from shaped_control.nodes.plant import DIAGNOSTICS_PERIOD_S
 
@@ -327,7 +328,8 @@ def _plant_lateness(
         return {}
     p50, p99, top = ([v[key] for v in covering] for key in LATENESS_KEYS[:3])
     return {"lateness_p50_us": statistics.median(p50), "lateness_p99_us": max(p99),
-            "lateness_max_us": max(top), "lateness_statuses": len(covering)}  # fmt: skip
+            "lateness_p99_median_us": statistics.median(p99), "lateness_max_us": max(top),
+            "lateness_statuses": len(covering)}  # fmt: skip
 
 
 def main(argv: list[str]) -> None:

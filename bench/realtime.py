@@ -306,7 +306,11 @@ def _count(warmup_s: float, window_s: float) -> None:
     while all(t < end_ns for t, _ in statuses) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     answered = [late for stamp, late in counted.items() if stamp in states]
-    mine = {"counter_lateness_p99_us": numpy.percentile(answered, 99.0) / 1e3} if answered else {}
+    mine = (
+        dict(zip(("counter_lateness_p50_us", "counter_lateness_p99_us"),
+                 numpy.percentile(answered, [50.0, 99.0]) / 1e3, strict=True))
+        if answered else {}
+    )  # fmt: skip
     plant = _plant_lateness(statuses, start_ns, end_ns)
     print(json.dumps({"count": len(answered), **plant, **mine}))
 

@@ -256,16 +256,17 @@ def _sample(  # noqa: PLR0917
     return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
 
 
-def _reading(  # noqa: PLR0917
-    b: int, k: int, k0: int, row: int, x0: float, x1: float, shaped: Array, normals: Array,
-    noisy: Array, std: Array, step: Array,
+def _sensed_sample(  # noqa: PLR0917
+    r0: float, r1: float, r2: float, x0: float, x1: float, n0: float, n1: float,
+    sensor: tuple[float, float, float, float],
 ) -> Checked:  # fmt: skip
-    """``_sample`` kept nowhere: the normals are row ``noisy[b]`` of a noisy sensor's, else 0."""
-    j = noisy[b]
-    n0 = normals[j, k - k0, 0] if j >= 0 else 0.0
-    n1 = normals[j, k - k0, 1] if j >= 0 else 0.0
-    y0, y1 = _sensed_pair(b, x0, x1, n0, n1, std, step)
-    return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+    """The law's sample of the shaped reference r and the sensor's reading of x1, v1.
+
+    ``sensor``: the std and step of x1 and of v1; n0, n1 its normals (0: quiet).
+    """
+    y0 = sensed(x0, sensor[0], n0, sensor[2])
+    y1 = sensed(x1, sensor[1], n1, sensor[3])
+    return checked(r0, r1, r2, y0, y1)
 
 
 def _limited_actuated(command: float, umax: float, cap: float) -> tuple[float, float, bool]:
@@ -385,23 +386,45 @@ def smc_steps(  # noqa: PLR0917
         state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
 
 
-def _ended(
-    b: int, k: int, x: tuple[float, float, float, float], bounds: Array, tolerance: float
-) -> bool:
-    """Whether run b ends at step k: it runs until settled, has done its least steps, and has."""
-    return bool(bounds[b, 1]) and k >= bounds[b, 0] and settled(x[1], x[3], x[2] - x[0], tolerance)
+#: A run's constants as its reduced loop takes them, read once (see ``_run_constants``).
+RunConstants = tuple[
+    tuple[tuple[float, float, float, float], ...], tuple[float, float, float, float],
+    tuple[float, float, float, float], int, int, float, bool, int, int, int, float, float,
+]  # fmt: skip
 
 
-def _fold(  # noqa: PLR0917
-    acc: Reduced, b: int, k: int, row: int, x: tuple[float, float, float, float],
-    command: float, u: float, reference: Array, shaped: Array, bounds: Array, levels: Array,
-) -> Reduced:  # fmt: skip
-    """Step k of run b folded into its reduction (``reduced_sample`` of its reference row)."""
-    windowed = bounds[b, 2] <= k < bounds[b, 3]
-    return reduced_sample(
-        acc, x[0], x[2], u, command, reference[row, k, 0], shaped[row, k, 0], levels[b, 1],
-        levels[b, 0], windowed,
+def _run_constants(  # noqa: PLR0917
+    b: int, rows: Array, noisy: Array, std: Array, step: Array, ad: Array, bd: Array,
+    limit: Array, bounds: Array, levels: Array,
+) -> RunConstants:  # fmt: skip
+    """Run b's constants as plain values, read once before its loop.
+
+    Its plant step (Ad's rows, Bd), sensor (std and step of x1, v1), reference row, normals'
+    row, actuator limit, least steps, whether it then runs until settled, its residual
+    window's steps, its target and limit. Read before the loop, so that no step passes an
+    array to a law (numba would count a reference to it at each call: an atomic operation
+    on memory all threads share).
+    """
+    a = ad[b]
+    matrix = (
+        (a[0, 0], a[0, 1], a[0, 2], a[0, 3]), (a[1, 0], a[1, 1], a[1, 2], a[1, 3]),
+        (a[2, 0], a[2, 1], a[2, 2], a[2, 3]), (a[3, 0], a[3, 1], a[3, 2], a[3, 3]),
     )  # fmt: skip
+    sensor = (std[b, 0], std[b, 1], step[b, 0], step[b, 1])
+    return (
+        matrix, (bd[b, 0], bd[b, 1], bd[b, 2], bd[b, 3]), sensor, rows[b], noisy[b],
+        limit[b], bool(bounds[b, 1]), bounds[b, 0], bounds[b, 2], bounds[b, 3], levels[b, 0],
+        levels[b, 1],
+    )  # fmt: skip
+
+
+def _reduced_sample_of(  # noqa: PLR0917
+    acc: Reduced, k: int, x: tuple[float, float, float, float], command: float, u: float,
+    raw: float, shaped: float, run: RunConstants,
+) -> Reduced:  # fmt: skip
+    """Step k of a run folded into its reduction (``reduced_sample``, its window's steps)."""
+    windowed = run[8] <= k < run[9]
+    return reduced_sample(acc, x[0], x[2], u, command, raw, shaped, run[11], run[10], windowed)
 
 
 def _pid_reduced(  # noqa: PLR0917
@@ -411,23 +434,30 @@ def _pid_reduced(  # noqa: PLR0917
     started: Array, state: Array, tolerance: float, bounds: Array, levels: Array,
     ends: Array, reduced: Array,
 ) -> None:  # fmt: skip
-    """Steps k0..k1-1 of PID run b, reduced as they run, to its end (``ends[b]``, updated)."""
+    """Steps k0..k1-1 of PID run b, reduced as they run, to its end (``ends[b]``, updated).
+
+    The loop reads the arrays by index only and hands the laws plain values.
+    """
     law = (gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b])
-    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
+    run = _run_constants(b, rows, noisy, std, step, ad, bd, limit, bounds, levels)
+    a, v, sensor, row, j, until, low = run[0], run[1], run[2], run[3], run[4], run[6], run[7]
     x = (state[b, 0], state[b, 1], state[b, 2], state[b, 3])
     held_integral, held_derivative, began = integral[b], derivative[b], started[b]
     acc = reduction_row(reduced, b)
     for k in range(k0, min(k1, ends[b])):
-        if _ended(b, k, x, bounds, tolerance):
+        if until and k >= low and settled(x[1], x[3], x[2] - x[0], tolerance):
             ends[b] = k
             break
-        sample = _reading(b, k, k0, row, x[0], x[1], shaped, normals, noisy, std, step)
+        n0 = normals[j, k - k0, 0] if j >= 0 else 0.0
+        n1 = normals[j, k - k0, 1] if j >= 0 else 0.0
+        r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
+        sample = _sensed_sample(r0, r1, r2, x[0], x[1], n0, n1, sensor)
         command, held_integral, held_derivative, took = pid_law(
             law, on_error, dt, began, held_integral, held_derivative, sample
         )
         began = began or took
-        finite, u, _ = _limited_actuated(command, law[5], cap)
-        acc = _fold(acc, b, k, row, x, finite, u, reference, shaped, bounds, levels)
+        finite, u, _ = _limited_actuated(command, law[5], run[5])
+        acc = _reduced_sample_of(acc, k, x, finite, u, reference[row, k, 0], r0, run)
         x = plant_step(a, v, substeps, u, x[0], x[1], x[2], x[3])
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x
     integral[b], derivative[b], started[b] = held_integral, held_derivative, began
@@ -440,21 +470,27 @@ def _smc_reduced(  # noqa: PLR0917
     gains: Array, umax: Array, saturating: bool, state: Array, tolerance: float,
     bounds: Array, levels: Array, ends: Array, reduced: Array,
 ) -> None:  # fmt: skip
-    """Steps k0..k1-1 of SMC run b, reduced as they run, to its end (``ends[b]``, updated)."""
+    """Steps k0..k1-1 of SMC run b, reduced as they run: see ``_pid_reduced``."""
     law = (
         gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
         gains[5, b], gains[6, b], gains[7, b], gains[8, b],
     )  # fmt: skip
-    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
+    run = _run_constants(b, rows, noisy, std, step, ad, bd, limit, bounds, levels)
+    a, v, sensor, row, j, until, low = run[0], run[1], run[2], run[3], run[4], run[6], run[7]
     x = (state[b, 0], state[b, 1], state[b, 2], state[b, 3])
+    command_limit = umax[b]
     acc = reduction_row(reduced, b)
     for k in range(k0, min(k1, ends[b])):
-        if _ended(b, k, x, bounds, tolerance):
+        if until and k >= low and settled(x[1], x[3], x[2] - x[0], tolerance):
             ends[b] = k
             break
-        sample = _reading(b, k, k0, row, x[0], x[1], shaped, normals, noisy, std, step)
-        finite, u, _ = _limited_actuated(smc_law(law, saturating, sample), umax[b], cap)
-        acc = _fold(acc, b, k, row, x, finite, u, reference, shaped, bounds, levels)
+        n0 = normals[j, k - k0, 0] if j >= 0 else 0.0
+        n1 = normals[j, k - k0, 1] if j >= 0 else 0.0
+        r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
+        sample = _sensed_sample(r0, r1, r2, x[0], x[1], n0, n1, sensor)
+        command = smc_law(law, saturating, sample)
+        finite, u, _ = _limited_actuated(command, command_limit, run[5])
+        acc = _reduced_sample_of(acc, k, x, finite, u, reference[row, k, 0], r0, run)
         x = plant_step(a, v, substeps, u, x[0], x[1], x[2], x[3])
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x
     store_reduction(reduced, b, acc)
@@ -503,8 +539,8 @@ def smc_reduced_steps(  # noqa: PLR0917
 _INLINED = (
     quantised, sensed, checked, sign, pid_law, smc_law, limited, actuated, plant_step,
     deflection, deviation, at_limit, settled, folded, largest_of, reduced_sample,
-    reduction_row, store_reduction, _sensed_pair, _sample, _reading, _limited_actuated,
-    _applied, _ended, _fold,
+    reduction_row, store_reduction, _sensed_pair, _sample, _sensed_sample, _limited_actuated,
+    _applied, _run_constants, _reduced_sample_of,
 )  # fmt: skip
 #: The functions over one element, compiled once each (the loops call them per element).
 _ELEMENTS = (_pid_element, _pid_reduced, _smc_reduced)

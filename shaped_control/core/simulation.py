@@ -16,9 +16,12 @@ trace it never reads.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import importlib.util
-from collections.abc import Callable, Iterable, Sequence
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -212,7 +215,37 @@ def simulate_metrics(
     given = list(residual_s) if residual_s is not None else [None] * len(scenarios)
     if len(given) != len(scenarios):
         raise ConfigError(f"residual_s has {len(given)} windows for {len(scenarios)} scenarios")
-    return _reduced(scenarios, plan, n_steps, settle_s, given, compiled=_use_compiled(compiled))
+    with _collector_paused():
+        return _reduced(scenarios, plan, n_steps, settle_s, given, compiled=_use_compiled(compiled))
+
+
+#: The calls of ``_collector_paused`` under way (any thread), and whether the collector
+#: was on when the first of them began; the lock guards both.
+_PAUSED = {"calls": 0, "was_on": False}
+_PAUSED_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block, as it was after the last one.
+
+    A batch allocates tens of thousands of small objects that hold no cycle (its keys, its
+    runs' Metrics); each collection they trigger walks every object the caller holds (a
+    sweep's scenarios) for nothing: a few microseconds a run. Counted, so that concurrent
+    calls (threads) leave the collector as the first found it.
+    """
+    with _PAUSED_LOCK:
+        if _PAUSED["calls"] == 0:
+            _PAUSED["was_on"] = gc.isenabled()
+            gc.disable()
+        _PAUSED["calls"] += 1
+    try:
+        yield
+    finally:
+        with _PAUSED_LOCK:
+            _PAUSED["calls"] -= 1
+            if _PAUSED["calls"] == 0 and _PAUSED["was_on"]:
+                gc.enable()
 
 
 def _reduced(

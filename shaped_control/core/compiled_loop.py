@@ -238,35 +238,34 @@ def store_reduction(reduced: Array, b: int, acc: Reduced) -> None:
         reduced[b, j] = acc[j]
 
 
-def _sensed_pair(  # noqa: PLR0917
-    b: int, x0: float, x1: float, n0: float, n1: float, std: Array, step: Array
-) -> tuple[float, float]:  # fmt: skip
-    """Element b's sensor reading of x1 and v1, given its two normals."""
-    return sensed(x0, std[b, 0], n0, step[b, 0]), sensed(x1, std[b, 1], n1, step[b, 1])
+#: A plant's exact step as plain values: Ad's rows and Bd.
+PlantStep = tuple[tuple[tuple[float, float, float, float], ...], tuple[float, float, float, float]]
 
 
-def _sample(  # noqa: PLR0917
-    b: int, k: int, k0: int, base: int, row: int, x0: float, x1: float, shaped: Array,
-    normals: Array, std: Array, step: Array, measured: Array,
-) -> Checked:  # fmt: skip
-    """Step k of element b: the sensor's reading (stored at k - base), the law's sample."""
-    n0, n1 = normals[b, k - k0, 0], normals[b, k - k0, 1]
-    y0, y1 = _sensed_pair(b, x0, x1, n0, n1, std, step)
-    measured[b, k - base, 0], measured[b, k - base, 1] = y0, y1
-    return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+def _plant_of(b: int, ad: Array, bd: Array) -> PlantStep:
+    """Element b's exact step (``plant_step``'s ad and bd) as plain values, read once.
 
-
-def _sensed_sample(  # noqa: PLR0917
-    r0: float, r1: float, r2: float, x0: float, x1: float, n0: float, n1: float,
-    sensor: tuple[float, float, float, float],
-) -> Checked:  # fmt: skip
-    """The law's sample of the shaped reference r and the sensor's reading of x1, v1.
-
-    ``sensor``: the std and step of x1 and of v1; n0, n1 its normals (0: quiet).
+    A loop that handed a law a row of an array at each step would have numba count a
+    reference to it at each call: an atomic operation on memory all threads share.
     """
-    y0 = sensed(x0, sensor[0], n0, sensor[2])
-    y1 = sensed(x1, sensor[1], n1, sensor[3])
-    return checked(r0, r1, r2, y0, y1)
+    m = ad[b]
+    matrix = (
+        (m[0, 0], m[0, 1], m[0, 2], m[0, 3]), (m[1, 0], m[1, 1], m[1, 2], m[1, 3]),
+        (m[2, 0], m[2, 1], m[2, 2], m[2, 3]), (m[3, 0], m[3, 1], m[3, 2], m[3, 3]),
+    )  # fmt: skip
+    return matrix, (bd[b, 0], bd[b, 1], bd[b, 2], bd[b, 3])
+
+
+def _sensor_of(b: int, std: Array, step: Array) -> tuple[float, float, float, float]:
+    """Element b's sensor as plain values: the std and step of x1, then of v1."""
+    return std[b, 0], step[b, 0], std[b, 1], step[b, 1]
+
+
+def _sensed_pair(
+    x0: float, x1: float, n0: float, n1: float, sensor: tuple[float, float, float, float]
+) -> tuple[float, float]:
+    """The sensor's reading of x1 and v1 (``sensor``: ``_sensor_of``), given its normals."""
+    return sensed(x0, sensor[0], n0, sensor[1]), sensed(x1, sensor[2], n1, sensor[3])
 
 
 def _limited_actuated(command: float, umax: float, cap: float) -> tuple[float, float, bool]:
@@ -274,16 +273,6 @@ def _limited_actuated(command: float, umax: float, cap: float) -> tuple[float, f
     finite, within, reached = limited(command, umax)
     applied, clamped = actuated(within, cap)
     return finite, applied, reached or clamped
-
-
-def _applied(  # noqa: PLR0917
-    b: int, i: int, command: float, umax: float, cap: float, commands: Array, effort: Array,
-    saturated: Array,
-) -> float:  # fmt: skip
-    """Element b: the command limited and actuated (stored at i); the effort applied."""
-    finite, applied, clipped = _limited_actuated(command, umax, cap)
-    commands[b, i], effort[b, i], saturated[b, i] = finite, applied, clipped
-    return applied
 
 
 def _pid_element(  # noqa: PLR0917
@@ -295,19 +284,22 @@ def _pid_element(  # noqa: PLR0917
 ) -> bool:  # fmt: skip
     """Steps k_from..k_to-1 of element b, in local variables; whether it took a sample."""
     law = (gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b])
-    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
+    (a, v), sensor, row, cap = _plant_of(b, ad, bd), _sensor_of(b, std, step), rows[b], limit[b]
     x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
     held_integral, held_derivative = integral[b], derivative[b]
     kept = False
     for k in range(k_from, k_to):
         i = k - base
         states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
-        sample = _sample(b, k, k0, base, row, x0, x1, shaped, normals, std, step, measured)
+        y0, y1 = _sensed_pair(x0, x1, normals[b, k - k0, 0], normals[b, k - k0, 1], sensor)
+        measured[b, i, 0], measured[b, i, 1] = y0, y1
+        sample = checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
         command, held_integral, held_derivative, took = pid_law(
             law, on_error, dt, started, held_integral, held_derivative, sample
         )
         kept |= took
-        u = _applied(b, i, command, law[5], cap, commands, effort, saturated)
+        commands[b, i], u, saturated[b, i] = _limited_actuated(command, law[5], cap)
+        effort[b, i] = u
         x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
     integral[b], derivative[b] = held_integral, held_derivative
@@ -370,20 +362,37 @@ def smc_steps(  # noqa: PLR0917
     runs the whole chunk, in local variables.
     """
     for b in prange(state.shape[0]):
-        law = (
-            gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
-            gains[5, b], gains[6, b], gains[7, b], gains[8, b],
+        _smc_element(
+            b, k0, k1, base, shaped, rows, normals, std, step, ad, bd, substeps, limit,
+            gains, umax, saturating, state, states, measured, effort, commands, saturated,
         )  # fmt: skip
-        a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
-        x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-        for k in range(k0, k1):
-            i = k - base
-            states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
-            sample = _sample(b, k, k0, base, row, x0, x1, shaped, normals, std, step, measured)
-            command = smc_law(law, saturating, sample)
-            u = _applied(b, i, command, umax[b], cap, commands, effort, saturated)
-            x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
-        state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
+
+
+def _smc_element(  # noqa: PLR0917
+    b: int, k0: int, k1: int, base: int, shaped: Array, rows: Array, normals: Array,
+    std: Array, step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
+    gains: Array, umax: Array, saturating: bool, state: Array, states: Array,
+    measured: Array, effort: Array, commands: Array, saturated: Array,
+) -> None:  # fmt: skip
+    """Steps k0..k1-1 of SMC element b, in local variables (see ``_pid_element``)."""
+    law = (
+        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
+        gains[5, b], gains[6, b], gains[7, b], gains[8, b],
+    )  # fmt: skip
+    (a, v), sensor, row, cap = _plant_of(b, ad, bd), _sensor_of(b, std, step), rows[b], limit[b]
+    x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+    command_limit = umax[b]
+    for k in range(k0, k1):
+        i = k - base
+        states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
+        y0, y1 = _sensed_pair(x0, x1, normals[b, k - k0, 0], normals[b, k - k0, 1], sensor)
+        measured[b, i, 0], measured[b, i, 1] = y0, y1
+        sample = checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+        command = smc_law(law, saturating, sample)
+        commands[b, i], u, saturated[b, i] = _limited_actuated(command, command_limit, cap)
+        effort[b, i] = u
+        x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
+    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
 
 
 #: A run's constants as its reduced loop takes them, read once (see ``_run_constants``).
@@ -399,20 +408,13 @@ def _run_constants(  # noqa: PLR0917
 ) -> RunConstants:  # fmt: skip
     """Run b's constants as plain values, read once before its loop.
 
-    Its plant step (Ad's rows, Bd), sensor (std and step of x1, v1), reference row, normals'
-    row, actuator limit, least steps, whether it then runs until settled, its residual
-    window's steps, its target and limit. Read before the loop, so that no step passes an
-    array to a law (numba would count a reference to it at each call: an atomic operation
-    on memory all threads share).
+    Its plant step (``_plant_of``), sensor (``_sensor_of``), reference row, normals' row,
+    actuator limit, least steps, whether it then runs until settled, its residual window's
+    steps, its target and limit.
     """
-    a = ad[b]
-    matrix = (
-        (a[0, 0], a[0, 1], a[0, 2], a[0, 3]), (a[1, 0], a[1, 1], a[1, 2], a[1, 3]),
-        (a[2, 0], a[2, 1], a[2, 2], a[2, 3]), (a[3, 0], a[3, 1], a[3, 2], a[3, 3]),
-    )  # fmt: skip
-    sensor = (std[b, 0], std[b, 1], step[b, 0], step[b, 1])
+    matrix, vector = _plant_of(b, ad, bd)
     return (
-        matrix, (bd[b, 0], bd[b, 1], bd[b, 2], bd[b, 3]), sensor, rows[b], noisy[b],
+        matrix, vector, _sensor_of(b, std, step), rows[b], noisy[b],
         limit[b], bool(bounds[b, 1]), bounds[b, 0], bounds[b, 2], bounds[b, 3], levels[b, 0],
         levels[b, 1],
     )  # fmt: skip
@@ -451,7 +453,8 @@ def _pid_reduced(  # noqa: PLR0917
         n0 = normals[j, k - k0, 0] if j >= 0 else 0.0
         n1 = normals[j, k - k0, 1] if j >= 0 else 0.0
         r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
-        sample = _sensed_sample(r0, r1, r2, x[0], x[1], n0, n1, sensor)
+        y0, y1 = _sensed_pair(x[0], x[1], n0, n1, sensor)
+        sample = checked(r0, r1, r2, y0, y1)
         command, held_integral, held_derivative, took = pid_law(
             law, on_error, dt, began, held_integral, held_derivative, sample
         )
@@ -487,7 +490,8 @@ def _smc_reduced(  # noqa: PLR0917
         n0 = normals[j, k - k0, 0] if j >= 0 else 0.0
         n1 = normals[j, k - k0, 1] if j >= 0 else 0.0
         r0, r1, r2 = shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2]
-        sample = _sensed_sample(r0, r1, r2, x[0], x[1], n0, n1, sensor)
+        y0, y1 = _sensed_pair(x[0], x[1], n0, n1, sensor)
+        sample = checked(r0, r1, r2, y0, y1)
         command = smc_law(law, saturating, sample)
         finite, u, _ = _limited_actuated(command, command_limit, run[5])
         acc = _reduced_sample_of(acc, k, x, finite, u, reference[row, k, 0], r0, run)
@@ -539,11 +543,11 @@ def smc_reduced_steps(  # noqa: PLR0917
 _INLINED = (
     quantised, sensed, checked, sign, pid_law, smc_law, limited, actuated, plant_step,
     deflection, deviation, at_limit, settled, folded, largest_of, reduced_sample,
-    reduction_row, store_reduction, _sensed_pair, _sample, _sensed_sample, _limited_actuated,
-    _applied, _run_constants, _reduced_sample_of,
+    reduction_row, store_reduction, _plant_of, _sensor_of, _sensed_pair, _limited_actuated,
+    _run_constants, _reduced_sample_of,
 )  # fmt: skip
 #: The functions over one element, compiled once each (the loops call them per element).
-_ELEMENTS = (_pid_element, _pid_reduced, _smc_reduced)
+_ELEMENTS = (_pid_element, _smc_element, _pid_reduced, _smc_reduced)
 
 
 @functools.cache

@@ -1,3 +1,4 @@
+import gc
 import subprocess
 import sys
 from pathlib import Path
@@ -233,6 +234,28 @@ def test_reduction_without_numba_folds_as_compiled():
         compiled = simulate_metrics(runs, 2500, compiled=True)
         plain = simulate_metrics(runs, 2500, compiled=False)
         assert [m.to_dict() for m in plain] == [m.to_dict() for m in compiled]
+
+
+def test_reduced_metrics_leave_the_garbage_collector_as_they_found_it(monkeypatch):
+    """The collector is off while a batch is reduced, then as it was: on, or off if off."""
+    seen = []
+    original = simulation.reduced_metrics
+
+    def spying(*args: object) -> object:
+        seen.append(gc.isenabled())
+        return original(*args)
+
+    monkeypatch.setattr(simulation, "reduced_metrics", spying)
+    runs = _mixed("pid")[:2]
+    try:
+        simulate_metrics(runs, 2500)
+        assert gc.isenabled()
+        gc.disable()
+        simulate_metrics(runs, 2500)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    assert seen == [False, False]
 
 
 def parallel_check(controller: str) -> None:

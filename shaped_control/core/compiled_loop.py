@@ -268,11 +268,45 @@ def _sensed_pair(
     return sensed(x0, sensor[0], n0, sensor[1]), sensed(x1, sensor[2], n1, sensor[3])
 
 
+def _sample(  # noqa: PLR0917
+    b: int, k: int, k0: int, base: int, row: int, x0: float, x1: float, shaped: Array,
+    normals: Array, std: Array, step: Array, measured: Array,
+) -> Checked:  # fmt: skip
+    """Step k of element b: the sensor's reading (stored at k - base), the law's sample."""
+    n0, n1 = normals[b, k - k0, 0], normals[b, k - k0, 1]
+    y0, y1 = _sensed_pair(x0, x1, n0, n1, _sensor_of(b, std, step))
+    measured[b, k - base, 0], measured[b, k - base, 1] = y0, y1
+    return checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+
+
+def _pid_gains(gains: Array, b: int) -> tuple[float, float, float, float, float, float]:
+    """Column b of a PID batch's ``gains`` (6, B): ``pid_law``'s gains of element b."""
+    return gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b]
+
+
+def _smc_gains(gains: Array, b: int) -> tuple[float, ...]:
+    """Column b of an SMC batch's ``gains`` (9, B): ``smc_law``'s gains of element b."""
+    return (
+        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
+        gains[5, b], gains[6, b], gains[7, b], gains[8, b],
+    )  # fmt: skip
+
+
 def _limited_actuated(command: float, umax: float, cap: float) -> tuple[float, float, bool]:
     """The command made finite, the effort applied (both limits), and whether either clipped."""
     finite, within, reached = limited(command, umax)
     applied, clamped = actuated(within, cap)
     return finite, applied, reached or clamped
+
+
+def _applied(  # noqa: PLR0917
+    b: int, i: int, command: float, umax: float, cap: float, commands: Array, effort: Array,
+    saturated: Array,
+) -> float:  # fmt: skip
+    """Element b: the command limited and actuated (stored at i); the effort applied."""
+    finite, applied, clipped = _limited_actuated(command, umax, cap)
+    commands[b, i], effort[b, i], saturated[b, i] = finite, applied, clipped
+    return applied
 
 
 def _pid_element(  # noqa: PLR0917
@@ -283,23 +317,20 @@ def _pid_element(  # noqa: PLR0917
     commands: Array, saturated: Array,
 ) -> bool:  # fmt: skip
     """Steps k_from..k_to-1 of element b, in local variables; whether it took a sample."""
-    law = (gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b])
-    (a, v), sensor, row, cap = _plant_of(b, ad, bd), _sensor_of(b, std, step), rows[b], limit[b]
+    law = _pid_gains(gains, b)
+    a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
     x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
     held_integral, held_derivative = integral[b], derivative[b]
     kept = False
     for k in range(k_from, k_to):
         i = k - base
         states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
-        y0, y1 = _sensed_pair(x0, x1, normals[b, k - k0, 0], normals[b, k - k0, 1], sensor)
-        measured[b, i, 0], measured[b, i, 1] = y0, y1
-        sample = checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
+        sample = _sample(b, k, k0, base, row, x0, x1, shaped, normals, std, step, measured)
         command, held_integral, held_derivative, took = pid_law(
             law, on_error, dt, started, held_integral, held_derivative, sample
         )
         kept |= took
-        commands[b, i], u, saturated[b, i] = _limited_actuated(command, law[5], cap)
-        effort[b, i] = u
+        u = _applied(b, i, command, law[5], cap, commands, effort, saturated)
         x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
     state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
     integral[b], derivative[b] = held_integral, held_derivative
@@ -362,37 +393,17 @@ def smc_steps(  # noqa: PLR0917
     runs the whole chunk, in local variables.
     """
     for b in prange(state.shape[0]):
-        _smc_element(
-            b, k0, k1, base, shaped, rows, normals, std, step, ad, bd, substeps, limit,
-            gains, umax, saturating, state, states, measured, effort, commands, saturated,
-        )  # fmt: skip
-
-
-def _smc_element(  # noqa: PLR0917
-    b: int, k0: int, k1: int, base: int, shaped: Array, rows: Array, normals: Array,
-    std: Array, step: Array, ad: Array, bd: Array, substeps: int, limit: Array,
-    gains: Array, umax: Array, saturating: bool, state: Array, states: Array,
-    measured: Array, effort: Array, commands: Array, saturated: Array,
-) -> None:  # fmt: skip
-    """Steps k0..k1-1 of SMC element b, in local variables (see ``_pid_element``)."""
-    law = (
-        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
-        gains[5, b], gains[6, b], gains[7, b], gains[8, b],
-    )  # fmt: skip
-    (a, v), sensor, row, cap = _plant_of(b, ad, bd), _sensor_of(b, std, step), rows[b], limit[b]
-    x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
-    command_limit = umax[b]
-    for k in range(k0, k1):
-        i = k - base
-        states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
-        y0, y1 = _sensed_pair(x0, x1, normals[b, k - k0, 0], normals[b, k - k0, 1], sensor)
-        measured[b, i, 0], measured[b, i, 1] = y0, y1
-        sample = checked(shaped[row, k, 0], shaped[row, k, 1], shaped[row, k, 2], y0, y1)
-        command = smc_law(law, saturating, sample)
-        commands[b, i], u, saturated[b, i] = _limited_actuated(command, command_limit, cap)
-        effort[b, i] = u
-        x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
-    state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
+        law = _smc_gains(gains, b)
+        a, v, row, cap = ad[b], bd[b], rows[b], limit[b]
+        x0, x1, x2, x3 = state[b, 0], state[b, 1], state[b, 2], state[b, 3]
+        for k in range(k0, k1):
+            i = k - base
+            states[b, i, 0], states[b, i, 1], states[b, i, 2], states[b, i, 3] = x0, x1, x2, x3
+            sample = _sample(b, k, k0, base, row, x0, x1, shaped, normals, std, step, measured)
+            command = smc_law(law, saturating, sample)
+            u = _applied(b, i, command, umax[b], cap, commands, effort, saturated)
+            x0, x1, x2, x3 = plant_step(a, v, substeps, u, x0, x1, x2, x3)
+        state[b, 0], state[b, 1], state[b, 2], state[b, 3] = x0, x1, x2, x3
 
 
 #: A run's constants as its reduced loop takes them, read once (see ``_run_constants``).
@@ -440,7 +451,7 @@ def _pid_reduced(  # noqa: PLR0917
 
     The loop reads the arrays by index only and hands the laws plain values.
     """
-    law = (gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b], gains[5, b])
+    law = _pid_gains(gains, b)
     run = _run_constants(b, rows, noisy, std, step, ad, bd, limit, bounds, levels)
     a, v, sensor, row, j, until, low = run[0], run[1], run[2], run[3], run[4], run[6], run[7]
     x = (state[b, 0], state[b, 1], state[b, 2], state[b, 3])
@@ -474,10 +485,7 @@ def _smc_reduced(  # noqa: PLR0917
     bounds: Array, levels: Array, ends: Array, reduced: Array,
 ) -> None:  # fmt: skip
     """Steps k0..k1-1 of SMC run b, reduced as they run: see ``_pid_reduced``."""
-    law = (
-        gains[0, b], gains[1, b], gains[2, b], gains[3, b], gains[4, b],
-        gains[5, b], gains[6, b], gains[7, b], gains[8, b],
-    )  # fmt: skip
+    law = _smc_gains(gains, b)
     run = _run_constants(b, rows, noisy, std, step, ad, bd, limit, bounds, levels)
     a, v, sensor, row, j, until, low = run[0], run[1], run[2], run[3], run[4], run[6], run[7]
     x = (state[b, 0], state[b, 1], state[b, 2], state[b, 3])
@@ -543,11 +551,11 @@ def smc_reduced_steps(  # noqa: PLR0917
 _INLINED = (
     quantised, sensed, checked, sign, pid_law, smc_law, limited, actuated, plant_step,
     deflection, deviation, at_limit, settled, folded, largest_of, reduced_sample,
-    reduction_row, store_reduction, _plant_of, _sensor_of, _sensed_pair, _limited_actuated,
-    _run_constants, _reduced_sample_of,
+    reduction_row, store_reduction, _plant_of, _sensor_of, _sensed_pair, _sample, _pid_gains,
+    _smc_gains, _limited_actuated, _applied, _run_constants, _reduced_sample_of,
 )  # fmt: skip
 #: The functions over one element, compiled once each (the loops call them per element).
-_ELEMENTS = (_pid_element, _smc_element, _pid_reduced, _smc_reduced)
+_ELEMENTS = (_pid_element, _pid_reduced, _smc_reduced)
 
 
 @functools.cache

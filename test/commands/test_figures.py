@@ -224,5 +224,6 @@ def test_bench_ratios_have_a_title_a_legend_and_target_colours(figures):
     colours = [bar.get_facecolor() for bar in ax.patches]
     assert colours == [to_rgba(MET), to_rgba("0.7"), to_rgba(NOT_MET)]
     assert ax.get_title() == "bench (tiny)" and ax.get_xlabel()
-    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    (shown,) = fig.legends  # below the axes, the figure's own
+    legend = [t.get_text() for t in shown.get_texts()]
     assert {"target met", "target not met"} <= set(legend)

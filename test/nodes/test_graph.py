@@ -117,6 +117,8 @@ def test_lockstep_nodes_take_sim_time_from_the_stamps_not_from_clock_subscriptio
         assert result.finished
         assert graph.plant.count_subscribers("/clock") == 1  # the trajectory's, no TimeSource
         assert all(not node.get_parameter("use_sim_time").value for node in graph.loop_nodes)
+        graph.spin_once(0.05)  # the statuses the nodes' timers sent during the run
+        stamps.clear()  # (on a loaded machine, a run takes seconds of wall time)
         for node in graph.loop_nodes:
             node.publish_diagnostics()
         deadline = time.monotonic() + WAIT_S

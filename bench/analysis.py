@@ -123,6 +123,10 @@ def _measured(side: str, bag: Path) -> tuple[float, dict[str, float]]:
     return result["seconds"], {"peak_rss_mb": result["peak_rss_mb"], "samples": result["samples"]}
 
 
+#: Issue 23: a bag of an hour or more is analysed in at most this peak resident memory.
+HOUR_S, HOUR_PEAK_MB = 3600.0, 300.0
+
+
 def comparisons(bag: Path, seconds: float) -> list[Comparison]:
     """The analysis comparison on the bag at ``bag`` (made first if it is not there)."""
     if not bag.exists():
@@ -135,8 +139,10 @@ def comparisons(bag: Path, seconds: float) -> list[Comparison]:
             ours=lambda: _measured("ours", bag),
             references={"rosbags read + decode": lambda: _measured("rosbags", bag)},
             higher_is_better=False,
-            target="faster than rosbags, flat memory",
+            target="faster than rosbags, flat memory"
+            + (f", <= {HOUR_PEAK_MB:g} MB peak" if seconds >= HOUR_S else ""),
             target_ratio=1.0,
+            limits={"peak_rss_mb": HOUR_PEAK_MB} if seconds >= HOUR_S else {},
             notes="ours: load_run + chunked_compute_metrics; rosbags: AnyReader, deserialize the "
             "three topics, collect stamp and positions; each in its own process",
         )
